@@ -1,0 +1,115 @@
+"""The env's options as one typed, frozen, validated config."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from .control import CONTROL_LAWS
+
+SENSOR_LAYOUT_NAMES = ("grid", "vivae")
+
+
+@dataclass(frozen=True)
+class ViVAEConfig:
+    """What a researcher varies about a ViVAE task (all distances in px, angles in rad).
+
+    Attributes:
+        sensor_layout: ``"grid"`` (the paper's polar grid) or ``"vivae"`` (the original's rays
+            and friction probes).
+        sensor_grid: ``(distances, angles)`` of the polar grid.
+        sensor_radii: radii of the grid's nearest and farthest rings.
+        rays: number of rays (and of friction probes) of the ``vivae`` layout.
+        ray_length: reach of the ``vivae`` distance rays.
+        friction_distance: distance of the ``vivae`` friction probes' near edge (centre +2.5).
+        control: control law name (see ``vivae_gym.control.CONTROL_LAWS``).
+        start: index of the scenario's start pose to use, or ``"random"`` (drawn per reset).
+        start_position_noise: start position jitter, uniform in ±this along x and y.
+        start_heading_noise: start heading jitter, uniform in ±this.
+        terminate_on_collision: end the episode (``terminated``) when the robot hits anything.
+    """
+
+    sensor_layout: str = "grid"
+    sensor_grid: tuple[int, int] = (3, 5)
+    sensor_radii: tuple[float, float] = (15.0, 45.0)
+    rays: int = 5
+    ray_length: float = 50.0
+    friction_distance: float = 25.0
+    control: str = "vivae"
+    start: int | str = 0
+    start_position_noise: float = 0.0
+    start_heading_noise: float = 0.0
+    terminate_on_collision: bool = False
+
+    def __post_init__(self) -> None:
+        if self.sensor_layout not in SENSOR_LAYOUT_NAMES:
+            raise ValueError(
+                f"sensor_layout must be one of {list(SENSOR_LAYOUT_NAMES)}, "
+                f"got {self.sensor_layout!r}"
+            )
+        grid = self.sensor_grid
+        if (
+            not isinstance(grid, (tuple, list))
+            or len(grid) != 2
+            or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in grid)
+        ):
+            raise ValueError(
+                f"sensor_grid must be two positive integers (distances, angles), got {grid!r}"
+            )
+        object.__setattr__(self, "sensor_grid", (int(grid[0]), int(grid[1])))
+        radii = self.sensor_radii
+        if (
+            not isinstance(radii, (tuple, list))
+            or len(radii) != 2
+            or not all(_finite(r) and r >= 0 for r in radii)
+            or radii[0] > radii[1]
+        ):
+            raise ValueError(
+                "sensor_radii must be two finite radii 0 <= near <= far in px, "
+                f"got {radii!r}"
+            )
+        object.__setattr__(self, "sensor_radii", (float(radii[0]), float(radii[1])))
+        if not isinstance(self.rays, int) or isinstance(self.rays, bool) or self.rays < 1:
+            raise ValueError(f"rays must be a positive integer, got {self.rays!r}")
+        for name in ("ray_length", "friction_distance"):
+            value = getattr(self, name)
+            if not _finite(value) or value <= 0:
+                raise ValueError(f"{name} must be a positive number of px, got {value!r}")
+        if self.control not in CONTROL_LAWS:
+            raise ValueError(
+                f"unknown control law {self.control!r}; choose one of {sorted(CONTROL_LAWS)}"
+            )
+        if self.start != "random" and (
+            not isinstance(self.start, int) or isinstance(self.start, bool) or self.start < 0
+        ):
+            raise ValueError(
+                f"start must be a start-pose index (int >= 0) or 'random', got {self.start!r}"
+            )
+        for name in ("start_position_noise", "start_heading_noise"):
+            value = getattr(self, name)
+            if not _finite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not isinstance(self.terminate_on_collision, bool):
+            raise ValueError(
+                f"terminate_on_collision must be True or False, got {self.terminate_on_collision!r}"
+            )
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> ViVAEConfig:
+        """Build from keyword arguments, naming any unknown key and the allowed ones."""
+        allowed = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(kwargs) - set(allowed))
+        if unknown:
+            raise TypeError(
+                f"unknown ViVAE option(s) {unknown}; allowed: {allowed + ['scenario', 'render_mode']}"
+            )
+        return cls(**kwargs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

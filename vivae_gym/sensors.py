@@ -1,0 +1,218 @@
+"""Sensors, vectorised over robots: surface-friction probes on a polar grid, and distance rays.
+
+Two layouts, looked up by name in :data:`SENSOR_LAYOUTS`:
+
+* ``"grid"``: the paper's polar grid of surface sensors (distances × angles over the front
+  half-plane), each reading the friction under its point, mapped to [0, 1] (road 0, grass 1).
+* ``"vivae"``: the original FRNN robot's sensors (SEMANTICS.md §4): k distance rays of 50 px,
+  then k friction probes 27.5 px out, observation ``[d0..dk-1, f0..fk-1]``.
+
+Friction probes read the scenario's friction raster at ``floor(x), floor(y)`` (exact for
+integer-aligned shapes, within 1 px of any edge otherwise). A probe over no surface, or off the
+page, keeps its last reading, starting from 3.0, as the original's sensor does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+from .scenario import NO_SURFACE, SURFACE_FRICTION
+
+#: The original's initial friction reading (normalises to 0.222).
+INITIAL_FRICTION = 3.0
+_ROAD, _GRASS = SURFACE_FRICTION["road"], SURFACE_FRICTION["grass"]
+
+
+def normalise_friction(friction: np.ndarray) -> np.ndarray:
+    """Map friction to the network's scale: road 0, grass 1 (target slightly below 0)."""
+    return (friction - _ROAD) / (_GRASS - _ROAD)
+
+
+def half_plane_angles(count: int) -> np.ndarray:
+    """``count`` mounting angles from -90° (left) to +90° (right); one sensor looks ahead."""
+    if count == 1:
+        return np.zeros(1)
+    return -math.pi / 2 + np.arange(count) * (math.pi / (count - 1))
+
+
+def probe_points(
+    position: np.ndarray, angle: np.ndarray, ahead: np.ndarray, right: np.ndarray
+) -> np.ndarray:
+    """World points (N, P, 2) of probes mounted ``ahead``/``right`` px in the robot's frame."""
+    sin, cos = np.sin(angle)[:, None], np.cos(angle)[:, None]
+    x = position[:, 0:1] + ahead * sin + right * cos
+    y = position[:, 1:2] - ahead * cos + right * sin
+    return np.stack((x, y), axis=-1)
+
+
+def read_friction(raster: np.ndarray, points: np.ndarray, memory: np.ndarray) -> None:
+    """Update ``memory`` (N, P) in place with the friction under each point, where there is any."""
+    height, width = raster.shape
+    ix = np.floor(points[..., 0]).astype(np.int64)
+    iy = np.floor(points[..., 1]).astype(np.int64)
+    inside = (ix >= 0) & (ix < width) & (iy >= 0) & (iy < height)
+    friction = np.take(raster, np.where(inside, iy * width + ix, 0))
+    np.copyto(memory, friction, where=inside & (friction != NO_SURFACE))
+
+
+@dataclass
+class Obstructions:
+    """What distance rays can hit, as seen by each robot (local px).
+
+    ``segments`` (S, 4) are shared by every robot (walls, fixed obstacles); ``own_segments``
+    (N, M, 4) and ``circles`` (N, C, 3: x, y, radius) differ per robot (the movables and other
+    robots of its own tile). Missing entries are NaN.
+    """
+
+    segments: np.ndarray
+    own_segments: np.ndarray
+    circles: np.ndarray
+
+
+def _segment_hits(
+    start: np.ndarray, ray: np.ndarray, center: np.ndarray, segments: np.ndarray
+) -> np.ndarray:
+    """Distances from ``center`` to the nearest crossing of each ray with ``segments``."""
+    a, b = segments[..., None, :, 0:2], segments[..., None, :, 2:4]  # (..., 1, S, 2)
+    if segments.ndim == 2:
+        a, b = a[None], b[None]
+    p, r = start[:, :, None, :], ray[:, :, None, :]  # (N, k, 1, 2)
+    s = b - a
+    qp = a - p
+    denom = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (qp[..., 0] * s[..., 1] - qp[..., 1] * s[..., 0]) / denom
+        u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / denom
+        hit = (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+        point = p + t[..., None] * r
+        distance = np.hypot(
+            point[..., 0] - center[:, None, None, 0], point[..., 1] - center[:, None, None, 1]
+        )
+    return np.where(hit, distance, np.inf).min(axis=-1, initial=np.inf)
+
+
+def _circle_hits(
+    start: np.ndarray, ray: np.ndarray, center: np.ndarray, circles: np.ndarray
+) -> np.ndarray:
+    """Distances from ``center`` to the nearest crossing of each ray with the circles' outlines."""
+    p, r = start[:, :, None, :], ray[:, :, None, :]
+    c, radius = circles[:, None, :, 0:2], circles[:, None, :, 2]
+    d = p - c
+    qa = np.einsum("...i,...i->...", r, r)
+    qb = 2.0 * np.einsum("...i,...i->...", r, d)
+    qc = np.einsum("...i,...i->...", d, d) - radius**2
+    disc = qb * qb - 4 * qa * qc
+    best = np.full(start.shape[:2], np.inf)
+    with np.errstate(invalid="ignore"):
+        root = np.sqrt(disc)
+        for sign in (-1.0, 1.0):
+            t = (-qb + sign * root) / (2 * qa)
+            hit = (disc >= 0) & (t >= 0) & (t <= 1)
+            point = p + t[..., None] * r
+            distance = np.hypot(
+                point[..., 0] - center[:, None, None, 0], point[..., 1] - center[:, None, None, 1]
+            )
+            best = np.minimum(best, np.where(hit, distance, np.inf).min(axis=-1, initial=np.inf))
+    return best
+
+
+class SurfaceGrid:
+    """The paper's polar grid of surface sensors: ``grid = (distances, angles)``.
+
+    Rings sit at evenly spaced radii from ``radii[0]`` to ``radii[1]`` px (one ring: their mean),
+    angles span the front half-plane from the robot's left (-90°) to its right (+90°).
+    """
+
+    needs_obstructions = False
+
+    def __init__(self, grid: tuple[int, int] = (3, 5), radii: tuple[float, float] = (15.0, 45.0)):
+        distances, angles = grid
+        near, far = radii
+        rings = np.linspace(near, far, distances) if distances > 1 else np.array([(near + far) / 2])
+        alpha = half_plane_angles(angles)
+        radius, angle = np.meshgrid(rings, alpha, indexing="ij")
+        #: (distances, angles, 2): each cell's (radius px, angle rad; + = robot's right).
+        self.polar = np.stack((radius, angle), axis=-1)
+        self._ahead = (radius * np.cos(angle)).ravel()
+        self._right = (radius * np.sin(angle)).ravel()
+        self.shape = (distances, angles)
+        self.num_probes = distances * angles
+        self.observation_space = spaces.Box(0.0, 1.0, self.shape, dtype=np.float32)
+
+    def probes(self, position: np.ndarray, angle: np.ndarray) -> np.ndarray:
+        return probe_points(position, angle, self._ahead, self._right)
+
+    def observe(
+        self,
+        position: np.ndarray,
+        angle: np.ndarray,
+        raster: np.ndarray,
+        memory: np.ndarray,
+        obstructions: Obstructions | None = None,
+    ) -> np.ndarray:
+        read_friction(raster, self.probes(position, angle), memory)
+        values = np.clip(normalise_friction(memory), 0.0, 1.0)
+        return values.reshape(len(position), *self.shape).astype(np.float32)
+
+
+class VivaeSensors:
+    """The original FRNN robot's k distance rays and k friction probes (SEMANTICS.md §4)."""
+
+    needs_obstructions = True
+    #: Rays start this far to the robot's left of its centre, as the original's 1-px-wide ray.
+    RAY_OFFSET = 0.5
+
+    def __init__(self, rays: int = 5, ray_length: float = 50.0, friction_distance: float = 25.0):
+        self.alpha = half_plane_angles(rays)
+        self.ray_length = float(ray_length)
+        probe = friction_distance + 2.5  # centre of the original's 5×5 px probe square
+        self._ahead = probe * np.cos(self.alpha)
+        self._right = probe * np.sin(self.alpha)
+        self.num_probes = rays
+        self.shape = (2 * rays,)
+        low = np.concatenate([np.zeros(rays), np.full(rays, normalise_friction(min(SURFACE_FRICTION.values())))])
+        high = np.concatenate([np.ones(rays), np.full(rays, normalise_friction(max(SURFACE_FRICTION.values())))])
+        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        #: Polar positions of the friction probes, (1, rays, 2), for substrate layouts.
+        self.polar = np.stack((np.full(rays, probe), self.alpha), axis=-1)[None]
+
+    def probes(self, position: np.ndarray, angle: np.ndarray) -> np.ndarray:
+        return probe_points(position, angle, self._ahead, self._right)
+
+    def ray_segments(self, position: np.ndarray, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Start points (N, k, 2) and ray vectors (N, k, 2) of length ``ray_length``."""
+        direction = angle[:, None] - math.pi / 2 + self.alpha  # screen angle of each ray
+        unit = np.stack((np.cos(direction), np.sin(direction)), axis=-1)
+        left = np.stack((np.sin(direction), -np.cos(direction)), axis=-1)
+        start = position[:, None, :] + self.RAY_OFFSET * left
+        return start, unit * self.ray_length
+
+    def observe(
+        self,
+        position: np.ndarray,
+        angle: np.ndarray,
+        raster: np.ndarray,
+        memory: np.ndarray,
+        obstructions: Obstructions | None = None,
+    ) -> np.ndarray:
+        read_friction(raster, self.probes(position, angle), memory)
+        friction = normalise_friction(memory)
+        start, ray = self.ray_segments(position, angle)
+        nearest = _segment_hits(start, ray, position, obstructions.segments)
+        if obstructions.own_segments.shape[1]:
+            nearest = np.minimum(
+                nearest, _segment_hits(start, ray, position, obstructions.own_segments)
+            )
+        if obstructions.circles.shape[1]:
+            nearest = np.minimum(nearest, _circle_hits(start, ray, position, obstructions.circles))
+        distance = np.where(
+            np.isfinite(nearest), 1.0 - np.minimum(nearest, self.ray_length) / self.ray_length, 0.0
+        )
+        return np.concatenate((distance, friction), axis=1).astype(np.float32)
+
+
+SENSOR_LAYOUTS = {"grid": SurfaceGrid, "vivae": VivaeSensors}

@@ -1,0 +1,325 @@
+"""The physical world: copies ("tiles") of a scenario's solid parts in one pymunk space.
+
+Each independent env of a batch lives in its own tile, so robots of different envs never touch
+and every env has its own movable obstacles and pucks, while one ``space.step`` advances them all.
+State goes in and out through ``pymunk.batch`` as numpy arrays in *local* (scenario) coordinates.
+
+Why tiles sit inside one binade: every world coordinate lies in [2**20, 2**21), where doubles
+are evenly spaced, so adding a tile's integer offset commutes exactly with floating-point
+rounding. A robot in tile 17 therefore follows bit for bit the trajectory it would follow in
+tile 0, which is what makes robot i of the vector env equal to a single env seeded alike.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+import pymunk.autogeometry
+import pymunk.batch as pb
+
+from .robot import RobotSpec
+from .scenario import Scenario
+
+_BASE = float(2**20)
+_MARGIN = 100  # px of empty space around a tile, beyond its 50 px walls
+WALL_THICKNESS = 50.0
+
+ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
+
+#: Movable obstacle constants of the original (SEMANTICS.md §2.5).
+OBSTACLE_MASS, OBSTACLE_BASE_DAMPING, OBSTACLE_ROTATIONAL_DAMPING = 300.0, 4.5, 4500.0
+PUCK_MASS, PUCK_BASE_DAMPING, PUCK_ROTATIONAL_DAMPING = 100.0, 0.3, 300.0
+#: Chipmunk multiplies the two shapes' coefficients, phys2d took their geometric mean.
+_STATE_FIELDS = (
+    pb.BodyFields.ANGLE
+    | pb.BodyFields.POSITION
+    | pb.BodyFields.VELOCITY
+    | pb.BodyFields.ANGULAR_VELOCITY
+)
+_VELOCITY_FIELDS = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+_CONTACT_FIELDS = (
+    pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID | pb.ArbiterFields.IS_FIRST_CONTACT
+)
+
+
+@dataclass(frozen=True)
+class MovablePart:
+    """A movable body's template: rings relative to its centre, or a disc radius."""
+
+    center: tuple[float, float]
+    rings: tuple[np.ndarray, ...]  # local vertices; empty for pucks
+    radius: float  # sensed radius for pucks, 0 for polygons
+    mass: float
+    moment: float
+    base_damping: float
+    angular_factor: float
+
+
+def _signed_area(ring: np.ndarray) -> float:
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _is_convex(ring: np.ndarray) -> bool:
+    edges = np.roll(ring, -1, axis=0) - ring
+    cross = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    cross = cross[np.abs(cross) > 1e-9]
+    return bool(np.all(cross > 0) or np.all(cross < 0))
+
+
+def convex_pieces(ring: np.ndarray) -> list[np.ndarray]:
+    """Split a polygon ring into convex pieces that pymunk's ``Poly`` can hold.
+
+    Concave outlines (the original's U-shapes) go through chipmunk's approximate convex
+    decomposition; a ring it cannot handle (self-intersecting) falls back to its convex hull.
+    """
+    if len(ring) < 3:
+        return []
+    if _is_convex(ring):
+        return [ring]
+    points = [tuple(p) for p in ring]
+    for candidate in (points, points[::-1]):
+        try:
+            hulls = pymunk.autogeometry.convex_decomposition(candidate + [candidate[0]], 0.05)
+        except Exception:  # chipmunk refuses one winding; try the other
+            continue
+        pieces = [np.array([(v.x, v.y) for v in hull[:-1]]) for hull in hulls if len(hull) > 3]
+        if pieces:
+            return pieces
+    return [ring]
+
+
+def movable_parts(scenario: Scenario) -> list[MovablePart]:
+    """Templates of the scenario's movable obstacles, then its pucks, in scenario order."""
+    parts = []
+    for obstacle in scenario.obstacles:
+        if not obstacle.movable:
+            continue
+        points = np.concatenate(obstacle.rings)
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        center = (lo + hi) / 2.0  # the original's body origin: the bounding-box centre
+        area = sum(abs(_signed_area(r)) for r in obstacle.rings)
+        moment = OBSTACLE_MASS * area / 12.0  # phys2d: I = m * area / 12
+        # phys2d's per-step factor 1 - R/I goes negative below 180 px²; clamp to stay stable.
+        factor = min(max(1.0 - OBSTACLE_ROTATIONAL_DAMPING / moment, 0.0), 1.0)
+        parts.append(
+            MovablePart(
+                center=(float(center[0]), float(center[1])),
+                rings=tuple(r - center for r in obstacle.rings),
+                radius=0.0,
+                mass=OBSTACLE_MASS,
+                moment=moment,
+                base_damping=OBSTACLE_BASE_DAMPING,
+                angular_factor=factor,
+            )
+        )
+    for puck in scenario.pucks:
+        body_radius = math.floor(puck.radius)  # phys2d used integer d/2
+        moment = PUCK_MASS * (math.pi * body_radius) ** 2 / 12.0
+        parts.append(
+            MovablePart(
+                center=(puck.x, puck.y),
+                rings=(),
+                radius=puck.radius,
+                mass=PUCK_MASS,
+                moment=moment,
+                base_damping=PUCK_BASE_DAMPING,
+                angular_factor=1.0 - PUCK_ROTATIONAL_DAMPING / moment,
+            )
+        )
+    return parts
+
+
+def wall_rings(width: float, height: float) -> list[np.ndarray]:
+    """The four 50 px walls just outside the page; their inner faces lie on its edges."""
+    t = WALL_THICKNESS
+    boxes = [(0, -t, width, t), (0, height, width, t), (width, 0, t, height), (-t, 0, t, height)]
+    return [np.array([(x, y), (x + w, y), (x + w, y + h), (x, y + h)], float) for x, y, w, h in boxes]
+
+
+class World:
+    """``num_tiles`` copies of a scenario with ``robots_per_tile`` robots each, in one space.
+
+    Dynamic bodies are indexed robots first (tile-major), then movables (tile-major); all
+    arrays this class returns or takes follow that order and local coordinates.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        num_tiles: int,
+        robots_per_tile: int,
+        robot: RobotSpec,
+    ) -> None:
+        self.scenario = scenario
+        self.robot = robot
+        self.num_tiles = num_tiles
+        self.robots_per_tile = robots_per_tile
+        self.num_robots = num_tiles * robots_per_tile
+        self.parts = movable_parts(scenario)
+        self.num_movables = num_tiles * len(self.parts)
+        self.num_bodies = self.num_robots + self.num_movables
+        self.origins = self._tile_origins(num_tiles, scenario.width, scenario.height)
+
+        space = pymunk.Space()
+        space.iterations = 10
+        space.gravity = (0.0, 0.0)
+        space.damping = 1.0  # damping is applied by hand, per body, from the friction raster
+        self.space = space
+        self._shape_friction = math.sqrt(robot.friction)
+        static_rings = wall_rings(scenario.width, scenario.height)
+        static_rings += [r for o in scenario.obstacles if not o.movable for r in o.rings]
+        static_pieces = [p for ring in static_rings for p in convex_pieces(ring)]
+
+        bodies: list[pymunk.Body] = []
+        for origin in self.origins:
+            for _ in range(robots_per_tile):
+                body = pymunk.Body(robot.mass, robot.moment)
+                body.position = tuple(origin)
+                shape = pymunk.Poly.create_box(body, (robot.size, robot.size))
+                self._configure(shape, ROBOT)
+                space.add(body, shape)
+                bodies.append(body)
+        for origin in self.origins:
+            for piece in static_pieces:
+                shape = pymunk.Poly(space.static_body, [tuple(v) for v in piece + origin])
+                self._configure(shape, STATIC)
+                space.add(shape)
+        for origin in self.origins:
+            for part in self.parts:
+                body = pymunk.Body(part.mass, part.moment)
+                body.position = tuple(np.asarray(part.center) + origin)
+                if part.rings:
+                    shapes = [
+                        pymunk.Poly(body, [tuple(v) for v in piece])
+                        for ring in part.rings
+                        for piece in convex_pieces(ring)
+                    ]
+                else:
+                    shapes = [pymunk.Circle(body, math.floor(part.radius))]
+                for shape in shapes:
+                    self._configure(shape, MOVABLE)
+                space.add(body, *shapes)
+                bodies.append(body)
+        self.bodies = bodies
+
+        self.mass = np.array([b.mass for b in bodies])
+        self.base_damping = np.array(
+            [robot.base_damping] * self.num_robots
+            + [p.base_damping for _ in range(num_tiles) for p in self.parts]
+        )
+        self.angular_factor = np.array(
+            [robot.angular_factor] * self.num_robots
+            + [p.angular_factor for _ in range(num_tiles) for p in self.parts]
+        )
+        tile_of_robot = np.repeat(np.arange(num_tiles), robots_per_tile)
+        tile_of_movable = np.repeat(np.arange(num_tiles), len(self.parts))
+        self.tile_of_body = np.concatenate([tile_of_robot, tile_of_movable])
+        self._body_origin = self.origins[self.tile_of_body]
+        self.movable_home = np.array(
+            [(*p.center, 0.0) for _ in range(num_tiles) for p in self.parts], float
+        ).reshape(-1, 3)
+
+        # pymunk.batch walks bodies in its own order (dynamic ones, then the static body):
+        # find where each of ours sits in it.
+        buffer = pb.Buffer()
+        pb.get_space_bodies(space, pb.BodyFields.BODY_ID, buffer)
+        native_ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp).copy()
+        position_of = {int(i): k for k, i in enumerate(native_ids)}
+        self._native = np.array([position_of[b.id] for b in bodies], dtype=np.intp)
+        self._num_records = len(native_ids)
+        self._identity = bool(np.array_equal(self._native, np.arange(len(bodies))))
+        self._robot_ids = np.array([b.id for b in bodies[: self.num_robots]], dtype=np.uintp)
+        self._robot_order = np.argsort(self._robot_ids)
+        self._robot_ids_sorted = self._robot_ids[self._robot_order]
+
+        self._get = pb.Buffer()
+        self._contacts = pb.Buffer()
+        self._velocity_records = np.zeros((self._num_records, 3))
+        self._velocity_buffer = pb.Buffer()
+        self._velocity_buffer.set_float_buf(self._velocity_records)
+        self._state_records = np.zeros((self._num_records, 6))
+        self._state_buffer = pb.Buffer()
+        self._state_buffer.set_float_buf(self._state_records)
+
+    def _configure(self, shape: pymunk.Shape, collision_type: int) -> None:
+        shape.friction = self._shape_friction
+        shape.elasticity = 0.0
+        shape.collision_type = collision_type
+
+    @staticmethod
+    def _tile_origins(num_tiles: int, width: float, height: float) -> np.ndarray:
+        pitch_x = math.ceil(width) + 2 * _MARGIN
+        pitch_y = math.ceil(height) + 2 * _MARGIN
+        columns = int((_BASE - 2 * _MARGIN) // pitch_x)
+        rows = int((_BASE - 2 * _MARGIN) // pitch_y)
+        if num_tiles > columns * rows:
+            raise ValueError(
+                f"{num_tiles} independent arenas of {width:g}×{height:g} px do not fit in one "
+                f"physics space (at most {columns * rows})"
+            )
+        k = np.arange(num_tiles)
+        return np.stack(
+            (_BASE + _MARGIN + (k % columns) * pitch_x, _BASE + _MARGIN + (k // columns) * pitch_y),
+            axis=1,
+        ).astype(float)
+
+    def get_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (B, 2, local px), velocities (B, 2), angles (B,), angular velocities (B,)."""
+        self._get.clear()
+        pb.get_space_bodies(self.space, _STATE_FIELDS, self._get)
+        records = np.frombuffer(self._get.float_buf(), dtype=np.float64).reshape(-1, 6)
+        if not self._identity:
+            records = records[self._native]
+        else:
+            records = records[: self.num_bodies]
+        position = records[:, 1:3] - self._body_origin
+        return position, records[:, 3:5].copy(), records[:, 0].copy(), records[:, 5].copy()
+
+    def set_velocities(self, velocity: np.ndarray, angular_velocity: np.ndarray) -> None:
+        index = slice(0, self.num_bodies) if self._identity else self._native
+        self._velocity_records[index, 0:2] = velocity
+        self._velocity_records[index, 2] = angular_velocity
+        pb.set_space_bodies(self.space, _VELOCITY_FIELDS, self._velocity_buffer)
+
+    def set_state(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        angle: np.ndarray,
+        angular_velocity: np.ndarray,
+    ) -> None:
+        """Teleport every dynamic body (local coordinates)."""
+        records = self._state_records
+        records[:] = 0.0  # the static body's record keeps its pose: the space origin
+        records[self._native, 0] = angle
+        records[self._native, 1:3] = position + self._body_origin
+        records[self._native, 3:5] = velocity
+        records[self._native, 5] = angular_velocity
+        pb.set_space_bodies(self.space, _STATE_FIELDS, self._state_buffer)
+
+    def step(self, dt: float) -> None:
+        self.space.step(dt)
+
+    def robot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per robot: touching anything after the last step, and how many contacts just began."""
+        self._contacts.clear()
+        pb.get_space_arbiters(self.space, _CONTACT_FIELDS, self._contacts)
+        touching = np.zeros(self.num_robots, dtype=bool)
+        began = np.zeros(self.num_robots, dtype=np.int64)
+        ints = np.frombuffer(self._contacts.int_buf(), dtype=np.uintp)
+        if ints.size == 0:
+            return touching, began
+        records = ints.reshape(-1, 3)
+        for column in (0, 1):
+            ids = records[:, column]
+            where = np.searchsorted(self._robot_ids_sorted, ids)
+            where = np.minimum(where, len(self._robot_ids_sorted) - 1)
+            hit = self._robot_ids_sorted[where] == ids
+            robots = self._robot_order[where[hit]]
+            touching[robots] = True
+            np.add.at(began, robots, records[hit, 2].astype(np.int64))
+        return touching, began
