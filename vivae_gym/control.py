@@ -30,10 +30,10 @@ def vivae_control(
     measured one step earlier, as in the original.
     """
     left, right = action[:, 0], action[:, 1]
-    thrust = np.clip(THRUST_GAIN * (left + right), 0.0, MAX_THRUST)
-    slowness = 1.0 - np.minimum(previous_speed / max_speed, 1.0)
-    turn = np.where(right > left, TURN_RATE, -TURN_RATE) * slowness
-    return thrust, turn
+    thrust = np.minimum(np.maximum(THRUST_GAIN * (left + right), 0.0), MAX_THRUST)
+    slowness = 1.0 - np.minimum(previous_speed * (1.0 / max_speed), 1.0)
+    slowness *= np.where(right > left, TURN_RATE, -TURN_RATE)
+    return thrust, slowness
 
 
 def differential_control(
@@ -50,6 +50,10 @@ def differential_control(
     turn = (TURN_RATE / 2.0) * (left - right)
     return thrust, turn
 
+
+# Laws whose thrust is never negative let the actuator skip the reverse-thrust cap.
+vivae_control.can_reverse = False  # type: ignore[attr-defined]
+differential_control.can_reverse = True  # type: ignore[attr-defined]
 
 CONTROL_LAWS: dict[str, ControlLaw] = {
     "vivae": vivae_control,

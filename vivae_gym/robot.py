@@ -35,24 +35,32 @@ class RobotSpec:
 
 
 def forward(angle: np.ndarray) -> np.ndarray:
-    """Unit heading vectors (N, 2): angle 0 faces up the screen (-y), positive turns clockwise."""
-    return np.stack((np.sin(angle), -np.cos(angle)), axis=-1)
+    """Unit heading vectors as complex ``x + iy``: angle 0 faces up the screen (-y), positive
+    angles turn clockwise, so the heading is ``(sin θ, -cos θ) = -i·exp(iθ)``."""
+    return -1j * np.exp(1j * angle)
 
 
 def apply_thrust(
-    velocity: np.ndarray, angle: np.ndarray, thrust: np.ndarray, max_speed: float
-) -> np.ndarray:
-    """Add ``thrust`` px/s along the heading, clipped so |v| stays within ``max_speed``.
+    velocity: np.ndarray,
+    rotation: np.ndarray,
+    thrust: np.ndarray,
+    speed: np.ndarray,
+    max_speed: float,
+    can_reverse: bool = True,
+) -> None:
+    """Add ``thrust`` px/s along the heading to complex ``velocity`` (in place), capped.
 
-    This is the original ``accelerate``: the forward increment is ``min(thrust, max - |v|)``
-    (negative once a push took the robot past the cap). Reverse thrust, which only the
-    ``differential`` law produces, is clipped symmetrically.
+    ``rotation`` is ``exp(i·angle)`` (the heading is ``-i·rotation``), ``speed`` is ``|v|``.
+    This is the original ``accelerate``: the forward increment is ``min(thrust, max - |v|)``,
+    negative once a push took the robot past the cap. Reverse thrust, which only the
+    ``differential`` law produces, is capped symmetrically.
     """
-    speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity))
-    headroom = max_speed - speed
-    step = np.where(
-        thrust >= 0.0,
-        np.minimum(thrust, headroom),
-        -np.minimum(-thrust, np.maximum(headroom, 0.0)),
-    )
-    return velocity + step[:, None] * forward(angle)
+    push = np.minimum(thrust, max_speed - speed)
+    if can_reverse:
+        reverse = thrust < 0.0
+        if reverse.any():
+            headroom = np.maximum(max_speed - speed[reverse], 0.0)
+            push[reverse] = -np.minimum(-thrust[reverse], headroom)
+    push = push * -1j
+    push *= rotation
+    velocity += push

@@ -9,7 +9,8 @@ Two layouts, looked up by name in :data:`SENSOR_LAYOUTS`:
 
 Friction probes read the scenario's friction raster at ``floor(x), floor(y)`` (exact for
 integer-aligned shapes, within 1 px of any edge otherwise). A probe over no surface, or off the
-page, keeps its last reading, starting from 3.0, as the original's sensor does.
+page, keeps its last reading, starting from friction 3.0, as the original's sensor does.
+Probe positions are complex numbers ``x + iy``: one multiplication rotates them all.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
+from .lookup import PaddedRaster
 from .scenario import NO_SURFACE, SURFACE_FRICTION
 
 #: The original's initial friction reading (normalises to 0.222).
@@ -39,24 +41,39 @@ def half_plane_angles(count: int) -> np.ndarray:
     return -math.pi / 2 + np.arange(count) * (math.pi / (count - 1))
 
 
+def probe_offsets(ahead: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Probe mountings as complex offsets whose product with ``exp(i·heading)`` is the
+    world offset (x + iy): ``ahead`` px along the heading, ``right`` px to its right."""
+    return np.asarray(right) - 1j * np.asarray(ahead)
+
+
 def probe_points(
-    position: np.ndarray, angle: np.ndarray, ahead: np.ndarray, right: np.ndarray
+    position: np.ndarray, angle: np.ndarray, offsets: np.ndarray, rotation: np.ndarray | None = None
 ) -> np.ndarray:
-    """World points (N, P, 2) of probes mounted ``ahead``/``right`` px in the robot's frame."""
-    sin, cos = np.sin(angle)[:, None], np.cos(angle)[:, None]
-    x = position[:, 0:1] + ahead * sin + right * cos
-    y = position[:, 1:2] - ahead * cos + right * sin
-    return np.stack((x, y), axis=-1)
+    """Complex world points (N, P) of probes at complex ``offsets`` from each robot.
+
+    ``rotation`` may pass ``exp(i·angle)`` when the caller already has it.
+    """
+    if rotation is None:
+        rotation = np.exp(1j * angle)
+    points = offsets * rotation[:, None]
+    points += position.view(np.complex128)  # (N, 1): x + iy
+    return points
 
 
-def read_friction(raster: np.ndarray, points: np.ndarray, memory: np.ndarray) -> None:
-    """Update ``memory`` (N, P) in place with the friction under each point, where there is any."""
-    height, width = raster.shape
-    ix = np.floor(points[..., 0]).astype(np.int64)
-    iy = np.floor(points[..., 1]).astype(np.int64)
-    inside = (ix >= 0) & (ix < width) & (iy >= 0) & (iy < height)
-    friction = np.take(raster, np.where(inside, iy * width + ix, 0))
-    np.copyto(memory, friction, where=inside & (friction != NO_SURFACE))
+def friction_lookup(raster: np.ndarray, reach: float, clip: bool) -> PaddedRaster:
+    """The raster as normalised sensor readings, NaN where no surface is drawn or off the page."""
+    values = normalise_friction(raster.astype(np.float64))
+    if clip:
+        values = np.clip(values, 0.0, 1.0)
+    values[raster == NO_SURFACE] = np.nan
+    return PaddedRaster.around(values, pad=math.ceil(reach) + 64, fill=np.nan)
+
+
+def read_friction(lookup: PaddedRaster, points: np.ndarray, memory: np.ndarray) -> None:
+    """Update ``memory`` (N, P) in place with the reading under each point, where there is one."""
+    reading = lookup.at(points.real, points.imag)
+    np.copyto(memory, reading, where=reading == reading)  # NaN keeps the last reading
 
 
 @dataclass
@@ -125,6 +142,7 @@ class SurfaceGrid:
 
     Rings sit at evenly spaced radii from ``radii[0]`` to ``radii[1]`` px (one ring: their mean),
     angles span the front half-plane from the robot's left (-90°) to its right (+90°).
+    Readings are clipped to [0, 1], the observation space.
     """
 
     needs_obstructions = False
@@ -137,30 +155,41 @@ class SurfaceGrid:
         radius, angle = np.meshgrid(rings, alpha, indexing="ij")
         #: (distances, angles, 2): each cell's (radius px, angle rad; + = robot's right).
         self.polar = np.stack((radius, angle), axis=-1)
-        self._ahead = (radius * np.cos(angle)).ravel()
-        self._right = (radius * np.sin(angle)).ravel()
+        self.offsets = probe_offsets(radius * np.cos(angle), radius * np.sin(angle)).ravel()
         self.shape = (distances, angles)
         self.num_probes = distances * angles
+        self.reach = float(far)
+        self.initial_reading = float(np.clip(normalise_friction(INITIAL_FRICTION), 0.0, 1.0))
         self.observation_space = spaces.Box(0.0, 1.0, self.shape, dtype=np.float32)
+        self._lookup: PaddedRaster | None = None
 
-    def probes(self, position: np.ndarray, angle: np.ndarray) -> np.ndarray:
-        return probe_points(position, angle, self._ahead, self._right)
+    def bind(self, raster: np.ndarray) -> None:
+        """Precompute the readings of the scenario's raster."""
+        self._lookup = friction_lookup(raster, self.reach, clip=True)
+
+    def probes(
+        self, position: np.ndarray, angle: np.ndarray, rotation: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Complex world points (N, P) of the friction probes."""
+        return probe_points(position, angle, self.offsets, rotation)
 
     def observe(
         self,
         position: np.ndarray,
         angle: np.ndarray,
-        raster: np.ndarray,
         memory: np.ndarray,
         obstructions: Obstructions | None = None,
+        rotation: np.ndarray | None = None,
     ) -> np.ndarray:
-        read_friction(raster, self.probes(position, angle), memory)
-        values = np.clip(normalise_friction(memory), 0.0, 1.0)
-        return values.reshape(len(position), *self.shape).astype(np.float32)
+        read_friction(self._lookup, self.probes(position, angle, rotation), memory)
+        return memory.astype(np.float32).reshape(len(position), *self.shape)
 
 
 class VivaeSensors:
-    """The original FRNN robot's k distance rays and k friction probes (SEMANTICS.md §4)."""
+    """The original FRNN robot's k distance rays and k friction probes (SEMANTICS.md §4).
+
+    Friction readings are not clipped: target (0.5) reads -0.056, as in the original.
+    """
 
     needs_obstructions = True
     #: Rays start this far to the robot's left of its centre, as the original's 1-px-wide ray.
@@ -170,18 +199,29 @@ class VivaeSensors:
         self.alpha = half_plane_angles(rays)
         self.ray_length = float(ray_length)
         probe = friction_distance + 2.5  # centre of the original's 5×5 px probe square
-        self._ahead = probe * np.cos(self.alpha)
-        self._right = probe * np.sin(self.alpha)
+        self.offsets = probe_offsets(probe * np.cos(self.alpha), probe * np.sin(self.alpha))
         self.num_probes = rays
         self.shape = (2 * rays,)
-        low = np.concatenate([np.zeros(rays), np.full(rays, normalise_friction(min(SURFACE_FRICTION.values())))])
-        high = np.concatenate([np.ones(rays), np.full(rays, normalise_friction(max(SURFACE_FRICTION.values())))])
-        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self.reach = max(probe, self.ray_length)
+        self.initial_reading = float(normalise_friction(INITIAL_FRICTION))
+        frictions = np.array(list(SURFACE_FRICTION.values()))
+        low = np.concatenate([np.zeros(rays), np.full(rays, normalise_friction(frictions.min()))])
+        high = np.concatenate([np.ones(rays), np.full(rays, normalise_friction(frictions.max()))])
+        self.observation_space = spaces.Box(
+            low.astype(np.float32), high.astype(np.float32), dtype=np.float32
+        )
         #: Polar positions of the friction probes, (1, rays, 2), for substrate layouts.
         self.polar = np.stack((np.full(rays, probe), self.alpha), axis=-1)[None]
+        self._lookup: PaddedRaster | None = None
 
-    def probes(self, position: np.ndarray, angle: np.ndarray) -> np.ndarray:
-        return probe_points(position, angle, self._ahead, self._right)
+    def bind(self, raster: np.ndarray) -> None:
+        self._lookup = friction_lookup(raster, self.reach, clip=False)
+
+    def probes(
+        self, position: np.ndarray, angle: np.ndarray, rotation: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Complex world points (N, P) of the friction probes."""
+        return probe_points(position, angle, self.offsets, rotation)
 
     def ray_segments(self, position: np.ndarray, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Start points (N, k, 2) and ray vectors (N, k, 2) of length ``ray_length``."""
@@ -191,16 +231,8 @@ class VivaeSensors:
         start = position[:, None, :] + self.RAY_OFFSET * left
         return start, unit * self.ray_length
 
-    def observe(
-        self,
-        position: np.ndarray,
-        angle: np.ndarray,
-        raster: np.ndarray,
-        memory: np.ndarray,
-        obstructions: Obstructions | None = None,
-    ) -> np.ndarray:
-        read_friction(raster, self.probes(position, angle), memory)
-        friction = normalise_friction(memory)
+    def ranges(self, position: np.ndarray, angle: np.ndarray, obstructions: Obstructions) -> np.ndarray:
+        """Distance readings (N, k): 0 when nothing is within reach, towards 1 when touching."""
         start, ray = self.ray_segments(position, angle)
         nearest = _segment_hits(start, ray, position, obstructions.segments)
         if obstructions.own_segments.shape[1]:
@@ -209,10 +241,21 @@ class VivaeSensors:
             )
         if obstructions.circles.shape[1]:
             nearest = np.minimum(nearest, _circle_hits(start, ray, position, obstructions.circles))
-        distance = np.where(
+        return np.where(
             np.isfinite(nearest), 1.0 - np.minimum(nearest, self.ray_length) / self.ray_length, 0.0
         )
-        return np.concatenate((distance, friction), axis=1).astype(np.float32)
+
+    def observe(
+        self,
+        position: np.ndarray,
+        angle: np.ndarray,
+        memory: np.ndarray,
+        obstructions: Obstructions | None = None,
+        rotation: np.ndarray | None = None,
+    ) -> np.ndarray:
+        read_friction(self._lookup, self.probes(position, angle, rotation), memory)
+        distance = self.ranges(position, angle, obstructions)
+        return np.concatenate((distance, memory), axis=1).astype(np.float32)
 
 
 SENSOR_LAYOUTS = {"grid": SurfaceGrid, "vivae": VivaeSensors}

@@ -22,14 +22,9 @@ import numpy as np
 from .config import ViVAEConfig
 from .control import get_control_law
 from .robot import DT, RobotSpec, apply_thrust
-from .scenario import NO_SURFACE, Scenario
-from .sensors import (
-    INITIAL_FRICTION,
-    SENSOR_LAYOUTS,
-    Obstructions,
-    SurfaceGrid,
-    VivaeSensors,
-)
+from .lookup import PaddedRaster
+from .scenario import Scenario
+from .sensors import SENSOR_LAYOUTS, Obstructions, SurfaceGrid, VivaeSensors
 from .world import World, wall_rings
 
 
@@ -91,27 +86,31 @@ class Simulation:
                 config.rays, config.ray_length, config.friction_distance
             )
         self.law = get_control_law(config.control)
+        self._can_reverse = getattr(self.law, "can_reverse", True)
         tiles, per_tile = (1, num_envs) if shared_arena else (num_envs, 1)
         self.world = World(scenario, tiles, per_tile, self.robot)
         self.raster = scenario.raster
-        height, width = self.raster.shape
-        # Damping reads 0 off the page (the original's raster) and -1 where nothing is drawn.
-        self._damping_raster = np.where(self.raster == NO_SURFACE, -1.0, self.raster)
-        self._raster_size = (width, height)
+        self.sensors.bind(self.raster)
 
         n, b = num_envs, self.world.num_bodies
-        self.position = np.zeros((b, 2))
-        self.velocity = np.zeros((b, 2))
-        self.angle = np.zeros(b)
-        self.angular_velocity = np.zeros(b)
-        self.damping_position = np.zeros((b, 2))
+        state = self.world.state  # [angle, x, y, vx, vy, ω] per body, in world coordinates
+        self.angle = state[:, 0]
+        self.velocity = state[:, 3:5]
+        self.angular_velocity = state[:, 5]
+        self._robot_velocity = state[:n, 3:5].view(np.complex128)[:, 0]  # vx + i vy, a view
+        # Local positions double-buffered: the previous step's is the (stale) damping position.
+        self._positions = [np.zeros((b, 2)), np.zeros((b, 2))]
+        self.position = self.world.local_positions(self._positions[0])
+        self.damping_position = self._positions[1]
         self.previous_speed = np.zeros(n)
         self.odometer = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.int64)
         self.collisions = np.zeros(n, dtype=np.int64)
-        self.touching = np.zeros(n, dtype=bool)
-        self.memory = np.full((n, self.sensors.num_probes), INITIAL_FRICTION)
+        self.memory = np.full((n, self.sensors.num_probes), self.sensors.initial_reading)
         self.start_index = np.zeros(n, dtype=np.int64)
+        self._damping = self._damping_factors()
+        #: exp(i·angle) of each robot, shared by the thrust and the sensors.
+        self.rotation = np.exp(1j * self.angle[:n])
 
         self._static_segments = _edges(
             wall_rings(scenario.width, scenario.height)
@@ -145,26 +144,23 @@ class Simulation:
                 heading += rng.uniform(-config.start_heading_noise, config.start_heading_noise)
             self.start_index[i] = index
             self.position[i] = (x, y)
-            self.angle[i] = heading
+            self.angle[i] = heading  # a view of the world's state, written by set_local_pose
         robots = np.flatnonzero(mask)
-        self.velocity[robots] = 0.0
-        self.angular_velocity[robots] = 0.0
-        movables = self._movables_of(mask)
-        home = self.world.movable_home
-        offset = self.world.num_robots
-        self.position[offset + movables] = home[movables, :2]
-        self.angle[offset + movables] = home[movables, 2]
-        self.velocity[offset + movables] = 0.0
-        self.angular_velocity[offset + movables] = 0.0
-        self.world.set_state(self.position, self.velocity, self.angle, self.angular_velocity)
-        reset_bodies = np.concatenate([robots, offset + movables])
+        world = self.world
+        movables = world.num_robots + self._movables_of(mask)
+        home = world.movable_home[movables - world.num_robots]
+        world.set_local_pose(robots, self.position[robots], self.angle[robots])
+        world.set_local_pose(movables, home[:, :2], home[:, 2])
+        world.write()
+        world.local_positions(self.position)
+        self.rotation = np.exp(1j * self.angle[:n])
+        reset_bodies = np.concatenate([robots, movables])
         self.damping_position[reset_bodies] = self.position[reset_bodies]
         self.previous_speed[mask] = 0.0
         self.odometer[mask] = 0.0
         self.steps[mask] = 0
         self.collisions[mask] = 0
-        self.touching[mask] = False
-        self.memory[mask] = INITIAL_FRICTION
+        self.memory[mask] = self.sensors.initial_reading
 
     def _movables_of(self, mask: np.ndarray) -> np.ndarray:
         """Movable-body indices to put back: a tile's own, or all of a shared arena at once."""
@@ -175,46 +171,58 @@ class Simulation:
         return (tiles[:, None] * per_tile + np.arange(per_tile)).ravel()
 
     # ------------------------------------------------------------------ step
+    def _damping_factors(self) -> PaddedRaster:
+        """Per-step velocity factors ``1 - (base + friction)/m`` for each kind of body.
+
+        One raster layer per body kind (robots, then each movable part): friction 0 off the page
+        (the original's raster), -1 where nothing is drawn (so D = 0 for a robot there).
+        """
+        world = self.world
+        kinds = [(self.robot.base_damping, self.robot.mass)]
+        kinds += [(p.base_damping, p.mass) for p in world.parts]
+        pad = 64
+        friction = np.pad(self.raster.astype(np.float64), pad, constant_values=0.0)
+        lookup = PaddedRaster(np.stack([1.0 - (base + friction) / mass for base, mass in kinds]), pad)
+        layer_of_body = np.concatenate(
+            [np.zeros(world.num_robots, np.intp), 1 + np.tile(np.arange(len(world.parts)), world.num_tiles)]
+        )
+        self._damping_layer_offset = layer_of_body * lookup.layer_size if world.parts else None
+        return lookup
+
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance every robot one step; returns distance moved (px) and new collisions."""
         n = self.num_envs
-        robot = self.robot
-        velocity, angular_velocity = self.velocity, self.angular_velocity
+        robot, world = self.robot, self.world
+        velocity = self._robot_velocity
+        speed = np.abs(velocity)
         thrust, turn = self.law(actions, self.previous_speed, robot.max_speed)
-        speed = np.sqrt(np.einsum("ij,ij->i", velocity[:n], velocity[:n]))
         self.previous_speed = speed
-        velocity[:n] = apply_thrust(velocity[:n], self.angle[:n], thrust, robot.max_speed)
-        angular_velocity[:n] += turn
-        damping = self.world.base_damping + self._friction_under(self.damping_position)
-        velocity *= (1.0 - damping / self.world.mass)[:, None]
-        angular_velocity *= self.world.angular_factor
-        self.world.set_velocities(velocity, angular_velocity)
-        self.world.step(DT)
-        self.damping_position = self.position
-        position, self.velocity, self.angle, self.angular_velocity = self.world.get_state()
-        moved = np.hypot(*(position[:n] - self.damping_position[:n]).T)
-        self.position = position
+        apply_thrust(velocity, self.rotation, thrust, speed, robot.max_speed, self._can_reverse)
+        self.angular_velocity[:n] += turn
+        stale = self.damping_position  # the pose at the start of the previous step
+        factor = self._damping.at(stale[:, 0], stale[:, 1], self._damping_layer_offset)
+        self.velocity *= factor[:, None]
+        self.angular_velocity *= world.angular_factor
+        world.write()
+        world.step(DT)
+        world.read()
+        before = self.damping_position = self.position
+        self.position = world.local_positions(stale)  # reuse the stale buffer
+        self.rotation = np.exp(1j * self.angle[:n])
+        moved = np.abs(self.position[:n].view(np.complex128) - before[:n].view(np.complex128))[:, 0]
         self.odometer += moved
         self.steps += 1
-        self.touching, began = self.world.robot_contacts()
-        self.collisions += began
+        began = world.robot_contacts()
+        if began is not world.no_contacts:
+            self.collisions += began
         return moved, began
-
-    def _friction_under(self, position: np.ndarray) -> np.ndarray:
-        """Surface friction at each body's raster cell: 0 off the page, -1 where undrawn."""
-        width, height = self._raster_size
-        ix = np.floor(position[:, 0]).astype(np.int64)
-        iy = np.floor(position[:, 1]).astype(np.int64)
-        inside = (ix >= 0) & (ix < width) & (iy >= 0) & (iy < height)
-        friction = np.take(self._damping_raster, np.where(inside, iy * width + ix, 0))
-        return np.where(inside, friction, 0.0)
 
     # ------------------------------------------------------------------ sensing
     def observe(self) -> np.ndarray:
         n = self.num_envs
         obstructions = self.obstructions() if self.sensors.needs_obstructions else None
         return self.sensors.observe(
-            self.position[:n], self.angle[:n], self.raster, self.memory, obstructions
+            self.position[:n], self.angle[:n], self.memory, obstructions, self.rotation
         )
 
     def obstructions(self) -> Obstructions:
@@ -257,16 +265,33 @@ class Simulation:
         return self.odometer / np.maximum(self.steps, 1) / self.top_speed_step
 
     def info(self) -> dict[str, np.ndarray]:
+        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index."""
         n = self.num_envs
         return {
             "x": self.position[:n, 0].copy(),
             "y": self.position[:n, 1].copy(),
             "heading": np.remainder(self.angle[:n] + math.pi, 2 * math.pi) - math.pi,
-            "speed": np.hypot(*self.velocity[:n].T),
+            "speed": np.abs(self._robot_velocity),
             "odometer": self.odometer.copy(),
             "average_speed": self.average_speed(),
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
+        }
+
+    def info_of(self, index: int) -> dict[str, float | int]:
+        """:meth:`info` of one robot as Python numbers (the single env's per-step info)."""
+        x, y = self.position[index].tolist()
+        odometer = float(self.odometer[index])
+        steps = int(self.steps[index])
+        return {
+            "x": x,
+            "y": y,
+            "heading": (float(self.angle[index]) + math.pi) % (2 * math.pi) - math.pi,
+            "speed": abs(complex(self._robot_velocity[index])),
+            "odometer": odometer,
+            "average_speed": odometer / max(steps, 1) / self.top_speed_step,
+            "collisions": int(self.collisions[index]),
+            "start_index": int(self.start_index[index]),
         }
 
     # ------------------------------------------------------------------ rendering
@@ -279,15 +304,14 @@ class Simulation:
         robots = np.concatenate(([index], robots[robots != index]))
         position, angle = self.position[index : index + 1], self.angle[index : index + 1]
         probes = self.sensors.probes(position, angle)[0]
-        readings = np.clip(
-            (self.memory[index] - 1.0) / 9.0, -1.0, 1.0
-        )
         rays = np.zeros((0, 2, 2))
         ray_readings = np.zeros(0)
         if isinstance(self.sensors, VivaeSensors):
             start, ray = self.sensors.ray_segments(position, angle)
             rays = np.stack((start[0], start[0] + ray[0]), axis=1)
-            ray_readings = self.observe()[index, : self.sensors.num_probes]
+            ray_readings = self.sensors.ranges(
+                self.position[:n], self.angle[:n], self.obstructions()
+            )[index]
         per_tile = len(world.parts)
         movables = []
         pucks = []
@@ -302,8 +326,8 @@ class Simulation:
         return Frame(
             position=self.position[robots].copy(),
             angle=self.angle[robots].copy(),
-            probes=probes,
-            readings=readings,
+            probes=np.stack((probes.real, probes.imag), axis=-1),
+            readings=self.memory[index].copy(),
             rays=rays,
             ray_readings=ray_readings,
             movables=tuple(movables),

@@ -39,7 +39,6 @@ _STATE_FIELDS = (
     | pb.BodyFields.VELOCITY
     | pb.BodyFields.ANGULAR_VELOCITY
 )
-_VELOCITY_FIELDS = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 _CONTACT_FIELDS = (
     pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID | pb.ArbiterFields.IS_FIRST_CONTACT
 )
@@ -207,6 +206,7 @@ class World:
         self.bodies = bodies
 
         self.mass = np.array([b.mass for b in bodies])
+        self.inverse_mass = 1.0 / self.mass
         self.base_damping = np.array(
             [robot.base_damping] * self.num_robots
             + [p.base_damping for _ in range(num_tiles) for p in self.parts]
@@ -230,20 +230,44 @@ class World:
         native_ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp).copy()
         position_of = {int(i): k for k, i in enumerate(native_ids)}
         self._native = np.array([position_of[b.id] for b in bodies], dtype=np.intp)
-        self._num_records = len(native_ids)
         self._identity = bool(np.array_equal(self._native, np.arange(len(bodies))))
         self._robot_ids = np.array([b.id for b in bodies[: self.num_robots]], dtype=np.uintp)
         self._robot_order = np.argsort(self._robot_ids)
         self._robot_ids_sorted = self._robot_ids[self._robot_order]
+        #: Returned by :meth:`robot_contacts` while nothing touches (never mutate it).
+        self.no_contacts = np.zeros(self.num_robots, dtype=np.int64)
 
-        self._get = pb.Buffer()
-        self._contacts = pb.Buffer()
-        self._velocity_records = np.zeros((self._num_records, 3))
-        self._velocity_buffer = pb.Buffer()
-        self._velocity_buffer.set_float_buf(self._velocity_records)
-        self._state_records = np.zeros((self._num_records, 6))
-        self._state_buffer = pb.Buffer()
-        self._state_buffer.set_float_buf(self._state_records)
+        # One record per body in native order, [angle, x, y, vx, vy, ω] in world coordinates;
+        # the static body's record stays at the origin. ``state`` is the dynamic bodies' rows
+        # in our order: a view of the records when the orders agree, so writing costs no copy.
+        self._records = np.zeros((len(native_ids), 6))
+        self.state = self._records[: self.num_bodies] if self._identity else np.zeros((self.num_bodies, 6))
+        self._batch = _Batch(space, self._records)
+        self.read()
+
+    def read(self) -> None:
+        """Refresh :attr:`state` from pymunk."""
+        records = self._batch.get()
+        if self._identity:
+            np.copyto(self.state, records[: self.num_bodies])
+        else:
+            np.take(records, self._native, axis=0, out=self.state)
+
+    def write(self) -> None:
+        """Push :attr:`state` (poses and velocities) into pymunk."""
+        if not self._identity:
+            self._records[self._native] = self.state
+        self._batch.set()
+
+    def local_positions(self, out: np.ndarray) -> np.ndarray:
+        """Positions in scenario coordinates, written into ``out`` (B, 2)."""
+        return np.subtract(self.state[:, 1:3], self._body_origin, out=out)
+
+    def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
+        """Teleport ``bodies`` to local ``position``/``angle``, at rest (call :meth:`write` after)."""
+        self.state[bodies, 0] = angle
+        self.state[bodies, 1:3] = position + self._body_origin[bodies]
+        self.state[bodies, 3:6] = 0.0
 
     def _configure(self, shape: pymunk.Shape, collision_type: int) -> None:
         shape.friction = self._shape_friction
@@ -267,59 +291,101 @@ class World:
             axis=1,
         ).astype(float)
 
-    def get_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Positions (B, 2, local px), velocities (B, 2), angles (B,), angular velocities (B,)."""
-        self._get.clear()
-        pb.get_space_bodies(self.space, _STATE_FIELDS, self._get)
-        records = np.frombuffer(self._get.float_buf(), dtype=np.float64).reshape(-1, 6)
-        if not self._identity:
-            records = records[self._native]
-        else:
-            records = records[: self.num_bodies]
-        position = records[:, 1:3] - self._body_origin
-        return position, records[:, 3:5].copy(), records[:, 0].copy(), records[:, 5].copy()
-
-    def set_velocities(self, velocity: np.ndarray, angular_velocity: np.ndarray) -> None:
-        index = slice(0, self.num_bodies) if self._identity else self._native
-        self._velocity_records[index, 0:2] = velocity
-        self._velocity_records[index, 2] = angular_velocity
-        pb.set_space_bodies(self.space, _VELOCITY_FIELDS, self._velocity_buffer)
-
-    def set_state(
-        self,
-        position: np.ndarray,
-        velocity: np.ndarray,
-        angle: np.ndarray,
-        angular_velocity: np.ndarray,
-    ) -> None:
-        """Teleport every dynamic body (local coordinates)."""
-        records = self._state_records
-        records[:] = 0.0  # the static body's record keeps its pose: the space origin
-        records[self._native, 0] = angle
-        records[self._native, 1:3] = position + self._body_origin
-        records[self._native, 3:5] = velocity
-        records[self._native, 5] = angular_velocity
-        pb.set_space_bodies(self.space, _STATE_FIELDS, self._state_buffer)
-
     def step(self, dt: float) -> None:
         self.space.step(dt)
 
-    def robot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per robot: touching anything after the last step, and how many contacts just began."""
-        self._contacts.clear()
-        pb.get_space_arbiters(self.space, _CONTACT_FIELDS, self._contacts)
-        touching = np.zeros(self.num_robots, dtype=bool)
-        began = np.zeros(self.num_robots, dtype=np.int64)
-        ints = np.frombuffer(self._contacts.int_buf(), dtype=np.uintp)
-        if ints.size == 0:
-            return touching, began
-        records = ints.reshape(-1, 3)
-        for column in (0, 1):
-            ids = records[:, column]
-            where = np.searchsorted(self._robot_ids_sorted, ids)
-            where = np.minimum(where, len(self._robot_ids_sorted) - 1)
-            hit = self._robot_ids_sorted[where] == ids
-            robots = self._robot_order[where[hit]]
-            touching[robots] = True
-            np.add.at(began, robots, records[hit, 2].astype(np.int64))
-        return touching, began
+    def robot_contacts(self) -> np.ndarray:
+        """How many contacts each robot began in the last step (a shared zero array if none)."""
+        records = self._batch.contacts()
+        if records is None:
+            return self.no_contacts
+        first = records[:, 2] != 0
+        if not first.any():
+            return self.no_contacts
+        ids = records[first, :2].ravel()
+        where = np.minimum(np.searchsorted(self._robot_ids_sorted, ids), self.num_robots - 1)
+        hit = self._robot_ids_sorted[where] == ids
+        return np.bincount(self._robot_order[where[hit]], minlength=self.num_robots)
+
+
+class _Batch:
+    """``pymunk.batch`` calls with their C arguments prepared once.
+
+    The public functions rebuild a ``pmBatchedData`` struct and wrap the result in a new buffer on
+    every call, several µs each, which dominates a single robot's step. Here the structs are made
+    once and the output array is viewed once (re-viewed if pymunk ever reallocates it). Falls back
+    to the public functions if pymunk's internals differ from what this expects.
+    """
+
+    def __init__(self, space: pymunk.Space, records: np.ndarray) -> None:
+        self.space = space
+        self.records = records
+        self._get_buffer = pb.Buffer()
+        self._set_buffer = pb.Buffer()
+        self._set_buffer.set_float_buf(records)
+        self._contact_buffer = pb.Buffer()
+        self._view = None
+        self._view_capacity = -1
+        try:
+            ffi, lib = pb.ffi, pb.lib
+            self._space_ptr = space._space
+            self._get_data = self._prepare(self._get_buffer, _STATE_FIELDS)
+            self._set_data = self._prepare(self._set_buffer, _STATE_FIELDS)
+            self._contact_data = self._prepare(self._contact_buffer, _CONTACT_FIELDS)
+            self._get_fn = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
+            self._set_fn = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
+            self._contact_fn = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
+            self._each_body = lib.cpSpaceEachBody
+            self._each_arbiter = lib.cpSpaceEachCachedArbiter
+            self.fast = True
+        except Exception:  # pragma: no cover - a pymunk without these internals
+            self.fast = False
+
+    @staticmethod
+    def _prepare(buffer: pb.Buffer, fields) -> object:
+        data = pb.ffi.new("pmBatchedData *")
+        data.fields = fields.value
+        data.floatArray = buffer._float_arr
+        data.intArray = buffer._int_arr
+        return data
+
+    def get(self) -> np.ndarray:
+        """All bodies' records (native order) as a (num_records, 6) array view."""
+        buffer = self._get_buffer
+        if not self.fast:
+            buffer.clear()
+            pb.get_space_bodies(self.space, _STATE_FIELDS, buffer)
+            return np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, 6)
+        array = buffer._float_arr
+        array.num = 0
+        self._each_body(self._space_ptr, self._get_fn, self._get_data)
+        if array.max != self._view_capacity:  # pymunk grew (reallocated) its array: re-view it
+            view = np.frombuffer(pb.ffi.buffer(array.arr, 8 * array.num), dtype=np.float64)
+            self._view = view.reshape(-1, 6)
+            self._view_capacity = array.max
+        return self._view
+
+    def set(self) -> None:
+        """Apply :attr:`records` to all bodies."""
+        if not self.fast:
+            pb.set_space_bodies(self.space, _STATE_FIELDS, self._set_buffer)
+            return
+        array = self._set_buffer._float_arr
+        array.num = 0
+        self._each_body(self._space_ptr, self._set_fn, self._set_data)
+        array.num = array.max
+
+    def contacts(self) -> np.ndarray | None:
+        """(M, 3) records [body a id, body b id, first contact] of touching pairs, or None."""
+        buffer = self._contact_buffer
+        if not self.fast:
+            buffer.clear()
+            pb.get_space_arbiters(self.space, _CONTACT_FIELDS, buffer)
+            ints = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
+            return ints.reshape(-1, 3) if ints.size else None
+        array = buffer._int_arr
+        array.num = 0
+        self._each_arbiter(self._space_ptr, self._contact_fn, self._contact_data)
+        if array.num == 0:
+            return None
+        return np.frombuffer(pb.ffi.buffer(array.arr, 8 * array.num), dtype=np.uintp).reshape(-1, 3)

@@ -1,0 +1,173 @@
+"""``ViVAE-Road-v0``: drive a two-wheeled robot as fast as possible without leaving the road."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from .config import ViVAEConfig
+from .scenario import Scenario, load_scenario
+from .simulation import Simulation
+
+
+def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
+    """Actions as float64 ``shape == (N, 2)`` clipped to [-1, 1], or a clear error.
+
+    Non-finite actions are refused: a NaN velocity would poison the physics space.
+    """
+    array = np.asarray(action, dtype=np.float64)
+    if array.shape != shape:
+        if array.size == 2 and shape == (1, 2):
+            array = array.reshape(shape)
+        else:
+            raise ValueError(
+                f"action must have shape {shape[1:] if shape[0] == 1 else shape} (left, right "
+                f"wheel in [-1, 1]), got shape {array.shape}"
+            )
+    clipped = np.minimum(np.maximum(array, -1.0), 1.0)  # NaN propagates through both
+    if not math.isfinite(clipped.sum()):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return clipped
+
+
+class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
+    """
+    ## Description
+
+    The ViVAE (Visual Vector Agent Environment) driving task of Buk, Koutník & Šnorek, "NEAT in
+    HyperNEAT Substituted with Genetic Programming" (ICANNGA 2009), rebuilt on pymunk. A
+    two-wheeled robot (a 12×12 px box) drives over an arena drawn in SVG: road has low friction
+    (1), grass high (10), so the robot is fast only on the road; obstacles stop it. Its
+    controller sees the surface under a polar grid of sensor points ahead of it and must learn to
+    follow the road at the highest average speed. The physics follows the original Java
+    simulator (see ``docs/environment.md``): per step, thrust along the heading capped at
+    50 px/s, a turn whose size shrinks with speed, isotropic damping ``1 - (1 + friction)/50``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: the left and right wheel outputs (a network's two output
+    neurons). With the default ``control="vivae"`` law, thrust is ``5 (l + r)`` clipped to
+    [0, 10] px/s per step, and the robot turns right by ``10 (1 - v/50)`` rad/s when ``r > l``,
+    left otherwise. ``control="differential"`` is a plain differential drive.
+
+    ## Observation Space
+
+    With ``sensor_layout="grid"`` (default): ``Box(0, 1, (distances, angles), float32)``, the
+    friction under each sensor point mapped to road 0, grass 1 (sand 0.28, water 0.61); rows are
+    rings from near to far, columns angles from the robot's left (-90°) to its right (+90°). The
+    cells' polar positions are ``env.unwrapped.sensor_polar`` (radius px, angle rad).
+    With ``sensor_layout="vivae"``: the original robot's ``[d0..dk-1, f0..fk-1]``, k distance
+    rays (0 = nothing within 50 px, towards 1 = touching) then k friction probes 27.5 px out.
+
+    ## Rewards
+
+    The distance travelled in the step divided by the distance at top speed (50 px/s × 1/60 s),
+    so the mean reward over an episode is the robot's average speed as a fraction of its maximum:
+    the paper's fitness (straight driving tops out at 0.96 on road, 0.71 on grass).
+    ``info["average_speed"]`` carries it during the episode.
+
+    ## Starting State
+
+    The scenario's start pose ``start`` (an index, or ``"random"`` to draw one per reset), at
+    rest, optionally jittered by ``start_position_noise`` px and ``start_heading_noise`` rad.
+
+    ## Episode End
+
+    Truncation after 1000 steps (16.7 s of simulated time), as the original's runs. The episode
+    terminates early only with ``terminate_on_collision=True``, when the robot hits anything.
+
+    ## Arguments
+
+    ```python
+    gymnasium.make("ViVAE-Road-v0", scenario="road", sensor_layout="grid", sensor_grid=(3, 5),
+                   sensor_radii=(15.0, 45.0), control="vivae", start=0, start_position_noise=0.0,
+                   start_heading_noise=0.0, terminate_on_collision=False, render_mode=None)
+    ```
+
+    * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``), a path to an Inkscape
+      SVG, or a :class:`vivae_gym.Scenario`.
+    * ``sensor_layout``, ``sensor_grid``, ``sensor_radii``: the grid's (distances, angles) and
+      the radii of its nearest and farthest ring; ``rays``, ``ray_length``, ``friction_distance``
+      configure the ``"vivae"`` layout.
+    * ``control``: ``"vivae"`` or ``"differential"``.
+    * ``render_mode``: ``"human"`` or ``"rgb_array"``.
+
+    `info` holds ``x``, ``y`` (px, y down), ``heading`` (rad, 0 = up, clockwise positive),
+    ``speed`` (px/s), ``odometer`` (px), ``average_speed``, ``collisions`` and ``start_index``.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario = "road",
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> None:
+        EzPickle.__init__(self, scenario, render_mode, **options)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.config = ViVAEConfig.from_kwargs(**options)
+        self.scenario = load_scenario(scenario)
+        self.simulation = Simulation(self.scenario, self.config, num_envs=1)
+        self.observation_space = self.simulation.sensors.observation_space
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        #: (distances, angles, 2) polar position of each observation cell: (radius px, angle rad).
+        self.sensor_polar = self.simulation.sensors.polar
+        self._renderer = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.simulation.reset([self.np_random])
+        if self._renderer is not None:
+            self._renderer.reset()
+        if self.render_mode == "human":
+            self.render()
+        return self.simulation.observe()[0], self._info()
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        moved, began = self.simulation.step(check_action(action, (1, 2)))
+        reward = float(moved[0] / self.simulation.top_speed_step)
+        terminated = bool(self.config.terminate_on_collision and began[0] > 0)
+        observation = self.simulation.observe()[0]
+        if self.render_mode == "human":
+            self.render()
+        return observation, reward, terminated, False, self._info()
+
+    def _info(self) -> dict[str, Any]:
+        return self.simulation.info_of(0)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                'You can specify the render_mode at initialization, e.g. gym.make("ViVAE-Road-v0", '
+                'render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.scenario, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.render(self.simulation.frame(0))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

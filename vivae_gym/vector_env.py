@@ -1,0 +1,159 @@
+"""The batched ``ViVAE-Road-v0``: N robots in one pymunk space, stepped with numpy.
+
+``gymnasium.make_vec("ViVAE-Road-v0", num_envs=N, vectorization_mode="vector_entry_point")``.
+Each env gets its own copy of the arena (robots of different envs never meet) unless
+``shared_arena=True`` puts all N robots into one arena, where they collide and see each other.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .config import ViVAEConfig
+from .env import check_action
+from .scenario import Scenario, load_scenario
+from .simulation import Simulation
+
+
+class ViVAEVectorEnv(VectorEnv):
+    """N ViVAE robots advanced together; robot i behaves as a single env seeded ``seed + i``.
+
+    Same arguments as :class:`vivae_gym.ViVAEEnv`, plus ``num_envs``, ``max_episode_steps``
+    (truncation, default 1000) and ``shared_arena``. Autoreset follows Gymnasium's
+    ``NEXT_STEP`` mode: the step after an episode ends returns that env's reset observation
+    with reward 0. ``reset(options={"reset_mask": mask})`` resets only the selected envs.
+    """
+
+    metadata = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 60,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str | Path | Scenario = "road",
+        max_episode_steps: int = 1000,
+        render_mode: str | None = None,
+        shared_arena: bool = False,
+        **options: Any,
+    ) -> None:
+        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if not isinstance(max_episode_steps, int) or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        self.num_envs = num_envs
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = render_mode
+        self.config = ViVAEConfig.from_kwargs(**options)
+        self.scenario = load_scenario(scenario)
+        self.simulation = Simulation(
+            self.scenario, self.config, num_envs=num_envs, shared_arena=bool(shared_arena)
+        )
+        self.single_observation_space = self.simulation.sensors.observation_space
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.sensor_polar = self.simulation.sensors.polar
+        self._rngs: list[np.random.Generator] | None = None
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._renderers: list[Any] = []
+
+    def _seed(self, seed: int | Sequence[int | None] | None) -> None:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"reset got {len(seeds)} seeds for {n} envs")
+        if self._rngs is None:
+            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        else:
+            for i, s in enumerate(seeds):
+                if s is not None:
+                    self._rngs[i] = seeding.np_random(s)[0]
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        self._seed(seed)
+        mask = None
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"reset_mask must be a boolean array of shape ({self.num_envs},), "
+                    f"got shape {mask.shape}"
+                )
+        self.simulation.reset(self._rngs, mask)
+        if mask is None:
+            self._autoreset[:] = False
+        else:
+            self._autoreset[mask] = False
+        return self.simulation.observe(), self._info()
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._rngs is None:
+            raise RuntimeError("call reset() before step()")
+        simulation = self.simulation
+        moved, began = simulation.step(check_action(actions, (self.num_envs, 2)))
+        reward = moved / simulation.top_speed_step
+        terminated = (began > 0) if self.config.terminate_on_collision else np.zeros_like(began, bool)
+        truncated = simulation.steps >= self.max_episode_steps
+        restart = self._autoreset
+        if restart.any():
+            # NEXT_STEP autoreset: these envs ended last step; they restart instead of moving.
+            simulation.reset(self._rngs, restart)
+            reward[restart] = 0.0
+            terminated[restart] = False
+            truncated[restart] = False
+        self._autoreset = terminated | truncated
+        return simulation.observe(), reward, terminated, truncated, self._info()
+
+    def _info(self) -> dict[str, Any]:
+        info: dict[str, Any] = self.simulation.info()
+        present = np.ones(self.num_envs, dtype=bool)
+        for key in list(info):
+            info[f"_{key}"] = present
+        return info
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            return None
+        if not self._renderers:
+            from .rendering import Renderer
+
+            self._renderers = [
+                Renderer(self.scenario, "rgb_array", self.metadata["render_fps"])
+                for _ in range(self.num_envs)
+            ]
+        return tuple(
+            renderer.render(self.simulation.frame(i)) for i, renderer in enumerate(self._renderers)
+        )
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for renderer in self._renderers:
+            renderer.close()
+        self._renderers = []
