@@ -1,0 +1,58 @@
+"""Neuron activation functions, looked up by name.
+
+Each entry carries its output range so the env adapter can rescale network outputs to an action
+space's bounds without knowing which function produced them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Activation:
+    """An elementwise activation and the range its outputs are rescaled from.
+
+    Attributes:
+        fn: the function, applied in place-friendly form to float64 arrays.
+        low: the lower end of the range mapped onto an action's lower bound.
+        high: the upper end; unbounded functions use (-1, 1) and their outputs are clipped.
+    """
+
+    fn: Callable[[np.ndarray], np.ndarray]
+    low: float = -1.0
+    high: float = 1.0
+
+
+def bipolar_sigmoid(x: np.ndarray) -> np.ndarray:
+    """2 / (1 + e^(-x)) - 1, the paper's neuron; computed as tanh(x / 2), which is the same
+    function without overflow for large |x|."""
+    return np.tanh(0.5 * x)
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (np.tanh(0.5 * x) + 1.0)
+
+
+ACTIVATIONS: dict[str, Activation] = {
+    "bipolar_sigmoid": Activation(bipolar_sigmoid),
+    "tanh": Activation(np.tanh),
+    "sigmoid": Activation(_sigmoid, 0.0, 1.0),
+    "identity": Activation(lambda x: x),
+    "relu": Activation(lambda x: np.maximum(x, 0.0), 0.0, 1.0),
+    "sin": Activation(np.sin),
+    "gauss": Activation(lambda x: np.exp(-(x * x)), 0.0, 1.0),
+}
+
+
+def get_activation(name: str) -> Activation:
+    """The activation called ``name``; a clear error lists the known ones."""
+    try:
+        return ACTIVATIONS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown activation '{name}'; choose one of {', '.join(ACTIVATIONS)}"
+        ) from None

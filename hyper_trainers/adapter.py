@@ -1,0 +1,193 @@
+"""The env adapter: a default substrate for an env's spaces, observation encoding, action decoding.
+
+Any env with a Box or Discrete observation space and a Box or Discrete action space works: a
+Discrete observation is one-hot encoded, a Box one is flattened (optionally rescaled to [-1, 1]
+where its bounds are finite); a Box action is the output neurons rescaled from the activation's
+range to the bounds, a Discrete action is the argmax over one output neuron per action. ViVAE
+(an env exposing ``sensor_polar``) gets the paper's substrate instead of the generic layout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hyper_trainers import layouts
+from hyper_trainers.activations import get_activation
+from hyper_trainers.substrate import CoordinateSystem, Substrate, layered_substrate, vivae_substrate
+
+SUPPORTED = "Box and Discrete"
+
+
+class UnsupportedSpaceError(ValueError):
+    """The env's observation or action space cannot be mapped onto a substrate."""
+
+
+def _check_space(space: gym.Space, role: str) -> None:
+    if isinstance(space, spaces.Discrete):
+        return
+    if isinstance(space, spaces.Box):
+        if role == "action" and not np.issubdtype(space.dtype, np.floating):
+            raise UnsupportedSpaceError(f"integer Box action space {space} is not supported")
+        return
+    hint = (
+        " (wrap the env in gymnasium.wrappers.FlattenObservation)" if role == "observation" else ""
+    )
+    raise UnsupportedSpaceError(
+        f"{role} space {space} is not supported; hyper_trainers supports {SUPPORTED} "
+        f"{role} spaces{hint}"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class ObservationEncoder:
+    """Turns a batch of observations into network inputs (B, I) float64."""
+
+    kind: str  # "box" or "discrete"
+    size: int
+    start: int = 0
+    low: np.ndarray | None = None  # set only when rescaling finite bounds
+    high: np.ndarray | None = None
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        if self.kind == "discrete":
+            index = np.asarray(obs, dtype=np.int64).ravel() - self.start
+            out = np.zeros((index.size, self.size))
+            out[np.arange(index.size), index] = 1.0
+            return out
+        x = np.asarray(obs, dtype=np.float64).reshape(-1, self.size)
+        if self.low is not None and self.high is not None:
+            finite = np.isfinite(self.low) & np.isfinite(self.high) & (self.high > self.low)
+            scaled = 2.0 * (x - self.low) / np.where(finite, self.high - self.low, 1.0) - 1.0
+            x = np.where(finite, scaled, x)
+        return x
+
+
+@dataclass(frozen=True, eq=False)
+class ActionDecoder:
+    """Turns output-neuron states (B, O) into a batch of actions for a vector env."""
+
+    kind: str  # "box" or "discrete"
+    shape: tuple[int, ...] = ()
+    start: int = 0
+    low: np.ndarray | None = None
+    high: np.ndarray | None = None
+    dtype: str = "float32"
+
+    def __call__(self, outputs: np.ndarray, activation: str = "bipolar_sigmoid") -> np.ndarray:
+        if self.kind == "discrete":
+            return (np.argmax(outputs, axis=-1) + self.start).astype(np.int64)
+        act = get_activation(activation)
+        unit = (np.clip(outputs, act.low, act.high) - act.low) / (act.high - act.low)
+        low, high = self.low.ravel(), self.high.ravel()  # type: ignore[union-attr]
+        finite = np.isfinite(low) & np.isfinite(high)
+        scaled = np.where(finite, low + unit * np.where(finite, high - low, 0.0), outputs)
+        return scaled.astype(self.dtype).reshape((-1, *self.shape))
+
+
+@dataclass(frozen=True, eq=False)
+class SubstrateAdapter:
+    """A substrate plus the encoders that connect it to one env's spaces."""
+
+    substrate: Substrate
+    observation: ObservationEncoder
+    action: ActionDecoder
+
+    @classmethod
+    def from_env(
+        cls,
+        env: gym.Env,
+        *,
+        hidden: int = 0,
+        recurrent: bool = False,
+        coordinates: CoordinateSystem = "polar",
+        normalize_observations: bool = False,
+    ) -> SubstrateAdapter:
+        """The adapter for ``env``; ViVAE (``env.unwrapped.sensor_polar``) gets the paper's
+        substrate, any other env the generic layout of :meth:`from_spaces`."""
+        sensor_polar = getattr(env.unwrapped, "sensor_polar", None)
+        if sensor_polar is not None:
+            _check_space(env.observation_space, "observation")
+            _check_space(env.action_space, "action")
+            substrate = vivae_substrate(np.asarray(sensor_polar), coordinates=coordinates)
+            return cls(
+                substrate,
+                _observation_encoder(env.observation_space, normalize_observations),
+                _action_decoder(env.action_space),
+            )
+        return cls.from_spaces(
+            env.observation_space,
+            env.action_space,
+            hidden=hidden,
+            recurrent=recurrent,
+            normalize_observations=normalize_observations,
+        )
+
+    @classmethod
+    def from_spaces(
+        cls,
+        observation_space: gym.Space,
+        action_space: gym.Space,
+        *,
+        hidden: int = 0,
+        recurrent: bool = False,
+        normalize_observations: bool = False,
+    ) -> SubstrateAdapter:
+        """A generic substrate: 1-D observations on a line at y = -1 (2-D ones on a grid filling
+        [-1, 1]²), an optional hidden line at y = 0, and one output per action dimension (or per
+        discrete action) on a line at y = 1."""
+        _check_space(observation_space, "observation")
+        _check_space(action_space, "action")
+        if hidden < 0:
+            raise ValueError(f"hidden must be >= 0, got {hidden}")
+        encoder = _observation_encoder(observation_space, normalize_observations)
+        if isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 2:
+            rows, cols = observation_space.shape
+            inputs = layouts.cartesian_grid(rows, cols)
+            input_shape: tuple[int, ...] = (rows, cols)
+        else:
+            inputs = layouts.line(encoder.size, y=-1.0)
+            input_shape = (encoder.size,)
+        decoder = _action_decoder(action_space)
+        n_out = (
+            int(action_space.n)
+            if isinstance(action_space, spaces.Discrete)
+            else int(np.prod(action_space.shape))
+        )
+        substrate = layered_substrate(
+            inputs,
+            layouts.line(n_out, y=1.0),
+            layouts.line(hidden, y=0.0) if hidden else None,
+            recurrent=recurrent,
+            input_shape=input_shape,
+        )
+        return cls(substrate, encoder, decoder)
+
+
+def _observation_encoder(space: gym.Space, normalize: bool) -> ObservationEncoder:
+    if isinstance(space, spaces.Discrete):
+        return ObservationEncoder("discrete", int(space.n), start=int(space.start))
+    assert isinstance(space, spaces.Box)
+    size = int(np.prod(space.shape))
+    if normalize:
+        low = np.asarray(space.low, np.float64).ravel()
+        high = np.asarray(space.high, np.float64).ravel()
+        return ObservationEncoder("box", size, low=low, high=high)
+    return ObservationEncoder("box", size)
+
+
+def _action_decoder(space: gym.Space) -> ActionDecoder:
+    if isinstance(space, spaces.Discrete):
+        return ActionDecoder("discrete", start=int(space.start))
+    assert isinstance(space, spaces.Box)
+    return ActionDecoder(
+        "box",
+        shape=tuple(space.shape),
+        low=np.asarray(space.low, np.float64),
+        high=np.asarray(space.high, np.float64),
+        dtype=str(space.dtype),
+    )

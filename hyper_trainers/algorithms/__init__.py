@@ -1,0 +1,56 @@
+"""Algorithms by name: the CLI's ``--algo`` choices and the tests' parametrisation.
+
+An entry pairs the algorithm's options dataclass with a factory
+``create(substrate, options, pop_size, rng) -> Algorithm`` (``pop_size`` None means the
+algorithm's default). HyperNEAT and HyperGP register here with their own genotypes and an
+indirect encoding; the substrate, network, evaluators and Trainer stay as they are.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hyper_trainers.algorithms.base import Algorithm, AlgorithmBase, Candidate
+from hyper_trainers.algorithms.cmaes import CMAES, CMAESConfig
+from hyper_trainers.substrate import Substrate
+
+
+@dataclass(frozen=True)
+class AlgorithmEntry:
+    """How to configure and build one algorithm."""
+
+    config: type
+    create: Callable[[Substrate, Any, int | None, np.random.Generator], Algorithm[Any]]
+    summary: str
+
+
+ALGORITHMS: dict[str, AlgorithmEntry] = {
+    "cmaes": AlgorithmEntry(
+        CMAESConfig, CMAES.create, "CMA-ES on the substrate's weights (direct encoding)"
+    ),
+}
+
+
+def get_algorithm(name: str) -> AlgorithmEntry:
+    try:
+        return ALGORITHMS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown algorithm '{name}'; choose one of {', '.join(ALGORITHMS)}"
+        ) from None
+
+
+__all__ = [
+    "ALGORITHMS",
+    "Algorithm",
+    "AlgorithmBase",
+    "AlgorithmEntry",
+    "CMAES",
+    "CMAESConfig",
+    "Candidate",
+    "get_algorithm",
+]

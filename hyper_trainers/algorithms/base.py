@@ -1,0 +1,100 @@
+"""The Algorithm protocol and the bookkeeping every algorithm shares.
+
+``ask()`` returns genotypes; the caller decodes and evaluates them and hands the fitness back
+with ``tell(fitness)``. Fitness is always maximised. The public methods do the bookkeeping
+(generation counter, ask/tell order, best so far) and call the subclass's ``_ask``/``_tell``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Generic, Protocol, TypeVar
+
+import numpy as np
+
+from hyper_trainers.encodings import Encoding
+
+G = TypeVar("G")
+
+
+@dataclass(frozen=True)
+class Candidate(Generic[G]):
+    """A genotype with the fitness it got and the generation it was evaluated in."""
+
+    genotype: G
+    fitness: float
+    generation: int
+
+
+class Algorithm(Protocol[G]):
+    """What the Trainer drives."""
+
+    encoding: Encoding[G]
+    generation: int
+
+    def ask(self) -> Sequence[G]: ...
+
+    def tell(self, fitness: np.ndarray) -> None: ...
+
+    @property
+    def best(self) -> Candidate[G] | None: ...
+
+    def state(self) -> dict[str, Any]: ...
+
+
+class AlgorithmBase(ABC, Generic[G]):
+    """Shared ask/tell bookkeeping; subclasses implement ``_ask``, ``_tell`` and ``_state``."""
+
+    encoding: Encoding[G]
+
+    def __init__(self) -> None:
+        self.generation = 0
+        self._asked: Sequence[G] | None = None
+        self._best: Candidate[G] | None = None
+
+    def ask(self) -> Sequence[G]:
+        if self._asked is not None:
+            raise RuntimeError("ask() called twice without tell()")
+        self._asked = list(self._ask())
+        return self._asked
+
+    def tell(self, fitness: np.ndarray) -> None:
+        if self._asked is None:
+            raise RuntimeError("tell() called before ask()")
+        fitness = np.asarray(fitness, dtype=np.float64)
+        if fitness.shape != (len(self._asked),):
+            raise ValueError(f"expected {len(self._asked)} fitness values, got {fitness.shape}")
+        # A NaN (a broken episode) ranks last instead of poisoning the search.
+        fitness = np.where(np.isnan(fitness), -np.inf, fitness)
+        i = int(np.argmax(fitness))
+        if self._best is None or fitness[i] > self._best.fitness:
+            self._best = Candidate(self._asked[i], float(fitness[i]), self.generation)
+        asked, self._asked = self._asked, None
+        self._tell(asked, fitness)
+        self.generation += 1
+
+    @property
+    def best(self) -> Candidate[G] | None:
+        """The best genotype evaluated so far."""
+        return self._best
+
+    def state(self) -> dict[str, Any]:
+        """JSON-able state (generation, best so far and the algorithm's own)."""
+        best = self._best
+        return {
+            "generation": self.generation,
+            "best_fitness": None if best is None else best.fitness,
+            "best_genotype": None if best is None else self.encoding.to_json(best.genotype),
+            **self._state(),
+        }
+
+    @abstractmethod
+    def _ask(self) -> Sequence[G]: ...
+
+    @abstractmethod
+    def _tell(self, genotypes: Sequence[G], fitness: np.ndarray) -> None: ...
+
+    def _state(self) -> dict[str, Any]:
+        return {}

@@ -1,0 +1,107 @@
+"""CMA-ES on the substrate's weights themselves: the direct-encoding baseline.
+
+The genome is one number per connection and bias of the substrate (``DirectEncoding``), searched
+with the ``cma`` package. Its standard-normal draws come from our seeded Generator (``cma``'s
+``randn`` option), so it never touches numpy's global random state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import cma
+import numpy as np
+
+from hyper_trainers.algorithms.base import AlgorithmBase
+from hyper_trainers.encodings import DirectEncoding
+from hyper_trainers.substrate import Substrate
+
+
+@dataclass(frozen=True)
+class CMAESConfig:
+    """Options of the ``cmaes`` algorithm.
+
+    Attributes:
+        sigma0: initial step size (weights are O(1): 0.5 by default).
+        init_mean: every weight's initial mean.
+        bound: if set, weights are kept in [-bound, bound].
+        diagonal: sample with a diagonal covariance only (sep-CMA-ES; for very large genomes).
+    """
+
+    sigma0: float = 0.5
+    init_mean: float = 0.0
+    bound: float | None = None
+    diagonal: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.sigma0 > 0:
+            raise ValueError(f"sigma0 must be positive, got {self.sigma0}")
+        if self.bound is not None and not self.bound > 0:
+            raise ValueError(f"bound must be positive, got {self.bound}")
+
+
+def default_pop_size(n_parameters: int) -> int:
+    """CMA-ES's default population 4 + ⌊3 ln n⌋."""
+    return 4 + int(3 * np.log(max(n_parameters, 1)))
+
+
+class CMAES(AlgorithmBase[np.ndarray]):
+    """CMA-ES maximising fitness over a flat weight vector."""
+
+    def __init__(
+        self,
+        n_parameters: int,
+        config: CMAESConfig,
+        pop_size: int,
+        rng: np.random.Generator,
+    ) -> None:
+        super().__init__()
+        if pop_size < 2:
+            raise ValueError(f"cmaes needs a population of at least 2, got {pop_size}")
+        self.config = config
+        self.pop_size = pop_size
+        self.encoding = DirectEncoding()
+        self._rng = rng
+        options: dict[str, Any] = {
+            "popsize": pop_size,
+            "randn": lambda *shape: rng.standard_normal(shape),
+            "seed": np.nan,  # with our own randn, cma must not seed numpy's global generator
+            "verbose": -9,
+            "verb_disp": 0,
+            "verb_log": 0,
+            "CMA_diagonal": bool(config.diagonal),
+        }
+        if config.bound is not None:
+            options["bounds"] = [-config.bound, config.bound]
+        self._es = cma.CMAEvolutionStrategy(
+            np.full(n_parameters, config.init_mean), config.sigma0, options
+        )
+
+    @classmethod
+    def create(
+        cls,
+        substrate: Substrate,
+        config: CMAESConfig,
+        pop_size: int | None,
+        rng: np.random.Generator,
+    ) -> CMAES:
+        n = substrate.n_parameters
+        return cls(n, config, pop_size or default_pop_size(n), rng)
+
+    def _ask(self) -> Sequence[np.ndarray]:
+        return [np.asarray(x, dtype=np.float64) for x in self._es.ask()]
+
+    def _tell(self, genotypes: Sequence[np.ndarray], fitness: np.ndarray) -> None:
+        finite = fitness[np.isfinite(fitness)]
+        floor = (finite.min() - 1.0) if finite.size else 0.0
+        loss = -np.where(np.isfinite(fitness), fitness, floor)  # cma minimises
+        self._es.tell(list(genotypes), loss.tolist())
+
+    def _state(self) -> dict[str, Any]:
+        return {
+            "mean": np.asarray(self._es.mean).tolist(),
+            "sigma": float(self._es.sigma),
+            "evaluations": int(self._es.countevals),
+        }

@@ -1,0 +1,66 @@
+"""Encodings: how a genotype becomes network parameters on a substrate.
+
+``decode(genotypes, substrate) -> NetworkParams`` is the only thing the Trainer asks of an
+encoding. A direct encoding reads one number per connection; an indirect encoding (HyperNEAT's
+CPPN, HyperGP's CPPFs) supplies, per connection group, a function over that group's coordinate
+tuples, which :func:`decode_weight_functions` queries and passes through the weight mapping.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Protocol, TypeVar
+
+import numpy as np
+
+from hyper_trainers.network import NetworkParams
+from hyper_trainers.substrate import Substrate
+from hyper_trainers.weight_mapping import WeightMapping
+
+G = TypeVar("G")
+G_contra = TypeVar("G_contra", contravariant=True)
+
+#: A weight function: coordinate tuples (n, 4) as (x1, y1, x2, y2) → raw outputs (n,).
+WeightFunction = Callable[[np.ndarray], np.ndarray]
+
+
+class Encoding(Protocol[G_contra]):
+    """Genotype → network parameters, plus a human-readable form of a genotype."""
+
+    def decode(self, genotypes: Sequence[G_contra], substrate: Substrate) -> NetworkParams: ...
+
+    def to_json(self, genotype: G_contra) -> Any: ...
+
+
+class DirectEncoding:
+    """A genotype is the flat vector of every connection weight and bias (the substrate's
+    :attr:`~Substrate.n_parameters`), used as is: the paper's direct-encoding contrast."""
+
+    def decode(self, genotypes: Sequence[np.ndarray], substrate: Substrate) -> NetworkParams:
+        return substrate.assemble(np.stack([np.asarray(g, np.float64) for g in genotypes]))
+
+    def to_json(self, genotype: np.ndarray) -> list[float]:
+        return np.asarray(genotype, np.float64).tolist()
+
+
+def decode_weight_functions(
+    functions: Sequence[Mapping[str, WeightFunction]],
+    substrate: Substrate,
+    mapping: WeightMapping | None = None,
+) -> NetworkParams:
+    """Query every individual's per-group functions at the substrate's coordinates.
+
+    Args:
+        functions: one mapping group name → weight function per individual.
+        substrate: supplies the coordinates (``query_coords``) and the scatter (``assemble``).
+        mapping: raw output → weight; HyperNEAT's threshold 0.2 / amplitude 3.0 by default.
+    """
+    mapping = mapping or WeightMapping()
+    coords = {g.name: substrate.query_coords(g.name) for g in substrate.groups}
+    raw = {
+        name: np.stack(
+            [np.broadcast_to(np.asarray(f[name](c), np.float64), (len(c),)) for f in functions]
+        )
+        for name, c in coords.items()
+    }
+    return substrate.assemble(raw, mapping)

@@ -1,0 +1,130 @@
+"""Env ids, per-env defaults and the vector envs the evaluators step.
+
+Ids are Gymnasium ids; ``module:EnvId`` imports ``module`` first (so third-party packages register
+their envs), and a bare ``ViVAE-…`` id imports :mod:`vivae_gym` on demand.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+Vectorization = Literal["auto", "native", "sync"]
+
+
+class EnvError(ValueError):
+    """An env id cannot be resolved or the env cannot be built; the message is one line."""
+
+
+@dataclass(frozen=True)
+class EnvPreset:
+    """Defaults for a family of envs, matched by id prefix."""
+
+    fitness: str = "return"
+
+
+#: Per-family defaults. ViVAE's fitness is the paper's: the average speed over the episode.
+ENV_PRESETS: dict[str, EnvPreset] = {"ViVAE-": EnvPreset(fitness="average_speed")}
+
+
+def preset_for(env_id: str) -> EnvPreset:
+    name = env_id.split(":")[-1]
+    for prefix, preset in ENV_PRESETS.items():
+        if name.startswith(prefix):
+            return preset
+    return EnvPreset()
+
+
+def resolve_spec(env_id: str) -> gym.envs.registration.EnvSpec:
+    """The registered spec for ``env_id``, importing its module if needed."""
+    module, _, name = env_id.rpartition(":")
+    if module:
+        try:
+            importlib.import_module(module)
+        except ImportError as error:
+            raise EnvError(f"cannot import module '{module}' for env '{env_id}': {error}") from None
+    elif name not in gym.registry and name.startswith("ViVAE-"):
+        try:
+            importlib.import_module("vivae_gym")
+        except ImportError as error:
+            raise EnvError(
+                f"env '{env_id}' needs vivae_gym, which fails to import: {error}"
+            ) from None
+    try:
+        return gym.spec(name)
+    except gym.error.Error as error:
+        raise EnvError(
+            f"unknown env '{env_id}' ({str(error).strip().splitlines()[0]}); "
+            "third-party envs need their module, as in 'module:EnvId'"
+        ) from None
+
+
+def make_env(env_id: str, kwargs: Mapping[str, Any] | None = None) -> gym.Env:
+    """One env instance (to read its spaces and build the adapter)."""
+    spec = resolve_spec(env_id)
+    try:
+        return gym.make(spec.id, **dict(kwargs or {}))
+    except Exception as error:  # any constructor failure is bad user input here
+        raise EnvError(f"cannot create env '{env_id}' with {dict(kwargs or {})}: {error}") from None
+
+
+def make_vector_env(
+    env_id: str, kwargs: Mapping[str, Any] | None, num_envs: int, mode: Literal["native", "sync"]
+) -> gym.vector.VectorEnv:
+    """``num_envs`` copies of the env; ``native`` uses its vector entry point (one batched env),
+    ``sync`` Gymnasium's SyncVectorEnv, both with next-step autoreset."""
+    spec = resolve_spec(env_id)
+    kwargs = dict(kwargs or {})
+    if mode == "native":
+        return gym.make_vec(
+            spec.id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+        )
+    return gym.make_vec(
+        spec.id,
+        num_envs=num_envs,
+        vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP},
+        **kwargs,
+    )
+
+
+def resolve_vectorization(
+    env_id: str, kwargs: Mapping[str, Any] | None, requested: Vectorization
+) -> Literal["native", "sync"]:
+    """Decide how to batch env copies.
+
+    ``auto`` picks the native vector env only when it has one, uses next-step autoreset and seeds
+    its copies like Gymnasium does (copy i from seed s + i, independent of the batch size) —
+    checked by comparing a 2-env batch's second copy with a 1-env batch seeded s + 1. That keeps
+    fitness independent of how a population is split into chunks, so every evaluator agrees.
+    (CartPole's native env draws all copies from one generator, so ``auto`` uses ``sync`` there.)
+    """
+    spec = resolve_spec(env_id)
+    if requested == "sync":
+        return "sync"
+    if spec.vector_entry_point is None:
+        if requested == "native":
+            raise EnvError(f"env '{env_id}' has no native vector mode; use vectorization 'sync'")
+        return "sync"
+    if requested == "native":
+        return "native"
+    try:
+        pair = make_vector_env(env_id, kwargs, 2, "native")
+        single = make_vector_env(env_id, kwargs, 1, "native")
+        try:
+            mode = pair.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+            obs_pair, _ = pair.reset(seed=12345)
+            obs_single, _ = single.reset(seed=12346)
+        finally:
+            pair.close()
+            single.close()
+    except Exception:
+        return "sync"
+    same = np.array_equal(np.asarray(obs_pair)[1], np.asarray(obs_single)[0])
+    return "native" if same and mode == AutoresetMode.NEXT_STEP else "sync"

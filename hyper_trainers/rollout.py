@@ -1,0 +1,180 @@
+"""Running a batch of networks in vector envs: the hot path every evaluator shares.
+
+Seeding contract: episode k of individual p (counted from the start of the population, not of a
+chunk) is reset with seed ``generation_seed + p·K + k``. Vector envs seed copy i of a batch reset
+with ``s`` as ``s + i``, so a chunk starting at individual ``offset`` resets with
+``generation_seed + offset·K`` and every individual sees the same episodes however the population
+is split — the reason serial, process and Ray evaluation give identical fitness.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from hyper_trainers.adapter import SubstrateAdapter
+from hyper_trainers.envs import make_vector_env
+from hyper_trainers.network import BatchedNetwork, NetworkParams
+
+FITNESS_BUILTINS = ("return", "mean_reward")
+
+
+def generation_seed(run_seed: int, generation: int) -> int:
+    """The base episode seed of a generation, hashed from (run seed, generation) so that runs
+    with nearby seeds do not share episodes."""
+    state = np.random.SeedSequence([int(run_seed), int(generation)]).generate_state(1)
+    return int(state[0] >> 1)  # 31 bits: safe for envs that store seeds in an int32
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Fitness and per-episode statistics of P individuals × K episodes.
+
+    Attributes:
+        fitness: (P,) mean of ``episode_fitness`` over the K episodes.
+        episode_fitness: (P, K) the configured fitness of each episode.
+        episode_returns: (P, K) undiscounted returns.
+        episode_lengths: (P, K) steps until termination or truncation.
+        env_steps: steps taken by live episodes (what an env-step budget counts).
+    """
+
+    fitness: np.ndarray
+    episode_fitness: np.ndarray
+    episode_returns: np.ndarray
+    episode_lengths: np.ndarray
+    env_steps: int
+
+    @staticmethod
+    def concatenate(parts: Sequence[Evaluation]) -> Evaluation:
+        return Evaluation(
+            np.concatenate([p.fitness for p in parts]),
+            np.concatenate([p.episode_fitness for p in parts]),
+            np.concatenate([p.episode_returns for p in parts]),
+            np.concatenate([p.episode_lengths for p in parts]),
+            sum(p.env_steps for p in parts),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class RolloutSpec:
+    """Everything a (possibly remote) worker needs to evaluate networks; plain picklable data.
+
+    Attributes:
+        env_id: a Gymnasium id, ``module:EnvId`` allowed.
+        env_kwargs: keyword arguments for ``gymnasium.make``.
+        adapter: the observation encoder and action decoder (and substrate) for the env.
+        episodes: K, episodes per individual, averaged into its fitness.
+        fitness: ``"return"``, ``"mean_reward"`` (return / length) or an ``info`` key whose value at
+            the episode's last step is the fitness (ViVAE: ``"average_speed"``).
+        vectorization: ``"native"`` or ``"sync"`` (resolved; see ``envs.resolve_vectorization``).
+        activation: the neurons' activation name.
+        max_steps: optional cap on episode length, for envs without a time limit.
+    """
+
+    env_id: str
+    adapter: SubstrateAdapter
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    episodes: int = 1
+    fitness: str = "return"
+    vectorization: Literal["native", "sync"] = "sync"
+    activation: str = "bipolar_sigmoid"
+    max_steps: int | None = None
+
+    def env_key(self, num_envs: int) -> str:
+        """Identifies the vector env a batch of ``num_envs`` needs (cache key)."""
+        return json.dumps(
+            [self.env_id, dict(self.env_kwargs), self.vectorization, num_envs], sort_keys=True
+        )
+
+
+class Rollout:
+    """Evaluates batches of networks, keeping the vector envs it built for reuse.
+
+    Building an env (parsing a scenario, rasterising it) costs more than resetting it, and
+    populations keep their size, so each batch size gets its env once.
+    """
+
+    def __init__(self) -> None:
+        self._envs: dict[str, Any] = {}
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()
+
+    def run(
+        self, spec: RolloutSpec, params: NetworkParams, seed: int, offset: int = 0
+    ) -> Evaluation:
+        """Evaluate ``params`` (individuals ``offset`` … ``offset + P - 1`` of a population).
+
+        Args:
+            spec: what to run.
+            params: P networks.
+            seed: the generation's base episode seed (:func:`generation_seed`).
+            offset: index of ``params[0]`` in the whole population (for the seeding contract).
+        """
+        pop, k = len(params), spec.episodes
+        n = pop * k
+        key = spec.env_key(n)
+        if key not in self._envs:
+            self._envs[key] = make_vector_env(spec.env_id, spec.env_kwargs, n, spec.vectorization)
+        envs = self._envs[key]
+        substrate = spec.adapter.substrate
+        net = BatchedNetwork(params, k, spec.activation, substrate.activation_steps)
+        encode, decode = spec.adapter.observation, spec.adapter.action
+        outputs = substrate.output_indices
+        info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
+
+        obs, _ = envs.reset(seed=int(seed) + offset * k)
+        done = np.zeros(n, dtype=bool)
+        returns = np.zeros(n)
+        lengths = np.zeros(n, dtype=np.int64)
+        info_values = np.full(n, np.nan)
+        steps = 0
+        while not done.all():
+            if spec.max_steps is not None and steps >= spec.max_steps:
+                break
+            state = net.step(encode(obs).reshape(pop, k, -1))
+            actions = decode(state[..., outputs].reshape(n, -1), spec.activation)
+            obs, reward, terminated, truncated, infos = envs.step(actions)
+            live = ~done
+            returns[live] += np.asarray(reward, dtype=np.float64)[live]
+            lengths[live] += 1
+            if info_key is not None and info_key in infos:
+                present = np.asarray(infos.get("_" + info_key, np.ones(n, bool)), dtype=bool)
+                update = live & present
+                info_values[update] = np.asarray(infos[info_key], dtype=np.float64)[update]
+            done |= live & (np.asarray(terminated) | np.asarray(truncated))
+            steps += 1
+
+        if info_key is None:
+            per_episode = returns if spec.fitness == "return" else returns / np.maximum(lengths, 1)
+        else:
+            if np.isnan(info_values).all():
+                raise KeyError(
+                    f"fitness info key '{info_key}' is not reported by env '{spec.env_id}'"
+                )
+            per_episode = info_values
+        episode_fitness = per_episode.reshape(pop, k)
+        return Evaluation(
+            fitness=episode_fitness.mean(axis=1),
+            episode_fitness=episode_fitness,
+            episode_returns=returns.reshape(pop, k),
+            episode_lengths=lengths.reshape(pop, k),
+            env_steps=int(lengths.sum()),
+        )
+
+
+_WORKER_ROLLOUT: Rollout | None = None
+
+
+def run_chunk(spec: RolloutSpec, params: NetworkParams, seed: int, offset: int) -> Evaluation:
+    """Entry point for worker processes and Ray tasks: one Rollout per process, reused."""
+    global _WORKER_ROLLOUT
+    if _WORKER_ROLLOUT is None:
+        _WORKER_ROLLOUT = Rollout()
+    return _WORKER_ROLLOUT.run(spec, params, seed, offset)

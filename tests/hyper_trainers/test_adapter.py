@@ -1,0 +1,120 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+from hyper_testing import requires_vivae
+
+from hyper_trainers.adapter import SubstrateAdapter, UnsupportedSpaceError
+from hyper_trainers.evaluators import SerialEvaluator
+from hyper_trainers.rollout import RolloutSpec
+
+CASES = {
+    # env id: (inputs, outputs, action kind)
+    "CartPole-v1": (4, 2, "discrete"),
+    "Acrobot-v1": (6, 3, "discrete"),
+    "Pendulum-v1": (3, 1, "box"),
+    "MountainCarContinuous-v0": (2, 1, "box"),
+    "FrozenLake-v1": (16, 4, "discrete"),
+}
+
+
+@pytest.mark.parametrize("env_id", list(CASES))
+def test_default_substrate_and_a_rollout(env_id, rng):
+    env = gym.make(env_id)
+    adapter = SubstrateAdapter.from_env(env, hidden=3)
+    n_in, n_out, kind = CASES[env_id]
+    s = adapter.substrate
+    assert (s.n_inputs, s.n_outputs, s.n_neurons) == (n_in, n_out, n_out + 3)
+    assert s.n_parameters == n_in * 3 + 3 * n_out + 3 + n_out
+    assert adapter.action.kind == kind
+    # decode → a valid action for every env copy
+    obs, _ = env.reset(seed=0)
+    x = adapter.observation(np.asarray([obs]))
+    assert x.shape == (1, n_in)
+    actions = adapter.action(rng.uniform(-1, 1, (5, n_out)))
+    for a in actions:
+        assert env.action_space.contains(a.item() if kind == "discrete" else a)
+    # and a real evaluation runs end to end
+    params = s.assemble(rng.normal(size=(3, s.n_parameters)))
+    spec = RolloutSpec(env_id, adapter, episodes=2, max_steps=300)
+    result = SerialEvaluator(spec).evaluate(params, seed=7)
+    assert result.fitness.shape == (3,) and np.all(np.isfinite(result.fitness))
+    assert np.all(result.episode_lengths >= 1)
+
+
+def test_discrete_observation_is_one_hot():
+    adapter = SubstrateAdapter.from_spaces(spaces.Discrete(4, start=2), spaces.Discrete(2))
+    np.testing.assert_array_equal(
+        adapter.observation(np.array([2, 5])), [[1, 0, 0, 0], [0, 0, 0, 1]]
+    )
+
+
+def test_box_action_scaled_to_bounds():
+    adapter = SubstrateAdapter.from_spaces(
+        spaces.Box(-1, 1, (2,)),
+        spaces.Box(np.array([-2.0, 0.0]), np.array([2.0, 10.0]), dtype=np.float64),
+    )
+    a = adapter.action(np.array([[-1.0, 1.0], [0.0, 0.0], [5.0, -5.0]]))
+    np.testing.assert_allclose(a, [[-2, 10], [0, 5], [2, 0]])
+    assert a.dtype == np.float64  # the action space's dtype
+    sig = adapter.action(np.array([[0.0, 1.0]]), activation="sigmoid")  # range (0, 1)
+    np.testing.assert_allclose(sig, [[-2, 10]])
+
+
+def test_discrete_action_argmax_with_start():
+    adapter = SubstrateAdapter.from_spaces(spaces.Box(-1, 1, (2,)), spaces.Discrete(3, start=-1))
+    np.testing.assert_array_equal(adapter.action(np.array([[0.1, 0.9, -1], [1, 0, 0]])), [0, -1])
+
+
+def test_normalised_observations_keep_infinite_dims():
+    space = spaces.Box(np.array([0.0, -np.inf]), np.array([10.0, np.inf]), dtype=np.float64)
+    adapter = SubstrateAdapter.from_spaces(space, spaces.Discrete(2), normalize_observations=True)
+    np.testing.assert_allclose(adapter.observation(np.array([[5.0, 42.0]])), [[0.0, 42.0]])
+
+
+def test_two_dimensional_observation_on_a_grid():
+    adapter = SubstrateAdapter.from_spaces(spaces.Box(0, 1, (3, 4)), spaces.Discrete(2))
+    s = adapter.substrate
+    assert s.input_shape == (3, 4) and s.n_inputs == 12
+    assert len(np.unique(s.input_coords[:, 1])) == 3  # one y per row
+
+
+def test_recurrent_generic_substrate():
+    adapter = SubstrateAdapter.from_spaces(
+        spaces.Box(-1, 1, (2,)), spaces.Discrete(2), hidden=2, recurrent=True
+    )
+    assert {g.name: len(g) for g in adapter.substrate.groups} == {
+        "input": 4,
+        "recurrent": 16,
+        "bias": 4,
+    }
+    assert adapter.substrate.activation_steps == 1
+
+
+@pytest.mark.parametrize(
+    "space, name",
+    [
+        (spaces.Dict({"a": spaces.Discrete(2)}), "Dict"),
+        (spaces.Text(5), "Text"),
+        (spaces.MultiBinary(3), "MultiBinary"),
+        (spaces.Tuple((spaces.Discrete(2),)), "Tuple"),
+    ],
+)
+def test_unsupported_observation_space_is_named(space, name):
+    with pytest.raises(UnsupportedSpaceError, match=rf"observation space {name}.*Box and Discrete"):
+        SubstrateAdapter.from_spaces(space, spaces.Discrete(2))
+
+
+def test_unsupported_action_space_is_named():
+    with pytest.raises(UnsupportedSpaceError, match="action space MultiDiscrete"):
+        SubstrateAdapter.from_spaces(spaces.Box(-1, 1, (2,)), spaces.MultiDiscrete([2, 2]))
+
+
+@requires_vivae
+def test_vivae_gets_the_paper_substrate():
+    env = gym.make("ViVAE-Road-v0", sensor_grid=(3, 5))
+    adapter = SubstrateAdapter.from_env(env)
+    s = adapter.substrate
+    assert (s.n_inputs, s.n_neurons, s.n_parameters) == (15, 9, 225)
+    assert (s.output_indices + 16).tolist() == [19, 21]
+    assert s.coordinates == "polar"

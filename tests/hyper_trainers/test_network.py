@@ -1,0 +1,97 @@
+import math
+
+import numpy as np
+import pytest
+
+from hyper_trainers import layouts
+from hyper_trainers.activations import ACTIVATIONS, bipolar_sigmoid, get_activation
+from hyper_trainers.network import BatchedNetwork, NetworkParams
+from hyper_trainers.substrate import layered_substrate
+
+
+def reference_run(w_in, w_rec, b, inputs):
+    """Per-neuron Python loops, straight from SEMANTICS.md §5 (one network, one env)."""
+    n = len(b)
+    s = [0.0] * n
+    history = []
+    for x in inputs:
+        new = []
+        for i in range(n):
+            z = b[i]
+            z += sum(w_in[i][j] * x[j] for j in range(len(x)))
+            z += sum(w_rec[i][j] * s[j] for j in range(n))
+            new.append(2.0 / (1.0 + math.exp(-z)) - 1.0)
+        s = new
+        history.append(s)
+    return np.array(history)
+
+
+def test_batched_matches_per_neuron_reference(rng):
+    pop, batch, n, i, steps = 4, 3, 5, 7, 6
+    params = NetworkParams(
+        rng.normal(0, 2, (pop, n, i)), rng.normal(0, 2, (pop, n, n)), rng.normal(0, 1, (pop, n))
+    )
+    inputs = rng.uniform(0, 1, (steps, pop, batch, i))
+    net = BatchedNetwork(params, batch)
+    out = np.stack([net.step(x) for x in inputs])  # (steps, P, B, N)
+    for p in range(pop):
+        for e in range(batch):
+            ref = reference_run(params.w_in[p], params.w_rec[p], params.bias[p], inputs[:, p, e])
+            np.testing.assert_allclose(out[:, p, e], ref, rtol=1e-12, atol=1e-12)
+
+
+def test_state_starts_at_zero_and_resets(rng):
+    params = NetworkParams(np.zeros((1, 2, 1)), rng.normal(size=(1, 2, 2)), np.ones((1, 2)))
+    net = BatchedNetwork(params)
+    first = net.step(np.zeros((1, 1, 1))).copy()
+    np.testing.assert_allclose(first, bipolar_sigmoid(np.ones((1, 1, 2))))
+    net.step(np.zeros((1, 1, 1)))
+    net.reset()
+    np.testing.assert_allclose(net.step(np.zeros((1, 1, 1))), first)
+
+
+def test_feed_forward_is_the_layered_special_case(rng):
+    s = layered_substrate(layouts.line(3, -1), layouts.line(2, 1), layouts.line(4, 0))
+    params = s.assemble(rng.normal(size=(2, s.n_parameters)))
+    net = BatchedNetwork(params, 1, activation_steps=s.activation_steps)
+    x = rng.normal(size=(2, 1, 3))
+    net.step(rng.normal(size=(2, 1, 3)))  # earlier inputs must not leak into the output
+    out = net.step(x)[..., s.output_indices]
+    hidden = np.tanh(
+        0.5 * (np.einsum("phi,pbi->pbh", params.w_in[:, :4], x) + params.bias[:, None, :4])
+    )
+    w_ho = params.w_rec[:, 4:, :4]
+    expected = np.tanh(0.5 * (np.einsum("poh,pbh->pbo", w_ho, hidden) + params.bias[:, None, 4:]))
+    np.testing.assert_allclose(out, expected, rtol=1e-12)
+
+
+def test_bipolar_sigmoid_formula():
+    z = np.linspace(-30, 30, 101)
+    np.testing.assert_allclose(bipolar_sigmoid(z), 2 / (1 + np.exp(-z)) - 1, atol=1e-12)
+    assert bipolar_sigmoid(np.array([1e6]))[0] == 1.0  # no overflow
+
+
+@pytest.mark.parametrize("name", list(ACTIVATIONS))
+def test_activation_registry(name, rng):
+    act = get_activation(name)
+    params = NetworkParams(rng.normal(size=(2, 3, 2)), np.zeros((2, 3, 3)), np.zeros((2, 3)))
+    out = BatchedNetwork(params, 2, activation=name).step(rng.normal(size=(2, 2, 2)))
+    assert out.shape == (2, 2, 3) and np.all(np.isfinite(out))
+    assert act.low < act.high
+
+
+def test_unknown_activation_and_bad_shapes():
+    with pytest.raises(ValueError, match="unknown activation 'nope'"):
+        get_activation("nope")
+    with pytest.raises(ValueError, match="inconsistent"):
+        NetworkParams(np.zeros((1, 2, 3)), np.zeros((1, 3, 3)), np.zeros((1, 2)))
+
+
+def test_params_slicing_and_concatenate(rng):
+    p = NetworkParams(
+        rng.normal(size=(5, 2, 3)), rng.normal(size=(5, 2, 2)), rng.normal(size=(5, 2))
+    )
+    q = NetworkParams.concatenate([p[0:2], p[2:5]])
+    np.testing.assert_array_equal(q.w_in, p.w_in)
+    assert len(p[3]) == 1 and p.n_neurons == 2 and p.n_inputs == 3
+    assert p.to_json(1)["bias"] == p.bias[1].tolist()
