@@ -1,0 +1,184 @@
+"""The one typed config of a training run, as the CLI, config files and ``config.json`` see it.
+
+Sections mirror the parts of a run: ``env``, ``substrate``, ``algorithm`` (its own options sit
+next to ``name`` and ``pop_size`` and are checked by the chosen algorithm's options dataclass),
+``evaluator``, and the top-level budget and seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+from hyper_trainers.activations import ACTIVATIONS
+from hyper_trainers.algorithms import ALGORITHMS
+from hyper_trainers.evaluators import EVALUATORS
+from hyper_trainers.typed_config import ConfigError, from_dict, to_dict
+
+
+def _at_least(key: str, value: int | None, low: int) -> None:
+    if value is not None and value < low:
+        raise ConfigError(f"{key} must be at least {low}, got {value}")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Attributes:
+    id: Gymnasium id; ``module:EnvId`` imports ``module`` first.
+    kwargs: keyword arguments for ``gymnasium.make``.
+    episodes: episodes per individual, averaged.
+    fitness: ``return``, ``mean_reward`` or an info key; None = the env's default (ViVAE:
+        ``average_speed``, others ``return``).
+    vectorization: ``auto`` (native vector env when batch-independent), ``native`` or ``sync``.
+    max_steps: cap on episode length (for envs without a time limit).
+    """
+
+    id: str = "ViVAE-Road-v0"
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    episodes: int = 1
+    fitness: str | None = None
+    vectorization: Literal["auto", "native", "sync"] = "auto"
+    max_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        if not self.id.strip():
+            raise ConfigError("env.id must not be empty")
+        _at_least("env.episodes", self.episodes, 1)
+        _at_least("env.max_steps", self.max_steps, 1)
+
+
+@dataclass(frozen=True)
+class SubstrateConfig:
+    """Attributes:
+    hidden: neurons in the generic substrate's hidden layer (0 = none; ignored for ViVAE).
+    recurrent: connect every neuron to every neuron in the generic substrate.
+    coordinates: ``polar`` (the paper) or ``cartesian`` coordinates for the ViVAE substrate.
+    normalize_observations: rescale finite-bounded Box observations to [-1, 1].
+    activation: the neurons' activation (see ``hyper_trainers.activations``).
+    weight_threshold: HyperNEAT expression threshold for indirect encodings.
+    weight_amplitude: HyperNEAT weight amplitude for indirect encodings.
+    """
+
+    hidden: int = 0
+    recurrent: bool = False
+    coordinates: Literal["polar", "cartesian"] = "polar"
+    normalize_observations: bool = False
+    activation: str = "bipolar_sigmoid"
+    weight_threshold: float = 0.2
+    weight_amplitude: float = 3.0
+
+    def __post_init__(self) -> None:
+        _at_least("substrate.hidden", self.hidden, 0)
+        if self.activation not in ACTIVATIONS:
+            raise ConfigError(
+                f"substrate.activation: unknown '{self.activation}'; "
+                f"choose one of {', '.join(ACTIVATIONS)}"
+            )
+        if not 0.0 <= self.weight_threshold < 1.0:
+            raise ConfigError(
+                f"substrate.weight_threshold must be in [0, 1), got {self.weight_threshold}"
+            )
+        if not self.weight_amplitude > 0:
+            raise ConfigError(
+                f"substrate.weight_amplitude must be positive, got {self.weight_amplitude}"
+            )
+
+
+@dataclass(frozen=True)
+class EvaluatorConfig:
+    """Attributes: see ``hyper_trainers.evaluators.EvaluatorOptions``; ``name`` picks one of
+    ``EVALUATORS``."""
+
+    name: str = "serial"
+    workers: int | None = None
+    chunk_size: int | None = None
+    ray_address: str | None = None
+    max_retries: int = 3
+
+    def __post_init__(self) -> None:
+        if self.name not in EVALUATORS:
+            raise ConfigError(
+                f"evaluator.name: unknown '{self.name}'; choose one of {', '.join(EVALUATORS)}"
+            )
+        _at_least("evaluator.workers", self.workers, 1)
+        _at_least("evaluator.chunk_size", self.chunk_size, 1)
+        _at_least("evaluator.max_retries", self.max_retries, 0)
+
+
+@dataclass(frozen=True)
+class AlgorithmConfig:
+    """``name`` (one of ``ALGORITHMS``), ``pop_size`` (None = the algorithm's default) and the
+    algorithm's own options (a dataclass instance of ``ALGORITHMS[name].config``)."""
+
+    name: str = "cmaes"
+    pop_size: int | None = None
+    options: Any = None
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> AlgorithmConfig:
+        data = dict(data or {})
+        name = data.pop("name", "cmaes")
+        if not isinstance(name, str) or name not in ALGORITHMS:
+            raise ConfigError(
+                f"algorithm.name: unknown '{name}'; choose one of {', '.join(ALGORITHMS)}"
+            )
+        pop_size = data.pop("pop_size", None)
+        if pop_size is not None and (isinstance(pop_size, bool) or not isinstance(pop_size, int)):
+            raise ConfigError(f"algorithm.pop_size: expected an integer, got {pop_size!r}")
+        _at_least("algorithm.pop_size", pop_size, 2)
+        option_cls = ALGORITHMS[name].config
+        allowed = {"name", "pop_size", *option_cls.__dataclass_fields__}
+        unknown = [k for k in data if k not in allowed]
+        if unknown:
+            raise ConfigError(
+                f"unknown key 'algorithm.{unknown[0]}'; allowed keys for '{name}': "
+                f"{', '.join(sorted(allowed))}"
+            )
+        return cls(name, pop_size, from_dict(option_cls, data, where="algorithm."))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "pop_size": self.pop_size, **to_dict(self.options)}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A whole run. Attributes besides the sections:
+    generations: generation budget (None = unlimited; another budget must be set).
+    max_env_steps: env-step budget over the whole run.
+    target: stop once the best fitness reaches this.
+    seed: the run seed; every random draw of the run derives from it.
+    out: the run folder (None = ``runs/<algo>-<env>-s<seed>-<time>``).
+    """
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    substrate: SubstrateConfig = field(default_factory=SubstrateConfig)
+    algorithm: AlgorithmConfig = field(default_factory=lambda: AlgorithmConfig.from_dict({}))
+    evaluator: EvaluatorConfig = field(default_factory=EvaluatorConfig)
+    generations: int | None = 50
+    max_env_steps: int | None = None
+    target: float | None = None
+    seed: int = 0
+    out: str | None = None
+
+    def __post_init__(self) -> None:
+        _at_least("generations", self.generations, 1)
+        _at_least("max_env_steps", self.max_env_steps, 1)
+        _at_least("seed", self.seed, 0)
+        if self.generations is None and self.max_env_steps is None and self.target is None:
+            raise ConfigError("set at least one budget: generations, max_env_steps or target")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> TrainConfig:
+        """Build from a plain dict (a parsed config file plus overrides); unknown keys fail."""
+        data = dict(data or {})
+        algorithm = data.pop("algorithm", None)
+        if algorithm is not None and not isinstance(algorithm, dict):
+            raise ConfigError(f"algorithm: expected a mapping, got {algorithm!r}")
+        config = from_dict(cls, data)
+        return replace(config, algorithm=AlgorithmConfig.from_dict(algorithm))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON/YAML-able form; ``TrainConfig.from_dict(c.to_dict()) == c``."""
+        out = to_dict(replace(self, algorithm=AlgorithmConfig()))
+        out["algorithm"] = self.algorithm.to_dict()
+        return out

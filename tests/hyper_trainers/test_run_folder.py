@@ -1,0 +1,38 @@
+import csv
+import json
+import os
+
+import pytest
+from test_trainer import make_trainer
+
+from hyper_trainers.run_folder import RunFolder, atomic_write_text
+from hyper_trainers.trainer import Budget
+
+
+def test_atomic_write_replaces_and_leaves_no_temp_files(tmp_path, monkeypatch):
+    target = tmp_path / "a.txt"
+    atomic_write_text(target, "one")
+    atomic_write_text(target, "two")
+    assert target.read_text() == "two"
+
+    def broken_replace(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", broken_replace)
+    with pytest.raises(OSError):
+        atomic_write_text(target, "three")
+    assert target.read_text() == "two"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]
+
+
+def test_run_folder_artefacts(tmp_path):
+    folder = RunFolder(tmp_path / "run", {"seed": 1}, extra={"env": "CartPole-v1"})
+    result = make_trainer(Budget(generations=3), callbacks=[folder]).run()
+    assert json.loads((tmp_path / "run" / "config.json").read_text()) == {"seed": 1}
+    rows = list(csv.DictReader((tmp_path / "run" / "metrics.csv").open()))
+    assert [int(r["generation"]) for r in rows] == [0, 1, 2]
+    assert float(rows[-1]["best_so_far"]) == result.best.fitness
+    best = json.loads((tmp_path / "run" / "best.json").read_text())
+    assert best["fitness"] == result.best.fitness and best["env"] == "CartPole-v1"
+    assert best["genotype"] == result.best.genotype.tolist()
+    assert len(best["network"]["w_in"]) == 2 and best["network"]["outputs"] == [0, 1]

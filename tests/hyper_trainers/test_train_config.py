@@ -1,0 +1,40 @@
+import json
+
+import pytest
+import yaml
+
+from hyper_trainers.train_config import TrainConfig
+from hyper_trainers.typed_config import ConfigError
+
+
+def test_defaults_and_round_trip_through_json_and_yaml():
+    c = TrainConfig.from_dict({"algorithm": {"name": "cmaes", "sigma0": 0.3}, "seed": 4})
+    assert c.algorithm.options.sigma0 == 0.3 and c.env.id == "ViVAE-Road-v0"
+    d = c.to_dict()
+    assert d["algorithm"]["sigma0"] == 0.3 and d["algorithm"]["name"] == "cmaes"
+    assert TrainConfig.from_dict(json.loads(json.dumps(d))) == c
+    assert TrainConfig.from_dict(yaml.safe_load(yaml.safe_dump(d))) == c
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"generatoins": 3}, "unknown key 'generatoins'; allowed keys: algorithm, env,"),
+        ({"env": {"episode": 2}}, "unknown key 'env.episode'"),
+        ({"algorithm": {"sigma": 1}}, "unknown key 'algorithm.sigma'; allowed keys for 'cmaes'"),
+        ({"algorithm": {"name": "neat"}}, "algorithm.name: unknown 'neat'; choose one of cmaes"),
+        ({"algorithm": {"sigma0": -1.0}}, "sigma0 must be positive"),
+        ({"algorithm": {"pop_size": 1}}, "algorithm.pop_size must be at least 2"),
+        ({"evaluator": {"name": "gpu"}}, "evaluator.name: unknown 'gpu'"),
+        ({"evaluator": {"workers": 0}}, "evaluator.workers must be at least 1"),
+        ({"env": {"episodes": 0}}, "env.episodes must be at least 1"),
+        ({"env": {"vectorization": "fast"}}, "env.vectorization: invalid value 'fast'"),
+        ({"substrate": {"activation": "swish"}}, "substrate.activation: unknown 'swish'"),
+        ({"generations": None}, "set at least one budget"),
+        ({"algorithm": 3}, "algorithm: expected a mapping"),
+    ],
+)
+def test_bad_values_are_named(data, message):
+    with pytest.raises(ConfigError) as info:
+        TrainConfig.from_dict(data)
+    assert message in str(info.value)
