@@ -67,8 +67,7 @@ class ViVAEConfig:
             or radii[0] > radii[1]
         ):
             raise ValueError(
-                "sensor_radii must be two finite radii 0 <= near <= far in px, "
-                f"got {radii!r}"
+                f"sensor_radii must be two finite radii 0 <= near <= far in px, got {radii!r}"
             )
         object.__setattr__(self, "sensor_radii", (float(radii[0]), float(radii[1])))
         if not isinstance(self.rays, int) or isinstance(self.rays, bool) or self.rays < 1:
@@ -103,7 +102,8 @@ class ViVAEConfig:
         unknown = sorted(set(kwargs) - set(allowed))
         if unknown:
             raise TypeError(
-                f"unknown ViVAE option(s) {unknown}; allowed: {allowed + ['scenario', 'render_mode']}"
+                f"unknown ViVAE option(s) {unknown}; "
+                f"allowed: {allowed + ['scenario', 'render_mode']}"
             )
         return cls(**kwargs)
 

@@ -35,8 +35,10 @@ class PaddedRaster:
         padded = np.pad(values.astype(np.float64), pad, mode="constant", constant_values=fill)
         return cls(padded, pad)
 
-    def at(self, x: np.ndarray, y: np.ndarray, layer_offset: np.ndarray | None = None) -> np.ndarray:
-        """Values at points ``(x, y)`` px (matching shapes); ``layer_offset`` = layer · layer_size."""
+    def at(
+        self, x: np.ndarray, y: np.ndarray, layer_offset: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Values at points ``(x, y)`` px; ``layer_offset`` is layer index · layer_size."""
         index = (y + self.pad).astype(np.intp)
         index *= self.width
         index += (x + self.pad).astype(np.intp)

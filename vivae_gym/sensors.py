@@ -223,7 +223,9 @@ class VivaeSensors:
         """Complex world points (N, P) of the friction probes."""
         return probe_points(position, angle, self.offsets, rotation)
 
-    def ray_segments(self, position: np.ndarray, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def ray_segments(
+        self, position: np.ndarray, angle: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Start points (N, k, 2) and ray vectors (N, k, 2) of length ``ray_length``."""
         direction = angle[:, None] - math.pi / 2 + self.alpha  # screen angle of each ray
         unit = np.stack((np.cos(direction), np.sin(direction)), axis=-1)
@@ -231,7 +233,9 @@ class VivaeSensors:
         start = position[:, None, :] + self.RAY_OFFSET * left
         return start, unit * self.ray_length
 
-    def ranges(self, position: np.ndarray, angle: np.ndarray, obstructions: Obstructions) -> np.ndarray:
+    def ranges(
+        self, position: np.ndarray, angle: np.ndarray, obstructions: Obstructions
+    ) -> np.ndarray:
         """Distance readings (N, k): 0 when nothing is within reach, towards 1 when touching."""
         start, ray = self.ray_segments(position, angle)
         nearest = _segment_hits(start, ray, position, obstructions.segments)

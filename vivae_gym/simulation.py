@@ -21,8 +21,8 @@ import numpy as np
 
 from .config import ViVAEConfig
 from .control import get_control_law
-from .robot import DT, RobotSpec, apply_thrust
 from .lookup import PaddedRaster
+from .robot import DT, RobotSpec, apply_thrust
 from .scenario import Scenario
 from .sensors import SENSOR_LAYOUTS, Obstructions, SurfaceGrid, VivaeSensors
 from .world import World, wall_rings
@@ -182,9 +182,14 @@ class Simulation:
         kinds += [(p.base_damping, p.mass) for p in world.parts]
         pad = 64
         friction = np.pad(self.raster.astype(np.float64), pad, constant_values=0.0)
-        lookup = PaddedRaster(np.stack([1.0 - (base + friction) / mass for base, mass in kinds]), pad)
+        lookup = PaddedRaster(
+            np.stack([1.0 - (base + friction) / mass for base, mass in kinds]), pad
+        )
         layer_of_body = np.concatenate(
-            [np.zeros(world.num_robots, np.intp), 1 + np.tile(np.arange(len(world.parts)), world.num_tiles)]
+            [
+                np.zeros(world.num_robots, np.intp),
+                1 + np.tile(np.arange(len(world.parts)), world.num_tiles),
+            ]
         )
         self._damping_layer_offset = layer_of_body * lookup.layer_size if world.parts else None
         return lookup
@@ -238,7 +243,9 @@ class Simulation:
             c, s = np.cos(movable_angle[:, part]), np.sin(movable_angle[:, part])
             rotation = np.stack((np.stack((c, -s), -1), np.stack((s, c), -1)), -2)  # (T, 2, 2)
             ends = edges.reshape(-1, 2, 2)
-            world_ends = np.einsum("tij,ekj->teki", rotation, ends) + movable_pos[:, part, None, None]
+            world_ends = (
+                np.einsum("tij,ekj->teki", rotation, ends) + movable_pos[:, part, None, None]
+            )
             own.append(world_ends.reshape(tiles, -1, 4)[tile])
         if world.robots_per_tile > 1:
             c, s = np.cos(self.angle[:n]), np.sin(self.angle[:n])

@@ -50,7 +50,9 @@ class ViVAEVectorEnv(VectorEnv):
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if not isinstance(max_episode_steps, int) or max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+            raise ValueError(
+                f"max_episode_steps must be a positive integer, got {max_episode_steps!r}"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -120,7 +122,9 @@ class ViVAEVectorEnv(VectorEnv):
         simulation = self.simulation
         moved, began = simulation.step(check_action(actions, (self.num_envs, 2)))
         reward = moved / simulation.top_speed_step
-        terminated = (began > 0) if self.config.terminate_on_collision else np.zeros_like(began, bool)
+        terminated = (
+            (began > 0) if self.config.terminate_on_collision else np.zeros_like(began, bool)
+        )
         truncated = simulation.steps >= self.max_episode_steps
         restart = self._autoreset
         if restart.any():

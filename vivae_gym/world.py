@@ -136,7 +136,9 @@ def wall_rings(width: float, height: float) -> list[np.ndarray]:
     """The four 50 px walls just outside the page; their inner faces lie on its edges."""
     t = WALL_THICKNESS
     boxes = [(0, -t, width, t), (0, height, width, t), (width, 0, t, height), (-t, 0, t, height)]
-    return [np.array([(x, y), (x + w, y), (x + w, y + h), (x, y + h)], float) for x, y, w, h in boxes]
+    return [
+        np.array([(x, y), (x + w, y), (x + w, y + h), (x, y + h)], float) for x, y, w, h in boxes
+    ]
 
 
 class World:
@@ -167,6 +169,9 @@ class World:
         space.iterations = 10
         space.gravity = (0.0, 0.0)
         space.damping = 1.0  # damping is applied by hand, per body, from the friction raster
+        # phys2d's contact constants: 0.01 px allowed overlap, 80 % of it corrected per step.
+        space.collision_slop = 0.01
+        space.collision_bias = (1.0 - 0.8) ** 60
         self.space = space
         self._shape_friction = math.sqrt(robot.friction)
         static_rings = wall_rings(scenario.width, scenario.height)
@@ -241,7 +246,9 @@ class World:
         # the static body's record stays at the origin. ``state`` is the dynamic bodies' rows
         # in our order: a view of the records when the orders agree, so writing costs no copy.
         self._records = np.zeros((len(native_ids), 6))
-        self.state = self._records[: self.num_bodies] if self._identity else np.zeros((self.num_bodies, 6))
+        self.state = (
+            self._records[: self.num_bodies] if self._identity else np.zeros((self.num_bodies, 6))
+        )
         self._batch = _Batch(space, self._records)
         self.read()
 
@@ -264,7 +271,7 @@ class World:
         return np.subtract(self.state[:, 1:3], self._body_origin, out=out)
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
-        """Teleport ``bodies`` to local ``position``/``angle``, at rest (call :meth:`write` after)."""
+        """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""
         self.state[bodies, 0] = angle
         self.state[bodies, 1:3] = position + self._body_origin[bodies]
         self.state[bodies, 3:6] = 0.0

@@ -1,0 +1,169 @@
+"""The Gymnasium contract of ViVAE-Road-v0: registration, checkers, seeding, pickling, errors."""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vivae_gym
+from tests.vivae_gym.builders import scenario, surface
+from vivae_gym import ViVAEEnv
+
+
+def rollout(env, seed, steps=200, action_seed=1):
+    rng = np.random.default_rng(action_seed)
+    observation, info = env.reset(seed=seed)
+    trace = [observation.copy()]
+    infos = [info]
+    for _ in range(steps):
+        observation, reward, terminated, truncated, info = env.step(
+            rng.uniform(-1, 1, 2).astype(np.float32)
+        )
+        trace.append(observation.copy())
+        infos.append(info)
+    return np.array(trace), infos
+
+
+def test_registered_on_import_and_idempotent():
+    assert "ViVAE-Road-v0" in gym.registry
+    spec = gym.spec("ViVAE-Road-v0")
+    assert spec.max_episode_steps == 1000
+    import importlib
+
+    importlib.reload(vivae_gym)  # registering again must not warn or fail
+    env = gym.make("ViVAE-Road-v0")
+    assert isinstance(env.unwrapped, ViVAEEnv)
+
+
+def test_make_with_module_prefix_in_a_fresh_interpreter():
+    code = (
+        "import gymnasium as gym; env = gym.make('vivae_gym:ViVAE-Road-v0'); "
+        "o, i = env.reset(seed=0); print(o.shape, i['average_speed'])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "(3, 5) 0.0"
+
+
+def test_gymnasium_env_checker_passes_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(ViVAEEnv(), skip_render_check=True)
+        check_env(ViVAEEnv(sensor_layout="vivae"), skip_render_check=True)
+
+
+def test_stable_baselines3_env_checker_passes_without_warnings():
+    sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_env_checker.check_env(ViVAEEnv(), warn=True)
+
+
+def test_spaces():
+    env = ViVAEEnv(sensor_grid=(5, 9))
+    assert env.observation_space == gym.spaces.Box(0, 1, (5, 9), np.float32)
+    assert env.action_space == gym.spaces.Box(-1, 1, (2,), np.float32)
+    assert env.sensor_polar.shape == (5, 9, 2)
+    np.testing.assert_allclose(env.sensor_polar[0, :, 1], np.linspace(-np.pi / 2, np.pi / 2, 9))
+    vivae = ViVAEEnv(sensor_layout="vivae", rays=3)
+    assert vivae.observation_space.shape == (6,)
+    observation, _ = vivae.reset(seed=0)
+    assert vivae.observation_space.contains(observation)
+
+
+def test_same_seed_same_run_and_different_seed_different_start():
+    options = dict(start="random", start_position_noise=5.0, start_heading_noise=0.3)
+    a, infos_a = rollout(gym.make("ViVAE-Road-v0", **options), seed=7)
+    b, infos_b = rollout(gym.make("ViVAE-Road-v0", **options), seed=7)
+    np.testing.assert_array_equal(a, b)
+    assert infos_a == infos_b
+    _, infos_c = rollout(gym.make("ViVAE-Road-v0", **options), seed=8, steps=0)
+    assert (infos_c[0]["x"], infos_c[0]["y"]) != (infos_a[0]["x"], infos_a[0]["y"])
+
+
+def test_deterministic_without_jitter_regardless_of_seed():
+    a, _ = rollout(gym.make("ViVAE-Road-v0"), seed=1)
+    b, _ = rollout(gym.make("ViVAE-Road-v0"), seed=2)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_pickle_round_trip_gives_the_same_episode():
+    env = gym.make("ViVAE-Road-v0", sensor_grid=(2, 7), control="differential")
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.unwrapped.config == env.unwrapped.config
+    a, _ = rollout(env, seed=3)
+    b, _ = rollout(clone, seed=3)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_episode_truncates_at_1000_and_mean_reward_is_average_speed():
+    env = gym.make("ViVAE-Road-v0")
+    env.reset(seed=0)
+    rewards = []
+    for step in range(1000):
+        _, reward, terminated, truncated, info = env.step(np.array([0.6, 0.5], np.float32))
+        rewards.append(reward)
+        assert not terminated
+        assert truncated == (step == 999)
+    assert np.mean(rewards) == pytest.approx(info["average_speed"])
+    assert 0.0 < info["average_speed"] < 0.96
+    assert set(info) >= {"x", "y", "heading", "speed", "odometer", "average_speed"}
+
+
+def test_terminate_on_collision():
+    scn = scenario(100, 200, [(50, 30, 0.0)], [surface("road", (0, 0, 100, 200))])
+    env = ViVAEEnv(scenario=scn, terminate_on_collision=True, control="differential")
+    env.reset(seed=0)
+    for _ in range(300):
+        _, _, terminated, _, info = env.step(np.ones(2, np.float32))
+        if terminated:
+            break
+    assert terminated and info["collisions"] == 1
+
+
+def test_scenario_object_and_start_index():
+    scn = scenario(300, 300, [(50, 50, 0.0), (200, 250, 1.0)], [surface("grass", (0, 0, 300, 300))])
+    env = ViVAEEnv(scenario=scn, start=1)
+    _, info = env.reset(seed=0)
+    assert (info["x"], info["y"], info["heading"], info["start_index"]) == (200, 250, 1.0, 1)
+    with pytest.raises(ValueError, match="start=2 but scenario 'test' has 2 start pose"):
+        ViVAEEnv(scenario=scn, start=2)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"sensor_grids": (3, 5)}, TypeError, "unknown ViVAE option.*sensor_grids"),
+        ({"sensor_grid": (3, 0)}, ValueError, "sensor_grid must be two positive integers"),
+        ({"sensor_grid": 5}, ValueError, "sensor_grid must be two positive integers"),
+        ({"sensor_radii": (40, 10)}, ValueError, "sensor_radii"),
+        ({"sensor_layout": "lidar"}, ValueError, "sensor_layout must be one of"),
+        ({"control": "tank"}, ValueError, "unknown control law 'tank'"),
+        ({"start": "first"}, ValueError, "start must be"),
+        ({"start_heading_noise": float("nan")}, ValueError, "start_heading_noise"),
+        ({"render_mode": "ascii"}, ValueError, "render_mode must be one of"),
+        ({"scenario": "no-such-track"}, ValueError, "no-such-track"),
+    ],
+)
+def test_bad_arguments_are_named(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        gym.make("ViVAE-Road-v0", **kwargs)
+
+
+def test_bad_actions_are_refused():
+    env = ViVAEEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\)"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="action must be finite"):
+        env.step(np.array([np.nan, 0.0]))
+    # Out-of-range actions are clipped, not refused.
+    env.step(np.array([5.0, -5.0]))
