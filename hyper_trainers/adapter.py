@@ -78,14 +78,21 @@ class ActionDecoder:
     high: np.ndarray | None = None
     dtype: str = "float32"
 
+    def __post_init__(self) -> None:
+        if self.kind == "box":
+            low = np.asarray(self.low, np.float64).ravel()
+            high = np.asarray(self.high, np.float64).ravel()
+            finite = np.isfinite(low) & np.isfinite(high)
+            # unbounded dimensions pass the raw output through (offset 0, scale 1 on [-1, 1])
+            object.__setattr__(self, "_offset", np.where(finite, low, -1.0))
+            object.__setattr__(self, "_span", np.where(finite, high - low, 2.0))
+
     def __call__(self, outputs: np.ndarray, activation: str = "bipolar_sigmoid") -> np.ndarray:
         if self.kind == "discrete":
             return (np.argmax(outputs, axis=-1) + self.start).astype(np.int64)
         act = get_activation(activation)
-        unit = (np.clip(outputs, act.low, act.high) - act.low) / (act.high - act.low)
-        low, high = self.low.ravel(), self.high.ravel()  # type: ignore[union-attr]
-        finite = np.isfinite(low) & np.isfinite(high)
-        scaled = np.where(finite, low + unit * np.where(finite, high - low, 0.0), outputs)
+        unit = (np.clip(outputs, act.low, act.high) - act.low) * (1.0 / (act.high - act.low))
+        scaled = self._offset + unit * self._span  # type: ignore[attr-defined]
         return scaled.astype(self.dtype).reshape((-1, *self.shape))
 
 

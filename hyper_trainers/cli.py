@@ -115,6 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
 def resolve_config(args: argparse.Namespace) -> TrainConfig:
     """Merge defaults, the config file, flags and --set overrides into one TrainConfig."""
     data: dict[str, Any] = load_file(args.config) if args.config else {}
+    if data.get("package") == "vivae-hyper" and isinstance(data.get("config"), dict):
+        data = data["config"]  # a run folder's config.json: re-run it
     for dest, path in FLAG_KEYS.items():
         value = getattr(args, dest)
         if value is not None:

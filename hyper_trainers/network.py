@@ -100,10 +100,14 @@ class BatchedNetwork:
         self.batch = batch
         self.activation = get_activation(activation)
         self.activation_steps = activation_steps
-        # Transposed once so that a step is (P, B, I) @ (P, I, N): one batched matmul per term.
+        # Transposed (and, for one update per step, stacked as [W_in | W_rec]) once, so that a
+        # step is a single batched matmul (P, B, I + N) @ (P, I + N, N).
+        n_in = params.n_inputs
+        self._n_in = n_in
         self._w_in_t = np.ascontiguousarray(params.w_in.transpose(0, 2, 1))
         self._w_rec_t = np.ascontiguousarray(params.w_rec.transpose(0, 2, 1))
-        self._has_rec = bool(np.any(params.w_rec))
+        self._w_t = np.ascontiguousarray(np.concatenate([self._w_in_t, self._w_rec_t], axis=1))
+        self._buffer = np.zeros((len(params), batch, n_in + params.n_neurons))
         self._bias = params.bias[:, None, :]
         self.state = np.zeros((len(params), batch, params.n_neurons))
 
@@ -113,11 +117,21 @@ class BatchedNetwork:
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
         """Feed inputs (P, B, I) and return the new state (P, B, N)."""
+        fn = self.activation.fn
+        if self.activation_steps == 1:
+            buffer = self._buffer
+            buffer[..., : self._n_in] = inputs
+            buffer[..., self._n_in :] = self.state
+            total = np.matmul(buffer, self._w_t)
+            total += self._bias
+            self.state = fn(total)
+            return self.state
         drive = np.matmul(inputs, self._w_in_t)
         drive += self._bias
         state = self.state
         for _ in range(self.activation_steps):
-            total = drive + np.matmul(state, self._w_rec_t) if self._has_rec else drive
-            state = self.activation.fn(total)
+            total = np.matmul(state, self._w_rec_t)
+            total += drive
+            state = fn(total)
         self.state = state
         return state

@@ -77,9 +77,7 @@ def test_resolved_config_reproduces_the_run(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     args = ["--env", "CartPole-v1", "--generations", "3", "--pop-size", "6", "--seed", "3"]
     assert main([*args, "--out", str(a)]) == 0
-    resolved = json.loads((a / "config.json").read_text())["config"]
-    (tmp_path / "c.json").write_text(json.dumps({**resolved, "out": str(b)}))
-    assert main(["--config", str(tmp_path / "c.json")]) == 0
+    assert main(["--config", str(a / "config.json"), "--out", str(b)]) == 0
 
     def fitness_columns(path):
         rows = list(csv.DictReader((path / "metrics.csv").open()))
