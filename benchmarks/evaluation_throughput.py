@@ -130,7 +130,8 @@ def main() -> int:
     )
 
     with ProcessEvaluator(spec, EvaluatorOptions(workers=args.workers)) as process:
-        process.evaluate(params, seed)  # spawns the workers
+        for _ in range(2):  # spawn the workers and let each build its env
+            process.evaluate(params, seed)
         result_b, time_b = timed(process.evaluate, params, seed, args.repeats)
     same_b = np.array_equal(result_a.fitness, result_b.fitness)
     print(

@@ -1,4 +1,5 @@
-"""The run folder: ``config.json``, ``metrics.csv`` and ``best.json``, always complete on disk.
+"""The run folder: ``config.json``, ``metrics.csv``, ``best.json`` and ``state.json``, always
+complete on disk.
 
 Every file is written to a temporary file, fsynced and renamed over the old one, so a crash or a
 Ctrl-C leaves either the previous or the new version, never half of one. Everything is JSON or
@@ -83,6 +84,15 @@ class RunFolder:
                 {k: repr(v) if isinstance(v, float) else v for k, v in row.as_row().items()}
             )
         atomic_write_text(self.path / "metrics.csv", buffer.getvalue())
+        atomic_write_json(
+            self.path / "state.json",
+            {
+                "generation": record.generation,
+                "evaluations": record.evaluations,
+                "env_steps": record.env_steps,
+                "algorithm": trainer.algorithm.state(),
+            },
+        )
         best = trainer.algorithm.best
         if best is not None and best.generation != self._best_generation:
             self._best_generation = best.generation

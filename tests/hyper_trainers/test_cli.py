@@ -4,7 +4,7 @@ import subprocess
 import sys
 
 import pytest
-from hyper_testing import REQUIRED_METRIC_COLUMNS
+from hyper_testing import REQUIRED_METRIC_COLUMNS, requires_vivae
 
 from hyper_trainers import __version__
 from hyper_trainers.algorithms import ALGORITHMS
@@ -157,3 +157,14 @@ def test_console_script_end_to_end(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "stopped by target_fitness" in proc.stdout
     assert json.loads((out / "best.json").read_text())["fitness"] >= 475
+
+
+@requires_vivae
+def test_vivae_defaults(tmp_path):
+    out = tmp_path / "run"
+    assert main(["--generations", "1", "--pop-size", "4", "--out", str(out)]) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["config"]["env"]["fitness"] == "average_speed"
+    assert config["substrate"]["neurons"] == 9
+    best = json.loads((out / "best.json").read_text())
+    assert 0.0 <= best["fitness"] <= 1.0 and best["network"]["outputs"] == [3, 5]

@@ -36,3 +36,12 @@ def test_run_folder_artefacts(tmp_path):
     assert best["fitness"] == result.best.fitness and best["env"] == "CartPole-v1"
     assert best["genotype"] == result.best.genotype.tolist()
     assert len(best["network"]["w_in"]) == 2 and best["network"]["outputs"] == [0, 1]
+    state = json.loads((tmp_path / "run" / "state.json").read_text())
+    assert state["generation"] == 2 and state["algorithm"]["generation"] == 3
+    assert state["env_steps"] == result.records[-1].env_steps
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
+        "best.json",
+        "config.json",
+        "metrics.csv",
+        "state.json",
+    ]  # no temp files left
