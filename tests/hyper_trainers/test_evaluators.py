@@ -120,3 +120,18 @@ def test_vivae_evaluators_agree_on_the_native_path():
     expected = SerialEvaluator(spec).evaluate(params, 0)
     with ProcessEvaluator(spec, EvaluatorOptions(workers=2)) as evaluator:
         np.testing.assert_array_equal(evaluator.evaluate(params, 0).fitness, expected.fitness)
+
+
+def test_native_and_sync_paths_agree_for_a_batch_independent_env():
+    from hyper_trainers.envs import resolve_vectorization
+
+    kwargs = {"delay": 0.0}
+    assert resolve_vectorization("slow_env:SlowSine-v0", kwargs, "auto") == "native"
+    native = make_spec("slow_env:SlowSine-v0", kwargs, episodes=2, vectorization="native")
+    sync = make_spec("slow_env:SlowSine-v0", kwargs, episodes=2, vectorization="sync")
+    params = params_for(native, 7)
+    expected = SerialEvaluator(sync).evaluate(params, 21)
+    got = SerialEvaluator(native).evaluate(params, 21)
+    np.testing.assert_array_equal(got.episode_returns, expected.episode_returns)
+    with ProcessEvaluator(native, EvaluatorOptions(workers=2, chunk_size=3)) as evaluator:
+        np.testing.assert_array_equal(evaluator.evaluate(params, 21).fitness, expected.fitness)
