@@ -130,25 +130,24 @@ class Rollout:
         info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
 
         obs, _ = envs.reset(seed=int(seed) + offset * k)
-        done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         lengths = np.zeros(n, dtype=np.int64)
         info_values = np.full(n, np.nan)
+        live = np.ones(n, dtype=bool)
         steps = 0
-        while not done.all():
+        while live.any():
             if spec.max_steps is not None and steps >= spec.max_steps:
                 break
             state = net.step(encode(obs).reshape(pop, k, -1))
             actions = decode(state[..., outputs].reshape(n, -1), spec.activation)
             obs, reward, terminated, truncated, infos = envs.step(actions)
-            live = ~done
-            returns[live] += np.asarray(reward, dtype=np.float64)[live]
-            lengths[live] += 1
+            # masked updates (multiply/where) rather than boolean indexing: cheaper per step
+            returns += np.where(live, reward, 0.0)
+            lengths += live
             if info_key is not None and info_key in infos:
-                present = np.asarray(infos.get("_" + info_key, np.ones(n, bool)), dtype=bool)
-                update = live & present
-                info_values[update] = np.asarray(infos[info_key], dtype=np.float64)[update]
-            done |= live & (np.asarray(terminated) | np.asarray(truncated))
+                update = live & infos.get("_" + info_key, True)
+                np.copyto(info_values, infos[info_key], where=update, casting="unsafe")
+            live &= ~(terminated | truncated)
             steps += 1
 
         if info_key is None:

@@ -105,3 +105,30 @@ def test_vivae_native_rollout_reports_average_speed(rng):
     result = Rollout().run(spec, params, 0)
     assert np.all((result.fitness >= 0) & (result.fitness <= 1))
     np.testing.assert_allclose(result.fitness, result.episode_returns[:, 0] / 1000, atol=1e-6)
+
+
+@requires_vivae
+@pytest.mark.xfail(
+    strict=True,
+    reason="vivae_gym: reset(seed) leaves pymunk body state from the previous episode "
+    "(numpy state matches a fresh env, the first step does not); remove once fixed",
+)
+def test_vivae_reused_env_replays_an_episode():
+    # Evaluators keep their envs between generations, so a reset must replay exactly.
+    env = gym.make("ViVAE-Road-v0", sensor_grid=(3, 5))
+    adapter = SubstrateAdapter.from_env(env)
+    spec = RolloutSpec(
+        "ViVAE-Road-v0",
+        adapter,
+        {"sensor_grid": (3, 5)},
+        fitness="average_speed",
+        vectorization="native",
+    )
+    s = adapter.substrate
+    weights = np.random.default_rng(0).uniform(-3, 3, size=(2, 16, s.n_parameters))
+    first_population, other_population = s.assemble(weights[0]), s.assemble(weights[1])
+    rollout = Rollout()
+    first = rollout.run(spec, first_population, 5)
+    rollout.run(spec, other_population, 5)  # other controllers in the same env
+    again = rollout.run(spec, first_population, 5)
+    np.testing.assert_array_equal(first.fitness, again.fitness)
