@@ -12,6 +12,14 @@ def cartpole_spec(**kw) -> RolloutSpec:
     return RolloutSpec("CartPole-v1", adapter, **kw)
 
 
+def vivae_spec() -> RolloutSpec:
+    kwargs = {"sensor_grid": (3, 5)}
+    adapter = SubstrateAdapter.from_env(gym.make("ViVAE-Road-v0", **kwargs))
+    return RolloutSpec(
+        "ViVAE-Road-v0", adapter, kwargs, fitness="average_speed", vectorization="native"
+    )
+
+
 def random_params(spec, rng, pop=6):
     s = spec.adapter.substrate
     return s.assemble(rng.normal(size=(pop, s.n_parameters)))
@@ -91,16 +99,8 @@ def test_max_steps_caps_episodes(rng):
 
 @requires_vivae
 def test_vivae_native_rollout_reports_average_speed(rng):
-    env = gym.make("ViVAE-Road-v0", sensor_grid=(3, 5))
-    adapter = SubstrateAdapter.from_env(env)
-    spec = RolloutSpec(
-        "ViVAE-Road-v0",
-        adapter,
-        {"sensor_grid": (3, 5)},
-        fitness="average_speed",
-        vectorization="native",
-    )
-    s = adapter.substrate
+    spec = vivae_spec()
+    s = spec.adapter.substrate
     params = s.assemble(rng.normal(size=(4, s.n_parameters)))
     result = Rollout().run(spec, params, 0)
     assert np.all((result.fitness >= 0) & (result.fitness <= 1))
@@ -115,16 +115,8 @@ def test_vivae_native_rollout_reports_average_speed(rng):
 )
 def test_vivae_reused_env_replays_an_episode():
     # Evaluators keep their envs between generations, so a reset must replay exactly.
-    env = gym.make("ViVAE-Road-v0", sensor_grid=(3, 5))
-    adapter = SubstrateAdapter.from_env(env)
-    spec = RolloutSpec(
-        "ViVAE-Road-v0",
-        adapter,
-        {"sensor_grid": (3, 5)},
-        fitness="average_speed",
-        vectorization="native",
-    )
-    s = adapter.substrate
+    spec = vivae_spec()
+    s = spec.adapter.substrate
     weights = np.random.default_rng(0).uniform(-3, 3, size=(2, 16, s.n_parameters))
     first_population, other_population = s.assemble(weights[0]), s.assemble(weights[1])
     rollout = Rollout()
