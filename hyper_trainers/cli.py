@@ -8,6 +8,7 @@ one-line message before the run folder is created.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -21,7 +22,12 @@ from hyper_trainers.evaluators import EVALUATORS, EvaluationError
 from hyper_trainers.experiment import prepare
 from hyper_trainers.rollout import Evaluation
 from hyper_trainers.run_folder import RunFolder
-from hyper_trainers.train_config import TrainConfig
+from hyper_trainers.train_config import (
+    EnvConfig,
+    EvaluatorConfig,
+    SubstrateConfig,
+    TrainConfig,
+)
 from hyper_trainers.trainer import GenerationRecord, Trainer
 from hyper_trainers.typed_config import ConfigError, load_file, merge, nest, parse_override
 
@@ -53,19 +59,30 @@ FLAG_KEYS: dict[str, list[str]] = {
 }
 
 
+def _config_keys() -> str:
+    """The help epilog's key list, generated from the config dataclasses and the registries."""
+    sections = {"env": EnvConfig, "substrate": SubstrateConfig, "evaluator": EvaluatorConfig}
+    lines = ["config keys (for --config files and --set; see docs/cli.md):"]
+    for name, cls in sections.items():
+        lines.append(f"  {name}.{{{','.join(f.name for f in dataclasses.fields(cls))}}}")
+    lines.append("  algorithm.{name,pop_size}")
+    for name, entry in ALGORITHMS.items():
+        options = ",".join(f.name for f in dataclasses.fields(entry.config))
+        lines.append(f"  algorithm.{{{options}}}  (--algo {name})")
+    skip = {*sections, "algorithm"}
+    lines.append(
+        "  " + ", ".join(f.name for f in dataclasses.fields(TrainConfig) if f.name not in skip)
+    )
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     algos = "; ".join(f"{name}: {entry.summary}" for name, entry in ALGORITHMS.items())
     parser = _Parser(
         prog=PROG,
         description="Evolve neural controllers for a Gymnasium env (HyperNEAT-style substrates).",
-        epilog=(
-            "Config keys (for --config files and --set): env.{id,kwargs,episodes,fitness,"
-            "vectorization,max_steps}, substrate.{hidden,recurrent,coordinates,"
-            "normalize_observations,activation,weight_threshold,weight_amplitude}, "
-            "algorithm.{name,pop_size,<algorithm options>}, evaluator.{name,workers,chunk_size,"
-            "ray_address,max_retries}, generations, max_env_steps, target, seed, out. "
-            "See docs/cli.md."
-        ),
+        epilog=_config_keys(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "--env",
