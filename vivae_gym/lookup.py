@@ -45,3 +45,11 @@ class PaddedRaster:
         if layer_offset is not None:
             index += layer_offset
         return np.take(self.flat, index, mode="clip")
+
+    def at_shifted(self, points: np.ndarray, layer_offset: np.ndarray) -> np.ndarray:
+        """Values at complex points ``x + iy`` already shifted by ``pad·(1 + i)``."""
+        index = points.imag.astype(np.intp)
+        index *= self.width
+        index += points.real.astype(np.intp)
+        index += layer_offset
+        return np.take(self.flat, index, mode="clip")

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from .lookup import PaddedRaster
 from .scenario import NO_SURFACE, SURFACE_FRICTION
 
 #: The original's initial friction reading (normalises to 0.222).
@@ -61,19 +60,14 @@ def probe_points(
     return points
 
 
-def friction_lookup(raster: np.ndarray, reach: float, clip: bool) -> PaddedRaster:
-    """The raster as normalised sensor readings, NaN where no surface is drawn or off the page."""
+def reading_values(raster: np.ndarray, clip: bool) -> np.ndarray:
+    """What a friction probe reads at each raster cell: normalised friction, NaN where no surface
+    is drawn (the probe then keeps its last reading)."""
     values = normalise_friction(raster.astype(np.float64))
     if clip:
         values = np.clip(values, 0.0, 1.0)
     values[raster == NO_SURFACE] = np.nan
-    return PaddedRaster.around(values, pad=math.ceil(reach) + 64, fill=np.nan)
-
-
-def read_friction(lookup: PaddedRaster, points: np.ndarray, memory: np.ndarray) -> None:
-    """Update ``memory`` (N, P) in place with the reading under each point, where there is one."""
-    reading = lookup.at(points.real, points.imag)
-    np.copyto(memory, reading, where=reading == reading)  # NaN keeps the last reading
+    return values
 
 
 @dataclass
@@ -145,8 +139,6 @@ class SurfaceGrid:
     Readings are clipped to [0, 1], the observation space.
     """
 
-    needs_obstructions = False
-
     def __init__(self, grid: tuple[int, int] = (3, 5), radii: tuple[float, float] = (15.0, 45.0)):
         distances, angles = grid
         near, far = radii
@@ -161,11 +153,10 @@ class SurfaceGrid:
         self.reach = float(far)
         self.initial_reading = float(np.clip(normalise_friction(INITIAL_FRICTION), 0.0, 1.0))
         self.observation_space = spaces.Box(0.0, 1.0, self.shape, dtype=np.float32)
-        self._lookup: PaddedRaster | None = None
 
-    def bind(self, raster: np.ndarray) -> None:
-        """Precompute the readings of the scenario's raster."""
-        self._lookup = friction_lookup(raster, self.reach, clip=True)
+    def readings(self, raster: np.ndarray) -> np.ndarray:
+        """Per-cell readings of a friction raster, clipped to the observation space."""
+        return reading_values(raster, clip=True)
 
     def probes(
         self, position: np.ndarray, angle: np.ndarray, rotation: np.ndarray | None = None
@@ -173,16 +164,15 @@ class SurfaceGrid:
         """Complex world points (N, P) of the friction probes."""
         return probe_points(position, angle, self.offsets, rotation)
 
-    def observe(
+    def observation(
         self,
+        memory: np.ndarray,
         position: np.ndarray,
         angle: np.ndarray,
-        memory: np.ndarray,
         obstructions: Obstructions | None = None,
-        rotation: np.ndarray | None = None,
     ) -> np.ndarray:
-        read_friction(self._lookup, self.probes(position, angle, rotation), memory)
-        return memory.astype(np.float32).reshape(len(position), *self.shape)
+        """Observations (N, distances, angles) from the probes' current readings ``memory``."""
+        return memory.astype(np.float32).reshape(len(memory), *self.shape)
 
 
 class VivaeSensors:
@@ -191,7 +181,6 @@ class VivaeSensors:
     Friction readings are not clipped: target (0.5) reads -0.056, as in the original.
     """
 
-    needs_obstructions = True
     #: Rays start this far to the robot's left of its centre, as the original's 1-px-wide ray.
     RAY_OFFSET = 0.5
 
@@ -212,10 +201,10 @@ class VivaeSensors:
         )
         #: Polar positions of the friction probes, (1, rays, 2), for substrate layouts.
         self.polar = np.stack((np.full(rays, probe), self.alpha), axis=-1)[None]
-        self._lookup: PaddedRaster | None = None
 
-    def bind(self, raster: np.ndarray) -> None:
-        self._lookup = friction_lookup(raster, self.reach, clip=False)
+    def readings(self, raster: np.ndarray) -> np.ndarray:
+        """Per-cell readings of a friction raster (unclipped: target reads -0.056)."""
+        return reading_values(raster, clip=False)
 
     def probes(
         self, position: np.ndarray, angle: np.ndarray, rotation: np.ndarray | None = None
@@ -249,15 +238,14 @@ class VivaeSensors:
             np.isfinite(nearest), 1.0 - np.minimum(nearest, self.ray_length) / self.ray_length, 0.0
         )
 
-    def observe(
+    def observation(
         self,
+        memory: np.ndarray,
         position: np.ndarray,
         angle: np.ndarray,
-        memory: np.ndarray,
         obstructions: Obstructions | None = None,
-        rotation: np.ndarray | None = None,
     ) -> np.ndarray:
-        read_friction(self._lookup, self.probes(position, angle, rotation), memory)
+        """Observations (N, 2k): the rays' distance readings, then the probes' ``memory``."""
         distance = self.ranges(position, angle, obstructions)
         return np.concatenate((distance, memory), axis=1).astype(np.float32)
 

@@ -24,7 +24,7 @@ from .control import get_control_law
 from .lookup import PaddedRaster
 from .robot import DT, RobotSpec, apply_thrust
 from .scenario import Scenario
-from .sensors import SENSOR_LAYOUTS, Obstructions, SurfaceGrid, VivaeSensors
+from .sensors import Obstructions, SurfaceGrid, VivaeSensors
 from .world import World, wall_rings
 
 
@@ -82,15 +82,12 @@ class Simulation:
                 config.sensor_grid, config.sensor_radii
             )
         else:
-            self.sensors = SENSOR_LAYOUTS["vivae"](
-                config.rays, config.ray_length, config.friction_distance
-            )
+            self.sensors = VivaeSensors(config.rays, config.ray_length, config.friction_distance)
         self.law = get_control_law(config.control)
         self._can_reverse = getattr(self.law, "can_reverse", True)
         tiles, per_tile = (1, num_envs) if shared_arena else (num_envs, 1)
         self.world = World(scenario, tiles, per_tile, self.robot)
         self.raster = scenario.raster
-        self.sensors.bind(self.raster)
 
         n, b = num_envs, self.world.num_bodies
         state = self.world.state  # [angle, x, y, vx, vy, ω] per body, in world coordinates
@@ -108,9 +105,10 @@ class Simulation:
         self.collisions = np.zeros(n, dtype=np.int64)
         self.memory = np.full((n, self.sensors.num_probes), self.sensors.initial_reading)
         self.start_index = np.zeros(n, dtype=np.int64)
-        self._damping = self._damping_factors()
         #: exp(i·angle) of each robot, shared by the thrust and the sensors.
         self.rotation = np.exp(1j * self.angle[:n])
+        self._build_cell_lookup()
+        self._stale_factor = self._fresh_factor = np.ones(n)
 
         self._static_segments = _edges(
             wall_rings(scenario.width, scenario.height)
@@ -161,6 +159,19 @@ class Simulation:
         self.steps[mask] = 0
         self.collisions[mask] = 0
         self.memory[mask] = self.sensors.initial_reading
+        self._sense(mask)
+
+    def teleport(self, robot: int, x: float, y: float, angle: float) -> None:
+        """Put one robot at a pose, at rest, and read its sensors there (keeps its counters)."""
+        n = self.num_envs
+        self.world.set_local_pose(np.array([robot]), np.array([[x, y]]), np.array([angle]))
+        self.world.write()
+        self.world.local_positions(self.position)
+        self.damping_position[robot] = self.position[robot]
+        self.rotation = np.exp(1j * self.angle[:n])
+        mask = np.zeros(n, dtype=bool)
+        mask[robot] = True
+        self._sense(mask)
 
     def _movables_of(self, mask: np.ndarray) -> np.ndarray:
         """Movable-body indices to put back: a tile's own, or all of a shared arena at once."""
@@ -171,28 +182,45 @@ class Simulation:
         return (tiles[:, None] * per_tile + np.arange(per_tile)).ravel()
 
     # ------------------------------------------------------------------ step
-    def _damping_factors(self) -> PaddedRaster:
-        """Per-step velocity factors ``1 - (base + friction)/m`` for each kind of body.
+    def _build_cell_lookup(self) -> None:
+        """One padded raster stack for every per-cell lookup of a step.
 
-        One raster layer per body kind (robots, then each movable part): friction 0 off the page
-        (the original's raster), -1 where nothing is drawn (so D = 0 for a robot there).
+        Layers: a robot's per-step velocity factor ``1 - (base + friction)/m`` (friction 0 off
+        the page as in the original's raster, -1 where nothing is drawn so D = 0), the sensors'
+        readings (NaN where there is nothing to read), then the factor of each movable part.
+        A robot's own cell rides along with its probes as probe 0, so one ``take`` per step
+        serves both its damping and its sensing.
         """
-        world = self.world
-        kinds = [(self.robot.base_damping, self.robot.mass)]
-        kinds += [(p.base_damping, p.mass) for p in world.parts]
-        pad = 64
+        world, sensors = self.world, self.sensors
+        pad = 64 + math.ceil(sensors.reach)
         friction = np.pad(self.raster.astype(np.float64), pad, constant_values=0.0)
-        lookup = PaddedRaster(
-            np.stack([1.0 - (base + friction) / mass for base, mass in kinds]), pad
-        )
-        layer_of_body = np.concatenate(
-            [
-                np.zeros(world.num_robots, np.intp),
-                1 + np.tile(np.arange(len(world.parts)), world.num_tiles),
-            ]
-        )
-        self._damping_layer_offset = layer_of_body * lookup.layer_size if world.parts else None
-        return lookup
+        readings = np.pad(sensors.readings(self.raster), pad, constant_values=np.nan)
+        layers = [1.0 - (self.robot.base_damping + friction) / self.robot.mass, readings]
+        layers += [1.0 - (p.base_damping + friction) / p.mass for p in world.parts]
+        self._cells = PaddedRaster(np.stack(layers), pad)
+        size = self._cells.layer_size
+        self._probe_offsets = np.concatenate(([0j], sensors.offsets))
+        self._pad_shift = pad * (1 + 1j)
+        self._probe_layers = np.array([0] + [size] * sensors.num_probes, dtype=np.intp)
+        parts = np.tile(np.arange(len(world.parts)), world.num_tiles)
+        self._movable_layers = (2 + parts) * size
+
+    def _sense(self, mask: np.ndarray | None = None) -> None:
+        """Read every robot's probes (and its own cell's damping) at its current pose."""
+        n = self.num_envs
+        points = self._probe_offsets * self.rotation[:, None]
+        points += self.position[:n].view(np.complex128) + self._pad_shift
+        values = self._cells.at_shifted(points, self._probe_layers)
+        readings = values[:, 1:]
+        np.copyto(self.memory, readings, where=readings == readings)  # NaN: keep the last reading
+        if mask is None:
+            self._stale_factor, self._fresh_factor = self._fresh_factor, values[:, 0]
+        else:  # a reset: the stale pose of a robot just placed is its start pose
+            fresh = self._fresh_factor.copy()
+            fresh[mask] = values[mask, 0]
+            stale = self._stale_factor.copy()
+            stale[mask] = values[mask, 0]
+            self._stale_factor, self._fresh_factor = stale, fresh
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance every robot one step; returns distance moved (px) and new collisions."""
@@ -204,9 +232,13 @@ class Simulation:
         self.previous_speed = speed
         apply_thrust(velocity, self.rotation, thrust, speed, robot.max_speed, self._can_reverse)
         self.angular_velocity[:n] += turn
-        stale = self.damping_position  # the pose at the start of the previous step
-        factor = self._damping.at(stale[:, 0], stale[:, 1], self._damping_layer_offset)
-        self.velocity *= factor[:, None]
+        # Damping from the pose at the start of the previous step (phys2d's stale position).
+        velocity *= self._stale_factor
+        stale = self.damping_position
+        if n < world.num_bodies:
+            cells = self._cells
+            factor = cells.at(stale[n:, 0], stale[n:, 1], self._movable_layers)
+            self.velocity[n:] *= factor[:, None]
         self.angular_velocity *= world.angular_factor
         world.write()
         world.step(DT)
@@ -214,6 +246,7 @@ class Simulation:
         before = self.damping_position = self.position
         self.position = world.local_positions(stale)  # reuse the stale buffer
         self.rotation = np.exp(1j * self.angle[:n])
+        self._sense()
         moved = np.abs(self.position[:n].view(np.complex128) - before[:n].view(np.complex128))[:, 0]
         self.odometer += moved
         self.steps += 1
@@ -224,10 +257,11 @@ class Simulation:
 
     # ------------------------------------------------------------------ sensing
     def observe(self) -> np.ndarray:
+        """Observations of every robot at its current pose (probes were read by the step)."""
         n = self.num_envs
-        obstructions = self.obstructions() if self.sensors.needs_obstructions else None
-        return self.sensors.observe(
-            self.position[:n], self.angle[:n], self.memory, obstructions, self.rotation
+        obstructions = self.obstructions() if isinstance(self.sensors, VivaeSensors) else None
+        return self.sensors.observation(
+            self.memory, self.position[:n], self.angle[:n], obstructions
         )
 
     def obstructions(self) -> Obstructions:

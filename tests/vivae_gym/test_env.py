@@ -60,11 +60,19 @@ def test_gymnasium_env_checker_passes_without_warnings():
         check_env(ViVAEEnv(sensor_layout="vivae"), skip_render_check=True)
 
 
-def test_stable_baselines3_env_checker_passes_without_warnings():
+def test_stable_baselines3_env_checker_passes():
     sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        # 1-D observations: no warning at all.
+        sb3_env_checker.check_env(ViVAEEnv(sensor_layout="vivae"), warn=True)
+        sb3_env_checker.check_env(gym.wrappers.FlattenObservation(ViVAEEnv()), warn=True)
+    # The grid's (distances, angles) shape is the paper's, and SB3 recommends flattening any 2-D
+    # observation: that recommendation is the only thing it says about the raw env.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         sb3_env_checker.check_env(ViVAEEnv(), warn=True)
+    assert [str(w.message) for w in caught if "unconventional shape" not in str(w.message)] == []
 
 
 def test_spaces():

@@ -15,10 +15,7 @@ from vivae_gym.simulation import Simulation
 
 def place(sim: Simulation, x: float, y: float, angle: float) -> np.ndarray:
     """Teleport robot 0 and return its observation there."""
-    sim.world.set_local_pose(np.array([0]), np.array([[x, y]]), np.array([angle]))
-    sim.world.write()
-    sim.world.local_positions(sim.position)
-    sim.rotation = np.exp(1j * sim.angle[: sim.num_envs])
+    sim.teleport(0, x, y, angle)
     return sim.observe()[0]
 
 
@@ -56,10 +53,11 @@ def test_grid_reads_road_and_grass_and_keeps_readings_off_the_page():
     np.testing.assert_array_equal(place(sim, 100, 100, 0.0), [[0.0, 1.0, 1.0]])
     # Near the top edge facing up: the ahead probe is off the page and keeps its last reading.
     np.testing.assert_array_equal(place(sim, 30, 10, 0.0), [[0.0, 1.0, 0.0]])
-    # A fresh robot whose probe starts off the page reads the original's initial 3.0.
+    # A robot starting with a probe off the page reads the original's initial friction 3.0.
+    edge = scenario(200, 200, [(30, 10, 0.0)], [surface("road", (0, 0, 200, 200))])
+    sim = Simulation(edge, ViVAEConfig(sensor_grid=(1, 3), sensor_radii=(20, 20)), 1)
     sim.reset([np.random.default_rng(0)])
-    obs = place(sim, 30, 10, 0.0)
-    assert obs[0, 1] == pytest.approx(normalise_friction(3.0))
+    assert sim.observe()[0, 0, 1] == pytest.approx(normalise_friction(3.0))
 
 
 def test_original_sensor_readings_on_arena2(reference):
