@@ -1,0 +1,908 @@
+"""The scenario loader: labels, geometry, transforms, validation, and the scenario files."""
+
+from __future__ import annotations
+
+import math
+import pickle
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vivae_gym import scenario as scenario_module
+from vivae_gym.scenario import (
+    NO_SURFACE,
+    SCENARIOS,
+    SURFACE_FRICTION,
+    Scenario,
+    ScenarioError,
+    list_scenarios,
+    load_scenario,
+    parse_scenario,
+)
+
+#: The 14 scenario files of the original ViVAE (SEMANTICS.md §1.5), read from shared/ if present.
+ORIGINALS = [
+    "arena1.svg", "arena2.svg", "minimal1.svg", "minimal2.svg", "minimal3.svg",
+    "scenar1_01.svg", "scenar2_01.svg", "scenar3_01.svg", "scenario2.svg",
+    "scenario2_resized.svg", "scenario2_retitled.svg", "scenario_moje.svg", "ushape.svg",
+    "ushape2.svg",
+]  # fmt: skip
+
+ROBOT = '<rect id="bot" inkscape:label="Robot" x="4" y="4" width="12" height="12"/>'
+
+
+def svg(body: str, *, robot: bool = True, size: str = 'width="100" height="80"') -> str:
+    """A scenario document around ``body`` (with a robot at (10, 10) unless told otherwise)."""
+    return (
+        '<svg xmlns="http://www.w3.org/2000/svg" '
+        'xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape" '
+        f'xmlns:xlink="http://www.w3.org/1999/xlink" {size}>'
+        f"{ROBOT if robot else ''}{body}</svg>"
+    )
+
+
+def load(body: str, **kwargs) -> Scenario:
+    return parse_scenario(svg(body, **kwargs), "test.svg")
+
+
+def refused(text: str | bytes, match: str, where: str = "test.svg") -> ScenarioError:
+    """Parse ``text``, expecting a ScenarioError naming the file and matching ``match``."""
+    start = time.perf_counter()
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(text, where)
+    elapsed = time.perf_counter() - start
+    message = str(info.value)
+    assert message.startswith(f"{where}: "), message
+    assert re.search(match, message), message
+    assert elapsed < 2.0, f"took {elapsed:.2f} s to refuse"
+    return info.value
+
+
+# ------------------------------------------------------------------------------ registry
+
+
+def test_list_scenarios_matches_the_registry_and_the_files():
+    assert list_scenarios() == ["road", "arena", "oval"]
+    assert list(SCENARIOS) == list_scenarios()
+    for name, path in SCENARIOS.items():
+        assert path.is_file() and path.name == f"{name}.svg"
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_bundled_scenarios_load(name):
+    s = load_scenario(name)
+    assert s.name == name and s.source == str(SCENARIOS[name])
+    assert s.robots and s.surfaces
+    for pose in s.robots:
+        assert 0 <= pose.x < s.width and 0 <= pose.y < s.height
+    assert s.surfaces[0].kind == "grass"  # a grass background under everything
+    assert (s.raster != NO_SURFACE).all()
+
+
+def forward(pose, distance):
+    return (
+        pose.x + distance * math.sin(pose.heading),
+        pose.y - distance * math.cos(pose.heading),
+    )
+
+
+def beside(pose, distance):
+    """A point ``distance`` px to the robot's right (negative: left)."""
+    return (
+        pose.x + distance * math.cos(pose.heading),
+        pose.y + distance * math.sin(pose.heading),
+    )
+
+
+@pytest.mark.parametrize("name", ["road", "oval", "arena"])
+def test_bundled_robots_start_on_the_road_facing_along_it(name):
+    s = load_scenario(name)
+    road = SURFACE_FRICTION["road"]
+    for pose in s.robots:
+        assert s.friction_at(pose.x, pose.y) == road
+        for ahead in (10, 20, 30):  # the road goes on ahead ...
+            assert s.friction_at(*forward(pose, ahead)) == road
+        for side in (-30, 30):  # ... and is no wider than about 40 px across
+            assert s.friction_at(*beside(pose, side)) != road
+
+
+def test_road_scenario_is_the_papers_task():
+    s = load_scenario("road")
+    assert (s.width, s.height) == (640, 480)
+    assert len(s.robots) == 1
+    assert s.robots[0].heading == pytest.approx(math.pi / 2)  # a rotate(90): facing +x
+    assert [x.kind for x in s.surfaces] == ["grass", "road"]
+    road = s.surfaces[1]
+    assert road.fill_rule == "evenodd" and len(road.rings) == 2  # a ring: outer and inner edge
+    # 40 px wide, so the centre line is its area / 40: long enough for 1000 steps at full speed.
+    assert (s.raster == 1.0).sum() / 40 >= 1200
+    fixed = [o for o in s.obstacles if not o.movable]
+    assert 2 <= len(fixed) <= 3 and len(s.obstacles) == len(fixed)
+    for obstacle in fixed:  # each is beside the road or partly on it
+        lo = np.min(np.concatenate(obstacle.rings), axis=0).astype(int) - 8
+        hi = np.max(np.concatenate(obstacle.rings), axis=0).astype(int) + 8
+        assert (s.raster[lo[1] : hi[1], lo[0] : hi[0]] == 1.0).any()
+    # The road has curves: some road cells are not on the axis-aligned straights.
+    assert any(len(ring) > 20 for ring in road.rings)
+
+
+def test_arena_scenario_has_everything():
+    s = load_scenario("arena")
+    assert (s.width, s.height) == (800, 600)
+    assert len(s.robots) >= 4
+    assert {x.kind for x in s.surfaces} == set(SURFACE_FRICTION)
+    assert any(o.movable for o in s.obstacles) and any(not o.movable for o in s.obstacles)
+    assert {p.kind for p in s.pucks} >= {"smallpuck", "bigpuck"}
+    frictions = set(np.unique(s.raster).tolist())
+    assert frictions == set(SURFACE_FRICTION.values())
+
+
+def test_oval_is_a_road_ring_on_grass():
+    s = load_scenario("oval")
+    assert [x.kind for x in s.surfaces] == ["grass", "road", "grass"]
+    assert len(s.robots) == 1
+    assert s.friction_at(320, 240) == 10.0  # the infield
+    assert s.friction_at(320, 60) == 1.0  # top of the ring
+
+
+def test_bundled_files_match_their_generator(tmp_path):
+    readme = (SCENARIOS["road"].parent / "README.md").read_text(encoding="utf-8")
+    script = re.search(r"```python\n(.*?)```", readme, re.S)
+    assert script, "README.md has no generator script"
+    (tmp_path / "make.py").write_text(script.group(1), encoding="utf-8")
+    subprocess.run(
+        [sys.executable, "make.py", str(tmp_path)], cwd=tmp_path, check=True, capture_output=True
+    )
+    for name, path in SCENARIOS.items():
+        assert (tmp_path / f"{name}.svg").read_bytes() == path.read_bytes(), name
+
+
+# ---------------------------------------------------------------------------- load_scenario
+
+
+def test_load_scenario_accepts_names_paths_and_scenarios(tmp_path):
+    s = load_scenario("oval")
+    assert load_scenario(s) is s
+    assert load_scenario(SCENARIOS["oval"]).robots == s.robots
+    assert load_scenario(str(SCENARIOS["oval"])).robots == s.robots
+    assert load_scenario("oval") is s  # cached: one scenario (and raster) shared by all envs
+    with pytest.raises(TypeError, match="scenario must be"):
+        load_scenario(3)
+
+
+def test_load_scenario_sees_a_changed_file(tmp_path):
+    path = tmp_path / "mine.svg"
+    path.write_text(svg(""))
+    first = load_scenario(path)
+    assert first.name == "mine" and first.surfaces == ()
+    path.write_text(svg('<rect inkscape:label="Road" width="50" height="50"/>  '))
+    assert len(load_scenario(path).surfaces) == 1
+
+
+def test_load_scenario_errors_name_the_file(tmp_path):
+    with pytest.raises(ScenarioError, match=r"^nosuch: not a bundled scenario \(road, arena"):
+        load_scenario("nosuch")
+    missing = tmp_path / "missing.svg"
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(missing))}: cannot read"):
+        load_scenario(missing)
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load_scenario(tmp_path)  # a directory
+    empty = tmp_path / "empty.svg"
+    empty.write_bytes(b"")
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(empty))}: the file is empty"):
+        load_scenario(empty)
+    truncated = tmp_path / "cut.svg"
+    truncated.write_text(svg('<rect inkscape:label="Road" width="5" height="5"/>')[:150])
+    with pytest.raises(ScenarioError, match=r"cut\.svg: not well-formed XML"):
+        load_scenario(truncated)
+
+
+def test_a_huge_file_is_refused_without_reading_it(tmp_path):
+    path = tmp_path / "huge.svg"
+    with open(path, "wb") as handle:
+        handle.truncate(21 * 2**20)  # sparse: nothing is written
+    start = time.perf_counter()
+    with pytest.raises(ScenarioError, match="huge.svg: file is larger than 20 MiB"):
+        load_scenario(path)
+    assert time.perf_counter() - start < 1.0
+
+
+def test_scenarios_are_read_only_and_pickle():
+    s = load_scenario("arena")
+    with pytest.raises(ValueError):
+        s.surfaces[0].rings[0][0, 0] = 5.0
+    with pytest.raises(ValueError):
+        s.obstacles[0].rings[0][0, 0] = 5.0
+    copy = pickle.loads(pickle.dumps(s))
+    assert copy.robots == s.robots and copy.pucks == s.pucks
+    np.testing.assert_array_equal(copy.raster, s.raster)
+
+
+# ------------------------------------------------------------------------------- labels
+
+
+@pytest.mark.parametrize(
+    "label, kind",
+    [
+        ("Road", "road"),
+        ("road", "road"),
+        ("ROAD", "road"),
+        (" Grass ", "grass"),
+        ("vivae.arena.parts.Sand", "sand"),
+        ("Water", "water"),
+        ("target", "target"),
+    ],
+)
+def test_surface_labels_are_case_insensitive_and_dotted(label, kind):
+    s = load(f'<rect id="r" inkscape:label="{label}" width="50" height="40"/>')
+    (surface,) = s.surfaces
+    assert surface.kind == kind and surface.friction == SURFACE_FRICTION[kind]
+    assert surface.element_id == "r"
+
+
+@pytest.mark.parametrize(
+    "label, movable",
+    [
+        ("FixedObstacle", False),
+        ("fixedobstacle", False),
+        ("Fixed", False),
+        ("fixed", False),
+        ("Obstacle", True),
+        ("OBSTACLE", True),
+    ],
+)
+def test_obstacle_labels_and_the_fixed_alias(label, movable):
+    (obstacle,) = load(
+        f'<rect id="o" inkscape:label="{label}" x="20" y="20" width="10" height="5"/>'
+    ).obstacles
+    assert obstacle.movable is movable and obstacle.element_id == "o"
+    np.testing.assert_array_equal(obstacle.rings[0], [[20, 20], [30, 20], [30, 25], [20, 25]])
+
+
+@pytest.mark.parametrize(
+    "label",
+    [
+        "Robot",
+        "robot",
+        "vivae.example.FRNNControlledRobot",
+        "FRNNControlledRobot",
+        "vivae.example.MyRobot",
+        "myrobot",
+    ],
+)
+def test_robot_labels_and_aliases(label):
+    s = load(f'<rect inkscape:label="{label}" x="40" y="30" width="20" height="20"/>')
+    assert s.robots[1].x == 50 and s.robots[1].y == 40
+
+
+def test_robots_are_in_document_order():
+    body = "".join(
+        f'<rect inkscape:label="Robot" x="{x}" y="50" width="10" height="10"/>'
+        for x in (70, 20, 45)
+    )
+    s = load(body, robot=False)
+    assert [p.x for p in s.robots] == [75, 25, 50]
+
+
+def test_unknown_label_names_the_label_the_element_and_the_allowed_labels():
+    error = refused(
+        svg('<rect id="rect12" inkscape:label="Roda" width="5" height="5"/>'),
+        r"element 'rect12' \(Roda\) has an unknown label 'Roda'",
+    )
+    for allowed in scenario_module.PART_LABELS.values():
+        assert allowed in str(error)
+    # An unlabelled element without an id is named by its line.
+    refused(
+        svg('<g>\n<path inkscape:label="Puk" d="M 0 0 L 5 5 L 0 5 z"/></g>'),
+        r"<path> element on line \d+ \(Puk\) has an unknown label",
+    )
+
+
+def test_layers_root_labels_and_unlabelled_shapes_are_not_parts():
+    s = parse_scenario(
+        '<svg xmlns="http://www.w3.org/2000/svg" '
+        'xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape" width="100" height="80" '
+        'inkscape:label="Pozadí">'
+        '<g inkscape:groupmode="layer" inkscape:label="My layer">'
+        f'{ROBOT}<rect width="100" height="80"/><text inkscape:label="" x="5">hi</text>'
+        '<line x1="0" y1="0" x2="5" y2="5"/><image href="cat.png" width="5" height="5"/>'
+        "</g></svg>",
+        "t.svg",
+    )
+    assert s.surfaces == () and s.obstacles == () and len(s.robots) == 1
+
+
+def test_a_labelled_unsupported_element_is_an_error():
+    refused(
+        svg('<text id="t1" inkscape:label="Road" x="5" y="5">road</text>'),
+        r"element 't1' \(Road\): a <text> element cannot be a scenario part",
+    )
+    refused(
+        svg('<line id="l1" inkscape:label="Fixed" x1="0" y1="0" x2="5" y2="5"/>'),
+        r"element 'l1' \(Fixed\): a <line> element cannot",
+    )
+    refused(svg('<image id="i1" inkscape:label="Grass" width="5" height="5"/>'), r"<image>")
+
+
+def test_hidden_and_defs_content_is_skipped():
+    s = load(
+        '<g style="display:none"><rect inkscape:label="Road" width="50" height="50"/></g>'
+        '<rect inkscape:label="Sand" display="none" width="50" height="50"/>'
+        '<defs><rect inkscape:label="Water" width="50" height="50"/></defs>'
+        '<metadata><rect inkscape:label="Grass" width="5" height="5"/></metadata>'
+    )
+    assert s.surfaces == ()
+
+
+# ------------------------------------------------------------------------------ geometry
+
+
+def only_rings(s: Scenario) -> tuple[np.ndarray, ...]:
+    (surface,) = s.surfaces
+    return surface.rings
+
+
+def test_rect_gives_four_corners_without_a_closing_vertex():
+    (ring,) = only_rings(load('<rect inkscape:label="Road" x="1.5" y="2" width="3" height="4"/>'))
+    assert ring.dtype == np.float64 and ring.shape == (4, 2)
+    np.testing.assert_array_equal(ring, [[1.5, 2], [4.5, 2], [4.5, 6], [1.5, 6]])
+
+
+@pytest.mark.parametrize("attrs", ['rx="5"', 'ry="5"', 'rx="5" ry="5"', 'rx="50" ry="5"'])
+def test_rounded_rect_corners(attrs):
+    s = load(f'<rect inkscape:label="Road" x="10" y="10" width="40" height="20" {attrs}/>')
+    (ring,) = only_rings(s)
+    assert len(ring) > 8
+    assert s.friction_at(10.5, 10.5) == NO_SURFACE  # the corner is cut off
+    assert s.friction_at(30, 10.01) == 1.0 and s.friction_at(10.01, 20) == 1.0
+    np.testing.assert_allclose(ring.min(axis=0), [10, 10], atol=1e-9)
+    np.testing.assert_allclose(ring.max(axis=0), [50, 30], atol=1e-9)
+
+
+def test_circle_is_flattened_within_tolerance():
+    s = load('<circle inkscape:label="Water" cx="50" cy="40" r="30"/>')
+    (ring,) = only_rings(s)
+    radii = np.hypot(ring[:, 0] - 50, ring[:, 1] - 40)
+    np.testing.assert_allclose(radii, 30, atol=1e-9)  # vertices on the circle
+    chord_mid = (ring + np.roll(ring, -1, axis=0)) / 2
+    sagitta = 30 - np.hypot(chord_mid[:, 0] - 50, chord_mid[:, 1] - 40)
+    assert sagitta.max() <= scenario_module.FLATTEN_TOLERANCE
+    assert len(ring) < 100  # not absurdly fine either
+    area = 0.5 * abs(
+        np.dot(ring[:, 0], np.roll(ring[:, 1], -1)) - np.dot(ring[:, 1], np.roll(ring[:, 0], -1))
+    )
+    # Inscribed: the lost area is under the perimeter times the tolerance.
+    assert 0 < math.pi * 900 - area <= 2 * math.pi * 30 * scenario_module.FLATTEN_TOLERANCE
+
+
+def test_ellipse_polygon_polyline():
+    s = load(
+        '<ellipse inkscape:label="Sand" cx="50" cy="40" rx="30" ry="10"/>'
+        '<polygon inkscape:label="Road" points="0,0 20,0 20,20"/>'
+        '<polyline inkscape:label="Target" points="60 60,80 60 80-10e-1"/>'
+    )
+    ellipse, triangle, open_line = s.surfaces
+    assert np.ptp(ellipse.rings[0][:, 0]) == pytest.approx(60) and np.ptp(
+        ellipse.rings[0][:, 1]
+    ) == pytest.approx(20)
+    np.testing.assert_array_equal(triangle.rings[0], [[0, 0], [20, 0], [20, 20]])
+    np.testing.assert_array_equal(open_line.rings[0], [[60, 60], [80, 60], [80, -1]])
+    assert s.friction_at(15, 5) == 1.0 and s.friction_at(5, 15) == NO_SURFACE
+
+
+def test_path_commands_curves_and_subpaths():
+    d = (
+        "M 10,10 h 20 v 10 H 10 Z "  # a rectangle
+        "m 30,0 l 10,0 q 10,5 0,10 t 0,10 l -10,0 z "  # quadratic and smooth quadratic
+        "M 70,10 C 80,0 90,20 95,10 S 90,30 70,30 Z "  # cubic and smooth cubic
+        "M 10,50 a 10,10 0 1 1 20,0 A 10 5 30 0 1 10 50 z"  # arcs, one rotated
+    )
+    s = load(f'<path inkscape:label="Road" d="{d}"/>')
+    rings = only_rings(s)
+    assert len(rings) == 4
+    np.testing.assert_array_equal(rings[0], [[10, 10], [30, 10], [30, 20], [10, 20]])
+    assert all(len(r) > 8 for r in rings[1:])  # the curves were flattened
+    assert s.friction_at(20, 15) == 1.0 and s.friction_at(80, 15) == 1.0
+    assert s.friction_at(20, 45) == 1.0  # inside the big arc
+    # The upper half circle of radius 10 about (20, 50) reaches y = 40.
+    assert rings[3][:, 1].min() == pytest.approx(40, abs=0.1)
+
+
+def test_drawing_on_after_a_close_starts_a_subpath_at_its_start():
+    s = load('<path inkscape:label="Road" d="M 10 10 l 10 0 l 0 10 z l -5 0 l 0 -5 z"/>')
+    first, second = only_rings(s)
+    np.testing.assert_array_equal(second, [[10, 10], [5, 10], [5, 5]])
+
+
+def test_degenerate_rings_are_dropped_and_zero_area_is_an_error():
+    s = load(
+        '<path inkscape:label="Road" d="M 0 0 L 10 0 L 20 0 Z M 5 5 L 5 5 Z '
+        'M 0 20 L 10 20 L 10 30 L 10 30 L 0 20 Z"/>'
+    )
+    (ring,) = only_rings(s)
+    np.testing.assert_array_equal(ring, [[0, 20], [10, 20], [10, 30]])
+    for shape in (
+        '<rect id="z" inkscape:label="Road" width="0" height="10"/>',
+        '<path id="z" inkscape:label="Fixed" d="M 0 0 L 10 10 L 20 20 z"/>',
+        '<circle id="z" inkscape:label="Sand" r="0"/>',
+        '<g id="z" inkscape:label="Obstacle"></g>',
+    ):
+        refused(svg(shape), r"element 'z' \(\w+\) has zero area")
+
+
+def test_painters_order_later_wins():
+    s = load(
+        '<rect inkscape:label="Road" width="100" height="80"/>'
+        '<g inkscape:groupmode="layer"><rect inkscape:label="Grass" width="50" height="80"/></g>'
+        '<rect inkscape:label="Sand" x="40" width="20" height="80"/>'
+    )
+    assert [x.kind for x in s.surfaces] == ["road", "grass", "sand"]
+    assert s.friction_at(10, 5) == 10.0 and s.friction_at(45, 5) == 3.5
+    assert s.friction_at(70, 5) == 1.0
+
+
+def test_fill_rule_from_attribute_style_and_inheritance():
+    star = "M 50,5 L 76,75 L 8,32 L 92,32 L 24,75 Z"
+    s = load(
+        f'<path inkscape:label="Road" d="{star}"/>'
+        f'<path inkscape:label="Road" fill-rule="evenodd" d="{star}"/>'
+        f'<path inkscape:label="Road" style="fill:#000;fill-rule:evenodd" fill-rule="nonzero" '
+        f'd="{star}"/>'
+        f'<g style="fill-rule:evenodd"><path inkscape:label="Road" d="{star}"/></g>'
+        f'<g fill-rule="evenodd"><path inkscape:label="Road" fill-rule="inherit" d="{star}"/></g>'
+    )
+    assert [x.fill_rule for x in s.surfaces] == ["nonzero"] + ["evenodd"] * 4
+    assert s.surfaces[0].contains(50, 40) and not s.surfaces[1].contains(50, 40)
+
+
+def test_labelled_group_is_one_union_and_labelled_children_are_parts_too():
+    s = load(
+        '<g id="grp" inkscape:label="Road" transform="translate(10,0)">'
+        '<rect width="20" height="20"/>'
+        '<rect id="kid" inkscape:label="road" x="10" y="10" width="20" height="20" '
+        'style="fill-rule:evenodd"/>'
+        '<path d="M 0 0 L 20 0 L 20 20 L 0 20 z M 5 5 L 5 15 L 15 15 L 15 5 z" '
+        'fill-rule="evenodd" transform="translate(0,40)"/>'
+        "</g>"
+    )
+    group, kid = s.surfaces
+    assert group.element_id == "grp" and kid.element_id == "kid"
+    assert len(group.regions) == 3 and len(kid.regions) == 1
+    assert [r.fill_rule for r in group.regions] == ["nonzero", "evenodd", "evenodd"]
+    assert len(group.rings) == 4
+    # The union: inside either rect; the path's hole stays a hole.
+    assert group.contains(12, 2) and group.contains(38, 28) and not group.contains(45, 5)
+    assert group.contains(12, 42) and not group.contains(20, 50)
+    assert s.friction_at(20, 50) == NO_SURFACE and s.friction_at(12, 42) == 1.0
+
+
+def test_group_of_obstacles_is_one_obstacle():
+    s = load(
+        '<g id="L" inkscape:label="FixedObstacle"><rect width="30" height="5"/>'
+        '<rect width="5" height="30"/></g>'
+    )
+    (wall,) = s.obstacles
+    assert wall.element_id == "L" and len(wall.rings) == 2 and not wall.movable
+
+
+# --------------------------------------------------------------------------- transforms
+
+
+def test_every_transform_is_applied():
+    s = load(
+        '<g transform="translate(10,20)"><g transform="scale(2)">'
+        '<rect inkscape:label="Road" x="1" y="1" width="5" height="5" '
+        'transform="matrix(1,0,0,1,2,3)"/></g></g>'
+    )
+    np.testing.assert_allclose(only_rings(s)[0], [[16, 28], [26, 28], [26, 38], [16, 38]])
+
+
+@pytest.mark.parametrize(
+    "transform, heading",
+    [
+        ("", 0.0),
+        ("rotate(90 50 40)", math.pi / 2),
+        ("rotate(-90, 50, 40)", -math.pi / 2),
+        ("rotate(180 50 40)", math.pi),
+        ("translate(50 40) rotate(45) translate(-50 -40)", math.pi / 4),
+        ("translate(100, 0) scale(-1, 1)", 0.0),  # mirrored left-right: still facing up
+        ("translate(0, 80) scale(1, -1)", math.pi),  # mirrored top-bottom: facing down
+    ],
+)
+def test_robot_pose_is_the_transformed_bbox_centre_and_its_heading(transform, heading):
+    s = load(
+        f'<rect inkscape:label="Robot" x="44" y="34" width="12" height="12" '
+        f'transform="{transform}"/>',
+        robot=False,
+    )
+    (pose,) = s.robots
+    assert (pose.x, pose.y) == pytest.approx((50, 40))
+    assert math.remainder(pose.heading - heading, 2 * math.pi) == pytest.approx(0, abs=1e-12)
+    assert -math.pi <= pose.heading <= math.pi
+
+
+def test_heading_of_a_rotated_layer_and_group_robot():
+    s = load(
+        '<g transform="rotate(30 50 40)"><g inkscape:label="Robot" '
+        'transform="rotate(60 50 40)"><rect x="45" y="35" width="10" height="10"/></g></g>',
+        robot=False,
+    )
+    assert s.robots[0].heading == pytest.approx(math.pi / 2)
+    assert (s.robots[0].x, s.robots[0].y) == pytest.approx((50, 40))
+
+
+def test_viewbox_and_units_map_to_px():
+    s = parse_scenario(
+        '<svg xmlns="http://www.w3.org/2000/svg" '
+        'xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape" '
+        'width="100mm" height="50mm" viewBox="0 0 100 50">'
+        '<rect inkscape:label="Robot" x="45" y="20" width="10" height="10"/>'
+        '<rect inkscape:label="Road" x="10" y="0" width="10" height="50"/></svg>',
+        "mm.svg",
+    )
+    px = 96 / 25.4
+    assert (s.width, s.height) == pytest.approx((100 * px, 50 * px))
+    assert (s.robots[0].x, s.robots[0].y) == pytest.approx((50 * px, 25 * px))
+    assert s.friction_at(15 * px, 10) == 1.0 and s.friction_at(5 * px, 10) == NO_SURFACE
+    doubled = parse_scenario(
+        svg(
+            '<rect inkscape:label="Robot" x="10" y="10" width="2" height="2"/>',
+            robot=False,
+            size='width="200" height="160" viewBox="0 0 100 80"',
+        ),
+        "v",
+    )
+    assert (doubled.width, doubled.robots[0].x, doubled.robots[0].y) == (200, 22, 22)
+
+
+def test_size_from_viewbox_and_percentages():
+    s = parse_scenario(svg("", size='viewBox="0 0 300 200"'), "v.svg")
+    assert (s.width, s.height) == (300, 200)
+    s = parse_scenario(svg("", size='width="100%" height="50%" viewBox="0 0 300 200"'), "v.svg")
+    assert (s.width, s.height) == (300, 100)
+    s = parse_scenario(svg("", size='width="640.5px" height="480"'), "v.svg")
+    assert s.raster.shape == (480, 641)
+
+
+def test_use_clones_are_shifted_and_may_not_loop():
+    s = load(
+        '<defs><rect id="tile" inkscape:label="Sand" width="10" height="10"/>'
+        '<symbol id="sym"><rect inkscape:label="Water" width="5" height="5"/></symbol></defs>'
+        '<use id="u1" href="#tile" x="20" y="30"/>'
+        '<use id="u2" xlink:href="#tile" transform="translate(50,0)"/>'
+        '<use id="u3" href="#sym" x="70" y="70"/>'
+    )
+    sand1, sand2, water = s.surfaces
+    np.testing.assert_allclose(sand1.rings[0].min(axis=0), [20, 30])
+    np.testing.assert_allclose(sand2.rings[0].min(axis=0), [50, 0])
+    np.testing.assert_allclose(water.rings[0].min(axis=0), [70, 70])
+    assert sand1.element_id == "u1/tile" and sand2.element_id == "u2/tile"
+    clone = load('<use href="#bot" x="50" y="20"/>')  # a clone of the robot is a robot
+    assert [(p.x, p.y) for p in clone.robots] == [(10, 10), (60, 30)]
+
+
+def test_nested_svg_viewport():
+    s = load(
+        '<svg x="20" y="10" width="40" height="40" viewBox="0 0 10 10">'
+        '<rect inkscape:label="Road" width="10" height="5"/></svg>'
+    )
+    np.testing.assert_allclose(only_rings(s)[0], [[20, 10], [60, 10], [60, 30], [20, 30]])
+
+
+# ----------------------------------------------------------------------------------- pucks
+
+
+def test_pucks_sit_at_the_drawn_centre():
+    s = load(
+        '<circle id="s" inkscape:label="SmallPuck" cx="30" cy="20" r="9"/>'
+        '<path id="b" inkscape:label="BigPuck" transform="translate(10,5)" '
+        'd="M 70,40 A 10,10 0 1 1 50,40 A 10,10 0 1 1 70,40 z"/>'
+        '<ellipse id="p" inkscape:label="Puck" cx="50" cy="60" rx="8" ry="12"/>'
+    )
+    small, big, plain = s.pucks
+    assert (small.kind, small.x, small.y, small.radius) == ("smallpuck", 30, 20, 7.5)
+    assert big.kind == "bigpuck" and big.radius == 22.5 and big.element_id == "b"
+    assert (big.x, big.y) == pytest.approx((70, 45), abs=1e-3)
+    assert plain.kind == "puck" and (plain.x, plain.y) == pytest.approx((50, 60))
+    assert plain.radius == pytest.approx(10, abs=1e-3)  # half the mean side of 16 x 24
+
+
+# ------------------------------------------------------------------------------ validation
+
+
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        (
+            '<rect id="rect12" inkscape:label="Road" width="nan" height="5"/>',
+            r"element 'rect12' \(Road\): width 'nan' is not a finite number",
+        ),
+        ('<rect id="r" inkscape:label="Road" width="1e999" height="5"/>', "not a finite number"),
+        ('<rect id="r" inkscape:label="Road" width="5em" height="5"/>', "not a finite number"),
+        ('<rect id="r" inkscape:label="Road" width="3e7" height="5"/>', r"out of range"),
+        ('<rect id="r" inkscape:label="Road" width="-5" height="5"/>', "width '-5' is negative"),
+        ('<circle id="r" inkscape:label="Road" r="5" transform="scale(1e6)"/>', "out of range"),
+        (
+            '<rect id="r" inkscape:label="Road" width="5" height="5" transform="translate(1,x)"/>',
+            "not a valid SVG transform",
+        ),
+        (
+            '<rect id="r" inkscape:label="Road" width="5" height="5" transform="rotate(1,2)"/>',
+            r"rotate\(\) takes 1 or 3 numbers, not 2",
+        ),
+        (
+            '<rect id="r" inkscape:label="Road" width="5" height="5" transform="spin(3)"/>',
+            "not a valid SVG transform",
+        ),
+        ('<path id="p" inkscape:label="Road" d="M 0 0 L 10 X"/>', "invalid character 'X'"),
+        ('<path id="p" inkscape:label="Road" d="M 0 0 L 10"/>', "path data cannot be parsed"),
+        (
+            '<path id="p" inkscape:label="Road" d="M 0 0 L 9 9 e 2 2 L 3 3"/>',
+            "cannot be parsed from position",
+        ),
+        ('<path id="p" inkscape:label="Road" d="L 0 0 L 9 9 L 0 9"/>', "must start with a moveto"),
+        ('<polygon id="p" inkscape:label="Road" points="0,0 9,0 9"/>', "odd count"),
+        ('<polygon id="p" inkscape:label="Road" points="0,0 9,0 nan,9"/>', "not a list of numbers"),
+        (
+            '<rect id="far" inkscape:label="Robot" x="200" width="5" height="5"/>',
+            r"element 'far' \(Robot\) is outside the 100 x 80 arena",
+        ),
+        ('<use id="u" href="other.svg#road"/>', r"only references to elements of the same file"),
+        ('<use id="u" href="#nothing"/>', "which is not in the file"),
+        ('<use id="u"/>', "has no href"),
+        ('<g id="a"><use href="#b"/></g><g id="b"><use href="#a"/></g>', "reference loop"),
+        ('<use id="self" href="#self"/>', "reference loop"),
+        (
+            '<rect id="pk" inkscape:label="Puck" width="0" height="0"/>',
+            r"'pk' \(Puck\) has no shape",
+        ),
+        (
+            '<svg id="s" viewBox="0 0 0 5"><rect inkscape:label="Road" width="5" height="5"/>'
+            "</svg>",
+            "viewBox",
+        ),
+    ],
+)
+def test_invalid_elements_are_refused_with_a_clear_message(body, match):
+    refused(svg(body), match)
+
+
+@pytest.mark.parametrize(
+    "size, match",
+    [
+        ("", "the arena size is missing"),
+        ('width="0" height="10"', "must be positive"),
+        ('width="-3" height="10"', "negative"),
+        ('width="20000" height="10"', "too large to rasterise"),
+        ('width="5000" height="5000"', "too large to rasterise"),
+        ('width="abc" height="10"', "not a finite number"),
+        ('width="100" height="80" viewBox="0 0 -1 5"', "viewBox"),
+    ],
+)
+def test_bad_arena_sizes(size, match):
+    refused(svg("", size=size), rf"the <svg> root: .*{match}")
+
+
+def test_no_robot():
+    refused(svg('<rect inkscape:label="Road" width="5" height="5"/>', robot=False), "no robot")
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("", "the file is empty"),
+        ("   \n", "the file is empty"),
+        ("this is not xml", "not well-formed XML"),
+        (svg("")[:-10], "not well-formed XML"),
+        ("<html><body/></html>", r"the root element is <html>, not an SVG <svg>"),
+        ('<svg xmlns="http://example.com/other"/>', "not an SVG"),
+        (
+            '<?xml version="1.0"?><!DOCTYPE svg [<!ENTITY lol "lol">'
+            '<!ENTITY lol2 "&lol;&lol;&lol;">]><svg>&lol2;</svg>',
+            "DTDs",
+        ),
+        (
+            '<!DOCTYPE svg PUBLIC "-//W3C//DTD SVG 1.1//EN" '
+            '"http://www.w3.org/Graphics/SVG/1.1/DTD/svg11.dtd"><svg/>',
+            "DTDs",
+        ),
+        (
+            '<?xml version="1.0"?><!DOCTYPE svg [<!ENTITY x SYSTEM "file:///etc/passwd">]><svg>&x;</svg>',
+            "DTDs",
+        ),
+        ("<svg>&undeclared;</svg>", "not well-formed XML"),
+    ],
+)
+def test_malformed_documents(text, match):
+    refused(text, match)
+
+
+def test_billion_laughs_is_refused_fast():
+    entities = "".join(
+        f'<!ENTITY l{i} "{"".join(f"&l{i - 1};" for _ in range(10))}">' for i in range(1, 10)
+    )
+    refused(
+        f'<?xml version="1.0"?><!DOCTYPE svg [<!ENTITY l0 "lol">{entities}]><svg>&l9;</svg>', "DTDs"
+    )
+
+
+def test_quadratic_blowup_is_refused_fast():
+    big = "x" * 100_000
+    refused(f'<!DOCTYPE svg [<!ENTITY a "{big}">]><svg>{"&a;" * 10_000}</svg>', "DTDs")
+
+
+def test_deep_nesting_is_refused_fast():
+    depth = 200_000
+    refused(svg("<g>" * depth + "</g>" * depth), "nested more than 100 deep")
+    refused(svg("<g>" * 100 + "</g>" * 100), "nested more than 100 deep")  # 100 + the root
+    assert load("<g>" * 99 + "</g>" * 99).robots  # just within the limit
+
+
+def test_too_many_elements_is_refused_fast():
+    refused(svg("<rect/>" * 100_001), "more than 100000 elements")
+
+
+def test_too_many_shapes_is_refused_fast():
+    body = '<g inkscape:label="Road">' + '<rect width="3" height="3"/>' * 10_001 + "</g>"
+    refused(svg(body), "more than 10000 shapes")
+
+
+def test_use_bombs_are_refused_fast():
+    levels = "".join(
+        f'<g id="a{i}">' + f'<use href="#a{i - 1}"/>' * 10 + "</g>" for i in range(1, 9)
+    )
+    refused(
+        svg(f'<defs><g id="a0"/>{levels}</defs><use href="#a8"/>'),
+        "more than 100000 elements once <use> clones are expanded",
+    )
+    leaf = '<rect id="a0" inkscape:label="Road" width="10" height="10"/>'
+    refused(svg(f"<defs>{leaf}{levels}</defs><use href='#a8'/>"), "more than 10000 shapes")
+    chain = "".join(f'<g id="c{i}"><use href="#c{i + 1}"/></g>' for i in range(150))
+    refused(
+        svg(f'<defs>{chain}<g id="c150"/></defs><use href="#c0"/>'), "nested more than 100 deep"
+    )
+
+
+def test_huge_path_data_is_refused_fast():
+    refused(
+        svg('<path inkscape:label="Road" d="M 0 0 ' + "L 1 1 " * 1_000_000 + 'z"/>'),
+        "characters of path data",
+    )
+    refused(
+        svg('<polygon inkscape:label="Road" points="' + "1,1 " * 200_000 + '"/>'),
+        "characters of path data",
+    )
+
+
+def test_curves_too_fine_to_flatten_are_refused_fast():
+    curves = "c 9e5 9e5 -9e5 9e5 1 1 " * 20_000
+    refused(svg(f'<path inkscape:label="Road" d="M 0 0 {curves}"/>'), "more than 2000000 vertices")
+
+
+def test_surfaces_too_costly_to_rasterise_are_refused_fast():
+    zigzag = " ".join(f"{i % 1000},{16000 * (i % 2)}" for i in range(20_000))
+    refused(
+        svg(
+            f'<polygon inkscape:label="Road" points="{zigzag}"/>',
+            size='width="1024" height="16000"',
+        ),
+        "too complex to rasterise",
+    )
+
+
+def test_library_errors_are_wrapped():
+    error = refused(svg('<path id="p" inkscape:label="Road" d="M 0 0 L 10"/>'), "cannot be parsed")
+    assert error.__cause__ is not None  # the svgelements error, chained with `from`
+
+
+# ------------------------------------------------------------------- the original scenarios
+
+
+@pytest.mark.parametrize("name", ORIGINALS)
+def test_every_original_scenario_loads(reference, name):
+    s = load_scenario(reference / "scenarios" / name)
+    assert s.name == Path(name).stem and s.robots
+    for pose in s.robots:
+        assert 0 <= pose.x < s.width and 0 <= pose.y < s.height
+
+
+@pytest.fixture
+def original(reference):
+    """Load one of the original scenario files (the test skips when they are absent)."""
+    return lambda name: load_scenario(reference / "scenarios" / name)
+
+
+def kinds(s: Scenario) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for surface in s.surfaces:
+        out[surface.kind] = out.get(surface.kind, 0) + 1
+    return out
+
+
+def test_arena2_facts(original):
+    s = original("arena2.svg")
+    assert (s.width, s.height) == (640, 480)
+    assert [(p.x, p.y, p.heading) for p in s.robots] == [(570, 440, 0)]
+    assert kinds(s) == {"grass": 1, "road": 5}
+    assert [o.movable for o in s.obstacles] == [False] * 3
+    np.testing.assert_array_equal(
+        s.obstacles[0].rings[0], [[90, 130], [170, 130], [170, 160], [90, 160]]
+    )
+    assert s.pucks == ()
+
+
+def test_arena1_facts_and_painters_order(original):
+    s = original("arena1.svg")
+    expected = [570, 440, 140.68, 334.70, 310, 410]
+    assert [v for p in s.robots for v in (p.x, p.y)] == pytest.approx(expected, abs=0.01)
+    assert [o.movable for o in s.obstacles] == [False, False, False, True]
+    (puck,) = s.pucks
+    assert puck.kind == "smallpuck" and puck.radius == 7.5
+    assert (puck.x, puck.y) == pytest.approx((570, 400), abs=0.01)  # the original: (560, 390)
+    # Roads are drawn after the grass, so they win (Java 8+ HashMap order had grass on top).
+    assert s.friction_at(570, 200) == 1.0 and s.friction_at(300, 200) == 10.0
+
+
+def test_minimal1_robots_are_inside_once_transforms_are_applied(original):
+    s = original("minimal1.svg")
+    expected = [81.06, 197.76, 201.43, 128.38]
+    assert [v for p in s.robots for v in (p.x, p.y)] == pytest.approx(expected, abs=0.01)
+    # Its grass layer is shifted off the page by the same translate(0,-260): as Inkscape shows.
+    assert (s.raster == NO_SURFACE).all()
+
+
+def test_scenar3_01_pucks_are_no_longer_stacked(original):
+    s = original("scenar3_01.svg")
+    assert len(s.robots) == 20 and len(s.pucks) == 5
+    assert [o.movable for o in s.obstacles].count(False) == 40
+    assert [o.movable for o in s.obstacles].count(True) == 15
+    assert kinds(s) == {"grass": 1, "road": 5}  # the <a> wrapper counts as a road too
+    centres = np.array([(p.x, p.y) for p in s.pucks])
+    gaps = np.hypot(*(centres[:, None] - centres[None]).transpose(2, 0, 1))
+    assert gaps[~np.eye(5, dtype=bool)].min() > 50
+    assert all(p.kind == "bigpuck" and p.radius == 22.5 for p in s.pucks)
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["scenario2.svg", "scenario2_resized.svg", "scenario2_retitled.svg", "scenario_moje.svg"],
+)
+def test_scenario2_family_including_lower_case_labels(original, name):
+    s = original(name)
+    assert kinds(s) == {"grass": 1, "water": 1, "sand": 1, "road": 9}  # the group and 8 rects
+    assert len(s.robots) == (8 if name == "scenario_moje.svg" else 6)
+    assert len(s.pucks) == 4
+    movable = [o.movable for o in s.obstacles]
+    assert movable.count(True) == 15
+    assert movable.count(False) == (13 if name == "scenario_moje.svg" else 15)
+    road_group = next(x for x in s.surfaces if x.element_id == "g3304")
+    assert len(road_group.regions) == 5
+
+
+def test_scenario2_pucks_keep_their_drawn_size_unless_big(original):
+    plain = original("scenario2.svg").pucks
+    assert {p.kind for p in plain} == {"puck"}
+    assert [p.radius for p in plain] == pytest.approx([10.03, 10.73, 11.2, 10.26], abs=0.01)
+    assert {p.radius for p in original("scenario2_retitled.svg").pucks} == {22.5}
+
+
+def test_ushape_files_and_the_myrobot_alias(original):
+    assert [(p.x, p.y) for p in original("ushape2.svg").robots] == [(100, 372)]
+    # ushape's layers are translate(-55,0): applied, the robot is where Inkscape shows it.
+    assert [(p.x, p.y) for p in original("ushape.svg").robots] == [(105, 370)]
+    (u,) = original("ushape2.svg").obstacles
+    assert not u.movable and len(u.rings) == 1 and len(u.rings[0]) >= 8  # the concave U
+
+
+def test_minimal3_and_scenar_files(original):
+    s = original("minimal3.svg")
+    assert [(p.x, p.y) for p in s.robots] == [(45, 190), (215, 70)]
+    assert kinds(s) == {"grass": 1, "road": 1, "sand": 1}
+    assert len(original("scenar2_01.svg").robots) == 10
+    assert kinds(original("scenar2_01.svg")) == {"grass": 1, "road": 5}
+    assert len(original("scenar1_01.svg").robots) == 2
