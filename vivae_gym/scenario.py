@@ -481,9 +481,7 @@ def _curve_pieces(segment, tolerance: float) -> int:
         return _arc_pieces(max(abs(segment.rx), abs(segment.ry)), segment.sweep, tolerance)
     else:  # an unknown curve type: a fixed fine subdivision
         pieces = 64
-    if not math.isfinite(pieces):
-        return MAX_CURVE_PIECES
-    return int(min(MAX_CURVE_PIECES, max(1, math.ceil(pieces))))
+    return _whole_pieces(pieces)
 
 
 def _arc_pieces(radius: float, sweep: float, tolerance: float) -> int:
@@ -491,7 +489,10 @@ def _arc_pieces(radius: float, sweep: float, tolerance: float) -> int:
     if radius <= 0:
         return 1
     step = 2.0 * math.acos(max(-1.0, 1.0 - tolerance / radius))  # angle of the longest chord
-    pieces = abs(sweep) / step if step > 0 else math.inf
+    return _whole_pieces(abs(sweep) / step if step > 0 else math.inf)
+
+
+def _whole_pieces(pieces: float) -> int:
     if not math.isfinite(pieces):
         return MAX_CURVE_PIECES
     return int(min(MAX_CURVE_PIECES, max(1, math.ceil(pieces))))
@@ -666,11 +667,11 @@ class _SvgReader:
         local = self.transform(element, where)
         return matrix if local is None else local * matrix
 
-    def viewport(self, element, width, height, where) -> se.Matrix:
-        """The viewBox-to-viewport transform of an <svg> or <symbol> of the given size."""
+    def viewbox(self, element: Element, where) -> list[float] | None:
+        """The element's ``viewBox`` (min-x, min-y, width, height), validated, or None."""
         text = element.get("viewBox")
         if text is None:
-            return se.Matrix()
+            return None
         values = _numbers(text) or []
         if (
             len(values) != 4
@@ -679,27 +680,27 @@ class _SvgReader:
             or values[3] <= 0
         ):
             raise self.fail(
-                f"{where}: viewBox {text!r} must be four numbers with width, height > 0"
+                f"{where}: viewBox {text[:80]!r} must be four numbers with width, height > 0"
             )
+        return values
+
+    def viewport(self, element, width, height, where) -> se.Matrix:
+        """The viewBox-to-viewport transform of an <svg> or <symbol> of the given size."""
+        box = self.viewbox(element, where)
+        if box is None:
+            return se.Matrix()
         aspect = (element.get("preserveAspectRatio") or "xMidYMid meet").strip()
         try:
-            text = se.Viewbox.viewbox_transform(0.0, 0.0, width, height, *values, aspect)
+            text = se.Viewbox.viewbox_transform(0.0, 0.0, width, height, *box, aspect)
             return se.Matrix(text) if text else se.Matrix()
         except Exception as exc:
-            raise self.fail(f"{where}: cannot apply viewBox {text!r}: {exc}") from exc
+            raise self.fail(f"{where}: cannot apply the viewBox ({exc})") from exc
 
     # ---------------------------------------------------------------------------- the walk
     def scenario(self, name: str, source) -> Scenario:
         """Read the arena size, walk the document, and build the :class:`Scenario`."""
         root, where = self.root, "the <svg> root"
-        box = None
-        if root.get("viewBox") is not None:
-            box = _numbers(root.get("viewBox"))
-            if box is None or len(box) != 4 or not (box[2] > 0 and box[3] > 0):
-                raise self.fail(
-                    f"{where}: viewBox {root.get('viewBox')!r} must be four numbers with "
-                    "width and height > 0"
-                )
+        box = self.viewbox(root, where)
         # The arena is the page in px; a percentage size is a share of the viewBox.
         width = self.number(root, "width", where, relative=box[2] if box else None)
         height = self.number(root, "height", where, relative=box[3] if box else None)
@@ -850,7 +851,7 @@ class _SvgReader:
     def part(self, kind, label, name, element, prefix, matrix, regions) -> _Part:
         ident = element.get("id")
         element_id = f"{prefix}{ident}" if ident else ""
-        return _Part(kind, label, name, element_id, matrix, regions)
+        return _Part(kind, label, str(name), element_id, matrix, regions)
 
     # ------------------------------------------------------------------------- shapes
     def shape_rings(self, element, tag, matrix, fine, name) -> list[np.ndarray]:
