@@ -112,6 +112,9 @@ class ViVAEVectorEnv(VectorEnv):
             self._autoreset[:] = False
         else:
             self._autoreset[mask] = False
+        for i, renderer in enumerate(self._renderers):
+            if mask is None or mask[i]:
+                renderer.reset()
         return self.simulation.observe(), self._info()
 
     def step(

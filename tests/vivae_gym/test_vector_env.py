@@ -145,3 +145,16 @@ def test_bad_vector_arguments():
     envs.reset(seed=0)
     with pytest.raises(ValueError, match=r"action must have shape \(2, 2\)"):
         envs.step(np.zeros((3, 2)))
+
+
+def test_vector_render_trails_restart_with_their_env():
+    envs = ViVAEVectorEnv(num_envs=2, scenario=BUSY, render_mode="rgb_array")
+    envs.reset(seed=0)
+    for _ in range(5):
+        envs.step(np.ones((2, 2), np.float32))
+        frames = envs.render()
+    assert len(frames) == 2 and frames[0].shape == (240, 320, 3)
+    assert all(len(r.trail.points) == 5 for r in envs._renderers)
+    envs.reset(options={"reset_mask": np.array([False, True])})
+    assert [len(r.trail.points) for r in envs._renderers] == [5, 0]
+    envs.close()
