@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vivae_gym import scenario as scenario_module
 from vivae_gym.scenario import (
@@ -444,6 +446,39 @@ def test_painters_order_later_wins():
     assert [x.kind for x in s.surfaces] == ["road", "grass", "sand"]
     assert s.friction_at(10, 5) == 10.0 and s.friction_at(45, 5) == 3.5
     assert s.friction_at(70, 5) == 1.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(sorted(SURFACE_FRICTION)),
+            st.integers(-10, 45),  # x
+            st.integers(-10, 35),  # y
+            st.integers(1, 30),  # width
+            st.integers(1, 25),  # height
+            st.integers(-6, 6),  # a layer's translate, x
+            st.integers(-6, 6),  # ... and y
+        ),
+        min_size=1,
+        max_size=6,
+    )
+)
+def test_random_rects_in_shifted_layers_paint_in_document_order(rects):
+    body = "".join(
+        f'<g inkscape:groupmode="layer" transform="translate({dx} {dy})">'
+        f'<rect inkscape:label="{kind}" x="{x}" y="{y}" width="{w}" height="{h}"/></g>'
+        for kind, x, y, w, h, dx, dy in rects
+    )
+    s = load(body, size='width="50" height="40"')
+    rows, cols = np.mgrid[0:40, 0:50]
+    expected = np.full((40, 50), NO_SURFACE, dtype=np.float32)
+    for kind, x, y, w, h, dx, dy in rects:
+        x, y = x + dx, y + dy
+        expected[(x <= cols) & (cols < x + w) & (y <= rows) & (rows < y + h)] = SURFACE_FRICTION[
+            kind
+        ]
+    np.testing.assert_array_equal(s.raster, expected)
 
 
 def test_fill_rule_from_attribute_style_and_inheritance():
