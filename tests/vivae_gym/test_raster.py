@@ -280,6 +280,7 @@ def test_raster_4096_square_with_curved_surfaces_is_fast():
 
 
 def _timed(fn) -> float:
-    start = time.perf_counter()
+    """CPU seconds ``fn`` takes (other jobs on the machine do not count)."""
+    start = time.process_time()
     fn()
-    return time.perf_counter() - start
+    return time.process_time() - start

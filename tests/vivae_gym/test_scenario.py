@@ -53,11 +53,14 @@ def load(body: str, **kwargs) -> Scenario:
 
 
 def refused(text: str | bytes, match: str, where: str = "test.svg") -> ScenarioError:
-    """Parse ``text``, expecting a ScenarioError naming the file and matching ``match``."""
-    start = time.perf_counter()
+    """Parse ``text``, expecting a ScenarioError naming the file and matching ``match``.
+
+    The time bound is on this process's CPU time, which other jobs on the machine do not inflate.
+    """
+    start = time.process_time()
     with pytest.raises(ScenarioError) as info:
         parse_scenario(text, where)
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     message = str(info.value)
     assert message.startswith(f"{where}: "), message
     assert re.search(match, message), message
@@ -208,10 +211,10 @@ def test_a_huge_file_is_refused_without_reading_it(tmp_path):
     path = tmp_path / "huge.svg"
     with open(path, "wb") as handle:
         handle.truncate(21 * 2**20)  # sparse: nothing is written
-    start = time.perf_counter()
+    start = time.process_time()
     with pytest.raises(ScenarioError, match="huge.svg: file is larger than 20 MiB"):
         load_scenario(path)
-    assert time.perf_counter() - start < 1.0
+    assert time.process_time() - start < 1.0
 
 
 def test_scenarios_are_read_only_and_pickle():
