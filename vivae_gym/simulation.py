@@ -150,6 +150,7 @@ class Simulation:
         world.set_local_pose(robots, self.position[robots], self.angle[robots])
         world.set_local_pose(movables, home[:, :2], home[:, 2])
         world.write()
+        world.settle(np.concatenate([robots, movables]))
         world.local_positions(self.position)
         self.rotation = np.exp(1j * self.angle[:n])
         reset_bodies = np.concatenate([robots, movables])
@@ -166,6 +167,7 @@ class Simulation:
         n = self.num_envs
         self.world.set_local_pose(np.array([robot]), np.array([[x, y]]), np.array([angle]))
         self.world.write()
+        self.world.settle(np.array([robot]))
         self.world.local_positions(self.position)
         self.damping_position[robot] = self.position[robot]
         self.rotation = np.exp(1j * self.angle[:n])

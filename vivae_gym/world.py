@@ -266,6 +266,16 @@ class World:
             self._records[self._native] = self.state
         self._batch.set()
 
+    def settle(self, bodies: np.ndarray) -> None:
+        """Forget the contact-correction velocity of teleported ``bodies``.
+
+        Chipmunk carries each body's position-correction ("bias") velocity from one step's
+        solver into the next step's position update; a body put back at its start must not
+        inherit its last contact's push. A position update over dt = 0 moves nothing and clears it.
+        """
+        for index in np.asarray(bodies, dtype=np.intp):
+            pymunk.Body.update_position(self.bodies[index], 0.0)
+
     def local_positions(self, out: np.ndarray) -> np.ndarray:
         """Positions in scenario coordinates, written into ``out`` (B, 2)."""
         return np.subtract(self.state[:, 1:3], self._body_origin, out=out)

@@ -108,11 +108,6 @@ def test_vivae_native_rollout_reports_average_speed(rng):
 
 
 @requires_vivae
-@pytest.mark.xfail(
-    strict=True,
-    reason="vivae_gym: reset(seed) leaves pymunk body state from the previous episode "
-    "(numpy state matches a fresh env, the first step does not); remove once fixed",
-)
 def test_vivae_reused_env_replays_an_episode():
     # Evaluators keep their envs between generations, so a reset must replay exactly.
     spec = vivae_spec()

@@ -175,3 +175,20 @@ def test_bad_actions_are_refused():
         env.step(np.array([np.nan, 0.0]))
     # Out-of-range actions are clipped, not refused.
     env.step(np.array([5.0, -5.0]))
+
+
+def test_reset_after_a_crash_replays_the_episode_exactly():
+    # The first episode ends pressed against a wall; chipmunk's contact-correction velocity
+    # must not leak into the next episode's first step.
+    scn = scenario(100, 200, [(50, 30, 0.0)], [surface("road", (0, 0, 100, 200))])
+
+    def episode(env):
+        env.reset(seed=0)
+        return [env.step(np.ones(2, np.float32))[4] for _ in range(120)]
+
+    env = ViVAEEnv(scenario=scn, control="differential")
+    fresh = episode(env)
+    assert fresh[-1]["collisions"] >= 1
+    for _ in range(2):
+        assert episode(env) == fresh
+    assert episode(ViVAEEnv(scenario=scn, control="differential")) == fresh
