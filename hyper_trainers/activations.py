@@ -20,11 +20,14 @@ class Activation:
         fn: the function, applied in place-friendly form to float64 arrays.
         low: the lower end of the range mapped onto an action's lower bound.
         high: the upper end; unbounded functions use (-1, 1) and their outputs are clipped.
+        fused: optionally (scale, ufunc) with fn(x) == ufunc(scale · x) exactly; the network
+            then folds ``scale`` into its weights once and applies ``ufunc`` in place.
     """
 
     fn: Callable[[np.ndarray], np.ndarray]
     low: float = -1.0
     high: float = 1.0
+    fused: tuple[float, np.ufunc] | None = None
 
 
 def bipolar_sigmoid(x: np.ndarray) -> np.ndarray:
@@ -38,8 +41,9 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 ACTIVATIONS: dict[str, Activation] = {
-    "bipolar_sigmoid": Activation(bipolar_sigmoid),
-    "tanh": Activation(np.tanh),
+    # Scaling by 0.5 (a power of two) is exact, so folding it into the weights changes nothing.
+    "bipolar_sigmoid": Activation(bipolar_sigmoid, fused=(0.5, np.tanh)),
+    "tanh": Activation(np.tanh, fused=(1.0, np.tanh)),
     "sigmoid": Activation(_sigmoid, 0.0, 1.0),
     "identity": Activation(lambda x: x),
     "relu": Activation(lambda x: np.maximum(x, 0.0), 0.0, 1.0),

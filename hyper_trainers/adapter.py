@@ -59,8 +59,9 @@ class ObservationEncoder:
             out = np.zeros((index.size, self.size))
             out[np.arange(index.size), index] = 1.0
             return out
-        x = np.asarray(obs, dtype=np.float64).reshape(-1, self.size)
+        x = np.asarray(obs).reshape(-1, self.size)  # the network casts while copying it in
         if self.low is not None and self.high is not None:
+            x = x.astype(np.float64)
             finite = np.isfinite(self.low) & np.isfinite(self.high) & (self.high > self.low)
             scaled = 2.0 * (x - self.low) / np.where(finite, self.high - self.low, 1.0) - 1.0
             x = np.where(finite, scaled, x)

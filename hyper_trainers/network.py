@@ -101,15 +101,22 @@ class BatchedNetwork:
         self.activation = get_activation(activation)
         self.activation_steps = activation_steps
         # Transposed (and, for one update per step, stacked as [W_in | W_rec]) once, so that a
-        # step is a single batched matmul (P, B, I + N) @ (P, I + N, N).
+        # step is a single batched matmul (P, B, I + N) @ (P, I + N, N). A fused activation's
+        # input scale is folded into the weights here, so the step applies its ufunc in place.
+        scale = self.activation.fused[0] if self.activation.fused else 1.0
         n_in = params.n_inputs
         self._n_in = n_in
-        self._w_in_t = np.ascontiguousarray(params.w_in.transpose(0, 2, 1))
-        self._w_rec_t = np.ascontiguousarray(params.w_rec.transpose(0, 2, 1))
+        self._w_in_t = np.ascontiguousarray(params.w_in.transpose(0, 2, 1)) * scale
+        self._w_rec_t = np.ascontiguousarray(params.w_rec.transpose(0, 2, 1)) * scale
         self._w_t = np.ascontiguousarray(np.concatenate([self._w_in_t, self._w_rec_t], axis=1))
         self._buffer = np.zeros((len(params), batch, n_in + params.n_neurons))
-        self._bias = params.bias[:, None, :]
+        self._bias = params.bias[:, None, :] * scale
         self.state = np.zeros((len(params), batch, params.n_neurons))
+
+    def _activate(self, total: np.ndarray) -> np.ndarray:
+        if self.activation.fused is not None:
+            return self.activation.fused[1](total, out=total)
+        return self.activation.fn(total)
 
     def reset(self) -> None:
         """Zero every neuron's state (a fresh controller, as in the original)."""
@@ -117,14 +124,13 @@ class BatchedNetwork:
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
         """Feed inputs (P, B, I) and return the new state (P, B, N)."""
-        fn = self.activation.fn
         if self.activation_steps == 1:
             buffer = self._buffer
             buffer[..., : self._n_in] = inputs
             buffer[..., self._n_in :] = self.state
             total = np.matmul(buffer, self._w_t)
             total += self._bias
-            self.state = fn(total)
+            self.state = self._activate(total)
             return self.state
         drive = np.matmul(inputs, self._w_in_t)
         drive += self._bias
@@ -132,6 +138,6 @@ class BatchedNetwork:
         for _ in range(self.activation_steps):
             total = np.matmul(state, self._w_rec_t)
             total += drive
-            state = fn(total)
+            state = self._activate(total)
         self.state = state
         return state
