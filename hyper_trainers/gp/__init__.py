@@ -1,0 +1,50 @@
+"""Genetic programming for HyperGP: functions, expression trees, operators, individuals and the
+CPPF encoding. The evolutionary loop itself is :mod:`hyper_trainers.algorithms.hypergp`."""
+
+from hyper_trainers.gp.encoding import CPPFEncoding
+from hyper_trainers.gp.functions import FUNCTIONS, LIMIT, Function, sanitize
+from hyper_trainers.gp.individual import (
+    Individual,
+    mutate_individual,
+    random_individual,
+    recombine_individuals,
+)
+from hyper_trainers.gp.operators import PrimitiveSet, mutate, random_tree, recombine
+from hyper_trainers.gp.tree import (
+    Call,
+    Const,
+    Tree,
+    Var,
+    evaluate,
+    from_json,
+    to_infix,
+    to_json,
+    to_latex,
+    walk,
+)
+
+__all__ = [
+    "FUNCTIONS",
+    "LIMIT",
+    "CPPFEncoding",
+    "Call",
+    "Const",
+    "Function",
+    "Individual",
+    "PrimitiveSet",
+    "Tree",
+    "Var",
+    "evaluate",
+    "from_json",
+    "mutate",
+    "mutate_individual",
+    "random_individual",
+    "random_tree",
+    "recombine",
+    "recombine_individuals",
+    "sanitize",
+    "to_infix",
+    "to_json",
+    "to_latex",
+    "walk",
+]

@@ -1,0 +1,50 @@
+"""CPPF decoding: HyperGP's encoding, the same substrate query as HyperNEAT's CPPNs.
+
+Each individual's trees are evaluated at their group's coordinate tuples
+(``substrate.query_coords``) and passed through the weight mapping by
+:func:`~hyper_trainers.encodings.decode_weight_functions`, exactly as a CPPN's outputs would be.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
+
+from hyper_trainers.encodings import decode_weight_functions
+from hyper_trainers.gp.individual import Individual
+from hyper_trainers.gp.tree import evaluate
+from hyper_trainers.network import NetworkParams
+from hyper_trainers.substrate import Substrate
+from hyper_trainers.weight_mapping import WeightMapping
+
+
+@dataclass(frozen=True)
+class CPPFEncoding:
+    """Individuals (one tree per group) → network parameters.
+
+    Attributes:
+        mapping: raw CPPF output → weight; HyperNEAT's (clip to [-1, 1], threshold 0.2,
+            amplitude 3.0) by default. CPPF outputs are finite by construction, so nothing
+            non-finite can reach the network.
+    """
+
+    mapping: WeightMapping = field(default_factory=WeightMapping)
+
+    def decode(self, genotypes: Sequence[Individual], substrate: Substrate) -> NetworkParams:
+        functions = [
+            {g: partial(evaluate, ind.trees[g]) for g in (grp.name for grp in substrate.groups)}
+            for ind in genotypes
+        ]
+        return decode_weight_functions(functions, substrate, self.mapping)
+
+    def to_json(self, genotype: Individual) -> dict[str, Any]:
+        return genotype.to_json()
+
+    def describe(self, genotype: Individual) -> str:
+        """One line per CPPF, ``f_<group> = formula``, for the end-of-run print; x1…x4 are the
+        substrate's (x1, y1, x2, y2), with x3 = x4 = 0 for the bias group."""
+        formulas = genotype.formulas()
+        width = max((len(g) for g in formulas), default=0)
+        return "\n".join(f"f_{g:<{width}} = {text}" for g, text in formulas.items())
