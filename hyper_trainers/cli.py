@@ -224,6 +224,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     best = result.best
     fitness = "n/a" if best is None else f"{best.fitness:.6g} (generation {best.generation})"
     print(f"best fitness {fitness}; stopped by {result.stop_reason}; run folder {out}")
+    describe = getattr(prepared.algorithm.encoding, "describe", None)
+    if best is not None and describe is not None:  # an encoding's readable form (HyperGP's CPPFs)
+        print(describe(best.genotype))
     return 0
 
 

@@ -77,7 +77,8 @@ class RunFolder:
     ) -> None:
         self._rows.append(record)
         buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=METRIC_COLUMNS, lineterminator="\n")
+        columns = [*METRIC_COLUMNS, *self._rows[0].extra]
+        writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
         writer.writeheader()
         for row in self._rows:
             writer.writerow(

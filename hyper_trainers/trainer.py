@@ -7,8 +7,8 @@ and can stop the run by returning False.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -36,7 +36,9 @@ class Budget:
 
 @dataclass(frozen=True)
 class GenerationRecord:
-    """One row of ``metrics.csv``; counters are cumulative over the run."""
+    """One row of ``metrics.csv``; counters are cumulative over the run. ``extra`` holds the
+    algorithm's own metrics (its optional ``metrics()`` method, e.g. HyperGP's tree sizes),
+    written as further columns."""
 
     generation: int
     best_fitness: float
@@ -47,12 +49,16 @@ class GenerationRecord:
     evaluations: int
     env_steps: int
     wall_time_s: float
+    extra: Mapping[str, float] = field(default_factory=dict)
 
     def as_row(self) -> dict[str, Any]:
-        return asdict(self)
+        row = {k: v for k, v in asdict(self).items() if k != "extra"}
+        return {**row, **self.extra}
 
 
-METRIC_COLUMNS: tuple[str, ...] = tuple(GenerationRecord.__dataclass_fields__)
+METRIC_COLUMNS: tuple[str, ...] = tuple(
+    f for f in GenerationRecord.__dataclass_fields__ if f != "extra"
+)
 
 
 class Callback(Protocol):
@@ -118,6 +124,7 @@ class Trainer:
         self.env_steps += evaluation.env_steps
         f = evaluation.fitness
         best = self.algorithm.best
+        metrics = getattr(self.algorithm, "metrics", None)
         record = GenerationRecord(
             generation=generation,
             best_fitness=float(np.max(f)),
@@ -128,6 +135,7 @@ class Trainer:
             evaluations=self.evaluations,
             env_steps=self.env_steps,
             wall_time_s=time.perf_counter() - self._start,
+            extra=dict(metrics()) if metrics is not None else {},
         )
         self.records.append(record)
         return record, evaluation

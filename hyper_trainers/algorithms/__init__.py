@@ -16,6 +16,7 @@ import numpy as np
 
 from hyper_trainers.algorithms.base import Algorithm, AlgorithmBase, Candidate
 from hyper_trainers.algorithms.cmaes import CMAES, CMAESConfig
+from hyper_trainers.algorithms.hypergp import HyperGP, HyperGPConfig
 from hyper_trainers.substrate import Substrate
 
 
@@ -31,6 +32,9 @@ class AlgorithmEntry:
 ALGORITHMS: dict[str, AlgorithmEntry] = {
     "cmaes": AlgorithmEntry(
         CMAESConfig, CMAES.create, "CMA-ES on the substrate's weights (direct encoding)"
+    ),
+    "hypergp": AlgorithmEntry(
+        HyperGPConfig, HyperGP.create, "HyperGP: GP-evolved CPPFs on the substrate (the paper's)"
     ),
 }
 
