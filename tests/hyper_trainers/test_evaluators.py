@@ -140,3 +140,21 @@ def test_native_and_sync_paths_agree_for_a_batch_independent_env():
     np.testing.assert_array_equal(got.episode_returns, expected.episode_returns)
     with ProcessEvaluator(native, EvaluatorOptions(workers=2, chunk_size=3)) as evaluator:
         np.testing.assert_array_equal(evaluator.evaluate(params, 21).fitness, expected.fitness)
+
+
+@requires_vivae
+@pytest.mark.xfail(
+    strict=True,
+    reason="vivae_gym: each robot of a native vector env lives in its own tile at a different "
+    "offset in one pymunk space, and contact arithmetic in absolute coordinates rounds "
+    "differently per offset; remove once a robot's episode is independent of its slot",
+)
+def test_vivae_fitness_does_not_depend_on_the_batch_position():
+    spec = make_spec(
+        "ViVAE-Road-v0", {"sensor_grid": (3, 5)}, fitness="average_speed", vectorization="native"
+    )
+    s = spec.adapter.substrate
+    params = s.assemble(np.random.default_rng(0).uniform(-3, 3, (100, s.n_parameters)))
+    whole = Rollout().run(spec, params, 1000)
+    second_half = Rollout().run(spec, params[50:], 1000, 50)  # slots 0-49 instead of 50-99
+    np.testing.assert_array_equal(second_half.fitness, whole.fitness[50:])
