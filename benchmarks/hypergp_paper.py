@@ -1,0 +1,211 @@
+"""The paper's HyperGP comparison (§4.1-4.2) on ViVAE-Road-v0: mutation only vs crossover.
+
+10 seeds of each setting (mutation only; recombination 0.75 / mutation 0.25), 50 generations,
+the paper's substrate, population 50, depth 3, serial batched evaluation (one vector env for
+the whole batch). Writes, into ``--out``:
+
+* ``runs.csv``: per run, the generation the best fitness first reached the target (0.83), the
+  final best fitness and the wall time per generation;
+* ``curves.csv``: best fitness so far per run and generation (the paper's Fig. 3a / 4a);
+* ``best.json``: every run's best individual (formulas and trees);
+* ``summary.md``: the table for docs/hypergp.md; ``convergence.png``: the curves.
+
+Run: ``nohup python benchmarks/hypergp_paper.py > hypergp_paper.log 2>&1 &``
+(``--help`` for options). Render a controller's path with ``examples/hypergp_trajectory.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hyper_trainers.experiment import prepare
+from hyper_trainers.train_config import TrainConfig
+from hyper_trainers.trainer import Trainer
+
+SETTINGS: dict[str, dict[str, float]] = {
+    "mutation only": {"mutation_probability": 1.0, "recombination_probability": 0.0},
+    "crossover 0.75 / mutation 0.25": {
+        "mutation_probability": 0.25,
+        "recombination_probability": 0.75,
+    },
+}
+
+#: The paper's numbers (§4.1, §4.2): median generation to 0.83, runs reaching it, mean final best.
+PAPER = {
+    "mutation only": ("20", "10/10", "0.875"),
+    "crossover 0.75 / mutation 0.25": ("n/a (slower)", "7/10", "0.82"),
+}
+
+
+def parse_args() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", type=int, default=10, help="runs per setting (10)")
+    p.add_argument("--generations", type=int, default=50, help="generations per run (50)")
+    p.add_argument("--target", type=float, default=0.83, help="the paper's target fitness")
+    p.add_argument("--env", default="ViVAE-Road-v0")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra algorithm option for every run, e.g. offspring=25",
+    )
+    p.add_argument("--out", type=Path, default=Path("benchmarks/results/hypergp_paper"))
+    return p.parse_args()
+
+
+def run_one(env: str, options: dict[str, Any], seed: int, generations: int) -> dict[str, Any]:
+    config = TrainConfig.from_dict(
+        {
+            "env": {"id": env},
+            "algorithm": {"name": "hypergp", **options},
+            "generations": generations,
+            "seed": seed,
+            "out": "unused",
+        }
+    )
+    prepared = prepare(config)
+    evaluator = prepared.make_evaluator()
+    try:
+        trainer = Trainer(
+            prepared.algorithm, evaluator, prepared.adapter.substrate, prepared.budget, seed
+        )
+        start = time.perf_counter()
+        result = trainer.run()
+        elapsed = time.perf_counter() - start
+    finally:
+        evaluator.close()
+    assert result.best is not None
+    return {
+        "curve": [r.best_so_far for r in result.records],
+        "size": [r.extra["tree_size_mean"] for r in result.records],
+        "seconds_per_generation": elapsed / len(result.records),
+        "best": prepared.algorithm.encoding.to_json(result.best.genotype),
+        "best_fitness": result.best.fitness,
+        "best_generation": result.best.generation,
+    }
+
+
+def first_reaching(curve: list[float], target: float) -> int | None:
+    return next((g for g, f in enumerate(curve) if f >= target), None)
+
+
+def median_generation(hits: list[int | None]) -> str:
+    """The median over all runs, a run that never reached the target counting as never (∞)."""
+    values = sorted(float("inf") if h is None else h for h in hits)
+    median = statistics.median(values)
+    return "never" if median == float("inf") else f"{median:g}"
+
+
+def main() -> None:
+    args = parse_args()
+    extra: dict[str, Any] = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        extra[key] = json.loads(value)
+    args.out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, list[dict[str, Any]]] = {}
+    for name, options in SETTINGS.items():
+        results[name] = []
+        for seed in range(args.seeds):
+            run = run_one(args.env, {**options, **extra}, seed, args.generations)
+            results[name].append(run)
+            hit = first_reaching(run["curve"], args.target)
+            print(
+                f"{name:32s} seed {seed}: final {run['best_fitness']:.4f}, "
+                f"reached {args.target} at {hit}, {run['seconds_per_generation']:.3f} s/gen",
+                flush=True,
+            )
+    write_outputs(args, results)
+
+
+def write_outputs(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]]) -> None:
+    with (args.out / "runs.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(
+            [
+                "setting",
+                "seed",
+                "generation_reaching_target",
+                "final_best",
+                "best_generation",
+                "seconds_per_generation",
+            ]
+        )
+        for name, runs in results.items():
+            for seed, run in enumerate(runs):
+                hit = first_reaching(run["curve"], args.target)
+                writer.writerow(
+                    [
+                        name,
+                        seed,
+                        "" if hit is None else hit,
+                        run["best_fitness"],
+                        run["best_generation"],
+                        run["seconds_per_generation"],
+                    ]
+                )
+    with (args.out / "curves.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["setting", "seed", "generation", "best_so_far", "tree_size_mean"])
+        for name, runs in results.items():
+            for seed, run in enumerate(runs):
+                for g, (f, s) in enumerate(zip(run["curve"], run["size"], strict=True)):
+                    writer.writerow([name, seed, g, f, s])
+    best = {
+        name: [
+            {"seed": s, "fitness": r["best_fitness"], "genotype": r["best"]}
+            for s, r in enumerate(runs)
+        ]
+        for name, runs in results.items()
+    }
+    (args.out / "best.json").write_text(json.dumps(best, indent=1) + "\n")
+
+    lines = [
+        f"| setting | median generation to {args.target} (paper) | runs reaching it (paper) "
+        "| mean final best (paper) | final best, min–max | wall time per generation |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, runs in results.items():
+        hits = [first_reaching(r["curve"], args.target) for r in runs]
+        finals = [r["best_fitness"] for r in runs]
+        paper = PAPER.get(name, ("", "", ""))
+        reached = sum(h is not None for h in hits)
+        seconds = statistics.mean(r["seconds_per_generation"] for r in runs)
+        lines.append(
+            f"| {name} | {median_generation(hits)} ({paper[0]}) | {reached}/{len(runs)} "
+            f"({paper[1]}) | {statistics.mean(finals):.3f} ({paper[2]}) | "
+            f"{min(finals):.3f}–{max(finals):.3f} | {seconds:.2f} s |"
+        )
+    (args.out / "summary.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    plot(args, results)
+
+
+def plot(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 3.6), sharey=True)
+    for ax, (name, runs) in zip(np.atleast_1d(axes), results.items(), strict=True):
+        for run in runs:
+            ax.plot(run["curve"], lw=1)
+        ax.axhline(args.target, color="k", ls=":", lw=1)
+        ax.set(title=f"HyperGP, {name}", xlabel="generation")
+    np.atleast_1d(axes)[0].set_ylabel("best fitness so far (average speed / max)")
+    fig.tight_layout()
+    fig.savefig(args.out / "convergence.png", dpi=110)
+
+
+if __name__ == "__main__":
+    main()
