@@ -134,7 +134,7 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        self.simulation.reset([self.np_random])
+        self.simulation.reset([self.np_random], seeds=[seed])
         if self._renderer is not None:
             self._renderer.reset()
         if self.render_mode == "human":

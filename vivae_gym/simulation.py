@@ -123,10 +123,21 @@ class Simulation:
         self._robot_corners = np.array([(-half, -half), (half, -half), (half, half), (-half, half)])
 
     # ------------------------------------------------------------------ reset
-    def reset(self, rngs: Sequence[np.random.Generator], mask: np.ndarray | None = None) -> None:
-        """Put the robots selected by ``mask`` (all by default) at a start pose, at rest."""
+    def reset(
+        self,
+        rngs: Sequence[np.random.Generator],
+        mask: np.ndarray | None = None,
+        seeds: Sequence[int | None] | None = None,
+    ) -> None:
+        """Put the robots selected by ``mask`` (all by default) at a start pose, at rest.
+
+        ``seeds`` (the episodes' seeds, None for unseeded) pick where in the physics space each
+        env's arena sits, so an episode with a given seed replays exactly in any batch.
+        """
         n = self.num_envs
         mask = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if seeds is not None and not self.shared_arena:
+            self._place(mask, seeds)
         poses = self.scenario.robots
         config = self.config
         for i in np.flatnonzero(mask):
@@ -161,6 +172,22 @@ class Simulation:
         self.collisions[mask] = 0
         self.memory[mask] = self.sensors.initial_reading
         self._sense(mask)
+
+    def _place(self, mask: np.ndarray, seeds: Sequence[int | None]) -> None:
+        """Move each seeded env's arena to slot ``seed mod slots`` (the next free one if taken)."""
+        world = self.world
+        moving = [i for i in np.flatnonzero(mask) if seeds[i] is not None]
+        if not moving:
+            return
+        taken = {int(world.slot_of_tile[i]) for i in range(self.num_envs) if i not in set(moving)}
+        slots = []
+        for i in moving:
+            slot = int(seeds[i]) % world.slots
+            while slot in taken:
+                slot = (slot + 1) % world.slots
+            taken.add(slot)
+            slots.append(slot)
+        world.move_tiles(np.array(moving), np.array(slots))
 
     def teleport(self, robot: int, x: float, y: float, angle: float) -> None:
         """Put one robot at a pose, at rest, and read its sensors there (keeps its counters)."""

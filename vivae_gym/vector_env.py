@@ -75,7 +75,8 @@ class ViVAEVectorEnv(VectorEnv):
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._renderers: list[Any] = []
 
-    def _seed(self, seed: int | Sequence[int | None] | None) -> None:
+    def _seed(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        """Reseed the envs' generators; returns each env's seed (None where unseeded)."""
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
@@ -91,6 +92,7 @@ class ViVAEVectorEnv(VectorEnv):
             for i, s in enumerate(seeds):
                 if s is not None:
                     self._rngs[i] = seeding.np_random(s)[0]
+        return seeds
 
     def reset(
         self,
@@ -98,7 +100,7 @@ class ViVAEVectorEnv(VectorEnv):
         seed: int | Sequence[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        self._seed(seed)
+        seeds = self._seed(seed)
         mask = None
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=bool)
@@ -107,7 +109,7 @@ class ViVAEVectorEnv(VectorEnv):
                     f"reset_mask must be a boolean array of shape ({self.num_envs},), "
                     f"got shape {mask.shape}"
                 )
-        self.simulation.reset(self._rngs, mask)
+        self.simulation.reset(self._rngs, mask, seeds)
         if mask is None:
             self._autoreset[:] = False
         else:

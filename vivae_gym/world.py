@@ -4,10 +4,13 @@ Each independent env of a batch lives in its own tile, so robots of different en
 and every env has its own movable obstacles and pucks, while one ``space.step`` advances them all.
 State goes in and out through ``pymunk.batch`` as numpy arrays in *local* (scenario) coordinates.
 
-Why tiles sit inside one binade: every world coordinate lies in [2**20, 2**21), where doubles
-are evenly spaced, so adding a tile's integer offset commutes exactly with floating-point
-rounding. A robot in tile 17 therefore follows bit for bit the trajectory it would follow in
-tile 0, which is what makes robot i of the vector env equal to a single env seeded alike.
+Where a tile sits is a function of the episode's seed (slot ``seed mod SLOTS``), not of the
+env's position in the batch: chipmunk's contact arithmetic works in absolute coordinates and
+rounds differently at different offsets, so an episode is reproducible bit for bit only in the
+same place. A robot seeded ``s`` therefore drives in the same slot whether it is a single env,
+robot 17 of a vector env, or robot 3 of a process worker's chunk. All slots lie in
+[2**20, 2**21), where doubles are evenly spaced, which keeps free motion exact in every slot.
+Slots get their walls and fixed obstacles when first used.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from .scenario import Scenario
 
 _BASE = float(2**20)
 _MARGIN = 100  # px of empty space around a tile, beyond its 50 px walls
+#: Number of tile slots seeds map onto (fewer for very large arenas, see ``slot_capacity``).
+SLOTS = 4096
 WALL_THICKNESS = 50.0
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
@@ -132,6 +137,31 @@ def movable_parts(scenario: Scenario) -> list[MovablePart]:
     return parts
 
 
+def _slot_grid(width: float, height: float) -> tuple[int, int, int, int]:
+    """Slot pitch (px) and how many slots fit per row and column inside [2**20, 2**21)."""
+    pitch_x = math.ceil(width) + 2 * _MARGIN
+    pitch_y = math.ceil(height) + 2 * _MARGIN
+    columns = int((_BASE - 2 * _MARGIN) // pitch_x)
+    rows = int((_BASE - 2 * _MARGIN) // pitch_y)
+    return pitch_x, pitch_y, columns, rows
+
+
+def slot_capacity(width: float, height: float) -> int:
+    """How many slots an arena of this size has: :data:`SLOTS`, or fewer if huge."""
+    _, _, columns, rows = _slot_grid(width, height)
+    return min(SLOTS, columns * rows)
+
+
+def slot_origins(slots: np.ndarray, width: float, height: float) -> np.ndarray:
+    """World coordinates (k, 2) of the top-left page corner of each slot; all in one binade."""
+    pitch_x, pitch_y, columns, _ = _slot_grid(width, height)
+    k = np.asarray(slots, dtype=np.int64)
+    return np.stack(
+        (_BASE + _MARGIN + (k % columns) * pitch_x, _BASE + _MARGIN + (k // columns) * pitch_y),
+        axis=1,
+    ).astype(float)
+
+
 def wall_rings(width: float, height: float) -> list[np.ndarray]:
     """The four 50 px walls just outside the page; their inner faces lie on its edges."""
     t = WALL_THICKNESS
@@ -163,7 +193,15 @@ class World:
         self.parts = movable_parts(scenario)
         self.num_movables = num_tiles * len(self.parts)
         self.num_bodies = self.num_robots + self.num_movables
-        self.origins = self._tile_origins(num_tiles, scenario.width, scenario.height)
+        self.slots = slot_capacity(scenario.width, scenario.height)
+        if num_tiles > self.slots:
+            raise ValueError(
+                f"{num_tiles} independent arenas of {scenario.width:g}×{scenario.height:g} px do "
+                f"not fit in one physics space (at most {self.slots})"
+            )
+        #: The slot each tile occupies; tile i starts in slot i.
+        self.slot_of_tile = np.arange(num_tiles)
+        self.origins = slot_origins(self.slot_of_tile, scenario.width, scenario.height)
 
         space = pymunk.Space()
         space.iterations = 10
@@ -176,7 +214,8 @@ class World:
         self._shape_friction = math.sqrt(robot.friction)
         static_rings = wall_rings(scenario.width, scenario.height)
         static_rings += [r for o in scenario.obstacles if not o.movable for r in o.rings]
-        static_pieces = [p for ring in static_rings for p in convex_pieces(ring)]
+        self._static_pieces = [p for ring in static_rings for p in convex_pieces(ring)]
+        self._built: set[int] = set()
 
         bodies: list[pymunk.Body] = []
         for origin in self.origins:
@@ -187,11 +226,8 @@ class World:
                 self._configure(shape, ROBOT)
                 space.add(body, shape)
                 bodies.append(body)
-        for origin in self.origins:
-            for piece in static_pieces:
-                shape = pymunk.Poly(space.static_body, [tuple(v) for v in piece + origin])
-                self._configure(shape, STATIC)
-                space.add(shape)
+        for slot in self.slot_of_tile:
+            self._build_slot(int(slot))
         for origin in self.origins:
             for part in self.parts:
                 body = pymunk.Body(part.mass, part.moment)
@@ -286,27 +322,31 @@ class World:
         self.state[bodies, 1:3] = position + self._body_origin[bodies]
         self.state[bodies, 3:6] = 0.0
 
+    def _build_slot(self, slot: int) -> None:
+        """Give a slot its walls and fixed obstacles (once)."""
+        if slot in self._built:
+            return
+        origin = slot_origins(np.array([slot]), self.scenario.width, self.scenario.height)[0]
+        shapes = []
+        for piece in self._static_pieces:
+            shape = pymunk.Poly(self.space.static_body, [tuple(v) for v in piece + origin])
+            self._configure(shape, STATIC)
+            shapes.append(shape)
+        self.space.add(*shapes)
+        self._built.add(slot)
+
+    def move_tiles(self, tiles: np.ndarray, slots: np.ndarray) -> None:
+        """Move tiles (their robots and movables) to other slots; teleport them afterwards."""
+        for tile, slot in zip(tiles, slots, strict=True):
+            self._build_slot(int(slot))
+            self.slot_of_tile[tile] = slot
+        self.origins = slot_origins(self.slot_of_tile, self.scenario.width, self.scenario.height)
+        self._body_origin = self.origins[self.tile_of_body]
+
     def _configure(self, shape: pymunk.Shape, collision_type: int) -> None:
         shape.friction = self._shape_friction
         shape.elasticity = 0.0
         shape.collision_type = collision_type
-
-    @staticmethod
-    def _tile_origins(num_tiles: int, width: float, height: float) -> np.ndarray:
-        pitch_x = math.ceil(width) + 2 * _MARGIN
-        pitch_y = math.ceil(height) + 2 * _MARGIN
-        columns = int((_BASE - 2 * _MARGIN) // pitch_x)
-        rows = int((_BASE - 2 * _MARGIN) // pitch_y)
-        if num_tiles > columns * rows:
-            raise ValueError(
-                f"{num_tiles} independent arenas of {width:g}×{height:g} px do not fit in one "
-                f"physics space (at most {columns * rows})"
-            )
-        k = np.arange(num_tiles)
-        return np.stack(
-            (_BASE + _MARGIN + (k % columns) * pitch_x, _BASE + _MARGIN + (k // columns) * pitch_y),
-            axis=1,
-        ).astype(float)
 
     def step(self, dt: float) -> None:
         self.space.step(dt)

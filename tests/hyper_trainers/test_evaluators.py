@@ -143,12 +143,6 @@ def test_native_and_sync_paths_agree_for_a_batch_independent_env():
 
 
 @requires_vivae
-@pytest.mark.xfail(
-    strict=True,
-    reason="vivae_gym: each robot of a native vector env lives in its own tile at a different "
-    "offset in one pymunk space, and contact arithmetic in absolute coordinates rounds "
-    "differently per offset; remove once a robot's episode is independent of its slot",
-)
 def test_vivae_fitness_does_not_depend_on_the_batch_position():
     spec = make_spec(
         "ViVAE-Road-v0", {"sensor_grid": (3, 5)}, fitness="average_speed", vectorization="native"

@@ -65,11 +65,36 @@ def test_vector_robot_equals_single_env_seeded_alike(layout):
             single_obs.append(obs)
             single_x.append(info["x"])
             single_rewards.append(reward)
-        # Free motion is bit-identical (tiles sit in one binade); when a robot touches two shapes
-        # at once chipmunk's solve order depends on the whole space, a ~1e-9 px difference.
-        np.testing.assert_allclose(vector_obs[:, i], np.array(single_obs), atol=1e-6)
-        np.testing.assert_allclose(vector_x[:, i], np.array(single_x), rtol=0, atol=1e-6)
-        np.testing.assert_allclose(np.array(vector_rewards)[:, i], single_rewards, atol=1e-6)
+        np.testing.assert_array_equal(vector_obs[:, i], np.array(single_obs))
+        np.testing.assert_array_equal(vector_x[:, i], np.array(single_x))
+        np.testing.assert_array_equal(np.array(vector_rewards)[:, i], single_rewards)
+
+
+def test_an_episode_does_not_depend_on_its_position_in_the_batch():
+    # Walls, fixed obstacles and pucks; a movable *polygon* is the documented exception (a
+    # robot-polygon pair's orientation in chipmunk depends on the rest of the space).
+    pucks_only = scenario(
+        BUSY.width,
+        BUSY.height,
+        [(p.x, p.y, p.heading) for p in BUSY.robots],
+        BUSY.surfaces,
+        fixed=[(120, 150, 30, 30)],
+        pucks=[(250, 150, 7.5), (65, 130, 7.5)],
+    )
+    options = dict(OPTIONS, scenario=pucks_only)
+    plan = actions(300, 8, seed=9)
+    big = ViVAEVectorEnv(num_envs=8, control="differential", **options)
+    small = ViVAEVectorEnv(num_envs=3, control="differential", **options)
+    big.reset(seed=100)
+    small.reset(seed=105)  # the big batch's robots 5, 6, 7
+    for t in range(300):
+        _, _, _, _, big_info = big.step(plan[t])
+        _, _, _, _, small_info = small.step(plan[t, 5:])
+        np.testing.assert_array_equal(big_info["x"][5:], small_info["x"])
+        np.testing.assert_array_equal(big_info["y"][5:], small_info["y"])
+    assert big_info["collisions"][5:].sum() > 0
+    moved = big.simulation.position[8:].reshape(8, 2, 2) != np.array([(250, 150), (65, 130)])
+    assert moved.any()  # some robot pushed a puck
 
 
 def test_next_step_autoreset_and_truncation():

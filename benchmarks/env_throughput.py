@@ -1,0 +1,123 @@
+"""Environment throughput: ViVAE-Road-v0 against Gymnasium's CartPole-v1 and CarRacing-v3.
+
+Run with ``python benchmarks/env_throughput.py`` (``--quick`` for a short run). Everything is
+measured in the same process, on one core, with fixed actions (no ``action_space.sample()`` cost),
+best of ``--repeats`` timings. Prints steps/s of each env, robot-steps/s of our vector env at
+N = 1, 10, 100, 1000, and the ratios the simulator issue sets as targets:
+
+* vector env at N = 100: ≥ 300,000 robot-steps/s and ≥ 4× CartPole-v1's single-env steps/s;
+* single env: ≥ 0.2× CartPole-v1's steps/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import vivae_gym  # noqa: E402, F401
+
+
+def best_rate(run, steps: int, repeats: int) -> float:
+    """Best of ``repeats`` timings of ``run(steps)``, in steps per second."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run(steps)
+        best = min(best, time.perf_counter() - start)
+    return steps / best
+
+
+def single_env_rate(env_id: str, action, steps: int, repeats: int, **kwargs) -> float:
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+
+    def run(n: int) -> None:
+        step = env.step
+        for _ in range(n):
+            _, _, terminated, truncated, _ = step(action)
+            if terminated or truncated:
+                env.reset()
+
+    run(min(steps, 200))  # warm-up
+    rate = best_rate(run, steps, repeats)
+    env.close()
+    return rate
+
+
+def vector_env_rate(num_envs: int, steps: int, repeats: int) -> float:
+    envs = gym.make_vec("ViVAE-Road-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (64, num_envs, 2)).astype(np.float32)
+
+    def run(n: int) -> None:
+        step = envs.step
+        for t in range(n):
+            step(actions[t % 64])
+
+    run(20)
+    rate = best_rate(run, steps, repeats) * num_envs
+    envs.close()
+    return rate
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")
+    parser.add_argument("--repeats", type=int, default=3, help="timings per figure (best kept)")
+    args = parser.parse_args(argv)
+    scale = 0.1 if args.quick else 1.0
+
+    def n(steps: int) -> int:
+        return max(int(steps * scale), 10)
+
+    print("measuring CartPole-v1 ...", flush=True)
+    cartpole = single_env_rate("CartPole-v1", 1, n(50_000), args.repeats)
+    print("measuring CarRacing-v3 ...", flush=True)
+    try:
+        carracing = single_env_rate(
+            "CarRacing-v3", np.array([0.0, 0.5, 0.0], np.float32), n(2_000), args.repeats
+        )
+    except gym.error.DependencyNotInstalled as error:
+        carracing = float("nan")
+        print(f"  CarRacing-v3 skipped: {error}")
+    print("measuring ViVAE-Road-v0 single env ...", flush=True)
+    single = single_env_rate(
+        "ViVAE-Road-v0", np.array([0.6, 0.5], np.float32), n(20_000), args.repeats
+    )
+    vector = {}
+    for num_envs, steps in ((1, 10_000), (10, 5_000), (100, 2_000), (1000, 300)):
+        print(f"measuring ViVAE-Road-v0 vector env, N = {num_envs} ...", flush=True)
+        vector[num_envs] = vector_env_rate(num_envs, n(steps), args.repeats)
+
+    print()
+    print(f"{'environment':42s} {'steps/s':>12s} {'× CartPole':>11s}")
+    rows = [
+        ("CartPole-v1 (gym.make, single)", cartpole),
+        ("CarRacing-v3 (gym.make, single)", carracing),
+        ("ViVAE-Road-v0 (gym.make, single)", single),
+    ] + [(f"ViVAE-Road-v0 vector, N = {k} (robot-steps/s)", v) for k, v in vector.items()]
+    for name, rate in rows:
+        print(f"{name:42s} {rate:12,.0f} {rate / cartpole:11.2f}")
+    print()
+    checks = [
+        ("vector N=100 >= 300,000 robot-steps/s", vector[100] >= 300_000, f"{vector[100]:,.0f}"),
+        (
+            "vector N=100 >= 4x CartPole-v1",
+            vector[100] >= 4 * cartpole,
+            f"{vector[100] / cartpole:.2f}x",
+        ),
+        ("single env >= 0.2x CartPole-v1", single >= 0.2 * cartpole, f"{single / cartpole:.2f}x"),
+    ]
+    for label, ok, figure in checks:
+        print(f"[{'PASS' if ok else 'MISS'}] {label}: {figure}")
+
+
+if __name__ == "__main__":
+    main()
