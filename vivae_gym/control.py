@@ -30,10 +30,9 @@ def vivae_control(
     measured one step earlier, as in the original.
     """
     left, right = action[:, 0], action[:, 1]
-    thrust = np.minimum(np.maximum(THRUST_GAIN * (left + right), 0.0), MAX_THRUST)
-    slowness = 1.0 - np.minimum(previous_speed * (1.0 / max_speed), 1.0)
-    slowness *= np.where(right > left, TURN_RATE, -TURN_RATE)
-    return thrust, slowness
+    thrust = np.minimum(np.maximum((left + right) * THRUST_GAIN, 0.0), MAX_THRUST)
+    size = np.maximum(previous_speed * (-TURN_RATE / max_speed) + TURN_RATE, 0.0)
+    return thrust, np.copysign(size, (right > left) - 0.5)  # ties turn left
 
 
 def differential_control(

@@ -30,10 +30,15 @@ def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
                 f"action must have shape {shape[1:] if shape[0] == 1 else shape} (left, right "
                 f"wheel in [-1, 1]), got shape {array.shape}"
             )
-    clipped = np.minimum(np.maximum(array, -1.0), 1.0)  # NaN propagates through both
-    if not math.isfinite(clipped.sum()):
+    # A handful of numbers is checked fastest in Python, a batch with one reduction.
+    finite = (
+        all(map(math.isfinite, array.ravel().tolist()))
+        if array.size <= 16
+        else math.isfinite(array.sum())
+    )
+    if not finite:
         raise ValueError(f"action must be finite, got {action!r}")
-    return clipped
+    return np.minimum(np.maximum(array, -1.0), 1.0)
 
 
 class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):

@@ -44,12 +44,19 @@ class PaddedRaster:
         index += (x + self.pad).astype(np.intp)
         if layer_offset is not None:
             index += layer_offset
-        return np.take(self.flat, index, mode="clip")
+        return self.flat.take(index, mode="clip")  # the method: np.take's dispatch costs 1 µs
 
-    def at_shifted(self, points: np.ndarray, layer_offset: np.ndarray) -> np.ndarray:
-        """Values at complex points ``x + iy`` already shifted by ``pad·(1 + i)``."""
+    def at_shifted(self, points: np.ndarray) -> np.ndarray:
+        """Values at complex points ``x + iy`` already shifted by ``pad·(1 + i)``.
+
+        A point's layer rides in its imaginary part: layer k's rows start ``k·rows`` below
+        layer 0's (see :meth:`layer_shift`).
+        """
         index = points.imag.astype(np.intp)
         index *= self.width
         index += points.real.astype(np.intp)
-        index += layer_offset
-        return np.take(self.flat, index, mode="clip")
+        return self.flat.take(index, mode="clip")
+
+    def layer_shift(self, layer: int) -> complex:
+        """What to add to a point (x + iy, already padded) to read layer ``layer``."""
+        return 1j * layer * (self.layer_size // self.width)

@@ -95,13 +95,21 @@ class Simulation:
         self.velocity = state[:, 3:5]
         self.angular_velocity = state[:, 5]
         self._robot_velocity = state[:n, 3:5].view(np.complex128)[:, 0]  # vx + i vy, a view
+        self._robot_spin = state[:n, 5]
+        self._robot_angular_factor = self.robot.angular_factor
+        self._robot_angle = state[:n, 0]
         # Local positions double-buffered: the previous step's is the (stale) damping position.
         self._positions = [np.zeros((b, 2)), np.zeros((b, 2))]
         self.position = self.world.local_positions(self._positions[0])
         self.damping_position = self._positions[1]
+        #: Each buffer's robot positions as complex x + iy (views), by buffer identity.
+        self._robot_place = {id(p): p[:n].view(np.complex128) for p in self._positions}  # (N, 1)
         self.previous_speed = np.zeros(n)
         self.odometer = np.zeros(n)
-        self.steps = np.zeros(n, dtype=np.int64)
+        # Steps since each robot's reset = the batch's step count minus its count at reset:
+        # one Python increment per step instead of an array update.
+        self._clock = 0
+        self._reset_clock = np.zeros(n, dtype=np.int64)
         self.collisions = np.zeros(n, dtype=np.int64)
         self.memory = np.full((n, self.sensors.num_probes), self.sensors.initial_reading)
         self.start_index = np.zeros(n, dtype=np.int64)
@@ -168,7 +176,7 @@ class Simulation:
         self.damping_position[reset_bodies] = self.position[reset_bodies]
         self.previous_speed[mask] = 0.0
         self.odometer[mask] = 0.0
-        self.steps[mask] = 0
+        self._reset_clock[mask] = self._clock
         self.collisions[mask] = 0
         self.memory[mask] = self.sensors.initial_reading
         self._sense(mask)
@@ -229,8 +237,10 @@ class Simulation:
         self._cells = PaddedRaster(np.stack(layers), pad)
         size = self._cells.layer_size
         self._probe_offsets = np.concatenate(([0j], sensors.offsets))
-        self._pad_shift = pad * (1 + 1j)
-        self._probe_layers = np.array([0] + [size] * sensors.num_probes, dtype=np.intp)
+        # Per probe: the padding shift plus its layer (0 for the robot's own cell, 1 for probes).
+        self._probe_shift = pad * (1 + 1j) + np.array(
+            [0j] + [self._cells.layer_shift(1)] * sensors.num_probes
+        )
         parts = np.tile(np.arange(len(world.parts)), world.num_tiles)
         self._movable_layers = (2 + parts) * size
 
@@ -238,10 +248,11 @@ class Simulation:
         """Read every robot's probes (and its own cell's damping) at its current pose."""
         n = self.num_envs
         points = self._probe_offsets * self.rotation[:, None]
-        points += self.position[:n].view(np.complex128) + self._pad_shift
-        values = self._cells.at_shifted(points, self._probe_layers)
+        points += self._probe_shift
+        points += self._robot_place[id(self.position)]
+        values = self._cells.at_shifted(points)
         readings = values[:, 1:]
-        np.copyto(self.memory, readings, where=readings == readings)  # NaN: keep the last reading
+        np.putmask(self.memory, readings == readings, readings)  # NaN: keep the last reading
         if mask is None:
             self._stale_factor, self._fresh_factor = self._fresh_factor, values[:, 0]
         else:  # a reset: the stale pose of a robot just placed is its start pose
@@ -260,25 +271,26 @@ class Simulation:
         thrust, turn = self.law(actions, self.previous_speed, robot.max_speed)
         self.previous_speed = speed
         apply_thrust(velocity, self.rotation, thrust, speed, robot.max_speed, self._can_reverse)
-        self.angular_velocity[:n] += turn
+        spin = self._robot_spin
+        spin += turn
+        spin *= self._robot_angular_factor
         # Damping from the pose at the start of the previous step (phys2d's stale position).
         velocity *= self._stale_factor
         stale = self.damping_position
         if n < world.num_bodies:
-            cells = self._cells
-            factor = cells.at(stale[n:, 0], stale[n:, 1], self._movable_layers)
+            factor = self._cells.at(stale[n:, 0], stale[n:, 1], self._movable_layers)
             self.velocity[n:] *= factor[:, None]
-        self.angular_velocity *= world.angular_factor
+            self.angular_velocity[n:] *= world.angular_factor[n:]
         world.write()
         world.step(DT)
         world.read()
         before = self.damping_position = self.position
         self.position = world.local_positions(stale)  # reuse the stale buffer
-        self.rotation = np.exp(1j * self.angle[:n])
+        self.rotation = np.exp(self._robot_angle * 1j)
         self._sense()
-        moved = np.abs(self.position[:n].view(np.complex128) - before[:n].view(np.complex128))[:, 0]
+        moved = np.abs(self._robot_place[id(self.position)] - self._robot_place[id(before)])[:, 0]
         self.odometer += moved
-        self.steps += 1
+        self._clock += 1
         began = world.robot_contacts()
         if began is not world.no_contacts:
             self.collisions += began
@@ -330,6 +342,11 @@ class Simulation:
             circles = np.zeros((n, 0, 3))
         return Obstructions(self._static_segments, own_segments, circles)
 
+    @property
+    def steps(self) -> np.ndarray:
+        """Steps each robot has taken since its reset (N,)."""
+        return self._clock - self._reset_clock
+
     def average_speed(self) -> np.ndarray:
         """Average speed so far as a fraction of the top speed: the paper's fitness."""
         return self.odometer / np.maximum(self.steps, 1) / self.top_speed_step
@@ -352,7 +369,7 @@ class Simulation:
         """:meth:`info` of one robot as Python numbers (the single env's per-step info)."""
         x, y = self.position[index].tolist()
         odometer = float(self.odometer[index])
-        steps = int(self.steps[index])
+        steps = self._clock - int(self._reset_clock[index])
         return {
             "x": x,
             "y": y,

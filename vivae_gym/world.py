@@ -285,6 +285,7 @@ class World:
         self.state = (
             self._records[: self.num_bodies] if self._identity else np.zeros((self.num_bodies, 6))
         )
+        self._state_xy = self.state[:, 1:3]
         self._batch = _Batch(space, self._records)
         self.read()
 
@@ -314,7 +315,7 @@ class World:
 
     def local_positions(self, out: np.ndarray) -> np.ndarray:
         """Positions in scenario coordinates, written into ``out`` (B, 2)."""
-        return np.subtract(self.state[:, 1:3], self._body_origin, out=out)
+        return np.subtract(self._state_xy, self._body_origin, out=out)
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""
