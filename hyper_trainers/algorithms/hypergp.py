@@ -44,8 +44,9 @@ class HyperGPConfig:
 
     Attributes:
         max_depth: most nested function calls per CPPF (3 in the paper).
-        offspring: children per generation, independent of the population size. 50 (one
-            population's worth of evaluations per generation; see docs/hypergp.md).
+        offspring: children per generation, independent of the population size. 100, the
+            population of the paper's HyperNEAT (Table 1), so that a generation of either costs
+            the same number of evaluations (see docs/hypergp.md).
         tournament_size: entrants per parent tournament (3: mild pressure, since plus-selection
             already keeps only the best).
         mutation_probability: chance a child is made by mutation.
@@ -59,7 +60,7 @@ class HyperGPConfig:
     """
 
     max_depth: int = 3
-    offspring: int = 50
+    offspring: int = 100
     tournament_size: int = 3
     mutation_probability: float = 1.0
     recombination_probability: float = 0.0
