@@ -30,12 +30,13 @@ def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
                 f"action must have shape {shape[1:] if shape[0] == 1 else shape} (left, right "
                 f"wheel in [-1, 1]), got shape {array.shape}"
             )
-    # A handful of numbers is checked fastest in Python, a batch with one reduction.
-    finite = (
-        all(map(math.isfinite, array.ravel().tolist()))
-        if array.size <= 16
-        else math.isfinite(array.sum())
-    )
+    if array.size <= 16:  # a handful of numbers is checked fastest in Python
+        values = array.ravel().tolist()
+        if all(-1.0 <= v <= 1.0 for v in values):  # False for NaN
+            return array
+        finite = all(map(math.isfinite, values))
+    else:
+        finite = math.isfinite(array.sum())
     if not finite:
         raise ValueError(f"action must be finite, got {action!r}")
     return np.minimum(np.maximum(array, -1.0), 1.0)

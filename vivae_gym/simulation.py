@@ -83,6 +83,7 @@ class Simulation:
             )
         else:
             self.sensors = VivaeSensors(config.rays, config.ray_length, config.friction_distance)
+        self._rays = isinstance(self.sensors, VivaeSensors)
         self.law = get_control_law(config.control)
         self._can_reverse = getattr(self.law, "can_reverse", True)
         tiles, per_tile = (1, num_envs) if shared_arena else (num_envs, 1)
@@ -97,13 +98,16 @@ class Simulation:
         self._robot_velocity = state[:n, 3:5].view(np.complex128)[:, 0]  # vx + i vy, a view
         self._robot_spin = state[:n, 5]
         self._robot_angular_factor = self.robot.angular_factor
+        self._max_speed = self.robot.max_speed
         self._robot_angle = state[:n, 0]
         # Local positions double-buffered: the previous step's is the (stale) damping position.
         self._positions = [np.zeros((b, 2)), np.zeros((b, 2))]
         self.position = self.world.local_positions(self._positions[0])
         self.damping_position = self._positions[1]
-        #: Each buffer's robot positions as complex x + iy (views), by buffer identity.
-        self._robot_place = {id(p): p[:n].view(np.complex128) for p in self._positions}  # (N, 1)
+        # Each buffer's robot positions as complex x + iy (views): (N, 1) and (N,).
+        self._current = 0
+        self._robot_xy_column = [p[:n].view(np.complex128) for p in self._positions]
+        self._robot_xy = [column[:, 0] for column in self._robot_xy_column]
         self.previous_speed = np.zeros(n)
         self.odometer = np.zeros(n)
         # Steps since each robot's reset = the batch's step count minus its count at reset:
@@ -246,10 +250,9 @@ class Simulation:
 
     def _sense(self, mask: np.ndarray | None = None) -> None:
         """Read every robot's probes (and its own cell's damping) at its current pose."""
-        n = self.num_envs
         points = self._probe_offsets * self.rotation[:, None]
         points += self._probe_shift
-        points += self._robot_place[id(self.position)]
+        points += self._robot_xy_column[self._current]
         values = self._cells.at_shifted(points)
         readings = values[:, 1:]
         np.putmask(self.memory, readings == readings, readings)  # NaN: keep the last reading
@@ -265,12 +268,13 @@ class Simulation:
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance every robot one step; returns distance moved (px) and new collisions."""
         n = self.num_envs
-        robot, world = self.robot, self.world
+        world = self.world
         velocity = self._robot_velocity
         speed = np.abs(velocity)
-        thrust, turn = self.law(actions, self.previous_speed, robot.max_speed)
+        max_speed = self._max_speed
+        thrust, turn = self.law(actions, self.previous_speed, max_speed)
         self.previous_speed = speed
-        apply_thrust(velocity, self.rotation, thrust, speed, robot.max_speed, self._can_reverse)
+        apply_thrust(velocity, self.rotation, thrust, speed, max_speed, self._can_reverse)
         spin = self._robot_spin
         spin += turn
         spin *= self._robot_angular_factor
@@ -281,14 +285,14 @@ class Simulation:
             factor = self._cells.at(stale[n:, 0], stale[n:, 1], self._movable_layers)
             self.velocity[n:] *= factor[:, None]
             self.angular_velocity[n:] *= world.angular_factor[n:]
-        world.write()
-        world.step(DT)
-        world.read()
-        before = self.damping_position = self.position
+        world.advance(DT)
+        before = self._current
+        self._current = now = 1 - before
+        self.damping_position = self.position
         self.position = world.local_positions(stale)  # reuse the stale buffer
         self.rotation = np.exp(self._robot_angle * 1j)
         self._sense()
-        moved = np.abs(self._robot_place[id(self.position)] - self._robot_place[id(before)])[:, 0]
+        moved = np.abs(self._robot_xy[now] - self._robot_xy[before])
         self.odometer += moved
         self._clock += 1
         began = world.robot_contacts()
@@ -300,7 +304,7 @@ class Simulation:
     def observe(self) -> np.ndarray:
         """Observations of every robot at its current pose (probes were read by the step)."""
         n = self.num_envs
-        obstructions = self.obstructions() if isinstance(self.sensors, VivaeSensors) else None
+        obstructions = self.obstructions() if self._rays else None
         return self.sensors.observation(
             self.memory, self.position[:n], self.angle[:n], obstructions
         )
@@ -368,13 +372,14 @@ class Simulation:
     def info_of(self, index: int) -> dict[str, float | int]:
         """:meth:`info` of one robot as Python numbers (the single env's per-step info)."""
         x, y = self.position[index].tolist()
-        odometer = float(self.odometer[index])
+        angle, _, _, vx, vy, _ = self.world.state[index].tolist()
+        odometer = float(self.odometer[index])  # float()/int() beat .item() on one element
         steps = self._clock - int(self._reset_clock[index])
         return {
             "x": x,
             "y": y,
-            "heading": (float(self.angle[index]) + math.pi) % (2 * math.pi) - math.pi,
-            "speed": abs(complex(self._robot_velocity[index])),
+            "heading": (angle + math.pi) % (2 * math.pi) - math.pi,
+            "speed": math.hypot(vx, vy),
             "odometer": odometer,
             "average_speed": odometer / max(steps, 1) / self.top_speed_step,
             "collisions": int(self.collisions[index]),

@@ -315,7 +315,7 @@ class World:
 
     def local_positions(self, out: np.ndarray) -> np.ndarray:
         """Positions in scenario coordinates, written into ``out`` (B, 2)."""
-        return np.subtract(self._state_xy, self._body_origin, out=out)
+        return np.subtract(self._state_xy, self._body_origin, out)  # positional out: no kwarg cost
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""
@@ -351,6 +351,12 @@ class World:
 
     def step(self, dt: float) -> None:
         self.space.step(dt)
+
+    def advance(self, dt: float) -> None:
+        """:meth:`write`, one physics step, :meth:`read`: the per-step round trip."""
+        self.write()
+        self.space.step(dt)
+        self.read()
 
     def robot_contacts(self) -> np.ndarray:
         """How many contacts each robot began in the last step (a shared zero array if none)."""
