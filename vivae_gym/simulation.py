@@ -186,7 +186,7 @@ class Simulation:
         self._sense(mask)
 
     def _place(self, mask: np.ndarray, seeds: Sequence[int | None]) -> None:
-        """Move each seeded env's arena to slot ``seed mod slots`` (the next free one if taken)."""
+        """Move each seeded env's arena to its seed's slot (the next free one if taken)."""
         world = self.world
         moving = [i for i in np.flatnonzero(mask) if seeds[i] is not None]
         if not moving:
@@ -194,7 +194,7 @@ class Simulation:
         taken = {int(world.slot_of_tile[i]) for i in range(self.num_envs) if i not in set(moving)}
         slots = []
         for i in moving:
-            slot = int(seeds[i]) % world.slots
+            slot = world.slot_for(seeds[i])
             while slot in taken:
                 slot = (slot + 1) % world.slots
             taken.add(slot)

@@ -30,6 +30,10 @@ _BASE = float(2**20)
 _MARGIN = 100  # px of empty space around a tile, beyond its 50 px walls
 #: Number of tile slots seeds map onto (fewer for very large arenas, see ``slot_capacity``).
 SLOTS = 4096
+#: Odd multiplier that scatters consecutive seeds over the slots (a bijection mod a power of 2).
+#: Chipmunk's bounding-box tree degenerates when its leaves arrive sorted along a line: spread
+#: out, a step of 1000 robots costs 0.13 ms instead of 1.2 ms.
+_SCATTER = 2654435761
 WALL_THICKNESS = 50.0
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
@@ -147,9 +151,9 @@ def _slot_grid(width: float, height: float) -> tuple[int, int, int, int]:
 
 
 def slot_capacity(width: float, height: float) -> int:
-    """How many slots an arena of this size has: :data:`SLOTS`, or fewer if huge."""
+    """How many slots an arena of this size has: :data:`SLOTS`, or a smaller power of 2 if huge."""
     _, _, columns, rows = _slot_grid(width, height)
-    return min(SLOTS, columns * rows)
+    return min(SLOTS, 1 << ((columns * rows).bit_length() - 1))
 
 
 def slot_origins(slots: np.ndarray, width: float, height: float) -> np.ndarray:
@@ -199,8 +203,8 @@ class World:
                 f"{num_tiles} independent arenas of {scenario.width:g}×{scenario.height:g} px do "
                 f"not fit in one physics space (at most {self.slots})"
             )
-        #: The slot each tile occupies; tile i starts in slot i.
-        self.slot_of_tile = np.arange(num_tiles)
+        #: The slot each tile occupies; tile i starts where seed i would put it.
+        self.slot_of_tile = np.array([self.slot_for(i) for i in range(num_tiles)], dtype=np.int64)
         self.origins = slot_origins(self.slot_of_tile, scenario.width, scenario.height)
 
         space = pymunk.Space()
@@ -322,6 +326,10 @@ class World:
         self.state[bodies, 0] = angle
         self.state[bodies, 1:3] = position + self._body_origin[bodies]
         self.state[bodies, 3:6] = 0.0
+
+    def slot_for(self, seed: int) -> int:
+        """The slot an episode with this seed runs in."""
+        return (int(seed) % self.slots) * _SCATTER % self.slots
 
     def _build_slot(self, slot: int) -> None:
         """Give a slot its walls and fixed obstacles (once)."""
