@@ -270,7 +270,7 @@ class Simulation:
         n = self.num_envs
         world = self.world
         velocity = self._robot_velocity
-        speed = np.abs(velocity)
+        speed = abs(velocity)
         max_speed = self._max_speed
         thrust, turn = self.law(actions, self.previous_speed, max_speed)
         self.previous_speed = speed

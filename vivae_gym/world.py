@@ -363,7 +363,7 @@ class World:
     def advance(self, dt: float) -> None:
         """:meth:`write`, one physics step, :meth:`read`: the per-step round trip."""
         self.write()
-        self.space.step(dt)
+        self._batch.step(dt)
         self.read()
 
     def robot_contacts(self) -> np.ndarray:
@@ -408,6 +408,7 @@ class _Batch:
             self._set_fn = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
             self._contact_fn = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
             self._each_body = lib.cpSpaceEachBody
+            self._space_step = lib.cpSpaceStep
             self._each_arbiter = lib.cpSpaceEachCachedArbiter
             self.fast = True
         except Exception:  # pragma: no cover - a pymunk without these internals
@@ -436,6 +437,14 @@ class _Batch:
             self._view = view.reshape(-1, 6)
             self._view_capacity = array.max
         return self._view
+
+    def step(self, dt: float) -> None:
+        """``space.step`` without pymunk's Python bookkeeping for callbacks and deferred adds,
+        neither of which this world uses."""
+        if self.fast:
+            self._space_step(self._space_ptr, dt)
+        else:
+            self.space.step(dt)
 
     def set(self) -> None:
         """Apply :attr:`records` to all bodies."""
