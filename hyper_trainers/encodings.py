@@ -53,9 +53,9 @@ def decode_weight_functions(
     Args:
         functions: one mapping group name → weight function per individual.
         substrate: supplies the coordinates (``query_coords``) and the scatter (``assemble``).
-        mapping: raw output → weight; HyperNEAT's threshold 0.2 / amplitude 3.0 by default.
+        mapping: raw output → weight; the substrate's own (:attr:`Substrate.mapping`) by default.
     """
-    mapping = mapping or WeightMapping()
+    mapping = mapping or substrate.mapping
     coords = {g.name: substrate.query_coords(g.name) for g in substrate.groups}
     raw = {
         name: np.stack(

@@ -23,6 +23,7 @@ from hyper_trainers.rollout import FITNESS_BUILTINS, RolloutSpec
 from hyper_trainers.train_config import TrainConfig
 from hyper_trainers.trainer import Budget
 from hyper_trainers.typed_config import ConfigError
+from hyper_trainers.weight_mapping import WeightMapping
 
 
 @dataclass
@@ -89,6 +90,8 @@ def prepare(config: TrainConfig) -> Prepared:
             )
         except UnsupportedSpaceError as error:
             raise ConfigError(f"env '{env_cfg.id}': {error}") from None
+        mapping = WeightMapping(sub_cfg.weight_threshold, sub_cfg.weight_amplitude)
+        adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
     finally:

@@ -87,6 +87,8 @@ class Substrate:
             depends only on the current input).
         input_shape: the observation's shape (for plotting and documentation).
         coordinates: how coordinates were expressed (``"polar"``, ``"cartesian"``, ``"layout"``).
+        mapping: what indirect encodings turn their raw weight-function outputs into weights
+            with (HyperNEAT's threshold 0.2 and amplitude 3.0 by default).
     """
 
     input_coords: np.ndarray
@@ -96,6 +98,7 @@ class Substrate:
     activation_steps: int = 1
     input_shape: tuple[int, ...] = ()
     coordinates: str = "layout"
+    mapping: WeightMapping = field(default_factory=WeightMapping)
     _slices: dict[str, slice] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:

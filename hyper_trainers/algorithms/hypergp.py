@@ -99,7 +99,7 @@ class HyperGP(AlgorithmBase[Individual]):
         config: the options.
         pop_size: the fixed population size.
         rng: every draw of the algorithm (trees, constants, parents, tie-breaks).
-        mapping: CPPF output → weight (HyperNEAT's by default).
+        mapping: CPPF output → weight (the substrate's by default).
     """
 
     def __init__(
@@ -118,7 +118,7 @@ class HyperGP(AlgorithmBase[Individual]):
         self.config = config
         self.pop_size = pop_size
         self.groups = tuple(groups)
-        self.encoding = CPPFEncoding(mapping or WeightMapping())
+        self.encoding = CPPFEncoding(mapping)
         self.primitives = config.primitives()
         self._rng = rng
         self.population: list[Individual] = []

@@ -8,7 +8,7 @@ Each individual's trees are evaluated at their group's coordinate tuples
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -25,12 +25,13 @@ class CPPFEncoding:
     """Individuals (one tree per group) → network parameters.
 
     Attributes:
-        mapping: raw CPPF output → weight; HyperNEAT's (clip to [-1, 1], threshold 0.2,
-            amplitude 3.0) by default. CPPF outputs are finite by construction, so nothing
+        mapping: raw CPPF output → weight; None (the default) uses the substrate's
+            (``substrate.weight_threshold``/``weight_amplitude`` of the run config, HyperNEAT's
+            0.2 and 3.0 unless changed). CPPF outputs are finite by construction, so nothing
             non-finite can reach the network.
     """
 
-    mapping: WeightMapping = field(default_factory=WeightMapping)
+    mapping: WeightMapping | None = None
 
     def decode(self, genotypes: Sequence[Individual], substrate: Substrate) -> NetworkParams:
         functions = [

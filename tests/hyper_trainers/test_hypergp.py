@@ -252,3 +252,28 @@ def test_recurrent_generic_substrate_gets_its_group(tmp_path):
 def test_individual_size_and_depth(_):
     ind = Individual({"a": Call("sin", (Var(0),)), "b": Const(1.0)})
     assert (ind.size, ind.depth) == (3, 1)
+
+
+def test_substrate_weight_mapping_settings_reach_the_decoded_network():
+    from hyper_trainers.experiment import prepare
+    from hyper_trainers.train_config import TrainConfig
+
+    def decoded(threshold: float, amplitude: float):
+        config = TrainConfig.from_dict(
+            {
+                "env": {"id": "CartPole-v1"},
+                "algorithm": {"name": "hypergp", "pop_size": 6},
+                "substrate": {"weight_threshold": threshold, "weight_amplitude": amplitude},
+            }
+        )
+        prepared = prepare(config)
+        genotypes = prepared.algorithm.ask()
+        return prepared.algorithm.encoding.decode(genotypes, prepared.adapter.substrate)
+
+    default, strict = decoded(0.2, 3.0), decoded(0.9, 3.0)
+    loud = decoded(0.2, 6.0)
+    # The same seeded genotypes: a higher threshold zeroes more weights, a larger amplitude
+    # doubles every surviving one.
+    assert np.count_nonzero(strict.w_in) < np.count_nonzero(default.w_in)
+    np.testing.assert_allclose(loud.w_in, 2 * default.w_in)
+    assert np.abs(loud.w_in).max() <= 6.0
