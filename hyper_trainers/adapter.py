@@ -92,7 +92,10 @@ class ActionDecoder:
         if self.kind == "discrete":
             return (np.argmax(outputs, axis=-1) + self.start).astype(np.int64)
         act = get_activation(activation)
-        unit = (np.clip(outputs, act.low, act.high) - act.low) * (1.0 / (act.high - act.low))
+        # minimum/maximum rather than np.clip, whose Python dispatch costs more than the work
+        unit = (np.minimum(np.maximum(outputs, act.low), act.high) - act.low) * (
+            1.0 / (act.high - act.low)
+        )
         scaled = self._offset + unit * self._span  # type: ignore[attr-defined]
         return scaled.astype(self.dtype).reshape((-1, *self.shape))
 

@@ -142,11 +142,11 @@ class Rollout:
             actions = decode(state[..., outputs].reshape(n, -1), spec.activation)
             obs, reward, terminated, truncated, infos = envs.step(actions)
             # masked updates (multiply/where) rather than boolean indexing: cheaper per step
-            returns += np.where(live, reward, 0.0)
+            returns += np.where(live, reward, 0.0)  # not reward * live: inf * 0 is NaN
             lengths += live
             if info_key is not None and info_key in infos:
                 update = live & infos.get("_" + info_key, True)
-                np.copyto(info_values, infos[info_key], where=update, casting="unsafe")
+                np.putmask(info_values, update, infos[info_key])
             live &= ~(terminated | truncated)
             steps += 1
 

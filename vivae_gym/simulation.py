@@ -353,18 +353,20 @@ class Simulation:
 
     def average_speed(self) -> np.ndarray:
         """Average speed so far as a fraction of the top speed: the paper's fitness."""
-        return self.odometer / np.maximum(self.steps, 1) / self.top_speed_step
+        return self.odometer / (np.maximum(self.steps, 1) * self.top_speed_step)
 
     def info(self) -> dict[str, np.ndarray]:
         """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index."""
         n = self.num_envs
+        x, y = self.position[:n].T.copy()  # one copy for both columns
+        odometer = self.odometer.copy()
         return {
-            "x": self.position[:n, 0].copy(),
-            "y": self.position[:n, 1].copy(),
-            "heading": np.remainder(self.angle[:n] + math.pi, 2 * math.pi) - math.pi,
+            "x": x,
+            "y": y,
+            "heading": np.remainder(self._robot_angle + math.pi, 2 * math.pi) - math.pi,
             "speed": np.abs(self._robot_velocity),
-            "odometer": self.odometer.copy(),
-            "average_speed": self.average_speed(),
+            "odometer": odometer,
+            "average_speed": odometer / (np.maximum(self.steps, 1) * self.top_speed_step),
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
         }

@@ -73,6 +73,12 @@ class ViVAEVectorEnv(VectorEnv):
         self.sensor_polar = self.simulation.sensors.polar
         self._rngs: list[np.random.Generator] | None = None
         self._autoreset = np.zeros(num_envs, dtype=bool)
+        # Every key is present for every env: one shared, read-only mask per key.
+        present = np.ones(num_envs, dtype=bool)
+        present.flags.writeable = False
+        self._present = {f"_{key}": present for key in self.simulation.info()}
+        self._no_termination = np.zeros(num_envs, dtype=bool)
+        self._no_termination.flags.writeable = False
         self._renderers: list[Any] = []
 
     def _seed(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -127,25 +133,21 @@ class ViVAEVectorEnv(VectorEnv):
         simulation = self.simulation
         moved, began = simulation.step(check_action(actions, (self.num_envs, 2)))
         reward = moved / simulation.top_speed_step
-        terminated = (
-            (began > 0) if self.config.terminate_on_collision else np.zeros_like(began, bool)
-        )
+        terminated = (began > 0) if self.config.terminate_on_collision else self._no_termination
         truncated = simulation.steps >= self.max_episode_steps
         restart = self._autoreset
         if restart.any():
             # NEXT_STEP autoreset: these envs ended last step; they restart instead of moving.
             simulation.reset(self._rngs, restart)
             reward[restart] = 0.0
-            terminated[restart] = False
+            terminated = terminated & ~restart
             truncated[restart] = False
         self._autoreset = terminated | truncated
         return simulation.observe(), reward, terminated, truncated, self._info()
 
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = self.simulation.info()
-        present = np.ones(self.num_envs, dtype=bool)
-        for key in list(info):
-            info[f"_{key}"] = present
+        info.update(self._present)
         return info
 
     def render(self) -> tuple[np.ndarray, ...] | None:
