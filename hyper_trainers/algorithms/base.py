@@ -90,6 +90,30 @@ class AlgorithmBase(ABC, Generic[G]):
             **self._state(),
         }
 
+    def checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """Everything a run needs to continue exactly: JSON-able data and named arrays.
+
+        Called between generations (after ``tell``). The run folder writes the dict to JSON and
+        the arrays to ``.npz``; nothing is pickled. RNG states go in the dict
+        (``rng.bit_generator.state`` is JSON-able).
+        """
+        if self._asked is not None:
+            raise RuntimeError("checkpoint() between ask() and tell()")
+        data, arrays = self._checkpoint()
+        return {"generation": self.generation, "algorithm": data}, arrays
+
+    def restore(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`checkpoint`'s output (of an algorithm built the same way)."""
+        self.generation = int(data["generation"])
+        self._asked = None
+        self._restore(data["algorithm"], arrays)
+
+    def _checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        raise NotImplementedError(f"{type(self).__name__} cannot checkpoint yet")
+
+    def _restore(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        raise NotImplementedError(f"{type(self).__name__} cannot restore yet")
+
     @abstractmethod
     def _ask(self) -> Sequence[G]: ...
 
