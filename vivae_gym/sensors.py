@@ -131,7 +131,25 @@ def _circle_hits(
     return best
 
 
-class SurfaceGrid:
+class FrictionProbes:
+    """What both layouts share: friction probes at complex ``offsets`` from each robot."""
+
+    offsets: np.ndarray
+    #: Whether readings are clipped to [0, 1] (the grid's observation space) or kept as is.
+    clip_readings: bool = True
+
+    def readings(self, raster: np.ndarray) -> np.ndarray:
+        """Per-cell readings of a friction raster."""
+        return reading_values(raster, clip=self.clip_readings)
+
+    def probes(
+        self, position: np.ndarray, angle: np.ndarray, rotation: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Complex world points (N, P) of the friction probes."""
+        return probe_points(position, angle, self.offsets, rotation)
+
+
+class SurfaceGrid(FrictionProbes):
     """The paper's polar grid of surface sensors: ``grid = (distances, angles)``.
 
     Rings sit at evenly spaced radii from ``radii[0]`` to ``radii[1]`` px (one ring: their mean),
@@ -154,16 +172,6 @@ class SurfaceGrid:
         self.initial_reading = float(np.clip(normalise_friction(INITIAL_FRICTION), 0.0, 1.0))
         self.observation_space = spaces.Box(0.0, 1.0, self.shape, dtype=np.float32)
 
-    def readings(self, raster: np.ndarray) -> np.ndarray:
-        """Per-cell readings of a friction raster, clipped to the observation space."""
-        return reading_values(raster, clip=True)
-
-    def probes(
-        self, position: np.ndarray, angle: np.ndarray, rotation: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Complex world points (N, P) of the friction probes."""
-        return probe_points(position, angle, self.offsets, rotation)
-
     def observation(
         self,
         memory: np.ndarray,
@@ -175,11 +183,13 @@ class SurfaceGrid:
         return memory.astype(np.float32).reshape(len(memory), *self.shape)
 
 
-class VivaeSensors:
+class VivaeSensors(FrictionProbes):
     """The original FRNN robot's k distance rays and k friction probes (SEMANTICS.md §4).
 
     Friction readings are not clipped: target (0.5) reads -0.056, as in the original.
     """
+
+    clip_readings = False
 
     #: Rays start this far to the robot's left of its centre, as the original's 1-px-wide ray.
     RAY_OFFSET = 0.5
@@ -201,16 +211,6 @@ class VivaeSensors:
         )
         #: Polar positions of the friction probes, (1, rays, 2), for substrate layouts.
         self.polar = np.stack((np.full(rays, probe), self.alpha), axis=-1)[None]
-
-    def readings(self, raster: np.ndarray) -> np.ndarray:
-        """Per-cell readings of a friction raster (unclipped: target reads -0.056)."""
-        return reading_values(raster, clip=False)
-
-    def probes(
-        self, position: np.ndarray, angle: np.ndarray, rotation: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Complex world points (N, P) of the friction probes."""
-        return probe_points(position, angle, self.offsets, rotation)
 
     def ray_segments(
         self, position: np.ndarray, angle: np.ndarray
