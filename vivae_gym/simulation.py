@@ -191,7 +191,9 @@ class Simulation:
         moving = [i for i in np.flatnonzero(mask) if seeds[i] is not None]
         if not moving:
             return
-        taken = {int(world.slot_of_tile[i]) for i in range(self.num_envs) if i not in set(moving)}
+        staying = np.ones(world.num_tiles, dtype=bool)
+        staying[moving] = False
+        taken = set(world.slot_of_tile[staying].tolist())
         slots = []
         for i in moving:
             slot = world.slot_for(seeds[i])
