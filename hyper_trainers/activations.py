@@ -22,12 +22,14 @@ class Activation:
         high: the upper end; unbounded functions use (-1, 1) and their outputs are clipped.
         fused: optionally (scale, ufunc) with fn(x) == ufunc(scale · x) exactly; the network
             then folds ``scale`` into its weights once and applies ``ufunc`` in place.
+        bounded: whether outputs never leave [low, high] (so no clipping is needed).
     """
 
     fn: Callable[[np.ndarray], np.ndarray]
     low: float = -1.0
     high: float = 1.0
     fused: tuple[float, np.ufunc] | None = None
+    bounded: bool = True
 
 
 def bipolar_sigmoid(x: np.ndarray) -> np.ndarray:
@@ -45,8 +47,8 @@ ACTIVATIONS: dict[str, Activation] = {
     "bipolar_sigmoid": Activation(bipolar_sigmoid, fused=(0.5, np.tanh)),
     "tanh": Activation(np.tanh, fused=(1.0, np.tanh)),
     "sigmoid": Activation(_sigmoid, 0.0, 1.0),
-    "identity": Activation(lambda x: x),
-    "relu": Activation(lambda x: np.maximum(x, 0.0), 0.0, 1.0),
+    "identity": Activation(lambda x: x, bounded=False),
+    "relu": Activation(lambda x: np.maximum(x, 0.0), 0.0, 1.0, bounded=False),
     "sin": Activation(np.sin),
     "gauss": Activation(lambda x: np.exp(-(x * x)), 0.0, 1.0),
 }

@@ -87,11 +87,27 @@ class ActionDecoder:
             # unbounded dimensions pass the raw output through (offset 0, scale 1 on [-1, 1])
             object.__setattr__(self, "_offset", np.where(finite, low, -1.0))
             object.__setattr__(self, "_span", np.where(finite, high - low, 2.0))
+            object.__setattr__(self, "_identity_ranges", {})
+
+    def _identity_for(self, act: Any) -> bool:
+        """Whether ``act``'s output range equals every action bound (cached per activation)."""
+        cache = self._identity_ranges  # type: ignore[attr-defined]
+        key = (act.low, act.high)
+        if key not in cache:
+            cache[key] = bool(
+                np.all(self._offset == act.low)  # type: ignore[attr-defined]
+                and np.all(self._span == act.high - act.low)  # type: ignore[attr-defined]
+            )
+        return cache[key]
 
     def __call__(self, outputs: np.ndarray, activation: str = "bipolar_sigmoid") -> np.ndarray:
         if self.kind == "discrete":
             return (np.argmax(outputs, axis=-1) + self.start).astype(np.int64)
         act = get_activation(activation)
+        if act.bounded and self._identity_for(act):
+            # The activation's range is the action box (e.g. bipolar outputs into [-1, 1]):
+            # the outputs already are the actions, as the clip-and-rescale below would give.
+            return outputs.astype(self.dtype).reshape((-1, *self.shape))
         # minimum/maximum rather than np.clip, whose Python dispatch costs more than the work
         unit = (np.minimum(np.maximum(outputs, act.low), act.high) - act.low) * (
             1.0 / (act.high - act.low)

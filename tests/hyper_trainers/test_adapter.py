@@ -118,3 +118,16 @@ def test_vivae_gets_the_paper_substrate():
     assert (s.n_inputs, s.n_neurons, s.n_parameters) == (15, 9, 225)
     assert (s.output_indices + 16).tolist() == [19, 21]
     assert s.coordinates == "polar"
+
+
+def test_action_decoder_passes_bounded_outputs_through_and_clips_unbounded_ones():
+    from hyper_trainers.adapter import ActionDecoder
+
+    box = ActionDecoder("box", (2,), low=np.array([-1.0, -1.0]), high=np.array([1.0, 1.0]))
+    outputs = np.array([[0.3, -0.999], [1.0, -1.0]])
+    np.testing.assert_array_equal(box(outputs, "bipolar_sigmoid"), outputs.astype(np.float32))
+    # identity is unbounded: out-of-range outputs are clipped to the action box.
+    np.testing.assert_array_equal(box(np.array([[3.0, -7.0]]), "identity"), [[1.0, -1.0]])
+    # a box that is not the activation's range is rescaled: sigmoid's (0, 1) onto [-2, 2].
+    wide = ActionDecoder("box", (1,), low=np.array([-2.0]), high=np.array([2.0]))
+    np.testing.assert_allclose(wide(np.array([[0.75]]), "sigmoid"), [[1.0]])
