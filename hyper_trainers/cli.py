@@ -3,20 +3,27 @@
 Settings are resolved in this order, later winning: built-in defaults, ``--config FILE`` (YAML or
 JSON), the flags, then ``--set KEY=VALUE`` overrides. Any bad input exits with status 2 and a
 one-line message before the run folder is created.
+
+``hyper-train --resume DIR`` continues a run from its checkpoint. Subcommands look at finished or
+running runs: ``replay``, ``plot`` and ``show`` (``hyper-train replay --help``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from hyper_trainers import __version__
 from hyper_trainers.algorithms import ALGORITHMS
+from hyper_trainers.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
 from hyper_trainers.envs import EnvError
 from hyper_trainers.evaluators import EVALUATORS, EvaluationError
 from hyper_trainers.experiment import prepare
@@ -90,7 +97,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="Gymnasium id, e.g. ViVAE-Road-v0, "
         "CartPole-v1 or module:EnvId (default: ViVAE-Road-v0)",
     )
-    parser.add_argument("--algo", choices=list(ALGORITHMS), help=f"algorithm ({algos})")
+    parser.add_argument(
+        "--algo",
+        choices=[*ALGORITHMS, "ppo"],
+        help=f"algorithm ({algos}; ppo: stable-baselines3's PPO baseline, needs --timesteps)",
+    )
     parser.add_argument("--generations", type=int, metavar="N", help="generation budget (50)")
     parser.add_argument(
         "--pop-size", type=int, metavar="N", help="population size (default: the algorithm's)"
@@ -125,6 +136,24 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--out", metavar="DIR", help="run folder (default: runs/<algo>-<env>-s<seed>-<time>)"
     )
+    parser.add_argument(
+        "--resume",
+        metavar="DIR",
+        help="continue the run in DIR from its checkpoint (with --generations/--target: "
+        "a new budget)",
+    )
+    parser.add_argument(
+        "--checkpoint-every",
+        type=int,
+        metavar="N",
+        help="checkpoint every N generations (default 1; 0 = only at the end)",
+    )
+    parser.add_argument("--timesteps", type=int, metavar="N", help="env-step budget of --algo ppo")
+    parser.add_argument(
+        "--tensorboard",
+        action="store_true",
+        help="also log scalars for TensorBoard to DIR/tensorboard (needs tensorboard)",
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return parser
 
@@ -144,11 +173,56 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
     return TrainConfig.from_dict(data)
 
 
+#: budget keys a resumed run may change; everything else must match the checkpoint's run
+BUDGET_KEYS = ("generations", "max_env_steps", "target", "out")
+
+
+def run_identity(config: TrainConfig) -> str:
+    """A hash of everything but the budget: a checkpoint continues only the run it came from."""
+    data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _resume_config(args: argparse.Namespace) -> tuple[TrainConfig, dict[str, Any], Path]:
+    """The config of the run in ``--resume DIR``, with a new budget if given."""
+    allowed = {"resume", "generations", "target", "set", "tensorboard", "checkpoint_every"}
+    defaults = vars(build_parser().parse_args([]))
+    given = [k for k, v in vars(args).items() if v != defaults.get(k) and k not in allowed]
+    if given or args.set:
+        flag = "--" + (given[0] if given else "set").replace("_", "-")
+        raise UsageError(f"{flag} cannot be changed when resuming; only --generations and --target")
+    folder = Path(args.resume)
+    path = folder / "config.json"
+    try:
+        saved = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UsageError(f"nothing to resume: '{path}' does not exist") from None
+    except (OSError, json.JSONDecodeError) as error:
+        raise UsageError(f"cannot read '{path}': {error}") from None
+    if saved.get("package") != "vivae-hyper" or not isinstance(saved.get("config"), dict):
+        raise UsageError(f"'{path}' is not a hyper-train run's config.json")
+    if saved["config"].get("algorithm", {}).get("name") == "ppo":
+        raise UsageError(f"'{folder}' is a PPO run; PPO runs cannot be resumed")
+    data = dict(saved["config"], out=str(folder))
+    if args.generations is not None:
+        data["generations"] = args.generations
+    if args.target is not None:
+        data["target"] = args.target
+    return TrainConfig.from_dict(data), saved, folder
+
+
 class ProgressBar:
     """A tqdm bar over generations showing the generation's best and mean and the best so far."""
 
-    def __init__(self, total: int | None) -> None:
-        self._bar = tqdm(total=total, desc=PROG, unit="gen", file=sys.stderr, dynamic_ncols=True)
+    def __init__(self, total: int | None, initial: int = 0) -> None:
+        self._bar = tqdm(
+            total=total,
+            initial=initial,
+            desc=PROG,
+            unit="gen",
+            file=sys.stderr,
+            dynamic_ncols=True,
+        )
 
     def on_generation(self, trainer: Trainer, record: GenerationRecord, _: Evaluation) -> None:
         postfix = {
@@ -170,49 +244,134 @@ def _fail(message: str, status: int) -> int:
     return status
 
 
+#: subcommand → module with ``main(argv) -> int`` (imported only when used)
+SUBCOMMANDS = {"replay": "replay", "plot": "plots", "show": "show"}
+
+
+def _subcommand(name: str) -> Callable[[Sequence[str]], int]:
+    import importlib
+
+    return importlib.import_module(f"hyper_trainers.{SUBCOMMANDS[name]}").main
+
+
+def summary(result: Any, trainer: Trainer, out: Path) -> tuple[str, str]:
+    """The end-of-run summary: the result line (stdout) and the details (stderr): generations,
+    env steps, wall time, where the files are and what to run next."""
+    best = result.best
+    fitness = "n/a" if best is None else f"{best.fitness:.6g} (generation {best.generation})"
+    return f"best fitness {fitness}; stopped by {result.stop_reason}; run folder {out}", "\n".join(
+        [
+            f"{PROG}: {len(trainer.records)} generations, {trainer.evaluations} evaluations, "
+            f"{trainer.env_steps} env steps, {trainer.wall_time_s:.1f} s wall time",
+            f"{PROG}: files: {out / 'metrics.csv'}, {out / 'best.json'}, {out / 'checkpoint.json'}",
+            f"{PROG}: next: hyper-train replay {out} | hyper-train plot {out} | "
+            f"hyper-train show {out}",
+        ]
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 done, 1 failed while training, 2 bad input)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in SUBCOMMANDS:
+        return _subcommand(argv[0])(argv[1:])
+    checkpoint = None
     try:
         args = build_parser().parse_args(argv)
-        config = resolve_config(args)
+        if args.algo == "ppo":
+            from hyper_trainers import ppo
+
+            return ppo.main_from_args(args)
+        if args.timesteps is not None:
+            raise UsageError("--timesteps is the budget of --algo ppo; use --generations")
+        if args.checkpoint_every is not None and args.checkpoint_every < 0:
+            raise UsageError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
+        if args.resume:
+            config, saved, _ = _resume_config(args)
+            every = int(saved.get("run", {}).get("checkpoint_every", 1))
+            if args.checkpoint_every is not None:
+                every = args.checkpoint_every
+        else:
+            config = resolve_config(args)
+            every = 1 if args.checkpoint_every is None else args.checkpoint_every
         prepared = prepare(config)
         out = prepared.out
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        if args.resume:
+            if has_checkpoint(out):
+                checkpoint = read_checkpoint(out)
+                theirs = checkpoint[0].get("run")
+                if theirs != run_identity(prepared.config):
+                    raise CheckpointError(
+                        f"{out / 'checkpoint.json'}: belongs to another run "
+                        f"(run {theirs}, config.json is run {run_identity(prepared.config)})"
+                    )
+        elif out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise UsageError(f"run folder '{out}' already exists and is not empty; choose --out")
+        tensorboard = None
+        if args.tensorboard:
+            from hyper_trainers.logging import TensorBoardCallback
+
+            tensorboard = TensorBoardCallback.check()
         evaluator = prepared.make_evaluator()
     except (UsageError, ConfigError, EnvError, EvaluationError, ValueError) as error:
         return _fail(str(error), 2)
+    except CheckpointError as error:
+        return _fail(f"cannot resume: {error}", 2)
 
     config = prepared.config
     try:
+        config_json = {**prepared.config_json(), "run": {"checkpoint_every": every}}
         folder = RunFolder(
             out,
-            prepared.config_json(),
+            config_json,
             extra={
                 "env": config.env.id,
                 "algorithm": config.algorithm.name,
                 "fitness_measure": config.env.fitness,
+                "seed": config.seed,
             },
+            checkpoint_every=every,
+            run_id=run_identity(config),
         )
     except OSError as error:
         evaluator.close()
         return _fail(f"cannot create run folder '{out}': {error.strerror}", 2)
-    print(f"{PROG}: run folder {out}", file=sys.stderr)
-    progress = ProgressBar(config.generations)
+    callbacks: list[Any] = [folder]
+    if tensorboard is not None:
+        callbacks.append(tensorboard(out / "tensorboard"))
     trainer = Trainer(
         prepared.algorithm,
         evaluator,
         prepared.adapter.substrate,
         prepared.budget,
         config.seed,
-        callbacks=[folder, progress],
+        callbacks=callbacks,
     )
+    if args.resume:
+        try:
+            if checkpoint is not None:
+                trainer.restore(*checkpoint)
+            folder.resume(trainer)
+        except (ValueError, KeyError, TypeError, RuntimeError) as error:
+            evaluator.close()
+            return _fail(f"cannot resume: {out / 'checkpoint.json'}: {error}", 2)
+        print(
+            f"{PROG}: resuming {out} at generation {trainer.algorithm.generation}",
+            file=sys.stderr,
+        )
+    else:
+        print(f"{PROG}: run folder {out}", file=sys.stderr)
+    progress = ProgressBar(config.generations, initial=len(trainer.records))
+    trainer.callbacks.append(progress)
     try:
         result = trainer.run()
+        folder.close(trainer)
     except KeyboardInterrupt:
         progress.close()
         print(
-            f"{PROG}: interrupted; run folder {out} holds the finished generations", file=sys.stderr
+            f"{PROG}: interrupted; run folder {out} holds the finished generations; "
+            f"continue with: {PROG} --resume {out}",
+            file=sys.stderr,
         )
         return 130
     except Exception as error:  # an env or worker failure mid-run: report it in one line
@@ -220,10 +379,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(f"training failed: {type(error).__name__}: {error}", 1)
     finally:
         evaluator.close()
+        for cb in trainer.callbacks:
+            close = getattr(cb, "close", None)
+            if close is not None and cb is not folder and cb is not progress:
+                close()
     progress.close()
+    headline, details = summary(result, trainer, out)
+    print(details, file=sys.stderr)
+    print(headline)
     best = result.best
-    fitness = "n/a" if best is None else f"{best.fitness:.6g} (generation {best.generation})"
-    print(f"best fitness {fitness}; stopped by {result.stop_reason}; run folder {out}")
     describe = getattr(prepared.algorithm.encoding, "describe", None)
     if best is not None and describe is not None:  # an encoding's readable form (HyperGP's CPPFs)
         print(describe(best.genotype))

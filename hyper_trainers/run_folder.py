@@ -1,5 +1,13 @@
-"""The run folder: ``config.json``, ``metrics.csv``, ``best.json`` and ``state.json``, always
-complete on disk.
+"""The run folder, always complete on disk (see docs/runs.md):
+
+* ``config.json``: the resolved config, package version and seed (re-runnable with ``--config``);
+* ``metrics.csv``: one row per generation;
+* ``best.json``: the best controller so far (genotype, network weights, fitness, generation);
+* ``generations/<g>.json``: generation g's best controller (for ``replay --generation``);
+* ``population.npz``: every generation's population fitness (for the heatmap plot);
+* ``state.json``: a readable summary of the algorithm's state;
+* ``checkpoint.json`` + ``checkpoint-<g>.npz``: what ``--resume`` continues from
+  (:mod:`hyper_trainers.checkpoint`).
 
 Every file is written to a temporary file, fsynced and renamed over the old one, so a crash or a
 Ctrl-C leaves either the previous or the new version, never half of one. Everything is JSON or
@@ -24,11 +32,16 @@ from hyper_trainers.trainer import METRIC_COLUMNS, GenerationRecord, Trainer
 
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically (temp file in the same folder, fsync, rename)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: Path, payload: bytes) -> None:
+    """Write ``payload`` to ``path`` atomically (temp file in the same folder, fsync, rename)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(payload)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
@@ -51,6 +64,26 @@ def atomic_write_json(path: Path, data: Any) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, allow_nan=True) + "\n")
 
 
+def remove_temp_files(folder: Path) -> None:
+    """Delete the temp files a killed writer left behind (``.<name>.<random>.tmp``)."""
+    for tmp in Path(folder).rglob(".*.tmp"):
+        tmp.unlink(missing_ok=True)
+
+
+def write_population(path: Path, population_fitness: list[np.ndarray]) -> None:
+    """``population.npz``: ``fitness`` (all generations, flat, in ask() order), ``generation``
+    (the generation of each entry) and ``sizes`` (the population size of each generation)."""
+    sizes = np.array([len(f) for f in population_fitness], dtype=np.int64)
+    buffer = io.BytesIO()
+    np.savez(
+        buffer,
+        fitness=np.concatenate(population_fitness) if sizes.size else np.zeros(0),
+        generation=np.repeat(np.arange(sizes.size), sizes),
+        sizes=sizes,
+    )
+    atomic_write_bytes(path, buffer.getvalue())
+
+
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
@@ -62,20 +95,84 @@ class RunFolder:
         path: the folder; created (with parents) if missing, refused if it holds files already.
         config: the resolved config, written to ``config.json`` with the package version.
         extra: more JSON-able entries for ``best.json`` (env id, substrate description, …).
+        checkpoint_every: write a checkpoint every this many generations (0 = never); the last
+            generation of a run is always checkpointed by :meth:`close`.
+        run_id: identifies the run in its checkpoints (``--resume`` refuses another run's).
     """
 
-    def __init__(self, path: Path, config: dict[str, Any], extra: dict[str, Any] | None = None):
+    def __init__(
+        self,
+        path: Path,
+        config: dict[str, Any],
+        extra: dict[str, Any] | None = None,
+        checkpoint_every: int = 1,
+        run_id: str | None = None,
+    ):
         self.path = Path(path)
         self.extra = extra or {}
+        self.checkpoint_every = checkpoint_every
+        self.run_id = run_id
         self._rows: list[GenerationRecord] = []
         self._best_generation: int | None = None
+        self._checkpointed: int | None = None
         self.path.mkdir(parents=True, exist_ok=True)
+        (self.path / "generations").mkdir(exist_ok=True)
         atomic_write_json(self.path / "config.json", config)
+
+    def resume(self, trainer: Trainer) -> None:
+        """Rewrite the files that may be ahead of the restored trainer (a generation finished
+        after the last checkpoint) from its state, and drop leftover temp files."""
+        remove_temp_files(self.path)
+        self._rows = list(trainer.records)
+        if not self._rows:  # killed before the first checkpoint: start the folder afresh
+            for name in ("metrics.csv", "best.json", "state.json", "population.npz"):
+                (self.path / name).unlink(missing_ok=True)
+        self._checkpointed = trainer.algorithm.generation
+        self._write_metrics()
+        write_population(self.path / "population.npz", trainer.population_fitness)
+        for stale in (self.path / "generations").glob("*.json"):
+            if stale.stem.isdigit() and int(stale.stem) >= len(trainer.records):
+                stale.unlink()
+        self._write_best(trainer, trainer.records[-1] if trainer.records else None)
+
+    def checkpoint(self, trainer: Trainer) -> None:
+        from hyper_trainers.checkpoint import write_checkpoint
+
+        data, arrays = trainer.checkpoint()
+        data["run"] = self.run_id
+        write_checkpoint(self.path, data, arrays)
+        self._checkpointed = trainer.algorithm.generation
+
+    def close(self, trainer: Trainer) -> None:
+        """End of a run: checkpoint the last generation if it is not yet."""
+        if self.checkpoint_every and self._checkpointed != trainer.algorithm.generation:
+            self.checkpoint(trainer)
 
     def on_generation(
         self, trainer: Trainer, record: GenerationRecord, evaluation: Evaluation
     ) -> None:
         self._rows.append(record)
+        self._write_metrics()
+        write_population(self.path / "population.npz", trainer.population_fitness)
+        f = np.where(np.isnan(evaluation.fitness), -np.inf, evaluation.fitness)
+        i = int(np.argmax(f))
+        encoding = trainer.algorithm.encoding
+        atomic_write_json(
+            self.path / "generations" / f"{record.generation:06d}.json",
+            {
+                "generation": record.generation,
+                "index": i,
+                "fitness": _finite(float(f[i])),
+                "genotype": encoding.to_json(trainer.last_genotypes[i]),
+            },
+        )
+        self._write_best(trainer, record)
+        if self.checkpoint_every and (record.generation + 1) % self.checkpoint_every == 0:
+            self.checkpoint(trainer)
+
+    def _write_metrics(self) -> None:
+        if not self._rows:
+            return
         buffer = io.StringIO()
         columns = [*METRIC_COLUMNS, *self._rows[0].extra]
         writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
@@ -85,6 +182,10 @@ class RunFolder:
                 {k: repr(v) if isinstance(v, float) else v for k, v in row.as_row().items()}
             )
         atomic_write_text(self.path / "metrics.csv", buffer.getvalue())
+
+    def _write_best(self, trainer: Trainer, record: GenerationRecord | None) -> None:
+        if record is None:
+            return
         atomic_write_json(
             self.path / "state.json",
             {
@@ -95,7 +196,9 @@ class RunFolder:
             },
         )
         best = trainer.algorithm.best
-        if best is not None and best.generation != self._best_generation:
+        if best is not None and (
+            best.generation != self._best_generation or not (self.path / "best.json").exists()
+        ):
             self._best_generation = best.generation
             encoding = trainer.algorithm.encoding
             network = encoding.decode([best.genotype], trainer.substrate)
@@ -104,7 +207,10 @@ class RunFolder:
                 {
                     "fitness": _finite(best.fitness),
                     "generation": best.generation,
-                    "evaluations_so_far": record.evaluations,
+                    "index": best.index,
+                    "evaluations_so_far": trainer.records[best.generation].evaluations
+                    if best.generation < len(trainer.records)
+                    else record.evaluations,
                     **self.extra,
                     "genotype": encoding.to_json(best.genotype),
                     "network": {

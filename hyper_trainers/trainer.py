@@ -111,18 +111,82 @@ class Trainer:
         self.records: list[GenerationRecord] = []
         self.evaluations = 0
         self.env_steps = 0
+        #: every generation's population fitness, in ask() order (plots, checkpoints)
+        self.population_fitness: list[np.ndarray] = []
+        self.last_genotypes: Sequence[Any] = ()  # the latest generation's, in ask() order
+        self._elapsed_before = 0.0  # wall time of the run's earlier sessions (resume)
         self._start = time.perf_counter()
+
+    @property
+    def wall_time_s(self) -> float:
+        """Wall time of the run so far, over all its sessions."""
+        return self._elapsed_before + time.perf_counter() - self._start
+
+    def checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The run's whole state between generations: counters, records, population fitness and
+        the algorithm's own (JSON-able data and named arrays; see :mod:`hyper_trainers.checkpoint`).
+        Episode seeds derive from (seed, generation), so no evaluator state is needed."""
+        algorithm, algorithm_arrays = self.algorithm.checkpoint()  # type: ignore[attr-defined]
+        sizes = np.array([len(f) for f in self.population_fitness], dtype=np.int64)
+        flat = np.concatenate(self.population_fitness) if self.population_fitness else np.zeros(0)
+        data = {
+            "seed": self.seed,
+            "generation": self.algorithm.generation,
+            "evaluations": self.evaluations,
+            "env_steps": self.env_steps,
+            "wall_time_s": self.wall_time_s,
+            "records": [r.as_row() for r in self.records],
+            "algorithm": algorithm,
+        }
+        arrays = {
+            "population/fitness": flat,
+            "population/sizes": sizes,
+            **{f"algorithm/{k}": v for k, v in algorithm_arrays.items()},
+        }
+        return data, arrays
+
+    def restore(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`checkpoint` (on a trainer whose algorithm is freshly built)."""
+        if int(data["seed"]) != self.seed:
+            raise ValueError(f"checkpoint seed {data['seed']} differs from the run's {self.seed}")
+        prefix = "algorithm/"
+        self.algorithm.restore(  # type: ignore[attr-defined]
+            data["algorithm"],
+            {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)},
+        )
+        self.evaluations = int(data["evaluations"])
+        self.env_steps = int(data["env_steps"])
+        self._elapsed_before = float(data["wall_time_s"])
+        self._start = time.perf_counter()
+        fields = set(METRIC_COLUMNS)
+        self.records = [
+            GenerationRecord(
+                **{k: v for k, v in row.items() if k in fields},
+                extra={k: v for k, v in row.items() if k not in fields},
+            )
+            for row in data["records"]
+        ]
+        sizes = np.asarray(arrays["population/sizes"], dtype=np.int64)
+        self.population_fitness = (
+            np.split(np.asarray(arrays["population/fitness"], np.float64), np.cumsum(sizes)[:-1])
+            if sizes.size
+            else []
+        )
+        if not (len(self.records) == len(self.population_fitness) == self.algorithm.generation):
+            raise ValueError("checkpoint records, populations and generation disagree")
 
     def step(self) -> tuple[GenerationRecord, Evaluation]:
         """Run one generation."""
         generation = self.algorithm.generation
         genotypes = self.algorithm.ask()
+        self.last_genotypes = genotypes
         params = self.algorithm.encoding.decode(genotypes, self.substrate)
         evaluation = self.evaluator.evaluate(params, generation_seed(self.seed, generation))
         self.algorithm.tell(evaluation.fitness)
         self.evaluations += evaluation.episode_fitness.size
         self.env_steps += evaluation.env_steps
         f = evaluation.fitness
+        self.population_fitness.append(np.array(f, dtype=np.float64))
         best = self.algorithm.best
         metrics = getattr(self.algorithm, "metrics", None)
         record = GenerationRecord(
@@ -134,7 +198,7 @@ class Trainer:
             best_so_far=float(best.fitness) if best is not None else float(np.max(f)),
             evaluations=self.evaluations,
             env_steps=self.env_steps,
-            wall_time_s=time.perf_counter() - self._start,
+            wall_time_s=self.wall_time_s,
             extra=dict(metrics()) if metrics is not None else {},
         )
         self.records.append(record)
@@ -154,6 +218,10 @@ class Trainer:
         """Run generations until the budget is spent or a callback stops the run."""
         self._start = time.perf_counter()
         reason = "generations"
+        if self.records:  # resumed: the budget may already be spent
+            done = self._exhausted(self.records[-1])
+            if done is not None:
+                return TrainResult(tuple(self.records), self.algorithm.best, done)
         while True:
             record, evaluation = self.step()
             stop = [cb.on_generation(self, record, evaluation) for cb in self.callbacks]

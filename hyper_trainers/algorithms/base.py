@@ -21,11 +21,13 @@ G = TypeVar("G")
 
 @dataclass(frozen=True)
 class Candidate(Generic[G]):
-    """A genotype with the fitness it got and the generation it was evaluated in."""
+    """A genotype with the fitness it got, the generation it was evaluated in and its index in
+    that generation's ``ask()`` (which fixes its episode seeds, so it can be replayed exactly)."""
 
     genotype: G
     fitness: float
     generation: int
+    index: int = 0
 
 
 class Algorithm(Protocol[G]):
@@ -70,7 +72,7 @@ class AlgorithmBase(ABC, Generic[G]):
         fitness = np.where(np.isnan(fitness), -np.inf, fitness)
         i = int(np.argmax(fitness))
         if self._best is None or fitness[i] > self._best.fitness:
-            self._best = Candidate(self._asked[i], float(fitness[i]), self.generation)
+            self._best = Candidate(self._asked[i], float(fitness[i]), self.generation, i)
         asked, self._asked = self._asked, None
         self._tell(asked, fitness)
         self.generation += 1
@@ -95,18 +97,50 @@ class AlgorithmBase(ABC, Generic[G]):
 
         Called between generations (after ``tell``). The run folder writes the dict to JSON and
         the arrays to ``.npz``; nothing is pickled. RNG states go in the dict
-        (``rng.bit_generator.state`` is JSON-able).
+        (``rng.bit_generator.state`` is JSON-able). The best-so-far candidate is saved here, by
+        the encoding's ``to_json``; subclasses save the rest in ``_checkpoint``.
         """
         if self._asked is not None:
             raise RuntimeError("checkpoint() between ask() and tell()")
         data, arrays = self._checkpoint()
-        return {"generation": self.generation, "algorithm": data}, arrays
+        best = self._best
+        return {
+            "generation": self.generation,
+            "best": None
+            if best is None
+            else {
+                "fitness": best.fitness,
+                "generation": best.generation,
+                "index": best.index,
+                "genotype": self.encoding.to_json(best.genotype),
+            },
+            "algorithm": data,
+        }, arrays
 
     def restore(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
-        """Continue from :meth:`checkpoint`'s output (of an algorithm built the same way)."""
+        """Continue from :meth:`checkpoint`'s output, on an algorithm freshly built the same way
+        (same config and seed: some algorithms replay their history from the initial state)."""
         self.generation = int(data["generation"])
         self._asked = None
+        best = data.get("best")
+        self._best = (
+            None
+            if best is None
+            else Candidate(
+                self.genotype_from_json(best["genotype"]),
+                float(best["fitness"]),
+                int(best["generation"]),
+                int(best.get("index", 0)),
+            )
+        )
         self._restore(data["algorithm"], arrays)
+
+    def genotype_from_json(self, data: Any) -> G:
+        """Inverse of ``encoding.to_json``: the encoding's ``from_json`` (override without one)."""
+        from_json = getattr(self.encoding, "from_json", None)
+        if from_json is None:
+            raise NotImplementedError(f"{type(self).__name__}'s encoding has no from_json")
+        return from_json(data)
 
     def _checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         raise NotImplementedError(f"{type(self).__name__} cannot checkpoint yet")

@@ -3,6 +3,14 @@
 The genome is one number per connection and bias of the substrate (``DirectEncoding``), searched
 with the ``cma`` package. Its standard-normal draws come from our seeded Generator (``cma``'s
 ``randn`` option), so it never touches numpy's global random state.
+
+Checkpoints: ``cma``'s strategy object holds dozens of internal fields (evolution paths,
+eigendecomposition, step-size adaptation state, stopping bookkeeping) and is only meant to be
+pickled. Rather than pickling it or copying its private fields, a checkpoint stores the fitness
+of every generation told so far and :meth:`CMAES.restore` replays them, ask/tell, into the freshly
+built strategy: since every draw comes from the seeded Generator, the replay reproduces the state
+bit for bit (the checkpoint's saved mean and sigma are compared to prove it, which also catches a
+different ``cma`` version). The cost is one ask/tell per past generation, no evaluations.
 """
 
 from __future__ import annotations
@@ -64,6 +72,8 @@ class CMAES(AlgorithmBase[np.ndarray]):
         self.pop_size = pop_size
         self.encoding = DirectEncoding()
         self._rng = rng
+        self._initial_rng_state = rng.bit_generator.state
+        self._history: list[np.ndarray] = []  # fitness told per generation, for exact restore
         options: dict[str, Any] = {
             "popsize": pop_size,
             "randn": lambda *shape: rng.standard_normal(shape),
@@ -98,6 +108,43 @@ class CMAES(AlgorithmBase[np.ndarray]):
         floor = (finite.min() - 1.0) if finite.size else 0.0
         loss = -np.where(np.isfinite(fitness), fitness, floor)  # cma minimises
         self._es.tell(list(genotypes), loss.tolist())
+        self._history.append(np.array(fitness, dtype=np.float64))
+
+    def genotype_from_json(self, data: Any) -> np.ndarray:
+        return np.asarray(data, dtype=np.float64)
+
+    def _checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        history = np.array(self._history, dtype=np.float64).reshape(-1, self.pop_size)
+        data = {
+            "method": "replay",
+            "cma_version": cma.__version__,
+            "initial_rng": self._initial_rng_state,
+            "rng": self._rng.bit_generator.state,
+            "countiter": int(self._es.countiter),
+        }
+        arrays = {
+            "fitness_history": history,
+            "mean": np.asarray(self._es.mean, dtype=np.float64),
+            "sigma": np.array(float(self._es.sigma)),
+        }
+        return data, arrays
+
+    def _restore(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        if self._history or self._es.countiter:
+            raise RuntimeError("restore() needs a freshly built CMAES")
+        if self._rng.bit_generator.state != data["initial_rng"]:
+            raise ValueError("checkpoint was made with a different seed")
+        history = np.asarray(arrays["fitness_history"], dtype=np.float64)
+        for fitness in history:
+            self._tell(self._ask(), fitness)
+        mean, sigma = np.asarray(self._es.mean), float(self._es.sigma)
+        if not (np.array_equal(mean, arrays["mean"]) and sigma == float(arrays["sigma"])):
+            raise ValueError(
+                f"replaying the history did not reproduce the saved CMA-ES state (made with cma "
+                f"{data['cma_version']}, this is cma {cma.__version__})"
+            )
+        if self._rng.bit_generator.state != data["rng"]:
+            raise ValueError("replaying the history did not reproduce the saved RNG state")
 
     def _state(self) -> dict[str, Any]:
         return {

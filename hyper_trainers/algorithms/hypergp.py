@@ -187,6 +187,25 @@ class HyperGP(AlgorithmBase[Individual]):
             "tree_depth_best": float(best.genotype.depth) if best else float("nan"),
         }
 
+    def genotype_from_json(self, data: Any) -> Individual:
+        return Individual.from_json(data)
+
+    def _checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        # Trees as exact JSON (constants are floats, which JSON round-trips); fitness as an array
+        # so that -inf (a NaN episode) survives.
+        data = {
+            "population": [ind.to_json() for ind in self.population],
+            "rng": self._rng.bit_generator.state,
+        }
+        return data, {"fitness": np.asarray(self.fitness, dtype=np.float64)}
+
+    def _restore(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        self.population = [Individual.from_json(ind) for ind in data["population"]]
+        self.fitness = np.asarray(arrays["fitness"], dtype=np.float64)
+        if len(self.fitness) != len(self.population):
+            raise ValueError("population and fitness sizes differ")
+        self._rng.bit_generator.state = data["rng"]
+
     def _state(self) -> dict[str, Any]:
         return {
             "population": [

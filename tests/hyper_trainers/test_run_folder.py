@@ -41,7 +41,16 @@ def test_run_folder_artefacts(tmp_path):
     assert state["env_steps"] == result.records[-1].env_steps
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
         "best.json",
+        "checkpoint-000003.npz",
+        "checkpoint.json",
         "config.json",
+        "generations",
         "metrics.csv",
+        "population.npz",
         "state.json",
     ]  # no temp files left
+    assert sorted(p.name for p in (tmp_path / "run" / "generations").iterdir()) == [
+        "000000.json",
+        "000001.json",
+        "000002.json",
+    ]
