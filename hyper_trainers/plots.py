@@ -1,0 +1,236 @@
+"""``hyper-train plot``: convergence of runs and one run's whole population, as PNG.
+
+* :func:`plot_convergence`: each run's best fitness so far (thin lines), their median (thick)
+  and an optional target line, against generations or env steps (so evolution and PPO compare
+  on equal budgets), like the paper's Fig. 3a/4a/6.
+* :func:`plot_population`: one run's population fitness per generation, sorted best to worst,
+  as a heatmap (Fig. 3b/4b); read from ``population.npz``.
+
+matplotlib with the Agg backend: works without a display.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import matplotlib.ticker
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+PROG = "hyper-train plot"
+X_AXES = {"generation": "generation", "env_steps": "env steps"}
+
+
+class PlotError(Exception):
+    """Bad input to plot, reported in one line with exit status 2."""
+
+
+def read_metrics(folder: Path) -> dict[str, np.ndarray]:
+    """``metrics.csv`` as float columns."""
+    path = Path(folder) / "metrics.csv"
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+    except FileNotFoundError:
+        raise PlotError(f"'{path}' does not exist (is this a hyper-train run folder?)") from None
+    if not rows:
+        raise PlotError(f"'{path}' has no rows yet")
+    out: dict[str, np.ndarray] = {}
+    for key in rows[0]:
+        try:
+            out[key] = np.array([float(r[key]) for r in rows])
+        except (TypeError, ValueError):
+            continue
+    for key in ("generation", "best_so_far", "env_steps"):
+        if key not in out:
+            raise PlotError(f"'{path}' has no '{key}' column")
+    return out
+
+
+def _label(folder: Path) -> str:
+    return Path(folder).resolve().name
+
+
+def median_curve(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], steps: bool) -> Any:
+    """The median over runs of their best-so-far curves, where at least half the runs have data.
+
+    By generation the curves are aligned by index; by env steps each (a step function) is read
+    at a common grid of env-step counts.
+    """
+    if not steps:
+        n = max(len(y) for y in ys)
+        padded = np.full((len(ys), n), np.nan)
+        for i, y in enumerate(ys):
+            padded[i, : len(y)] = y
+        count = np.sum(~np.isnan(padded), axis=0)
+        keep = count * 2 >= len(ys)
+        with np.errstate(all="ignore"):
+            med = np.nanmedian(padded[:, keep], axis=0)
+        return np.arange(n)[keep], med
+    grid = np.unique(np.concatenate(xs))
+    values = np.full((len(ys), grid.size), np.nan)
+    for i, (x, y) in enumerate(zip(xs, ys, strict=True)):
+        idx = np.searchsorted(x, grid, side="right") - 1
+        ok = (idx >= 0) & (grid <= x[-1])
+        values[i, ok] = y[idx[ok]]
+    keep = np.sum(~np.isnan(values), axis=0) * 2 >= len(ys)
+    with np.errstate(all="ignore"):
+        return grid[keep], np.nanmedian(values[:, keep], axis=0)
+
+
+def plot_convergence(
+    folders: Sequence[Path],
+    out: Path,
+    x: str = "generation",
+    target: float | None = None,
+    labels: Sequence[str] | None = None,
+    title: str | None = None,
+) -> Path:
+    """Best fitness so far per run, their median and the target, saved as a PNG."""
+    if x not in X_AXES:
+        raise PlotError(f"--x must be one of {', '.join(X_AXES)}, got '{x}'")
+    curves = [read_metrics(f) for f in folders]
+    labels = list(labels) if labels else [_label(f) for f in folders]
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
+    xs = [c[x] for c in curves]
+    ys = [c["best_so_far"] for c in curves]
+    many = len(curves) > 1
+    for xi, yi, label in zip(xs, ys, labels, strict=True):
+        ax.plot(
+            xi,
+            yi,
+            drawstyle="steps-post" if x == "env_steps" else "default",
+            lw=0.9 if many else 1.8,
+            alpha=0.45 if many else 1.0,
+            label=None if len(curves) > 8 else label,
+        )
+    if many:
+        mx, my = median_curve(xs, ys, steps=x == "env_steps")
+        ax.plot(mx, my, color="black", lw=2.4, label=f"median of {len(curves)} runs")
+    if target is not None:
+        ax.axhline(target, color="crimson", ls="--", lw=1.2, label=f"target {target:g}")
+        low, high = ax.get_ylim()
+        ax.set_ylim(low, max(high, target + 0.04 * (high - low)))
+    ax.set_xlabel(X_AXES[x])
+    ax.set_ylabel("best fitness so far")
+    ax.set_title(title or ("convergence" if many else f"convergence: {labels[0]}"))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return Path(out)
+
+
+def read_population(folder: Path) -> list[np.ndarray]:
+    """Every generation's population fitness from ``population.npz``."""
+    path = Path(folder) / "population.npz"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            fitness, sizes = data["fitness"], data["sizes"]
+    except FileNotFoundError:
+        raise PlotError(
+            f"'{path}' does not exist (PPO runs have no population; evolution runs write it)"
+        ) from None
+    return np.split(fitness, np.cumsum(sizes)[:-1]) if sizes.size else []
+
+
+def plot_population(folder: Path, out: Path, title: str | None = None) -> Path:
+    """A heatmap of the population per generation, each column sorted best (top) to worst."""
+    populations = read_population(folder)
+    if not populations:
+        raise PlotError(f"'{Path(folder) / 'population.npz'}' holds no generation yet")
+    height = max(len(p) for p in populations)
+    image = np.full((height, len(populations)), np.nan)
+    for g, p in enumerate(populations):
+        p = np.where(np.isfinite(p), p, np.nan)
+        image[: len(p), g] = -np.sort(-p)  # NaN (broken episodes) sort last
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
+    shown = ax.imshow(
+        image,
+        aspect="auto",
+        origin="upper",
+        interpolation="nearest",
+        cmap="viridis",
+        extent=(-0.5, len(populations) - 0.5, height + 0.5, 0.5),
+    )
+    fig.colorbar(shown, ax=ax, label="fitness")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("evaluated individual, best first")
+    ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax.set_title(title or f"population: {_label(folder)}")
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return Path(out)
+
+
+def _target_of(folder: Path) -> float | None:
+    import json
+
+    try:
+        saved = json.loads((Path(folder) / "config.json").read_text(encoding="utf-8"))
+        return saved["config"].get("target")
+    except (OSError, ValueError, KeyError, AttributeError):
+        return None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from hyper_trainers.cli import _Parser
+
+    parser = _Parser(prog=PROG, description="Plot runs' convergence or a run's population.")
+    parser.add_argument("folders", nargs="+", metavar="DIR", help="hyper-train run folders")
+    parser.add_argument(
+        "--out",
+        metavar="FILE.png",
+        help="where to save (default: DIR/convergence.png or DIR/population.png for one run, "
+        "convergence.png for several)",
+    )
+    parser.add_argument(
+        "--x", choices=list(X_AXES), default="generation", help="x-axis (generation)"
+    )
+    parser.add_argument(
+        "--target", type=float, metavar="F", help="draw a target line (default: the run's)"
+    )
+    parser.add_argument(
+        "--population", action="store_true", help="one run's population heatmap instead"
+    )
+    parser.add_argument("--labels", nargs="+", metavar="NAME", help="legend names, one per DIR")
+    parser.add_argument("--title", help="the figure's title")
+    return parser
+
+
+def main(argv: Sequence[str]) -> int:
+    from hyper_trainers.cli import UsageError, _fail
+
+    try:
+        args = build_parser().parse_args(list(argv))
+        folders = [Path(f) for f in args.folders]
+        if args.labels and len(args.labels) != len(folders):
+            raise PlotError(f"--labels: {len(args.labels)} names for {len(folders)} folders")
+        if args.out and Path(args.out).suffix.lower() not in (".png", ".pdf", ".svg"):
+            raise PlotError(f"--out must end in .png, .pdf or .svg, got '{args.out}'")
+        if args.population:
+            if len(folders) != 1:
+                raise PlotError("--population draws one run; give one DIR")
+            out = Path(args.out) if args.out else folders[0] / "population.png"
+            path = plot_population(folders[0], out, args.title)
+        else:
+            default = folders[0] / "convergence.png" if len(folders) == 1 else "convergence.png"
+            out = Path(args.out) if args.out else Path(default)
+            target = args.target if args.target is not None else _target_of(folders[0])
+            path = plot_convergence(folders, out, args.x, target, args.labels, args.title)
+    except (PlotError, UsageError) as error:
+        return _fail(str(error), 2)
+    except OSError as error:
+        return _fail(f"cannot write the plot: {error}", 2)
+    print(f"plot {path}")
+    return 0

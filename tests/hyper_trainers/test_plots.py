@@ -1,0 +1,82 @@
+"""``hyper-train plot``: convergence and population pictures from run folders (headless)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from hyper_trainers.cli import main
+from hyper_trainers.plots import median_curve
+
+CARTPOLE = "--env CartPole-v1 --algo cmaes --pop-size 6 --generations {g} --seed {s} --target 200"
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> list[Path]:
+    root = tmp_path_factory.mktemp("plots")
+    folders = []
+    for seed, generations in [(1, 5), (2, 7), (3, 6)]:
+        out = root / f"s{seed}"
+        args = CARTPOLE.format(g=generations, s=seed).split()
+        assert main([*args, "--out", str(out)]) == 0
+        folders.append(out)
+    return folders
+
+
+def picture(path: Path) -> np.ndarray:
+    with Image.open(path) as image:
+        pixels = np.asarray(image.convert("RGB"))
+    assert pixels.shape[0] > 200 and pixels.shape[1] > 300
+    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 20  # something was drawn
+    return pixels
+
+
+@pytest.mark.parametrize("x", ["generation", "env_steps"])
+def test_convergence_of_several_runs(runs, tmp_path, x, capsys):
+    out = tmp_path / f"conv-{x}.png"
+    assert main(["plot", *map(str, runs), "--x", x, "--out", str(out)]) == 0
+    assert str(out) in capsys.readouterr().out
+    picture(out)
+
+
+def test_one_run_defaults_into_its_folder(runs):
+    assert main(["plot", str(runs[0])]) == 0
+    picture(runs[0] / "convergence.png")
+    assert main(["plot", str(runs[0]), "--population"]) == 0
+    picture(runs[0] / "population.png")
+
+
+def test_median_curve_by_generation_and_by_steps():
+    xs = [np.array([0, 1, 2]), np.array([0, 1]), np.array([0, 1, 2, 3])]
+    ys = [np.array([1.0, 2, 3]), np.array([0.0, 5]), np.array([2.0, 2, 2, 9])]
+    gx, gy = median_curve(xs, ys, steps=False)
+    assert gx.tolist() == [0, 1, 2] and gy.tolist() == [1.0, 2.0, 2.5]
+    sx, sy = median_curve(
+        [np.array([10, 30]), np.array([20, 40])],
+        [np.array([1.0, 3]), np.array([2.0, 4])],
+        steps=True,
+    )
+    assert sx.tolist() == [10, 20, 30, 40] and sy[1] == 1.5
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--population", "a", "b"], "--population draws one run"),
+        (["--out", "x.txt"], "--out must end in .png"),
+        (["--labels", "one", "two"], "--labels: 2 names for 1 folders"),
+    ],
+)
+def test_bad_input_is_one_line(runs, argv, message, capsys):
+    folders = [] if "a" in argv else [str(runs[0])]
+    assert main(["plot", *folders, *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_plot_of_no_run(tmp_path, capsys):
+    assert main(["plot", str(tmp_path)]) == 2
+    assert "metrics.csv' does not exist" in capsys.readouterr().err
