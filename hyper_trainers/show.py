@@ -1,0 +1,239 @@
+"""``hyper-train show DIR``: pictures of a run's best genotype and of the network it encodes.
+
+* HyperGP: the CPPFs as text and LaTeX (printed, and typeset in ``<out>-formulas.png``);
+* HyperNEAT: the CPPN graph (``<out>-cppn.png``, drawn by :mod:`hyper_trainers.neat.draw`);
+* every algorithm: the substrate network (``<out>``), drawn like the paper's Fig. 5: the input
+  grid below, the neuron layer above, each connection's strength as line width and its sign as
+  colour (red excitatory, blue inhibitory), each neuron's recurrent self-weight as its shade, the
+  output (wheel) neurons ringed and named.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import TwoSlopeNorm  # noqa: E402
+from matplotlib.patches import FancyArrowPatch  # noqa: E402
+
+from hyper_trainers.replay import ReplayError, read_json, run_config  # noqa: E402
+
+PROG = "hyper-train show"
+POSITIVE, NEGATIVE = "#c0392b", "#2e6fb7"
+
+
+def _output_names(env_id: str, n_outputs: int) -> list[str]:
+    if "ViVAE" in env_id and n_outputs == 2:
+        return ["left wheel", "right wheel"]
+    return [f"out {k}" for k in range(n_outputs)]
+
+
+def _layout(coords: np.ndarray, mode: str) -> np.ndarray:
+    """Plane positions: polar (r, θ) as θ to the right and r upwards, as in Fig. 5."""
+    coords = np.asarray(coords, float).reshape(-1, 2)
+    if mode == "polar":
+        return np.column_stack([coords[:, 1], coords[:, 0]])
+    return coords
+
+
+def _spread(points: np.ndarray) -> np.ndarray:
+    """Scale to [-1, 1] per axis (a single value stays at 0)."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    return np.where(hi > lo, 2 * (points - lo) / span - 1, 0.0)
+
+
+def draw_network(
+    network: dict[str, Any],
+    substrate: dict[str, Any],
+    out: Path,
+    title: str,
+    output_names: Sequence[str],
+) -> Path:
+    """The substrate network of ``best.json`` (``w_in``, ``w_rec``, ``bias``) as a PNG."""
+    w_in, w_rec = np.asarray(network["w_in"], float), np.asarray(network["w_rec"], float)
+    mode = substrate.get("coordinates", "layout")
+    inputs = _spread(_layout(np.asarray(substrate["input_coords"]), mode))
+    neurons = _spread(_layout(np.asarray(substrate["neuron_coords"]), mode))
+    inputs = inputs * [1.0, 0.5] + [0.0, -1.2]  # the input grid below ...
+    neurons = neurons * [1.0, 0.5] + [0.0, 1.2]  # ... the neuron layer above
+    outputs = list(substrate["outputs"])
+    peak = max(float(np.abs(w_in).max(initial=0)), float(np.abs(w_rec).max(initial=0)), 1e-9)
+
+    fig, ax = plt.subplots(figsize=(8, 6.5), dpi=120)
+
+    def line(a: np.ndarray, b: np.ndarray, w: float, curved: bool = False) -> None:
+        if w == 0.0:
+            return
+        ax.add_patch(
+            FancyArrowPatch(
+                tuple(a),
+                tuple(b),
+                connectionstyle="arc3,rad=0.25" if curved else "arc3,rad=0",
+                arrowstyle="-|>" if curved else "-",
+                mutation_scale=8,
+                lw=0.3 + 3.2 * abs(w) / peak,
+                color=POSITIVE if w > 0 else NEGATIVE,
+                alpha=0.25 + 0.6 * abs(w) / peak,
+                shrinkA=7,
+                shrinkB=7,
+                zorder=1,
+            )
+        )
+
+    for i in range(len(neurons)):
+        for j in range(len(inputs)):
+            line(inputs[j], neurons[i], w_in[i, j])
+        for j in range(len(neurons)):
+            if i != j:
+                line(neurons[j], neurons[i], w_rec[i, j], curved=True)
+    self_w = np.diag(w_rec) if w_rec.size else np.zeros(len(neurons))
+    span = max(float(np.abs(self_w).max(initial=0)), 1e-9)
+    shade = ax.scatter(
+        neurons[:, 0],
+        neurons[:, 1],
+        s=380,
+        c=self_w,
+        cmap="RdBu_r",
+        norm=TwoSlopeNorm(0.0, -span, span),
+        edgecolors="black",
+        linewidths=1.0,
+        zorder=3,
+    )
+    ax.scatter(inputs[:, 0], inputs[:, 1], s=140, marker="s", c="#dddddd", edgecolors="black",
+               zorder=3)  # fmt: skip
+    for o, name in zip(outputs, output_names, strict=False):
+        x, y = neurons[o]
+        ax.scatter([x], [y], s=900, facecolors="none", edgecolors="#2c7a2c", linewidths=2.5,
+                   zorder=4)  # fmt: skip
+        side = -1 if x <= 0 else 1
+        ax.annotate(name, (x, y), xytext=(side * 24, 0), textcoords="offset points",
+                    ha="right" if side < 0 else "left", va="center", color="#2c7a2c",
+                    fontsize=10, weight="bold")  # fmt: skip
+    fig.colorbar(shade, ax=ax, shrink=0.6, label="neuron self-weight (recurrent)")
+    shape = substrate.get("input_shape", [len(inputs)])
+    ax.text(-2.45, -1.2, f"inputs\n{' x '.join(map(str, shape))}", ha="left", va="center")
+    ax.text(-2.45, 1.2, f"neurons\n{len(neurons)}", ha="left", va="center")
+    ax.plot([], [], color=POSITIVE, lw=2, label="positive weight")
+    ax.plot([], [], color=NEGATIVE, lw=2, label="negative weight")
+    ax.legend(loc="center right", fontsize=8, frameon=False)
+    ax.set_xlim(-2.5, 1.9)
+    ax.set_ylim(-1.9, 1.9)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    nonzero = int(np.count_nonzero(w_in) + np.count_nonzero(w_rec))
+    ax.set_title(f"{title}\n{nonzero} of {w_in.size + w_rec.size} connections expressed "
+                 "(biases not drawn)", fontsize=10)  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return Path(out)
+
+
+def draw_formulas(genotype: dict[str, Any], out: Path, title: str) -> Path:
+    """HyperGP's CPPFs typeset with matplotlib's mathtext (text where mathtext cannot)."""
+    fig, ax = plt.subplots(figsize=(9, 0.9 + 0.8 * len(genotype)), dpi=120)
+    ax.axis("off")
+    ax.set_title(title, fontsize=10)
+    for k, (group, entry) in enumerate(genotype.items()):
+        y = 1.0 - (k + 0.5) / len(genotype)
+        text = rf"$f_{{\mathrm{{{group}}}}} = {entry['latex']}$"
+        try:
+            matplotlib.mathtext.MathTextParser("path").parse(text)
+        except ValueError:
+            text = f"f_{group} = {entry['formula']}"
+        ax.text(0.01, y, text, fontsize=13, va="center", transform=ax.transAxes)
+    fig.savefig(out, bbox_inches="tight")
+    plt.close(fig)
+    return Path(out)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from hyper_trainers.cli import _Parser
+
+    parser = _Parser(
+        prog=PROG,
+        description="Draw a run's best genotype (HyperGP formulas, HyperNEAT CPPN) and network.",
+    )
+    parser.add_argument("folder", metavar="DIR", help="a hyper-train run folder")
+    parser.add_argument(
+        "--out",
+        metavar="FILE.png",
+        help="the network picture (default DIR/network.png); the genotype's picture goes "
+        "beside it as FILE-formulas.png or FILE-cppn.png",
+    )
+    parser.add_argument("--generation", type=int, metavar="G", help="generation G's best instead")
+    return parser
+
+
+def _sibling(out: Path, name: str) -> Path:
+    return out.with_name(f"{out.stem}-{name}.png")
+
+
+def main(argv: Sequence[str]) -> int:
+    from hyper_trainers.cli import UsageError, _fail
+
+    try:
+        args = build_parser().parse_args(list(argv))
+        folder = Path(args.folder)
+        config = run_config(folder)
+        if config.get("algorithm", {}).get("name") == "ppo":
+            raise ReplayError("a PPO run has an MLP policy, not a substrate network to draw")
+        saved = read_json(folder / "config.json")
+        best = read_json(folder / "best.json")
+        out = Path(args.out) if args.out else folder / "network.png"
+        if out.suffix.lower() != ".png":
+            raise ReplayError(f"--out must end in .png, got '{out}'")
+        genotype = best["genotype"]
+        network = best["network"]
+        fitness, generation = best["fitness"], best["generation"]
+        if args.generation is not None:
+            from hyper_trainers.replay import load_controller, load_prepared
+
+            prepared = load_prepared(folder)
+            controller = load_controller(folder, prepared, args.generation)
+            genotype = read_json(folder / "generations" / f"{args.generation:06d}.json")
+            genotype, fitness, generation = (
+                genotype["genotype"],
+                genotype["fitness"],
+                args.generation,
+            )
+            network = {"outputs": saved["substrate"]["outputs"], **controller.params.to_json(0)}
+    except (ReplayError, UsageError, KeyError) as error:
+        return _fail(str(error), 2)
+
+    algo, env_id = config["algorithm"]["name"], config["env"]["id"]
+    title = f"{algo} on {env_id}, generation {generation}, fitness {fitness:.4g}"
+    names = _output_names(env_id, len(saved["substrate"]["outputs"]))
+    written = [draw_network(network, saved["substrate"], out, title, names)]
+    if isinstance(genotype, dict) and all(
+        isinstance(v, dict) and "latex" in v for v in genotype.values()
+    ):  # HyperGP: one formula per connection group
+        for group, entry in genotype.items():
+            print(f"f_{group} = {entry['formula']}")
+        for group, entry in genotype.items():
+            print(f"latex f_{{{group}}} = {entry['latex']}")
+        written.append(draw_formulas(genotype, _sibling(out, "formulas"), title))
+    elif isinstance(genotype, dict) and "outputs" in genotype:  # a HyperNEAT CPPN
+        try:
+            from hyper_trainers.neat import draw as neat_draw
+            from hyper_trainers.neat.genome import Genome
+
+            genome = Genome.from_json(genotype)
+            outputs = {k: f"f_{g}" for k, g in enumerate(genotype["outputs"])}
+            written.append(neat_draw.draw(genome, _sibling(out, "cppn"), outputs))
+        except Exception as error:  # drawing the CPPN is a bonus; the network is drawn anyway
+            print(f"{PROG}: note: cannot draw the CPPN: {type(error).__name__}: {error}")
+    else:
+        print(f"{PROG}: {algo} has a direct encoding: the network is the genotype")
+    for path in written:
+        print(f"picture {path}")
+    return 0

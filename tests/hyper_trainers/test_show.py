@@ -1,0 +1,64 @@
+"""``hyper-train show``: formulas and network pictures of a run's best controller."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from hyper_testing import requires_vivae
+from PIL import Image
+
+from hyper_trainers.cli import main
+from hyper_trainers.show import draw_network
+
+
+def picture(path: Path) -> np.ndarray:
+    with Image.open(path) as image:
+        pixels = np.asarray(image.convert("RGB"))
+    assert pixels.shape[0] > 100 and pixels.shape[1] > 300
+    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 20
+    return pixels
+
+
+@requires_vivae
+def test_hypergp_formulas_and_network(tmp_path, capsys):
+    run = tmp_path / "run"
+    args = "--algo hypergp --pop-size 4 --set algorithm.offspring=4 --generations 2 --seed 3"
+    assert main([*args.split(), "--out", str(run)]) == 0
+    capsys.readouterr()
+    assert main(["show", str(run)]) == 0
+    out = capsys.readouterr().out
+    for group in ("input", "recurrent", "bias"):
+        assert f"f_{group} = " in out and f"latex f_{{{group}}} = " in out
+    picture(run / "network.png")
+    picture(run / "network-formulas.png")
+    assert main(["show", str(run), "--generation", "0", "--out", str(tmp_path / "g0.png")]) == 0
+    picture(tmp_path / "g0.png")
+
+
+def test_direct_encoding_network(tmp_path, capsys):
+    run = tmp_path / "run"
+    args = "--env CartPole-v1 --algo cmaes --pop-size 4 --generations 1"
+    assert main([*args.split(), "--out", str(run)]) == 0
+    assert main(["show", str(run), "--out", str(tmp_path / "net.png")]) == 0
+    assert "direct encoding" in capsys.readouterr().out
+    picture(tmp_path / "net.png")
+
+
+def test_marks_outputs_and_shades_self_weights(tmp_path):
+    substrate = {
+        "input_coords": [[-1, -1], [1, -1]],
+        "neuron_coords": [[-1, 1], [1, 1]],
+        "outputs": [0, 1],
+        "coordinates": "cartesian",
+    }
+    network = {"w_in": [[1.0, -1.0], [0.5, 0.0]], "w_rec": [[2.0, 0.0], [-1.0, -2.0]]}
+    pixels = picture(draw_network(network, substrate, tmp_path / "n.png", "t", ["L", "R"]))
+    red = (pixels[..., 0] > 150) & (pixels[..., 2] < 90)
+    blue = (pixels[..., 2] > 150) & (pixels[..., 0] < 90)
+    assert red.sum() > 100 and blue.sum() > 100
+
+
+def test_show_bad_input(tmp_path, capsys):
+    assert main(["show", str(tmp_path)]) == 2
+    assert "does not exist" in capsys.readouterr().err
