@@ -225,9 +225,9 @@ def main(argv: Sequence[str]) -> int:
     elif isinstance(genotype, dict) and "outputs" in genotype:  # a HyperNEAT CPPN
         try:
             from hyper_trainers.neat import draw as neat_draw
-            from hyper_trainers.neat.genome import Genome
+            from hyper_trainers.replay import load_prepared
 
-            genome = Genome.from_json(genotype)
+            genome = load_prepared(folder).algorithm.encoding.from_json(genotype)
             outputs = {k: f"f_{g}" for k, g in enumerate(genotype["outputs"])}
             written.append(neat_draw.draw(genome, _sibling(out, "cppn"), outputs))
         except Exception as error:  # drawing the CPPN is a bonus; the network is drawn anyway

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hyper_testing import requires_vivae
 from PIL import Image
 
@@ -62,3 +63,19 @@ def test_marks_outputs_and_shades_self_weights(tmp_path):
 def test_show_bad_input(tmp_path, capsys):
     assert main(["show", str(tmp_path)]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+@requires_vivae
+def test_hyperneat_cppn_and_network(tmp_path, capsys):
+    from hyper_trainers.algorithms import ALGORITHMS
+
+    if "hyperneat" not in ALGORITHMS:
+        pytest.skip("hyperneat is not registered yet")
+    run = tmp_path / "run"
+    assert (
+        main(["--algo", "hyperneat", "--pop-size", "6", "--generations", "1", "--out", str(run)])
+        == 0
+    )
+    assert main(["show", str(run)]) == 0
+    picture(run / "network.png")
+    picture(run / "network-cppn.png")
