@@ -62,11 +62,14 @@ def parse_args() -> argparse.Namespace:
     return p.parse_args()
 
 
-def run_one(env: str, options: dict[str, Any], seed: int, generations: int) -> dict[str, Any]:
+def train(
+    env: str, algorithm: dict[str, Any], seed: int, generations: int
+) -> tuple[Any, Any, float]:
+    """One run with the CLI's defaults: (prepared parts, TrainResult, seconds per generation)."""
     config = TrainConfig.from_dict(
         {
             "env": {"id": env},
-            "algorithm": {"name": "hypergp", **options},
+            "algorithm": algorithm,
             "generations": generations,
             "seed": seed,
             "out": "unused",
@@ -83,11 +86,16 @@ def run_one(env: str, options: dict[str, Any], seed: int, generations: int) -> d
         elapsed = time.perf_counter() - start
     finally:
         evaluator.close()
+    return prepared, result, elapsed / len(result.records)
+
+
+def run_one(env: str, options: dict[str, Any], seed: int, generations: int) -> dict[str, Any]:
+    prepared, result, seconds = train(env, {"name": "hypergp", **options}, seed, generations)
     assert result.best is not None
     return {
         "curve": [r.best_so_far for r in result.records],
         "size": [r.extra["tree_size_mean"] for r in result.records],
-        "seconds_per_generation": elapsed / len(result.records),
+        "seconds_per_generation": seconds,
         "best": prepared.algorithm.encoding.to_json(result.best.genotype),
         "best_fitness": result.best.fitness,
         "best_generation": result.best.generation,

@@ -17,6 +17,9 @@ import numpy as np
 from hyper_trainers.algorithms.base import Algorithm, AlgorithmBase, Candidate
 from hyper_trainers.algorithms.cmaes import CMAES, CMAESConfig
 from hyper_trainers.algorithms.hypergp import HyperGP, HyperGPConfig
+from hyper_trainers.algorithms.hyperneat import HyperNEAT, HyperNEATConfig
+from hyper_trainers.algorithms.neat import NEAT
+from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.substrate import Substrate
 
 
@@ -35,6 +38,12 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
     ),
     "hypergp": AlgorithmEntry(
         HyperGPConfig, HyperGP.create, "HyperGP: GP-evolved CPPFs on the substrate (the paper's)"
+    ),
+    "hyperneat": AlgorithmEntry(
+        HyperNEATConfig, HyperNEAT.create, "HyperNEAT: NEAT-evolved CPPNs on the substrate (§3.4)"
+    ),
+    "neat": AlgorithmEntry(
+        NEATConfig, NEAT.create, "NEAT: the evolved genome is the controller (direct encoding)"
     ),
 }
 

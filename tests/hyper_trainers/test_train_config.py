@@ -22,7 +22,7 @@ def test_defaults_and_round_trip_through_json_and_yaml():
         ({"generatoins": 3}, "unknown key 'generatoins'; allowed keys: algorithm, env,"),
         ({"env": {"episode": 2}}, "unknown key 'env.episode'"),
         ({"algorithm": {"sigma": 1}}, "unknown key 'algorithm.sigma'; allowed keys for 'cmaes'"),
-        ({"algorithm": {"name": "neat"}}, "algorithm.name: unknown 'neat'; choose one of cmaes"),
+        ({"algorithm": {"name": "nope"}}, "algorithm.name: unknown 'nope'; choose one of cmaes"),
         ({"algorithm": {"sigma0": -1.0}}, "sigma0 must be positive"),
         ({"algorithm": {"pop_size": 1}}, "algorithm.pop_size must be at least 2"),
         ({"evaluator": {"name": "gpu"}}, "evaluator.name: unknown 'gpu'"),

@@ -1,0 +1,158 @@
+"""The paper's HyperNEAT measurement (§4.3, Table 1) on ViVAE-Road-v0.
+
+10 seeds × 300 generations of ``--algo hyperneat`` with its defaults (Table 1), the paper's
+substrate and serial batched evaluation. Writes, into ``--out`` (after every run, so a partial
+measurement is usable):
+
+* ``runs.csv``: per run, the generation the best fitness first reached the target (0.83), the
+  final best fitness, the final number of species and the wall time per generation;
+* ``curves.csv``: per run and generation, best so far, species, mean CPPN nodes and links;
+* ``best.json``: every run's best CPPN; ``summary.md``: the table for docs/hyperneat.md;
+* ``convergence.png``: best so far (the paper's Fig. 6) and species over generations.
+
+Run: ``nohup python benchmarks/hyperneat_paper.py > hyperneat_paper.log 2>&1 &``
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import statistics
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from hypergp_paper import first_reaching, median_generation, train
+
+#: §4.3: "The target fitness of 0.83 was reached in 92th generation (median)."
+PAPER_MEDIAN = 92
+
+
+def parse_args() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", type=int, default=10, help="runs (10)")
+    p.add_argument("--generations", type=int, default=300, help="generations per run (300)")
+    p.add_argument("--target", type=float, default=0.83, help="the paper's target fitness")
+    p.add_argument("--env", default="ViVAE-Road-v0")
+    p.add_argument("--out", type=Path, default=Path("benchmarks/results/hyperneat_paper"))
+    return p.parse_args()
+
+
+def run_one(env: str, seed: int, generations: int) -> dict[str, Any]:
+    prepared, result, seconds = train(env, {"name": "hyperneat"}, seed, generations)
+    assert result.best is not None
+    records = result.records
+    return {
+        "curve": [r.best_so_far for r in records],
+        "species": [r.extra["species"] for r in records],
+        "nodes": [r.extra["genome_nodes_mean"] for r in records],
+        "links": [r.extra["genome_connections_mean"] for r in records],
+        "seconds_per_generation": seconds,
+        "best": prepared.algorithm.encoding.to_json(result.best.genotype),
+        "best_fitness": result.best.fitness,
+        "best_generation": result.best.generation,
+    }
+
+
+def write_outputs(args: argparse.Namespace, runs: list[dict[str, Any]]) -> str:
+    with (args.out / "runs.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(
+            [
+                "seed",
+                "generation_reaching_target",
+                "final_best",
+                "best_generation",
+                "final_species",
+                "max_species",
+                "seconds_per_generation",
+            ]
+        )
+        for seed, run in enumerate(runs):
+            hit = first_reaching(run["curve"], args.target)
+            writer.writerow(
+                [
+                    seed,
+                    "" if hit is None else hit,
+                    run["best_fitness"],
+                    run["best_generation"],
+                    run["species"][-1],
+                    max(run["species"]),
+                    run["seconds_per_generation"],
+                ]
+            )
+    with (args.out / "curves.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(
+            ["seed", "generation", "best_so_far", "species", "nodes_mean", "links_mean"]
+        )
+        for seed, run in enumerate(runs):
+            rows = zip(run["curve"], run["species"], run["nodes"], run["links"], strict=True)
+            for g, (f, s, n, c) in enumerate(rows):
+                writer.writerow([seed, g, f, s, n, c])
+    best = [
+        {"seed": s, "fitness": r["best_fitness"], "cppn": r["best"]} for s, r in enumerate(runs)
+    ]
+    (args.out / "best.json").write_text(json.dumps(best, indent=1) + "\n")
+
+    hits = [first_reaching(r["curve"], args.target) for r in runs]
+    finals = [r["best_fitness"] for r in runs]
+    species = np.array([r["species"] for r in runs])
+    checkpoints = [g for g in (0, 50, 100, 200, species.shape[1] - 1) if g < species.shape[1]]
+    species_text = ", ".join(f"{g}: {species[:, g].mean():.1f}" for g in checkpoints)
+    nodes = statistics.mean(r["nodes"][-1] for r in runs)
+    lines = [
+        f"| runs | median generation to {args.target} (paper) | runs reaching it "
+        "| mean final best | final best, min–max | mean species at generation … "
+        "| mean CPPN nodes at the end | wall time per generation |",
+        "|---|---|---|---|---|---|---|---|",
+        f"| {len(runs)} × {species.shape[1]} generations | {median_generation(hits)} "
+        f"({PAPER_MEDIAN}) | {sum(h is not None for h in hits)}/{len(runs)} "
+        f"| {statistics.mean(finals):.3f} | {min(finals):.3f}–{max(finals):.3f} | {species_text} "
+        f"| {nodes:.1f} | {statistics.mean(r['seconds_per_generation'] for r in runs):.2f} s |",
+    ]
+    (args.out / "summary.md").write_text("\n".join(lines) + "\n")
+    plot(args, runs)
+    return "\n".join(lines)
+
+
+def plot(args: argparse.Namespace, runs: list[dict[str, Any]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for seed, run in enumerate(runs):
+        ax.plot(run["curve"], lw=1, label=f"seed {seed}")
+        bx.plot(run["species"], lw=1)
+    ax.axhline(args.target, color="k", ls=":", lw=1)
+    ax.axvline(PAPER_MEDIAN, color="r", ls="--", lw=1, label="paper's median (92)")
+    ax.set(xlabel="generation", ylabel="best fitness so far", title="HyperNEAT on ViVAE-Road-v0")
+    bx.set(xlabel="generation", ylabel="species", title="species over time")
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(args.out / "convergence.png", dpi=120)
+    plt.close(fig)
+
+
+def main() -> None:
+    args = parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs: list[dict[str, Any]] = []
+    for seed in range(args.seeds):
+        run = run_one(args.env, seed, args.generations)
+        runs.append(run)
+        hit = first_reaching(run["curve"], args.target)
+        print(
+            f"seed {seed}: final {run['best_fitness']:.4f}, reached {args.target} at {hit}, "
+            f"species {run['species'][-1]:.0f}, {run['seconds_per_generation']:.3f} s/gen",
+            flush=True,
+        )
+        summary = write_outputs(args, runs)
+    print(summary)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""Feed-forward evaluation of NEAT genomes over many input points at once (CPPNs).
+
+A genome is compiled once into its topological order (:class:`FeedForward`); evaluation then
+runs one vectorised multiply-add and one activation per node over all points: no per-point
+Python. The CPPN encoding queries one output per substrate connection group at that group's
+coordinate tuples (x1, y1, x2, y2), with a constant bias input.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hyper_trainers.encodings import decode_weight_functions
+from hyper_trainers.neat.activations import CPPN_FUNCTIONS
+from hyper_trainers.neat.genes import NodeKind
+from hyper_trainers.neat.genome import Genome, describe
+from hyper_trainers.network import NetworkParams
+from hyper_trainers.substrate import Substrate
+from hyper_trainers.weight_mapping import WeightMapping
+
+Functions = Mapping[str, Callable[[np.ndarray], np.ndarray]]
+
+
+class FeedForward:
+    """A compiled acyclic genome: ``net(points)`` with points (n, I) → outputs (n, O).
+
+    Nodes without a path from an input still evaluate (to f(0)); disabled links are ignored.
+
+    Args:
+        genome: an acyclic genome (its bias is the input after the I real ones).
+        functions: activation name → vectorised function.
+    """
+
+    def __init__(self, genome: Genome, functions: Functions = CPPN_FUNCTIONS) -> None:
+        self.n_inputs = int(np.sum(genome.kinds == NodeKind.INPUT))
+        self.n_nodes = genome.n_nodes
+        self.outputs = np.flatnonzero(genome.kinds == NodeKind.OUTPUT)
+        self.bias = int(np.flatnonzero(genome.kinds == NodeKind.BIAS)[0])
+        on = genome.enabled
+        src, dst = genome.index_of(genome.sources[on]), genome.index_of(genome.targets[on])
+        w = genome.weights[on]
+        self.steps: list[tuple[int, np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray]]]
+        self.steps = []
+        for key in genome.topological_order():
+            i = int(genome.index_of(np.array([key]))[0])
+            into = dst == i
+            fn = functions[genome.functions[int(genome.activations[i])]]
+            self.steps.append((i, src[into], w[into], fn))
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, np.float64)
+        values = np.zeros((self.n_nodes, len(points)))
+        values[: self.n_inputs] = points.T
+        values[self.bias] = 1.0
+        for i, sources, weights, fn in self.steps:
+            values[i] = fn(weights @ values[sources])
+        return values[self.outputs].T
+
+
+@dataclass(frozen=True)
+class CPPNEncoding:
+    """CPPN genomes → network parameters: output k of a CPPN is the weight function of the
+    substrate's k-th connection group, scaled by ``output_amplitude`` (Table 1's CPPN output
+    amplitude, 1.0) before the substrate's weight mapping (threshold 0.2, amplitude 3.0).
+
+    Attributes:
+        groups: the connection group names, in output order.
+        functions: the genomes' activation table (for :meth:`from_json`).
+        output_amplitude: CPPN output scale.
+        mapping: raw output → weight; None uses the substrate's.
+    """
+
+    groups: tuple[str, ...]
+    functions: tuple[str, ...] = tuple(CPPN_FUNCTIONS)
+    output_amplitude: float = 1.0
+    mapping: WeightMapping | None = None
+
+    def weight_functions(self, genome: Genome) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+        """Group name → the CPPN output for that group, over any (n, 4) coordinates."""
+        net = FeedForward(genome)
+        scale = self.output_amplitude
+        return {g: (lambda c, k=k: scale * net(c)[:, k]) for k, g in enumerate(self.groups)}
+
+    def decode(self, genotypes: Sequence[Genome], substrate: Substrate) -> NetworkParams:
+        functions = [self.weight_functions(g) for g in genotypes]
+        return decode_weight_functions(functions, substrate, self.mapping)
+
+    def to_json(self, genotype: Genome) -> dict[str, Any]:
+        return {"outputs": list(self.groups), **genotype.to_json()}
+
+    def from_json(self, data: dict[str, Any]) -> Genome:
+        return Genome.from_json(data, self.functions)
+
+    def describe(self, genotype: Genome) -> str:
+        """A one-paragraph summary of a CPPN for the end-of-run print."""
+        return "CPPN: " + describe(genotype, {k: f"f_{g}" for k, g in enumerate(self.groups)})
