@@ -84,6 +84,21 @@ def write_population(path: Path, population_fitness: list[np.ndarray]) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
+def write_metrics(path: Path, rows: list[GenerationRecord]) -> None:
+    """``metrics.csv`` from the records (floats as repr: exact), atomically; nothing if empty."""
+    if not rows:
+        return
+    buffer = io.StringIO()
+    columns = [*METRIC_COLUMNS, *rows[0].extra]
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow(
+            {k: repr(v) if isinstance(v, float) else v for k, v in row.as_row().items()}
+        )
+    atomic_write_text(path, buffer.getvalue())
+
+
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
@@ -171,17 +186,7 @@ class RunFolder:
             self.checkpoint(trainer)
 
     def _write_metrics(self) -> None:
-        if not self._rows:
-            return
-        buffer = io.StringIO()
-        columns = [*METRIC_COLUMNS, *self._rows[0].extra]
-        writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
-        writer.writeheader()
-        for row in self._rows:
-            writer.writerow(
-                {k: repr(v) if isinstance(v, float) else v for k, v in row.as_row().items()}
-            )
-        atomic_write_text(self.path / "metrics.csv", buffer.getvalue())
+        write_metrics(self.path / "metrics.csv", self._rows)
 
     def _write_best(self, trainer: Trainer, record: GenerationRecord | None) -> None:
         if record is None:

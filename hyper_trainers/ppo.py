@@ -1,0 +1,341 @@
+"""The PPO baseline: ``hyper-train --algo ppo --timesteps N`` (stable-baselines3, ``ppo`` extra).
+
+A sanity baseline, not a tuning contest: SB3's PPO with its standard MLP policy on the env's
+flattened observation (``gymnasium.wrappers.FlattenObservation`` for ViVAE's 3 × 5 sensor grid),
+writing the same run folder as evolution so that ``replay`` and ``plot`` work on it:
+
+* ``metrics.csv``: a row every ``eval_every`` env steps with the fitness of ``eval_episodes``
+  deterministic evaluation episodes (always the same seeds), in the run's fitness measure;
+  ``generation`` counts evaluations, ``evaluations`` the evaluation episodes so far and
+  ``env_steps`` the training steps;
+* ``model.zip`` (the final policy) and ``best_model.zip`` (the best evaluated one), SB3's own
+  zip of JSON and tensors; ``best.json`` (its fitness, evaluation and episode seeds).
+
+Hyperparameters (see docs/ppo.md for why): SB3's defaults for continuous control (lr 3e-4,
+2048 steps per update, 10 epochs of minibatch 64, γ 0.99, GAE λ 0.95, clip 0.2) except a
+smaller initial action noise (``log_std_init`` −0.5): the wheel speeds live in [−1, 1] and the
+default σ = 1 saturates them, so early policies mostly spin in place.
+
+stable-baselines3 and torch are imported only when this module is used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hyper_trainers import __version__
+from hyper_trainers.envs import EnvError, make_env, preset_for, resolve_spec
+from hyper_trainers.replay import Controller, ReplayError, play, read_json, run_config
+from hyper_trainers.rollout import FITNESS_BUILTINS, generation_seed
+from hyper_trainers.run_folder import atomic_write_json, write_metrics
+from hyper_trainers.train_config import EnvConfig
+from hyper_trainers.trainer import GenerationRecord
+from hyper_trainers.typed_config import ConfigError, from_dict, merge, nest, parse_override
+
+PROG = "hyper-train"
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Options of ``--algo ppo`` (``--set algorithm.<name>=...``); see the module docstring.
+
+    Attributes:
+        learning_rate: Adam step size.
+        n_steps: env steps per rollout (and per policy update).
+        batch_size: minibatch size.
+        n_epochs: passes over each rollout.
+        gamma: discount factor.
+        gae_lambda: GAE λ.
+        clip_range: PPO's ratio clip.
+        ent_coef: entropy bonus.
+        log_std_init: initial log σ of the Gaussian policy.
+        net_arch: hidden layer sizes of the policy and value MLPs.
+        eval_every: env steps between evaluations (metrics.csv rows).
+        eval_episodes: deterministic evaluation episodes per row (default: ``env.episodes``).
+    """
+
+    learning_rate: float = 3e-4
+    n_steps: int = 2048
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    log_std_init: float = -0.5
+    net_arch: tuple[int, ...] = (64, 64)
+    eval_every: int = 10_000
+    eval_episodes: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("n_steps", "batch_size", "n_epochs", "eval_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"algorithm.{name} must be at least 1, got {getattr(self, name)}")
+        if self.eval_episodes is not None and self.eval_episodes < 1:
+            raise ConfigError(
+                f"algorithm.eval_episodes must be at least 1, got {self.eval_episodes}"
+            )
+
+
+def flat_env(env_id: str, kwargs: dict[str, Any], render_mode: str | None = None) -> gym.Env:
+    """The env as PPO sees it: a non-flat Box observation (ViVAE's grid) flattened."""
+    env = gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
+    space = env.observation_space
+    if isinstance(space, gym.spaces.Box) and len(space.shape) != 1:
+        env = gym.wrappers.FlattenObservation(env)
+    return env
+
+
+def eval_seeds(seed: int, episodes: int) -> tuple[int, ...]:
+    """The fixed evaluation episodes of a PPO run: every evaluation plays the same ones, hashed
+    from (seed, 2**31), a generation no evolution run reaches."""
+    base = generation_seed(seed, 2**31)  # a generation evolution never reaches
+    return tuple(range(base, base + episodes))
+
+
+def sb3_policy(model: Any) -> tuple[Callable[[Any], Any], Callable[[], None]]:
+    def act(obs: Any) -> Any:
+        action, _ = model.predict(obs, deterministic=True)
+        return action
+
+    return act, lambda: None
+
+
+def evaluate(model: Any, env: gym.Env, seeds: tuple[int, ...], measure: str) -> np.ndarray:
+    act, _ = sb3_policy(model)
+    return np.array([play(env, act, s, measure)[0] for s in seeds])
+
+
+def _require_sb3() -> Any:
+    try:
+        import stable_baselines3
+    except ImportError:
+        raise ConfigError(
+            "--algo ppo needs stable-baselines3: pip install 'vivae-hyper[ppo]'"
+        ) from None
+    return stable_baselines3
+
+
+def _resolve(args: argparse.Namespace) -> tuple[EnvConfig, PPOConfig, dict[str, Any]]:
+    unused = {
+        "generations": "--generations",
+        "pop_size": "--pop-size",
+        "evaluator": "--evaluator",
+        "workers": "--workers",
+        "ray_address": "--ray-address",
+        "resume": "--resume",
+        "checkpoint_every": "--checkpoint-every",
+        "config": "--config",
+    }
+    for dest, flag in unused.items():
+        if getattr(args, dest) is not None:
+            raise ConfigError(f"{flag} is not used by --algo ppo (its budget is --timesteps)")
+    if args.timesteps is None or args.timesteps < 1:
+        raise ConfigError("--algo ppo needs --timesteps N (N >= 1)")
+    data: dict[str, Any] = {"env": {}, "algorithm": {}}
+    if args.env is not None:
+        data["env"]["id"] = args.env
+    if args.episodes is not None:
+        data["env"]["episodes"] = args.episodes
+    for item in args.set:
+        path, value = parse_override(item)
+        if path[0] not in ("env", "algorithm") or len(path) < 2:
+            raise ConfigError(
+                f"--set {'.'.join(path)}: --algo ppo takes env.* and algorithm.* keys only"
+            )
+        data = merge(data, nest(path, value))
+    algorithm = {k: v for k, v in data["algorithm"].items() if k != "name"}
+    allowed = {f.name for f in fields(PPOConfig)}
+    unknown = [k for k in algorithm if k not in allowed]
+    if unknown:
+        raise ConfigError(
+            f"unknown key 'algorithm.{unknown[0]}'; allowed keys for 'ppo': "
+            f"{', '.join(sorted(allowed))}"
+        )
+    env_cfg = from_dict(EnvConfig, data["env"], where="env.")
+    ppo_cfg = from_dict(PPOConfig, algorithm, where="algorithm.")
+    return env_cfg, ppo_cfg, data
+
+
+def main_from_args(args: argparse.Namespace) -> int:
+    """``hyper-train --algo ppo``: train, evaluate regularly, write the run folder."""
+    from hyper_trainers.cli import _fail
+
+    try:
+        env_cfg, cfg, _ = _resolve(args)
+        probe = make_env(env_cfg.id, env_cfg.kwargs)
+        probe.close()
+        fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
+        if fitness not in FITNESS_BUILTINS and "ViVAE" not in env_cfg.id:
+            raise ConfigError(f"env.fitness '{fitness}': PPO runs support return or mean_reward")
+        sb3 = _require_sb3()
+        seed = 0 if args.seed is None else args.seed
+        name = env_cfg.id.split(":")[-1]
+        out = Path(args.out or f"runs/ppo-{name}-s{seed}-{time.strftime('%Y%m%d-%H%M%S')}")
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ConfigError(f"run folder '{out}' already exists and is not empty; choose --out")
+        if args.tensorboard:
+            import tensorboard  # noqa: F401
+    except ImportError:
+        return _fail("--tensorboard needs tensorboard: pip install tensorboard", 2)
+    except (ConfigError, EnvError, ValueError) as error:
+        return _fail(str(error), 2)
+
+    import torch
+
+    # One thread: PPO's small MLP gains nothing from more, and on a shared machine torch's
+    # default (one thread per core) spends its time contending for them.
+    torch.set_num_threads(1)
+    env_cfg = EnvConfig(**{**asdict(env_cfg), "fitness": fitness})
+    episodes = cfg.eval_episodes or env_cfg.episodes
+    seeds = eval_seeds(seed, episodes)
+    out.mkdir(parents=True, exist_ok=True)
+    config = {
+        "env": asdict(env_cfg),
+        "algorithm": {"name": "ppo", **asdict(cfg), "net_arch": list(cfg.net_arch)},
+        "timesteps": args.timesteps,
+        "seed": seed,
+        "out": str(out),
+    }
+    atomic_write_json(
+        out / "config.json",
+        {
+            "package": "vivae-hyper",
+            "version": __version__,
+            "stable_baselines3": sb3.__version__,
+            "seed": seed,
+            "config": config,
+            "eval_seeds": list(seeds),
+        },
+    )
+    print(f"{PROG}: run folder {out}", file=sys.stderr)
+    start = time.perf_counter()
+    train_env = flat_env(env_cfg.id, env_cfg.kwargs)
+    eval_env = flat_env(env_cfg.id, env_cfg.kwargs)
+    model = sb3.PPO(
+        "MlpPolicy",
+        train_env,
+        learning_rate=cfg.learning_rate,
+        n_steps=cfg.n_steps,
+        batch_size=cfg.batch_size,
+        n_epochs=cfg.n_epochs,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        clip_range=cfg.clip_range,
+        ent_coef=cfg.ent_coef,
+        policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(out / "tensorboard") if args.tensorboard else None,
+    )
+    records: list[GenerationRecord] = []
+    best: dict[str, Any] = {"fitness": -np.inf}
+
+    def evaluate_now(steps: int) -> None:
+        f = evaluate(model, eval_env, seeds, fitness)
+        mean = float(f.mean())
+        if mean > best["fitness"]:
+            model.save(out / "best_model.zip")
+            best.update(fitness=mean, generation=len(records), env_steps=steps)
+            atomic_write_json(
+                out / "best.json",
+                {
+                    "fitness": mean,
+                    "generation": len(records),
+                    "env_steps": steps,
+                    "env": env_cfg.id,
+                    "algorithm": "ppo",
+                    "fitness_measure": fitness,
+                    "seed": seed,
+                    "seeds": list(seeds),
+                    "episode_fitness": f.tolist(),
+                    "model": "best_model.zip",
+                },
+            )
+        records.append(
+            GenerationRecord(
+                generation=len(records),
+                best_fitness=float(f.max()),
+                mean_fitness=mean,
+                median_fitness=float(np.median(f)),
+                std_fitness=float(f.std()),
+                best_so_far=float(best["fitness"]),
+                evaluations=len(seeds) * (len(records) + 1),
+                env_steps=steps,
+                wall_time_s=time.perf_counter() - start,
+            )
+        )
+        write_metrics(out / "metrics.csv", records)
+        print(
+            f"{PROG}: {steps} steps: eval fitness {mean:.4g} (best {best['fitness']:.4g})",
+            file=sys.stderr,
+        )
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EvalCallback(BaseCallback):
+        """Evaluates every ``eval_every`` env steps (checked after each step)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_eval = cfg.eval_every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                evaluate_now(self.num_timesteps)
+                self.next_eval += cfg.eval_every
+            return True
+
+    try:
+        evaluate_now(0)
+        model.learn(total_timesteps=args.timesteps, callback=EvalCallback(), progress_bar=False)
+        if not records or records[-1].env_steps != model.num_timesteps:
+            evaluate_now(model.num_timesteps)
+        model.save(out / "model.zip")
+    except KeyboardInterrupt:
+        model.save(out / "model.zip")
+        print(f"{PROG}: interrupted; {out} holds the evaluations so far", file=sys.stderr)
+        return 130
+    finally:
+        train_env.close()
+        eval_env.close()
+    wall = time.perf_counter() - start
+    print(
+        f"{PROG}: {len(records)} evaluations, {model.num_timesteps} env steps, {wall:.1f} s wall "
+        f"time\n{PROG}: files: {out / 'metrics.csv'}, {out / 'best.json'}, {out / 'model.zip'}",
+        file=sys.stderr,
+    )
+    print(
+        f"best fitness {best['fitness']:.6g} (evaluation {best['generation']}, "
+        f"{best['env_steps']} steps); stopped by timesteps; run folder {out}"
+    )
+    return 0
+
+
+def replay_parts(folder: Path) -> tuple[Controller, Any, Any, str, int | None]:
+    """What ``hyper-train replay`` needs for a PPO run: the best model and its episodes."""
+    sb3 = _require_sb3()
+    folder = Path(folder)
+    config = run_config(folder)
+    best = read_json(folder / "best.json")
+    env = config["env"]
+    model_path = folder / best.get("model", "best_model.zip")
+    if not model_path.exists():
+        raise ReplayError(f"'{model_path}' does not exist")
+    model = sb3.PPO.load(model_path, device="cpu")
+
+    def make_env(render_mode: str | None) -> gym.Env:
+        return flat_env(env["id"], env.get("kwargs", {}), render_mode)
+
+    controller = Controller(best["fitness"], int(best["generation"]), tuple(best["seeds"]))
+    return controller, make_env, lambda: sb3_policy(model), env["fitness"], env.get("max_steps")
