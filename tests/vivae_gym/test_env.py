@@ -163,7 +163,11 @@ def test_scenario_object_and_start_index():
 )
 def test_bad_arguments_are_named(kwargs, error, message):
     with pytest.raises(error, match=message):
-        gym.make("ViVAE-Road-v0", **kwargs)
+        ViVAEEnv(**kwargs)
+    with warnings.catch_warnings():  # gym.make itself warns about an unknown render mode
+        warnings.simplefilter("ignore")
+        with pytest.raises(error, match=message):
+            gym.make("ViVAE-Road-v0", **kwargs)
 
 
 def test_bad_actions_are_refused():
