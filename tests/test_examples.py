@@ -1,0 +1,54 @@
+"""Every script in examples/ runs, with a small budget, in under a minute."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def run(tmp_path: Path, script: str, *args: str) -> str:
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+def rows(folder: Path) -> list[dict[str, str]]:
+    with open(folder / "metrics.csv", newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_train_from_python(tmp_path):
+    out = run(tmp_path, "train_from_python.py", "--out", "run", "--generations", "2")
+    assert "after resuming" in out
+    assert [int(r["generation"]) for r in rows(tmp_path / "run")] == [0, 1, 2, 3]
+
+
+def test_custom_scenario(tmp_path):
+    out = run(tmp_path, "custom_scenario.py", "--out", "runs/ring", "--generations", "2")
+    assert "ring: 400 x 400 px" in out and "best fitness" in out
+    assert (tmp_path / "runs" / "ring.png").exists() and len(rows(tmp_path / "runs/ring")) == 2
+
+
+def test_sb3_vivae(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    out = run(tmp_path, "sb3_vivae.py", "--timesteps", "2048")
+    assert "PPO after 2048 steps: fitness" in out
+
+
+@pytest.mark.slow
+def test_ray_cluster(tmp_path):
+    pytest.importorskip("ray")
+    out = run(tmp_path, "ray_cluster.py", "--out", "runs/ray")
+    assert "give the same metrics: True" in out
