@@ -37,9 +37,11 @@ class DirectEncoding:
     :attr:`~Substrate.n_parameters`), used as is: the paper's direct-encoding contrast."""
 
     def decode(self, genotypes: Sequence[np.ndarray], substrate: Substrate) -> NetworkParams:
+        """Each genotype is the substrate's flat parameter vector, used as is."""
         return substrate.assemble(np.stack([np.asarray(g, np.float64) for g in genotypes]))
 
     def to_json(self, genotype: np.ndarray) -> list[float]:
+        """The weights as a list of floats."""
         return np.asarray(genotype, np.float64).tolist()
 
 

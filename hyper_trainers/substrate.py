@@ -160,6 +160,7 @@ class Substrate:
         return sum(len(g) for g in self.groups)
 
     def group(self, name: str) -> ConnectionGroup:
+        """The connection group called ``name`` (a KeyError names the known ones)."""
         for group in self.groups:
             if group.name == name:
                 return group

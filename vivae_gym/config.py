@@ -108,6 +108,7 @@ class ViVAEConfig:
         return cls(**kwargs)
 
     def to_dict(self) -> dict[str, Any]:
+        """The options as plain data (JSON-able), e.g. for a run's config file."""
         return dataclasses.asdict(self)
 
 
