@@ -1,0 +1,50 @@
+site_name: vivae-hyper
+site_description: The ViVAE robot-driving simulator as a Gymnasium environment, and HyperNEAT/HyperGP trainers
+repo_name: vivae-hyper
+docs_dir: docs
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.highlight
+  - pymdownx.arithmatex:
+      generic: true
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            merge_init_into_class: true
+            filters: ["!^_"]
+            docstring_options:
+              warn_unknown_params: false
+              warn_missing_types: false
+nav:
+  - Home: index.md
+  - Installation: installation.md
+  - The environment:
+      - ViVAE-Road-v0: environment.md
+      - Scenarios: scenarios.md
+  - Trainers:
+      - Substrates, adapter, evaluators: trainers.md
+      - HyperGP: hypergp.md
+      - The CLI: cli.md
+      - Ray clusters: ray.md
+  - Benchmarks: benchmarks.md
+  - API reference:
+      - vivae_gym: api/vivae_gym.md
+      - hyper_trainers: api/hyper_trainers.md
