@@ -93,15 +93,21 @@ def plot_convergence(
     target: float | None = None,
     labels: Sequence[str] | None = None,
     title: str | None = None,
+    metric: str = "best_so_far",
+    median: bool = True,
 ) -> Path:
-    """Best fitness so far per run, their median and the target, saved as a PNG."""
+    """Best fitness so far (or another ``metric`` column) per run, their median and the target,
+    saved as a PNG."""
     if x not in X_AXES:
         raise PlotError(f"--x must be one of {', '.join(X_AXES)}, got '{x}'")
     curves = [read_metrics(f) for f in folders]
     labels = list(labels) if labels else [_label(f) for f in folders]
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
     xs = [c[x] for c in curves]
-    ys = [c["best_so_far"] for c in curves]
+    missing = [str(f) for f, c in zip(folders, curves, strict=True) if metric not in c]
+    if missing:
+        raise PlotError(f"--metric: no column '{metric}' in {missing[0]}/metrics.csv")
+    ys = [c[metric] for c in curves]
     many = len(curves) > 1
     for xi, yi, label in zip(xs, ys, labels, strict=True):
         ax.plot(
@@ -112,7 +118,7 @@ def plot_convergence(
             alpha=0.45 if many else 1.0,
             label=None if len(curves) > 8 else label,
         )
-    if many:
+    if many and median:
         mx, my = median_curve(xs, ys, steps=x == "env_steps")
         ax.plot(mx, my, color="black", lw=2.4, label=f"median of {len(curves)} runs")
     if target is not None:
@@ -120,7 +126,7 @@ def plot_convergence(
         low, high = ax.get_ylim()
         ax.set_ylim(low, max(high, target + 0.04 * (high - low)))
     ax.set_xlabel(X_AXES[x])
-    ax.set_ylabel("best fitness so far")
+    ax.set_ylabel("best fitness so far" if metric == "best_so_far" else metric.replace("_", " "))
     ax.set_title(title or ("convergence" if many else f"convergence: {labels[0]}"))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
@@ -204,6 +210,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--population", action="store_true", help="one run's population heatmap instead"
     )
     parser.add_argument("--labels", nargs="+", metavar="NAME", help="legend names, one per DIR")
+    parser.add_argument(
+        "--metric",
+        default="best_so_far",
+        metavar="COLUMN",
+        help="the metrics.csv column to draw (best_so_far; e.g. mean_fitness)",
+    )
+    parser.add_argument(
+        "--no-median", action="store_true", help="no median line (runs of different kinds)"
+    )
     parser.add_argument("--title", help="the figure's title")
     return parser
 
@@ -227,7 +242,16 @@ def main(argv: Sequence[str]) -> int:
             default = folders[0] / "convergence.png" if len(folders) == 1 else "convergence.png"
             out = Path(args.out) if args.out else Path(default)
             target = args.target if args.target is not None else _target_of(folders[0])
-            path = plot_convergence(folders, out, args.x, target, args.labels, args.title)
+            path = plot_convergence(
+                folders,
+                out,
+                args.x,
+                target,
+                args.labels,
+                args.title,
+                args.metric,
+                not args.no_median,
+            )
     except (PlotError, UsageError) as error:
         return _fail(str(error), 2)
     except OSError as error:

@@ -42,6 +42,14 @@ def test_convergence_of_several_runs(runs, tmp_path, x, capsys):
     picture(out)
 
 
+def test_another_metric_without_median(runs, tmp_path):
+    out = tmp_path / "mean.png"
+    argv = ["plot", *map(str, runs), "--metric", "mean_fitness", "--no-median", "--out", str(out)]
+    assert main(argv) == 0
+    picture(out)
+    assert main(["plot", str(runs[0]), "--metric", "nope", "--out", str(out)]) == 2
+
+
 def test_one_run_defaults_into_its_folder(runs):
     assert main(["plot", str(runs[0])]) == 0
     picture(runs[0] / "convergence.png")
