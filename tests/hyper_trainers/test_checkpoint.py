@@ -170,7 +170,7 @@ def test_a_crash_at_every_file_write_resumes_exactly(tmp_path, monkeypatch):
 def test_sigkill_at_random_moments_then_resume(tmp_path):
     """A real process, killed by SIGKILL at random moments (checkpoint writes are most of a
     CartPole generation's time), resumed after each kill; finally identical to a clean run."""
-    generations = 40
+    generations = 100
     args = [*CARTPOLE, "--generations", str(generations)]
     cmd = [sys.executable, "-m", "hyper_trainers.cli"]
     whole = tmp_path / "whole"
@@ -193,7 +193,7 @@ def test_sigkill_at_random_moments_then_resume(tmp_path):
         # wait until this process has finished a generation: the kill lands inside the loop
         while stamp() == before and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.002)
-        time.sleep(rng.uniform(0.0, 0.1))
+        time.sleep(rng.uniform(0.0, 0.05))
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
             kills += 1
