@@ -87,7 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     algos = "; ".join(f"{name}: {entry.summary}" for name, entry in ALGORITHMS.items())
     parser = _Parser(
         prog=PROG,
-        description="Evolve neural controllers for a Gymnasium env (HyperNEAT-style substrates).",
+        description="Evolve neural controllers for a Gymnasium env (HyperNEAT-style substrates). "
+        "Look at runs with: hyper-train replay|plot|show DIR (each has --help); continue one "
+        "with --resume DIR.",
         epilog=_config_keys(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -13,8 +13,8 @@ writing the same run folder as evolution so that ``replay`` and ``plot`` work on
 
 Hyperparameters (see docs/ppo.md for why): SB3's defaults for continuous control (lr 3e-4,
 2048 steps per update, 10 epochs of minibatch 64, γ 0.99, GAE λ 0.95, clip 0.2) except a
-smaller initial action noise (``log_std_init`` −0.5): the wheel speeds live in [−1, 1] and the
-default σ = 1 saturates them, so early policies mostly spin in place.
+smaller initial action noise (``log_std_init`` −0.5, σ ≈ 0.6): the wheel speeds live in [−1, 1],
+and with the default σ = 1 about a third of the sampled actions fall outside and are clipped.
 
 stable-baselines3 and torch are imported only when this module is used.
 """
