@@ -114,8 +114,8 @@ def plot_convergence(
             xi,
             yi,
             drawstyle="steps-post" if x == "env_steps" else "default",
-            lw=0.9 if many else 1.8,
-            alpha=0.45 if many else 1.0,
+            lw=0.9 if many and median else 1.6,
+            alpha=0.45 if many and median else 0.9,
             label=None if len(curves) > 8 else label,
         )
     if many and median:
