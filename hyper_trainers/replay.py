@@ -151,9 +151,25 @@ def play(
     return episode_fitness(measure, rewards, info), len(rewards), frames
 
 
+def check_video(path: Path) -> None:
+    """Refuse a video file this machine cannot write, before any episode is played."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ReplayError(f"--video: unknown format '{suffix}'; use .gif or .mp4")
+    if suffix == ".mp4":
+        try:
+            import imageio.v2  # noqa: F401
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise ReplayError(
+                "MP4 needs an ffmpeg encoder: pip install imageio imageio-ffmpeg (or write .gif)"
+            ) from None
+
+
 def write_video(path: Path, frames: Sequence[np.ndarray], fps: float) -> Path:
     """A GIF (Pillow) or an MP4 (imageio with its ffmpeg plugin) of ``frames`` (H, W, 3)."""
     path = Path(path)
+    check_video(path)
     suffix = path.suffix.lower()
     if suffix == ".gif":
         from PIL import Image
@@ -168,17 +184,10 @@ def write_video(path: Path, frames: Sequence[np.ndarray], fps: float) -> Path:
             optimize=False,
         )
         return path
-    if suffix == ".mp4":
-        try:
-            import imageio.v2 as imageio
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise ReplayError(
-                "MP4 needs an ffmpeg encoder: pip install imageio imageio-ffmpeg (or write .gif)"
-            ) from None
-        imageio.mimsave(path, list(frames), fps=fps, macro_block_size=1)
-        return path
-    raise ReplayError(f"--video: unknown format '{suffix}'; use .gif or .mp4")
+    import imageio.v2 as imageio
+
+    imageio.mimsave(path, list(frames), fps=fps, macro_block_size=1)
+    return path
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -232,6 +241,8 @@ def main(argv: Sequence[str]) -> int:
 
     try:
         args = build_parser().parse_args(list(argv))
+        if args.video is not None:
+            check_video(Path(args.video))
         folder = Path(args.folder)
         config = run_config(folder)
         if is_ppo(config):

@@ -167,6 +167,32 @@ def test_a_crash_at_every_file_write_resumes_exactly(tmp_path, monkeypatch):
         assert not list(out.rglob(".*.tmp"))
 
 
+def test_sparse_checkpoints_resume_from_the_last_one(tmp_path, monkeypatch):
+    """With --checkpoint-every 3 a crash in generation 5 resumes from generation 3 and recomputes
+    the rest; the metrics are still the uninterrupted run's."""
+    from hyper_trainers.trainer import Trainer
+
+    run(CARTPOLE, tmp_path / "whole", 7)
+    real_step = Trainer.step
+
+    def crashing(self):
+        if self.algorithm.generation == 5:
+            raise Crash
+        return real_step(self)
+
+    monkeypatch.setattr(Trainer, "step", crashing)
+    out = tmp_path / "sparse"
+    with pytest.raises(Crash):
+        run([*CARTPOLE, "--checkpoint-every", "3"], out, 7)
+    monkeypatch.setattr(Trainer, "step", real_step)
+    assert json.loads((out / "checkpoint.json").read_text())["generation"] == 3
+    assert len(metrics(out)) == 5  # metrics.csv is ahead of the checkpoint
+    assert main(["--resume", str(out)]) == 0
+    assert metrics(out) == metrics(tmp_path / "whole")
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["run"]["checkpoint_every"] == 3
+
+
 def test_sigkill_at_random_moments_then_resume(tmp_path):
     """A real process, killed by SIGKILL at random moments (checkpoint writes are most of a
     CartPole generation's time), resumed after each kill; finally identical to a clean run."""

@@ -74,6 +74,20 @@ def test_replay_bad_input_is_one_line(cartpole_run, capsys, extra, message):
     assert message in err and err.count("\n") == 1
 
 
+def test_mp4_needs_an_encoder(cartpole_run, capsys, tmp_path):
+    pytest.importorskip("imageio")
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        argv = ["replay", str(cartpole_run), "--video", str(tmp_path / "a.mp4")]
+        argv += ["--frame-skip", "50"]
+        assert main(argv) == 2
+        assert "MP4 needs an ffmpeg encoder" in capsys.readouterr().err
+    else:
+        argv = ["replay", str(cartpole_run), "--video", str(tmp_path / "a.mp4")]
+        assert main(argv) == 0 and (tmp_path / "a.mp4").stat().st_size > 0
+
+
 def test_replay_of_no_run(tmp_path, capsys):
     assert main(["replay", str(tmp_path)]) == 2
     assert "config.json' does not exist" in capsys.readouterr().err
