@@ -311,7 +311,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UsageError(f"run folder '{out}' already exists and is not empty; choose --out")
         tensorboard = None
         if args.tensorboard:
-            from hyper_trainers.logging import TensorBoardCallback
+            from hyper_trainers.callbacks import TensorBoardCallback
 
             tensorboard = TensorBoardCallback.check()
         evaluator = prepared.make_evaluator()

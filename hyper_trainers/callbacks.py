@@ -1,4 +1,4 @@
-"""Optional TensorBoard scalars beside ``metrics.csv`` (``hyper-train --tensorboard``).
+"""Trainer callbacks beyond the run folder: optional TensorBoard scalars (``--tensorboard``).
 
 Every column of a generation's ``metrics.csv`` row becomes a scalar ``metrics/<column>`` at step
 = env steps so far, so evolution and PPO runs line up on the same x-axis in TensorBoard. The
