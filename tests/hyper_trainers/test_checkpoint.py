@@ -18,7 +18,7 @@ import pytest
 from hyper_testing import requires_vivae
 
 from hyper_trainers import run_folder
-from hyper_trainers.algorithms import CMAES, CMAESConfig, HyperGP, HyperGPConfig
+from hyper_trainers.algorithms import ALGORITHMS, CMAES, CMAESConfig, HyperGP, HyperGPConfig
 from hyper_trainers.checkpoint import FORMAT_VERSION, CheckpointError, read_checkpoint
 from hyper_trainers.cli import main
 
@@ -104,6 +104,19 @@ def test_resume_gives_the_uninterrupted_metrics(tmp_path):
     assert data["format_version"] == FORMAT_VERSION and data["generation"] == 8
     with np.load(tmp_path / "part" / data["arrays"]["file"], allow_pickle=False) as npz:
         assert npz["population/sizes"].tolist() == [6] * 8
+
+
+@pytest.mark.parametrize("algo", list(ALGORITHMS))
+def test_every_algorithm_resumes_exactly(algo, tmp_path):
+    args = ["--env", "CartPole-v1", "--algo", algo, "--pop-size", "6", "--seed", "5"]
+    if algo == "hypergp":
+        args += ["--set", "algorithm.offspring=6"]
+    run(args, tmp_path / "whole", 4)
+    run(args, tmp_path / "part", 2)
+    assert main(["--resume", str(tmp_path / "part"), "--generations", "4"]) == 0
+    assert metrics(tmp_path / "part") == metrics(tmp_path / "whole")
+    whole = json.loads((tmp_path / "whole" / "best.json").read_text())
+    assert json.loads((tmp_path / "part" / "best.json").read_text()) == whole
 
 
 @requires_vivae
