@@ -108,3 +108,6 @@ def test_vivae_replay_records_the_track(tmp_path, capsys):
     assert fitness == pytest.approx(logged, rel=1e-12)
     with Image.open(gif) as image:
         assert image.n_frames > 30
+    # a window (SDL's dummy video driver under pytest): the same episode, the same fitness
+    human, _ = replayed(capsys, str(run), "--render", "human")
+    assert human == fitness
