@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import re
 from pathlib import Path
@@ -31,7 +32,9 @@ SMALL = [
 @pytest.fixture(scope="module")
 def cartpole(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ppo") / "run"
-    assert main(["--env", "CartPole-v1", "--episodes", "2", *SMALL, "--out", str(out)]) == 0
+    tensorboard = ["--tensorboard"] if importlib.util.find_spec("tensorboard") else []
+    argv = ["--env", "CartPole-v1", "--episodes", "2", *SMALL, *tensorboard, "--out", str(out)]
+    assert main(argv) == 0
     return out
 
 
@@ -44,6 +47,8 @@ def test_run_folder(cartpole):
     assert (cartpole / "model.zip").exists() and (cartpole / "best_model.zip").exists()
     config = json.loads((cartpole / "config.json").read_text())
     assert config["config"]["algorithm"]["name"] == "ppo" and config["seed"] == 3
+    if importlib.util.find_spec("tensorboard"):  # SB3's own TensorBoard logging
+        assert list((cartpole / "tensorboard").rglob("events.out.tfevents.*"))
 
 
 def test_replay_gives_the_logged_fitness(cartpole, capsys):
