@@ -43,6 +43,8 @@ nav:
       - Substrates, adapter, evaluators: trainers.md
       - HyperGP: hypergp.md
       - The CLI: cli.md
+      - "Runs: resume, replay, plots, pictures": runs.md
+      - The PPO baseline: ppo.md
       - Ray clusters: ray.md
   - Benchmarks: benchmarks.md
   - API reference:
