@@ -52,3 +52,12 @@ def test_ray_cluster(tmp_path):
     pytest.importorskip("ray")
     out = run(tmp_path, "ray_cluster.py", "--out", "runs/ray")
     assert "give the same metrics: True" in out
+
+
+def test_hypergp_trajectory(tmp_path):
+    from hyper_trainers.cli import main
+
+    args = "--algo hypergp --pop-size 4 --set algorithm.offspring=4 --generations 1"
+    assert main([*args.split(), "--out", str(tmp_path / "run")]) == 0
+    out = run(tmp_path, "hypergp_trajectory.py", str(tmp_path / "run" / "best.json"))
+    assert "f_input = " in out and (tmp_path / "trajectory.png").stat().st_size > 1000
