@@ -63,9 +63,10 @@ def parse_args() -> argparse.Namespace:
 
 
 def train(
-    env: str, algorithm: dict[str, Any], seed: int, generations: int
+    env: str, algorithm: dict[str, Any], seed: int, generations: int, **settings: Any
 ) -> tuple[Any, Any, float]:
-    """One run with the CLI's defaults: (prepared parts, TrainResult, seconds per generation)."""
+    """One run with the CLI's defaults (and any other top-level ``settings``, e.g. ``target``):
+    (prepared parts, TrainResult, seconds per generation)."""
     config = TrainConfig.from_dict(
         {
             "env": {"id": env},
@@ -73,6 +74,7 @@ def train(
             "generations": generations,
             "seed": seed,
             "out": "unused",
+            **settings,
         }
     )
     prepared = prepare(config)

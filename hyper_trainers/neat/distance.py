@@ -42,43 +42,51 @@ class Coefficients:
 
 
 class GenePool:
-    """Every connection gene of a list of genomes, concatenated, with its owner's index."""
+    """Every connection gene of a list of genomes, concatenated in genome order."""
 
     def __init__(self, genomes: Sequence[Genome]) -> None:
         counts = np.array([g.n_connections for g in genomes], np.int64)
         self.size = len(genomes)
         self.counts = counts
-        self.owner = np.repeat(np.arange(len(genomes)), counts)
+        self.starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         self.innovations = np.concatenate([g.innovations for g in genomes])
         self.weights = np.concatenate([g.weights for g in genomes])
         self.activations = np.concatenate([g.target_activations for g in genomes])
         self.max_innovation = np.array(
             [g.innovations[-1] if g.n_connections else -1 for g in genomes], np.int64
         )
+        self._owner = (
+            None if counts.min(initial=1) > 0 else np.repeat(np.arange(len(counts)), counts)
+        )
 
-    def _sum(self, values: np.ndarray) -> np.ndarray:
-        return np.bincount(self.owner, weights=values, minlength=self.size)
+    def sums(self, columns: np.ndarray) -> np.ndarray:
+        """Per-genome sums of each row of ``columns`` (k, genes) → (k, genomes)."""
+        if self._owner is None:  # one reduceat for all rows (it cannot sum empty segments)
+            return np.add.reduceat(columns, self.starts, axis=1)
+        return np.stack([np.bincount(self._owner, r, self.size) for r in columns])
 
 
 def distances(genome: Genome, pool: GenePool, c: Coefficients) -> np.ndarray:
     """δ between ``genome`` and each genome of ``pool`` (shape (len(pool),))."""
-    n_ref = genome.n_connections
+    n_ref, ref = genome.n_connections, genome.innovations
+    columns = np.zeros((4, pool.innovations.size))
     if n_ref:
-        pos = np.minimum(np.searchsorted(genome.innovations, pool.innovations), n_ref - 1)
-        match = genome.innovations[pos] == pool.innovations
-        matches = pool._sum(match)
-        weight_diff = pool._sum(match * np.abs(pool.weights - genome.weights[pos]))
-        act_diff = pool._sum(match & (pool.activations != genome.target_activations[pos]))
-        own_excess = pool._sum(pool.innovations > genome.innovations[-1])
-        ref_excess = n_ref - np.searchsorted(genome.innovations, pool.max_innovation, "right")
+        pos = np.searchsorted(ref, pool.innovations)
+        np.minimum(pos, n_ref - 1, out=pos)
+        match = ref[pos] == pool.innovations
+        columns[0] = match
+        np.multiply(match, np.abs(pool.weights - genome.weights[pos]), out=columns[1])
+        columns[2] = match & (pool.activations != genome.target_activations[pos])
+        columns[3] = pool.innovations > ref[-1]
     else:
-        matches = weight_diff = act_diff = np.zeros(pool.size)
-        own_excess, ref_excess = pool.counts.astype(float), np.zeros(pool.size)
+        columns[3] = 1.0
+    matches, weight_diff, act_diff, own_excess = pool.sums(columns)
+    ref_excess = n_ref - np.searchsorted(ref, pool.max_innovation, "right")
     excess = own_excess + ref_excess
     disjoint = (pool.counts - matches - own_excess) + (n_ref - matches - ref_excess)
     larger = np.maximum(pool.counts, n_ref)
-    n = np.where(larger < c.normalize_below, 1.0, np.maximum(larger, 1))
-    mean_weight = np.divide(weight_diff, matches, out=np.zeros(pool.size), where=matches > 0)
+    n = np.where(larger < c.normalize_below, 1.0, larger)
+    mean_weight = weight_diff / np.maximum(matches, 1.0)
     return (
         c.excess * excess / n
         + c.disjoint * disjoint / n

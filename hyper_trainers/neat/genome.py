@@ -121,8 +121,18 @@ class Genome:
 
     def replace(self, **arrays: Any) -> Genome:
         """A copy with some columns replaced (no checks: operators keep genomes valid)."""
-        values = {name: arrays.get(name, getattr(self, name)) for name in _ARRAYS}
-        return Genome(**values, functions=self.functions)
+        get = arrays.get
+        return Genome(
+            get("nodes", self.nodes),
+            get("kinds", self.kinds),
+            get("activations", self.activations),
+            get("innovations", self.innovations),
+            get("sources", self.sources),
+            get("targets", self.targets),
+            get("weights", self.weights),
+            get("enabled", self.enabled),
+            self.functions,
+        )
 
     def node_genes(self) -> list[NodeGene]:
         return [

@@ -8,6 +8,8 @@ weights (and possibly an enable flag and a hidden activation) mutated.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,22 +78,34 @@ def uniform_weights(n: int, config: NEATConfig, rng: np.random.Generator) -> np.
 
 def initial_genome(spec: GenomeSpec, config: NEATConfig, rng: np.random.Generator) -> Genome:
     """Inputs and bias fully linked to the outputs (innovations 0 … (I+1)·O-1, the same in every
-    initial genome), weights uniform in ±``weight_amplitude``."""
+    initial genome), weights uniform in ±``weight_amplitude``.
+
+    Initial genomes share their structure arrays (read-only), so crossover between genomes of
+    unchanged structure can skip aligning them."""
+    n = spec.n_initial_links
+    weights = uniform_weights(n, config, rng)
+    return _initial_structure(spec).replace(weights=weights, enabled=np.ones(n, bool))
+
+
+@functools.lru_cache(maxsize=8)
+def _initial_structure(spec: GenomeSpec) -> Genome:
     n_in, n_out = spec.n_inputs + 1, spec.n_outputs
     kinds = [NodeKind.INPUT] * spec.n_inputs + [NodeKind.BIAS] + [NodeKind.OUTPUT] * n_out
-    out_code = spec.code(spec.output_activation)
     targets, sources = np.meshgrid(spec.output_keys, np.arange(n_in), indexing="ij")
-    return Genome(
+    genome = Genome(
         nodes=np.arange(n_in + n_out, dtype=np.int64),
         kinds=np.array(kinds, np.int8),
-        activations=np.array([out_code] * (n_in + n_out), np.int16),
+        activations=np.full(n_in + n_out, spec.code(spec.output_activation), np.int16),
         innovations=np.arange(n_in * n_out, dtype=np.int64),
         sources=sources.ravel().astype(np.int64),
         targets=targets.ravel().astype(np.int64),
-        weights=uniform_weights(n_in * n_out, config, rng),
+        weights=np.zeros(n_in * n_out),
         enabled=np.ones(n_in * n_out, bool),
         functions=spec.functions,
     )
+    for name in ("nodes", "kinds", "activations", "innovations", "sources", "targets"):
+        getattr(genome, name).flags.writeable = False
+    return genome
 
 
 def mutate(
@@ -102,31 +116,55 @@ def mutate(
     rng: np.random.Generator,
 ) -> Genome:
     """One child's mutation: add-node, else add-link, else weights / enable flag / activation."""
-    if rng.random() < config.add_node_probability:
-        return add_node(genome, spec, tracker, rng)
-    if rng.random() < config.add_link_probability:
-        return add_link(genome, config, tracker, rng)
-    if rng.random() < config.weight_mutation_probability:
-        genome = mutate_weights(genome, config, rng)
-    if rng.random() < config.toggle_enable_probability:
+    genome, weights = mutate_structure(genome, spec, config, tracker, rng)
+    return mutate_weights(genome, config, rng) if weights else genome
+
+
+def mutate_structure(
+    genome: Genome,
+    spec: GenomeSpec,
+    config: NEATConfig,
+    tracker: InnovationTracker,
+    rng: np.random.Generator,
+) -> tuple[Genome, bool]:
+    """:func:`mutate` without the weight mutation: (genome, whether its weights are to be
+    mutated), so that reproduction can mutate all children's weights in one vectorised pass."""
+    u = rng.random(5)
+    if u[0] < config.add_node_probability:
+        return add_node(genome, spec, tracker, rng), False
+    if u[1] < config.add_link_probability:
+        return add_link(genome, config, tracker, rng), False
+    if u[3] < config.toggle_enable_probability:
         genome = toggle_enable(genome, rng)
-    if rng.random() < config.activation_mutation_probability:
+    if u[4] < config.activation_mutation_probability:
         genome = mutate_activation(genome, spec, rng)
-    return genome
+    return genome, bool(u[2] < config.weight_mutation_probability)
 
 
 def mutate_weights(genome: Genome, config: NEATConfig, rng: np.random.Generator) -> Genome:
     """Every weight perturbed uniformly in ±``weight_perturb_power``, or with
     ``weight_replace_probability`` replaced by a fresh uniform value; clamped to the amplitude."""
-    n = genome.n_connections
-    if n == 0:
-        return genome
-    replace = rng.random(n) < config.weight_replace_probability
-    power = config.weight_perturb_power
-    perturbed = genome.weights + rng.uniform(-power, power, n)
-    weights = np.where(replace, uniform_weights(n, config, rng), perturbed)
-    a = config.weight_amplitude
-    return genome.replace(weights=np.clip(weights, -a, a))
+    return mutate_weights_of([genome], config, rng)[0]
+
+
+def mutate_weights_of(
+    genomes: Sequence[Genome], config: NEATConfig, rng: np.random.Generator
+) -> list[Genome]:
+    """:func:`mutate_weights` for many genomes with one set of draws."""
+    if not genomes:
+        return []
+    weights = np.concatenate([g.weights for g in genomes])
+    n = weights.size
+    u = rng.random((2, n))
+    a, power = config.weight_amplitude, config.weight_perturb_power
+    weights += (2.0 * u[0] - 1.0) * power
+    replace = u[1] < config.weight_replace_probability
+    if replace.any():
+        weights[replace] = rng.uniform(-a, a, int(replace.sum()))
+    np.minimum(weights, a, out=weights)
+    np.maximum(weights, -a, out=weights)
+    cuts = np.cumsum([g.n_connections for g in genomes])[:-1]
+    return [g.replace(weights=w) for g, w in zip(genomes, np.split(weights, cuts), strict=True)]
 
 
 def toggle_enable(genome: Genome, rng: np.random.Generator) -> Genome:
@@ -194,13 +232,10 @@ def add_node(
     )
 
 
-def _reaches(genome: Genome, start: int, goal: int) -> bool:
-    """Whether a path start → … → goal exists over all connections, enabled or not."""
+def _reaches(children: dict[int, list[int]], start: int, goal: int) -> bool:
+    """Whether a path start → … → goal exists in the adjacency lists ``children``."""
     if start == goal:
         return True
-    children: dict[int, list[int]] = {}
-    for s, t in zip(genome.sources.tolist(), genome.targets.tolist(), strict=True):
-        children.setdefault(s, []).append(t)
     seen, stack = {start}, [start]
     while stack:
         for c in children.get(stack.pop(), ()):
@@ -216,15 +251,26 @@ def add_link(
     genome: Genome, config: NEATConfig, tracker: InnovationTracker, rng: np.random.Generator
 ) -> Genome:
     """Link a random unconnected pair (any node → an output or hidden node), up to
-    ``add_link_tries`` attempts; with ``feed_forward``, pairs that would close a cycle are
-    refused. The weight is uniform in ±``weight_amplitude``."""
-    targets = genome.nodes[genome.kinds >= NodeKind.OUTPUT]
-    for _ in range(config.add_link_tries):
-        source = int(genome.nodes[int(rng.integers(genome.n_nodes))])
-        target = int(targets[int(rng.integers(targets.size))])
-        if np.any((genome.sources == source) & (genome.targets == target)):
+    ``add_link_tries`` attempts; with ``feed_forward``, pairs that would close a cycle (counting
+    disabled links, which may be re-enabled) are refused. The weight is uniform in
+    ±``weight_amplitude``."""
+    nodes = genome.nodes.tolist()
+    targets = genome.nodes[genome.kinds >= NodeKind.OUTPUT].tolist()
+    tries = config.add_link_tries
+    picks = rng.random((2, tries))
+    sources_at = (picks[0] * len(nodes)).astype(np.int64).tolist()
+    targets_at = (picks[1] * len(targets)).astype(np.int64).tolist()
+    edges = list(zip(genome.sources.tolist(), genome.targets.tolist(), strict=True))
+    existing = set(edges)
+    children: dict[int, list[int]] = {}
+    if config.feed_forward:
+        for s, t in edges:
+            children.setdefault(s, []).append(t)
+    for i, j in zip(sources_at, targets_at, strict=True):
+        source, target = nodes[i], targets[j]
+        if (source, target) in existing:
             continue
-        if config.feed_forward and _reaches(genome, target, source):
+        if config.feed_forward and _reaches(children, target, source):
             continue
         conns = _insert_connections(
             genome,
@@ -259,22 +305,34 @@ def crossover(
     else:
         swap = second_fitness > first_fitness
     fit, other = (second, first) if swap else (first, second)
-    _, i_fit, i_other = np.intersect1d(
-        fit.innovations, other.innovations, assume_unique=True, return_indices=True
-    )
+    if fit.innovations is other.innovations:  # same structure (shared arrays): all match
+        i_fit = i_other = np.arange(fit.n_connections)
+    else:
+        i_fit, i_other = _matching(fit.innovations, other.innovations)
     weights = fit.weights.copy()
-    take = rng.random(i_fit.size) < 0.5
+    u = rng.random(i_fit.size + weights.size)
+    take = u[: i_fit.size] < 0.5
     weights[i_fit[take]] = other.weights[i_other[take]]
     either_off = ~fit.enabled
     either_off[i_fit] |= ~other.enabled[i_other]
-    enabled = ~(either_off & (rng.random(weights.size) < config.disabled_inherit_probability))
+    enabled = ~(either_off & (u[i_fit.size :] < config.disabled_inherit_probability))
     activations = fit.activations
-    _, n_fit, n_other = np.intersect1d(
-        fit.nodes, other.nodes, assume_unique=True, return_indices=True
-    )
+    if len(fit.functions) == 1:  # homogeneous nodes: nothing to choose
+        return fit.replace(weights=weights, enabled=enabled)
+    n_fit, n_other = _matching(fit.nodes, other.nodes)
     differ = fit.activations[n_fit] != other.activations[n_other]
     if differ.any():
         activations = activations.copy()
         pick = differ & (rng.random(n_fit.size) < 0.5)
         activations[n_fit[pick]] = other.activations[n_other[pick]]
     return fit.replace(weights=weights, enabled=enabled, activations=activations)
+
+
+def _matching(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (in a, in b) of the values both sorted unique arrays hold."""
+    if b.size == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    pos = np.searchsorted(b, a)
+    np.minimum(pos, b.size - 1, out=pos)
+    match = b[pos] == a
+    return np.flatnonzero(match), pos[match]

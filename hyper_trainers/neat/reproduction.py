@@ -16,7 +16,7 @@ import numpy as np
 from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.neat.genome import Genome
 from hyper_trainers.neat.innovation import InnovationTracker
-from hyper_trainers.neat.operators import GenomeSpec, crossover, mutate
+from hyper_trainers.neat.operators import GenomeSpec, crossover, mutate_structure, mutate_weights_of
 from hyper_trainers.neat.species import Species
 
 
@@ -38,31 +38,35 @@ def reproduce(
 ) -> list[Genome]:
     """The next population: ``counts[k]`` genomes from species ``k``, in species order."""
     tracker.new_generation()
-    parents = []
-    for s in species:
-        order = ranked(s.members, fitness)
-        parents.append(order[: max(1, math.ceil(config.survival_threshold * len(order)))])
+    orders = [ranked(s.members, fitness) for s in species]
+    parents = [o[: max(1, math.ceil(config.survival_threshold * len(o)))] for o in orders]
     children: list[Genome] = []
-    for k, (s, count) in enumerate(zip(species, counts.tolist(), strict=True)):
+    reweigh: list[int] = []  # children whose weights mutate, in one pass at the end
+    score = fitness.tolist()
+    for k, count in enumerate(counts.tolist()):
         if count == 0:
             continue
-        order = ranked(s.members, fitness)
+        order, pool = orders[k], parents[k]
         n_elite = min(count, math.ceil(config.elitism * len(order)))
         children.extend(genomes[i] for i in order[:n_elite])
-        pool = parents[k]
-        for _ in range(count - n_elite):
-            first = pool[int(rng.integers(len(pool)))]
-            if rng.random() < config.mating_probability:
-                if len(species) > 1 and rng.random() < config.interspecies_mating:
+        for u_first, u_mate, u_inter in rng.random((count - n_elite, 3)).tolist():
+            first = pool[int(u_first * len(pool))]
+            child = genomes[first]
+            if u_mate < config.mating_probability:
+                mates = pool
+                if len(species) > 1 and u_inter < config.interspecies_mating:
                     other = int(rng.integers(len(species) - 1))
                     mates = parents[other + (other >= k)]
-                else:
-                    mates = pool
                 second = mates[int(rng.integers(len(mates)))]
-                child = crossover(
-                    genomes[first], fitness[first], genomes[second], fitness[second], config, rng
-                )
-            else:
-                child = genomes[first]
-            children.append(mutate(child, spec, config, tracker, rng))
+                if second != first:
+                    child = crossover(
+                        child, score[first], genomes[second], score[second], config, rng
+                    )
+            child, weights = mutate_structure(child, spec, config, tracker, rng)
+            if weights:
+                reweigh.append(len(children))
+            children.append(child)
+    mutated = mutate_weights_of([children[i] for i in reweigh], config, rng)
+    for i, child in zip(reweigh, mutated, strict=True):
+        children[i] = child
     return children

@@ -62,21 +62,34 @@ def speciate(
     for s in species:
         if not free.any():
             break
-        d = np.where(free, distances(s.representative, pool, coefficients), np.inf)
-        j = int(np.argmin(d))
+        to_old = distances(s.representative, pool, coefficients)
+        j = int(np.argmin(np.where(free, to_old, np.inf)))
         free[j] = False
+        # an elite copy of the old representative is the same object: same distances
+        same = genomes[j] is s.representative
         s.representative, s.members = genomes[j], [j]
         alive.append(s)
-        rows.append(distances(genomes[j], pool, coefficients))
+        rows.append(to_old if same else distances(genomes[j], pool, coefficients))
     table = np.array(rows) if rows else np.zeros((0, len(genomes)))
-    for j in np.flatnonzero(free).tolist():
-        column = table[:, j] if len(alive) else np.zeros(0)
-        if column.size and column.min() < threshold:
-            alive[int(np.argmin(column))].members.append(j)
-            continue
+    # Sequentially, each free genome joins the nearest species within the threshold or founds a
+    # new one. Until the next founding the species are fixed, so every genome before it is
+    # assigned at once; the loop runs once per new species.
+    pending = np.flatnonzero(free)
+    while pending.size:
+        near = table[:, pending].min(axis=0) if len(alive) else np.full(pending.size, np.inf)
+        founders = np.flatnonzero(near >= threshold)
+        stop = int(founders[0]) if founders.size else pending.size
+        if stop:
+            joined = pending[:stop]
+            for j, k in zip(joined.tolist(), table[:, joined].argmin(axis=0).tolist(), strict=True):
+                alive[k].members.append(j)
+        if stop == pending.size:
+            break
+        j = int(pending[stop])
         alive.append(Species(next_key, genomes[j], generation, [j], last_improved=generation))
         next_key += 1
         table = np.vstack([table, distances(genomes[j], pool, coefficients)[None]])
+        pending = pending[stop + 1 :]
     for s in alive:
         s.members.sort()
     return alive, next_key

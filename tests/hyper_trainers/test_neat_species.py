@@ -115,3 +115,18 @@ def test_species_json_is_plain():
         "best_fitness": 1.5,
         "last_improved": 2,
     }
+
+
+def test_neat_solves_xor_in_a_few_seconds():
+    from hyper_trainers.algorithms.neat import NEAT, NEURON
+    from hyper_trainers.neat.xor import XOR_SOLVED, xor_fitness
+
+    spec = GenomeSpec(2, 1, (NEURON,), NEURON, (NEURON,))
+    algo = NEAT(spec, NEATConfig(feed_forward=True), 150, np.random.default_rng(0), None)
+    for _ in range(150):
+        fitness = xor_fitness(algo.ask())
+        algo.tell(fitness)
+        if fitness.max() >= XOR_SOLVED:
+            break
+    assert algo.best.fitness >= XOR_SOLVED
+    assert algo.best.genotype.n_nodes > 4  # XOR needs a hidden node
