@@ -96,7 +96,7 @@ def draw_network(
             if i != j:
                 line(neurons[j], neurons[i], w_rec[i, j], curved=True)
     self_w = np.diag(w_rec) if w_rec.size else np.zeros(len(neurons))
-    span = max(float(np.abs(self_w).max(initial=0)), 1e-9)
+    span = float(np.abs(self_w).max(initial=0)) or 1.0  # no self-weights: a plain ±1 scale
     shade = ax.scatter(
         neurons[:, 0],
         neurons[:, 1],
@@ -222,16 +222,22 @@ def main(argv: Sequence[str]) -> int:
         for group, entry in genotype.items():
             print(f"latex f_{{{group}}} = {entry['latex']}")
         written.append(draw_formulas(genotype, _sibling(out, "formulas"), title))
-    elif isinstance(genotype, dict) and "outputs" in genotype:  # a HyperNEAT CPPN
+    elif isinstance(genotype, dict):  # a NEAT genome: HyperNEAT's CPPN or NEAT's network
+        cppn = "outputs" in genotype
         try:
             from hyper_trainers.neat import draw as neat_draw
             from hyper_trainers.replay import load_prepared
 
-            genome = load_prepared(folder).algorithm.encoding.from_json(genotype)
-            outputs = {k: f"f_{g}" for k, g in enumerate(genotype["outputs"])}
-            written.append(neat_draw.draw(genome, _sibling(out, "cppn"), outputs))
-        except Exception as error:  # drawing the CPPN is a bonus; the network is drawn anyway
-            print(f"{PROG}: note: cannot draw the CPPN: {type(error).__name__}: {error}")
+            genome = load_prepared(folder).algorithm.genotype_from_json(genotype)
+            outputs = (
+                {k: f"f_{g}" for k, g in enumerate(genotype["outputs"])}
+                if cppn
+                else dict(enumerate(names))
+            )
+            path = _sibling(out, "cppn" if cppn else "genome")
+            written.append(neat_draw.draw(genome, path, outputs))
+        except Exception as error:  # drawing the genome is a bonus; the network is drawn anyway
+            print(f"{PROG}: note: cannot draw the genome: {type(error).__name__}: {error}")
     else:
         print(f"{PROG}: {algo} has a direct encoding: the network is the genotype")
     for path in written:

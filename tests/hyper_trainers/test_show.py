@@ -37,6 +37,19 @@ def test_hypergp_formulas_and_network(tmp_path, capsys):
     picture(tmp_path / "g0.png")
 
 
+def test_neat_genome_and_network(tmp_path, capsys):
+    from hyper_trainers.algorithms import ALGORITHMS
+
+    if "neat" not in ALGORITHMS:
+        pytest.skip("neat is not registered yet")
+    run = tmp_path / "run"
+    args = "--env CartPole-v1 --algo neat --pop-size 6 --generations 1"
+    assert main([*args.split(), "--out", str(run)]) == 0
+    assert main(["show", str(run)]) == 0
+    picture(run / "network.png")
+    picture(run / "network-genome.png")
+
+
 def test_direct_encoding_network(tmp_path, capsys):
     run = tmp_path / "run"
     args = "--env CartPole-v1 --algo cmaes --pop-size 4 --generations 1"
