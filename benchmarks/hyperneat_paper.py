@@ -35,12 +35,19 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--generations", type=int, default=300, help="generations per run (300)")
     p.add_argument("--target", type=float, default=0.83, help="the paper's target fitness")
     p.add_argument("--env", default="ViVAE-Road-v0")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra algorithm option for every run, e.g. compatibility_threshold=3.0",
+    )
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/hyperneat_paper"))
     return p.parse_args()
 
 
-def run_one(env: str, seed: int, generations: int) -> dict[str, Any]:
-    prepared, result, seconds = train(env, {"name": "hyperneat"}, seed, generations)
+def run_one(env: str, seed: int, generations: int, options: dict[str, Any]) -> dict[str, Any]:
+    prepared, result, seconds = train(env, {"name": "hyperneat", **options}, seed, generations)
     assert result.best is not None
     records = result.records
     return {
@@ -140,9 +147,13 @@ def plot(args: argparse.Namespace, runs: list[dict[str, Any]]) -> None:
 def main() -> None:
     args = parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    options = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        options[key] = json.loads(value)
     runs: list[dict[str, Any]] = []
     for seed in range(args.seeds):
-        run = run_one(args.env, seed, args.generations)
+        run = run_one(args.env, seed, args.generations, options)
         runs.append(run)
         hit = first_reaching(run["curve"], args.target)
         print(
