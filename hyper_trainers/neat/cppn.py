@@ -43,13 +43,18 @@ class FeedForward:
         on = genome.enabled
         src, dst = genome.index_of(genome.sources[on]), genome.index_of(genome.targets[on])
         w = genome.weights[on]
+        # links grouped by target, each group in gene order (a stable sort)
+        by_target = np.argsort(dst, kind="stable")
+        src, dst, w = src[by_target], dst[by_target], w[by_target]
+        bounds = np.searchsorted(dst, np.arange(genome.n_nodes + 1))
+        position = {k: i for i, k in enumerate(genome.nodes.tolist())}
+        names = [genome.functions[a] for a in genome.activations.tolist()]
         self.steps: list[tuple[int, np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray]]]
         self.steps = []
         for key in genome.topological_order():
-            i = int(genome.index_of(np.array([key]))[0])
-            into = dst == i
-            fn = functions[genome.functions[int(genome.activations[i])]]
-            self.steps.append((i, src[into], w[into], fn))
+            i = position[key]
+            lo, hi = int(bounds[i]), int(bounds[i + 1])
+            self.steps.append((i, src[lo:hi], w[lo:hi], functions[names[i]]))
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         points = np.asarray(points, np.float64)
