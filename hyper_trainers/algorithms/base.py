@@ -36,14 +36,20 @@ class Algorithm(Protocol[G]):
     encoding: Encoding[G]
     generation: int
 
-    def ask(self) -> Sequence[G]: ...
+    def ask(self) -> Sequence[G]:
+        """This generation's genotypes, to be decoded and evaluated."""
+        ...
 
-    def tell(self, fitness: np.ndarray) -> None: ...
+    def tell(self, fitness: np.ndarray) -> None:
+        """The fitness of the genotypes of the last ``ask()``, in their order (maximised)."""
+        ...
 
     @property
     def best(self) -> Candidate[G] | None: ...
 
-    def state(self) -> dict[str, Any]: ...
+    def state(self) -> dict[str, Any]:
+        """A JSON-able summary for ``state.json``."""
+        ...
 
 
 class AlgorithmBase(ABC, Generic[G]):
@@ -57,12 +63,15 @@ class AlgorithmBase(ABC, Generic[G]):
         self._best: Candidate[G] | None = None
 
     def ask(self) -> Sequence[G]:
+        """This generation's genotypes (``_ask``); refused twice without a ``tell``."""
         if self._asked is not None:
             raise RuntimeError("ask() called twice without tell()")
         self._asked = list(self._ask())
         return self._asked
 
     def tell(self, fitness: np.ndarray) -> None:
+        """Record the fitness of the last ``ask()``: NaN ranks last, the best so far and the
+        generation counter are updated, then ``_tell`` learns from it."""
         if self._asked is None:
             raise RuntimeError("tell() called before ask()")
         fitness = np.asarray(fitness, dtype=np.float64)
