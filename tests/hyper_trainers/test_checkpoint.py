@@ -206,6 +206,7 @@ def test_sparse_checkpoints_resume_from_the_last_one(tmp_path, monkeypatch):
     assert saved["run"]["checkpoint_every"] == 3
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume(tmp_path):
     """A real process, killed by SIGKILL at random moments (checkpoint writes are most of a
     CartPole generation's time), resumed after each kill; finally identical to a clean run."""
@@ -214,6 +215,9 @@ def test_sigkill_at_random_moments_then_resume(tmp_path):
     cmd = [sys.executable, "-m", "hyper_trainers.cli"]
     whole = tmp_path / "whole"
     subprocess.run([*cmd, *args, "--out", str(whole)], check=True, capture_output=True)
+    with open(whole / "metrics.csv", newline="") as handle:
+        duration = float(list(csv.DictReader(handle))[-1]["wall_time_s"])
+    window = duration / 8  # each attempt gets at most an eighth of the run: several kills land
     out = tmp_path / "killed"
     rng = random.Random(11)
     kills = 0
@@ -232,7 +236,7 @@ def test_sigkill_at_random_moments_then_resume(tmp_path):
         # wait until this process has finished a generation: the kill lands inside the loop
         while stamp() == before and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.002)
-        time.sleep(rng.uniform(0.0, 0.05))
+        time.sleep(rng.uniform(0.0, window))
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
             kills += 1
