@@ -33,9 +33,8 @@ import neat
 import numpy as np
 from hypergp_paper import train
 
-from hyper_trainers.algorithms.neat import NEAT, NEURON
+from hyper_trainers.algorithms.neat import NEAT
 from hyper_trainers.neat.config import NEATConfig
-from hyper_trainers.neat.operators import GenomeSpec
 from hyper_trainers.neat.xor import XOR_SOLVED, xor_fitness
 
 #: neat-python's examples/xor/config-feedforward (the config its documentation starts from).
@@ -195,8 +194,7 @@ def neat_python_cartpole(seed: int, generations: int, tmp: Path) -> int | None:
 
 
 def ours_xor(seed: int, pop_size: int, generations: int, stop: bool) -> tuple[int | None, list]:
-    spec = GenomeSpec(2, 1, (NEURON,), NEURON, (NEURON,))
-    algo = NEAT(spec, NEATConfig(feed_forward=True), pop_size, np.random.default_rng(seed), None)
+    algo = NEAT.for_io(2, 1, NEATConfig(feed_forward=True), pop_size, np.random.default_rng(seed))
     bookkeeping, solved = [], None
     for generation in range(generations):
         start = time.perf_counter()

@@ -86,7 +86,18 @@ class NEAT(NEATAlgorithm):
         pop_size: int | None,
         rng: np.random.Generator,
     ) -> NEAT:
-        spec = GenomeSpec(substrate.n_inputs, substrate.n_outputs, (NEURON,), NEURON, (NEURON,))
-        return cls(
-            spec, config, pop_size or DEFAULT_POP_SIZE, rng, DirectNEATEncoding(spec.functions)
-        )
+        return cls.for_io(substrate.n_inputs, substrate.n_outputs, config, pop_size, rng)
+
+    @classmethod
+    def for_io(
+        cls,
+        n_inputs: int,
+        n_outputs: int,
+        config: NEATConfig,
+        pop_size: int | None,
+        rng: np.random.Generator,
+    ) -> NEAT:
+        """Direct NEAT for any task with these many inputs and outputs (e.g. XOR)."""
+        spec = GenomeSpec(n_inputs, n_outputs, (NEURON,), NEURON, (NEURON,))
+        encoding = DirectNEATEncoding(spec.functions)
+        return cls(spec, config, pop_size or DEFAULT_POP_SIZE, rng, encoding)

@@ -45,7 +45,8 @@ class Population:
         self.species: list[Species] = []
         self.next_species_key = 0
         self.generation = 0
-        self.fitness = np.zeros(0)  # of the last evaluated generation
+        self.evaluated: list[Genome] = []  # the last evaluated generation …
+        self.fitness = np.zeros(0)  # … and its fitness
 
     def advance(self, fitness: np.ndarray) -> None:
         """Breed the next generation from the current genomes' fitness."""
@@ -79,7 +80,7 @@ class Population:
 
     def metrics(self) -> dict[str, float]:
         """Species and genome sizes of the last evaluated generation."""
-        evaluated = getattr(self, "evaluated", self.genomes)
+        evaluated = self.evaluated or self.genomes
         nodes = np.array([g.n_nodes for g in evaluated], float)
         links = np.array([int(g.enabled.sum()) for g in evaluated], float)
         best = int(np.argmax(self.fitness)) if self.fitness.size else 0

@@ -118,11 +118,10 @@ def test_species_json_is_plain():
 
 
 def test_neat_solves_xor_in_a_few_seconds():
-    from hyper_trainers.algorithms.neat import NEAT, NEURON
+    from hyper_trainers.algorithms.neat import NEAT
     from hyper_trainers.neat.xor import XOR_SOLVED, xor_fitness
 
-    spec = GenomeSpec(2, 1, (NEURON,), NEURON, (NEURON,))
-    algo = NEAT(spec, NEATConfig(feed_forward=True), 150, np.random.default_rng(0), None)
+    algo = NEAT.for_io(2, 1, NEATConfig(feed_forward=True), 150, np.random.default_rng(0))
     for _ in range(150):
         fitness = xor_fitness(algo.ask())
         algo.tell(fitness)
