@@ -223,6 +223,7 @@ EVALUATORS: dict[str, EvaluatorFactory] = {
 
 
 def make_evaluator(name: str, spec: RolloutSpec, options: EvaluatorOptions) -> Evaluator:
+    """The evaluator registered as ``name`` (see :data:`EVALUATORS`), built for ``spec``."""
     try:
         factory = EVALUATORS[name]
     except KeyError:
