@@ -61,6 +61,6 @@ def apply_thrust(
         if reverse.any():
             headroom = np.maximum(max_speed - speed[reverse], 0.0)
             push[reverse] = -np.minimum(-thrust[reverse], headroom)
-    push = push * -1j
-    push *= rotation
-    velocity += push
+    # Out of place: numpy's in-place complex multiply can round a one-element array
+    # differently from the same element inside a longer one (a batch-size dependence).
+    velocity += (push * -1j) * rotation

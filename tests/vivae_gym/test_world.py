@@ -108,3 +108,19 @@ def test_reverse_is_capped_at_top_speed():
         sim.step(np.array([[-1.0, -1.0]]))
     assert sim.info_of(0)["speed"] == pytest.approx(50.0)
     assert sim.position[0, 1] > 1150  # it went backwards (down the screen)
+
+
+def test_thrust_rounds_the_same_alone_and_in_a_batch():
+    from vivae_gym.robot import apply_thrust
+
+    rng = np.random.default_rng(0)
+    n = 257
+    velocity = rng.normal(0, 20, n) + 1j * rng.normal(0, 20, n)
+    rotation = np.exp(1j * rng.uniform(-10, 10, n))
+    thrust, speed = rng.uniform(0, 10, n), np.abs(velocity)
+    batch = velocity.copy()
+    apply_thrust(batch, rotation, thrust, speed, 50.0)
+    for i in range(n):
+        alone = velocity[i : i + 1].copy()
+        apply_thrust(alone, rotation[i : i + 1], thrust[i : i + 1], speed[i : i + 1], 50.0)
+        assert alone[0] == batch[i]
