@@ -42,6 +42,7 @@ nav:
   - Trainers:
       - Substrates, adapter, evaluators: trainers.md
       - HyperGP: hypergp.md
+      - HyperNEAT and NEAT: hyperneat.md
       - The CLI: cli.md
       - "Runs: resume, replay, plots, pictures": runs.md
       - The PPO baseline: ppo.md
