@@ -45,10 +45,13 @@ PAPER = {
 }
 
 
-def parse_args() -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def paper_parser(doc: str, generations: int, out: str, example: str) -> argparse.ArgumentParser:
+    """The options both paper benchmarks take (seeds, generations, target, env, --set, --out)."""
+    p = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     p.add_argument("--seeds", type=int, default=10, help="runs per setting (10)")
-    p.add_argument("--generations", type=int, default=50, help="generations per run (50)")
+    p.add_argument(
+        "--generations", type=int, default=generations, help=f"generations per run ({generations})"
+    )
     p.add_argument("--target", type=float, default=0.83, help="the paper's target fitness")
     p.add_argument("--env", default="ViVAE-Road-v0")
     p.add_argument(
@@ -56,10 +59,16 @@ def parse_args() -> argparse.Namespace:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="extra algorithm option for every run, e.g. offspring=25",
+        help=f"extra algorithm option for every run, e.g. {example}",
     )
-    p.add_argument("--out", type=Path, default=Path("benchmarks/results/hypergp_paper"))
-    return p.parse_args()
+    p.add_argument("--out", type=Path, default=Path(out))
+    return p
+
+
+def parse_args() -> argparse.Namespace:
+    return paper_parser(
+        __doc__, 50, "benchmarks/results/hypergp_paper", "offspring=25"
+    ).parse_args()
 
 
 def train(

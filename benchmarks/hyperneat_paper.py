@@ -19,31 +19,19 @@ import argparse
 import csv
 import json
 import statistics
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hypergp_paper import first_reaching, median_generation, train
+from hypergp_paper import first_reaching, median_generation, paper_parser, train
 
 #: §4.3: "The target fitness of 0.83 was reached in 92th generation (median)."
 PAPER_MEDIAN = 92
 
 
 def parse_args() -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--seeds", type=int, default=10, help="runs (10)")
-    p.add_argument("--generations", type=int, default=300, help="generations per run (300)")
-    p.add_argument("--target", type=float, default=0.83, help="the paper's target fitness")
-    p.add_argument("--env", default="ViVAE-Road-v0")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="extra algorithm option for every run, e.g. compatibility_threshold=3.0",
-    )
-    p.add_argument("--out", type=Path, default=Path("benchmarks/results/hyperneat_paper"))
-    return p.parse_args()
+    return paper_parser(
+        __doc__, 300, "benchmarks/results/hyperneat_paper", "compatibility_threshold=3.0"
+    ).parse_args()
 
 
 def run_one(env: str, seed: int, generations: int, options: dict[str, Any]) -> dict[str, Any]:
