@@ -85,7 +85,8 @@ FUNCTIONS: dict[str, Function] = {
         Function("atan", 1, np.arctan, "atan({0})", r"\tan^{{-1}}\left({0}\right)"),
         Function("sqrt_abs", 1, _sqrt_abs, "sqrt(abs({0}))", r"\sqrt{{\left|{0}\right|}}"),
         Function("abs", 1, np.abs, "abs({0})", r"\left|{0}\right|"),
-        Function("gauss", 1, _gauss, "exp(-{0}**2)", r"e^{{-{0}^{{2}}}}", ATOMIC, (ATOMIC,)),
+        # The base is braced so that an exponential argument does not become e^{..}^{2}.
+        Function("gauss", 1, _gauss, "exp(-{0}**2)", r"e^{{-{{{0}}}^{{2}}}}", ATOMIC, (ATOMIC,)),
         Function(
             "gauss2",
             2,

@@ -125,3 +125,13 @@ def test_evaluate_checks_shapes():
         evaluate(EQ5, np.zeros(4))
     with pytest.raises(ValueError, match=r"x\d needs \d coordinates per point"):
         evaluate(EQ5, np.zeros((3, 2)))
+
+
+def test_latex_of_nested_exponentials_is_valid_mathtext():
+    from matplotlib.mathtext import MathTextParser
+
+    from hyper_trainers.gp.tree import Call, Var, to_latex
+
+    parser = MathTextParser("agg")
+    for tree in (Call("gauss", (Var(0),)), Call("gauss", (Call("gauss", (Var(0),)),))):
+        parser.parse(f"${to_latex(tree)}$")  # raises on invalid TeX such as e^{..}^{2}
