@@ -8,8 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .control import CONTROL_LAWS
-
-SENSOR_LAYOUT_NAMES = ("grid", "vivae")
+from .sensors import SENSOR_LAYOUTS
 
 
 @dataclass(frozen=True)
@@ -44,10 +43,9 @@ class ViVAEConfig:
     terminate_on_collision: bool = False
 
     def __post_init__(self) -> None:
-        if self.sensor_layout not in SENSOR_LAYOUT_NAMES:
+        if self.sensor_layout not in SENSOR_LAYOUTS:
             raise ValueError(
-                f"sensor_layout must be one of {list(SENSOR_LAYOUT_NAMES)}, "
-                f"got {self.sensor_layout!r}"
+                f"sensor_layout must be one of {list(SENSOR_LAYOUTS)}, got {self.sensor_layout!r}"
             )
         grid = self.sensor_grid
         if (

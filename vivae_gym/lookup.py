@@ -29,12 +29,6 @@ class PaddedRaster:
         self.layer_size = layers.shape[1] * layers.shape[2]
         self.flat = np.ascontiguousarray(layers).ravel()
 
-    @classmethod
-    def around(cls, values: np.ndarray, pad: int, fill: float) -> PaddedRaster:
-        """Pad a page raster (H, W) with ``fill`` and wrap it."""
-        padded = np.pad(values.astype(np.float64), pad, mode="constant", constant_values=fill)
-        return cls(padded, pad)
-
     def at(
         self, x: np.ndarray, y: np.ndarray, layer_offset: np.ndarray | None = None
     ) -> np.ndarray:

@@ -34,12 +34,6 @@ class RobotSpec:
         return 1.0 - self.rotational_damping / self.moment
 
 
-def forward(angle: np.ndarray) -> np.ndarray:
-    """Unit heading vectors as complex ``x + iy``: angle 0 faces up the screen (-y), positive
-    angles turn clockwise, so the heading is ``(sin θ, -cos θ) = -i·exp(iθ)``."""
-    return -1j * np.exp(1j * angle)
-
-
 def apply_thrust(
     velocity: np.ndarray,
     rotation: np.ndarray,

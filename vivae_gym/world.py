@@ -251,11 +251,6 @@ class World:
         self.bodies = bodies
 
         self.mass = np.array([b.mass for b in bodies])
-        self.inverse_mass = 1.0 / self.mass
-        self.base_damping = np.array(
-            [robot.base_damping] * self.num_robots
-            + [p.base_damping for _ in range(num_tiles) for p in self.parts]
-        )
         self.angular_factor = np.array(
             [robot.angular_factor] * self.num_robots
             + [p.angular_factor for _ in range(num_tiles) for p in self.parts]
@@ -356,9 +351,6 @@ class World:
         shape.friction = self._shape_friction
         shape.elasticity = 0.0
         shape.collision_type = collision_type
-
-    def step(self, dt: float) -> None:
-        self.space.step(dt)
 
     def advance(self, dt: float) -> None:
         """:meth:`write`, one physics step, :meth:`read`: the per-step round trip."""
