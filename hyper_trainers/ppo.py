@@ -50,7 +50,9 @@ class PPOConfig:
 
     Attributes:
         learning_rate: Adam step size.
-        n_steps: env steps per rollout (and per policy update).
+        n_envs: envs stepped together while collecting rollouts (SB3's ``DummyVecEnv``);
+            more envs amortise the policy's forward pass over a batch.
+        n_steps: env steps per rollout and env (an update sees ``n_steps * n_envs`` steps).
         batch_size: minibatch size.
         n_epochs: passes over each rollout.
         gamma: discount factor.
@@ -64,6 +66,7 @@ class PPOConfig:
     """
 
     learning_rate: float = 3e-4
+    n_envs: int = 1
     n_steps: int = 2048
     batch_size: int = 64
     n_epochs: int = 10
@@ -77,7 +80,7 @@ class PPOConfig:
     eval_episodes: int | None = None
 
     def __post_init__(self) -> None:
-        for name in ("n_steps", "batch_size", "n_epochs", "eval_every"):
+        for name in ("n_envs", "n_steps", "batch_size", "n_epochs", "eval_every"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"algorithm.{name} must be at least 1, got {getattr(self, name)}")
         if self.eval_episodes is not None and self.eval_episodes < 1:
@@ -100,6 +103,15 @@ def eval_seeds(seed: int, episodes: int) -> tuple[int, ...]:
     from (seed, 2**31), a generation no evolution run reaches."""
     base = generation_seed(seed, 2**31)  # a generation evolution never reaches
     return tuple(range(base, base + episodes))
+
+
+def _train_env(env_cfg: EnvConfig, n_envs: int) -> Any:
+    """One flat env, or ``n_envs`` of them in SB3's DummyVecEnv (PPO seeds them seed + i)."""
+    if n_envs == 1:
+        return flat_env(env_cfg.id, env_cfg.kwargs)
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    return DummyVecEnv([lambda: flat_env(env_cfg.id, env_cfg.kwargs)] * n_envs)
 
 
 def sb3_policy(model: Any) -> tuple[Callable[[Any], Any], Callable[[], None]]:
@@ -219,7 +231,7 @@ def main_from_args(args: argparse.Namespace) -> int:
     )
     print(f"{PROG}: run folder {out}", file=sys.stderr)
     start = time.perf_counter()
-    train_env = flat_env(env_cfg.id, env_cfg.kwargs)
+    train_env = _train_env(env_cfg, cfg.n_envs)
     eval_env = flat_env(env_cfg.id, env_cfg.kwargs)
     model = sb3.PPO(
         "MlpPolicy",

@@ -91,3 +91,21 @@ def test_vivae_grid_is_flattened(tmp_path, capsys):
     assert main([*argv, "--set", "algorithm.eval_every=256", "--out", str(out)]) == 0
     best = json.loads((out / "best.json").read_text())
     assert 0.0 <= best["fitness"] <= 1.0 and best["fitness_measure"] == "average_speed"
+
+
+def test_several_envs_are_deterministic(tmp_path):
+    argv = [*SMALL, "--set", "algorithm.n_envs=4", "--set", "algorithm.n_steps=64"]
+    rows = []
+    for name in ("a", "b"):
+        assert main(["--env", "CartPole-v1", *argv, "--out", str(tmp_path / name)]) == 0
+        rows.append(list(csv.DictReader((tmp_path / name / "metrics.csv").open())))
+    assert [int(r["env_steps"]) for r in rows[0]] == [0, 512, 1024]
+    assert [r["mean_fitness"] for r in rows[0]] == [r["mean_fitness"] for r in rows[1]]
+    config = json.loads((tmp_path / "a" / "config.json").read_text())
+    assert config["config"]["algorithm"]["n_envs"] == 4
+
+
+def test_n_envs_must_be_positive(tmp_path, capsys):
+    argv = [*SMALL, "--set", "algorithm.n_envs=0", "--out", str(tmp_path / "run")]
+    assert main(["--env", "CartPole-v1", *argv]) == 2
+    assert "algorithm.n_envs must be at least 1" in capsys.readouterr().err
