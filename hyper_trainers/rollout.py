@@ -129,26 +129,50 @@ class Rollout:
         outputs = substrate.output_indices
         info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
 
+        select_info = getattr(envs, "select_info", None)
+        if select_info is not None:  # a native env that can skip the info entries unread here
+            select_info(() if info_key is None else (info_key,))
         obs, _ = envs.reset(seed=int(seed) + offset * k)
         returns = np.zeros(n)
-        lengths = np.zeros(n, dtype=np.int64)
         info_values = np.full(n, np.nan)
-        live = np.ones(n, dtype=bool)
+        max_steps = spec.max_steps
+        present_key = None if info_key is None else "_" + info_key
         steps = 0
-        while live.any():
-            if spec.max_steps is not None and steps >= spec.max_steps:
-                break
+        # While every episode is live (most of a generation: fixed-length episodes end
+        # together), the masks are all True and the updates below skip them; the arithmetic
+        # is the same (a masked add of all-True is a plain add).
+        done = None
+        while max_steps is None or steps < max_steps:
             state = net.step(encode(obs).reshape(pop, k, -1))
             actions = decode(state[..., outputs].reshape(n, -1), spec.activation)
             obs, reward, terminated, truncated, infos = envs.step(actions)
-            # masked updates (multiply/where) rather than boolean indexing: cheaper per step
-            returns += np.where(live, reward, 0.0)  # not reward * live: inf * 0 is NaN
-            lengths += live
+            returns += reward
             if info_key is not None and info_key in infos:
-                update = live & infos.get("_" + info_key, True)
-                np.putmask(info_values, update, infos[info_key])
-            live &= ~(terminated | truncated)
+                if present_key in infos:
+                    np.putmask(info_values, infos[present_key], infos[info_key])
+                else:
+                    np.copyto(info_values, infos[info_key], casting="unsafe")
             steps += 1
+            done = terminated | truncated
+            if done.any():
+                break
+        lengths = np.full(n, steps, dtype=np.int64)
+        if done is not None and not done.all():
+            live = ~done
+            while live.any():
+                if max_steps is not None and steps >= max_steps:
+                    break
+                state = net.step(encode(obs).reshape(pop, k, -1))
+                actions = decode(state[..., outputs].reshape(n, -1), spec.activation)
+                obs, reward, terminated, truncated, infos = envs.step(actions)
+                # masked updates (multiply/where) rather than boolean indexing: cheaper
+                returns += np.where(live, reward, 0.0)  # not reward * live: inf * 0 is NaN
+                lengths += live
+                if info_key is not None and info_key in infos:
+                    update = live & infos.get(present_key, True)
+                    np.putmask(info_values, update, infos[info_key])
+                live &= ~(terminated | truncated)
+                steps += 1
 
         if info_key is None:
             per_episode = returns if spec.fitness == "return" else returns / np.maximum(lengths, 1)

@@ -357,8 +357,26 @@ class Simulation:
         """Average speed so far as a fraction of the top speed: the paper's fitness."""
         return self.odometer / (np.maximum(self.steps, 1) * self.top_speed_step)
 
-    def info(self) -> dict[str, np.ndarray]:
-        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index."""
+    #: The keys of :meth:`info`, in order.
+    INFO_KEYS = (
+        "x",
+        "y",
+        "heading",
+        "speed",
+        "odometer",
+        "average_speed",
+        "collisions",
+        "start_index",
+    )
+
+    def info(self, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index.
+
+        ``keys`` (a subset of :data:`INFO_KEYS`) computes only those entries, with the same
+        arithmetic: the lean per-step path of an evaluator that reads one fitness key.
+        """
+        if keys is not None:
+            return {key: self._info_entry(key) for key in keys}
         n = self.num_envs
         x, y = self.position[:n].T.copy()  # one copy for both columns
         odometer = self.odometer.copy()
@@ -372,6 +390,12 @@ class Simulation:
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
         }
+
+    def _info_entry(self, key: str) -> np.ndarray:
+        """One entry of :meth:`info`, computed as :meth:`info` computes it."""
+        if key == "average_speed":
+            return self.odometer / (np.maximum(self.steps, 1) * self.top_speed_step)
+        return self.info()[key]
 
     def info_of(self, index: int) -> dict[str, float | int]:
         """:meth:`info` of one robot as Python numbers (the single env's per-step info)."""

@@ -76,7 +76,8 @@ class ViVAEVectorEnv(VectorEnv):
         # Every key is present for every env: one shared, read-only mask per key.
         present = np.ones(num_envs, dtype=bool)
         present.flags.writeable = False
-        self._present = {f"_{key}": present for key in self.simulation.info()}
+        self._present = {f"_{key}": present for key in self.simulation.INFO_KEYS}
+        self._info_keys: tuple[str, ...] | None = None  # None: every key (see select_info)
         self._no_termination = np.zeros(num_envs, dtype=bool)
         self._no_termination.flags.writeable = False
         self._renderers: list[Any] = []
@@ -145,8 +146,27 @@ class ViVAEVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         return simulation.observe(), reward, terminated, truncated, self._info()
 
+    def select_info(self, keys: Sequence[str] | None) -> None:
+        """Internal: report only ``keys`` in the infos of :meth:`reset` and :meth:`step`.
+
+        For evaluators that read one fitness key per step and would otherwise pay for every
+        entry; the entries kept are computed exactly as in the full info. Unknown keys are
+        ignored (they are never reported). ``None`` restores the full info (the default).
+        """
+        if keys is None:
+            self._info_keys = None
+        else:
+            self._info_keys = tuple(k for k in keys if k in self.simulation.INFO_KEYS)
+
     def _info(self) -> dict[str, Any]:
-        info: dict[str, Any] = self.simulation.info()
+        keys = self._info_keys
+        if keys is not None:
+            present = self._present
+            info: dict[str, Any] = self.simulation.info(keys)
+            for key in keys:
+                info["_" + key] = present["_" + key]
+            return info
+        info = self.simulation.info()
         info.update(self._present)
         return info
 

@@ -363,9 +363,10 @@ class World:
         records = self._batch.contacts()
         if records is None:
             return self.no_contacts
-        first = records[:, 2] != 0
-        if not first.any():
+        is_first = records[:, 2]
+        if not is_first.any():
             return self.no_contacts
+        first = is_first != 0
         ids = records[first, :2].ravel()
         where = np.minimum(np.searchsorted(self._robot_ids_sorted, ids), self.num_robots - 1)
         hit = self._robot_ids_sorted[where] == ids
@@ -388,6 +389,8 @@ class _Batch:
         self._set_buffer = pb.Buffer()
         self._set_buffer.set_float_buf(records)
         self._contact_buffer = pb.Buffer()
+        self._contact_view: np.ndarray | None = None
+        self._contact_capacity = -1
         self._view = None
         self._view_capacity = -1
         try:
@@ -459,6 +462,11 @@ class _Batch:
         array = buffer._int_arr
         array.num = 0
         self._each_arbiter(self._space_ptr, self._contact_fn, self._contact_data)
-        if array.num == 0:
+        num = array.num
+        if num == 0:
             return None
-        return np.frombuffer(pb.ffi.buffer(array.arr, 8 * array.num), dtype=np.uintp).reshape(-1, 3)
+        if array.max != self._contact_capacity:  # (re)allocated: view its whole capacity once
+            view = np.frombuffer(pb.ffi.buffer(array.arr, 8 * array.max), dtype=np.uintp)
+            self._contact_view = view[: array.max // 3 * 3].reshape(-1, 3)
+            self._contact_capacity = array.max
+        return self._contact_view[: num // 3]

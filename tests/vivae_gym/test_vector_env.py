@@ -183,3 +183,26 @@ def test_vector_render_trails_restart_with_their_env():
     envs.reset(options={"reset_mask": np.array([False, True])})
     assert [len(r.trail.points) for r in envs._renderers] == [5, 0]
     envs.close()
+
+
+def test_select_info_reports_only_the_chosen_keys_with_the_same_values():
+    n, steps = 5, 120
+    plan = actions(steps, n, seed=8)
+    full = ViVAEVectorEnv(num_envs=n, max_episode_steps=50, **OPTIONS)
+    lean = ViVAEVectorEnv(num_envs=n, max_episode_steps=50, **OPTIONS)
+    lean.select_info(["average_speed", "not_a_key"])
+    _, info_full = full.reset(seed=3)
+    _, info_lean = lean.reset(seed=3)
+    assert set(info_lean) == {"average_speed", "_average_speed"}
+    for t in range(steps):
+        obs_f, r_f, te_f, tr_f, info_full = full.step(plan[t])
+        obs_l, r_l, te_l, tr_l, info_lean = lean.step(plan[t])
+        np.testing.assert_array_equal(obs_l, obs_f)
+        np.testing.assert_array_equal(r_l, r_f)
+        np.testing.assert_array_equal(tr_l, tr_f)
+        np.testing.assert_array_equal(info_lean["average_speed"], info_full["average_speed"])
+        np.testing.assert_array_equal(info_lean["_average_speed"], info_full["_average_speed"])
+    lean.select_info(())
+    assert lean.step(plan[0])[4] == {}
+    lean.select_info(None)  # back to the full info
+    assert set(lean.step(plan[0])[4]) == set(full.step(plan[0])[4])
