@@ -5,7 +5,8 @@ JSON), the flags, then ``--set KEY=VALUE`` overrides. Any bad input exits with s
 one-line message before the run folder is created.
 
 ``hyper-train --resume DIR`` continues a run from its checkpoint. Subcommands look at finished or
-running runs: ``replay``, ``plot`` and ``show`` (``hyper-train replay --help``).
+running runs: ``replay``, ``plot`` and ``show`` (``hyper-train replay --help``); ``study`` runs
+many of them (settings × seeds) and reports them (``hyper-train study --help``).
 """
 
 from __future__ import annotations
@@ -89,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         description="Evolve neural controllers for a Gymnasium env (HyperNEAT-style substrates). "
         "Look at runs with: hyper-train replay|plot|show DIR (each has --help); continue one "
-        "with --resume DIR.",
+        "with --resume DIR; run a whole study with: hyper-train study CONFIG.",
         epilog=_config_keys(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -247,7 +248,7 @@ def _fail(message: str, status: int) -> int:
 
 
 #: subcommand → module with ``main(argv) -> int`` (imported only when used)
-SUBCOMMANDS = {"replay": "replay", "plot": "plots", "show": "show"}
+SUBCOMMANDS = {"replay": "replay", "plot": "plots", "show": "show", "study": "study"}
 
 
 def _subcommand(name: str) -> Callable[[Sequence[str]], int]:

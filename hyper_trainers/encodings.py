@@ -31,6 +31,10 @@ class Encoding(Protocol[G_contra]):
 
     def to_json(self, genotype: G_contra) -> Any: ...
 
+    def size(self, genotype: G_contra) -> int:
+        """The genotype's number of genes: what comparing encodings across resolutions counts."""
+        ...
+
 
 class DirectEncoding:
     """A genotype is the flat vector of every connection weight and bias (the substrate's
@@ -43,6 +47,10 @@ class DirectEncoding:
     def to_json(self, genotype: np.ndarray) -> list[float]:
         """The weights as a list of floats."""
         return np.asarray(genotype, np.float64).tolist()
+
+    def size(self, genotype: np.ndarray) -> int:
+        """One gene per weight and bias: grows with the substrate."""
+        return int(np.asarray(genotype).size)
 
 
 def decode_weight_functions(

@@ -43,6 +43,10 @@ class CPPFEncoding:
     def to_json(self, genotype: Individual) -> dict[str, Any]:
         return genotype.to_json()
 
+    def size(self, genotype: Individual) -> int:
+        """Tree nodes (functions, variables and constants) over all CPPFs."""
+        return genotype.size
+
     def describe(self, genotype: Individual) -> str:
         """One line per CPPF, ``f_<group> = formula``, for the end-of-run print; x1…x4 are the
         substrate's (x1, y1, x2, y2), with x3 = x4 = 0 for the bias group."""

@@ -100,6 +100,10 @@ class CPPNEncoding:
     def from_json(self, data: dict[str, Any]) -> Genome:
         return Genome.from_json(data, self.functions)
 
+    def size(self, genotype: Genome) -> int:
+        """Node genes plus enabled connection genes."""
+        return sum(genotype.size)
+
     def describe(self, genotype: Genome) -> str:
         """A one-paragraph summary of a CPPN for the end-of-run print."""
         return "CPPN: " + describe(genotype, {k: f"f_{g}" for k, g in enumerate(self.groups)})

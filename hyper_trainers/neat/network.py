@@ -71,5 +71,9 @@ class DirectNEATEncoding:
     def from_json(self, data: dict[str, Any]) -> Genome:
         return Genome.from_json(data, self.functions)
 
+    def size(self, genotype: Genome) -> int:
+        """Node genes plus enabled connection genes."""
+        return sum(genotype.size)
+
     def describe(self, genotype: Genome) -> str:
         return "NEAT genome: " + describe(genotype, {})

@@ -1,0 +1,262 @@
+"""The typed description of a study: settings × seeds on one env, plus a transfer experiment.
+
+A study file is YAML or JSON (``hyper_trainers/studies/paper.yaml`` is the paper's). Each
+setting is what one ``hyper-train`` command line says: an algorithm and its options, a budget
+(generations, or env steps for budget-matched baselines and PPO), env keyword arguments and any
+other run-config key. ``--quick`` swaps in each setting's ``quick`` budget and the study's quick
+seed count, so the small study runs the same code on less compute.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from hyper_trainers.algorithms import ALGORITHMS
+from hyper_trainers.typed_config import ConfigError, from_dict, load_file, to_dict
+
+#: algorithms a setting may name: the evolution registry plus the PPO baseline
+STUDY_ALGORITHMS = (*ALGORITHMS, "ppo")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True)
+class QuickSpec:
+    """What ``--quick`` changes (None keeps the full study's value).
+
+    Attributes:
+        seeds: runs per setting.
+        generations: the generation budget.
+        env_steps: the env-step budget.
+    """
+
+    seeds: int | None = None
+    generations: int | None = None
+    env_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        for key in ("seeds", "generations", "env_steps"):
+            value = getattr(self, key)
+            if value is not None and value < 1:
+                raise ConfigError(f"quick.{key} must be at least 1, got {value}")
+
+
+@dataclass(frozen=True)
+class SettingSpec:
+    """One setting of a study: every run of it differs only in the seed.
+
+    Attributes:
+        name: folder-safe identifier (runs go to ``runs/<name>/seed-<k>``).
+        algorithm: ``name`` (an evolution algorithm or ``ppo``) and its options.
+        label: what tables and figures call it (default: ``name``).
+        generations: generation budget (evolution only).
+        env_steps: env-step budget (evolution's ``max_env_steps``, PPO's ``--timesteps``).
+        seeds: runs (seeds 0…n-1); None = the study's ``seeds``.
+        env_kwargs: keyword arguments for the env (e.g. ``sensor_grid``).
+        set: further run-config keys, dotted (``{"env.max_steps": 200}``).
+        paper: the paper's numbers for this setting, shown beside ours
+            (``median_generation``, ``reached``, ``mean_final``).
+        quick: the budget and seeds under ``--quick``.
+    """
+
+    name: str
+    algorithm: dict[str, Any]
+    label: str = ""
+    generations: int | None = None
+    env_steps: int | None = None
+    seeds: int | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    set: dict[str, Any] = field(default_factory=dict)
+    paper: dict[str, Any] = field(default_factory=dict)
+    quick: QuickSpec = field(default_factory=QuickSpec)
+
+    def __post_init__(self) -> None:
+        where = f"setting '{self.name}'"
+        if not _NAME.match(self.name):
+            raise ConfigError(
+                f"setting name '{self.name}' must be letters, digits, '_', '.' or '-' "
+                "(it names a folder)"
+            )
+        algo = self.algorithm.get("name")
+        if algo not in STUDY_ALGORITHMS:
+            raise ConfigError(
+                f"{where}: algorithm.name '{algo}' unknown; choose one of "
+                f"{', '.join(STUDY_ALGORITHMS)}"
+            )
+        if (self.generations is None) == (self.env_steps is None):
+            raise ConfigError(f"{where}: give exactly one budget, generations or env_steps")
+        if algo == "ppo" and self.env_steps is None:
+            raise ConfigError(f"{where}: a ppo setting's budget is env_steps")
+        for key in ("generations", "env_steps", "seeds"):
+            value = getattr(self, key)
+            if value is not None and value < 1:
+                raise ConfigError(f"{where}: {key} must be at least 1, got {value}")
+        if not self.label:
+            object.__setattr__(self, "label", self.name)
+
+    @property
+    def algo(self) -> str:
+        return str(self.algorithm["name"])
+
+    @property
+    def is_ppo(self) -> bool:
+        return self.algo == "ppo"
+
+    def quickened(self) -> SettingSpec:
+        """This setting under ``--quick``."""
+        q = self.quick
+        budget: dict[str, Any] = {}
+        if q.generations is not None and self.generations is not None:
+            budget["generations"] = q.generations
+        if q.env_steps is not None and self.env_steps is not None:
+            budget["env_steps"] = q.env_steps
+        if q.seeds is not None:
+            budget["seeds"] = q.seeds
+        return replace(self, **budget)
+
+
+@dataclass(frozen=True)
+class TransferSpec:
+    """The resolution experiment: the best genotype of every run of ``settings``, trained at the
+    env's default sensor grid, evaluated unchanged at each of ``grids``.
+
+    Attributes:
+        settings: the indirect-encoding settings whose genotypes are transferred.
+        grids: sensor grids (distances, angles) to evaluate at.
+        trained: settings trained from scratch at another grid, reported beside the transfer.
+        direct: the direct-encoding setting whose genotype grows with the grid (e.g. ``cmaes``).
+        scalings: how the decoded input weights are scaled (:data:`~hyper_trainers.transfer.
+            SCALINGS`): ``none`` (as decoded), ``density`` (by trained inputs / inputs).
+    """
+
+    settings: tuple[str, ...] = ()
+    grids: tuple[tuple[int, int], ...] = ((3, 5), (5, 9), (7, 15), (11, 21))
+    trained: tuple[str, ...] = ()
+    direct: str | None = None
+    scalings: tuple[str, ...] = ("none", "density")
+
+    def __post_init__(self) -> None:
+        from hyper_trainers.transfer import SCALINGS
+
+        unknown = [s for s in self.scalings if s not in SCALINGS]
+        if unknown or not self.scalings:
+            raise ConfigError(
+                f"transfer.scalings: unknown '{unknown[0] if unknown else ''}'; choose from "
+                f"{', '.join(SCALINGS)}"
+            )
+        for grid in self.grids:
+            if min(grid) < 1:
+                raise ConfigError(f"transfer.grids: {list(grid)} must be positive")
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A whole study.
+
+    Attributes:
+        name: folder-safe name (the default output is ``runs/study-<name>``).
+        settings: the settings, in table order.
+        env: the Gymnasium id every setting runs on.
+        seeds: runs per setting (a setting's own ``seeds`` wins).
+        target: the fitness whose first reaching the table reports (the paper's 0.83).
+        workers: runs at once (None = every core).
+        transfer: the resolution experiment (None = none).
+        quick: the study-level ``--quick`` change (its ``seeds``).
+        description: one paragraph for the report.
+    """
+
+    name: str
+    settings: tuple[SettingSpec, ...]
+    env: str = "ViVAE-Road-v0"
+    seeds: int = 10
+    target: float = 0.83
+    workers: int | None = None
+    transfer: TransferSpec | None = None
+    quick: QuickSpec = field(default_factory=lambda: QuickSpec(seeds=3))
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not _NAME.match(self.name):
+            raise ConfigError(f"study name '{self.name}' must be letters, digits, '_', '.' or '-'")
+        if not self.settings:
+            raise ConfigError("a study needs at least one setting")
+        names = [s.name for s in self.settings]
+        duplicate = next((n for n in names if names.count(n) > 1), None)
+        if duplicate:
+            raise ConfigError(f"setting name '{duplicate}' is used twice")
+        if self.seeds < 1:
+            raise ConfigError(f"seeds must be at least 1, got {self.seeds}")
+        if self.workers is not None and self.workers < 1:
+            raise ConfigError(f"workers must be at least 1, got {self.workers}")
+        if self.transfer is not None:
+            t = self.transfer
+            for key, refs in (("settings", t.settings), ("trained", t.trained)):
+                for ref in refs:
+                    if ref not in names:
+                        raise ConfigError(f"transfer.{key}: no setting named '{ref}'")
+            if t.direct is not None and t.direct not in names:
+                raise ConfigError(f"transfer.direct: no setting named '{t.direct}'")
+            ppo = [r for r in t.settings if self.setting(r).is_ppo]
+            if ppo:
+                raise ConfigError(f"transfer.settings: '{ppo[0]}' is PPO; it has no genotype")
+
+    def setting(self, name: str) -> SettingSpec:
+        return next(s for s in self.settings if s.name == name)
+
+    def seeds_of(self, setting: SettingSpec) -> int:
+        return setting.seeds if setting.seeds is not None else self.seeds
+
+    def quickened(self) -> StudySpec:
+        """The ``--quick`` study: each setting's quick budget, at most ``quick.seeds`` seeds."""
+        seeds = self.quick.seeds or self.seeds
+        settings = []
+        for s in self.settings:
+            q = s.quickened()
+            settings.append(replace(q, seeds=min(self.seeds_of(q), seeds)))
+        return replace(self, name=f"{self.name}-quick", settings=tuple(settings), seeds=seeds)
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_dict(self)
+
+    def identity(self) -> str:
+        """A hash of what the runs depend on (env, seeds, each setting's algorithm, budget and
+        env): an output folder holds the runs of one study only, while labels, the paper's
+        numbers, the target and the transfer experiment can change between report rewrites."""
+        report_only = ("label", "paper", "quick")
+        settings = [
+            {k: v for k, v in to_dict(s).items() if k not in report_only}
+            | {"seeds": self.seeds_of(s)}
+            for s in self.settings
+        ]
+        data = {"env": self.env, "settings": settings}
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> StudySpec:
+        return from_dict(cls, data)
+
+
+def bundled_studies() -> dict[str, Path]:
+    """The studies shipped with the package, by name."""
+    folder = resources.files("hyper_trainers") / "studies"
+    return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".yaml")}
+
+
+def load_study(name_or_path: str) -> StudySpec:
+    """A bundled study by name (``paper``) or a YAML/JSON study file."""
+    bundled = bundled_studies()
+    path = bundled.get(name_or_path, Path(name_or_path))
+    if name_or_path not in bundled and not path.exists():
+        raise ConfigError(
+            f"no study file '{name_or_path}' (bundled studies: {', '.join(sorted(bundled))})"
+        )
+    data = load_file(path)
+    try:
+        return StudySpec.from_dict(data)
+    except ConfigError as error:
+        raise ConfigError(f"{path}: {error}") from None

@@ -1,0 +1,438 @@
+"""A study's report: its tables (CSV and Markdown) and figures, from the finished run folders.
+
+Everything is read back from the runs' own files (``metrics.csv``, ``population.npz``,
+``best.json``), so the report can be rewritten at any time (``hyper-train study CONFIG
+--report-only``) and every number in it can be traced to a run folder.
+
+* ``results.csv`` / ``results.md``: per setting, runs reaching the target and the median
+  generation and env steps to reach it (a run that never does counts as never, so the median
+  is "never" when fewer than half do), mean and best final fitness, env steps, wall time, and the
+  paper's numbers beside ours; ``runs.csv``: the same per run;
+* ``transfer.csv``: the resolution experiment (:mod:`hyper_trainers.transfer`);
+* ``figures/``: convergence per setting (the paper's Fig. 3a, 4a, 6) and of every setting by env
+  steps, population heatmaps (Fig. 3b, 4b), the best controller's network (Fig. 5) with its
+  formulas (eq. 4-6) or CPPN, its path on the track (Fig. 1b), and the resolution plot.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import statistics
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hyper_trainers import plots
+from hyper_trainers.study_config import SettingSpec, StudySpec
+
+RUN_COLUMNS = (
+    "setting",
+    "seed",
+    "algorithm",
+    "final_best",
+    "generation_reaching_target",
+    "env_steps_reaching_target",
+    "generations",
+    "env_steps",
+    "wall_time_s",
+    "training_time_s",
+)
+
+
+def first_reaching(values: Sequence[float], target: float) -> int | None:
+    """The first index whose value reaches ``target``, or None."""
+    return next((i for i, v in enumerate(values) if v >= target), None)
+
+
+def median_or_never(hits: Sequence[float | None]) -> float | None:
+    """The median over all runs, a run that never reached the target counting as never (∞);
+    None when that median is never."""
+    values = sorted(float("inf") if h is None else float(h) for h in hits)
+    median = statistics.median(values) if values else float("inf")
+    return None if median == float("inf") else median
+
+
+def run_folder(out: Path, setting: SettingSpec, seed: int) -> Path:
+    return out / "runs" / setting.name / f"seed-{seed}"
+
+
+def summarize_run(
+    folder: Path, setting: SettingSpec, seed: int, target: float, wall: float
+) -> dict[str, Any]:
+    m = plots.read_metrics(folder)
+    hit = first_reaching(m["best_so_far"].tolist(), target)
+    return {
+        "setting": setting.name,
+        "seed": seed,
+        "algorithm": setting.algo,
+        "final_best": float(m["best_so_far"][-1]),
+        # PPO's rows are evaluations, not generations
+        "generation_reaching_target": "" if hit is None or setting.is_ppo else int(hit),
+        "env_steps_reaching_target": "" if hit is None else int(m["env_steps"][hit]),
+        "generations": "" if setting.is_ppo else len(m["generation"]),
+        "env_steps": int(m["env_steps"][-1]),
+        "wall_time_s": wall,
+        "training_time_s": float(m["wall_time_s"][-1]),
+    }
+
+
+def summarize_setting(
+    setting: SettingSpec, runs: Sequence[dict[str, Any]], target: float
+) -> dict[str, Any]:
+    def hits(key: str) -> list[float | None]:
+        return [None if r[key] == "" else float(r[key]) for r in runs]
+
+    finals = [r["final_best"] for r in runs]
+    generations = [r["generations"] for r in runs if r["generations"] != ""]
+    walls = [r["wall_time_s"] for r in runs]
+    per_generation = (
+        statistics.mean(r["training_time_s"] / r["generations"] for r in runs)
+        if generations
+        else None
+    )
+    return {
+        "setting": setting.name,
+        "label": setting.label,
+        "algorithm": setting.algo,
+        "sensor_grid": "x".join(map(str, setting.env_kwargs.get("sensor_grid", ()))) or "default",
+        "runs": len(runs),
+        "runs_reaching_target": sum(r["env_steps_reaching_target"] != "" for r in runs),
+        "median_generation_to_target": (
+            None if setting.is_ppo else median_or_never(hits("generation_reaching_target"))
+        ),
+        "median_env_steps_to_target": median_or_never(hits("env_steps_reaching_target")),
+        "mean_final_best": statistics.mean(finals),
+        "min_final_best": min(finals),
+        "best_final": max(finals),
+        "mean_env_steps": statistics.mean(r["env_steps"] for r in runs),
+        "mean_wall_time_s": statistics.mean(walls),
+        "wall_time_per_generation_s": per_generation,
+        "paper_median_generation": setting.paper.get("median_generation", ""),
+        "paper_reached": setting.paper.get("reached", ""),
+        "paper_mean_final": setting.paper.get("mean_final", ""),
+    }
+
+
+def _csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Path:
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(columns))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: "" if row.get(k) is None else row.get(k) for k in columns})
+    return path
+
+
+def _steps(n: float | None) -> str:
+    if n is None:
+        return "never"
+    return f"{n / 1e6:.2f} M" if n >= 1e5 else f"{n / 1e3:.0f} k"
+
+
+def _paper(value: Any) -> str:
+    return f" ({value})" if value not in ("", None) else ""
+
+
+def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> str:
+    t = study.target
+    lines = [
+        f"| setting | runs | median generation to {t:g} (paper) | median env steps to {t:g} "
+        f"| runs reaching {t:g} (paper) | mean final best (paper) | final best, min–max "
+        "| env steps per run | wall time per run |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in settings:
+        generation = s["median_generation_to_target"]
+        generation_text = (
+            "n/a"
+            if s["algorithm"] == "ppo"
+            else ("never" if generation is None else f"{generation:g}")
+        )
+        paper_generation = _paper(s["paper_median_generation"])
+        lines.append(
+            f"| {s['label']} | {s['runs']} | {generation_text}{paper_generation}"
+            f" | {_steps(s['median_env_steps_to_target'])} "
+            f"| {s['runs_reaching_target']}/{s['runs']}{_paper(s['paper_reached'])} "
+            f"| {s['mean_final_best']:.3f}{_paper(s['paper_mean_final'])} "
+            f"| {s['min_final_best']:.3f}–{s['best_final']:.3f} "
+            f"| {_steps(s['mean_env_steps'])} | {s['mean_wall_time_s']:.0f} s |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def transfer_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> str:
+    spec = study.transfer
+    assert spec is not None
+    grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
+    lines = [
+        "| setting | genotype size | "
+        + " | ".join(f"{g.replace('x', ' × ')} ({_inputs(rows, g)} inputs)" for g in grids)
+        + " |",
+        "|---|---|" + "---|" * len(grids),
+    ]
+    for name in [*spec.settings, *([spec.direct] if spec.direct else [])]:
+        mine = [r for r in rows if r["setting"] == name]
+        label = study.setting(name).label
+        if name == spec.direct:
+            sizes = " / ".join(str(r["genotype_size"]) for r in mine if r["seed"] == 0)
+            cells = [
+                f"{statistics.mean(r['trained_fitness'] for r in mine):.3f} (trained here)"
+                if i == 0
+                else "cannot run"
+                for i in range(len(grids))
+            ]
+            lines.append(f"| {label} | {sizes} (grows) | " + " | ".join(cells) + " |")
+            continue
+        size = statistics.mean(r["genotype_size"] for r in mine)
+        for scaling in spec.scalings:
+            cells = []
+            for g in grids:
+                values = [r["fitness"] for r in mine if r["grid"] == g and r["scaling"] == scaling]
+                cells.append(f"{statistics.mean(values):.3f} ({min(values):.3f}–{max(values):.3f})")
+            name_cell = label if scaling == "none" else f"{label}, {scaling} scaling"
+            lines.append(f"| {name_cell} | {size:.0f} (fixed) | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _inputs(rows: Sequence[dict[str, Any]], grid: str) -> Any:
+    return next((r["inputs"] for r in rows if r["grid"] == grid), "?")
+
+
+def plot_env_steps(
+    study: StudySpec, out: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
+) -> Path:
+    """Every setting's median best-so-far against env steps: the equal-budget comparison."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.4), dpi=120)
+    for setting in study.settings:
+        curves = runs[setting.name]
+        if not curves:
+            continue
+        keep = [c[0] > 0 for c in curves]  # PPO's untrained evaluation sits at 0 steps
+        xs = [c[0][k] for c, k in zip(curves, keep, strict=True)]
+        ys = [c[1][k] for c, k in zip(curves, keep, strict=True)]
+        mx, my = plots.median_curve(xs, ys, steps=True)
+        ax.plot(mx, my, drawstyle="steps-post", lw=1.8, label=f"{setting.label} ({len(curves)})")
+    ax.axhline(study.target, color="crimson", ls="--", lw=1.1, label=f"target {study.target:g}")
+    ax.set_xscale("log")
+    ax.set_xlabel("env steps (log)")
+    ax.set_ylabel("median best fitness so far")
+    ax.set_title("every setting on the env-step axis (median over runs)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7.5, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -> Path:
+    """Fitness of the transferred genotypes per grid, and genotype size per grid."""
+    import matplotlib.pyplot as plt
+
+    spec = study.transfer
+    assert spec is not None
+    grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
+    inputs = [_inputs(rows, g) for g in grids]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.4), dpi=120)
+    styles = {"none": "-", "density": "--"}
+    for k, name in enumerate(spec.settings):
+        mine = [r for r in rows if r["setting"] == name]
+        label = study.setting(name).label
+        for j, scaling in enumerate(spec.scalings):
+            these = [r for r in mine if r["scaling"] == scaling]
+            for i, g in enumerate(grids):
+                values = [r["fitness"] for r in these if r["grid"] == g]
+                jitter = (k - (len(spec.settings) - 1) / 2) * 0.1 + j * 0.03
+                left.scatter(
+                    np.full(len(values), i + jitter), values, s=9, alpha=0.45, color=f"C{k}"
+                )
+            means = [statistics.mean(r["fitness"] for r in these if r["grid"] == g) for g in grids]
+            left.plot(
+                range(len(grids)),
+                means,
+                marker="o",
+                ls=styles.get(scaling, ":"),
+                color=f"C{k}",
+                label=label if scaling == "none" else f"{label}, {scaling} scaling",
+            )
+        sizes = [statistics.mean(r["genotype_size"] for r in mine if r["grid"] == g) for g in grids]
+        right.plot(inputs, sizes, marker="o", color=f"C{k}", label=label)
+    if spec.direct:
+        mine = [r for r in rows if r["setting"] == spec.direct and r["seed"] == 0]
+        right.plot(
+            inputs,
+            [r["genotype_size"] for r in mine],
+            marker="s",
+            color="black",
+            label=f"{study.setting(spec.direct).label} (direct)",
+        )
+    left.axhline(study.target, color="crimson", ls="--", lw=1)
+    left.set_xticks(range(len(grids)), [g.replace("x", " × ") for g in grids])
+    left.set(xlabel="sensor grid (trained at the first)", ylabel="fitness, genotype unchanged")
+    left.set_title("the same genotypes at other resolutions", fontsize=10)
+    left.legend(fontsize=7)
+    left.grid(alpha=0.3)
+    right.set_yscale("log")
+    right.set(xlabel="sensor inputs", ylabel="genotype size (genes)")
+    right.set_title("genotype size against resolution", fontsize=10)
+    right.legend(fontsize=8)
+    right.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def trajectory(folder: Path, out: Path) -> tuple[Path, float]:
+    """The path of a run's best controller on the track (the paper's Fig. 1b)."""
+    import gymnasium as gym
+
+    from hyper_trainers.envs import resolve_spec
+    from hyper_trainers.replay import load_controller, load_prepared, network_policy
+    from vivae_gym.rendering import render_trajectory, save_png
+
+    prepared = load_prepared(folder)
+    controller = load_controller(folder, prepared)
+    spec = prepared.spec
+    env = gym.make(resolve_spec(spec.env_id).id, **dict(spec.env_kwargs))
+    try:
+        act, reset = network_policy(controller.params, spec)
+        reset()
+        obs, info = env.reset(seed=controller.seeds[0])
+        positions = [(info["x"], info["y"])]
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(act(obs))
+            positions.append((info["x"], info["y"]))
+            done = terminated or truncated
+        save_png(render_trajectory(env.unwrapped.scenario, np.array(positions), scale=2.0), out)
+    finally:
+        env.close()
+    return out, float(info[spec.fitness])
+
+
+def _show(folder: Path, out: Path) -> str:
+    """``hyper-train show``'s pictures (network, formulas or CPPN); returns what it printed."""
+    from hyper_trainers import show
+
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        status = show.main([str(folder), "--out", str(out)])
+    if status != 0:
+        raise RuntimeError(f"hyper-train show {folder} failed")
+    return buffer.getvalue()
+
+
+def write_report(
+    study: StudySpec,
+    out: Path,
+    report: Path,
+    state: dict[str, Any],
+    transfers: list[dict[str, Any]] | None,
+) -> list[Path]:
+    """Write every table and figure of the study into ``report``; returns the files."""
+    from hyper_trainers import transfer as transfer_module
+
+    figures = report / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    walls = state.get("runs", {})
+    all_runs: list[dict[str, Any]] = []
+    settings: list[dict[str, Any]] = []
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    best_runs: dict[str, Path] = {}
+    for setting in study.settings:
+        folders = [run_folder(out, setting, s) for s in range(study.seeds_of(setting))]
+        runs = [
+            summarize_run(
+                f,
+                setting,
+                s,
+                study.target,
+                float(walls.get(f"{setting.name}/seed-{s}", {}).get("wall_time_s", 0.0)),
+            )
+            for s, f in enumerate(folders)
+        ]
+        all_runs += runs
+        settings.append(summarize_setting(setting, runs, study.target))
+        metrics = [plots.read_metrics(f) for f in folders]
+        curves[setting.name] = [(m["env_steps"], m["best_so_far"]) for m in metrics]
+        finals = [r["final_best"] for r in runs]
+        best_runs[setting.name] = folders[int(np.argmax(finals))]
+        x = "env_steps" if setting.is_ppo else "generation"
+        written.append(
+            plots.plot_convergence(
+                folders,
+                figures / f"convergence-{setting.name}.png",
+                x=x,
+                target=study.target,
+                title=f"{setting.label}: best fitness so far, {len(folders)} runs",
+            )
+        )
+        if not setting.is_ppo:
+            median_seed = int(np.argsort(finals)[(len(finals) - 1) // 2])
+            written.append(
+                plots.plot_population(
+                    folders[median_seed],
+                    figures / f"population-{setting.name}.png",
+                    title=f"{setting.label}: population of the median run (seed {median_seed})",
+                )
+            )
+    written.append(_csv(report / "runs.csv", all_runs, RUN_COLUMNS))
+    columns = list(settings[0])
+    written.append(_csv(report / "results.csv", settings, columns))
+    written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
+
+    best_lines = []
+    for setting in study.settings:
+        if setting.is_ppo:
+            continue
+        folder = best_runs[setting.name]
+        printed = _show(folder, figures / f"network-{setting.name}.png")
+        written += [figures / p.name for p in figures.glob(f"network-{setting.name}*.png")]
+        path, fitness = trajectory(folder, figures / f"trajectory-{setting.name}.png")
+        written.append(path)
+        formulas = [line for line in printed.splitlines() if line.startswith("f_")]
+        best_lines.append((setting, folder, fitness, formulas))
+
+    md = [f"# Study `{study.name}`", ""]
+    if study.description:
+        md += [study.description.strip(), ""]
+    md += [results_markdown(study, settings)]
+    md += ["Best controller of each setting (the run with the highest final best):", ""]
+    for setting, folder, fitness, formulas in best_lines:
+        md.append(f"* {setting.label}: {folder.name}, fitness {fitness:.4f}")
+        md += [f"    * `{f}`" for f in formulas]
+    md.append("")
+    if transfers is not None:
+        written.append(transfer_module.write_csv(report / "transfer.csv", transfers))
+        written.append(plot_transfer(study, transfers, figures / "transfer.png"))
+        md += ["## Resolution", "", transfer_markdown(study, transfers)]
+        trained = [s for s in settings if s["setting"] in study.transfer.trained]  # type: ignore[union-attr]
+        if trained:
+            md += [
+                "Trained from scratch at another grid:",
+                "",
+                results_markdown(study, trained),
+            ]
+    sessions = state.get("sessions", [])
+    total = sum(s.get("wall_time_s", 0.0) for s in sessions)
+    cores = max((s.get("cores", 0) for s in sessions), default=0)
+    md += [
+        "## Cost",
+        "",
+        f"Running the runs took {total / 60:.1f} min of wall time on {cores} cores "
+        f"over {len(sessions)} session(s); per generation:",
+        "",
+    ]
+    for s in settings:
+        if s["wall_time_per_generation_s"] is not None:
+            md.append(f"* {s['label']}: {s['wall_time_per_generation_s']:.2f} s")
+    (report / "results.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    written.append(report / "results.md")
+    return written

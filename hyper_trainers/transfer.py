@@ -1,0 +1,146 @@
+"""Evaluating a run's best genotype, unchanged, at another sensor resolution.
+
+The paper's case for indirect encodings: the genotype describes weights as functions of the
+neurons' coordinates, so the same CPPFs or CPPN can wire a substrate with more sensors. Here a
+run's ``best.json`` genotype is decoded onto the ``vivae`` substrate of another sensor grid (the
+inputs follow the grid; the 3 × 3 neuron layer, and so the wheel neurons, stay) and played on the
+episodes it was scored on. At the training grid this reproduces the logged fitness bit for bit,
+which the tests check. A direct encoding cannot do this: its genotype *is* the weight vector, so
+only its size at each grid is reported.
+
+Each neuron sums its inputs, so a finer grid multiplies a neuron's input drive by the number of
+sensors even where the weight functions are the same. ``density`` scaling treats the input
+weights as a density over the sensor field instead, dividing them by the grid's number of inputs
+relative to the training grid's: the genotype is still unchanged, only the substrate's rule for
+turning function values into weights knows the sensor density.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from hyper_trainers.replay import load_controller, read_json, run_config
+from hyper_trainers.rollout import Rollout
+from hyper_trainers.study_config import StudySpec
+from hyper_trainers.typed_config import merge
+
+#: how decoded input weights are scaled at another grid
+SCALINGS = ("none", "density")
+
+#: transfer.csv's columns
+COLUMNS = (
+    "setting",
+    "seed",
+    "scaling",
+    "grid",
+    "inputs",
+    "network_parameters",
+    "genotype_size",
+    "fitness",
+    "trained_fitness",
+)
+
+
+def grid_name(grid: Sequence[int]) -> str:
+    return f"{grid[0]}x{grid[1]}"
+
+
+def prepared_at(folder: Path, grid: Sequence[int] | None) -> Any:
+    """The run's parts rebuilt from its ``config.json``, with the sensor grid replaced."""
+    from hyper_trainers.experiment import prepare
+    from hyper_trainers.train_config import TrainConfig
+
+    config = run_config(folder)
+    if grid is not None:
+        config = merge(config, {"env": {"kwargs": {"sensor_grid": [int(g) for g in grid]}}})
+    return prepare(TrainConfig.from_dict({**config, "out": str(folder)}))
+
+
+def evaluate_at(
+    folder: Path, grids: Sequence[Sequence[int]], scalings: Sequence[str] = ("none",)
+) -> list[dict[str, Any]]:
+    """The run's best genotype at each grid and scaling: fitness, inputs, network size and
+    genotype size."""
+    folder = Path(folder)
+    best = read_json(folder / "best.json")
+    trained = prepared_at(folder, None)
+    trained_inputs = trained.adapter.substrate.n_inputs
+    seeds = load_controller(folder, trained).seeds
+    rows = []
+    rollout = Rollout()
+    try:
+        for grid in grids:
+            prepared = prepared_at(folder, grid)
+            algorithm, substrate = prepared.algorithm, prepared.adapter.substrate
+            genotype = algorithm.genotype_from_json(best["genotype"])
+            params = algorithm.encoding.decode([genotype], substrate)
+            for scaling in scalings:
+                if scaling not in SCALINGS:
+                    raise ValueError(f"unknown scaling '{scaling}'; choose from {SCALINGS}")
+                scale = trained_inputs / substrate.n_inputs if scaling == "density" else 1.0
+                scaled = replace(params, w_in=params.w_in * scale) if scale != 1.0 else params
+                fitness = rollout.run(prepared.spec, scaled, seeds[0]).fitness[0]
+                rows.append(
+                    {
+                        "scaling": scaling,
+                        "grid": grid_name(grid),
+                        "inputs": substrate.n_inputs,
+                        "network_parameters": substrate.n_parameters,
+                        "genotype_size": algorithm.encoding.size(genotype),
+                        "fitness": float(fitness),
+                        "trained_fitness": float(best["fitness"]),
+                    }
+                )
+    finally:
+        rollout.close()
+    return rows
+
+
+def direct_sizes(folder: Path, grids: Sequence[Sequence[int]]) -> list[dict[str, Any]]:
+    """A direct encoding at each grid: its genotype is the network, so it only has a size."""
+    best = read_json(Path(folder) / "best.json")
+    rows = []
+    for grid in grids:
+        substrate = prepared_at(folder, grid).adapter.substrate
+        rows.append(
+            {
+                "scaling": "",
+                "grid": grid_name(grid),
+                "inputs": substrate.n_inputs,
+                "network_parameters": substrate.n_parameters,
+                "genotype_size": substrate.n_parameters,
+                "fitness": "",
+                "trained_fitness": float(best["fitness"]),
+            }
+        )
+    return rows
+
+
+def run_transfer(study: StudySpec, out: Path) -> list[dict[str, Any]]:
+    """Every run of the transfer settings at every grid (and the direct encoding's sizes)."""
+    spec = study.transfer
+    assert spec is not None
+    rows = []
+    names = [*spec.settings, *([spec.direct] if spec.direct else [])]
+    for name in names:
+        setting = study.setting(name)
+        for seed in range(study.seeds_of(setting)):
+            folder = out / "runs" / name / f"seed-{seed}"
+            if name == spec.direct:
+                measured = direct_sizes(folder, spec.grids)
+            else:
+                measured = evaluate_at(folder, spec.grids, spec.scalings)
+            rows += [{"setting": name, "seed": seed, **row} for row in measured]
+    return rows
+
+
+def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+    with Path(path).open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return Path(path)
