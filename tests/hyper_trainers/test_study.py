@@ -1,0 +1,276 @@
+"""``hyper-train study``: runs in parallel, resumes, transfers genotypes, writes its report."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from hyper_testing import requires_vivae
+
+from hyper_trainers.cli import main
+from hyper_trainers.study_config import StudySpec, load_study
+from hyper_trainers.typed_config import ConfigError
+
+pytestmark = requires_vivae
+
+SHORT = {"env.max_steps": 150}
+TINY = {
+    "name": "tiny",
+    "seeds": 2,
+    "settings": [
+        {
+            "name": "gp",
+            "label": "HyperGP",
+            "algorithm": {"name": "hypergp", "pop_size": 6, "offspring": 6},
+            "generations": 4,
+            "set": SHORT,
+            "paper": {"median_generation": 20},
+        },
+        {
+            "name": "neat",
+            "algorithm": {"name": "hyperneat", "pop_size": 6},
+            "generations": 3,
+            "set": SHORT,
+        },
+        {
+            "name": "direct",
+            "algorithm": {"name": "cmaes", "pop_size": 6},
+            "env_steps": 3000,
+            "seeds": 1,
+            "set": SHORT,
+        },
+    ],
+    "transfer": {"settings": ["gp", "neat"], "grids": [[3, 5], [5, 9]], "direct": "direct"},
+}
+
+
+def write_study(folder: Path, data: dict) -> Path:
+    path = folder / "study.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def outcomes(out: Path) -> dict[str, list[str]]:
+    """Every run's best-so-far curve: what must not depend on workers or interruptions."""
+    return {
+        str(p.parent.relative_to(out)): [r["best_so_far"] for r in rows(p)]
+        for p in sorted((out / "runs").glob("*/*/metrics.csv"))
+    }
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("study")
+    config = write_study(folder, TINY)
+    out = folder / "out"
+    argv = ["study", str(config), "--out", str(out), "--workers", "2", "--no-progress"]
+    assert main(argv) == 0
+    return out
+
+
+def test_every_run_is_a_run_folder(tiny, capsys):
+    state = json.loads((tiny / "study.json").read_text())
+    assert sorted(state["runs"]) == [
+        "direct/seed-0",
+        "gp/seed-0",
+        "gp/seed-1",
+        "neat/seed-0",
+        "neat/seed-1",
+    ]
+    assert {r["status"] for r in state["runs"].values()} == {"done"}
+    assert state["sessions"][0]["workers"] == 2
+    capsys.readouterr()
+    assert main(["replay", str(tiny / "runs" / "gp" / "seed-1")]) == 0
+    match = re.search(r"fitness (\S+) over .*; logged (\S+)", capsys.readouterr().out)
+    assert match and match[1] == match[2]
+
+
+def test_tables_come_from_the_runs(tiny):
+    report = tiny / "report"
+    runs = rows(report / "runs.csv")
+    assert len(runs) == 5
+    for run in runs:
+        best = json.loads(
+            (tiny / "runs" / run["setting"] / f"seed-{run['seed']}" / "best.json").read_text()
+        )
+        assert float(run["final_best"]) == best["fitness"]
+    settings = {r["setting"]: r for r in rows(report / "results.csv")}
+    assert list(settings) == ["gp", "neat", "direct"]
+    assert settings["gp"]["runs"] == "2" and settings["direct"]["runs"] == "1"
+    gp = [r for r in runs if r["setting"] == "gp"]
+    assert float(settings["gp"]["mean_final_best"]) == pytest.approx(
+        sum(float(r["final_best"]) for r in gp) / 2
+    )
+    assert int(settings["direct"]["mean_env_steps"].split(".")[0]) >= 3000
+    md = (report / "results.md").read_text()
+    assert "| HyperGP | 2 |" in md and "(20)" in md and "## Resolution" in md
+
+
+def test_transfer_reproduces_the_trained_fitness(tiny):
+    transfer = rows(tiny / "report" / "transfer.csv")
+    trained = [r for r in transfer if r["grid"] == "3x5" and r["scaling"] == "none"]
+    assert len(trained) == 4
+    for r in trained:  # the training grid: bit for bit the logged fitness
+        assert r["fitness"] == r["trained_fitness"]
+    finer = [r for r in transfer if r["grid"] == "5x9" and r["setting"] == "gp"]
+    assert {r["inputs"] for r in finer} == {"45"} and len(finer) == 4  # 2 runs × 2 scalings
+    for seed in ("0", "1"):
+        sizes = {r["genotype_size"] for r in transfer if r["setting"] == "gp" and r["seed"] == seed}
+        assert len(sizes) == 1  # the genotype is unchanged
+    direct = [r for r in transfer if r["setting"] == "direct"]
+    assert [r["genotype_size"] for r in direct] == ["225", "495"] and direct[1]["fitness"] == ""
+
+
+def test_figures(tiny):
+    figures = tiny / "report" / "figures"
+    for name in (
+        "convergence-gp",
+        "convergence-env-steps",
+        "population-neat",
+        "network-gp",
+        "network-gp-formulas",
+        "network-neat-cppn",
+        "trajectory-gp",
+        "transfer",
+    ):
+        assert (figures / f"{name}.png").stat().st_size > 5_000, name
+
+
+def test_rerun_skips_finished_runs(tiny, capsys):
+    stamps = {p: p.stat().st_mtime_ns for p in (tiny / "runs").glob("*/*/metrics.csv")}
+    config = tiny.parent / "study.yaml"
+    assert main(["study", str(config), "--out", str(tiny), "--no-progress"]) == 0
+    assert "(5 finished before)" in capsys.readouterr().err
+    assert stamps == {p: p.stat().st_mtime_ns for p in stamps}
+
+
+def test_a_folder_holds_one_study(tiny, tmp_path, capsys):
+    other = {**TINY, "settings": [{**TINY["settings"][0], "generations": 5}]}
+    other.pop("transfer")
+    config = write_study(tmp_path, other)
+    assert main(["study", str(config), "--out", str(tiny), "--no-progress"]) == 2
+    assert "holds another study" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_killed_study_resumes_to_the_same_result(tiny, tmp_path):
+    """SIGKILL the whole study (one worker) once some runs are done and another has
+    checkpointed; the rerun (two workers) ends with exactly the uninterrupted runs."""
+    out = tmp_path / "killed"
+    config = tiny.parent / "study.yaml"
+    cmd = [sys.executable, "-m", "hyper_trainers.cli", "study", str(config), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "1", "--no-progress"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            state = out / "study.json"
+            done = json.loads(state.read_text())["runs"] if state.exists() else {}
+            started = list((out / "runs").glob("*/*/checkpoint.json"))
+            if len(done) >= 1 and len(started) > len(done):
+                break
+            time.sleep(0.01)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finished = json.loads((out / "study.json").read_text())["runs"]
+    assert 1 <= len(finished) < 5, "the kill should land mid-study"
+    argv = ["study", str(config), "--out", str(out), "--workers", "2", "--no-progress"]
+    assert main(argv) == 0
+    assert outcomes(out) == outcomes(tiny)
+    assert (out / "report" / "results.csv").read_text() != ""
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"colour": "red"}, "unknown key 'colour'"),
+        ({"settings": [{"name": "a", "algorithm": {"name": "gp"}, "generations": 2}]}, "unknown"),
+        ({"settings": [{"name": "a b", "algorithm": {"name": "cmaes"}, "generations": 2}]}, "a b"),
+        ({"settings": [{"name": "a", "algorithm": {"name": "cmaes"}}]}, "exactly one budget"),
+        (
+            {"settings": [{"name": "a", "algorithm": {"name": "ppo"}, "generations": 2}]},
+            "budget is env_steps",
+        ),
+        ({"settings": [TINY["settings"][0], TINY["settings"][0]]}, "used twice"),
+        ({"transfer": {"settings": ["nope"]}}, "no setting named 'nope'"),
+        (
+            {
+                "settings": [
+                    {"name": "a", "algorithm": {"name": "cmaes", "sigma": 1}, "generations": 2}
+                ]
+            },
+            "setting 'a': unknown key 'algorithm.sigma'",
+        ),
+    ],
+)
+def test_bad_study_input(tmp_path, capsys, change, message):
+    data = {**TINY, **change}
+    if "settings" in change and "transfer" not in change:
+        data.pop("transfer")
+    out = tmp_path / "out"
+    assert main(["study", str(write_study(tmp_path, data)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_missing_study_file(tmp_path, capsys):
+    assert main(["study", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "no study file" in err and "paper" in err
+
+
+def test_quick_and_identity():
+    paper = load_study("paper")
+    quick = paper.quickened()
+    assert quick.name == "paper-quick" and quick.seeds == 3
+    hyperneat = quick.setting("hyperneat")
+    assert hyperneat.generations == 30 and quick.seeds_of(hyperneat) == 3
+    assert quick.seeds_of(quick.setting("hyperneat-7x15")) == 2
+    assert quick.setting("cmaes").env_steps == 950_000
+    relabelled = StudySpec.from_dict({**paper.to_dict(), "description": "other", "target": 0.9})
+    assert relabelled.identity() == paper.identity()  # report-only changes keep the runs
+    assert quick.identity() != paper.identity()
+
+
+def test_ppo_setting_needs_env_steps():
+    with pytest.raises(ConfigError, match="budget is env_steps"):
+        StudySpec.from_dict(
+            {
+                "name": "x",
+                "settings": [{"name": "p", "algorithm": {"name": "ppo"}, "generations": 3}],
+            }
+        )
+
+
+@pytest.mark.slow
+def test_quick_paper_study(tmp_path):
+    """The bundled paper study's --quick variant, end to end (about 2 minutes on 2 cores)."""
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "quick"
+    assert main(["study", "paper", "--quick", "--out", str(out), "--no-progress"]) == 0
+    settings = rows(out / "report" / "results.csv")
+    assert [s["setting"] for s in settings] == [s.name for s in load_study("paper").settings]
+    md = (out / "report" / "results.md").read_text()
+    assert "| HyperNEAT (Table 1) | 3 |" in md and "11 × 21 (231 inputs)" in md
+    assert (out / "report" / "figures" / "trajectory-hypergp-mutation.png").exists()
