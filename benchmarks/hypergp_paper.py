@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from hyper_trainers.experiment import prepare
+from hyper_trainers.study_report import first_reaching, median_or_never
 from hyper_trainers.train_config import TrainConfig
 from hyper_trainers.trainer import Trainer
 
@@ -113,15 +114,10 @@ def run_one(env: str, options: dict[str, Any], seed: int, generations: int) -> d
     }
 
 
-def first_reaching(curve: list[float], target: float) -> int | None:
-    return next((g for g, f in enumerate(curve) if f >= target), None)
-
-
 def median_generation(hits: list[int | None]) -> str:
     """The median over all runs, a run that never reached the target counting as never (∞)."""
-    values = sorted(float("inf") if h is None else h for h in hits)
-    median = statistics.median(values)
-    return "never" if median == float("inf") else f"{median:g}"
+    median = median_or_never(hits)
+    return "never" if median is None else f"{median:g}"
 
 
 def main() -> None:
