@@ -36,6 +36,7 @@ plugins:
 nav:
   - Home: index.md
   - Installation: installation.md
+  - Quickstart: quickstart.md
   - The environment:
       - ViVAE-Road-v0: environment.md
       - Scenarios: scenarios.md
@@ -47,6 +48,7 @@ nav:
       - "Runs: resume, replay, plots, pictures": runs.md
       - The PPO baseline: ppo.md
       - Ray clusters: ray.md
+  - Results: results.md
   - Benchmarks: benchmarks.md
   - API reference:
       - vivae_gym: api/vivae_gym.md

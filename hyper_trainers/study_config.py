@@ -101,10 +101,12 @@ class SettingSpec:
 
     @property
     def algo(self) -> str:
+        """The algorithm's name."""
         return str(self.algorithm["name"])
 
     @property
     def is_ppo(self) -> bool:
+        """PPO runs have no genotype, no generations and cannot resume."""
         return self.algo == "ppo"
 
     def quickened(self) -> SettingSpec:
@@ -206,9 +208,11 @@ class StudySpec:
                 raise ConfigError(f"transfer.settings: '{ppo[0]}' is PPO; it has no genotype")
 
     def setting(self, name: str) -> SettingSpec:
+        """The setting called ``name``."""
         return next(s for s in self.settings if s.name == name)
 
     def seeds_of(self, setting: SettingSpec) -> int:
+        """How many runs ``setting`` has."""
         return setting.seeds if setting.seeds is not None else self.seeds
 
     def quickened(self) -> StudySpec:
@@ -221,6 +225,7 @@ class StudySpec:
         return replace(self, name=f"{self.name}-quick", settings=tuple(settings), seeds=seeds)
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON-able form (``study.json`` keeps it)."""
         return to_dict(self)
 
     def identity(self) -> str:
@@ -238,6 +243,7 @@ class StudySpec:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> StudySpec:
+        """Build from a parsed study file; unknown keys fail naming the key."""
         return from_dict(cls, data)
 
 

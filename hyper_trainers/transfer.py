@@ -46,6 +46,7 @@ COLUMNS = (
 
 
 def grid_name(grid: Sequence[int]) -> str:
+    """``(7, 15)`` → ``"7x15"``."""
     return f"{grid[0]}x{grid[1]}"
 
 
@@ -139,6 +140,7 @@ def run_transfer(study: StudySpec, out: Path) -> list[dict[str, Any]]:
 
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+    """``transfer.csv``: one row per run, scaling and grid (:data:`COLUMNS`)."""
     with Path(path).open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         writer.writeheader()
