@@ -9,6 +9,7 @@ range to the bounds, a Discrete action is the argmax over one output neuron per 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -108,6 +109,19 @@ class ActionDecoder:
             # The activation's range is the action box (e.g. bipolar outputs into [-1, 1]):
             # the outputs already are the actions, as the clip-and-rescale below would give.
             return outputs.astype(self.dtype).reshape((-1, *self.shape))
+        return self._rescale(outputs, act)
+
+    def for_activation(self, activation: str) -> Callable[[np.ndarray], np.ndarray]:
+        """``lambda outputs: self(outputs, activation)`` with the per-call checks done once
+        (the rollout's per-step decoder)."""
+        if self.kind == "box":
+            act = get_activation(activation)
+            if act.bounded and self._identity_for(act):
+                dtype, shape = np.dtype(self.dtype), (-1, *self.shape)
+                return lambda outputs: outputs.astype(dtype).reshape(shape)
+        return lambda outputs: self(outputs, activation)
+
+    def _rescale(self, outputs: np.ndarray, act: Any) -> np.ndarray:
         # minimum/maximum rather than np.clip, whose Python dispatch costs more than the work
         unit = (np.minimum(np.maximum(outputs, act.low), act.high) - act.low) * (
             1.0 / (act.high - act.low)

@@ -125,13 +125,19 @@ class Rollout:
         envs = self._envs[key]
         substrate = spec.adapter.substrate
         net = BatchedNetwork(params, k, spec.activation, substrate.activation_steps)
-        encode, decode = spec.adapter.observation, spec.adapter.action
+        encode, decode = (
+            spec.adapter.observation,
+            spec.adapter.action.for_activation(spec.activation),
+        )
         outputs = substrate.output_indices
         info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
 
         select_info = getattr(envs, "select_info", None)
         if select_info is not None:  # a native env that can skip the info entries unread here
             select_info(() if info_key is None else (info_key,))
+        # Such an env reports its entries for every copy at every step, so while every episode
+        # is live only the latest step's value can be the fitness: read it once, at the end.
+        deferred = select_info is not None
         obs, _ = envs.reset(seed=int(seed) + offset * k)
         returns = np.zeros(n)
         info_values = np.full(n, np.nan)
@@ -144,18 +150,17 @@ class Rollout:
         done = None
         while max_steps is None or steps < max_steps:
             state = net.step(encode(obs).reshape(pop, k, -1))
-            actions = decode(state[..., outputs].reshape(n, -1), spec.activation)
+            actions = decode(state[..., outputs].reshape(n, -1))
             obs, reward, terminated, truncated, infos = envs.step(actions)
             returns += reward
-            if info_key is not None and info_key in infos:
-                if present_key in infos:
-                    np.putmask(info_values, infos[present_key], infos[info_key])
-                else:
-                    np.copyto(info_values, infos[info_key], casting="unsafe")
+            if not deferred:
+                _record_info(info_values, infos, info_key, present_key)
             steps += 1
             done = terminated | truncated
             if done.any():
                 break
+        if deferred and steps:
+            _record_info(info_values, infos, info_key, present_key)
         lengths = np.full(n, steps, dtype=np.int64)
         if done is not None and not done.all():
             live = ~done
@@ -163,7 +168,7 @@ class Rollout:
                 if max_steps is not None and steps >= max_steps:
                     break
                 state = net.step(encode(obs).reshape(pop, k, -1))
-                actions = decode(state[..., outputs].reshape(n, -1), spec.activation)
+                actions = decode(state[..., outputs].reshape(n, -1))
                 obs, reward, terminated, truncated, infos = envs.step(actions)
                 # masked updates (multiply/where) rather than boolean indexing: cheaper
                 returns += np.where(live, reward, 0.0)  # not reward * live: inf * 0 is NaN
@@ -190,6 +195,17 @@ class Rollout:
             episode_lengths=lengths.reshape(pop, k),
             env_steps=int(lengths.sum()),
         )
+
+
+def _record_info(
+    values: np.ndarray, infos: Mapping[str, Any], key: str | None, present_key: str | None
+) -> None:
+    """Copy the info entry ``key`` into ``values`` where it is present (every episode live)."""
+    if key is not None and key in infos:
+        if present_key in infos:
+            np.putmask(values, infos[present_key], infos[key])
+        else:
+            np.copyto(values, infos[key], casting="unsafe")
 
 
 _WORKER_ROLLOUT: Rollout | None = None

@@ -353,6 +353,10 @@ class Simulation:
         """Steps each robot has taken since its reset (N,)."""
         return self._clock - self._reset_clock
 
+    def reached(self, steps: int) -> np.ndarray:
+        """``self.steps >= steps``, as one comparison of the robots' reset clocks."""
+        return self._reset_clock <= self._clock - steps
+
     def average_speed(self) -> np.ndarray:
         """Average speed so far as a fraction of the top speed: the paper's fitness."""
         return self.odometer / (np.maximum(self.steps, 1) * self.top_speed_step)

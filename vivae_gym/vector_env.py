@@ -135,7 +135,7 @@ class ViVAEVectorEnv(VectorEnv):
         moved, began = simulation.step(check_action(actions, (self.num_envs, 2)))
         reward = moved / simulation.top_speed_step
         terminated = (began > 0) if self.config.terminate_on_collision else self._no_termination
-        truncated = simulation.steps >= self.max_episode_steps
+        truncated = simulation.reached(self.max_episode_steps)
         restart = self._autoreset
         if restart.any():
             # NEXT_STEP autoreset: these envs ended last step; they restart instead of moving.
@@ -150,8 +150,9 @@ class ViVAEVectorEnv(VectorEnv):
         """Internal: report only ``keys`` in the infos of :meth:`reset` and :meth:`step`.
 
         For evaluators that read one fitness key per step and would otherwise pay for every
-        entry; the entries kept are computed exactly as in the full info. Unknown keys are
-        ignored (they are never reported). ``None`` restores the full info (the default).
+        entry; the entries kept are computed exactly as in the full info, and like every entry
+        they are reported for every env at every step. Unknown keys are ignored (they are never
+        reported). ``None`` restores the full info (the default).
         """
         if keys is None:
             self._info_keys = None

@@ -131,3 +131,22 @@ def test_action_decoder_passes_bounded_outputs_through_and_clips_unbounded_ones(
     # a box that is not the activation's range is rescaled: sigmoid's (0, 1) onto [-2, 2].
     wide = ActionDecoder("box", (1,), low=np.array([-2.0]), high=np.array([2.0]))
     np.testing.assert_allclose(wide(np.array([[0.75]]), "sigmoid"), [[1.0]])
+
+
+@pytest.mark.parametrize("activation", ["bipolar_sigmoid", "tanh", "sigmoid", "identity"])
+def test_decoder_for_an_activation_equals_the_call(activation):
+    box = SubstrateAdapter.from_spaces(spaces.Box(-1, 1, (3,)), spaces.Box(-1, 1, (2,)))
+    shifted = SubstrateAdapter.from_spaces(
+        spaces.Box(-1, 1, (3,)), spaces.Box(np.array([-2.0, 0.0]), np.array([2.0, 10.0]))
+    )
+    discrete = SubstrateAdapter.from_spaces(spaces.Box(-1, 1, (3,)), spaces.Discrete(3, start=1))
+    outputs = np.random.default_rng(0).uniform(-1.5, 1.5, (7, 2))
+    for adapter, out in (
+        (box, outputs),
+        (shifted, outputs),
+        (discrete, outputs[:, :1] * [1, 2, 3]),
+    ):
+        expected = adapter.action(out, activation)
+        got = adapter.action.for_activation(activation)(out)
+        np.testing.assert_array_equal(got, expected)
+        assert got.dtype == expected.dtype

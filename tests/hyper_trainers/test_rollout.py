@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -119,3 +121,28 @@ def test_vivae_reused_env_replays_an_episode():
     rollout.run(spec, other_population, 5)  # other controllers in the same env
     again = rollout.run(spec, first_population, 5)
     np.testing.assert_array_equal(first.fitness, again.fitness)
+
+
+@requires_vivae
+@pytest.mark.parametrize("max_steps", [None, 37])
+def test_vivae_lean_rollout_equals_a_loop_over_the_full_info(rng, max_steps):
+    # The rollout asks the env for its fitness key only and reads it once every episode is
+    # over; a plain loop over the env's full info must give the same numbers, bit for bit.
+    from hyper_trainers.envs import make_vector_env
+    from hyper_trainers.network import BatchedNetwork
+
+    spec = replace(vivae_spec(), max_steps=max_steps)
+    params = random_params(spec, rng, pop=5)
+    result = Rollout().run(spec, params, 9)
+    envs = make_vector_env(spec.env_id, spec.env_kwargs, 5, "native")
+    net = BatchedNetwork(params)
+    obs, info = envs.reset(seed=9)
+    returns = np.zeros(5)
+    for _ in range(max_steps or 1000):
+        state = net.step(spec.adapter.observation(obs).reshape(5, 1, -1))
+        actions = spec.adapter.action(state[..., spec.adapter.substrate.output_indices][:, 0])
+        obs, reward, _, _, info = envs.step(actions)
+        returns += reward
+    np.testing.assert_array_equal(result.fitness, info["average_speed"])
+    np.testing.assert_array_equal(result.episode_returns[:, 0], returns)
+    assert result.env_steps == 5 * (max_steps or 1000)
