@@ -132,12 +132,15 @@ class Rollout:
         outputs = substrate.output_indices
         info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
 
+        # A native env that can skip the info entries unread here (ViVAE's) reports them for
+        # every copy at every step, so while every episode is live only the latest step's value
+        # can be the fitness: the loop below asks for none and reads that one once, at the end.
         select_info = getattr(envs, "select_info", None)
-        if select_info is not None:  # a native env that can skip the info entries unread here
-            select_info(() if info_key is None else (info_key,))
-        # Such an env reports its entries for every copy at every step, so while every episode
-        # is live only the latest step's value can be the fitness: read it once, at the end.
-        deferred = select_info is not None
+        current_info = getattr(envs, "current_info", None)
+        deferred = select_info is not None and current_info is not None
+        if deferred:
+            select_info(())
+        wanted = () if info_key is None else (info_key,)
         obs, _ = envs.reset(seed=int(seed) + offset * k)
         returns = np.zeros(n)
         info_values = np.full(n, np.nan)
@@ -159,8 +162,10 @@ class Rollout:
             done = terminated | truncated
             if done.any():
                 break
-        if deferred and steps:
-            _record_info(info_values, infos, info_key, present_key)
+        if deferred:
+            if steps:
+                _record_info(info_values, current_info(wanted), info_key, present_key)
+            select_info(wanted)  # episodes end at different times: read every step from now
         lengths = np.full(n, steps, dtype=np.int64)
         if done is not None and not done.all():
             live = ~done

@@ -159,8 +159,17 @@ class ViVAEVectorEnv(VectorEnv):
         else:
             self._info_keys = tuple(k for k in keys if k in self.simulation.INFO_KEYS)
 
-    def _info(self) -> dict[str, Any]:
-        keys = self._info_keys
+    def current_info(self, keys: Sequence[str] | None = None) -> dict[str, Any]:
+        """Internal: the info the last :meth:`step` (or :meth:`reset`) would have returned with
+        ``select_info(keys)``; lets an evaluator skip the entries during ``select_info(())``
+        and read them once, when it needs them."""
+        if keys is not None:
+            keys = tuple(k for k in keys if k in self.simulation.INFO_KEYS)
+        return self._info(keys)
+
+    def _info(self, keys: tuple[str, ...] | None | bool = True) -> dict[str, Any]:
+        if keys is True:
+            keys = self._info_keys
         if keys is not None:
             present = self._present
             info: dict[str, Any] = self.simulation.info(keys)

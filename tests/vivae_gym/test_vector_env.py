@@ -204,5 +204,11 @@ def test_select_info_reports_only_the_chosen_keys_with_the_same_values():
         np.testing.assert_array_equal(info_lean["_average_speed"], info_full["_average_speed"])
     lean.select_info(())
     assert lean.step(plan[0])[4] == {}
+    info_full = full.step(plan[0])[4]
+    now = lean.current_info(["average_speed"])
+    assert set(now) == {"average_speed", "_average_speed"}
+    np.testing.assert_array_equal(now["average_speed"], info_full["average_speed"])
+    for key, value in lean.current_info().items():
+        np.testing.assert_array_equal(value, info_full[key])
     lean.select_info(None)  # back to the full info
     assert set(lean.step(plan[0])[4]) == set(full.step(plan[0])[4])
