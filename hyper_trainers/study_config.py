@@ -166,6 +166,7 @@ class StudySpec:
         env: the Gymnasium id every setting runs on.
         seeds: runs per setting (a setting's own ``seeds`` wins).
         target: the fitness whose first reaching the table reports (the paper's 0.83).
+        milestones: further fitness levels the table reports runs reaching (e.g. 0.9).
         workers: runs at once (None = every core).
         transfer: the resolution experiment (None = none).
         quick: the study-level ``--quick`` change (its ``seeds``).
@@ -177,6 +178,7 @@ class StudySpec:
     env: str = "ViVAE-Road-v0"
     seeds: int = 10
     target: float = 0.83
+    milestones: tuple[float, ...] = ()
     workers: int | None = None
     transfer: TransferSpec | None = None
     quick: QuickSpec = field(default_factory=lambda: QuickSpec(seeds=3))

@@ -61,10 +61,20 @@ def run_folder(out: Path, setting: SettingSpec, seed: int) -> Path:
 
 
 def summarize_run(
-    folder: Path, setting: SettingSpec, seed: int, target: float, wall: float
+    folder: Path,
+    setting: SettingSpec,
+    seed: int,
+    target: float,
+    wall: float,
+    milestones: Sequence[float] = (),
 ) -> dict[str, Any]:
     m = plots.read_metrics(folder)
     hit = first_reaching(m["best_so_far"].tolist(), target)
+    extra: dict[str, Any] = {}
+    for level in milestones:
+        at = first_reaching(m["best_so_far"].tolist(), level)
+        extra[f"generation_reaching_{level:g}"] = "" if at is None or setting.is_ppo else int(at)
+        extra[f"env_steps_reaching_{level:g}"] = "" if at is None else int(m["env_steps"][at])
     return {
         "setting": setting.name,
         "seed": seed,
@@ -77,11 +87,15 @@ def summarize_run(
         "env_steps": int(m["env_steps"][-1]),
         "wall_time_s": wall,
         "training_time_s": float(m["wall_time_s"][-1]),
+        **extra,
     }
 
 
 def summarize_setting(
-    setting: SettingSpec, runs: Sequence[dict[str, Any]], target: float
+    setting: SettingSpec,
+    runs: Sequence[dict[str, Any]],
+    target: float,
+    milestones: Sequence[float] = (),
 ) -> dict[str, Any]:
     def hits(key: str) -> list[float | None]:
         return [None if r[key] == "" else float(r[key]) for r in runs]
@@ -114,6 +128,26 @@ def summarize_setting(
         "paper_median_generation": setting.paper.get("median_generation", ""),
         "paper_reached": setting.paper.get("reached", ""),
         "paper_mean_final": setting.paper.get("mean_final", ""),
+        **{
+            key: value
+            for level in milestones
+            for key, value in (
+                (
+                    f"runs_reaching_{level:g}",
+                    sum(r[f"env_steps_reaching_{level:g}"] != "" for r in runs),
+                ),
+                (
+                    f"median_generation_to_{level:g}",
+                    None
+                    if setting.is_ppo
+                    else median_or_never(hits(f"generation_reaching_{level:g}")),
+                ),
+                (
+                    f"median_env_steps_to_{level:g}",
+                    median_or_never(hits(f"env_steps_reaching_{level:g}")),
+                ),
+            )
+        },
     }
 
 
@@ -132,6 +166,16 @@ def _steps(n: float | None) -> str:
     return f"{n / 1e6:.2f} M" if n >= 1e5 else f"{n / 1e3:.0f} k"
 
 
+def _milestone_cell(s: dict[str, Any], level: float) -> str:
+    generation = s[f"median_generation_to_{level:g}"]
+    steps = s[f"median_env_steps_to_{level:g}"]
+    if steps is None:
+        where = "never"
+    else:
+        where = _steps(steps) if generation is None else f"{generation:g}, {_steps(steps)}"
+    return f"| {s[f'runs_reaching_{level:g}']}/{s['runs']} ({where}) "
+
+
 def _paper(value: Any) -> str:
     return f" ({value})" if value not in ("", None) else ""
 
@@ -141,8 +185,11 @@ def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> st
     lines = [
         f"| setting | runs | median generation to {t:g} (paper) | median env steps to {t:g} "
         f"| runs reaching {t:g} (paper) | mean final best (paper) | final best, min–max "
-        "| env steps per run | wall time per run |",
-        "|---|---|---|---|---|---|---|---|---|",
+        + "".join(
+            f"| runs reaching {m:g} (median generation, env steps) " for m in study.milestones
+        )
+        + "| env steps per run | wall time per run |",
+        "|---|---|---|---|---|---|---|" + "---|" * (2 + len(study.milestones)),
     ]
     for s in settings:
         generation = s["median_generation_to_target"]
@@ -158,7 +205,8 @@ def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> st
             f"| {s['runs_reaching_target']}/{s['runs']}{_paper(s['paper_reached'])} "
             f"| {s['mean_final_best']:.3f}{_paper(s['paper_mean_final'])} "
             f"| {s['min_final_best']:.3f}–{s['best_final']:.3f} "
-            f"| {_steps(s['mean_env_steps'])} | {s['mean_wall_time_s']:.0f} s |"
+            + "".join(_milestone_cell(s, m) for m in study.milestones)
+            + f"| {_steps(s['mean_env_steps'])} | {s['mean_wall_time_s']:.0f} s |"
         )
     return "\n".join(lines) + "\n"
 
@@ -216,7 +264,10 @@ def plot_env_steps(
         xs = [c[0][k] for c, k in zip(curves, keep, strict=True)]
         ys = [c[1][k] for c, k in zip(curves, keep, strict=True)]
         mx, my = plots.median_curve(xs, ys, steps=True)
-        ax.plot(mx, my, drawstyle="steps-post", lw=1.8, label=f"{setting.label} ({len(curves)})")
+        ls = "--" if setting.env_kwargs else "-"  # another env variant, e.g. a finer grid
+        ax.plot(
+            mx, my, drawstyle="steps-post", lw=1.8, ls=ls, label=f"{setting.label} ({len(curves)})"
+        )
     ax.axhline(study.target, color="crimson", ls="--", lw=1.1, label=f"target {study.target:g}")
     ax.set_xscale("log")
     ax.set_xlabel("env steps (log)")
@@ -355,11 +406,12 @@ def write_report(
                 s,
                 study.target,
                 float(walls.get(f"{setting.name}/seed-{s}", {}).get("wall_time_s", 0.0)),
+                study.milestones,
             )
             for s, f in enumerate(folders)
         ]
         all_runs += runs
-        settings.append(summarize_setting(setting, runs, study.target))
+        settings.append(summarize_setting(setting, runs, study.target, study.milestones))
         metrics = [plots.read_metrics(f) for f in folders]
         curves[setting.name] = [(m["env_steps"], m["best_so_far"]) for m in metrics]
         finals = [r["final_best"] for r in runs]
@@ -383,7 +435,7 @@ def write_report(
                     title=f"{setting.label}: population of the median run (seed {median_seed})",
                 )
             )
-    written.append(_csv(report / "runs.csv", all_runs, RUN_COLUMNS))
+    written.append(_csv(report / "runs.csv", all_runs, list(all_runs[0])))
     columns = list(settings[0])
     written.append(_csv(report / "results.csv", settings, columns))
     written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))

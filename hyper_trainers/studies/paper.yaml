@@ -8,6 +8,7 @@ name: paper
 env: ViVAE-Road-v0
 seeds: 10
 target: 0.83
+milestones: [0.9]   # about where "follows the road" starts in our simulator (docs/hypergp.md)
 quick: {seeds: 3}
 description: >
   The paper's three settings on ViVAE-Road-v0 with 10 seeds each, the direct-encoding and PPO
