@@ -10,7 +10,10 @@ fully recurrent polar layer) × one 1000-step ViVAE episode, evaluated by
 
 and prints the times and ratios against the issue's targets: (a) ≤ 0.5 s per generation on one
 core and ≥ 15× faster than (c); (b) ≥ 1.6× faster than (a) on 2 cores. (c) also cross-checks
-correctness: its fitness must equal (a)'s.
+correctness: its fitness must equal (a)'s. (a) and (b) are timed in turns, so that a change of
+machine load hits both alike. It also prints the CPU times of the whole population and of one
+worker's chunk in one process: their ratio bounds (a)/(b), since every step of a chunk pays
+the step's fixed cost in full (see docs/benchmarks.md).
 
 Run: ``python benchmarks/evaluation_throughput.py`` (``--help`` for options; ``--env`` runs the
 same measurement on another env with a fixed episode length, e.g. Pendulum-v1).
@@ -19,6 +22,7 @@ same measurement on another env with a fixed episode length, e.g. Pendulum-v1).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -31,7 +35,7 @@ def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default="ViVAE-Road-v0", help="env id (default: ViVAE-Road-v0)")
     p.add_argument("--pop", type=int, default=100, help="controllers per generation (100)")
-    p.add_argument("--repeats", type=int, default=3, help="timed generations per path (3)")
+    p.add_argument("--repeats", type=int, default=7, help="timed generations per path (7)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="process workers")
     p.add_argument(
         "--baseline-individuals",
@@ -81,13 +85,17 @@ def neat_python_generation(env_id, kwargs, adapter, params, seed, count):
     return np.asarray(scores), time.perf_counter() - start
 
 
-def timed(evaluate, params, seed, repeats):
-    times, result = [], None
+def timed_interleaved(evaluators, params, seed, repeats):
+    """Time each evaluator ``repeats`` times, taking turns (a, b, a, b, …) so that a change of
+    machine load hits every path alike; returns their results and (median, best) seconds."""
+    times = [[] for _ in evaluators]
+    results = [None] * len(evaluators)
     for _ in range(repeats):
-        t = time.perf_counter()
-        result = evaluate(params, seed)
-        times.append(time.perf_counter() - t)
-    return result, statistics.median(times)
+        for i, evaluate in enumerate(evaluators):
+            t = time.perf_counter()
+            results[i] = evaluate(params, seed)
+            times[i].append(time.perf_counter() - t)
+    return results, [(statistics.median(t), min(t)) for t in times]
 
 
 def main() -> int:
@@ -122,21 +130,42 @@ def main() -> int:
     t = time.perf_counter()
     serial.evaluate(params, seed)  # builds the vector env
     first = time.perf_counter() - t
-    result_a, time_a = timed(serial.evaluate, params, seed, args.repeats)
-    steps = result_a.env_steps
-    print(
-        f"(a) serial batched      {time_a:8.3f} s/gen   ({steps / time_a:,.0f} env steps/s; "
-        f"first call incl. env build {first:.3f} s)"
-    )
-
     with ProcessEvaluator(spec, EvaluatorOptions(workers=args.workers)) as process:
         for _ in range(2):  # spawn the workers and let each build its env
             process.evaluate(params, seed)
-        result_b, time_b = timed(process.evaluate, params, seed, args.repeats)
+        (result_a, result_b), ((time_a, best_a), (time_b, best_b)) = timed_interleaved(
+            [serial.evaluate, process.evaluate], params, seed, args.repeats
+        )
+    steps = result_a.env_steps
+    print(
+        f"(a) serial batched      {time_a:8.3f} s/gen   (best {best_a:.3f}; "
+        f"{steps / time_a:,.0f} env steps/s; first call incl. env build {first:.3f} s)"
+    )
     same_b = np.array_equal(result_a.fitness, result_b.fitness)
     print(
-        f"(b) process x{args.workers:<2}         {time_b:8.3f} s/gen   "
-        f"(fitness identical to (a): {same_b})"
+        f"(b) process x{args.workers:<2}         {time_b:8.3f} s/gen   (best {best_b:.3f}; "
+        f"fitness identical to (a): {same_b})"
+    )
+
+    # What bounds (a)/(b): a worker's chunk still costs a whole step's fixed part. CPU time of
+    # the whole population and of one worker's chunk, in this process (best of the repeats).
+    from hyper_trainers.rollout import Rollout
+
+    chunk = -(-args.pop // args.workers)
+    rollout = Rollout()
+    cpu = {}
+    for size in (args.pop, chunk):
+        rollout.run(spec, params[:size], seed)
+        best = math.inf
+        for _ in range(args.repeats):
+            t = time.process_time()
+            rollout.run(spec, params[:size], seed)
+            best = min(best, time.process_time() - t)
+        cpu[size] = best
+    rollout.close()
+    print(
+        f"    CPU time of {args.pop} controllers {cpu[args.pop]:.3f} s, of one worker's "
+        f"{chunk} {cpu[chunk]:.3f} s: (a)/(b) <= {cpu[args.pop] / cpu[chunk]:.2f}"
     )
 
     count = min(args.baseline_individuals or args.pop, args.pop)
@@ -159,6 +188,10 @@ def main() -> int:
     for name, value, op, target in checks:
         ok = value <= target if op == "<=" else value >= target
         print(f"{name:28s} {value:8.2f}   target {op} {target:<5}  {'PASS' if ok else 'MISS'}")
+    print(
+        f"(medians of {args.repeats} interleaved timings; (a)/(b) of the best timings: "
+        f"{best_a / best_b:.2f})"
+    )
     serial.close()
     return 0
 
