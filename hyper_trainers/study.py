@@ -305,9 +305,9 @@ def main(argv: Sequence[str]) -> int:
             study = study.quickened()
         out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
         report = Path(args.report) if args.report else out / "report"
+        if args.workers is not None and args.workers < 1:
+            raise UsageError(f"--workers must be at least 1, got {args.workers}")
         workers = args.workers or study.workers or _cores()
-        if workers < 1:
-            raise UsageError(f"--workers must be at least 1, got {workers}")
         state = StudyState(out, study, args.quick)
         jobs = plan(study, out)
         if not args.report_only:

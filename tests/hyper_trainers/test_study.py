@@ -234,6 +234,13 @@ def test_bad_study_input(tmp_path, capsys, change, message):
     assert not out.exists()
 
 
+def test_workers_must_be_positive(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["study", "paper", "--workers", "0", "--out", str(out)]) == 2
+    assert "--workers must be at least 1, got 0" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_missing_study_file(tmp_path, capsys):
     assert main(["study", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
