@@ -128,16 +128,22 @@ def validate(study: StudySpec, out: Path) -> None:
     from hyper_trainers.envs import EnvError
     from hyper_trainers.experiment import prepare
 
+    transfer = study.transfer
     for setting in study.settings:
         argv = run_argv(study, setting, 0, out / "runs" / setting.name / "seed-0")
+        grids = transfer.grids if transfer and setting.name in transfer.settings else ()
         try:
             args = cli.build_parser().parse_args(argv)
             if setting.is_ppo:
                 ppo._resolve(args)
             else:
                 prepare(cli.resolve_config(args))
+            for grid in grids:  # the transfer experiment needs the env to take each grid
+                grid_argv = [*argv, "--set", f"env.kwargs.sensor_grid={list(grid)}"]
+                prepare(cli.resolve_config(cli.build_parser().parse_args(grid_argv)))
         except (cli.UsageError, ConfigError, EnvError, ValueError) as error:
-            raise StudyError(f"setting '{setting.name}': {error}") from None
+            where = f" at sensor grid {list(grid)}" if grids else ""
+            raise StudyError(f"setting '{setting.name}'{where}: {error}") from None
 
 
 def _run_job(job: Job) -> tuple[str, int, float]:

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from hyper_trainers import plots
+from hyper_trainers.replay import read_json
 from hyper_trainers.study_config import SettingSpec, StudySpec
 
 RUN_COLUMNS = (
@@ -339,8 +340,9 @@ def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -
     return out
 
 
-def trajectory(folder: Path, out: Path) -> tuple[Path, float]:
-    """The path of a run's best controller on the track (the paper's Fig. 1b)."""
+def trajectory(folder: Path, out: Path) -> Path | None:
+    """The path of a run's best controller on the track (the paper's Fig. 1b), on the episode it
+    was scored on; None for envs without a ViVAE scenario."""
     import gymnasium as gym
 
     from hyper_trainers.envs import resolve_spec
@@ -352,6 +354,8 @@ def trajectory(folder: Path, out: Path) -> tuple[Path, float]:
     spec = prepared.spec
     env = gym.make(resolve_spec(spec.env_id).id, **dict(spec.env_kwargs))
     try:
+        if not hasattr(env.unwrapped, "scenario"):
+            return None
         act, reset = network_policy(controller.params, spec)
         reset()
         obs, info = env.reset(seed=controller.seeds[0])
@@ -360,11 +364,14 @@ def trajectory(folder: Path, out: Path) -> tuple[Path, float]:
         while not done:
             obs, _, terminated, truncated, info = env.step(act(obs))
             positions.append((info["x"], info["y"]))
-            done = terminated or truncated
+            steps = len(positions) - 1
+            done = (
+                terminated or truncated or (spec.max_steps is not None and steps >= spec.max_steps)
+            )
         save_png(render_trajectory(env.unwrapped.scenario, np.array(positions), scale=2.0), out)
     finally:
         env.close()
-    return out, float(info[spec.fitness])
+    return out
 
 
 def _show(folder: Path, out: Path) -> str:
@@ -447,8 +454,9 @@ def write_report(
         folder = best_runs[setting.name]
         printed = _show(folder, figures / f"network-{setting.name}.png")
         written += [figures / p.name for p in figures.glob(f"network-{setting.name}*.png")]
-        path, fitness = trajectory(folder, figures / f"trajectory-{setting.name}.png")
-        written.append(path)
+        path = trajectory(folder, figures / f"trajectory-{setting.name}.png")
+        written += [path] if path is not None else []
+        fitness = float(read_json(folder / "best.json")["fitness"])
         formulas = [line for line in printed.splitlines() if line.startswith("f_")]
         best_lines.append((setting, folder, fitness, formulas))
 

@@ -281,3 +281,30 @@ def test_quick_paper_study(tmp_path):
     md = (out / "report" / "results.md").read_text()
     assert "| HyperNEAT (Table 1) | 3 |" in md and "11 × 21 (231 inputs)" in md
     assert (out / "report" / "figures" / "trajectory-hypergp-mutation.png").exists()
+
+
+CARTPOLE = {
+    "name": "cartpole",
+    "env": "CartPole-v1",
+    "seeds": 1,
+    "settings": [{"name": "cma", "algorithm": {"name": "cmaes", "pop_size": 6}, "generations": 2}],
+}
+
+
+def test_any_gymnasium_env(tmp_path):
+    out = tmp_path / "out"
+    config = write_study(tmp_path, CARTPOLE)
+    assert main(["study", str(config), "--out", str(out), "--no-progress"]) == 0
+    figures = out / "report" / "figures"
+    assert (figures / "network-cma.png").exists() and (figures / "convergence-cma.png").exists()
+    assert not (figures / "trajectory-cma.png").exists()  # no track to draw on
+    assert rows(out / "report" / "results.csv")[0]["runs"] == "1"
+
+
+def test_transfer_needs_an_env_with_sensor_grids(tmp_path, capsys):
+    data = {**CARTPOLE, "transfer": {"settings": ["cma"], "grids": [[5, 9]]}}
+    out = tmp_path / "out"
+    assert main(["study", str(write_study(tmp_path, data)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "setting 'cma' at sensor grid [5, 9]" in err and err.count("\n") == 1, err
+    assert not out.exists()
