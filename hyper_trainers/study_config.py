@@ -167,6 +167,8 @@ class StudySpec:
         seeds: runs per setting (a setting's own ``seeds`` wins).
         target: the fitness whose first reaching the table reports (the paper's 0.83).
         milestones: further fitness levels the table reports runs reaching (e.g. 0.9).
+        compare_at: an env-step count at which the table also reports every setting's mean
+            best so far (an equal-budget comparison of settings with different budgets).
         workers: runs at once (None = every core).
         transfer: the resolution experiment (None = none).
         quick: the study-level ``--quick`` change (its ``seeds``).
@@ -179,6 +181,7 @@ class StudySpec:
     seeds: int = 10
     target: float = 0.83
     milestones: tuple[float, ...] = ()
+    compare_at: int | None = None
     workers: int | None = None
     transfer: TransferSpec | None = None
     quick: QuickSpec = field(default_factory=lambda: QuickSpec(seeds=3))

@@ -68,10 +68,16 @@ def summarize_run(
     target: float,
     wall: float,
     milestones: Sequence[float] = (),
+    compare_at: int | None = None,
 ) -> dict[str, Any]:
     m = plots.read_metrics(folder)
     hit = first_reaching(m["best_so_far"].tolist(), target)
     extra: dict[str, Any] = {}
+    if compare_at is not None:
+        within = m["env_steps"] <= compare_at
+        extra[f"best_at_{compare_at}_steps"] = (
+            float(m["best_so_far"][within][-1]) if within.any() else ""
+        )
     for level in milestones:
         at = first_reaching(m["best_so_far"].tolist(), level)
         extra[f"generation_reaching_{level:g}"] = "" if at is None or setting.is_ppo else int(at)
@@ -97,6 +103,7 @@ def summarize_setting(
     runs: Sequence[dict[str, Any]],
     target: float,
     milestones: Sequence[float] = (),
+    compare_at: int | None = None,
 ) -> dict[str, Any]:
     def hits(key: str) -> list[float | None]:
         return [None if r[key] == "" else float(r[key]) for r in runs]
@@ -129,6 +136,11 @@ def summarize_setting(
         "paper_median_generation": setting.paper.get("median_generation", ""),
         "paper_reached": setting.paper.get("reached", ""),
         "paper_mean_final": setting.paper.get("mean_final", ""),
+        "mean_best_at_compare_steps": (
+            None
+            if compare_at is None or any(r[f"best_at_{compare_at}_steps"] == "" for r in runs)
+            else statistics.mean(r[f"best_at_{compare_at}_steps"] for r in runs)
+        ),
         **{
             key: value
             for level in milestones
@@ -177,6 +189,11 @@ def _milestone_cell(s: dict[str, Any], level: float) -> str:
     return f"| {s[f'runs_reaching_{level:g}']}/{s['runs']} ({where}) "
 
 
+def _compare_cell(s: dict[str, Any]) -> str:
+    value = s["mean_best_at_compare_steps"]
+    return "| n/a " if value is None else f"| {value:.3f} "
+
+
 def _paper(value: Any) -> str:
     return f" ({value})" if value not in ("", None) else ""
 
@@ -189,8 +206,14 @@ def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> st
         + "".join(
             f"| runs reaching {m:g} (median generation, env steps) " for m in study.milestones
         )
+        + (
+            f"| mean best at {_steps(study.compare_at)} env steps "
+            if study.compare_at is not None
+            else ""
+        )
         + "| env steps per run | wall time per run |",
-        "|---|---|---|---|---|---|---|" + "---|" * (2 + len(study.milestones)),
+        "|---|---|---|---|---|---|---|"
+        + "---|" * (2 + len(study.milestones) + (study.compare_at is not None)),
     ]
     for s in settings:
         generation = s["median_generation_to_target"]
@@ -207,6 +230,7 @@ def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> st
             f"| {s['mean_final_best']:.3f}{_paper(s['paper_mean_final'])} "
             f"| {s['min_final_best']:.3f}–{s['best_final']:.3f} "
             + "".join(_milestone_cell(s, m) for m in study.milestones)
+            + (_compare_cell(s) if study.compare_at is not None else "")
             + f"| {_steps(s['mean_env_steps'])} | {s['mean_wall_time_s']:.0f} s |"
         )
     return "\n".join(lines) + "\n"
@@ -290,7 +314,7 @@ def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -
     assert spec is not None
     grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
     inputs = [_inputs(rows, g) for g in grids]
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.4), dpi=120)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 5.2), dpi=120)
     styles = {"none": "-", "density": "--"}
     for k, name in enumerate(spec.settings):
         mine = [r for r in rows if r["setting"] == name]
@@ -327,12 +351,12 @@ def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -
     left.set_xticks(range(len(grids)), [g.replace("x", " × ") for g in grids])
     left.set(xlabel="sensor grid (trained at the first)", ylabel="fitness, genotype unchanged")
     left.set_title("the same genotypes at other resolutions", fontsize=10)
-    left.legend(fontsize=7)
+    left.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     left.grid(alpha=0.3)
     right.set_yscale("log")
     right.set(xlabel="sensor inputs", ylabel="genotype size (genes)")
     right.set_title("genotype size against resolution", fontsize=10)
-    right.legend(fontsize=8)
+    right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     right.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out)
@@ -414,11 +438,14 @@ def write_report(
                 study.target,
                 float(walls.get(f"{setting.name}/seed-{s}", {}).get("wall_time_s", 0.0)),
                 study.milestones,
+                study.compare_at,
             )
             for s, f in enumerate(folders)
         ]
         all_runs += runs
-        settings.append(summarize_setting(setting, runs, study.target, study.milestones))
+        settings.append(
+            summarize_setting(setting, runs, study.target, study.milestones, study.compare_at)
+        )
         metrics = [plots.read_metrics(f) for f in folders]
         curves[setting.name] = [(m["env_steps"], m["best_so_far"]) for m in metrics]
         finals = [r["final_best"] for r in runs]

@@ -9,6 +9,7 @@ env: ViVAE-Road-v0
 seeds: 10
 target: 0.83
 milestones: [0.9]   # about where "follows the road" starts in our simulator (docs/hypergp.md)
+compare_at: 4950000   # every setting at HyperGP's budget, HyperNEAT's 300 generations included
 quick: {seeds: 3}
 description: >
   The paper's three settings on ViVAE-Road-v0 with 10 seeds each, the direct-encoding and PPO

@@ -26,6 +26,8 @@ SHORT = {"env.max_steps": 150}
 TINY = {
     "name": "tiny",
     "seeds": 2,
+    "milestones": [0.5],
+    "compare_at": 2000,
     "settings": [
         {
             "name": "gp",
@@ -116,8 +118,16 @@ def test_tables_come_from_the_runs(tiny):
         sum(float(r["final_best"]) for r in gp) / 2
     )
     assert int(settings["direct"]["mean_env_steps"].split(".")[0]) >= 3000
+    for run in runs:  # the milestone and the equal-budget column, from the run's own curve
+        curve = rows(tiny / "runs" / run["setting"] / f"seed-{run['seed']}" / "metrics.csv")
+        within = [r for r in curve if int(r["env_steps"]) <= 2000]
+        assert float(run["best_at_2000_steps"]) == float(within[-1]["best_so_far"])
+        reached = [r for r in curve if float(r["best_so_far"]) >= 0.5]
+        expected = reached[0]["env_steps"] if reached else ""
+        assert run["env_steps_reaching_0.5"] == expected
     md = (report / "results.md").read_text()
     assert "| HyperGP | 2 |" in md and "(20)" in md and "## Resolution" in md
+    assert "runs reaching 0.5" in md and "mean best at 2 k env steps" in md
 
 
 def test_transfer_reproduces_the_trained_fitness(tiny):
