@@ -328,7 +328,7 @@ def main(argv: Sequence[str]) -> int:
             f"{workers} at once, folder {out}",
             file=sys.stderr,
         )
-        start = time.perf_counter()
+        start, started = time.perf_counter(), time.strftime("%Y-%m-%dT%H:%M:%S")
         try:
             failed = run_jobs(jobs, state, workers, progress=not args.no_progress)
         except KeyboardInterrupt:
@@ -341,7 +341,7 @@ def main(argv: Sequence[str]) -> int:
             if todo:
                 state.add_session(
                     {
-                        "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                        "started": started,
                         "workers": workers,
                         "cores": _cores(),
                         "runs": len(todo),
