@@ -25,6 +25,7 @@ import time
 import traceback
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -43,6 +44,8 @@ _SECONDS_PER_GENERATION = 0.3
 _SECONDS_PER_PPO_STEP = 1 / 4000
 _SECONDS_PER_EVOLUTION_STEP = 1 / 350_000
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: how often a study rebuilds its pool after a worker process died
+MAX_POOL_RESTARTS = 3
 
 
 class StudyError(Exception):
@@ -223,9 +226,13 @@ class StudyState:
 
 
 def run_jobs(jobs: Sequence[Job], state: StudyState, workers: int, progress: bool = True) -> int:
-    """Run the unfinished jobs on ``workers`` processes; returns how many failed."""
+    """Run the unfinished jobs on ``workers`` processes; returns how many failed.
+
+    A worker process that dies (killed, out of memory) breaks the pool: the pool is rebuilt, up
+    to ``MAX_POOL_RESTARTS`` times, and the runs it was running continue from their checkpoints.
+    """
     todo = [j for j in jobs if not state.done(j)]
-    failed = 0
+    failed: set[str] = set()
     if not todo:
         return 0
     for variable in _THREAD_VARIABLES:  # spawned workers inherit these before numpy loads
@@ -239,27 +246,56 @@ def run_jobs(jobs: Sequence[Job], state: StudyState, workers: int, progress: boo
         disable=not progress,
         dynamic_ncols=True,
     )
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=get_context("spawn"))
+    restarts = 0
     try:
-        pending: set[Future[tuple[str, int, float]]] = {pool.submit(_run_job, j) for j in todo}
+        while True:
+            remaining = [j for j in todo if not state.done(j) and j.key not in failed]
+            if not remaining or not _run_pool(remaining, state, workers, failed, bar):
+                break
+            restarts += 1
+            if restarts > MAX_POOL_RESTARTS:
+                raise StudyError(
+                    f"worker processes died {restarts} times; the finished runs are kept: "
+                    "run the same command to resume"
+                )
+            bar.write(
+                f"{PROG}: a worker process died; restarting the pool ({restarts}/"
+                f"{MAX_POOL_RESTARTS}); its runs continue from their checkpoints",
+                file=sys.stderr,
+            )
+    finally:
+        bar.close()
+    return len(failed)
+
+
+def _run_pool(
+    jobs: Sequence[Job], state: StudyState, workers: int, failed: set[str], bar: Any
+) -> bool:
+    """Run ``jobs`` on one pool; True if the pool broke (a worker died) before the end."""
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("spawn"))
+    try:
+        pending: dict[Future[tuple[str, int, float]], Job] = {
+            pool.submit(_run_job, j): j for j in jobs
+        }
         while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
-                key, status, seconds = future.result()
+                job = pending.pop(future)
+                try:
+                    key, status, seconds = future.result()
+                except BrokenProcessPool:
+                    return True
                 state.record(key, status, seconds)
                 if status != 0:
-                    failed += 1
-                    job = next(j for j in todo if j.key == key)
-                    bar.write(f"{PROG}: {key} failed (exit {status}); see {job.log}")
+                    failed.add(key)
+                    bar.write(
+                        f"{PROG}: {key} failed (exit {status}); see {job.log}", file=sys.stderr
+                    )
                 bar.set_postfix_str(f"{key} {seconds:.0f} s", refresh=False)
                 bar.update(1)
-    except KeyboardInterrupt:
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
+        return False
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-        bar.close()
-    return failed
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -331,6 +367,8 @@ def main(argv: Sequence[str]) -> int:
         start, started = time.perf_counter(), time.strftime("%Y-%m-%dT%H:%M:%S")
         try:
             failed = run_jobs(jobs, state, workers, progress=not args.no_progress)
+        except StudyError as error:
+            return _fail(str(error), 1)
         except KeyboardInterrupt:
             print(
                 f"{PROG}: interrupted; finished runs are kept: run the same command to resume",

@@ -318,3 +318,47 @@ def test_transfer_needs_an_env_with_sensor_grids(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "setting 'cma' at sensor grid [5, 9]" in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+def _workers_of(pid: int) -> list[int]:
+    """The pool's worker processes: children running spawn_main, not the resource tracker."""
+    children = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        children += [int(c) for c in (task / "children").read_text().split()]
+    workers = []
+    for child in children:
+        try:
+            cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+        except FileNotFoundError:
+            continue
+        if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+            workers.append(child)
+    return workers
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_a_killed_worker_is_replaced(tiny, tmp_path):
+    """SIGKILL one worker mid-run: the study rebuilds its pool, the run continues from its
+    checkpoint, and the study ends with exactly the uninterrupted runs."""
+    out = tmp_path / "worker"
+    config = tiny.parent / "study.yaml"
+    cmd = [sys.executable, "-m", "hyper_trainers.cli", "study", str(config), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "1", "--no-progress"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    killed = False
+    deadline = time.monotonic() + 120
+    while not killed and time.monotonic() < deadline and proc.poll() is None:
+        if list((out / "runs").glob("*/*/checkpoint.json")):
+            for worker in _workers_of(proc.pid):
+                os.kill(worker, signal.SIGKILL)
+                killed = True
+        time.sleep(0.01)
+    _, err = proc.communicate(timeout=300)
+    assert killed and proc.returncode == 0, err
+    assert "a worker process died; restarting the pool (1/3)" in err
+    assert outcomes(out) == outcomes(tiny)
