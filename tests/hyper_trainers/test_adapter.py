@@ -137,7 +137,8 @@ def test_action_decoder_passes_bounded_outputs_through_and_clips_unbounded_ones(
 def test_decoder_for_an_activation_equals_the_call(activation):
     box = SubstrateAdapter.from_spaces(spaces.Box(-1, 1, (3,)), spaces.Box(-1, 1, (2,)))
     shifted = SubstrateAdapter.from_spaces(
-        spaces.Box(-1, 1, (3,)), spaces.Box(np.array([-2.0, 0.0]), np.array([2.0, 10.0]))
+        spaces.Box(-1, 1, (3,)),
+        spaces.Box(np.array([-2.0, 0.0]), np.array([2.0, 10.0]), dtype=np.float64),
     )
     discrete = SubstrateAdapter.from_spaces(spaces.Box(-1, 1, (3,)), spaces.Discrete(3, start=1))
     outputs = np.random.default_rng(0).uniform(-1.5, 1.5, (7, 2))
