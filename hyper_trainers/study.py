@@ -139,6 +139,7 @@ def validate(study: StudySpec, out: Path) -> None:
             args = cli.build_parser().parse_args(argv)
             if setting.is_ppo:
                 ppo._resolve(args)
+                ppo._require_sb3()  # fail now, not after the evolution runs
             else:
                 prepare(cli.resolve_config(args))
             for grid in grids:  # the transfer experiment needs the env to take each grid

@@ -362,3 +362,14 @@ def test_a_killed_worker_is_replaced(tiny, tmp_path):
     assert killed and proc.returncode == 0, err
     assert "a worker process died; restarting the pool (1/3)" in err
     assert outcomes(out) == outcomes(tiny)
+
+
+def test_ppo_without_stable_baselines3_fails_up_front(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import raises ImportError
+    ppo = {"name": "p", "algorithm": {"name": "ppo"}, "env_steps": 1000}
+    data = {**CARTPOLE, "settings": [*CARTPOLE["settings"], ppo]}
+    out = tmp_path / "out"
+    assert main(["study", str(write_study(tmp_path, data)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "setting 'p': --algo ppo needs stable-baselines3" in err and err.count("\n") == 1
+    assert not out.exists()
