@@ -48,7 +48,9 @@ nav:
       - "Runs: resume, replay, plots, pictures": runs.md
       - The PPO baseline: ppo.md
       - Ray clusters: ray.md
-  - Results: results.md
+  - Results:
+      - The paper reproduced: results.md
+      - The study's generated report: study/results.md
   - Benchmarks: benchmarks.md
   - API reference:
       - vivae_gym: api/vivae_gym.md
