@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import shutil
 import sys
@@ -35,7 +36,14 @@ from tqdm import tqdm
 
 from hyper_trainers import __version__
 from hyper_trainers.run_folder import atomic_write_json
-from hyper_trainers.study_config import SettingSpec, StudySpec, bundled_studies, load_study
+from hyper_trainers.study_config import (
+    SettingSpec,
+    StudySpec,
+    bundled_studies,
+    load_study,
+    run_folder,
+    run_key,
+)
 from hyper_trainers.typed_config import ConfigError
 
 PROG = "hyper-train study"
@@ -66,7 +74,7 @@ class Job:
 
     @property
     def key(self) -> str:
-        return f"{self.setting}/seed-{self.seed}"
+        return run_key(self.setting, self.seed)
 
 
 def run_argv(study: StudySpec, setting: SettingSpec, seed: int, folder: Path) -> list[str]:
@@ -90,8 +98,6 @@ def run_argv(study: StudySpec, setting: SettingSpec, seed: int, folder: Path) ->
 
 
 def _yaml_value(value: Any) -> str:
-    import json
-
     return json.dumps(value)  # JSON is YAML: --set parses it back to the same value
 
 
@@ -110,7 +116,7 @@ def plan(study: StudySpec, out: Path) -> list[Job]:
     jobs = []
     for setting in study.settings:
         for seed in range(study.seeds_of(setting)):
-            folder = out / "runs" / setting.name / f"seed-{seed}"
+            folder = run_folder(out, setting.name, seed)
             jobs.append(
                 Job(
                     setting.name,
@@ -133,7 +139,7 @@ def validate(study: StudySpec, out: Path) -> None:
 
     transfer = study.transfer
     for setting in study.settings:
-        argv = run_argv(study, setting, 0, out / "runs" / setting.name / "seed-0")
+        argv = run_argv(study, setting, 0, run_folder(out, setting.name, 0))
         grids = transfer.grids if transfer and setting.name in transfer.settings else ()
         try:
             args = cli.build_parser().parse_args(argv)
@@ -192,8 +198,6 @@ class StudyState:
             "sessions": [],
         }
         if self.path.exists():
-            import json
-
             try:
                 saved = json.loads(self.path.read_text(encoding="utf-8"))
             except (OSError, ValueError) as error:

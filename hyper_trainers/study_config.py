@@ -252,6 +252,16 @@ class StudySpec:
         return from_dict(cls, data)
 
 
+def run_key(setting: str, seed: int) -> str:
+    """A run's name in ``study.json``: ``<setting>/seed-<k>``."""
+    return f"{setting}/seed-{seed}"
+
+
+def run_folder(out: Path, setting: str, seed: int) -> Path:
+    """A run's folder in the study folder ``out``."""
+    return Path(out) / "runs" / run_key(setting, seed)
+
+
 def bundled_studies() -> dict[str, Path]:
     """The studies shipped with the package, by name."""
     folder = resources.files("hyper_trainers") / "studies"

@@ -28,20 +28,7 @@ import numpy as np
 
 from hyper_trainers import plots
 from hyper_trainers.replay import read_json
-from hyper_trainers.study_config import SettingSpec, StudySpec
-
-RUN_COLUMNS = (
-    "setting",
-    "seed",
-    "algorithm",
-    "final_best",
-    "generation_reaching_target",
-    "env_steps_reaching_target",
-    "generations",
-    "env_steps",
-    "wall_time_s",
-    "training_time_s",
-)
+from hyper_trainers.study_config import SettingSpec, StudySpec, run_folder, run_key
 
 
 def first_reaching(values: Sequence[float], target: float) -> int | None:
@@ -57,12 +44,20 @@ def median_or_never(hits: Sequence[float | None]) -> float | None:
     return None if median == float("inf") else median
 
 
-def run_folder(out: Path, setting: SettingSpec, seed: int) -> Path:
-    return out / "runs" / setting.name / f"seed-{seed}"
+def _reaching(
+    m: dict[str, np.ndarray], level: float, setting: SettingSpec, suffix: str
+) -> dict[str, Any]:
+    """When a run's best so far first reached ``level``: its generation (not for PPO, whose
+    rows are evaluations) and env steps, "" for never."""
+    at = first_reaching(m["best_so_far"].tolist(), level)
+    return {
+        f"generation_reaching_{suffix}": "" if at is None or setting.is_ppo else int(at),
+        f"env_steps_reaching_{suffix}": "" if at is None else int(m["env_steps"][at]),
+    }
 
 
 def summarize_run(
-    folder: Path,
+    m: dict[str, np.ndarray],
     setting: SettingSpec,
     seed: int,
     target: float,
@@ -70,96 +65,83 @@ def summarize_run(
     milestones: Sequence[float] = (),
     compare_at: int | None = None,
 ) -> dict[str, Any]:
-    m = plots.read_metrics(folder)
-    hit = first_reaching(m["best_so_far"].tolist(), target)
-    extra: dict[str, Any] = {}
-    if compare_at is not None:
-        within = m["env_steps"] <= compare_at
-        extra[f"best_at_{compare_at}_steps"] = (
-            float(m["best_so_far"][within][-1]) if within.any() else ""
-        )
-    for level in milestones:
-        at = first_reaching(m["best_so_far"].tolist(), level)
-        extra[f"generation_reaching_{level:g}"] = "" if at is None or setting.is_ppo else int(at)
-        extra[f"env_steps_reaching_{level:g}"] = "" if at is None else int(m["env_steps"][at])
-    return {
+    """One row of ``runs.csv`` from a run's metrics (:func:`plots.read_metrics`)."""
+    row: dict[str, Any] = {
         "setting": setting.name,
         "seed": seed,
         "algorithm": setting.algo,
         "final_best": float(m["best_so_far"][-1]),
-        # PPO's rows are evaluations, not generations
-        "generation_reaching_target": "" if hit is None or setting.is_ppo else int(hit),
-        "env_steps_reaching_target": "" if hit is None else int(m["env_steps"][hit]),
+        **_reaching(m, target, setting, "target"),
         "generations": "" if setting.is_ppo else len(m["generation"]),
         "env_steps": int(m["env_steps"][-1]),
         "wall_time_s": wall,
         "training_time_s": float(m["wall_time_s"][-1]),
-        **extra,
+    }
+    if compare_at is not None:
+        within = m["env_steps"] <= compare_at
+        row[f"best_at_{compare_at}_steps"] = (
+            float(m["best_so_far"][within][-1]) if within.any() else ""
+        )
+    for level in milestones:
+        row.update(_reaching(m, level, setting, f"{level:g}"))
+    return row
+
+
+def _level_summary(
+    setting: SettingSpec, runs: Sequence[dict[str, Any]], suffix: str
+) -> dict[str, Any]:
+    """Runs reaching a level, and their median generation and env steps to it."""
+
+    def hits(key: str) -> list[float | None]:
+        return [None if r[key] == "" else float(r[key]) for r in runs]
+
+    return {
+        f"runs_reaching_{suffix}": sum(r[f"env_steps_reaching_{suffix}"] != "" for r in runs),
+        f"median_generation_to_{suffix}": (
+            None if setting.is_ppo else median_or_never(hits(f"generation_reaching_{suffix}"))
+        ),
+        f"median_env_steps_to_{suffix}": median_or_never(hits(f"env_steps_reaching_{suffix}")),
     }
 
 
 def summarize_setting(
     setting: SettingSpec,
     runs: Sequence[dict[str, Any]],
-    target: float,
     milestones: Sequence[float] = (),
     compare_at: int | None = None,
 ) -> dict[str, Any]:
-    def hits(key: str) -> list[float | None]:
-        return [None if r[key] == "" else float(r[key]) for r in runs]
-
+    """One row of ``results.csv`` from the setting's ``runs.csv`` rows."""
     finals = [r["final_best"] for r in runs]
-    generations = [r["generations"] for r in runs if r["generations"] != ""]
-    walls = [r["wall_time_s"] for r in runs]
-    per_generation = (
-        statistics.mean(r["training_time_s"] / r["generations"] for r in runs)
-        if generations
-        else None
-    )
+    compared = f"best_at_{compare_at}_steps"
     return {
         "setting": setting.name,
         "label": setting.label,
         "algorithm": setting.algo,
         "sensor_grid": "x".join(map(str, setting.env_kwargs.get("sensor_grid", ()))) or "default",
         "runs": len(runs),
-        "runs_reaching_target": sum(r["env_steps_reaching_target"] != "" for r in runs),
-        "median_generation_to_target": (
-            None if setting.is_ppo else median_or_never(hits("generation_reaching_target"))
-        ),
-        "median_env_steps_to_target": median_or_never(hits("env_steps_reaching_target")),
+        **_level_summary(setting, runs, "target"),
         "mean_final_best": statistics.mean(finals),
         "min_final_best": min(finals),
         "best_final": max(finals),
         "mean_env_steps": statistics.mean(r["env_steps"] for r in runs),
-        "mean_wall_time_s": statistics.mean(walls),
-        "wall_time_per_generation_s": per_generation,
+        "mean_wall_time_s": statistics.mean(r["wall_time_s"] for r in runs),
+        "wall_time_per_generation_s": (
+            None
+            if setting.is_ppo
+            else statistics.mean(r["training_time_s"] / r["generations"] for r in runs)
+        ),
         "paper_median_generation": setting.paper.get("median_generation", ""),
         "paper_reached": setting.paper.get("reached", ""),
         "paper_mean_final": setting.paper.get("mean_final", ""),
         "mean_best_at_compare_steps": (
             None
-            if compare_at is None or any(r[f"best_at_{compare_at}_steps"] == "" for r in runs)
-            else statistics.mean(r[f"best_at_{compare_at}_steps"] for r in runs)
+            if compare_at is None or any(r[compared] == "" for r in runs)
+            else statistics.mean(r[compared] for r in runs)
         ),
         **{
-            key: value
+            k: v
             for level in milestones
-            for key, value in (
-                (
-                    f"runs_reaching_{level:g}",
-                    sum(r[f"env_steps_reaching_{level:g}"] != "" for r in runs),
-                ),
-                (
-                    f"median_generation_to_{level:g}",
-                    None
-                    if setting.is_ppo
-                    else median_or_never(hits(f"generation_reaching_{level:g}")),
-                ),
-                (
-                    f"median_env_steps_to_{level:g}",
-                    median_or_never(hits(f"env_steps_reaching_{level:g}")),
-                ),
-            )
+            for k, v in _level_summary(setting, runs, f"{level:g}").items()
         },
     }
 
@@ -429,24 +411,23 @@ def write_report(
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     best_runs: dict[str, Path] = {}
     for setting in study.settings:
-        folders = [run_folder(out, setting, s) for s in range(study.seeds_of(setting))]
+        seeds = range(study.seeds_of(setting))
+        folders = [run_folder(out, setting.name, s) for s in seeds]
+        metrics = [plots.read_metrics(f) for f in folders]
         runs = [
             summarize_run(
-                f,
+                m,
                 setting,
                 s,
                 study.target,
-                float(walls.get(f"{setting.name}/seed-{s}", {}).get("wall_time_s", 0.0)),
+                float(walls.get(run_key(setting.name, s), {}).get("wall_time_s", 0.0)),
                 study.milestones,
                 study.compare_at,
             )
-            for s, f in enumerate(folders)
+            for s, m in zip(seeds, metrics, strict=True)
         ]
         all_runs += runs
-        settings.append(
-            summarize_setting(setting, runs, study.target, study.milestones, study.compare_at)
-        )
-        metrics = [plots.read_metrics(f) for f in folders]
+        settings.append(summarize_setting(setting, runs, study.milestones, study.compare_at))
         curves[setting.name] = [(m["env_steps"], m["best_so_far"]) for m in metrics]
         finals = [r["final_best"] for r in runs]
         best_runs[setting.name] = folders[int(np.argmax(finals))]

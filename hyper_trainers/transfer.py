@@ -25,7 +25,7 @@ from typing import Any
 
 from hyper_trainers.replay import load_controller, read_json, run_config
 from hyper_trainers.rollout import Rollout
-from hyper_trainers.study_config import StudySpec
+from hyper_trainers.study_config import StudySpec, run_folder
 from hyper_trainers.typed_config import merge
 
 #: how decoded input weights are scaled at another grid
@@ -130,7 +130,7 @@ def run_transfer(study: StudySpec, out: Path) -> list[dict[str, Any]]:
     for name in names:
         setting = study.setting(name)
         for seed in range(study.seeds_of(setting)):
-            folder = out / "runs" / name / f"seed-{seed}"
+            folder = run_folder(out, name, seed)
             if name == spec.direct:
                 measured = direct_sizes(folder, spec.grids)
             else:
