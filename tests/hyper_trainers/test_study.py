@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -72,6 +73,14 @@ def outcomes(out: Path) -> dict[str, list[str]]:
         str(p.parent.relative_to(out)): [r["best_so_far"] for r in rows(p)]
         for p in sorted((out / "runs").glob("*/*/metrics.csv"))
     }
+
+
+def study_process(config: Path, out: Path, **popen: Any) -> subprocess.Popen:
+    """``hyper-train study`` in a child process with one worker (for tests that kill it)."""
+    cmd = [sys.executable, "-m", "hyper_trainers.cli", "study", str(config), "--out", str(out)]
+    return subprocess.Popen(
+        [*cmd, "--workers", "1", "--no-progress"], stdout=subprocess.DEVNULL, **popen
+    )
 
 
 @pytest.fixture(scope="module")
@@ -182,13 +191,7 @@ def test_killed_study_resumes_to_the_same_result(tiny, tmp_path):
     checkpointed; the rerun (two workers) ends with exactly the uninterrupted runs."""
     out = tmp_path / "killed"
     config = tiny.parent / "study.yaml"
-    cmd = [sys.executable, "-m", "hyper_trainers.cli", "study", str(config), "--out", str(out)]
-    proc = subprocess.Popen(
-        [*cmd, "--workers", "1", "--no-progress"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
+    proc = study_process(config, out, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + 120
     try:
         while time.monotonic() < deadline and proc.poll() is None:
@@ -342,14 +345,7 @@ def test_a_killed_worker_is_replaced(tiny, tmp_path):
     """SIGKILL one worker mid-run: the study rebuilds its pool, the run continues from its
     checkpoint, and the study ends with exactly the uninterrupted runs."""
     out = tmp_path / "worker"
-    config = tiny.parent / "study.yaml"
-    cmd = [sys.executable, "-m", "hyper_trainers.cli", "study", str(config), "--out", str(out)]
-    proc = subprocess.Popen(
-        [*cmd, "--workers", "1", "--no-progress"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = study_process(tiny.parent / "study.yaml", out, stderr=subprocess.PIPE, text=True)
     killed = False
     deadline = time.monotonic() + 120
     while not killed and time.monotonic() < deadline and proc.poll() is None:
