@@ -1,9 +1,14 @@
-"""Batched recurrent networks: P individuals × B envs advanced in one set of matrix products.
+"""Batched recurrent networks: P individuals × B envs advanced together, one kernel call a step.
 
 Every neuron updates synchronously from the previous state (``SEMANTICS.md`` §5):
 h ← σ(W_in·x + W_rec·h + b), with h starting at 0 and σ the bipolar sigmoid by default. A layered
 feed-forward net is the special case whose W_rec only links one layer to the next, run for as many
 updates per input as it has neuron layers.
+
+The weighted sums are a numba kernel (:func:`affine`) rather than a batched ``np.matmul``: at
+evolution's sizes (tens of neurons) a step's cost is per call, not per weight, and the kernel
+sums each neuron's terms in one fixed order (inputs, then neurons, then the bias), so a network's
+output does not depend on the batch it runs in, the BLAS build or the CPU.
 """
 
 from __future__ import annotations
@@ -12,8 +17,37 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hyper_trainers.activations import get_activation
+
+
+@njit(cache=True, nogil=True)
+def affine(
+    x: np.ndarray, w: np.ndarray, y: np.ndarray, v: np.ndarray, c: np.ndarray, out: np.ndarray
+) -> None:
+    """``out[p, b] = x[p, b] @ w[p] + y[p, b] @ v[p] + c[p, b]``, summed term by term in order.
+
+    Shapes: x (P, B, I), w (P, I, N), y (P, B, M), v (P, M, N), c and out (P, B, N); the loop
+    over a neuron's outputs ``j`` is innermost so the compiler can vectorise it without
+    reordering any sum.
+    """
+    n_p, n_b, n_i = x.shape
+    n_m, n = y.shape[2], out.shape[2]
+    for p in range(n_p):
+        for b in range(n_b):
+            for j in range(n):
+                out[p, b, j] = 0.0
+            for k in range(n_i):
+                xk = x[p, b, k]
+                for j in range(n):
+                    out[p, b, j] += xk * w[p, k, j]
+            for k in range(n_m):
+                yk = y[p, b, k]
+                for j in range(n):
+                    out[p, b, j] += yk * v[p, k, j]
+            for j in range(n):
+                out[p, b, j] += c[p, b, j]
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,18 +134,18 @@ class BatchedNetwork:
         self.batch = batch
         self.activation = get_activation(activation)
         self.activation_steps = activation_steps
-        # Transposed (and, for one update per step, stacked as [W_in | W_rec]) once, so that a
-        # step is a single batched matmul (P, B, I + N) @ (P, I + N, N). A fused activation's
-        # input scale is folded into the weights here, so the step applies its ufunc in place.
+        # Transposed once (the kernel's innermost loop runs over a row of W^T). A fused
+        # activation's input scale is folded into the weights here, so the step applies its
+        # ufunc in place.
         scale = self.activation.fused[0] if self.activation.fused else 1.0
-        n_in = params.n_inputs
-        self._n_in = n_in
-        self._w_in_t = np.ascontiguousarray(params.w_in.transpose(0, 2, 1)) * scale
-        self._w_rec_t = np.ascontiguousarray(params.w_rec.transpose(0, 2, 1)) * scale
-        self._w_t = np.ascontiguousarray(np.concatenate([self._w_in_t, self._w_rec_t], axis=1))
-        self._buffer = np.zeros((len(params), batch, n_in + params.n_neurons))
-        self._bias = params.bias[:, None, :] * scale
-        self.state = np.zeros((len(params), batch, params.n_neurons))
+        p, n = len(params), params.n_neurons
+        self._w_in_t = np.ascontiguousarray(params.w_in.transpose(0, 2, 1) * scale)
+        self._w_rec_t = np.ascontiguousarray(params.w_rec.transpose(0, 2, 1) * scale)
+        self._bias = np.broadcast_to((params.bias * scale)[:, None, :], (p, batch, n))
+        self._none = np.zeros((p, batch, 0))  # an empty second term
+        self._none_w = np.zeros((p, 0, n))
+        self._shape = (p, batch, n)
+        self.state = np.zeros(self._shape)
 
     def _activate(self, total: np.ndarray) -> np.ndarray:
         if self.activation.fused is not None:
@@ -123,21 +157,18 @@ class BatchedNetwork:
         self.state[...] = 0.0
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
-        """Feed inputs (P, B, I) and return the new state (P, B, N)."""
+        """Feed inputs (P, B, I) and return the new state (P, B, N), a new array."""
+        total = np.empty(self._shape)
         if self.activation_steps == 1:
-            buffer = self._buffer
-            buffer[..., : self._n_in] = inputs
-            buffer[..., self._n_in :] = self.state
-            total = np.matmul(buffer, self._w_t)
-            total += self._bias
+            affine(inputs, self._w_in_t, self.state, self._w_rec_t, self._bias, total)
             self.state = self._activate(total)
             return self.state
-        drive = np.matmul(inputs, self._w_in_t)
-        drive += self._bias
+        drive = total
+        affine(inputs, self._w_in_t, self._none, self._none_w, self._bias, drive)
         state = self.state
         for _ in range(self.activation_steps):
-            total = np.matmul(state, self._w_rec_t)
-            total += drive
+            total = np.empty(self._shape)
+            affine(state, self._w_rec_t, self._none, self._none_w, drive, total)
             state = self._activate(total)
         self.state = state
         return state

@@ -109,7 +109,7 @@ def load_controller(folder: Path, prepared: Any, generation: int | None = None) 
 def network_policy(params: NetworkParams, spec: RolloutSpec) -> tuple[Policy, Callable[[], None]]:
     """A single-env policy for one network, and its reset."""
     net = BatchedNetwork(params, 1, spec.activation, spec.adapter.substrate.activation_steps)
-    outputs = spec.adapter.substrate.output_indices
+    outputs = spec.adapter.substrate.output_selector
 
     def act(obs: Any) -> Any:
         inputs = spec.adapter.observation(np.asarray(obs)[None]).reshape(1, 1, -1)

@@ -129,7 +129,7 @@ class Rollout:
             spec.adapter.observation,
             spec.adapter.action.for_activation(spec.activation),
         )
-        outputs = substrate.output_indices
+        outputs = substrate.output_selector
         info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
 
         # A native env that can skip the info entries unread here (ViVAE's) reports them for

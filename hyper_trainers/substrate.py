@@ -155,6 +155,18 @@ class Substrate:
         return int(self.output_indices.size)
 
     @property
+    def output_selector(self) -> slice | np.ndarray:
+        """``output_indices`` as a slice when they are evenly spaced and increasing, so that
+        ``state[..., substrate.output_selector]`` is a view rather than a copy (the rollout's
+        per-step read of the outputs)."""
+        outputs = self.output_indices
+        steps = np.diff(outputs)
+        if outputs.size == 1 or (steps.size and steps[0] > 0 and np.all(steps == steps[0])):
+            step = int(steps[0]) if steps.size else 1
+            return slice(int(outputs[0]), int(outputs[-1]) + 1, step)
+        return outputs
+
+    @property
     def n_parameters(self) -> int:
         """Connections (biases included) over all groups: a direct encoding's genome length."""
         return sum(len(g) for g in self.groups)

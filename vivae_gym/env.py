@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +16,19 @@ from .simulation import Simulation
 
 
 def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
-    """Actions as float64 ``shape == (N, 2)`` clipped to [-1, 1], or a clear error.
+    """Actions as a float array of ``shape == (N, 2)``, or a clear error.
 
-    Non-finite actions are refused: a NaN velocity would poison the physics space.
+    Clipping to [-1, 1] and refusing non-finite values happen in the step kernel
+    (:func:`vivae_gym.kernels.drive`), which reads every action anyway.
     """
-    array = np.asarray(action, dtype=np.float64)
+    array = np.asarray(action)
+    if array.dtype != np.float32 and array.dtype != np.float64:
+        try:
+            array = array.astype(np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"action must be numbers (left, right wheel), got {action!r}"
+            ) from None
     if array.shape != shape:
         if array.size == 2 and shape == (1, 2):
             array = array.reshape(shape)
@@ -30,16 +37,7 @@ def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
                 f"action must have shape {shape[1:] if shape[0] == 1 else shape} (left, right "
                 f"wheel in [-1, 1]), got shape {array.shape}"
             )
-    if array.size <= 16:  # a handful of numbers is checked fastest in Python
-        values = array.ravel().tolist()
-        if all(-1.0 <= v <= 1.0 for v in values):  # False for NaN
-            return array
-        finite = all(map(math.isfinite, values))
-    else:
-        finite = math.isfinite(array.sum())
-    if not finite:
-        raise ValueError(f"action must be finite, got {action!r}")
-    return np.minimum(np.maximum(array, -1.0), 1.0)
+    return array
 
 
 class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
@@ -148,8 +146,8 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         return self.simulation.observe()[0], self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        moved, began = self.simulation.step(check_action(action, (1, 2)))
-        reward = float(moved[0] / self.simulation.top_speed_step)
+        progress, began = self.simulation.step(check_action(action, (1, 2)))
+        reward = float(progress[0])
         terminated = bool(self.config.terminate_on_collision and began[0] > 0)
         observation = self.simulation.observe()[0]
         if self.render_mode == "human":

@@ -1,7 +1,8 @@
 """The robot's vehicle model: body constants, thrust with a speed cap, isotropic damping.
 
 Kept apart from the env (as Gymnasium keeps ``car_dynamics.py`` apart from CarRacing) and written
-on arrays over robots, so the single env and the vector env run the same arithmetic.
+as scalar functions compiled by numba, which the step kernel (:mod:`vivae_gym.kernels`) applies
+robot by robot, so the single env and the vector env run the same arithmetic.
 The constants are the original ViVAE's (SEMANTICS.md §2.5, §3): a 12×12 px box of mass 50 that
 behaves like a hovercraft, damped per step by a factor ``1 - D/m`` where ``D = 1 + friction``.
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
+from numba import njit
 
 #: Physics step in s: phys2d's hard-wired ``World.step()`` (1/60 s), kept for faithfulness.
 DT = 1.0 / 60.0
@@ -34,27 +35,23 @@ class RobotSpec:
         return 1.0 - self.rotational_damping / self.moment
 
 
-def apply_thrust(
-    velocity: np.ndarray,
-    rotation: np.ndarray,
-    thrust: np.ndarray,
-    speed: np.ndarray,
-    max_speed: float,
-    can_reverse: bool = True,
-) -> None:
-    """Add ``thrust`` px/s along the heading to complex ``velocity`` (in place), capped.
+@njit(cache=True, nogil=True)
+def thrust_velocity(
+    vx: float, vy: float, rotation: complex, thrust: float, speed: float, max_speed: float
+):
+    """The velocity ``(vx, vy)`` plus ``thrust`` px/s along the heading, capped at the top speed.
 
     ``rotation`` is ``exp(i·angle)`` (the heading is ``-i·rotation``), ``speed`` is ``|v|``.
     This is the original ``accelerate``: the forward increment is ``min(thrust, max - |v|)``,
     negative once a push took the robot past the cap. Reverse thrust, which only the
-    ``differential`` law produces, is capped symmetrically.
+    ``differential`` law produces, is capped symmetrically. The complex products are spelled
+    out as numpy evaluates ``v + (push · -i) · rotation``, zeros included, so that the result
+    does not depend on how the product is compiled.
     """
-    push = np.minimum(thrust, max_speed - speed)
-    if can_reverse:
-        reverse = thrust < 0.0
-        if reverse.any():
-            headroom = np.maximum(max_speed - speed[reverse], 0.0)
-            push[reverse] = -np.minimum(-thrust[reverse], headroom)
-    # Out of place: numpy's in-place complex multiply can round a one-element array
-    # differently from the same element inside a longer one (a batch-size dependence).
-    velocity += (push * -1j) * rotation
+    headroom = max_speed - speed
+    push = thrust if thrust < headroom else headroom
+    if thrust < 0.0:
+        push = -min(-thrust, max(headroom, 0.0))
+    re, im = push * 0.0 - 0.0 * -1.0, push * -1.0 + 0.0 * 0.0  # push · -i
+    c, s = rotation.real, rotation.imag
+    return vx + (re * c - im * s), vy + (re * s + im * c)

@@ -9,6 +9,8 @@ Per step and robot, as the original (SEMANTICS.md §2.2, §3, §11):
    at the pose it had at the *start of the previous step* (phys2d's stale damping), ω by
    ``1 - R/I``;
 4. one pymunk step of 1/60 s; the distance moved goes to the odometer.
+
+Steps 1–3 and the sensing after step 4 run as compiled kernels (:mod:`vivae_gym.kernels`).
 """
 
 from __future__ import annotations
@@ -19,10 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from .config import ViVAEConfig
 from .control import get_control_law
 from .lookup import PaddedRaster
-from .robot import DT, RobotSpec, apply_thrust
+from .robot import DT, RobotSpec
 from .scenario import Scenario
 from .sensors import Obstructions, SurfaceGrid, VivaeSensors
 from .world import World, wall_rings
@@ -85,7 +88,7 @@ class Simulation:
             self.sensors = VivaeSensors(config.rays, config.ray_length, config.friction_distance)
         self._rays = isinstance(self.sensors, VivaeSensors)
         self.law = get_control_law(config.control)
-        self._can_reverse = getattr(self.law, "can_reverse", True)
+        self._law_code = self.law.code  # type: ignore[attr-defined]
         tiles, per_tile = (1, num_envs) if shared_arena else (num_envs, 1)
         self.world = World(scenario, tiles, per_tile, self.robot)
         self.raster = scenario.raster
@@ -96,31 +99,28 @@ class Simulation:
         self.velocity = state[:, 3:5]
         self.angular_velocity = state[:, 5]
         self._robot_velocity = state[:n, 3:5].view(np.complex128)[:, 0]  # vx + i vy, a view
-        self._robot_spin = state[:n, 5]
         self._robot_angular_factor = self.robot.angular_factor
         self._max_speed = self.robot.max_speed
         self._robot_angle = state[:n, 0]
         # Local positions double-buffered: the previous step's is the (stale) damping position.
-        self._positions = [np.zeros((b, 2)), np.zeros((b, 2))]
-        self.position = self.world.local_positions(self._positions[0])
-        self.damping_position = self._positions[1]
-        # Each buffer's robot positions as complex x + iy (views): (N, 1) and (N,).
-        self._current = 0
-        self._robot_xy_column = [p[:n].view(np.complex128) for p in self._positions]
-        self._robot_xy = [column[:, 0] for column in self._robot_xy_column]
+        self.position = np.zeros((b, 2))
+        self.damping_position = np.zeros((b, 2))
+        #: exp(i·angle) of each robot, shared by the thrust and the sensors.
+        self.rotation = np.zeros(n, dtype=np.complex128)
+        self._pose()
         self.previous_speed = np.zeros(n)
         self.odometer = np.zeros(n)
         # Steps since each robot's reset = the batch's step count minus its count at reset:
         # one Python increment per step instead of an array update.
         self._clock = 0
         self._reset_clock = np.zeros(n, dtype=np.int64)
+        self._earliest_reset = 0  # min(_reset_clock)
         self.collisions = np.zeros(n, dtype=np.int64)
         self.memory = np.full((n, self.sensors.num_probes), self.sensors.initial_reading)
         self.start_index = np.zeros(n, dtype=np.int64)
-        #: exp(i·angle) of each robot, shared by the thrust and the sensors.
-        self.rotation = np.exp(1j * self.angle[:n])
         self._build_cell_lookup()
-        self._stale_factor = self._fresh_factor = np.ones(n)
+        # Each robot's velocity factor at its pose at the start of this step and the last one.
+        self._fresh_factor, self._stale_factor = np.ones(n), np.ones(n)
 
         self._static_segments = _edges(
             wall_rings(scenario.width, scenario.height)
@@ -174,13 +174,13 @@ class Simulation:
         world.set_local_pose(movables, home[:, :2], home[:, 2])
         world.write()
         world.settle(np.concatenate([robots, movables]))
-        world.local_positions(self.position)
-        self.rotation = np.exp(1j * self.angle[:n])
+        self._pose()
         reset_bodies = np.concatenate([robots, movables])
         self.damping_position[reset_bodies] = self.position[reset_bodies]
         self.previous_speed[mask] = 0.0
         self.odometer[mask] = 0.0
         self._reset_clock[mask] = self._clock
+        self._earliest_reset = int(self._reset_clock.min())
         self.collisions[mask] = 0
         self.memory[mask] = self.sensors.initial_reading
         self._sense(mask)
@@ -209,9 +209,8 @@ class Simulation:
         self.world.set_local_pose(np.array([robot]), np.array([[x, y]]), np.array([angle]))
         self.world.write()
         self.world.settle(np.array([robot]))
-        self.world.local_positions(self.position)
+        self._pose()
         self.damping_position[robot] = self.position[robot]
-        self.rotation = np.exp(1j * self.angle[:n])
         mask = np.zeros(n, dtype=bool)
         mask[robot] = True
         self._sense(mask)
@@ -249,58 +248,73 @@ class Simulation:
         )
         parts = np.tile(np.arange(len(world.parts)), world.num_tiles)
         self._movable_layers = (2 + parts) * size
+        #: What the probe kernels read: mountings, shifts, the flat raster stack and its width.
+        self._probes = (self._probe_offsets, self._probe_shift, self._cells.flat, self._cells.width)
 
-    def _sense(self, mask: np.ndarray | None = None) -> None:
-        """Read every robot's probes (and its own cell's damping) at its current pose."""
-        points = self._probe_offsets * self.rotation[:, None]
-        points += self._probe_shift
-        points += self._robot_xy_column[self._current]
-        values = self._cells.at_shifted(points)
-        readings = values[:, 1:]
-        np.putmask(self.memory, readings == readings, readings)  # NaN: keep the last reading
-        if mask is None:
-            self._stale_factor, self._fresh_factor = self._fresh_factor, values[:, 0]
-        else:  # a reset: the stale pose of a robot just placed is its start pose
-            fresh = self._fresh_factor.copy()
-            fresh[mask] = values[mask, 0]
-            stale = self._stale_factor.copy()
-            stale[mask] = values[mask, 0]
-            self._stale_factor, self._fresh_factor = stale, fresh
+    def _pose(self) -> None:
+        """Local positions and rotations from the physics state (after a teleport)."""
+        kernels.pose(self.world.state, self.world.body_origin, self.position, self.rotation)
+
+    def _sense(self, mask: np.ndarray) -> None:
+        """Read every robot's probes at its pose; the robots in ``mask`` were just placed, so
+        their stale pose (for damping) is their start pose too."""
+        own = np.empty(self.num_envs)
+        kernels.read_probes(self.position, self.rotation, *self._probes, self.memory, own)
+        self._fresh_factor[mask] = own[mask]
+        self._stale_factor[mask] = own[mask]
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Advance every robot one step; returns distance moved (px) and new collisions."""
+        """Advance every robot one step; returns each robot's progress (distance moved over the
+        distance at top speed: the reward) and its new collisions.
+
+        ``actions`` is a float ``(N, 2)`` array (:func:`vivae_gym.env.check_action`), clipped to
+        [-1, 1]; a non-finite action is refused with a ValueError before anything moves.
+        """
         n = self.num_envs
         world = self.world
-        velocity = self._robot_velocity
-        speed = abs(velocity)
-        max_speed = self._max_speed
-        thrust, turn = self.law(actions, self.previous_speed, max_speed)
-        self.previous_speed = speed
-        apply_thrust(velocity, self.rotation, thrust, speed, max_speed, self._can_reverse)
-        spin = self._robot_spin
-        spin += turn
-        spin *= self._robot_angular_factor
         # Damping from the pose at the start of the previous step (phys2d's stale position).
-        velocity *= self._stale_factor
+        finite = kernels.drive(
+            self._law_code,
+            actions,
+            self.previous_speed,
+            world.state,
+            self.rotation,
+            self._stale_factor,
+            self._max_speed,
+            self._robot_angular_factor,
+        )
+        if not finite:
+            raise ValueError(f"action must be finite, got {actions.tolist()!r}")
         stale = self.damping_position
         if n < world.num_bodies:
             factor = self._cells.at(stale[n:, 0], stale[n:, 1], self._movable_layers)
             self.velocity[n:] *= factor[:, None]
             self.angular_velocity[n:] *= world.angular_factor[n:]
         world.advance(DT)
-        before = self._current
-        self._current = now = 1 - before
-        self.damping_position = self.position
-        self.position = world.local_positions(stale)  # reuse the stale buffer
-        self.rotation = np.exp(self._robot_angle * 1j)
-        self._sense()
-        moved = np.abs(self._robot_xy[now] - self._robot_xy[before])
-        self.odometer += moved
+        before = self.position
+        self.damping_position = before
+        self.position = stale  # reuse the stale buffer
+        # This step's fresh factor becomes the next step's stale one.
+        self._stale_factor, self._fresh_factor = self._fresh_factor, self._stale_factor
+        progress = np.empty(n)
+        kernels.after_physics(
+            world.state,
+            world.body_origin,
+            stale,
+            before,
+            self.rotation,
+            *self._probes,
+            self.memory,
+            self._fresh_factor,
+            self.odometer,
+            self.top_speed_step,
+            progress,
+        )
         self._clock += 1
         began = world.robot_contacts()
         if began is not world.no_contacts:
             self.collisions += began
-        return moved, began
+        return progress, began
 
     # ------------------------------------------------------------------ sensing
     def observe(self) -> np.ndarray:
@@ -353,8 +367,11 @@ class Simulation:
         """Steps each robot has taken since its reset (N,)."""
         return self._clock - self._reset_clock
 
-    def reached(self, steps: int) -> np.ndarray:
-        """``self.steps >= steps``, as one comparison of the robots' reset clocks."""
+    def reached(self, steps: int, none: np.ndarray | None = None) -> np.ndarray:
+        """``self.steps >= steps``, as one comparison of the robots' reset clocks; ``none`` (an
+        all-False array) is returned as is when no robot has, a test of one Python int."""
+        if none is not None and self._clock - steps < self._earliest_reset:
+            return none
         return self._reset_clock <= self._clock - steps
 
     def average_speed(self) -> np.ndarray:

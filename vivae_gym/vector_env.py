@@ -1,4 +1,4 @@
-"""The batched ``ViVAE-Road-v0``: N robots in one pymunk space, stepped with numpy.
+"""The batched ``ViVAE-Road-v0``: N robots in one pymunk space, stepped by compiled kernels.
 
 ``gymnasium.make_vec("ViVAE-Road-v0", num_envs=N, vectorization_mode="vector_entry_point")``.
 Each env gets its own copy of the arena (robots of different envs never meet) unless
@@ -72,14 +72,18 @@ class ViVAEVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.sensor_polar = self.simulation.sensors.polar
         self._rngs: list[np.random.Generator] | None = None
-        self._autoreset = np.zeros(num_envs, dtype=bool)
+        # Envs that ended last step (NEXT_STEP autoreset); ``_restarting``: whether any did.
+        # Steps where nothing ends return shared read-only all-False arrays, so they cost no
+        # array arithmetic (the common case of evaluation: episodes end together).
+        self._nothing = np.zeros(num_envs, dtype=bool)
+        self._nothing.flags.writeable = False
+        self._autoreset = self._nothing
+        self._restarting = False
         # Every key is present for every env: one shared, read-only mask per key.
         present = np.ones(num_envs, dtype=bool)
         present.flags.writeable = False
         self._present = {f"_{key}": present for key in self.simulation.INFO_KEYS}
         self._info_keys: tuple[str, ...] | None = None  # None: every key (see select_info)
-        self._no_termination = np.zeros(num_envs, dtype=bool)
-        self._no_termination.flags.writeable = False
         self._renderers: list[Any] = []
 
     def _seed(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -117,10 +121,11 @@ class ViVAEVectorEnv(VectorEnv):
                     f"got shape {mask.shape}"
                 )
         self.simulation.reset(self._rngs, mask, seeds)
-        if mask is None:
-            self._autoreset[:] = False
+        if mask is None or not self._restarting:
+            self._autoreset, self._restarting = self._nothing, False
         else:
-            self._autoreset[mask] = False
+            self._autoreset = self._autoreset & ~mask
+            self._restarting = bool(self._autoreset.any())
         for i, renderer in enumerate(self._renderers):
             if mask is None or mask[i]:
                 renderer.reset()
@@ -132,18 +137,24 @@ class ViVAEVectorEnv(VectorEnv):
         if self._rngs is None:
             raise RuntimeError("call reset() before step()")
         simulation = self.simulation
-        moved, began = simulation.step(check_action(actions, (self.num_envs, 2)))
-        reward = moved / simulation.top_speed_step
-        terminated = (began > 0) if self.config.terminate_on_collision else self._no_termination
-        truncated = simulation.reached(self.max_episode_steps)
-        restart = self._autoreset
-        if restart.any():
+        nothing = self._nothing
+        reward, began = simulation.step(check_action(actions, (self.num_envs, 2)))
+        terminated = nothing
+        if self.config.terminate_on_collision and began is not simulation.world.no_contacts:
+            terminated = began > 0
+        truncated = simulation.reached(self.max_episode_steps, nothing)
+        if self._restarting:
             # NEXT_STEP autoreset: these envs ended last step; they restart instead of moving.
+            restart = self._autoreset
             simulation.reset(self._rngs, restart)
             reward[restart] = 0.0
             terminated = terminated & ~restart
-            truncated[restart] = False
-        self._autoreset = terminated | truncated
+            truncated = truncated & ~restart
+        if terminated is nothing and truncated is nothing:
+            self._autoreset, self._restarting = nothing, False
+        else:
+            self._autoreset = terminated | truncated
+            self._restarting = bool(self._autoreset.any())
         return simulation.observe(), reward, terminated, truncated, self._info()
 
     def select_info(self, keys: Sequence[str] | None) -> None:

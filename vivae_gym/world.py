@@ -258,7 +258,7 @@ class World:
         tile_of_robot = np.repeat(np.arange(num_tiles), robots_per_tile)
         tile_of_movable = np.repeat(np.arange(num_tiles), len(self.parts))
         self.tile_of_body = np.concatenate([tile_of_robot, tile_of_movable])
-        self._body_origin = self.origins[self.tile_of_body]
+        self.body_origin = self.origins[self.tile_of_body]
         self.movable_home = np.array(
             [(*p.center, 0.0) for _ in range(num_tiles) for p in self.parts], float
         ).reshape(-1, 3)
@@ -314,12 +314,12 @@ class World:
 
     def local_positions(self, out: np.ndarray) -> np.ndarray:
         """Positions in scenario coordinates, written into ``out`` (B, 2)."""
-        return np.subtract(self._state_xy, self._body_origin, out)  # positional out: no kwarg cost
+        return np.subtract(self._state_xy, self.body_origin, out)  # positional out: no kwarg cost
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""
         self.state[bodies, 0] = angle
-        self.state[bodies, 1:3] = position + self._body_origin[bodies]
+        self.state[bodies, 1:3] = position + self.body_origin[bodies]
         self.state[bodies, 3:6] = 0.0
 
     def slot_for(self, seed: int) -> int:
@@ -345,7 +345,7 @@ class World:
             self._build_slot(int(slot))
             self.slot_of_tile[tile] = slot
         self.origins = slot_origins(self.slot_of_tile, self.scenario.width, self.scenario.height)
-        self._body_origin = self.origins[self.tile_of_body]
+        self.body_origin = self.origins[self.tile_of_body]
 
     def _configure(self, shape: pymunk.Shape, collision_type: int) -> None:
         shape.friction = self._shape_friction

@@ -95,3 +95,28 @@ def test_params_slicing_and_concatenate(rng):
     np.testing.assert_array_equal(q.w_in, p.w_in)
     assert len(p[3]) == 1 and p.n_neurons == 2 and p.n_inputs == 3
     assert p.to_json(1)["bias"] == p.bias[1].tolist()
+
+
+@pytest.mark.parametrize("activation_steps", [1, 3])
+def test_an_individual_computes_the_same_in_any_batch(rng, activation_steps):
+    """Bit for bit, whatever the batch or the input dtype: the basis of serial == process."""
+    params = NetworkParams(
+        rng.normal(0, 2, (30, 9, 15)), rng.normal(0, 2, (30, 9, 9)), rng.normal(0, 1, (30, 9))
+    )
+    inputs = rng.uniform(0, 1, (6, 30, 2, 15)).astype(np.float32)
+    whole = BatchedNetwork(params, 2, activation_steps=activation_steps)
+    alone = BatchedNetwork(params[17], 2, activation_steps=activation_steps)
+    wide = BatchedNetwork(params[17], 2, activation_steps=activation_steps)
+    for x in inputs:
+        a, b = whole.step(x), alone.step(x[17:18])
+        c = wide.step(x[17:18].astype(np.float64))
+        assert np.array_equal(a[17:18], b) and np.array_equal(b, c)
+
+
+def test_step_returns_a_new_array_each_time(rng):
+    params = NetworkParams(rng.normal(size=(1, 3, 2)), rng.normal(size=(1, 3, 3)), np.ones((1, 3)))
+    net = BatchedNetwork(params)
+    first = net.step(np.ones((1, 1, 2)))
+    kept = first.copy()
+    net.step(np.ones((1, 1, 2)))
+    assert np.array_equal(first, kept)  # recorded states are not overwritten by later steps

@@ -129,3 +129,19 @@ def test_describe_is_json_able():
 
     d = vivae_substrate(sensor_polar()).describe()
     assert json.loads(json.dumps(d))["groups"]["recurrent"]["connections"] == 81
+
+
+@pytest.mark.parametrize(
+    ("outputs", "is_slice"), [([3, 5], True), ([4], True), ([0, 1, 2], True), ([5, 3], False)]
+)
+def test_output_selector_picks_the_outputs_in_order(outputs, is_slice):
+    s = Substrate(
+        input_coords=layouts.line(2, -1),
+        neuron_coords=layouts.line(6, 1),
+        output_indices=outputs,
+        groups=(),
+    )
+    selector = s.output_selector
+    assert isinstance(selector, slice) == is_slice
+    state = np.arange(12.0).reshape(2, 6)
+    assert state[:, selector].tolist() == state[:, outputs].tolist()

@@ -139,6 +139,6 @@ def test_walls_stop_the_robot_and_count_a_collision():
 
 def test_average_speed_is_the_mean_reward():
     sim = fresh(strip("grass"), control="differential")
-    moved = [sim.step(np.array([[0.7, 0.9]]))[0][0] for _ in range(300)]
-    rewards = np.array(moved) / sim.top_speed_step
+    rewards = np.array([sim.step(np.array([[0.7, 0.9]]))[0][0] for _ in range(300)])
     assert sim.average_speed()[0] == pytest.approx(rewards.mean())
+    assert sim.odometer[0] == pytest.approx(rewards.sum() * sim.top_speed_step)

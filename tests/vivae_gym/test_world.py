@@ -110,17 +110,21 @@ def test_reverse_is_capped_at_top_speed():
     assert sim.position[0, 1] > 1150  # it went backwards (down the screen)
 
 
-def test_thrust_rounds_the_same_alone_and_in_a_batch():
-    from vivae_gym.robot import apply_thrust
+def test_thrust_adds_along_the_heading_capped_at_the_top_speed():
+    from vivae_gym.robot import thrust_velocity
 
-    rng = np.random.default_rng(0)
-    n = 257
-    velocity = rng.normal(0, 20, n) + 1j * rng.normal(0, 20, n)
-    rotation = np.exp(1j * rng.uniform(-10, 10, n))
-    thrust, speed = rng.uniform(0, 10, n), np.abs(velocity)
-    batch = velocity.copy()
-    apply_thrust(batch, rotation, thrust, speed, 50.0)
-    for i in range(n):
-        alone = velocity[i : i + 1].copy()
-        apply_thrust(alone, rotation[i : i + 1], thrust[i : i + 1], speed[i : i + 1], 50.0)
-        assert alone[0] == batch[i]
+    rotation = complex(np.exp(0.3j))
+    heading = -1j * rotation  # unit vector the robot faces
+
+    def push(v: complex, thrust: float) -> complex:
+        return complex(*thrust_velocity(v.real, v.imag, rotation, thrust, abs(v), 50.0))
+
+    assert push(0j, 10.0) == pytest.approx(10 * heading)
+    assert push(45 * heading, 10.0) == pytest.approx(50 * heading)  # only 5 px/s of headroom
+    assert push(60 * heading, 10.0) == pytest.approx(50 * heading)  # past the cap: pulled back
+    side = 30 * 1j * heading  # sliding sideways at 30 px/s: the push still follows the heading
+    assert push(side, 10.0) == pytest.approx(side + 10 * heading)
+    assert push(0j, -10.0) == pytest.approx(-10 * heading)  # reverse (differential law)
+    # reverse thrust is capped by the same headroom |push| <= 50 - |v|, whatever the direction
+    assert push(48 * heading, -10.0) == pytest.approx(46 * heading)
+    assert push(-49 * heading, -10.0) == pytest.approx(-50 * heading)  # reverse cap

@@ -1,0 +1,182 @@
+"""The batched model's per-step kernels, compiled by numba: one call per phase of a step.
+
+Why compiled: at the batch sizes evolution uses (tens to a few hundred robots) a step written in
+numpy costs its ~40 calls' fixed overhead (0.3–1 µs each), not arithmetic. That fixed cost is
+paid by every chunk of a population in every step, so it also decides how well evaluation
+scales over processes. Here a step is two kernel calls around the physics: :func:`drive` before
+it (control law, thrust, stale damping) and :func:`after_physics` after it (poses, headings,
+surface probes, odometer).
+
+Each kernel computes, robot by robot, the same IEEE operations in the same order as the numpy
+expressions it replaced, so the model is bit for bit the numpy one: complex products and moduli
+are spelled out as numpy 2's SIMD loops evaluate them (:func:`complex_mul`, :func:`complex_abs`,
+both with a fused multiply-add), and numba does not reassociate or fuse anything else (no
+``fastmath``). ``llvm.fma`` is exact on every CPU (in software where there is no FMA unit), so
+unlike numpy's, these results do not depend on the CPU's SIMD level either. Nothing depends on
+the batch size or on a robot's place in it, the reason a robot seeded ``s`` replays bit for bit
+in a single env, a vector env or a worker's chunk.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic
+
+from .control import control
+from .robot import thrust_velocity
+
+
+@intrinsic
+def fma(typingctx, a, b, c):  # noqa: ARG001 - numba's intrinsic signature
+    """``a·b + c`` rounded once (LLVM's ``llvm.fma``), for float64 arguments."""
+    if not all(isinstance(t, types.Float) for t in (a, b, c)):
+        return None
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, sig, args):
+        cast = [
+            context.cast(builder, v, t, types.float64) for v, t in zip(args, sig.args, strict=True)
+        ]
+        return builder.fma(*cast)
+
+    return signature, codegen
+
+
+@njit(cache=True, nogil=True)
+def complex_mul(ar: float, ai: float, br: float, bi: float):
+    """``(ar + i·ai)(br + i·bi)`` as numpy's complex multiply (Highway's ``MulComplex``)."""
+    return fma(ar, br, -(ai * bi)), fma(ar, bi, ai * br)
+
+
+@njit(cache=True, nogil=True)
+def complex_abs(re: float, im: float) -> float:
+    """``|re + i·im|`` as numpy's complex ``absolute``: ``larger·sqrt(1 + (smaller/larger)²)``."""
+    re, im = abs(re), abs(im)
+    if math.isinf(re) or math.isinf(im):
+        return math.inf
+    if math.isnan(re) or math.isnan(im):
+        return math.nan
+    larger, smaller = max(re, im), min(re, im)
+    if larger == 0.0:
+        return 0.0
+    ratio = smaller / larger
+    return math.sqrt(fma(ratio, ratio, 1.0)) * larger
+
+
+@njit(cache=True, nogil=True)
+def rotation_of(angle: float) -> complex:
+    """``exp(i·angle)`` as numpy's ``np.exp(angle * 1j)`` gives it (the ``+ 0.0`` included)."""
+    angle = angle * 1.0 + 0.0 * 0.0  # the imaginary part of angle · i
+    return complex(math.cos(angle), math.sin(angle))
+
+
+@njit(cache=True, nogil=True)
+def drive(
+    law: int,
+    actions: np.ndarray,
+    previous_speed: np.ndarray,
+    state: np.ndarray,
+    rotation: np.ndarray,
+    damping: np.ndarray,
+    max_speed: float,
+    angular_factor: float,
+) -> bool:
+    """Steps 1–3 of :mod:`vivae_gym.simulation` for robot rows ``i < len(actions)`` of ``state``.
+
+    ``actions`` (N, 2) are clipped to [-1, 1]; if any is not finite, nothing is changed and the
+    result is False (a NaN velocity would poison the physics space). ``state`` rows are
+    ``[angle, x, y, vx, vy, ω]`` (updated in place); ``previous_speed`` gets this step's ``|v|``
+    before thrust (the next step's ``v_prev``); ``damping`` is each robot's stale velocity
+    factor ``1 - D/m``.
+    """
+    n = actions.shape[0]
+    for i in range(n):
+        if not (math.isfinite(actions[i, 0]) and math.isfinite(actions[i, 1])):
+            return False
+    for i in range(n):
+        left = min(max(np.float64(actions[i, 0]), -1.0), 1.0)
+        right = min(max(np.float64(actions[i, 1]), -1.0), 1.0)
+        vx, vy = state[i, 3], state[i, 4]
+        speed = complex_abs(vx, vy)
+        thrust, turn = control(law, left, right, previous_speed[i], max_speed)
+        previous_speed[i] = speed
+        vx, vy = thrust_velocity(vx, vy, rotation[i], thrust, speed, max_speed)
+        f = damping[i]
+        state[i, 3] = vx * f - vy * 0.0  # v · (f + 0i), as numpy multiplies complex by real
+        state[i, 4] = vx * 0.0 + vy * f
+        state[i, 5] = (state[i, 5] + turn) * angular_factor
+    return True
+
+
+@njit(cache=True, nogil=True)
+def pose(state: np.ndarray, origin: np.ndarray, position: np.ndarray, rotation: np.ndarray) -> None:
+    """Local ``position`` of every body and ``rotation`` (``exp(i·angle)``) of every robot."""
+    for b in range(position.shape[0]):
+        position[b, 0] = state[b, 1] - origin[b, 0]
+        position[b, 1] = state[b, 2] - origin[b, 1]
+    for i in range(rotation.shape[0]):
+        rotation[i] = rotation_of(state[i, 0])
+
+
+@njit(cache=True, nogil=True)
+def read_probes(
+    position: np.ndarray,
+    rotation: np.ndarray,
+    offsets: np.ndarray,
+    shifts: np.ndarray,
+    cells: np.ndarray,
+    width: int,
+    memory: np.ndarray,
+    own: np.ndarray,
+) -> None:
+    """Every robot's probes at its pose: a reading where there is one (NaN keeps ``memory``).
+
+    Probe 0 is the robot's own cell, whose value (its velocity factor) goes to ``own``;
+    ``offsets`` and ``shifts`` are the probes' complex mountings and padding/layer shifts,
+    ``cells`` the flat padded raster stack of :class:`vivae_gym.lookup.PaddedRaster`.
+    """
+    last = cells.shape[0] - 1
+    for i in range(rotation.shape[0]):
+        c, s = rotation[i].real, rotation[i].imag
+        x, y = position[i, 0], position[i, 1]
+        for p in range(offsets.shape[0]):
+            px, py = complex_mul(offsets[p].real, offsets[p].imag, c, s)
+            px = px + shifts[p].real + x
+            py = py + shifts[p].imag + y
+            index = int(py) * width + int(px)  # truncation of padded (positive) coordinates
+            value = cells[min(max(index, 0), last)]
+            if p == 0:
+                own[i] = value
+            elif value == value:
+                memory[i, p - 1] = value
+
+
+@njit(cache=True, nogil=True)
+def after_physics(
+    state: np.ndarray,
+    origin: np.ndarray,
+    position: np.ndarray,
+    previous: np.ndarray,
+    rotation: np.ndarray,
+    offsets: np.ndarray,
+    shifts: np.ndarray,
+    cells: np.ndarray,
+    width: int,
+    memory: np.ndarray,
+    own: np.ndarray,
+    odometer: np.ndarray,
+    unit: float,
+    progress: np.ndarray,
+) -> None:
+    """Step 4's aftermath: :func:`pose`, :func:`read_probes`, and each robot's distance moved
+    since ``previous`` (its local position before the step), added to ``odometer`` and, divided
+    by ``unit`` (the distance at top speed), written to ``progress`` (the reward)."""
+    pose(state, origin, position, rotation)
+    read_probes(position, rotation, offsets, shifts, cells, width, memory, own)
+    for i in range(progress.shape[0]):
+        distance = complex_abs(position[i, 0] - previous[i, 0], position[i, 1] - previous[i, 1])
+        odometer[i] += distance
+        progress[i] = distance / unit
