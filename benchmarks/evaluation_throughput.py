@@ -35,7 +35,7 @@ def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default="ViVAE-Road-v0", help="env id (default: ViVAE-Road-v0)")
     p.add_argument("--pop", type=int, default=100, help="controllers per generation (100)")
-    p.add_argument("--repeats", type=int, default=7, help="timed generations per path (7)")
+    p.add_argument("--repeats", type=int, default=21, help="timed generations per path (21)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="process workers")
     p.add_argument(
         "--baseline-individuals",
@@ -153,15 +153,14 @@ def main() -> int:
 
     chunk = -(-args.pop // args.workers)
     rollout = Rollout()
-    cpu = {}
-    for size in (args.pop, chunk):
+    cpu = {size: math.inf for size in (args.pop, chunk)}
+    for size in cpu:
         rollout.run(spec, params[:size], seed)
-        best = math.inf
-        for _ in range(args.repeats):
+    for _ in range(args.repeats):  # in turns, as above
+        for size in cpu:
             t = time.process_time()
             rollout.run(spec, params[:size], seed)
-            best = min(best, time.process_time() - t)
-        cpu[size] = best
+            cpu[size] = min(cpu[size], time.process_time() - t)
     rollout.close()
     print(
         f"    CPU time of {args.pop} controllers {cpu[args.pop]:.3f} s, of one worker's "

@@ -286,13 +286,16 @@ class World:
         )
         self._state_xy = self.state[:, 1:3]
         self._batch = _Batch(space, self._records)
+        self._read_from = self._read_rows = None
         self.read()
 
     def read(self) -> None:
         """Refresh :attr:`state` from pymunk."""
         records = self._batch.get()
         if self._identity:
-            np.copyto(self.state, records[: self.num_bodies])
+            if records is not self._read_from:  # a new view of pymunk's array: slice it once
+                self._read_from, self._read_rows = records, records[: self.num_bodies]
+            np.copyto(self.state, self._read_rows)
         else:
             np.take(records, self._native, axis=0, out=self.state)
 
