@@ -180,3 +180,27 @@ def after_physics(
         distance = complex_abs(position[i, 0] - previous[i, 0], position[i, 1] - previous[i, 1])
         odometer[i] += distance
         progress[i] = distance / unit
+
+
+@njit(cache=True, nogil=True)
+def count_first_contacts(
+    records: np.ndarray, ids_sorted: np.ndarray, order: np.ndarray, counts: np.ndarray
+) -> int:
+    """Add to ``counts[r]`` the contacts robot r began this step; returns how many there were.
+
+    ``records`` rows are pymunk's ``[body a id, body b id, first contact]``; ``ids_sorted`` are
+    the robots' body ids in increasing order and ``order[k]`` the robot whose id is
+    ``ids_sorted[k]``. Bodies that are not robots (obstacles, walls) are skipped.
+    """
+    last = ids_sorted.shape[0] - 1
+    total = 0
+    for row in range(records.shape[0]):
+        if records[row, 2] == 0:
+            continue
+        for side in range(2):
+            body = records[row, side]
+            k = min(np.searchsorted(ids_sorted, body), last)
+            if ids_sorted[k] == body:
+                counts[order[k]] += 1
+                total += 1
+    return total

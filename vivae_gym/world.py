@@ -23,6 +23,7 @@ import pymunk
 import pymunk.autogeometry
 import pymunk.batch as pb
 
+from . import kernels
 from .robot import RobotSpec
 from .scenario import Scenario
 
@@ -366,14 +367,12 @@ class World:
         records = self._batch.contacts()
         if records is None:
             return self.no_contacts
-        is_first = records[:, 2]
-        if not is_first.any():
+        counts = np.zeros(self.num_robots, dtype=np.int64)
+        if not kernels.count_first_contacts(
+            records, self._robot_ids_sorted, self._robot_order, counts
+        ):
             return self.no_contacts
-        first = is_first != 0
-        ids = records[first, :2].ravel()
-        where = np.minimum(np.searchsorted(self._robot_ids_sorted, ids), self.num_robots - 1)
-        hit = self._robot_ids_sorted[where] == ids
-        return np.bincount(self._robot_order[where[hit]], minlength=self.num_robots)
+        return counts
 
 
 class _Batch:

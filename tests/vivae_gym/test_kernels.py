@@ -129,3 +129,17 @@ def test_a_robot_steps_the_same_in_any_batch(rng, dtype):
         obs, reward, *_ = envs.step(plan[t])
         obs1, reward1, *_ = single.step(plan[t, 4:5])
         assert np.array_equal(obs[4:5], obs1) and np.array_equal(reward[4:5], reward1)
+
+
+def test_first_contacts_are_counted_per_robot():
+    ids_sorted = np.array([3, 8, 20], dtype=np.uintp)  # robots 2, 0, 1 (by body id)
+    order = np.array([2, 0, 1])
+    records = np.array(
+        [[8, 99, 1], [3, 20, 1], [20, 99, 0], [99, 98, 1], [20, 3, 1]], dtype=np.uintp
+    )  # robot-wall, robot-robot, a continuing contact, wall-wall, robot-robot again
+    counts = np.zeros(3, dtype=np.int64)
+    assert kernels.count_first_contacts(records, ids_sorted, order, counts) == 5
+    assert counts.tolist() == [1, 2, 2]
+    counts[:] = 0
+    assert kernels.count_first_contacts(records[2:4], ids_sorted, order, counts) == 0
+    assert counts.tolist() == [0, 0, 0]
