@@ -153,18 +153,21 @@ def main() -> int:
 
     chunk = -(-args.pop // args.workers)
     rollout = Rollout()
-    cpu = {size: math.inf for size in (args.pop, chunk)}
+    cpu = {size: math.inf for size in (args.pop, chunk, 1)}  # 1: the per-step fixed cost
+    steps = {}  # loop steps of each batch: its longest episode
     for size in cpu:
-        rollout.run(spec, params[:size], seed)
+        steps[size] = int(rollout.run(spec, params[:size], seed).episode_lengths.max())
     for _ in range(args.repeats):  # in turns, as above
         for size in cpu:
             t = time.process_time()
             rollout.run(spec, params[:size], seed)
             cpu[size] = min(cpu[size], time.process_time() - t)
     rollout.close()
+    per_step = {size: 1e6 * cpu[size] / steps[size] for size in cpu}
     print(
-        f"    CPU time of {args.pop} controllers {cpu[args.pop]:.3f} s, of one worker's "
-        f"{chunk} {cpu[chunk]:.3f} s: (a)/(b) <= {cpu[args.pop] / cpu[chunk]:.2f}"
+        f"    CPU time per step of {args.pop} controllers {per_step[args.pop]:.1f} us, of one "
+        f"worker's {chunk} {per_step[chunk]:.1f} us, of 1 {per_step[1]:.1f} us (the fixed "
+        f"cost): (a)/(b) <= {cpu[args.pop] / cpu[chunk]:.2f}"
     )
 
     count = min(args.baseline_individuals or args.pop, args.pop)
