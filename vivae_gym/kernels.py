@@ -7,6 +7,11 @@ scales over processes. Here a step is two kernel calls around the physics: :func
 it (control law, thrust, stale damping) and :func:`after_physics` after it (poses, headings,
 surface probes, odometer).
 
+Every compiled function of the simulator lives in this one module, the control laws and the
+thrust included (:mod:`vivae_gym.control` and :mod:`vivae_gym.robot` re-export them): numba's
+cache is keyed on the source file of the function it compiled, so a kernel that inlined a law
+from another file would keep running the old law after that file changed.
+
 Each kernel computes, robot by robot, the same IEEE operations in the same order as the numpy
 expressions it replaced, so the model is bit for bit the numpy one: complex products and moduli
 are spelled out as numpy 2's SIMD loops evaluate them (:func:`complex_mul`, :func:`complex_abs`,
@@ -25,8 +30,13 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-from .control import control
-from .robot import thrust_velocity
+#: The original FRNN controller's constants (SEMANTICS.md §3.2), not Robot.java's 15 and 80.
+THRUST_GAIN = 5.0
+MAX_THRUST = 10.0
+TURN_RATE = 10.0
+
+#: Law codes, the step kernel's way of naming a law (:mod:`vivae_gym.control` names them).
+VIVAE, DIFFERENTIAL = 0, 1
 
 
 @intrinsic
@@ -64,6 +74,68 @@ def complex_abs(re: float, im: float) -> float:
         return 0.0
     ratio = smaller / larger
     return math.sqrt(fma(ratio, ratio, 1.0)) * larger
+
+
+@njit(cache=True, nogil=True)
+def vivae_law(left: float, right: float, previous_speed: float, max_speed: float):
+    """The original ViVAE law: "steering angle proportional to inverse actual speed".
+
+    Thrust is ``5 (l + r)`` clipped to [0, 10] (no reverse, no brake). The turn has a fixed size
+    ``10 (1 - v_prev / v_max)`` and only its sign comes from the outputs: clockwise (towards the
+    robot's right) when ``r > l``, otherwise anticlockwise, ties included. ``v_prev`` is the speed
+    measured one step earlier, as in the original.
+    """
+    thrust = min(max((left + right) * THRUST_GAIN, 0.0), MAX_THRUST)
+    size = max(previous_speed * (-TURN_RATE / max_speed) + TURN_RATE, 0.0)
+    return thrust, math.copysign(size, (1.0 if right > left else 0.0) - 0.5)  # ties turn left
+
+
+@njit(cache=True, nogil=True)
+def differential_law(left: float, right: float, previous_speed: float, max_speed: float):
+    """A plain differential drive: thrust from the wheels' mean, turn from their difference.
+
+    Thrust ``5 (l + r)`` in [-10, 10] (reverse allowed); the turn ``5 (l - r)`` rad/s is
+    proportional to the wheel difference and independent of speed. A faster left wheel turns the
+    robot right (clockwise on screen), as a real two-wheeled robot does.
+    """
+    return THRUST_GAIN * (left + right), (TURN_RATE / 2.0) * (left - right)
+
+
+@njit(cache=True, nogil=True)
+def control(law: int, left: float, right: float, previous_speed: float, max_speed: float):
+    """The law with code ``law`` (:data:`VIVAE` or :data:`DIFFERENTIAL`) for one robot."""
+    if law == VIVAE:
+        return vivae_law(left, right, previous_speed, max_speed)
+    return differential_law(left, right, previous_speed, max_speed)
+
+
+@njit(cache=True, nogil=True)
+def control_all(law, action, previous_speed, max_speed, thrust, turn):
+    """:func:`control` for every robot: actions (N, 2) → ``thrust`` and ``turn`` (N,)."""
+    for i in range(action.shape[0]):
+        thrust[i], turn[i] = control(law, action[i, 0], action[i, 1], previous_speed[i], max_speed)
+
+
+@njit(cache=True, nogil=True)
+def thrust_velocity(
+    vx: float, vy: float, rotation: complex, thrust: float, speed: float, max_speed: float
+):
+    """The velocity ``(vx, vy)`` plus ``thrust`` px/s along the heading, capped at the top speed.
+
+    ``rotation`` is ``exp(i·angle)`` (the heading is ``-i·rotation``), ``speed`` is ``|v|``.
+    This is the original ``accelerate``: the forward increment is ``min(thrust, max - |v|)``,
+    negative once a push took the robot past the cap. Reverse thrust, which only the
+    ``differential`` law produces, is capped symmetrically. The complex products are spelled
+    out as numpy evaluates ``v + (push · -i) · rotation``, zeros included, so that the result
+    does not depend on how the product is compiled.
+    """
+    headroom = max_speed - speed
+    push = thrust if thrust < headroom else headroom
+    if thrust < 0.0:
+        push = -min(-thrust, max(headroom, 0.0))
+    re, im = push * 0.0 - 0.0 * -1.0, push * -1.0 + 0.0 * 0.0  # push · -i
+    c, s = rotation.real, rotation.imag
+    return vx + (re * c - im * s), vy + (re * s + im * c)
 
 
 @njit(cache=True, nogil=True)
