@@ -5,7 +5,7 @@ numpy costs its ~40 calls' fixed overhead (0.3–1 µs each), not arithmetic. Th
 paid by every chunk of a population in every step, so it also decides how well evaluation
 scales over processes. Here a step is two kernel calls around the physics: :func:`drive` before
 it (control law, thrust, stale damping) and :func:`after_physics` after it (poses, headings,
-surface probes, odometer).
+surface probes, odometer, reward), plus :func:`count_first_contacts` when bodies touch.
 
 Every compiled function of the simulator lives in this one module, the control laws and the
 thrust included (:mod:`vivae_gym.control` and :mod:`vivae_gym.robot` re-export them): numba's

@@ -40,17 +40,6 @@ class PaddedRaster:
             index += layer_offset
         return self.flat.take(index, mode="clip")  # the method: np.take's dispatch costs 1 µs
 
-    def at_shifted(self, points: np.ndarray) -> np.ndarray:
-        """Values at complex points ``x + iy`` already shifted by ``pad·(1 + i)``.
-
-        A point's layer rides in its imaginary part: layer k's rows start ``k·rows`` below
-        layer 0's (see :meth:`layer_shift`).
-        """
-        index = points.imag.astype(np.intp)
-        index *= self.width
-        index += points.real.astype(np.intp)
-        return self.flat.take(index, mode="clip")
-
     def layer_shift(self, layer: int) -> complex:
         """What to add to a point (x + iy, already padded) to read layer ``layer``."""
         return 1j * layer * (self.layer_size // self.width)

@@ -285,7 +285,6 @@ class World:
         self.state = (
             self._records[: self.num_bodies] if self._identity else np.zeros((self.num_bodies, 6))
         )
-        self._state_xy = self.state[:, 1:3]
         self._batch = _Batch(space, self._records)
         self._read_from = self._read_rows = None
         self.read()
@@ -315,10 +314,6 @@ class World:
         """
         for index in np.asarray(bodies, dtype=np.intp):
             pymunk.Body.update_position(self.bodies[index], 0.0)
-
-    def local_positions(self, out: np.ndarray) -> np.ndarray:
-        """Positions in scenario coordinates, written into ``out`` (B, 2)."""
-        return np.subtract(self._state_xy, self.body_origin, out)  # positional out: no kwarg cost
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""
