@@ -145,6 +145,7 @@ class BatchedNetwork:
         self._none = np.zeros((p, batch, 0))  # an empty second term
         self._none_w = np.zeros((p, 0, n))
         self._shape = (p, batch, n)
+        self._input_shape = (p, batch, params.n_inputs)
         self.state = np.zeros(self._shape)
 
     def _activate(self, total: np.ndarray) -> np.ndarray:
@@ -152,12 +153,27 @@ class BatchedNetwork:
             return self.activation.fused[1](total, out=total)
         return self.activation.fn(total)
 
+    def _checked(self, inputs: np.ndarray) -> np.ndarray:
+        """Inputs broadcast to (P, B, I) as floats, or a clear error (the kernel reads exactly
+        that many values, unchecked)."""
+        array = np.asarray(inputs)
+        if array.dtype.kind != "f":
+            array = array.astype(np.float64)
+        try:
+            return np.broadcast_to(array, self._input_shape)
+        except ValueError:
+            raise ValueError(
+                f"network inputs of shape {array.shape} do not fit (P, B, I) = {self._input_shape}"
+            ) from None
+
     def reset(self) -> None:
         """Zero every neuron's state (a fresh controller, as in the original)."""
         self.state[...] = 0.0
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
         """Feed inputs (P, B, I) and return the new state (P, B, N), a new array."""
+        if inputs.shape != self._input_shape or inputs.dtype.kind != "f":
+            inputs = self._checked(inputs)
         total = np.empty(self._shape)
         if self.activation_steps == 1:
             affine(inputs, self._w_in_t, self.state, self._w_rec_t, self._bias, total)

@@ -272,6 +272,8 @@ class Simulation:
         """
         n = self.num_envs
         world = self.world
+        if actions.shape != (n, 2) or actions.dtype.kind != "f":  # the kernel reads unchecked
+            raise ValueError(f"actions must be a float array of shape ({n}, 2), got {actions!r}")
         # Damping from the pose at the start of the previous step (phys2d's stale position).
         finite = kernels.drive(
             self._law_code,

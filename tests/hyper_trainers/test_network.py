@@ -120,3 +120,13 @@ def test_step_returns_a_new_array_each_time(rng):
     kept = first.copy()
     net.step(np.ones((1, 1, 2)))
     assert np.array_equal(first, kept)  # recorded states are not overwritten by later steps
+
+
+def test_inputs_are_checked_and_broadcast(rng):
+    params = NetworkParams(rng.normal(size=(2, 3, 4)), rng.normal(size=(2, 3, 3)), np.ones((2, 3)))
+    x = rng.normal(size=(2, 1, 4))
+    wide, narrow = BatchedNetwork(params, 3), BatchedNetwork(params, 3)
+    assert np.array_equal(wide.step(x), narrow.step(np.repeat(x, 3, axis=1)))  # broadcast over B
+    assert BatchedNetwork(params).step(np.ones((2, 1, 4), dtype=int)).dtype == np.float64
+    with pytest.raises(ValueError, match=r"shape \(2, 1, 5\) do not fit \(P, B, I\) = \(2, 3, 4\)"):
+        wide.step(np.zeros((2, 1, 5)))

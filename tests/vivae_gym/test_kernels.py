@@ -143,3 +143,10 @@ def test_first_contacts_are_counted_per_robot():
     counts[:] = 0
     assert kernels.count_first_contacts(records[2:4], ids_sorted, order, counts) == 0
     assert counts.tolist() == [0, 0, 0]
+
+
+def test_the_simulation_refuses_actions_the_kernel_cannot_read():
+    sim = _simulation(2)
+    for bad in (np.zeros((2, 1)), np.zeros((3, 2)), np.zeros((2, 2), dtype=int)):
+        with pytest.raises(ValueError, match=r"float array of shape \(2, 2\)"):
+            sim.step(bad)
