@@ -195,21 +195,16 @@ def pose(state: np.ndarray, origin: np.ndarray, position: np.ndarray, rotation: 
 
 @njit(cache=True, nogil=True)
 def read_probes(
-    position: np.ndarray,
-    rotation: np.ndarray,
-    offsets: np.ndarray,
-    shifts: np.ndarray,
-    cells: np.ndarray,
-    width: int,
-    memory: np.ndarray,
-    own: np.ndarray,
+    position: np.ndarray, rotation: np.ndarray, probes: tuple, memory: np.ndarray, own: np.ndarray
 ) -> None:
     """Every robot's probes at its pose: a reading where there is one (NaN keeps ``memory``).
 
-    Probe 0 is the robot's own cell, whose value (its velocity factor) goes to ``own``;
-    ``offsets`` and ``shifts`` are the probes' complex mountings and padding/layer shifts,
-    ``cells`` the flat padded raster stack of :class:`vivae_gym.lookup.PaddedRaster`.
+    Probe 0 is the robot's own cell, whose value (its velocity factor) goes to ``own``.
+    ``probes`` is ``(offsets, shifts, cells, width)``: the probes' complex mountings and
+    padding/layer shifts, and the flat padded raster stack of
+    :class:`vivae_gym.lookup.PaddedRaster` with its row width.
     """
+    offsets, shifts, cells, width = probes
     last = cells.shape[0] - 1
     for i in range(rotation.shape[0]):
         c, s = rotation[i].real, rotation[i].imag
@@ -233,10 +228,7 @@ def after_physics(
     position: np.ndarray,
     previous: np.ndarray,
     rotation: np.ndarray,
-    offsets: np.ndarray,
-    shifts: np.ndarray,
-    cells: np.ndarray,
-    width: int,
+    probes: tuple,
     memory: np.ndarray,
     own: np.ndarray,
     odometer: np.ndarray,
@@ -247,7 +239,7 @@ def after_physics(
     since ``previous`` (its local position before the step), added to ``odometer`` and, divided
     by ``unit`` (the distance at top speed), written to ``progress`` (the reward)."""
     pose(state, origin, position, rotation)
-    read_probes(position, rotation, offsets, shifts, cells, width, memory, own)
+    read_probes(position, rotation, probes, memory, own)
     for i in range(progress.shape[0]):
         distance = complex_abs(position[i, 0] - previous[i, 0], position[i, 1] - previous[i, 1])
         odometer[i] += distance

@@ -259,7 +259,7 @@ class Simulation:
         """Read every robot's probes at its pose; the robots in ``mask`` were just placed, so
         their stale pose (for damping) is their start pose too."""
         own = np.empty(self.num_envs)
-        kernels.read_probes(self.position, self.rotation, *self._probes, self.memory, own)
+        kernels.read_probes(self.position, self.rotation, self._probes, self.memory, own)
         self._fresh_factor[mask] = own[mask]
         self._stale_factor[mask] = own[mask]
 
@@ -305,7 +305,7 @@ class Simulation:
             stale,
             before,
             self.rotation,
-            *self._probes,
+            self._probes,
             self.memory,
             self._fresh_factor,
             self.odometer,
