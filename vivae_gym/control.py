@@ -46,7 +46,9 @@ def _array_law(law: int, scalar: Callable, name: str) -> ControlLaw:
     def apply(
         action: np.ndarray, previous_speed: np.ndarray, max_speed: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        action = np.ascontiguousarray(action, dtype=np.float64).reshape(-1, 2)
+        action = np.ascontiguousarray(action, dtype=np.float64)
+        if action.ndim != 2 or action.shape[1] != 2:
+            raise ValueError(f"{name}: action must have shape (N, 2), got {action.shape}")
         previous_speed = np.ascontiguousarray(previous_speed, dtype=np.float64)
         if previous_speed.shape != (len(action),):
             raise ValueError(

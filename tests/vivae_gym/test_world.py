@@ -97,6 +97,10 @@ def test_differential_control_law():
 
 def test_control_law_registry():
     assert set(CONTROL_LAWS) == {"vivae", "differential"}
+    with pytest.raises(ValueError, match=r"vivae_control: action must have shape \(N, 2\)"):
+        vivae_control(np.zeros((4, 3)), np.zeros(4), 50.0)
+    with pytest.raises(ValueError, match=r"previous_speed must have shape \(2,\)"):
+        differential_control(np.zeros((2, 2)), np.zeros(3), 50.0)
     with pytest.raises(ValueError, match="unknown control law 'tank'"):
         get_control_law("tank")
 
