@@ -100,10 +100,10 @@ def timed_interleaved(evaluators, params, seed, repeats):
 
 def main() -> int:
     args = parse_args()
-    from hyper_trainers.adapter import SubstrateAdapter
-    from hyper_trainers.envs import EnvError, make_env, preset_for, resolve_vectorization
-    from hyper_trainers.evaluators import EvaluatorOptions, ProcessEvaluator, SerialEvaluator
-    from hyper_trainers.rollout import RolloutSpec
+    from hyper_trainers.core.adapter import SubstrateAdapter
+    from hyper_trainers.core.envs import EnvError, make_env, preset_for, resolve_vectorization
+    from hyper_trainers.core.evaluators import EvaluatorOptions, ProcessEvaluator, SerialEvaluator
+    from hyper_trainers.core.rollout import RolloutSpec
 
     kwargs = {"sensor_grid": (3, 5)} if args.env.startswith("ViVAE") else {}
     try:
@@ -149,7 +149,7 @@ def main() -> int:
 
     # What bounds (a)/(b): a worker's chunk still costs a whole step's fixed part. CPU time of
     # the whole population and of one worker's chunk, in this process (best of the repeats).
-    from hyper_trainers.rollout import Rollout
+    from hyper_trainers.core.rollout import Rollout
 
     chunk = -(-args.pop // args.workers)
     rollout = Rollout()

@@ -16,9 +16,9 @@ import gymnasium
 import numpy as np
 
 import vivae_gym  # noqa: F401 (registers the env)
-from hyper_trainers.adapter import SubstrateAdapter
+from hyper_trainers.core.adapter import SubstrateAdapter
+from hyper_trainers.core.network import BatchedNetwork
 from hyper_trainers.gp import CPPFEncoding, Individual
-from hyper_trainers.network import BatchedNetwork
 from vivae_gym.rendering import render_trajectory, save_png
 
 

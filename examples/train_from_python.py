@@ -12,12 +12,11 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from hyper_trainers.checkpoint import read_checkpoint
-from hyper_trainers.cli import run_identity
-from hyper_trainers.experiment import prepare
-from hyper_trainers.run_folder import RunFolder
-from hyper_trainers.train_config import TrainConfig
-from hyper_trainers.trainer import Budget, Trainer
+from hyper_trainers.core.trainer import Budget, Trainer
+from hyper_trainers.runs.checkpoint import read_checkpoint
+from hyper_trainers.runs.config import TrainConfig, run_identity
+from hyper_trainers.runs.experiment import prepare
+from hyper_trainers.runs.folder import RunFolder
 
 
 class PrintBest:

@@ -3,20 +3,22 @@
 The pieces, in the order data flows through them: a :class:`Substrate` (where inputs and neurons
 sit, which connections exist), an algorithm's genotypes decoded onto it into
 :class:`NetworkParams`, a batched recurrent network run by an evaluator in vector envs through a
-:class:`SubstrateAdapter`, and the :class:`Trainer` loop. See ``docs/trainers.md``.
+:class:`SubstrateAdapter`, and the :class:`Trainer` loop. See ``docs/trainers.md``;
+``docs/architecture.md`` maps the subpackages (``core``, ``neat``, ``gp``, ``algorithms``,
+``runs``, ``baselines``, ``study``, ``cli``) and the direction of their imports.
 """
 
-__version__ = "0.1.0"
-
-from hyper_trainers.adapter import SubstrateAdapter, UnsupportedSpaceError  # noqa: E402
-from hyper_trainers.algorithms import ALGORITHMS, Algorithm, AlgorithmBase  # noqa: E402
-from hyper_trainers.encodings import DirectEncoding, decode_weight_functions  # noqa: E402
-from hyper_trainers.evaluators import EVALUATORS, EvaluatorOptions, make_evaluator  # noqa: E402
-from hyper_trainers.network import BatchedNetwork, NetworkParams  # noqa: E402
-from hyper_trainers.rollout import Evaluation, RolloutSpec  # noqa: E402
-from hyper_trainers.substrate import ConnectionGroup, Substrate, vivae_substrate  # noqa: E402
-from hyper_trainers.trainer import Budget, Trainer  # noqa: E402
-from hyper_trainers.weight_mapping import WeightMapping  # noqa: E402
+from hyper_trainers.algorithms import ALGORITHMS
+from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
+from hyper_trainers.core.algorithm import Algorithm, AlgorithmBase
+from hyper_trainers.core.encodings import DirectEncoding, decode_weight_functions
+from hyper_trainers.core.evaluators import EVALUATORS, EvaluatorOptions, make_evaluator
+from hyper_trainers.core.network import BatchedNetwork, NetworkParams
+from hyper_trainers.core.rollout import Evaluation, RolloutSpec
+from hyper_trainers.core.substrate import ConnectionGroup, Substrate, vivae_substrate
+from hyper_trainers.core.trainer import Budget, Trainer
+from hyper_trainers.core.weight_mapping import WeightMapping
+from hyper_trainers.version import __version__
 
 __all__ = [
     "ALGORITHMS",

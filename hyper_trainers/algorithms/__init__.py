@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers.algorithms.base import Algorithm, AlgorithmBase, Candidate
 from hyper_trainers.algorithms.cmaes import CMAES, CMAESConfig
 from hyper_trainers.algorithms.hypergp import HyperGP, HyperGPConfig
 from hyper_trainers.algorithms.hyperneat import HyperNEAT, HyperNEATConfig
 from hyper_trainers.algorithms.neat import NEAT
+from hyper_trainers.core.algorithm import Algorithm, AlgorithmBase, Candidate
+from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.neat.config import NEATConfig
-from hyper_trainers.substrate import Substrate
 
 
 @dataclass(frozen=True)

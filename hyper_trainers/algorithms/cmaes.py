@@ -22,9 +22,9 @@ from typing import Any
 import cma
 import numpy as np
 
-from hyper_trainers.algorithms.base import AlgorithmBase
-from hyper_trainers.encodings import DirectEncoding
-from hyper_trainers.substrate import Substrate
+from hyper_trainers.core.algorithm import AlgorithmBase
+from hyper_trainers.core.encodings import DirectEncoding
+from hyper_trainers.core.substrate import Substrate
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers.algorithms.base import AlgorithmBase
+from hyper_trainers.core.algorithm import AlgorithmBase
+from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.core.weight_mapping import WeightMapping
 from hyper_trainers.gp.encoding import CPPFEncoding
 from hyper_trainers.gp.functions import FUNCTIONS
 from hyper_trainers.gp.individual import (
@@ -31,8 +33,6 @@ from hyper_trainers.gp.individual import (
 from hyper_trainers.gp.operators import PrimitiveSet
 from hyper_trainers.gp.selection import survivors, tournament
 from hyper_trainers.gp.tree import to_json as tree_to_json
-from hyper_trainers.substrate import Substrate
-from hyper_trainers.weight_mapping import WeightMapping
 
 #: The paper's population (§4.1: "All 50 individuals").
 DEFAULT_POP_SIZE = 50

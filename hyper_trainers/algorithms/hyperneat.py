@@ -14,11 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from hyper_trainers.algorithms.neat import NEATAlgorithm
+from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS, OUTPUT_FUNCTION, check_functions
 from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.neat.cppn import CPPNEncoding
 from hyper_trainers.neat.operators import GenomeSpec
-from hyper_trainers.substrate import Substrate
 
 #: Table 1: population size 100.
 DEFAULT_POP_SIZE = 100

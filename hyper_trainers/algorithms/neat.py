@@ -13,14 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers.algorithms.base import AlgorithmBase
-from hyper_trainers.encodings import Encoding
+from hyper_trainers.core.algorithm import AlgorithmBase
+from hyper_trainers.core.encodings import Encoding
+from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.neat.genome import Genome
 from hyper_trainers.neat.network import DirectNEATEncoding
 from hyper_trainers.neat.operators import GenomeSpec
 from hyper_trainers.neat.population import Population
-from hyper_trainers.substrate import Substrate
 
 #: Stanley & Miikkulainen (2002), §4.1: a population of 150.
 DEFAULT_POP_SIZE = 150

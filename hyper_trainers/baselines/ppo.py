@@ -1,4 +1,5 @@
-"""The PPO baseline: ``hyper-train --algo ppo --timesteps N`` (stable-baselines3, ``ppo`` extra).
+"""The PPO baseline behind ``hyper-train --algo ppo --timesteps N`` (stable-baselines3, ``ppo``
+extra).
 
 A sanity baseline, not a tuning contest: SB3's PPO with its standard MLP policy on the env's
 flattened observation (``gymnasium.wrappers.FlattenObservation`` for ViVAE's 3 × 5 sensor grid),
@@ -21,25 +22,25 @@ stable-baselines3 and torch are imported only when this module is used.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from hyper_trainers import __version__
-from hyper_trainers.envs import EnvError, make_env, preset_for, resolve_spec
-from hyper_trainers.replay import Controller, ReplayError, play, read_json, run_config
-from hyper_trainers.rollout import FITNESS_BUILTINS, generation_seed
-from hyper_trainers.run_folder import atomic_write_json, write_metrics
-from hyper_trainers.train_config import EnvConfig
-from hyper_trainers.trainer import GenerationRecord
-from hyper_trainers.typed_config import ConfigError, from_dict, merge, nest, parse_override
+from hyper_trainers.core.envs import resolve_spec
+from hyper_trainers.core.rollout import generation_seed
+from hyper_trainers.core.trainer import GenerationRecord
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.atomic import atomic_write_json
+from hyper_trainers.runs.config import EnvConfig
+from hyper_trainers.runs.folder import write_metrics
+from hyper_trainers.runs.replay import Controller, ReplayError, play, read_json, run_config
+from hyper_trainers.version import __version__
 
 PROG = "hyper-train"
 
@@ -127,7 +128,8 @@ def evaluate(model: Any, env: gym.Env, seeds: tuple[int, ...], measure: str) -> 
     return np.array([play(env, act, s, measure)[0] for s in seeds])
 
 
-def _require_sb3() -> Any:
+def require_sb3() -> Any:
+    """stable-baselines3, or a ConfigError that says how to install it."""
     try:
         import stable_baselines3
     except ImportError:
@@ -137,84 +139,33 @@ def _require_sb3() -> Any:
     return stable_baselines3
 
 
-def _resolve(args: argparse.Namespace) -> tuple[EnvConfig, PPOConfig, dict[str, Any]]:
-    unused = {
-        "generations": "--generations",
-        "pop_size": "--pop-size",
-        "evaluator": "--evaluator",
-        "workers": "--workers",
-        "ray_address": "--ray-address",
-        "resume": "--resume",
-        "checkpoint_every": "--checkpoint-every",
-        "config": "--config",
-    }
-    for dest, flag in unused.items():
-        if getattr(args, dest) is not None:
-            raise ConfigError(f"{flag} is not used by --algo ppo (its budget is --timesteps)")
-    if args.timesteps is None or args.timesteps < 1:
-        raise ConfigError("--algo ppo needs --timesteps N (N >= 1)")
-    data: dict[str, Any] = {"env": {}, "algorithm": {}}
-    if args.env is not None:
-        data["env"]["id"] = args.env
-    if args.episodes is not None:
-        data["env"]["episodes"] = args.episodes
-    for item in args.set:
-        path, value = parse_override(item)
-        if path[0] not in ("env", "algorithm") or len(path) < 2:
-            raise ConfigError(
-                f"--set {'.'.join(path)}: --algo ppo takes env.* and algorithm.* keys only"
-            )
-        data = merge(data, nest(path, value))
-    algorithm = {k: v for k, v in data["algorithm"].items() if k != "name"}
-    allowed = {f.name for f in fields(PPOConfig)}
-    unknown = [k for k in algorithm if k not in allowed]
-    if unknown:
-        raise ConfigError(
-            f"unknown key 'algorithm.{unknown[0]}'; allowed keys for 'ppo': "
-            f"{', '.join(sorted(allowed))}"
-        )
-    env_cfg = from_dict(EnvConfig, data["env"], where="env.")
-    ppo_cfg = from_dict(PPOConfig, algorithm, where="algorithm.")
-    return env_cfg, ppo_cfg, data
+def train(
+    env_cfg: EnvConfig,
+    cfg: PPOConfig,
+    timesteps: int,
+    seed: int,
+    out: Path,
+    tensorboard: bool = False,
+) -> dict[str, Any]:
+    """Train PPO for ``timesteps`` env steps, evaluating every ``cfg.eval_every``, and write the
+    run folder ``out``; returns the best evaluation (``fitness``, ``generation``, ``env_steps``).
 
-
-def main_from_args(args: argparse.Namespace) -> int:
-    """``hyper-train --algo ppo``: train, evaluate regularly, write the run folder."""
-    from hyper_trainers.cli import _fail
-
-    try:
-        env_cfg, cfg, _ = _resolve(args)
-        probe = make_env(env_cfg.id, env_cfg.kwargs)
-        probe.close()
-        fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
-        if fitness not in FITNESS_BUILTINS and "ViVAE" not in env_cfg.id:
-            raise ConfigError(f"env.fitness '{fitness}': PPO runs support return or mean_reward")
-        sb3 = _require_sb3()
-        seed = 0 if args.seed is None else args.seed
-        name = env_cfg.id.split(":")[-1]
-        out = Path(args.out or f"runs/ppo-{name}-s{seed}-{time.strftime('%Y%m%d-%H%M%S')}")
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
-            raise ConfigError(f"run folder '{out}' already exists and is not empty; choose --out")
-        if args.tensorboard:
-            import tensorboard  # noqa: F401
-    except ImportError:
-        return _fail("--tensorboard needs tensorboard: pip install tensorboard", 2)
-    except (ConfigError, EnvError, ValueError) as error:
-        return _fail(str(error), 2)
-
+    ``env_cfg.fitness`` must be resolved. Ctrl-C saves ``model.zip`` and propagates.
+    """
+    sb3 = require_sb3()
+    fitness = env_cfg.fitness
     import torch
 
     # One thread: PPO's small MLP gains nothing from more, and on a shared machine torch's
     # default (one thread per core) spends its time contending for them.
     torch.set_num_threads(1)
-    env_cfg = EnvConfig(**{**asdict(env_cfg), "fitness": fitness})
     episodes = cfg.eval_episodes or env_cfg.episodes
     seeds = eval_seeds(seed, episodes)
     out.mkdir(parents=True, exist_ok=True)
     config = {
         "env": asdict(env_cfg),
         "algorithm": {"name": "ppo", **asdict(cfg), "net_arch": list(cfg.net_arch)},
-        "timesteps": args.timesteps,
+        "timesteps": timesteps,
         "seed": seed,
         "out": str(out),
     }
@@ -248,7 +199,7 @@ def main_from_args(args: argparse.Namespace) -> int:
         seed=seed,
         device="cpu",
         verbose=0,
-        tensorboard_log=str(out / "tensorboard") if args.tensorboard else None,
+        tensorboard_log=str(out / "tensorboard") if tensorboard else None,
     )
     records: list[GenerationRecord] = []
     best: dict[str, Any] = {"fitness": -np.inf}
@@ -310,14 +261,13 @@ def main_from_args(args: argparse.Namespace) -> int:
 
     try:
         evaluate_now(0)
-        model.learn(total_timesteps=args.timesteps, callback=EvalCallback(), progress_bar=False)
+        model.learn(total_timesteps=timesteps, callback=EvalCallback(), progress_bar=False)
         if not records or records[-1].env_steps != model.num_timesteps:
             evaluate_now(model.num_timesteps)
         model.save(out / "model.zip")
     except KeyboardInterrupt:
         model.save(out / "model.zip")
-        print(f"{PROG}: interrupted; {out} holds the evaluations so far", file=sys.stderr)
-        return 130
+        raise
     finally:
         train_env.close()
         eval_env.close()
@@ -327,16 +277,12 @@ def main_from_args(args: argparse.Namespace) -> int:
         f"time\n{PROG}: files: {out / 'metrics.csv'}, {out / 'best.json'}, {out / 'model.zip'}",
         file=sys.stderr,
     )
-    print(
-        f"best fitness {best['fitness']:.6g} (evaluation {best['generation']}, "
-        f"{best['env_steps']} steps); stopped by timesteps; run folder {out}"
-    )
-    return 0
+    return best
 
 
 def replay_parts(folder: Path) -> tuple[Controller, Any, Any, str, int | None]:
     """What ``hyper-train replay`` needs for a PPO run: the best model and its episodes."""
-    sb3 = _require_sb3()
+    sb3 = require_sb3()
     folder = Path(folder)
     config = run_config(folder)
     best = read_json(folder / "best.json")

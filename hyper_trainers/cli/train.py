@@ -1,55 +1,41 @@
-"""``hyper-train``: train a controller on any Gymnasium env from the command line.
+"""``hyper-train [flags]``: train a controller on any Gymnasium env.
 
 Settings are resolved in this order, later winning: built-in defaults, ``--config FILE`` (YAML or
 JSON), the flags, then ``--set KEY=VALUE`` overrides. Any bad input exits with status 2 and a
-one-line message before the run folder is created.
-
-``hyper-train --resume DIR`` continues a run from its checkpoint. Subcommands look at finished or
-running runs: ``replay``, ``plot`` and ``show`` (``hyper-train replay --help``); ``study`` runs
-many of them (settings × seeds) and reports them (``hyper-train study --help``).
+one-line message before the run folder is created. ``hyper-train --resume DIR`` continues a run
+from its checkpoint.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from hyper_trainers import __version__
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
-from hyper_trainers.envs import EnvError
-from hyper_trainers.evaluators import EVALUATORS, EvaluationError
-from hyper_trainers.experiment import prepare
-from hyper_trainers.rollout import Evaluation
-from hyper_trainers.run_folder import RunFolder
-from hyper_trainers.train_config import (
+from hyper_trainers.cli.parser import PROG, Parser, UsageError, fail
+from hyper_trainers.core.envs import EnvError
+from hyper_trainers.core.evaluators import EVALUATORS, EvaluationError
+from hyper_trainers.core.rollout import Evaluation
+from hyper_trainers.core.trainer import GenerationRecord, Trainer
+from hyper_trainers.core.typed_config import ConfigError, load_file, merge, nest, parse_override
+from hyper_trainers.runs.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
+from hyper_trainers.runs.config import (
     EnvConfig,
     EvaluatorConfig,
     SubstrateConfig,
     TrainConfig,
+    run_identity,
 )
-from hyper_trainers.trainer import GenerationRecord, Trainer
-from hyper_trainers.typed_config import ConfigError, load_file, merge, nest, parse_override
-
-PROG = "hyper-train"
-
-
-class UsageError(Exception):
-    """Bad command-line input; reported in one line with exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(message)
-
+from hyper_trainers.runs.experiment import prepare
+from hyper_trainers.runs.folder import RunFolder
+from hyper_trainers.version import __version__
 
 #: flag destination → config key path
 FLAG_KEYS: dict[str, list[str]] = {
@@ -86,7 +72,7 @@ def _config_keys() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     algos = "; ".join(f"{name}: {entry.summary}" for name, entry in ALGORITHMS.items())
-    parser = _Parser(
+    parser = Parser(
         prog=PROG,
         description="Evolve neural controllers for a Gymnasium env (HyperNEAT-style substrates). "
         "Look at runs with: hyper-train replay|plot|show DIR (each has --help); continue one "
@@ -176,16 +162,6 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
     return TrainConfig.from_dict(data)
 
 
-#: budget keys a resumed run may change; everything else must match the checkpoint's run
-BUDGET_KEYS = ("generations", "max_env_steps", "target", "out")
-
-
-def run_identity(config: TrainConfig) -> str:
-    """A hash of everything but the budget: a checkpoint continues only the run it came from."""
-    data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS}
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
-
-
 def _resume_config(args: argparse.Namespace) -> tuple[TrainConfig, dict[str, Any], Path]:
     """The config of the run in ``--resume DIR``, with a new budget if given."""
     allowed = {"resume", "generations", "target", "set", "tensorboard", "checkpoint_every"}
@@ -212,6 +188,23 @@ def _resume_config(args: argparse.Namespace) -> tuple[TrainConfig, dict[str, Any
     if args.target is not None:
         data["target"] = args.target
     return TrainConfig.from_dict(data), saved, folder
+
+
+def check(argv: Sequence[str]) -> str | None:
+    """Resolve a command line as :func:`main` would, running nothing: its error, or None."""
+    try:
+        args = build_parser().parse_args(list(argv))
+        if args.algo == "ppo":
+            from hyper_trainers.baselines.ppo import require_sb3
+            from hyper_trainers.cli.ppo import resolve
+
+            resolve(args)
+            require_sb3()  # fail now, not after the evolution runs
+        else:
+            prepare(resolve_config(args))
+    except (UsageError, ConfigError, EnvError, ValueError) as error:
+        return str(error)
+    return None
 
 
 class ProgressBar:
@@ -241,22 +234,6 @@ class ProgressBar:
         self._bar.close()
 
 
-def _fail(message: str, status: int) -> int:
-    first = str(message).strip().splitlines()[0] if str(message).strip() else "failed"
-    print(f"{PROG}: error: {first}", file=sys.stderr)
-    return status
-
-
-#: subcommand → module with ``main(argv) -> int`` (imported only when used)
-SUBCOMMANDS = {"replay": "replay", "plot": "plots", "show": "show", "study": "study"}
-
-
-def _subcommand(name: str) -> Callable[[Sequence[str]], int]:
-    import importlib
-
-    return importlib.import_module(f"hyper_trainers.{SUBCOMMANDS[name]}").main
-
-
 def summary(result: Any, trainer: Trainer, out: Path) -> tuple[str, str]:
     """The end-of-run summary: the result line (stdout) and the details (stderr): generations,
     env steps, wall time, where the files are and what to run next."""
@@ -274,15 +251,13 @@ def summary(result: Any, trainer: Trainer, out: Path) -> tuple[str, str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (0 done, 1 failed while training, 2 bad input)."""
+    """Train; returns the exit status (0 done, 1 failed while training, 2 bad input)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in SUBCOMMANDS:
-        return _subcommand(argv[0])(argv[1:])
     checkpoint = None
     try:
         args = build_parser().parse_args(argv)
         if args.algo == "ppo":
-            from hyper_trainers import ppo
+            from hyper_trainers.cli import ppo
 
             return ppo.main_from_args(args)
         if args.timesteps is not None:
@@ -312,14 +287,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UsageError(f"run folder '{out}' already exists and is not empty; choose --out")
         tensorboard = None
         if args.tensorboard:
-            from hyper_trainers.callbacks import TensorBoardCallback
+            from hyper_trainers.core.callbacks import TensorBoardCallback
 
             tensorboard = TensorBoardCallback.check()
         evaluator = prepared.make_evaluator()
     except (UsageError, ConfigError, EnvError, EvaluationError, ValueError) as error:
-        return _fail(str(error), 2)
+        return fail(str(error), 2)
     except CheckpointError as error:
-        return _fail(f"cannot resume: {error}", 2)
+        return fail(f"cannot resume: {error}", 2)
 
     config = prepared.config
     try:
@@ -338,7 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except OSError as error:
         evaluator.close()
-        return _fail(f"cannot create run folder '{out}': {error.strerror}", 2)
+        return fail(f"cannot create run folder '{out}': {error.strerror}", 2)
     callbacks: list[Any] = [folder]
     if tensorboard is not None:
         callbacks.append(tensorboard(out / "tensorboard"))
@@ -357,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             folder.resume(trainer)
         except (ValueError, KeyError, TypeError, RuntimeError) as error:
             evaluator.close()
-            return _fail(f"cannot resume: {out / 'checkpoint.json'}: {error}", 2)
+            return fail(f"cannot resume: {out / 'checkpoint.json'}: {error}", 2)
         print(
             f"{PROG}: resuming {out} at generation {trainer.algorithm.generation}",
             file=sys.stderr,
@@ -379,7 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except Exception as error:  # an env or worker failure mid-run: report it in one line
         progress.close()
-        return _fail(f"training failed: {type(error).__name__}: {error}", 1)
+        return fail(f"training failed: {type(error).__name__}: {error}", 1)
     finally:
         evaluator.close()
         for cb in trainer.callbacks:
@@ -395,7 +370,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     if best is not None and describe is not None:  # an encoding's readable form (HyperGP's CPPFs)
         print(describe(best.genotype))
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

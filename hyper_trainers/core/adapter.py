@@ -17,9 +17,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hyper_trainers import layouts
-from hyper_trainers.activations import get_activation
-from hyper_trainers.substrate import CoordinateSystem, Substrate, layered_substrate, vivae_substrate
+from hyper_trainers.core import layouts
+from hyper_trainers.core.activations import get_activation
+from hyper_trainers.core.substrate import (
+    CoordinateSystem,
+    Substrate,
+    layered_substrate,
+    vivae_substrate,
+)
 
 SUPPORTED = "Box and Discrete"
 

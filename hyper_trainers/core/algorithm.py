@@ -14,7 +14,7 @@ from typing import Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
-from hyper_trainers.encodings import Encoding
+from hyper_trainers.core.encodings import Encoding
 
 G = TypeVar("G")
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from hyper_trainers.rollout import Evaluation
-from hyper_trainers.trainer import GenerationRecord, Trainer
+from hyper_trainers.core.rollout import Evaluation
+from hyper_trainers.core.trainer import GenerationRecord, Trainer
 
 
 class TensorBoardCallback:

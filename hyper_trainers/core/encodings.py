@@ -13,9 +13,9 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
-from hyper_trainers.network import NetworkParams
-from hyper_trainers.substrate import Substrate
-from hyper_trainers.weight_mapping import WeightMapping
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.core.weight_mapping import WeightMapping
 
 G = TypeVar("G")
 G_contra = TypeVar("G_contra", contravariant=True)

@@ -1,6 +1,6 @@
 """Evaluators: turn a population's network parameters into fitness, serially or in parallel.
 
-All three run the same :class:`~hyper_trainers.rollout.Rollout` on chunks of the population and
+All three run the same :class:`~hyper_trainers.core.rollout.Rollout` on chunks of the population and
 follow its seeding contract, so for one seed they return identical fitness:
 
 * ``serial``: the whole population in one vector env in this process (native vector mode when
@@ -22,8 +22,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from hyper_trainers.network import NetworkParams
-from hyper_trainers.rollout import Evaluation, Rollout, RolloutSpec, run_chunk
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.rollout import Evaluation, Rollout, RolloutSpec, run_chunk
 
 log = logging.getLogger(__name__)
 

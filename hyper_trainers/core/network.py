@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from hyper_trainers.activations import get_activation
+from hyper_trainers.core.activations import get_activation
 
 
 @njit(cache=True, nogil=True)
@@ -119,7 +119,7 @@ class BatchedNetwork:
     Args:
         params: the P networks.
         batch: environments (episodes) per individual; each has its own state.
-        activation: a name from :data:`hyper_trainers.activations.ACTIVATIONS`.
+        activation: a name from :data:`hyper_trainers.core.activations.ACTIVATIONS`.
         activation_steps: synchronous updates per :meth:`step` (see ``Substrate``).
     """
 

@@ -16,9 +16,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hyper_trainers.adapter import SubstrateAdapter
-from hyper_trainers.envs import make_vector_env
-from hyper_trainers.network import BatchedNetwork, NetworkParams
+from hyper_trainers.core.adapter import SubstrateAdapter
+from hyper_trainers.core.envs import make_vector_env
+from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 
 FITNESS_BUILTINS = ("return", "mean_reward")
 

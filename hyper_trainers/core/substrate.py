@@ -19,9 +19,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hyper_trainers import layouts
-from hyper_trainers.network import NetworkParams
-from hyper_trainers.weight_mapping import WeightMapping
+from hyper_trainers.core import layouts
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.weight_mapping import WeightMapping
 
 GroupKind = Literal["input", "neuron", "bias"]
 CoordinateSystem = Literal["polar", "cartesian"]

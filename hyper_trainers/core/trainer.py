@@ -13,10 +13,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from hyper_trainers.algorithms.base import Algorithm, Candidate
-from hyper_trainers.evaluators import Evaluator
-from hyper_trainers.rollout import Evaluation, generation_seed
-from hyper_trainers.substrate import Substrate
+from hyper_trainers.core.algorithm import Algorithm, Candidate
+from hyper_trainers.core.evaluators import Evaluator
+from hyper_trainers.core.rollout import Evaluation, generation_seed
+from hyper_trainers.core.substrate import Substrate
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,8 @@ class Trainer:
 
     def checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The run's whole state between generations: counters, records, population fitness and
-        the algorithm's own (JSON-able data and named arrays; see :mod:`hyper_trainers.checkpoint`).
+        the algorithm's own (JSON-able data and named arrays; see
+        :mod:`hyper_trainers.runs.checkpoint`).
         Episode seeds derive from (seed, generation), so no evaluator state is needed."""
         algorithm, algorithm_arrays = self.algorithm.checkpoint()  # type: ignore[attr-defined]
         sizes = np.array([len(f) for f in self.population_fitness], dtype=np.int64)

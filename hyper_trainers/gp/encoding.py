@@ -2,7 +2,8 @@
 
 Each individual's trees are evaluated at their group's coordinate tuples
 (``substrate.query_coords``) and passed through the weight mapping by
-:func:`~hyper_trainers.encodings.decode_weight_functions`, exactly as a CPPN's outputs would be.
+:func:`~hyper_trainers.core.encodings.decode_weight_functions`, exactly as a CPPN's outputs
+would be.
 """
 
 from __future__ import annotations
@@ -12,12 +13,12 @@ from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
-from hyper_trainers.encodings import decode_weight_functions
+from hyper_trainers.core.encodings import decode_weight_functions
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.core.weight_mapping import WeightMapping
 from hyper_trainers.gp.individual import Individual
 from hyper_trainers.gp.tree import evaluate
-from hyper_trainers.network import NetworkParams
-from hyper_trainers.substrate import Substrate
-from hyper_trainers.weight_mapping import WeightMapping
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 2/(1+e^(−4.9x))−1 (Stanley's steepened sigmoid made bipolar), x, e^(−2.5x²), |x|, sin x, cos x.
 The CPPN's outputs are restricted to the first (§3.4: "in order to constrain the output").
-Unrelated to :mod:`hyper_trainers.activations`, the controller neurons' functions.
+Unrelated to :mod:`hyper_trainers.core.activations`, the controller neurons' functions.
 """
 
 from __future__ import annotations

@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers.encodings import decode_weight_functions
+from hyper_trainers.core.encodings import decode_weight_functions
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.core.weight_mapping import WeightMapping
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS
 from hyper_trainers.neat.genes import NodeKind
 from hyper_trainers.neat.genome import Genome, describe
-from hyper_trainers.network import NetworkParams
-from hyper_trainers.substrate import Substrate
-from hyper_trainers.weight_mapping import WeightMapping
 
 Functions = Mapping[str, Callable[[np.ndarray], np.ndarray]]
 

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.neat.genes import NodeKind
 from hyper_trainers.neat.genome import Genome, describe
-from hyper_trainers.network import NetworkParams
-from hyper_trainers.substrate import Substrate
 
 
 def _neuron_index(genome: Genome, substrate: Substrate) -> np.ndarray:

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers import __version__
-from hyper_trainers.run_folder import atomic_write_bytes, atomic_write_json
+from hyper_trainers.runs.atomic import atomic_write_bytes, atomic_write_json
+from hyper_trainers.version import __version__
 
 FORMAT = "vivae-hyper-checkpoint"
 FORMAT_VERSION = 1

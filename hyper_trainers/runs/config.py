@@ -7,13 +7,15 @@ next to ``name`` and ``pop_size`` and are checked by the chosen algorithm's opti
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
-from hyper_trainers.activations import ACTIVATIONS
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.evaluators import EVALUATORS
-from hyper_trainers.typed_config import ConfigError, from_dict, to_dict
+from hyper_trainers.core.activations import ACTIVATIONS
+from hyper_trainers.core.evaluators import EVALUATORS
+from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
 
 
 def _at_least(key: str, value: int | None, low: int) -> None:
@@ -54,7 +56,7 @@ class SubstrateConfig:
     recurrent: connect every neuron to every neuron in the generic substrate.
     coordinates: ``polar`` (the paper) or ``cartesian`` coordinates for the ViVAE substrate.
     normalize_observations: rescale finite-bounded Box observations to [-1, 1].
-    activation: the neurons' activation (see ``hyper_trainers.activations``).
+    activation: the neurons' activation (see ``hyper_trainers.core.activations``).
     weight_threshold: HyperNEAT expression threshold for indirect encodings.
     weight_amplitude: HyperNEAT weight amplitude for indirect encodings.
     """
@@ -86,7 +88,7 @@ class SubstrateConfig:
 
 @dataclass(frozen=True)
 class EvaluatorConfig:
-    """Attributes: see ``hyper_trainers.evaluators.EvaluatorOptions``; ``name`` picks one of
+    """Attributes: see ``hyper_trainers.core.evaluators.EvaluatorOptions``; ``name`` picks one of
     ``EVALUATORS``."""
 
     name: str = "serial"
@@ -182,3 +184,13 @@ class TrainConfig:
         out = to_dict(replace(self, algorithm=AlgorithmConfig()))
         out["algorithm"] = self.algorithm.to_dict()
         return out
+
+
+#: budget keys a resumed run may change; everything else must match the checkpoint's run
+BUDGET_KEYS = ("generations", "max_env_steps", "target", "out")
+
+
+def run_identity(config: TrainConfig) -> str:
+    """A hash of everything but the budget: a checkpoint continues only the run it came from."""
+    data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

@@ -14,16 +14,16 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers import __version__
-from hyper_trainers.adapter import SubstrateAdapter, UnsupportedSpaceError
 from hyper_trainers.algorithms import Algorithm, get_algorithm
-from hyper_trainers.envs import EnvError, make_env, preset_for, resolve_vectorization
-from hyper_trainers.evaluators import Evaluator, EvaluatorOptions, make_evaluator
-from hyper_trainers.rollout import FITNESS_BUILTINS, RolloutSpec
-from hyper_trainers.train_config import TrainConfig
-from hyper_trainers.trainer import Budget
-from hyper_trainers.typed_config import ConfigError
-from hyper_trainers.weight_mapping import WeightMapping
+from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
+from hyper_trainers.core.envs import EnvError, make_env, preset_for, resolve_vectorization
+from hyper_trainers.core.evaluators import Evaluator, EvaluatorOptions, make_evaluator
+from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec
+from hyper_trainers.core.trainer import Budget
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.core.weight_mapping import WeightMapping
+from hyper_trainers.runs.config import TrainConfig
+from hyper_trainers.version import __version__
 
 
 @dataclass

@@ -7,7 +7,7 @@
 * ``population.npz``: every generation's population fitness (for the heatmap plot);
 * ``state.json``: a readable summary of the algorithm's state;
 * ``checkpoint.json`` + ``checkpoint-<g>.npz``: what ``--resume`` continues from
-  (:mod:`hyper_trainers.checkpoint`).
+  (:mod:`hyper_trainers.runs.checkpoint`).
 
 Every file is written to a temporary file, fsynced and renamed over the old one, so a crash or a
 Ctrl-C leaves either the previous or the new version, never half of one. Everything is JSON or
@@ -18,56 +18,20 @@ from __future__ import annotations
 
 import csv
 import io
-import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hyper_trainers.rollout import Evaluation
-from hyper_trainers.trainer import METRIC_COLUMNS, GenerationRecord, Trainer
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temp file in the same folder, fsync, rename)."""
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_write_bytes(path: Path, payload: bytes) -> None:
-    """Write ``payload`` to ``path`` atomically (temp file in the same folder, fsync, rename)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(payload)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    try:  # make the rename itself durable
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dir_fd)
-    except OSError:
-        pass
-    finally:
-        os.close(dir_fd)
-
-
-def atomic_write_json(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(data, indent=2, allow_nan=True) + "\n")
-
-
-def remove_temp_files(folder: Path) -> None:
-    """Delete the temp files a killed writer left behind (``.<name>.<random>.tmp``)."""
-    for tmp in Path(folder).rglob(".*.tmp"):
-        tmp.unlink(missing_ok=True)
+from hyper_trainers.core.rollout import Evaluation
+from hyper_trainers.core.trainer import METRIC_COLUMNS, GenerationRecord, Trainer
+from hyper_trainers.runs.atomic import (
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    remove_temp_files,
+)
+from hyper_trainers.runs.checkpoint import write_checkpoint
 
 
 def write_population(path: Path, population_fitness: list[np.ndarray]) -> None:
@@ -151,8 +115,6 @@ class RunFolder:
         self._write_best(trainer, trainer.records[-1] if trainer.records else None)
 
     def checkpoint(self, trainer: Trainer) -> None:
-        from hyper_trainers.checkpoint import write_checkpoint
-
         data, arrays = trainer.checkpoint()
         data["run"] = self.run_id
         write_checkpoint(self.path, data, arrays)

@@ -1,4 +1,4 @@
-"""``hyper-train plot``: convergence of runs and one run's whole population, as PNG.
+"""Convergence of runs and one run's whole population, as pictures (behind ``hyper-train plot``).
 
 * :func:`plot_convergence`: each run's best fitness so far (thin lines), their median (thick)
   and an optional target line, against generations or env steps (so evolution and PPO compare
@@ -11,7 +11,6 @@ matplotlib with the Agg backend: works without a display.
 
 from __future__ import annotations
 
-import argparse
 import csv
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,7 +24,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-PROG = "hyper-train plot"
 X_AXES = {"generation": "generation", "env_steps": "env steps"}
 
 
@@ -177,84 +175,3 @@ def plot_population(folder: Path, out: Path, title: str | None = None) -> Path:
     fig.savefig(out)
     plt.close(fig)
     return Path(out)
-
-
-def _target_of(folder: Path) -> float | None:
-    import json
-
-    try:
-        saved = json.loads((Path(folder) / "config.json").read_text(encoding="utf-8"))
-        return saved["config"].get("target")
-    except (OSError, ValueError, KeyError, AttributeError):
-        return None
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from hyper_trainers.cli import _Parser
-
-    parser = _Parser(prog=PROG, description="Plot runs' convergence or a run's population.")
-    parser.add_argument("folders", nargs="+", metavar="DIR", help="hyper-train run folders")
-    parser.add_argument(
-        "--out",
-        metavar="FILE.png",
-        help="where to save (default: DIR/convergence.png or DIR/population.png for one run, "
-        "convergence.png for several)",
-    )
-    parser.add_argument(
-        "--x", choices=list(X_AXES), default="generation", help="x-axis (generation)"
-    )
-    parser.add_argument(
-        "--target", type=float, metavar="F", help="draw a target line (default: the run's)"
-    )
-    parser.add_argument(
-        "--population", action="store_true", help="one run's population heatmap instead"
-    )
-    parser.add_argument("--labels", nargs="+", metavar="NAME", help="legend names, one per DIR")
-    parser.add_argument(
-        "--metric",
-        default="best_so_far",
-        metavar="COLUMN",
-        help="the metrics.csv column to draw (best_so_far; e.g. mean_fitness)",
-    )
-    parser.add_argument(
-        "--no-median", action="store_true", help="no median line (runs of different kinds)"
-    )
-    parser.add_argument("--title", help="the figure's title")
-    return parser
-
-
-def main(argv: Sequence[str]) -> int:
-    from hyper_trainers.cli import UsageError, _fail
-
-    try:
-        args = build_parser().parse_args(list(argv))
-        folders = [Path(f) for f in args.folders]
-        if args.labels and len(args.labels) != len(folders):
-            raise PlotError(f"--labels: {len(args.labels)} names for {len(folders)} folders")
-        if args.out and Path(args.out).suffix.lower() not in (".png", ".pdf", ".svg"):
-            raise PlotError(f"--out must end in .png, .pdf or .svg, got '{args.out}'")
-        if args.population:
-            if len(folders) != 1:
-                raise PlotError("--population draws one run; give one DIR")
-            out = Path(args.out) if args.out else folders[0] / "population.png"
-            path = plot_population(folders[0], out, args.title)
-        else:
-            default = folders[0] / "convergence.png" if len(folders) == 1 else "convergence.png"
-            out = Path(args.out) if args.out else Path(default)
-            target = args.target if args.target is not None else _target_of(folders[0])
-            path = plot_convergence(
-                folders,
-                out,
-                args.x,
-                target,
-                args.labels,
-                args.title,
-                args.metric,
-                not args.no_median,
-            )
-    except (PlotError, UsageError) as error:
-        return _fail(str(error), 2)
-    except OSError as error:
-        return _fail(f"cannot write the plot: {error}", 2)
-    print(f"plot {path}")
-    return 0

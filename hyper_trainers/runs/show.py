@@ -1,4 +1,4 @@
-"""``hyper-train show DIR``: pictures of a run's best genotype and of the network it encodes.
+"""Pictures of a genotype and of the network it encodes (behind ``hyper-train show DIR``).
 
 * HyperGP: the CPPFs as text and LaTeX (printed, and typeset in ``<out>-formulas.png``);
 * HyperNEAT: the CPPN graph (``<out>-cppn.png``, drawn by :mod:`hyper_trainers.neat.draw`);
@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,13 +23,21 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 from matplotlib.patches import FancyArrowPatch  # noqa: E402
 
-from hyper_trainers.replay import ReplayError, read_json, run_config  # noqa: E402
+from hyper_trainers.neat import draw as neat_draw  # noqa: E402
+from hyper_trainers.runs.replay import (  # noqa: E402
+    ReplayError,
+    load_controller,
+    load_prepared,
+    read_json,
+    run_config,
+)
 
 PROG = "hyper-train show"
 POSITIVE, NEGATIVE = "#c0392b", "#2e6fb7"
 
 
-def _output_names(env_id: str, n_outputs: int) -> list[str]:
+def output_names(env_id: str, n_outputs: int) -> list[str]:
+    """The output neurons' names in pictures: ViVAE's two wheels, else ``out k``."""
     if "ViVAE" in env_id and n_outputs == 2:
         return ["left wheel", "right wheel"]
     return [f"out {k}" for k in range(n_outputs)]
@@ -156,90 +163,61 @@ def draw_formulas(genotype: dict[str, Any], out: Path, title: str) -> Path:
     return Path(out)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from hyper_trainers.cli import _Parser
-
-    parser = _Parser(
-        prog=PROG,
-        description="Draw a run's best genotype (HyperGP formulas, HyperNEAT CPPN) and network.",
-    )
-    parser.add_argument("folder", metavar="DIR", help="a hyper-train run folder")
-    parser.add_argument(
-        "--out",
-        metavar="FILE.png",
-        help="the network picture (default DIR/network.png); the genotype's picture goes "
-        "beside it as FILE-formulas.png or FILE-cppn.png",
-    )
-    parser.add_argument("--generation", type=int, metavar="G", help="generation G's best instead")
-    return parser
-
-
-def _sibling(out: Path, name: str) -> Path:
+def sibling(out: Path, name: str) -> Path:
+    """Where a picture that goes beside ``out`` is written: ``<out stem>-<name>.png``."""
     return out.with_name(f"{out.stem}-{name}.png")
 
 
-def main(argv: Sequence[str]) -> int:
-    from hyper_trainers.cli import UsageError, _fail
-
-    try:
-        args = build_parser().parse_args(list(argv))
-        folder = Path(args.folder)
-        config = run_config(folder)
-        if config.get("algorithm", {}).get("name") == "ppo":
-            raise ReplayError("a PPO run has an MLP policy, not a substrate network to draw")
-        saved = read_json(folder / "config.json")
-        best = read_json(folder / "best.json")
-        out = Path(args.out) if args.out else folder / "network.png"
-        if out.suffix.lower() != ".png":
-            raise ReplayError(f"--out must end in .png, got '{out}'")
-        genotype = best["genotype"]
-        network = best["network"]
-        fitness, generation = best["fitness"], best["generation"]
-        if args.generation is not None:
-            from hyper_trainers.replay import load_controller, load_prepared
-
-            prepared = load_prepared(folder)
-            controller = load_controller(folder, prepared, args.generation)
-            genotype = read_json(folder / "generations" / f"{args.generation:06d}.json")
-            genotype, fitness, generation = (
-                genotype["genotype"],
-                genotype["fitness"],
-                args.generation,
-            )
-            network = {"outputs": saved["substrate"]["outputs"], **controller.params.to_json(0)}
-    except (ReplayError, UsageError, KeyError) as error:
-        return _fail(str(error), 2)
+def show_run(folder: Path, out: Path | None = None, generation: int | None = None) -> list[str]:
+    """Draw a run's best (or generation ``generation``'s best) network to ``out`` (default
+    ``folder/network.png``) and its genotype beside it; returns the lines to print (formulas,
+    notes, the pictures written). Bad input raises :class:`ReplayError` or ``KeyError``."""
+    folder = Path(folder)
+    config = run_config(folder)
+    if config.get("algorithm", {}).get("name") == "ppo":
+        raise ReplayError("a PPO run has an MLP policy, not a substrate network to draw")
+    saved = read_json(folder / "config.json")
+    best = read_json(folder / "best.json")
+    out = Path(out) if out is not None else folder / "network.png"
+    if out.suffix.lower() != ".png":
+        raise ReplayError(f"--out must end in .png, got '{out}'")
+    genotype = best["genotype"]
+    network = best["network"]
+    fitness, shown = best["fitness"], best["generation"]
+    if generation is not None:
+        prepared = load_prepared(folder)
+        controller = load_controller(folder, prepared, generation)
+        genotype = read_json(folder / "generations" / f"{generation:06d}.json")
+        genotype, fitness, shown = genotype["genotype"], genotype["fitness"], generation
+        network = {"outputs": saved["substrate"]["outputs"], **controller.params.to_json(0)}
 
     algo, env_id = config["algorithm"]["name"], config["env"]["id"]
-    title = f"{algo} on {env_id}, generation {generation}, fitness {fitness:.4g}"
-    names = _output_names(env_id, len(saved["substrate"]["outputs"]))
+    title = f"{algo} on {env_id}, generation {shown}, fitness {fitness:.4g}"
+    names = output_names(env_id, len(saved["substrate"]["outputs"]))
+    lines: list[str] = []
     written = [draw_network(network, saved["substrate"], out, title, names)]
     if isinstance(genotype, dict) and all(
         isinstance(v, dict) and "latex" in v for v in genotype.values()
     ):  # HyperGP: one formula per connection group
         for group, entry in genotype.items():
-            print(f"f_{group} = {entry['formula']}")
+            lines.append(f"f_{group} = {entry['formula']}")
         for group, entry in genotype.items():
-            print(f"latex f_{{{group}}} = {entry['latex']}")
-        written.append(draw_formulas(genotype, _sibling(out, "formulas"), title))
+            lines.append(f"latex f_{{{group}}} = {entry['latex']}")
+        written.append(draw_formulas(genotype, sibling(out, "formulas"), title))
     elif isinstance(genotype, dict):  # a NEAT genome: HyperNEAT's CPPN or NEAT's network
         cppn = "outputs" in genotype
         try:
-            from hyper_trainers.neat import draw as neat_draw
-            from hyper_trainers.replay import load_prepared
-
             genome = load_prepared(folder).algorithm.genotype_from_json(genotype)
             outputs = (
                 {k: f"f_{g}" for k, g in enumerate(genotype["outputs"])}
                 if cppn
                 else dict(enumerate(names))
             )
-            path = _sibling(out, "cppn" if cppn else "genome")
+            path = sibling(out, "cppn" if cppn else "genome")
             written.append(neat_draw.draw(genome, path, outputs))
         except Exception as error:  # drawing the genome is a bonus; the network is drawn anyway
-            print(f"{PROG}: note: cannot draw the genome: {type(error).__name__}: {error}")
+            lines.append(f"{PROG}: note: cannot draw the genome: {type(error).__name__}: {error}")
     else:
-        print(f"{PROG}: {algo} has a direct encoding: the network is the genotype")
-    for path in written:
-        print(f"picture {path}")
-    return 0
+        lines.append(f"{PROG}: {algo} has a direct encoding: the network is the genotype")
+    lines += [f"picture {path}" for path in written]
+    return lines

@@ -1,6 +1,6 @@
 """The typed description of a study: settings × seeds on one env, plus a transfer experiment.
 
-A study file is YAML or JSON (``hyper_trainers/studies/paper.yaml`` is the paper's). Each
+A study file is YAML or JSON (``hyper_trainers/study/studies/paper.yaml`` is the paper's). Each
 setting is what one ``hyper-train`` command line says: an algorithm and its options, a budget
 (generations, or env steps for budget-matched baselines and PPO), env keyword arguments and any
 other run-config key. ``--quick`` swaps in each setting's ``quick`` budget and the study's quick
@@ -18,10 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.typed_config import ConfigError, from_dict, load_file, to_dict
+from hyper_trainers.core.typed_config import ConfigError, from_dict, load_file, to_dict
 
 #: algorithms a setting may name: the evolution registry plus the PPO baseline
 STUDY_ALGORITHMS = (*ALGORITHMS, "ppo")
+#: how the transfer experiment scales decoded input weights at another grid
+SCALINGS = ("none", "density")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -132,8 +134,8 @@ class TransferSpec:
         grids: sensor grids (distances, angles) to evaluate at.
         trained: settings trained from scratch at another grid, reported beside the transfer.
         direct: the direct-encoding setting whose genotype grows with the grid (e.g. ``cmaes``).
-        scalings: how the decoded input weights are scaled (:data:`~hyper_trainers.transfer.
-            SCALINGS`): ``none`` (as decoded), ``density`` (by trained inputs / inputs).
+        scalings: how the decoded input weights are scaled (:data:`SCALINGS`): ``none`` (as
+            decoded), ``density`` (by trained inputs / inputs).
     """
 
     settings: tuple[str, ...] = ()
@@ -143,8 +145,6 @@ class TransferSpec:
     scalings: tuple[str, ...] = ("none", "density")
 
     def __post_init__(self) -> None:
-        from hyper_trainers.transfer import SCALINGS
-
         unknown = [s for s in self.scalings if s not in SCALINGS]
         if unknown or not self.scalings:
             raise ConfigError(
@@ -264,7 +264,7 @@ def run_folder(out: Path, setting: str, seed: int) -> Path:
 
 def bundled_studies() -> dict[str, Path]:
     """The studies shipped with the package, by name."""
-    folder = resources.files("hyper_trainers") / "studies"
+    folder = resources.files("hyper_trainers.study") / "studies"
     return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".yaml")}
 
 

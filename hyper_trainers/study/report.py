@@ -8,7 +8,7 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
   generation and env steps to reach it (a run that never does counts as never, so the median
   is "never" when fewer than half do), mean and best final fitness, env steps, wall time, and the
   paper's numbers beside ours; ``runs.csv``: the same per run;
-* ``transfer.csv``: the resolution experiment (:mod:`hyper_trainers.transfer`);
+* ``transfer.csv``: the resolution experiment (:mod:`hyper_trainers.study.transfer`);
 * ``figures/``: convergence per setting (the paper's Fig. 3a, 4a, 6) and of every setting by env
   steps, population heatmaps (Fig. 3b, 4b), the best controller's network (Fig. 5) with its
   formulas (eq. 4-6) or CPPN, its path on the track (Fig. 1b), and the resolution plot.
@@ -16,9 +16,7 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import io
 import statistics
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers import plots
-from hyper_trainers.replay import read_json
-from hyper_trainers.study_config import SettingSpec, StudySpec, run_folder, run_key
+from hyper_trainers.runs import plots
+from hyper_trainers.runs.replay import read_json
+from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder, run_key
 
 
 def first_reaching(values: Sequence[float], target: float) -> int | None:
@@ -351,8 +349,8 @@ def trajectory(folder: Path, out: Path) -> Path | None:
     was scored on; None for envs without a ViVAE scenario."""
     import gymnasium as gym
 
-    from hyper_trainers.envs import resolve_spec
-    from hyper_trainers.replay import load_controller, load_prepared, network_policy
+    from hyper_trainers.core.envs import resolve_spec
+    from hyper_trainers.runs.replay import load_controller, load_prepared, network_policy
     from vivae_gym.rendering import render_trajectory, save_png
 
     prepared = load_prepared(folder)
@@ -382,14 +380,9 @@ def trajectory(folder: Path, out: Path) -> Path | None:
 
 def _show(folder: Path, out: Path) -> str:
     """``hyper-train show``'s pictures (network, formulas or CPPN); returns what it printed."""
-    from hyper_trainers import show
+    from hyper_trainers.runs.show import show_run
 
-    buffer = io.StringIO()
-    with contextlib.redirect_stdout(buffer):
-        status = show.main([str(folder), "--out", str(out)])
-    if status != 0:
-        raise RuntimeError(f"hyper-train show {folder} failed")
-    return buffer.getvalue()
+    return "".join(line + "\n" for line in show_run(folder, out))
 
 
 def write_report(
@@ -400,7 +393,7 @@ def write_report(
     transfers: list[dict[str, Any]] | None,
 ) -> list[Path]:
     """Write every table and figure of the study into ``report``; returns the files."""
-    from hyper_trainers import transfer as transfer_module
+    from hyper_trainers.study import transfer as transfer_module
 
     figures = report / "figures"
     figures.mkdir(parents=True, exist_ok=True)

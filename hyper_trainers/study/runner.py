@@ -11,12 +11,11 @@ thread.
 after an interruption (Ctrl-C, a killed worker, a reboot) skips finished runs, continues evolution
 runs from their checkpoints (exactly: a resumed run equals an uninterrupted one) and restarts
 unfinished PPO runs, which cannot resume. Then come the transfer experiment
-(:mod:`hyper_trainers.transfer`) and the report (:mod:`hyper_trainers.study_report`).
+(:mod:`hyper_trainers.study.transfer`) and the report (:mod:`hyper_trainers.study.report`).
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import os
@@ -24,7 +23,7 @@ import shutil
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -34,17 +33,14 @@ from typing import Any
 
 from tqdm import tqdm
 
-from hyper_trainers import __version__
-from hyper_trainers.run_folder import atomic_write_json
-from hyper_trainers.study_config import (
+from hyper_trainers.runs.atomic import atomic_write_json
+from hyper_trainers.study.config import (
     SettingSpec,
     StudySpec,
-    bundled_studies,
-    load_study,
     run_folder,
     run_key,
 )
-from hyper_trainers.typed_config import ConfigError
+from hyper_trainers.version import __version__
 
 PROG = "hyper-train study"
 #: rough seconds per unit of budget, only to start the longest runs first
@@ -54,6 +50,12 @@ _SECONDS_PER_EVOLUTION_STEP = 1 / 350_000
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: how often a study rebuilds its pool after a worker process died
 MAX_POOL_RESTARTS = 3
+
+
+#: runs one ``hyper-train`` command line (without the program name); returns the exit status
+Train = Callable[[Sequence[str]], int]
+#: resolves one command line as ``hyper-train`` would; returns the error message, or None
+Check = Callable[[Sequence[str]], "str | None"]
 
 
 class StudyError(Exception):
@@ -131,35 +133,27 @@ def plan(study: StudySpec, out: Path) -> list[Job]:
     return sorted(jobs, key=lambda j: -j.cost)
 
 
-def validate(study: StudySpec, out: Path) -> None:
-    """Resolve every setting as the CLI would (seed 0), so a bad key fails before any run."""
-    from hyper_trainers import cli, ppo
-    from hyper_trainers.envs import EnvError
-    from hyper_trainers.experiment import prepare
+def validate(study: StudySpec, out: Path, check: Check) -> None:
+    """Resolve every setting as the CLI would (seed 0), so a bad key fails before any run.
 
+    ``check(argv)`` resolves one command line and returns its error message, or None.
+    """
     transfer = study.transfer
     for setting in study.settings:
         argv = run_argv(study, setting, 0, run_folder(out, setting.name, 0))
         grids = transfer.grids if transfer and setting.name in transfer.settings else ()
-        try:
-            args = cli.build_parser().parse_args(argv)
-            if setting.is_ppo:
-                ppo._resolve(args)
-                ppo._require_sb3()  # fail now, not after the evolution runs
-            else:
-                prepare(cli.resolve_config(args))
-            for grid in grids:  # the transfer experiment needs the env to take each grid
-                grid_argv = [*argv, "--set", f"env.kwargs.sensor_grid={list(grid)}"]
-                prepare(cli.resolve_config(cli.build_parser().parse_args(grid_argv)))
-        except (cli.UsageError, ConfigError, EnvError, ValueError) as error:
-            where = f" at sensor grid {list(grid)}" if grids else ""
-            raise StudyError(f"setting '{setting.name}'{where}: {error}") from None
+        error, where = check(argv), ""
+        for grid in () if error else grids:  # the transfer experiment needs each grid to work
+            error = check([*argv, "--set", f"env.kwargs.sensor_grid={list(grid)}"])
+            if error:
+                where = f" at sensor grid {list(grid)}"
+                break
+        if error:
+            raise StudyError(f"setting '{setting.name}'{where}: {error}")
 
 
-def _run_job(job: Job) -> tuple[str, int, float]:
+def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
     """Run one job in this (worker) process, its output going to the job's log."""
-    from hyper_trainers import cli
-
     folder = Path(job.folder)
     argv = list(job.argv)
     if folder.exists():
@@ -174,7 +168,7 @@ def _run_job(job: Job) -> tuple[str, int, float]:
         log.flush()
         with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
             try:
-                status = cli.main(argv)
+                status = train(argv)
             except KeyboardInterrupt:
                 status = 130
             except BaseException:  # an unexpected failure: keep the traceback in the log
@@ -230,8 +224,13 @@ class StudyState:
         atomic_write_json(self.path, self.data)
 
 
-def run_jobs(jobs: Sequence[Job], state: StudyState, workers: int, progress: bool = True) -> int:
+def run_jobs(
+    jobs: Sequence[Job], state: StudyState, workers: int, train: Train, progress: bool = True
+) -> int:
     """Run the unfinished jobs on ``workers`` processes; returns how many failed.
+
+    ``train(argv)`` runs one ``hyper-train`` command line in a worker and returns its exit
+    status; it must be a module-level function, which the spawned workers import by name.
 
     A worker process that dies (killed, out of memory) breaks the pool: the pool is rebuilt, up
     to ``MAX_POOL_RESTARTS`` times, and the runs it was running continue from their checkpoints.
@@ -255,7 +254,7 @@ def run_jobs(jobs: Sequence[Job], state: StudyState, workers: int, progress: boo
     try:
         while True:
             remaining = [j for j in todo if not state.done(j) and j.key not in failed]
-            if not remaining or not _run_pool(remaining, state, workers, failed, bar):
+            if not remaining or not _run_pool(remaining, state, workers, train, failed, bar):
                 break
             restarts += 1
             if restarts > MAX_POOL_RESTARTS:
@@ -274,13 +273,13 @@ def run_jobs(jobs: Sequence[Job], state: StudyState, workers: int, progress: boo
 
 
 def _run_pool(
-    jobs: Sequence[Job], state: StudyState, workers: int, failed: set[str], bar: Any
+    jobs: Sequence[Job], state: StudyState, workers: int, train: Train, failed: set[str], bar: Any
 ) -> bool:
     """Run ``jobs`` on one pool; True if the pool broke (a worker died) before the end."""
     pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("spawn"))
     try:
         pending: dict[Future[tuple[str, int, float]], Job] = {
-            pool.submit(_run_job, j): j for j in jobs
+            pool.submit(_run_job, j, train): j for j in jobs
         }
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -303,111 +302,4 @@ def _run_pool(
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from hyper_trainers.cli import _Parser
-
-    names = ", ".join(sorted(bundled_studies()))
-    parser = _Parser(
-        prog=PROG,
-        description="Run a study (settings × seeds, in parallel, resumable), the transfer "
-        "experiment, and write its tables and figures. See docs/results.md.",
-    )
-    parser.add_argument(
-        "config", metavar="CONFIG", help=f"a study YAML/JSON file or a bundled study ({names})"
-    )
-    parser.add_argument(
-        "--quick", action="store_true", help="the small variant: 3 seeds, short budgets"
-    )
-    parser.add_argument(
-        "--out", metavar="DIR", help="study folder (default runs/study-<name>[-quick])"
-    )
-    parser.add_argument(
-        "--report", metavar="DIR", help="where tables and figures go (default DIR/report)"
-    )
-    parser.add_argument(
-        "--workers", type=int, metavar="N", help="runs at once (default: every core)"
-    )
-    parser.add_argument(
-        "--report-only", action="store_true", help="only rewrite the report from finished runs"
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return parser
-
-
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover (not Linux)
-        return os.cpu_count() or 1
-
-
-def main(argv: Sequence[str]) -> int:
-    """``hyper-train study``: 0 done, 1 a run failed, 2 bad input, 130 interrupted."""
-    from hyper_trainers.cli import UsageError, _fail
-
-    try:
-        args = build_parser().parse_args(list(argv))
-        study = load_study(args.config)
-        if args.quick:
-            study = study.quickened()
-        out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
-        report = Path(args.report) if args.report else out / "report"
-        if args.workers is not None and args.workers < 1:
-            raise UsageError(f"--workers must be at least 1, got {args.workers}")
-        workers = args.workers or study.workers or _cores()
-        state = StudyState(out, study, args.quick)
-        jobs = plan(study, out)
-        if not args.report_only:
-            validate(study, out)
-    except (UsageError, ConfigError, StudyError) as error:
-        return _fail(str(error), 2)
-
-    if not args.report_only:
-        todo = [j for j in jobs if not state.done(j)]
-        print(
-            f"{PROG}: {study.name}: {len(jobs)} runs ({len(jobs) - len(todo)} finished before), "
-            f"{workers} at once, folder {out}",
-            file=sys.stderr,
-        )
-        start, started = time.perf_counter(), time.strftime("%Y-%m-%dT%H:%M:%S")
-        try:
-            failed = run_jobs(jobs, state, workers, progress=not args.no_progress)
-        except StudyError as error:
-            return _fail(str(error), 1)
-        except KeyboardInterrupt:
-            print(
-                f"{PROG}: interrupted; finished runs are kept: run the same command to resume",
-                file=sys.stderr,
-            )
-            return 130
-        finally:
-            if todo:
-                state.add_session(
-                    {
-                        "started": started,
-                        "workers": workers,
-                        "cores": _cores(),
-                        "runs": len(todo),
-                        "wall_time_s": time.perf_counter() - start,
-                    }
-                )
-        if failed:
-            return _fail(f"{failed} run(s) failed; see {out / 'logs'}; rerun to retry them", 1)
-    missing = [j.key for j in jobs if not state.done(j)]
-    if missing:
-        return _fail(f"{len(missing)} run(s) not finished (e.g. {missing[0]}); run the study", 2)
-
-    from hyper_trainers import study_report, transfer
-
-    start = time.perf_counter()
-    transfers = transfer.run_transfer(study, out) if study.transfer is not None else None
-    written = study_report.write_report(study, out, report, state.data, transfers)
-    print(
-        f"{PROG}: report {report} ({len(written)} files, {time.perf_counter() - start:.0f} s)",
-        file=sys.stderr,
-    )
-    print(f"results {report / 'results.md'}")
-    return 0
-
-
-__all__ = ["Job", "StudyError", "main", "plan", "run_argv"]
+__all__ = ["Job", "StudyError", "StudyState", "plan", "run_argv", "run_jobs", "validate"]

@@ -23,13 +23,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from hyper_trainers.replay import load_controller, read_json, run_config
-from hyper_trainers.rollout import Rollout
-from hyper_trainers.study_config import StudySpec, run_folder
-from hyper_trainers.typed_config import merge
-
-#: how decoded input weights are scaled at another grid
-SCALINGS = ("none", "density")
+from hyper_trainers.core.rollout import Rollout
+from hyper_trainers.core.typed_config import merge
+from hyper_trainers.runs.replay import load_controller, read_json, run_config
+from hyper_trainers.study.config import SCALINGS, StudySpec, run_folder
 
 #: transfer.csv's columns
 COLUMNS = (
@@ -52,8 +49,8 @@ def grid_name(grid: Sequence[int]) -> str:
 
 def prepared_at(folder: Path, grid: Sequence[int] | None) -> Any:
     """The run's parts rebuilt from its ``config.json``, with the sensor grid replaced."""
-    from hyper_trainers.experiment import prepare
-    from hyper_trainers.train_config import TrainConfig
+    from hyper_trainers.runs.config import TrainConfig
+    from hyper_trainers.runs.experiment import prepare
 
     config = run_config(folder)
     if grid is not None:

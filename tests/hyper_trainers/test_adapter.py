@@ -4,9 +4,9 @@ import pytest
 from gymnasium import spaces
 from hyper_testing import requires_vivae
 
-from hyper_trainers.adapter import SubstrateAdapter, UnsupportedSpaceError
-from hyper_trainers.evaluators import SerialEvaluator
-from hyper_trainers.rollout import RolloutSpec
+from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
+from hyper_trainers.core.evaluators import SerialEvaluator
+from hyper_trainers.core.rollout import RolloutSpec
 
 CASES = {
     # env id: (inputs, outputs, action kind)
@@ -121,7 +121,7 @@ def test_vivae_gets_the_paper_substrate():
 
 
 def test_action_decoder_passes_bounded_outputs_through_and_clips_unbounded_ones():
-    from hyper_trainers.adapter import ActionDecoder
+    from hyper_trainers.core.adapter import ActionDecoder
 
     box = ActionDecoder("box", (2,), low=np.array([-1.0, -1.0]), high=np.array([1.0, 1.0]))
     outputs = np.array([[0.3, -0.999], [1.0, -1.0]])

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from hyper_testing import requires_vivae
 
-from hyper_trainers import run_folder
 from hyper_trainers.algorithms import ALGORITHMS, CMAES, CMAESConfig, HyperGP, HyperGPConfig
-from hyper_trainers.checkpoint import FORMAT_VERSION, CheckpointError, read_checkpoint
 from hyper_trainers.cli import main
+from hyper_trainers.runs import atomic
+from hyper_trainers.runs.checkpoint import FORMAT_VERSION, CheckpointError, read_checkpoint
 
 CARTPOLE = ["--env", "CartPole-v1", "--algo", "cmaes", "--pop-size", "6", "--seed", "4"]
 HYPERGP = ["--algo", "hypergp", "--pop-size", "4", "--set", "algorithm.offspring=4", "--seed", "2"]
@@ -68,7 +68,7 @@ def test_cmaes_restore_continues_exactly():
 
 
 def test_hypergp_restore_continues_exactly():
-    from hyper_trainers.substrate import layered_substrate
+    from hyper_trainers.core.substrate import layered_substrate
 
     substrate = layered_substrate(np.random.default_rng(0).normal(size=(4, 2)), [[0, 1], [1, 0]])
 
@@ -152,7 +152,7 @@ def test_a_crash_at_every_file_write_resumes_exactly(tmp_path, monkeypatch):
         calls["n"] += 1
         real_replace(src, dst)
 
-    monkeypatch.setattr(run_folder.os, "replace", counting)
+    monkeypatch.setattr(atomic.os, "replace", counting)
     run(CARTPOLE, tmp_path / "count", generations)
     total = calls["n"]
     assert total > 5 * generations
@@ -169,10 +169,10 @@ def test_a_crash_at_every_file_write_resumes_exactly(tmp_path, monkeypatch):
                 raise Crash
             real_replace(src, dst)
 
-        monkeypatch.setattr(run_folder.os, "replace", dying)
+        monkeypatch.setattr(atomic.os, "replace", dying)
         with pytest.raises(Crash):
             run(CARTPOLE, out, generations)
-        monkeypatch.setattr(run_folder.os, "replace", real_replace)
+        monkeypatch.setattr(atomic.os, "replace", real_replace)
         if not (out / "config.json").exists():
             continue  # died writing config.json: there is no run to resume
         assert main(["--resume", str(out)]) == 0, k
@@ -183,7 +183,7 @@ def test_a_crash_at_every_file_write_resumes_exactly(tmp_path, monkeypatch):
 def test_sparse_checkpoints_resume_from_the_last_one(tmp_path, monkeypatch):
     """With --checkpoint-every 3 a crash in generation 5 resumes from generation 3 and recomputes
     the rest; the metrics are still the uninterrupted run's."""
-    from hyper_trainers.trainer import Trainer
+    from hyper_trainers.core.trainer import Trainer
 
     run(CARTPOLE, tmp_path / "whole", 7)
     real_step = Trainer.step

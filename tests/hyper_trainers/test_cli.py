@@ -8,8 +8,9 @@ from hyper_testing import REQUIRED_METRIC_COLUMNS, requires_vivae
 
 from hyper_trainers import __version__
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.cli import build_parser, main
-from hyper_trainers.evaluators import EVALUATORS
+from hyper_trainers.cli import main
+from hyper_trainers.cli.train import build_parser
+from hyper_trainers.core.evaluators import EVALUATORS
 
 SOLVE = [
     "--env",

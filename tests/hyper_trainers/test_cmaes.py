@@ -3,7 +3,7 @@ import pytest
 
 from hyper_trainers.algorithms import ALGORITHMS, CMAES, CMAESConfig
 from hyper_trainers.algorithms.cmaes import default_pop_size
-from hyper_trainers.encodings import DirectEncoding
+from hyper_trainers.core.encodings import DirectEncoding
 
 
 def sphere_fitness(genotypes, optimum):
@@ -74,8 +74,8 @@ def test_config_validation_and_defaults():
 
 @pytest.mark.parametrize("name", list(ALGORITHMS))
 def test_registered_algorithms_follow_the_protocol(name):
-    from hyper_trainers import layouts
-    from hyper_trainers.substrate import layered_substrate
+    from hyper_trainers.core import layouts
+    from hyper_trainers.core.substrate import layered_substrate
 
     entry = ALGORITHMS[name]
     substrate = layered_substrate(layouts.line(3, -1), layouts.line(2, 1))
@@ -88,8 +88,8 @@ def test_registered_algorithms_follow_the_protocol(name):
 
 
 def test_direct_encoding_round_trip():
-    from hyper_trainers import layouts
-    from hyper_trainers.substrate import layered_substrate
+    from hyper_trainers.core import layouts
+    from hyper_trainers.core.substrate import layered_substrate
 
     s = layered_substrate(layouts.line(2, -1), layouts.line(1, 1))
     g = np.array([0.5, -0.25, 2.0])

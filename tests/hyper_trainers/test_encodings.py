@@ -1,9 +1,9 @@
 import numpy as np
 from test_substrate import sensor_polar
 
-from hyper_trainers.encodings import decode_weight_functions
-from hyper_trainers.substrate import vivae_substrate
-from hyper_trainers.weight_mapping import WeightMapping
+from hyper_trainers.core.encodings import decode_weight_functions
+from hyper_trainers.core.substrate import vivae_substrate
+from hyper_trainers.core.weight_mapping import WeightMapping
 
 
 def test_weight_functions_are_queried_per_group_and_mapped():

@@ -1,6 +1,12 @@
 import pytest
 
-from hyper_trainers.envs import EnvError, make_env, preset_for, resolve_spec, resolve_vectorization
+from hyper_trainers.core.envs import (
+    EnvError,
+    make_env,
+    preset_for,
+    resolve_spec,
+    resolve_vectorization,
+)
 
 
 def test_module_prefixed_ids_import_their_module():

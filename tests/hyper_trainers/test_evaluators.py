@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from hyper_testing import requires_vivae
 
-from hyper_trainers.adapter import SubstrateAdapter
-from hyper_trainers.evaluators import (
+from hyper_trainers.core.adapter import SubstrateAdapter
+from hyper_trainers.core.evaluators import (
     EVALUATORS,
     EvaluatorOptions,
     ProcessEvaluator,
@@ -19,7 +19,7 @@ from hyper_trainers.evaluators import (
     chunk_bounds,
     make_evaluator,
 )
-from hyper_trainers.rollout import Rollout, RolloutSpec
+from hyper_trainers.core.rollout import Rollout, RolloutSpec
 
 
 def make_spec(env_id="CartPole-v1", kwargs=None, **kw) -> RolloutSpec:
@@ -34,7 +34,8 @@ def params_for(spec, pop, seed=0):
 
 def test_ray_is_imported_only_when_chosen():
     code = (
-        "import sys, hyper_trainers.cli, hyper_trainers.evaluators; sys.exit('ray' in sys.modules)"
+        "import sys, hyper_trainers.cli.train, hyper_trainers.core.evaluators; "
+        "sys.exit('ray' in sys.modules)"
     )
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
@@ -110,7 +111,7 @@ def test_ray_matches_serial_on_a_local_instance():
 
 @requires_vivae
 def test_vivae_evaluators_agree_on_the_native_path():
-    from hyper_trainers.envs import resolve_vectorization
+    from hyper_trainers.core.envs import resolve_vectorization
 
     kwargs = {"sensor_grid": (3, 5)}
     mode = resolve_vectorization("ViVAE-Road-v0", kwargs, "auto")
@@ -128,7 +129,7 @@ def test_vivae_evaluators_agree_on_the_native_path():
 
 
 def test_native_and_sync_paths_agree_for_a_batch_independent_env():
-    from hyper_trainers.envs import resolve_vectorization
+    from hyper_trainers.core.envs import resolve_vectorization
 
     kwargs = {"delay": 0.0}
     assert resolve_vectorization("slow_env:SlowSine-v0", kwargs, "auto") == "native"

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hyper_trainers import layouts
+from hyper_trainers.core import layouts
 
 
 def test_line_spans_and_centres():

@@ -5,14 +5,14 @@ import pytest
 from hypothesis import given, settings
 from neat_testing import FUNCTIONS, evolved, evolved_genomes, genome
 
+from hyper_trainers.core.network import BatchedNetwork
+from hyper_trainers.core.substrate import layered_substrate
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS, check_functions
 from hyper_trainers.neat.cppn import CPPNEncoding, FeedForward
 from hyper_trainers.neat.draw import draw, to_dot
 from hyper_trainers.neat.genes import NodeKind
 from hyper_trainers.neat.network import DirectNEATEncoding
 from hyper_trainers.neat.operators import GenomeSpec
-from hyper_trainers.network import BatchedNetwork
-from hyper_trainers.substrate import layered_substrate
 
 NAMES = tuple(CPPN_FUNCTIONS)
 SPEC = GenomeSpec(4, 3, NAMES, "bipolar_steep_sigmoid", NAMES)

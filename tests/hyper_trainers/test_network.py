@@ -3,10 +3,10 @@ import math
 import numpy as np
 import pytest
 
-from hyper_trainers import layouts
-from hyper_trainers.activations import ACTIVATIONS, bipolar_sigmoid, get_activation
-from hyper_trainers.network import BatchedNetwork, NetworkParams
-from hyper_trainers.substrate import layered_substrate
+from hyper_trainers.core import layouts
+from hyper_trainers.core.activations import ACTIVATIONS, bipolar_sigmoid, get_activation
+from hyper_trainers.core.network import BatchedNetwork, NetworkParams
+from hyper_trainers.core.substrate import layered_substrate
 
 
 def reference_run(w_in, w_rec, b, inputs):

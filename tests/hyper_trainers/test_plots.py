@@ -9,7 +9,7 @@ import pytest
 from PIL import Image
 
 from hyper_trainers.cli import main
-from hyper_trainers.plots import median_curve
+from hyper_trainers.runs.plots import median_curve
 
 CARTPOLE = "--env CartPole-v1 --algo cmaes --pop-size 6 --generations {g} --seed {s} --target 200"
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from hyper_testing import requires_vivae
 
-from hyper_trainers.adapter import SubstrateAdapter
-from hyper_trainers.rollout import Evaluation, Rollout, RolloutSpec, generation_seed
+from hyper_trainers.core.adapter import SubstrateAdapter
+from hyper_trainers.core.rollout import Evaluation, Rollout, RolloutSpec, generation_seed
 
 
 def cartpole_spec(**kw) -> RolloutSpec:
@@ -128,8 +128,8 @@ def test_vivae_reused_env_replays_an_episode():
 def test_vivae_lean_rollout_equals_a_loop_over_the_full_info(rng, max_steps):
     # The rollout asks the env for its fitness key only and reads it once every episode is
     # over; a plain loop over the env's full info must give the same numbers, bit for bit.
-    from hyper_trainers.envs import make_vector_env
-    from hyper_trainers.network import BatchedNetwork
+    from hyper_trainers.core.envs import make_vector_env
+    from hyper_trainers.core.network import BatchedNetwork
 
     spec = replace(vivae_spec(), max_steps=max_steps)
     params = random_params(spec, rng, pop=5)

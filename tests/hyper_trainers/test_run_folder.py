@@ -5,8 +5,9 @@ import os
 import pytest
 from test_trainer import make_trainer
 
-from hyper_trainers.run_folder import RunFolder, atomic_write_text
-from hyper_trainers.trainer import Budget
+from hyper_trainers.core.trainer import Budget
+from hyper_trainers.runs.atomic import atomic_write_text
+from hyper_trainers.runs.folder import RunFolder
 
 
 def test_atomic_write_replaces_and_leaves_no_temp_files(tmp_path, monkeypatch):

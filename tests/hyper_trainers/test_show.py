@@ -10,7 +10,7 @@ from hyper_testing import requires_vivae
 from PIL import Image
 
 from hyper_trainers.cli import main
-from hyper_trainers.show import draw_network
+from hyper_trainers.runs.show import draw_network
 
 
 def picture(path: Path) -> np.ndarray:

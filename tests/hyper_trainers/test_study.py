@@ -18,8 +18,8 @@ import yaml
 from hyper_testing import requires_vivae
 
 from hyper_trainers.cli import main
-from hyper_trainers.study_config import StudySpec, load_study
-from hyper_trainers.typed_config import ConfigError
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.study.config import StudySpec, load_study
 
 pytestmark = requires_vivae
 

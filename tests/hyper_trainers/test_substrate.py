@@ -1,9 +1,14 @@
 import numpy as np
 import pytest
 
-from hyper_trainers import layouts
-from hyper_trainers.substrate import ConnectionGroup, Substrate, layered_substrate, vivae_substrate
-from hyper_trainers.weight_mapping import WeightMapping
+from hyper_trainers.core import layouts
+from hyper_trainers.core.substrate import (
+    ConnectionGroup,
+    Substrate,
+    layered_substrate,
+    vivae_substrate,
+)
+from hyper_trainers.core.weight_mapping import WeightMapping
 
 
 def sensor_polar(rings=(10.0, 20.0, 30.0), angles=5):

@@ -3,8 +3,8 @@ import json
 import pytest
 import yaml
 
-from hyper_trainers.train_config import TrainConfig
-from hyper_trainers.typed_config import ConfigError
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.config import TrainConfig
 
 
 def test_defaults_and_round_trip_through_json_and_yaml():

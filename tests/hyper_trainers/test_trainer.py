@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 from hyper_testing import REQUIRED_METRIC_COLUMNS
 
-from hyper_trainers.adapter import SubstrateAdapter
 from hyper_trainers.algorithms import CMAES, CMAESConfig
-from hyper_trainers.evaluators import SerialEvaluator
-from hyper_trainers.rollout import RolloutSpec
-from hyper_trainers.trainer import METRIC_COLUMNS, Budget, Trainer
+from hyper_trainers.core.adapter import SubstrateAdapter
+from hyper_trainers.core.evaluators import SerialEvaluator
+from hyper_trainers.core.rollout import RolloutSpec
+from hyper_trainers.core.trainer import METRIC_COLUMNS, Budget, Trainer
 
 
 def make_trainer(budget, seed=0, callbacks=()):

@@ -3,7 +3,7 @@ from typing import Literal
 
 import pytest
 
-from hyper_trainers.typed_config import (
+from hyper_trainers.core.typed_config import (
     ConfigError,
     from_dict,
     load_file,

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hyper_trainers.weight_mapping import WeightMapping
+from hyper_trainers.core.weight_mapping import WeightMapping
 
 
 def test_threshold_and_amplitude():

@@ -1,0 +1,178 @@
+"""``hyper-train replay DIR``: run a run's best (or a chosen generation's) controller again.
+
+By default the controller replays the very episodes it was scored on (episode seeds derived from
+the run seed, its generation and its index in that generation, see
+:mod:`hyper_trainers.core.rollout`), through the same rollout code as training, so the printed
+fitness equals the logged one.
+``--seed S`` plays fresh episodes S, S+1, … instead. ``--video FILE.gif`` (or ``.mp4`` when an
+ffmpeg encoder is installed) records the first episode from the env's ``rgb_array`` rendering;
+``--render human`` shows it in a window. PPO runs (``model.zip``) replay the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from hyper_trainers.baselines import ppo
+from hyper_trainers.cli.parser import Parser, UsageError, fail
+from hyper_trainers.core.envs import EnvError, resolve_spec
+from hyper_trainers.core.rollout import Rollout, RolloutSpec
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.replay import (
+    Policy,
+    ReplayError,
+    check_video,
+    is_ppo,
+    load_controller,
+    load_prepared,
+    network_policy,
+    play,
+    run_config,
+    write_video,
+)
+
+PROG = "hyper-train replay"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog=PROG,
+        description="Replay a run's best controller (or a generation's): print its fitness, "
+        "optionally render it or record a video.",
+    )
+    parser.add_argument("folder", metavar="DIR", help="a hyper-train run folder")
+    parser.add_argument(
+        "--generation", type=int, metavar="G", help="replay generation G's best instead"
+    )
+    parser.add_argument(
+        "--episodes", type=int, metavar="K", help="episodes (default: those it was scored on)"
+    )
+    parser.add_argument(
+        "--seed", type=int, metavar="S", help="play fresh episodes with seeds S, S+1, …"
+    )
+    parser.add_argument("--render", choices=["human"], help="show the first episode in a window")
+    parser.add_argument(
+        "--video", metavar="FILE", help="record the first episode as .gif (or .mp4 with ffmpeg)"
+    )
+    parser.add_argument(
+        "--frame-skip",
+        type=int,
+        default=0,
+        metavar="N",
+        help="keep every N-th frame in the video (default: at most 300 frames)",
+    )
+    parser.add_argument("--fps", type=float, default=30.0, help="video frame rate (30)")
+    return parser
+
+
+def _seeds(args: argparse.Namespace, logged: tuple[int, ...]) -> tuple[int, ...]:
+    if args.episodes is not None and args.episodes < 1:
+        raise ReplayError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.seed is None:
+        k = len(logged) if args.episodes is None else args.episodes
+        if k > len(logged):  # more than it was scored on: continue the same seed sequence
+            return tuple(range(logged[0], logged[0] + k))
+        return logged[:k]
+    return tuple(range(args.seed, args.seed + (args.episodes or 1)))
+
+
+def main(argv: Sequence[str]) -> int:
+    try:
+        args = build_parser().parse_args(list(argv))
+        if args.video is not None:
+            check_video(Path(args.video))
+        folder = Path(args.folder)
+        config = run_config(folder)
+        if is_ppo(config):
+            if args.generation is not None:
+                raise ReplayError("--generation: a PPO run keeps its best and final model only")
+            controller, make_env, make_policy, measure, max_steps = ppo.replay_parts(folder)
+            seeds = _seeds(args, controller.seeds)
+            env_fitness = None
+        else:
+            prepared = load_prepared(folder)
+            controller = load_controller(folder, prepared, args.generation)
+            spec: RolloutSpec = prepared.spec
+            measure, max_steps = spec.fitness, spec.max_steps
+            seeds = _seeds(args, controller.seeds)
+            env_id, kwargs = spec.env_id, dict(spec.env_kwargs)
+
+            def make_env(render_mode: str | None) -> gym.Env:
+                return gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
+
+            def make_policy() -> tuple[Policy, Callable[[], None]]:
+                return network_policy(controller.params, spec)
+
+            # the training code path: the logged fitness, bit for bit
+            rollout = Rollout()
+            try:
+                one = replace(spec, episodes=1)
+                env_fitness = np.array(
+                    [rollout.run(one, controller.params, s).fitness[0] for s in seeds]
+                )
+            finally:
+                rollout.close()
+        if args.render and args.video:
+            raise ReplayError("choose --render human or --video, not both")
+        if args.frame_skip < 0 or not args.fps > 0:
+            raise ReplayError("--frame-skip must be >= 0 and --fps positive")
+    except (ReplayError, UsageError, ConfigError, EnvError, ValueError) as error:
+        return fail(str(error), 2)
+
+    per_episode: list[float] = []
+    frames: list[np.ndarray] = []
+    for i, seed in enumerate(seeds):
+        record = i == 0 and (args.video is not None or args.render is not None)
+        if env_fitness is not None and not record:
+            per_episode.append(float(env_fitness[i]))
+            continue
+        mode = args.render if args.render else ("rgb_array" if args.video else None)
+        env = make_env(mode)
+        try:
+            act, reset = make_policy()
+            reset()
+            fitness, _, episode_frames = play(
+                env, act, seed, measure, record=args.video is not None, max_steps=max_steps
+            )
+        finally:
+            env.close()
+        if env_fitness is not None and not np.isclose(fitness, env_fitness[i], 1e-9, 1e-12):
+            print(
+                f"{PROG}: note: the rendered episode scored {fitness:.6g}, the vector env "
+                f"{env_fitness[i]:.6g}",
+                file=sys.stderr,
+            )
+            fitness = float(env_fitness[i])
+        per_episode.append(fitness)
+        frames = episode_frames
+    mean = float(np.mean(per_episode))
+    which = "best" if args.generation is None else f"generation {args.generation}'s best"
+    # full precision (repr): the replay reproduces the logged number exactly, so show all of it
+    logged = "n/a" if controller.fitness is None else repr(float(controller.fitness))
+    seeds_text = ", ".join(map(str, seeds)) if len(seeds) <= 5 else f"{seeds[0]}…{seeds[-1]}"
+    print(
+        f"{which} controller (generation {controller.generation}): fitness {mean!r} over "
+        f"{len(seeds)} episode(s) (seeds {seeds_text}); logged {logged}"
+    )
+    if len(per_episode) > 1:
+        print("  per episode: " + ", ".join(repr(f) for f in per_episode))
+    if args.video is not None:
+        if not frames or frames[0] is None:
+            return fail("the env rendered no rgb_array frames", 1)
+        skip = args.frame_skip or max(1, int(np.ceil(len(frames) / 300)))
+        kept = frames[::skip]
+        if len(frames) > 1 and kept[-1] is not frames[-1]:
+            kept.append(frames[-1])  # always show where the episode ended
+        try:
+            path = write_video(Path(args.video), kept, args.fps)
+        except ReplayError as error:
+            return fail(str(error), 2)
+        print(f"video {path} ({len(kept)} frames, every {skip}. of {len(frames)})")
+    return 0

@@ -1,0 +1,126 @@
+"""``hyper-train study CONFIG``: every run of a study, in parallel and resumable, then its report.
+
+The runs are ``hyper-train`` command lines (:mod:`hyper_trainers.study.runner`), run by
+:func:`hyper_trainers.cli.train.main` in worker processes and checked up front by
+:func:`hyper_trainers.cli.train.check`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from hyper_trainers.cli import train
+from hyper_trainers.cli.parser import Parser, UsageError, fail
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.study.config import bundled_studies, load_study
+from hyper_trainers.study.report import write_report
+from hyper_trainers.study.runner import StudyError, StudyState, plan, run_jobs, validate
+from hyper_trainers.study.transfer import run_transfer
+
+PROG = "hyper-train study"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    names = ", ".join(sorted(bundled_studies()))
+    parser = Parser(
+        prog=PROG,
+        description="Run a study (settings × seeds, in parallel, resumable), the transfer "
+        "experiment, and write its tables and figures. See docs/results.md.",
+    )
+    parser.add_argument(
+        "config", metavar="CONFIG", help=f"a study YAML/JSON file or a bundled study ({names})"
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="the small variant: 3 seeds, short budgets"
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="study folder (default runs/study-<name>[-quick])"
+    )
+    parser.add_argument(
+        "--report", metavar="DIR", help="where tables and figures go (default DIR/report)"
+    )
+    parser.add_argument(
+        "--workers", type=int, metavar="N", help="runs at once (default: every core)"
+    )
+    parser.add_argument(
+        "--report-only", action="store_true", help="only rewrite the report from finished runs"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover (not Linux)
+        return os.cpu_count() or 1
+
+
+def main(argv: Sequence[str]) -> int:
+    """``hyper-train study``: 0 done, 1 a run failed, 2 bad input, 130 interrupted."""
+    try:
+        args = build_parser().parse_args(list(argv))
+        study = load_study(args.config)
+        if args.quick:
+            study = study.quickened()
+        out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
+        report = Path(args.report) if args.report else out / "report"
+        if args.workers is not None and args.workers < 1:
+            raise UsageError(f"--workers must be at least 1, got {args.workers}")
+        workers = args.workers or study.workers or _cores()
+        state = StudyState(out, study, args.quick)
+        jobs = plan(study, out)
+        if not args.report_only:
+            validate(study, out, train.check)
+    except (UsageError, ConfigError, StudyError) as error:
+        return fail(str(error), 2)
+
+    if not args.report_only:
+        todo = [j for j in jobs if not state.done(j)]
+        print(
+            f"{PROG}: {study.name}: {len(jobs)} runs ({len(jobs) - len(todo)} finished before), "
+            f"{workers} at once, folder {out}",
+            file=sys.stderr,
+        )
+        start, started = time.perf_counter(), time.strftime("%Y-%m-%dT%H:%M:%S")
+        try:
+            failed = run_jobs(jobs, state, workers, train.main, progress=not args.no_progress)
+        except StudyError as error:
+            return fail(str(error), 1)
+        except KeyboardInterrupt:
+            print(
+                f"{PROG}: interrupted; finished runs are kept: run the same command to resume",
+                file=sys.stderr,
+            )
+            return 130
+        finally:
+            if todo:
+                state.add_session(
+                    {
+                        "started": started,
+                        "workers": workers,
+                        "cores": _cores(),
+                        "runs": len(todo),
+                        "wall_time_s": time.perf_counter() - start,
+                    }
+                )
+        if failed:
+            return fail(f"{failed} run(s) failed; see {out / 'logs'}; rerun to retry them", 1)
+    missing = [j.key for j in jobs if not state.done(j)]
+    if missing:
+        return fail(f"{len(missing)} run(s) not finished (e.g. {missing[0]}); run the study", 2)
+
+    start = time.perf_counter()
+    transfers = run_transfer(study, out) if study.transfer is not None else None
+    written = write_report(study, out, report, state.data, transfers)
+    print(
+        f"{PROG}: report {report} ({len(written)} files, {time.perf_counter() - start:.0f} s)",
+        file=sys.stderr,
+    )
+    print(f"results {report / 'results.md'}")
+    return 0
