@@ -1,0 +1,205 @@
+"""The scenario data model: an arena as read-only plain data (no pymunk, no pygame, no SVG).
+
+The SVG reader (:mod:`vivae_gym.svg_reader`) builds these; the simulator, sensors and renderer
+only read them, so one loaded scenario can be shared by every env.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .raster import FILL_RULES, EdgeTable, covers, lookup, paint
+
+#: Friction of each surface type, as in the original ViVAE (Road 1, Grass 10, ...).
+SURFACE_FRICTION: dict[str, float] = {
+    "road": 1.0,
+    "grass": 10.0,
+    "sand": 3.5,
+    "water": 6.5,
+    "target": 0.5,
+}
+#: Value of :meth:`Scenario.friction_at` and of raster cells where no surface is drawn.
+NO_SURFACE = -1.0
+
+#: Every part type, lower-case key -> the spelling used in messages and docs.
+PART_LABELS: dict[str, str] = {
+    "road": "Road",
+    "grass": "Grass",
+    "sand": "Sand",
+    "water": "Water",
+    "target": "Target",
+    "fixedobstacle": "FixedObstacle",
+    "obstacle": "Obstacle",
+    "puck": "Puck",
+    "smallpuck": "SmallPuck",
+    "bigpuck": "BigPuck",
+    "robot": "Robot",
+}
+#: Other labels accepted for a part type (lower case). The original's abstract ``Fixed`` class
+#: and its robot subclasses, as the scenario files use them.
+LABEL_ALIASES: dict[str, str] = {
+    "fixed": "fixedobstacle",
+    "frnncontrolledrobot": "robot",
+    "myrobot": "robot",
+}
+#: Drawn radius (px) of the fixed-size pucks, as in the original (diameters 45 and 15).
+PUCK_RADIUS: dict[str, float] = {"bigpuck": 22.5, "smallpuck": 7.5}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be loaded; the message names the file and the problem."""
+
+
+def _frozen_rings(rings) -> tuple[np.ndarray, ...]:
+    """Rings as read-only (n, 2) float64 arrays, so a shared scenario cannot be altered."""
+    out = []
+    for ring in rings:
+        array = np.array(ring, dtype=np.float64).reshape(-1, 2)
+        array.setflags(write=False)
+        out.append(array)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A robot start pose: position in px (y down), heading in rad (0 faces up, + is clockwise)."""
+
+    x: float
+    y: float
+    heading: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Region:
+    """Rings filled under one SVG fill rule: the outline of one drawn shape.
+
+    Rings are (n, 2) float64 arrays of absolute px, implicitly closed (no repeated vertex).
+    """
+
+    rings: tuple[np.ndarray, ...]
+    fill_rule: str = "nonzero"
+
+    def __post_init__(self) -> None:
+        if self.fill_rule not in FILL_RULES:
+            raise ValueError(f"fill_rule must be one of {FILL_RULES}, not {self.fill_rule!r}")
+        object.__setattr__(self, "rings", _frozen_rings(self.rings))
+
+    @functools.cached_property
+    def edges(self) -> EdgeTable:
+        """The rings' edges, prepared for the half-open insideness test."""
+        return EdgeTable.from_rings(self.rings)
+
+    def contains(self, x, y) -> np.ndarray:
+        """Whether each point is inside (half-open rule, see :mod:`vivae_gym.raster`)."""
+        return covers(self.edges, self.fill_rule, x, y)
+
+
+@dataclass(frozen=True, eq=False)
+class Surface:
+    """A painted area with a friction; later surfaces cover earlier ones.
+
+    ``rings`` and ``fill_rule`` describe a single drawn shape. A labelled group is the union of
+    its children, each with its own fill rule: then ``regions`` holds one :class:`Region` per
+    child (the truth for insideness) and ``rings`` all their rings, for drawing.
+    """
+
+    kind: str
+    friction: float
+    rings: tuple[np.ndarray, ...]
+    fill_rule: str = "nonzero"
+    element_id: str = ""
+    regions: tuple[Region, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rings", _frozen_rings(self.rings))
+        if not self.regions:
+            object.__setattr__(self, "regions", (Region(self.rings, self.fill_rule),))
+
+    def contains(self, x, y) -> np.ndarray:
+        """Whether each point is on this surface (half-open rule, fill rules respected)."""
+        x, y = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64))
+        inside = np.zeros(x.shape, dtype=bool)
+        for region in self.regions:
+            inside |= region.contains(x, y)
+        return inside
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """A solid polygon (one or more rings, absolute px); ``movable`` ones are pushed by robots."""
+
+    movable: bool
+    rings: tuple[np.ndarray, ...]
+    element_id: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rings", _frozen_rings(self.rings))
+
+
+@dataclass(frozen=True)
+class Puck:
+    """A movable disc; ``radius`` is the drawn (sensed) radius in px.
+
+    ``kind`` is the lower-case label: ``"bigpuck"``, ``"smallpuck"`` or ``"puck"``.
+    """
+
+    x: float
+    y: float
+    radius: float
+    kind: str = "puck"
+    element_id: str = field(default="", compare=False)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """An arena: size, start poses, surfaces in painting order, obstacles and pucks.
+
+    Sizes and coordinates are px with y down; ``robots`` are in document order (the order in
+    which controllers are handed out).
+    """
+
+    name: str
+    width: float
+    height: float
+    robots: tuple[Pose, ...]
+    surfaces: tuple[Surface, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    pucks: tuple[Puck, ...] = ()
+    source: str | None = None
+
+    @functools.cached_property
+    def _layers(self) -> tuple[tuple[EdgeTable, str, float], ...]:
+        return tuple(
+            (region.edges, region.fill_rule, float(surface.friction))
+            for surface in self.surfaces
+            for region in surface.regions
+        )
+
+    def friction_at(self, x, y):
+        """Friction of the topmost surface containing each point, :data:`NO_SURFACE` if none.
+
+        Exact on floats, half-open like Java's ``Shape.contains``: a ``<rect x y w h>`` holds
+        ``x <= px < x + w`` and ``y <= py < y + h``.
+
+        Args:
+            x, y: coordinates in px, scalars or arrays (broadcast together).
+
+        Returns:
+            A float for scalar input, else a float64 array of the broadcast shape.
+        """
+        return lookup(self._layers, x, y, NO_SURFACE)
+
+    @functools.cached_property
+    def raster(self) -> np.ndarray:
+        """Friction per cell, float32 of shape ``(ceil(height), ceil(width))``, read-only.
+
+        Cell ``[j, i]`` equals ``friction_at(i, j)``: painted in painter's order, with
+        :data:`NO_SURFACE` where nothing is drawn.
+        """
+        cells = paint(self._layers, math.ceil(self.height), math.ceil(self.width), NO_SURFACE)
+        cells.setflags(write=False)
+        return cells

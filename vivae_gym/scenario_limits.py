@@ -1,0 +1,16 @@
+"""Limits on a scenario file, so that a hostile one takes at most about a second and bounded memory.
+
+Each is checked before the work it bounds; a file over one fails with a ScenarioError naming it.
+"""
+
+MAX_FILE_BYTES = 20 * 2**20  # size of the file
+MAX_ELEMENTS = 100_000  # XML elements in the file, and element visits once <use> is expanded
+MAX_DEPTH = 100  # element nesting, counting <use> references
+MAX_COORDINATE = 1e6  # |x|, |y| of any vertex after transforms (px)
+MAX_ARENA_SIDE = 16384  # px
+MAX_ARENA_CELLS = 2**24  # raster cells
+MAX_PATH_DATA = 500_000  # characters of path data in total (svgelements: ~0.5 MB/s)
+MAX_VERTICES = 2_000_000  # after flattening curves
+MAX_SHAPES = 10_000  # outlines computed: labelled shapes and the shapes in labelled groups
+MAX_RASTER_WORK = 2**28  # cells + crossings the raster fill visits (see raster.fill_cost)
+MAX_CURVE_PIECES = 4096  # line segments per flattened curve segment
