@@ -52,6 +52,7 @@ nav:
       - The paper reproduced: results.md
       - The study's generated report: study/results.md
   - Benchmarks: benchmarks.md
+  - Architecture: architecture.md
   - API reference:
       - vivae_gym: api/vivae_gym.md
       - hyper_trainers: api/hyper_trainers.md

@@ -1,0 +1,227 @@
+"""The package layout is the architecture: imports point down the layers, never in a cycle, and
+no module reaches into another for a private name (docs/architecture.md).
+
+Every import counts, top-level or inside a function: the graph is read from the source, so an
+import made lazily to dodge a cycle is still an edge here.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("vivae_gym", "hyper_trainers")
+
+#: hyper_trainers' layers, lowest first: a module may import its own subpackage and lower layers
+LAYERS = (
+    ("version",),
+    ("core",),
+    ("neat", "gp"),
+    ("algorithms",),
+    ("runs",),
+    ("baselines",),
+    ("study",),
+    ("cli",),
+)
+#: the subpackages that may import vivae_gym directly (the rest use it through Gymnasium's API)
+MAY_IMPORT_VIVAE = ("study", "cli")
+
+
+@dataclass(frozen=True)
+class Edge:
+    source: str  # importing module
+    target: str  # imported module
+    line: int
+    private: tuple[str, ...]  # private names taken from the target
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def modules() -> dict[str, Path]:
+    found = {}
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            found[module_name(path)] = path
+    return found
+
+
+def is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def edges_of(name: str, path: Path, known: dict[str, Path]) -> list[Edge]:
+    """Every import of one of our modules in ``path``, resolved to the module it loads."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    edges: list[Edge] = []
+    aliases: dict[str, str] = {}  # local name → our module it is bound to
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name in known:
+                    edges.append(Edge(name, alias.name, node.lineno, ()))
+                    aliases[alias.asname or alias.name] = alias.name
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                origin = ".".join(base + ([node.module] if node.module else []))
+            else:
+                origin = node.module or ""
+            if origin not in known:
+                continue
+            for alias in node.names:
+                sub = f"{origin}.{alias.name}"
+                if sub in known:  # `from package import module`
+                    edges.append(Edge(name, sub, node.lineno, ()))
+                    aliases[alias.asname or alias.name] = sub
+                else:
+                    private = (alias.name,) if is_private(alias.name) else ()
+                    edges.append(Edge(name, origin, node.lineno, private))
+    for node in ast.walk(tree):  # module._private through a name bound to one of our modules
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in aliases
+            and is_private(node.attr)
+        ):
+            edges.append(Edge(name, aliases[node.value.id], node.lineno, (node.attr,)))
+    return [e for e in edges if e.target != name or e.private]
+
+
+@pytest.fixture(scope="module")
+def graph() -> list[Edge]:
+    known = modules()
+    return [edge for name, path in known.items() for edge in edges_of(name, path, known)]
+
+
+def where(edge: Edge) -> str:
+    return f"{edge.source} (line {edge.line}) -> {edge.target}"
+
+
+def cycles(edges: list[Edge]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan)."""
+    succ: dict[str, set[str]] = {}
+    for e in edges:
+        succ.setdefault(e.source, set()).add(e.target)
+        succ.setdefault(e.target, set())
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(succ[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(succ):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def layer_of(module: str) -> tuple[int, str] | None:
+    """(layer, subpackage) of a hyper_trainers module; None for the package root."""
+    parts = module.split(".")
+    if parts[0] != "hyper_trainers" or len(parts) == 1:
+        return None
+    for level, names in enumerate(LAYERS):
+        if parts[1] in names:
+            return level, parts[1]
+    raise AssertionError(f"{module}: not in any layer of tests/test_architecture.py's LAYERS")
+
+
+def test_the_graph_sees_the_imports(graph):
+    # the test is only as good as its parser: it must see lazy and relative imports
+    pairs = {(e.source, e.target) for e in graph}
+    assert ("hyper_trainers.cli", "hyper_trainers.cli.train") not in pairs  # importlib by name
+    assert ("hyper_trainers.cli.train", "hyper_trainers.cli.ppo") in pairs  # inside a function
+    assert ("vivae_gym.env", "vivae_gym.simulation") in pairs  # a relative import
+    assert ("hyper_trainers.gp.individual", "hyper_trainers.gp.tree") in pairs  # package import
+
+
+def test_no_import_cycles(graph):
+    assert cycles(graph) == []
+
+
+def test_the_cycle_finder_finds_cycles():
+    a_b = [Edge("a", "b", 1, ()), Edge("b", "c", 1, ()), Edge("c", "a", 1, ())]
+    assert cycles(a_b) == [["a", "b", "c"]]
+    assert cycles(a_b[:2]) == []
+
+
+def test_no_private_names_across_modules(graph):
+    leaks = [f"{where(e)}: {', '.join(e.private)}" for e in graph if e.private]
+    assert leaks == []
+
+
+def test_imports_point_down_the_layers(graph):
+    upward = []
+    for edge in graph:
+        source, target = layer_of(edge.source), layer_of(edge.target)
+        if source is None or not edge.target.startswith("hyper_trainers"):
+            continue
+        if target is None:
+            upward.append(f"{where(edge)}: import from the package root")
+        elif target[1] != source[1] and target[0] >= source[0]:
+            upward.append(f"{where(edge)}: layer {source[1]} may not import {target[1]}")
+    assert upward == []
+
+
+def test_vivae_gym_only_through_gymnasium(graph):
+    direct = [
+        where(e)
+        for e in graph
+        if e.target.startswith("vivae_gym")
+        and e.source.startswith("hyper_trainers")
+        and layer_of(e.source) is not None
+        and layer_of(e.source)[1] not in MAY_IMPORT_VIVAE
+    ]
+    assert direct == []
+    assert not [
+        where(e)
+        for e in graph
+        if e.source.startswith("vivae_gym.") and e.target.startswith("hyper_trainers")
+    ]
+
+
+def test_the_simulation_never_imports_pygame():
+    drawing = {"vivae_gym.rendering", "vivae_gym.demo"}
+    offenders = []
+    for name, path in modules().items():
+        if not name.startswith("vivae_gym") or name in drawing:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            offenders += [f"{name} (line {node.lineno})" for n in names if n.startswith("pygame")]
+    assert offenders == []
