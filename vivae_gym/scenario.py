@@ -100,6 +100,7 @@ SCENARIOS: dict[str, Path] = {
     "road": _BUNDLED / "road.svg",
     "arena": _BUNDLED / "arena.svg",
     "oval": _BUNDLED / "oval.svg",
+    "paper": _BUNDLED / "paper.svg",
 }
 
 

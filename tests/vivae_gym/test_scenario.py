@@ -72,7 +72,7 @@ def refused(text: str | bytes, match: str, where: str = "test.svg") -> ScenarioE
 
 
 def test_list_scenarios_matches_the_registry_and_the_files():
-    assert list_scenarios() == ["road", "arena", "oval"]
+    assert list_scenarios() == ["road", "arena", "oval", "paper"]
     assert list(SCENARIOS) == list_scenarios()
     for name, path in SCENARIOS.items():
         assert path.is_file() and path.name == f"{name}.svg"
@@ -134,6 +134,46 @@ def test_road_scenario_is_the_papers_task():
         assert (s.raster[lo[1] : hi[1], lo[0] : hi[0]] == 1.0).any()
     # The road has curves: some road cells are not on the axis-aligned straights.
     assert any(len(ring) > 20 for ring in road.rings)
+
+
+def test_paper_scenario_is_a_counter_clockwise_loop_with_a_gap():
+    s = load_scenario("paper")
+    assert (s.width, s.height) == (640, 480) and len(s.robots) == 1
+    start = s.robots[0]
+    assert start.heading == 0.0  # facing up
+    road, grass = SURFACE_FRICTION["road"], SURFACE_FRICTION["grass"]
+    assert s.friction_at(start.x, start.y) == grass  # it starts on grass ...
+    assert s.friction_at(*forward(start, 25)) == road  # ... just below the road
+    # Round the loop counter-clockwise: up the right side, west along the top, down the left,
+    # east along the bottom, where a grass gap cuts the road.
+    for x, y in [(570, 200), (400, 70), (140, 180), (200, 340), (450, 340)]:
+        assert s.friction_at(x, y) == road, (x, y)
+    assert s.friction_at(310, 340) == grass  # the gap
+    assert s.friction_at(340, 200) == grass  # the infield
+    fixed = [o for o in s.obstacles if not o.movable]
+    assert len(fixed) == len(s.obstacles) == 3
+    across_left_road = [o for o in fixed if np.ptp(np.concatenate(o.rings)[:, 0]) > 40]
+    assert len(across_left_road) == 3  # 80 px wide blocks; two of them span the left road
+    assert sum(np.concatenate(o.rings)[:, 0].min() < 120 for o in fixed) == 2
+
+
+def test_paper_scenario_matches_the_originals_arena2(reference):
+    ours = load_scenario("paper")
+    theirs = load_scenario(reference / "scenarios" / "arena2.svg")
+    assert (ours.width, ours.height) == (theirs.width, theirs.height)
+    assert ours.robots == theirs.robots  # the start pose
+    xs, ys = np.meshgrid(np.arange(0.5, 640, 4.0), np.arange(0.5, 480, 4.0))
+    for x, y in zip(xs.ravel(), ys.ravel(), strict=True):
+        assert ours.friction_at(x, y) == theirs.friction_at(x, y), (x, y)
+    assert np.array_equal(ours.raster, theirs.raster)
+
+    def boxes(s):
+        return sorted(
+            (o.movable, *np.concatenate(o.rings).min(axis=0), *np.concatenate(o.rings).max(axis=0))
+            for o in s.obstacles
+        )
+
+    assert boxes(ours) == boxes(theirs)
 
 
 def test_arena_scenario_has_everything():
