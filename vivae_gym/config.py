@@ -10,6 +10,9 @@ from typing import Any
 from .control import CONTROL_LAWS
 from .sensors import SENSOR_LAYOUTS
 
+#: fitness scale → the surface whose cruising speed is 1.0 (None: the robot's top speed)
+FITNESS_SCALES: dict[str, str | None] = {"top_speed": None, "road_speed": "road"}
+
 
 @dataclass(frozen=True)
 class ViVAEConfig:
@@ -28,6 +31,10 @@ class ViVAEConfig:
         start_position_noise: start position jitter, uniform in ±this along x and y.
         start_heading_noise: start heading jitter, uniform in ±this.
         terminate_on_collision: end the episode (``terminated``) when the robot hits anything.
+        fitness_scale: the unit of reward and ``average_speed``: ``"top_speed"`` (a fraction of
+            the robot's top speed, 50 px/s) or ``"road_speed"`` (a fraction of its cruising
+            speed on road, 48 px/s, so that 1.0 is driving flat out on road all the way; the
+            scale the authors' later code treats as solved). See :data:`FITNESS_SCALES`.
     """
 
     sensor_layout: str = "grid"
@@ -41,6 +48,7 @@ class ViVAEConfig:
     start_position_noise: float = 0.0
     start_heading_noise: float = 0.0
     terminate_on_collision: bool = False
+    fitness_scale: str = "top_speed"
 
     def __post_init__(self) -> None:
         if self.sensor_layout not in SENSOR_LAYOUTS:
@@ -91,6 +99,11 @@ class ViVAEConfig:
         if not isinstance(self.terminate_on_collision, bool):
             raise ValueError(
                 f"terminate_on_collision must be True or False, got {self.terminate_on_collision!r}"
+            )
+
+        if self.fitness_scale not in FITNESS_SCALES:
+            raise ValueError(
+                f"fitness_scale must be one of {list(FITNESS_SCALES)}, got {self.fitness_scale!r}"
             )
 
     @classmethod

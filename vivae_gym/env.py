@@ -71,9 +71,12 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     ## Rewards
 
-    The distance travelled in the step divided by the distance at top speed (50 px/s × 1/60 s),
-    so the mean reward over an episode is the robot's average speed as a fraction of its maximum:
-    the paper's fitness (straight driving tops out at 0.96 on road, 0.71 on grass).
+    The distance travelled in the step divided by a distance that ``fitness_scale`` sets, so the
+    mean reward over an episode is the robot's average speed on that scale, for any episode
+    length. ``"top_speed"`` (default): the distance at top speed (50 px/s × 1/60 s), a fraction
+    of the robot's maximum; straight driving tops out at 0.96 on road, 0.71 on grass.
+    ``"road_speed"``: the distance at cruising speed on road (48 px/s × 1/60 s), so that 1.0 is
+    driving flat out on road all the way (the paper task's scale, see ``docs/results.md``).
     ``info["average_speed"]`` carries it during the episode.
 
     ## Starting State
@@ -91,15 +94,17 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
     ```python
     gymnasium.make("ViVAE-Road-v0", scenario="road", sensor_layout="grid", sensor_grid=(3, 5),
                    sensor_radii=(15.0, 45.0), control="vivae", start=0, start_position_noise=0.0,
-                   start_heading_noise=0.0, terminate_on_collision=False, render_mode=None)
+                   start_heading_noise=0.0, terminate_on_collision=False,
+                   fitness_scale="top_speed", render_mode=None)
     ```
 
-    * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``), a path to an Inkscape
-      SVG, or a :class:`vivae_gym.Scenario`.
+    * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``, ``"paper"``), a path to
+      an Inkscape SVG, or a :class:`vivae_gym.Scenario`.
     * ``sensor_layout``, ``sensor_grid``, ``sensor_radii``: the grid's (distances, angles) and
       the radii of its nearest and farthest ring; ``rays``, ``ray_length``, ``friction_distance``
       configure the ``"vivae"`` layout.
     * ``control``: ``"vivae"`` or ``"differential"``.
+    * ``fitness_scale``: ``"top_speed"`` or ``"road_speed"``, the unit of reward (see Rewards).
     * ``render_mode``: ``"human"`` or ``"rgb_array"``.
 
     `info` holds ``x``, ``y`` (px, y down), ``heading`` (rad, 0 = up, clockwise positive),

@@ -33,6 +33,12 @@ class RobotSpec:
     max_speed: float = 50.0  # px/s; thrust never pushes |v| beyond it
     friction: float = 0.2  # contact friction coefficient between shapes
 
+    def cruising_speed(self, friction: float) -> float:
+        """The steady speed (px/s) of full thrust straight ahead on a surface of ``friction``:
+        thrust tops the speed up to ``max_speed``, then the step's damping ``1 - D/m`` takes its
+        share (48 px/s on road, 0.96 of the top speed, which nothing on road can beat)."""
+        return self.max_speed * (1.0 - (self.base_damping + friction) / self.mass)
+
     @property
     def angular_factor(self) -> float:
         """Per-step multiplier of the angular velocity (1/6 for the original robot)."""

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
-from .config import ViVAEConfig
+from .config import FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
 from .lookup import PaddedRaster
 from .robot import DT, RobotSpec
-from .scenario import Scenario
+from .scenario import SURFACE_FRICTION, Scenario
 from .sensors import Obstructions, SurfaceGrid, VivaeSensors
 from .world import World, wall_rings
 
@@ -78,8 +78,15 @@ class Simulation:
         self.robot = robot or RobotSpec()
         self.num_envs = num_envs
         self.shared_arena = shared_arena
-        #: Distance covered in one step at top speed (px): the unit of reward and fitness.
-        self.top_speed_step = self.robot.max_speed * DT
+        #: The unit of reward and fitness (px per step): a step at top speed, or at cruising
+        #: speed on the surface that ``config.fitness_scale`` names.
+        surface = FITNESS_SCALES[config.fitness_scale]
+        speed = (
+            self.robot.max_speed
+            if surface is None
+            else self.robot.cruising_speed(SURFACE_FRICTION[surface])
+        )
+        self.fitness_unit = speed * DT
         if config.sensor_layout == "grid":
             self.sensors: SurfaceGrid | VivaeSensors = SurfaceGrid(
                 config.sensor_grid, config.sensor_radii
@@ -309,7 +316,7 @@ class Simulation:
             self.memory,
             self._fresh_factor,
             self.odometer,
-            self.top_speed_step,
+            self.fitness_unit,
             progress,
         )
         self._clock += 1
@@ -379,7 +386,7 @@ class Simulation:
 
     def average_speed(self) -> np.ndarray:
         """Average speed so far as a fraction of the top speed: the paper's fitness."""
-        return self.odometer / (np.maximum(self.steps, 1) * self.top_speed_step)
+        return self.odometer / (np.maximum(self.steps, 1) * self.fitness_unit)
 
     #: The keys of :meth:`info`, in order.
     INFO_KEYS = (
@@ -410,7 +417,7 @@ class Simulation:
             "heading": np.remainder(self._robot_angle + math.pi, 2 * math.pi) - math.pi,
             "speed": np.abs(self._robot_velocity),
             "odometer": odometer,
-            "average_speed": odometer / (np.maximum(self.steps, 1) * self.top_speed_step),
+            "average_speed": odometer / (np.maximum(self.steps, 1) * self.fitness_unit),
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
         }
@@ -418,7 +425,7 @@ class Simulation:
     def _info_entry(self, key: str) -> np.ndarray:
         """One entry of :meth:`info`, computed as :meth:`info` computes it."""
         if key == "average_speed":
-            return self.odometer / (np.maximum(self.steps, 1) * self.top_speed_step)
+            return self.odometer / (np.maximum(self.steps, 1) * self.fitness_unit)
         return self.info()[key]
 
     def info_of(self, index: int) -> dict[str, float | int]:
@@ -433,7 +440,7 @@ class Simulation:
             "heading": (angle + math.pi) % (2 * math.pi) - math.pi,
             "speed": math.hypot(vx, vy),
             "odometer": odometer,
-            "average_speed": odometer / max(steps, 1) / self.top_speed_step,
+            "average_speed": odometer / max(steps, 1) / self.fitness_unit,
             "collisions": int(self.collisions[index]),
             "start_index": int(self.start_index[index]),
         }

@@ -126,6 +126,43 @@ def test_episode_truncates_at_1000_and_mean_reward_is_average_speed():
     assert set(info) >= {"x", "y", "heading", "speed", "odometer", "average_speed"}
 
 
+def test_road_speed_scale_is_the_top_speed_scale_times_50_over_48():
+    def episode(scale):
+        env = gym.make("ViVAE-Road-v0", scenario="paper", fitness_scale=scale)
+        env.reset(seed=0)
+        steps = [env.step(np.array([0.7, 0.4], np.float32)) for _ in range(300)]
+        return np.array([s[1] for s in steps]), steps[-1][4]
+
+    top, top_info = episode("top_speed")
+    road, road_info = episode("road_speed")
+    np.testing.assert_allclose(road, top * 50 / 48, rtol=1e-12)
+    assert road_info["average_speed"] == pytest.approx(top_info["average_speed"] * 50 / 48)
+    assert road_info["x"] == top_info["x"]  # the scale changes the unit, not the drive
+
+
+@pytest.mark.parametrize("steps", [300, 2000])
+def test_flat_out_on_road_is_one_on_the_road_speed_scale(steps):
+    # a long straight road: full thrust straight ahead cruises at 48 px/s, 0.96 of top speed
+    strip = scenario(100, 2000, [(50, 1990, 0.0)], [surface("road", (0, 0, 100, 2000))])
+    for scale, cruise in [("top_speed", 0.96), ("road_speed", 1.0)]:
+        env = ViVAEEnv(scenario=strip, control="differential", fitness_scale=scale)
+        env.reset(seed=0)
+        for _ in range(steps):
+            _, reward, *_ = env.step(np.ones(2, np.float32))
+        assert reward == pytest.approx(cruise, abs=1e-9)
+
+
+def test_vector_env_takes_the_fitness_scale():
+    single = ViVAEEnv(scenario="paper", fitness_scale="road_speed")
+    vector = vivae_gym.ViVAEVectorEnv(3, scenario="paper", fitness_scale="road_speed")
+    single.reset(seed=0)
+    vector.reset(seed=0)
+    for _ in range(50):
+        _, r, *_ = single.step(np.array([1.0, 0.2], np.float32))
+        _, rv, *_ = vector.step(np.tile(np.array([1.0, 0.2], np.float32), (3, 1)))
+    assert rv.tolist() == [r] * 3
+
+
 def test_terminate_on_collision():
     scn = scenario(100, 200, [(50, 30, 0.0)], [surface("road", (0, 0, 100, 200))])
     env = ViVAEEnv(scenario=scn, terminate_on_collision=True, control="differential")
@@ -159,6 +196,7 @@ def test_scenario_object_and_start_index():
         ({"start_heading_noise": float("nan")}, ValueError, "start_heading_noise"),
         ({"render_mode": "ascii"}, ValueError, "render_mode must be one of"),
         ({"scenario": "no-such-track"}, ValueError, "no-such-track"),
+        ({"fitness_scale": "road"}, ValueError, "fitness_scale must be one of"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, error, message):

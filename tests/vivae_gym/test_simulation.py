@@ -141,4 +141,4 @@ def test_average_speed_is_the_mean_reward():
     sim = fresh(strip("grass"), control="differential")
     rewards = np.array([sim.step(np.array([[0.7, 0.9]]))[0][0] for _ in range(300)])
     assert sim.average_speed()[0] == pytest.approx(rewards.mean())
-    assert sim.odometer[0] == pytest.approx(rewards.sum() * sim.top_speed_step)
+    assert sim.odometer[0] == pytest.approx(rewards.sum() * sim.fitness_unit)
