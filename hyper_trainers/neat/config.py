@@ -20,7 +20,14 @@ class NEATConfig:
     """NEAT's options (direct NEAT defaults: Stanley & Miikkulainen 2002, §4.1).
 
     Attributes:
-        compatibility_threshold: δ_t, the distance below which a genome joins a species.
+        compatibility_threshold: δ_t, the distance below which a genome joins a species (the
+            starting value when ``target_species`` is set).
+        target_species: None keeps δ_t fixed; a number makes it dynamic, as in Stanley's NEAT
+            and rtNEAT, SharpNEAT and MultiNEAT: after each speciation δ_t moves by
+            ``threshold_step`` towards this many species (up with more, down with fewer).
+        threshold_step: how far a dynamic δ_t moves per generation.
+        min_threshold: the floor of a dynamic δ_t (it never reaches 0, where every genome
+            would found its own species).
         excess_coefficient: C1, weight of excess genes.
         disjoint_coefficient: C2, weight of disjoint genes.
         weight_coefficient: C3, weight of the mean weight difference of matching genes.
@@ -52,6 +59,9 @@ class NEATConfig:
     """
 
     compatibility_threshold: float = 3.0
+    target_species: int | None = None
+    threshold_step: float = 0.3
+    min_threshold: float = 0.3
     excess_coefficient: float = 1.0
     disjoint_coefficient: float = 1.0
     weight_coefficient: float = 0.4
@@ -102,6 +112,17 @@ class NEATConfig:
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, got {getattr(self, name)}")
+        if self.target_species is not None and (
+            isinstance(self.target_species, bool)
+            or not isinstance(self.target_species, int)
+            or self.target_species < 1
+        ):
+            raise ValueError(
+                f"target_species must be None or an integer >= 1, got {self.target_species!r}"
+            )
+        for name in ("threshold_step", "min_threshold"):
+            if not 0.0 < getattr(self, name) < float("inf"):
+                raise ValueError(f"{name} must be a positive number, got {getattr(self, name)}")
         if not self.weight_amplitude > 0:
             raise ValueError(f"weight_amplitude must be positive, got {self.weight_amplitude}")
         if self.stagnation_limit < 1:

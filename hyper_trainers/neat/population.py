@@ -25,6 +25,16 @@ from hyper_trainers.neat.species import (
 )
 
 
+def next_threshold(threshold: float, species: int, config: NEATConfig) -> float:
+    """δ_t for the next generation: unchanged when fixed, else one ``threshold_step`` towards
+    ``target_species`` species (never below ``min_threshold``)."""
+    target = config.target_species
+    if target is None or species == target:
+        return threshold
+    step = config.threshold_step if species > target else -config.threshold_step
+    return max(config.min_threshold, threshold + step)
+
+
 class Population:
     """Args:
     spec: the genomes' inputs, outputs and activation table.
@@ -44,6 +54,9 @@ class Population:
         self.genomes: list[Genome] = [initial_genome(spec, config, rng) for _ in range(size)]
         self.species: list[Species] = []
         self.next_species_key = 0
+        #: δ_t of the next speciation: the config's, then moved by a dynamic threshold
+        self.threshold = float(config.compatibility_threshold)
+        self.speciated_at = self.threshold  # δ_t of the last speciation, for the metrics
         self.generation = 0
         self.evaluated: list[Genome] = []  # the last evaluated generation …
         self.fitness = np.zeros(0)  # … and its fitness
@@ -55,10 +68,12 @@ class Population:
             self.genomes,
             self.species,
             self.coefficients,
-            self.config.compatibility_threshold,
+            self.threshold,
             self.generation,
             self.next_species_key,
         )
+        self.speciated_at = self.threshold
+        self.threshold = next_threshold(self.threshold, len(self.species), self.config)
         update_stagnation(self.species, fitness, self.generation)
         counts = offspring_counts(
             self.species, fitness, self.size, self.generation, self.config.stagnation_limit
@@ -79,12 +94,19 @@ class Population:
         self.generation += 1
 
     def metrics(self) -> dict[str, float]:
-        """Species and genome sizes of the last evaluated generation."""
+        """Species and genome sizes of the last evaluated generation (and, with a dynamic
+        threshold, the δ_t it was speciated at)."""
         evaluated = self.evaluated or self.genomes
         nodes = np.array([g.n_nodes for g in evaluated], float)
         links = np.array([int(g.enabled.sum()) for g in evaluated], float)
         best = int(np.argmax(self.fitness)) if self.fitness.size else 0
+        dynamic = {}
+        if self.config.target_species is not None:
+            dynamic["compatibility_threshold"] = float(
+                getattr(self, "speciated_at", self.threshold)
+            )
         return {
+            **dynamic,
             "species": float(len(self.species)),
             "genome_nodes_mean": float(nodes.mean()),
             "genome_connections_mean": float(links.mean()),
@@ -101,6 +123,7 @@ class Population:
         data = {
             "generation": self.generation,
             "next_species_key": self.next_species_key,
+            "threshold": self.threshold,
             "species": [s.to_json() for s in self.species],
             "tracker": self.tracker.state(),
             "rng": self.rng.bit_generator.state,
@@ -125,5 +148,7 @@ class Population:
         self.fitness = np.asarray(arrays["fitness"], np.float64).copy()
         self.generation = int(data["generation"])
         self.next_species_key = int(data["next_species_key"])
+        # checkpoints from before the dynamic threshold hold none: theirs was the config's
+        self.threshold = float(data.get("threshold", self.config.compatibility_threshold))
         self.tracker = InnovationTracker.from_state(data["tracker"])
         self.rng.bit_generator.state = data["rng"]

@@ -15,6 +15,7 @@ from hyper_trainers.neat.activations import CPPN_FUNCTIONS
 from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.neat.cppn import CPPNEncoding
 from hyper_trainers.neat.genome import Genome
+from hyper_trainers.neat.population import next_threshold
 from hyper_trainers.runs.config import TrainConfig
 
 POLAR = np.stack(
@@ -148,3 +149,48 @@ def test_cli_on_vivae_end_to_end(tmp_path, capsys):
     assert params.w_rec.shape == (1, 9, 9)
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     assert float(rows[-1]["best_so_far"]) > 0
+
+
+def test_next_threshold_steps_towards_the_target():
+    fixed = NEATConfig(compatibility_threshold=2.0)
+    assert next_threshold(2.0, 40, fixed) == 2.0  # no target: fixed
+    dynamic = NEATConfig(target_species=5, threshold_step=0.5, min_threshold=0.4)
+    assert next_threshold(2.0, 9, dynamic) == 2.5  # too many species: coarser
+    assert next_threshold(2.0, 1, dynamic) == 1.5  # too few: finer
+    assert next_threshold(2.0, 5, dynamic) == 2.0
+    assert next_threshold(0.6, 1, dynamic) == 0.4  # never below the floor
+    for bad in ({"target_species": 0}, {"target_species": 2.5}, {"threshold_step": 0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            NEATConfig(**bad)
+
+
+def test_dynamic_threshold_keeps_several_species_where_table_1_keeps_one():
+    def species_counts(config, generations=12):
+        algo = HyperNEAT.create(VIVAE, config, 60, np.random.default_rng(4))
+        counts, thresholds = [], []
+        for _ in range(generations):
+            algo.tell(fitness_of(algo.ask(), VIVAE, algo.encoding))
+            counts.append(algo.metrics()["species"])
+            thresholds.append(algo.metrics().get("compatibility_threshold"))
+        return counts, thresholds
+
+    fixed, no_threshold = species_counts(HyperNEATConfig())
+    assert max(fixed) <= 2 and set(no_threshold) == {None}  # Table 1's δ_t = 15: one species
+    dynamic, thresholds = species_counts(HyperNEATConfig(target_species=8, threshold_step=1.5))
+    assert thresholds[0] == 15.0 and thresholds[-1] < 15.0  # it came down from Table 1's
+    assert max(dynamic[-4:]) >= 4  # and split the population
+
+
+def test_dynamic_threshold_is_checkpointed():
+    config = HyperNEATConfig(compatibility_threshold=3.0, target_species=3)
+    straight = HyperNEAT.create(SMALL, config, 24, np.random.default_rng(2))
+    advance(straight, 8)
+    interrupted = HyperNEAT.create(SMALL, config, 24, np.random.default_rng(2))
+    advance(interrupted, 3)
+    data, arrays = interrupted.checkpoint()
+    fresh = HyperNEAT.create(SMALL, config, 24, np.random.default_rng(99))
+    fresh.restore(json.loads(json.dumps(data)), {k: np.array(v) for k, v in arrays.items()})
+    assert fresh.population.threshold == interrupted.population.threshold
+    advance(fresh, 5)
+    assert flat(fresh.ask()) == flat(straight.ask())
+    assert fresh.population.threshold == straight.population.threshold
