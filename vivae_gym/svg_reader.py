@@ -280,8 +280,45 @@ class SvgReader:
         matrix = self.viewport(root, width, height, where)
         local = self.transform(root, where)
         matrix = matrix if local is None else matrix * local
+        if self.expanded_size(root) > MAX_ELEMENTS:  # a clone bomb: refused before expanding it
+            raise self.fail(f"more than {MAX_ELEMENTS} elements once <use> clones are expanded")
         self.walk(root, matrix, "nonzero", 1, [], frozenset(), "", is_root=True)
         return self.build(name, source, width, height)
+
+    def enters(self, element, via_use: bool) -> bool:
+        """Whether the walk goes on into ``element``'s children or ``<use>`` target."""
+        namespace, tag = split_tag(element.tag)
+        if namespace != self.ns or (tag in _NOT_RENDERED and not (via_use and tag == "symbol")):
+            return False
+        if tag in _SHAPES or (tag not in _CONTAINERS and tag not in ("use", "symbol")):
+            return False
+        return self.prop(element, "display") != "none"
+
+    def expanded_size(self, root) -> int:
+        """How many elements the walk will visit, ``<use>`` clones expanded, counted without
+        expanding them: each element's count is computed once, so a clone bomb costs time linear
+        in the file, not in its expansion. Stops counting past :data:`MAX_ELEMENTS`."""
+        sizes: dict[tuple[int, bool], int] = {}
+
+        def size(element, via_use: bool, depth: int, chain: frozenset) -> int:
+            key = (id(element), via_use)
+            if key not in sizes:
+                total = 1
+                if depth <= MAX_DEPTH and self.enters(element, via_use):
+                    if split_tag(element.tag)[1] == "use":
+                        href = element.get("href") or element.get(f"{{{_XLINK_NS}}}href") or ""
+                        target = self.ids.get(href.strip()[1:]) if href.strip()[:1] == "#" else None
+                        if target is not None and target not in chain:
+                            total += size(target, True, depth + 1, chain | {target})
+                    else:
+                        for child in element:
+                            total += size(child, False, depth + 1, chain)
+                            if total > MAX_ELEMENTS:
+                                break
+                sizes[key] = total
+            return sizes[key]
+
+        return size(root, False, 1, frozenset())
 
     def walk(
         self, element, matrix, rule, depth, groups, chain, prefix, *, is_root=False, via_use=False

@@ -26,6 +26,7 @@ from vivae_gym.scenario import (
     load_scenario,
     parse_scenario,
 )
+from vivae_gym.svg_reader import SvgReader
 
 #: The 14 scenario files of the original ViVAE (SEMANTICS.md §1.5), read from shared/ if present.
 ORIGINALS = [
@@ -830,20 +831,51 @@ def test_too_many_shapes_is_refused_fast():
     refused(svg(body), "more than 10000 shapes")
 
 
-def test_use_bombs_are_refused_fast():
+def test_use_bombs_are_refused_before_they_are_expanded(monkeypatch):
     levels = "".join(
         f'<g id="a{i}">' + f'<use href="#a{i - 1}"/>' * 10 + "</g>" for i in range(1, 9)
     )
-    refused(
-        svg(f'<defs><g id="a0"/>{levels}</defs><use href="#a8"/>'),
-        "more than 100000 elements once <use> clones are expanded",
-    )
+    bomb = svg(f'<defs><g id="a0"/>{levels}</defs><use href="#a8"/>')  # 10**8 clones
+    counted = []
+    real_size = SvgReader.expanded_size
+
+    def expanded_size(self, root):
+        counted.append(real_size(self, root))
+        return counted[-1]
+
+    def walk(*args, **kwargs):
+        raise AssertionError("the walk started on a clone bomb")
+
+    monkeypatch.setattr(SvgReader, "expanded_size", expanded_size)
+    monkeypatch.setattr(SvgReader, "walk", walk)
+    refused(bomb, "more than 100000 elements once <use> clones are expanded")
+    assert counted[0] > 100_000
+    monkeypatch.undo()
     leaf = '<rect id="a0" inkscape:label="Road" width="10" height="10"/>'
-    refused(svg(f"<defs>{leaf}{levels}</defs><use href='#a8'/>"), "more than 10000 shapes")
+    wide = "".join(  # 22**3 = 10648 shapes in about 11 000 elements
+        f'<g id="a{i}">' + f'<use href="#a{i - 1}"/>' * 22 + "</g>" for i in range(1, 4)
+    )
+    refused(svg(f"<defs>{leaf}{wide}</defs><use href='#a3'/>"), "more than 10000 shapes")
     chain = "".join(f'<g id="c{i}"><use href="#c{i + 1}"/></g>' for i in range(150))
     refused(
         svg(f'<defs>{chain}<g id="c150"/></defs><use href="#c0"/>'), "nested more than 100 deep"
     )
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_expanded_size_is_what_the_walk_visits(name, monkeypatch):
+    seen = []
+    real = SvgReader.scenario
+
+    def scenario(self, *args):
+        result = real(self, *args)
+        seen.append((self.expanded_size(self.root), self.visits))
+        return result
+
+    monkeypatch.setattr(SvgReader, "scenario", scenario)
+    parse_scenario(SCENARIOS[name].read_bytes(), name)
+    ((size, visits),) = seen
+    assert size == visits > 1
 
 
 def test_huge_path_data_is_refused_fast():
