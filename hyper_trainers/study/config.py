@@ -164,6 +164,8 @@ class StudySpec:
         name: folder-safe name (the default output is ``runs/study-<name>``).
         settings: the settings, in table order.
         env: the Gymnasium id every setting runs on.
+        env_kwargs: keyword arguments for the env of every setting (a setting's own win), e.g.
+            the paper task's ``scenario``, ``fitness_scale`` and ``max_episode_steps``.
         seeds: runs per setting (a setting's own ``seeds`` wins).
         target: the fitness whose first reaching the table reports (the paper's 0.83).
         milestones: further fitness levels the table reports runs reaching (e.g. 0.9).
@@ -178,6 +180,7 @@ class StudySpec:
     name: str
     settings: tuple[SettingSpec, ...]
     env: str = "ViVAE-Road-v0"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
     seeds: int = 10
     target: float = 0.83
     milestones: tuple[float, ...] = ()
@@ -216,6 +219,10 @@ class StudySpec:
         """The setting called ``name``."""
         return next(s for s in self.settings if s.name == name)
 
+    def env_kwargs_of(self, setting: SettingSpec) -> dict[str, Any]:
+        """The env keyword arguments of ``setting``'s runs: the study's, then its own."""
+        return {**self.env_kwargs, **setting.env_kwargs}
+
     def seeds_of(self, setting: SettingSpec) -> int:
         """How many runs ``setting`` has."""
         return setting.seeds if setting.seeds is not None else self.seeds
@@ -243,7 +250,9 @@ class StudySpec:
             | {"seeds": self.seeds_of(s)}
             for s in self.settings
         ]
-        data = {"env": self.env, "settings": settings}
+        data: dict[str, Any] = {"env": self.env, "settings": settings}
+        if self.env_kwargs:  # studies from before study-level kwargs keep their identity
+            data["env_kwargs"] = self.env_kwargs
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
     @classmethod

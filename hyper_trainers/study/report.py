@@ -82,6 +82,11 @@ def summarize_run(
         )
     for level in milestones:
         row.update(_reaching(m, level, setting, f"{level:g}"))
+    if "species" in m:  # NEAT's: how many species the population kept
+        row["species_mean"] = float(np.mean(m["species"]))
+        row["species_final"] = float(m["species"][-1])
+    if "compatibility_threshold" in m:  # a dynamic threshold's last value
+        row["threshold_final"] = float(m["compatibility_threshold"][-1])
     return row
 
 
@@ -141,7 +146,38 @@ def summarize_setting(
             for level in milestones
             for k, v in _level_summary(setting, runs, f"{level:g}").items()
         },
+        **{
+            key: statistics.mean(r[key] for r in runs)
+            for key in SPECIES_COLUMNS
+            if all(key in r for r in runs)
+        },
     }
+
+
+#: runs.csv's NEAT columns, averaged over a setting's runs in results.csv
+SPECIES_COLUMNS = ("species_mean", "species_final", "threshold_final")
+
+
+def species_markdown(settings: Sequence[dict[str, Any]]) -> str:
+    """The species the NEAT-based settings kept (empty when there are none)."""
+    rows = [s for s in settings if "species_mean" in s]
+    if not rows:
+        return ""
+    lines = [
+        "| setting | mean species over the run | species at the end | δ_t at the end |",
+        "|---|---|---|---|",
+    ]
+    for s in rows:
+        threshold = f"{s['threshold_final']:.2f}" if "threshold_final" in s else "fixed"
+        lines.append(
+            f"| {s['label']} | {s['species_mean']:.1f} | {s['species_final']:.1f} | {threshold} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _columns(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Every key of ``rows``, in order of first appearance."""
+    return list(dict.fromkeys(k for row in rows for k in row))
 
 
 def _csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Path:
@@ -443,9 +479,8 @@ def write_report(
                     title=f"{setting.label}: population of the median run (seed {median_seed})",
                 )
             )
-    written.append(_csv(report / "runs.csv", all_runs, list(all_runs[0])))
-    columns = list(settings[0])
-    written.append(_csv(report / "results.csv", settings, columns))
+    written.append(_csv(report / "runs.csv", all_runs, _columns(all_runs)))
+    written.append(_csv(report / "results.csv", settings, _columns(settings)))
     written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
 
     best_lines = []
@@ -465,6 +500,9 @@ def write_report(
     if study.description:
         md += [study.description.strip(), ""]
     md += [results_markdown(study, settings)]
+    species = species_markdown(settings)
+    if species:
+        md += ["Species kept by the NEAT-based settings (means over their runs):", "", species]
     md += ["Best controller of each setting (the run with the highest final best):", ""]
     for setting, folder, fitness, formulas in best_lines:
         md.append(f"* {setting.label}: {folder.name}, fitness {fitness:.4f}")

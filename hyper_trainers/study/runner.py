@@ -91,7 +91,7 @@ def run_argv(study: StudySpec, setting: SettingSpec, seed: int, folder: Path) ->
         argv += ["--set", "generations=null", "--set", f"max_env_steps={setting.env_steps}"]
     overrides = {
         **{f"algorithm.{k}": v for k, v in options.items()},
-        **{f"env.kwargs.{k}": v for k, v in setting.env_kwargs.items()},
+        **{f"env.kwargs.{k}": v for k, v in study.env_kwargs_of(setting).items()},
         **setting.set,
     }
     for key, value in overrides.items():
@@ -103,13 +103,15 @@ def _yaml_value(value: Any) -> str:
     return json.dumps(value)  # JSON is YAML: --set parses it back to the same value
 
 
-def _cost(setting: SettingSpec) -> float:
-    grid = setting.env_kwargs.get("sensor_grid")
+def _cost(study: StudySpec, setting: SettingSpec) -> float:
+    kwargs = study.env_kwargs_of(setting)
+    grid = kwargs.get("sensor_grid")
     scale = 1.0 if grid is None else max(1.0, (grid[0] * grid[1] / 15) ** 0.5)
     if setting.is_ppo:
         return float(setting.env_steps or 0) * _SECONDS_PER_PPO_STEP
-    if setting.generations is not None:
-        return setting.generations * _SECONDS_PER_GENERATION * scale
+    if setting.generations is not None:  # a generation's episodes are as long as the env's
+        episode = kwargs.get("max_episode_steps", 1000) / 1000
+        return setting.generations * _SECONDS_PER_GENERATION * scale * episode
     return float(setting.env_steps or 0) * _SECONDS_PER_EVOLUTION_STEP * scale
 
 
@@ -127,7 +129,7 @@ def plan(study: StudySpec, out: Path) -> list[Job]:
                     str(folder),
                     str(out / "logs" / f"{setting.name}-seed-{seed}.log"),
                     setting.is_ppo,
-                    _cost(setting),
+                    _cost(study, setting),
                 )
             )
     return sorted(jobs, key=lambda j: -j.cost)

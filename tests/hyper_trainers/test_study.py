@@ -19,7 +19,8 @@ from hyper_testing import requires_vivae
 
 from hyper_trainers.cli import main
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.study.config import StudySpec, load_study
+from hyper_trainers.study.config import StudySpec, bundled_studies, load_study
+from hyper_trainers.study.runner import run_argv
 
 pytestmark = requires_vivae
 
@@ -369,3 +370,31 @@ def test_ppo_without_stable_baselines3_fails_up_front(tmp_path, capsys, monkeypa
     err = capsys.readouterr().err
     assert "setting 'p': --algo ppo needs stable-baselines3" in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_study_env_kwargs_reach_every_run_and_a_setting_wins():
+    data = {
+        **TINY,
+        "env_kwargs": {"scenario": "paper", "fitness_scale": "road_speed"},
+        "settings": [
+            {**TINY["settings"][0], "env_kwargs": {"scenario": "oval"}},
+            TINY["settings"][1],
+        ],
+    }
+    data.pop("transfer")
+    study = StudySpec.from_dict(data)
+    gp, neat = (run_argv(study, s, 0, Path("x")) for s in study.settings)
+    assert "env.kwargs.scenario=\"oval\"" in gp and "env.kwargs.scenario=\"paper\"" in neat
+    assert all('env.kwargs.fitness_scale="road_speed"' in argv for argv in (gp, neat))
+    without = StudySpec.from_dict({**data, "env_kwargs": {}})
+    assert without.identity() != study.identity()  # the runs depend on them
+
+
+def test_bundled_studies_paper_and_road():
+    assert {"paper", "road"} <= set(bundled_studies())
+    road, paper = load_study("road"), load_study("paper")
+    assert road.env_kwargs == {} and road.name == "road"
+    assert paper.env_kwargs["scenario"] == "paper"
+    assert {s.name for s in road.settings} <= {s.name for s in paper.settings}
+    dynamic = paper.setting("hyperneat-dynamic").algorithm
+    assert dynamic["name"] == "hyperneat" and dynamic["target_species"] >= 2

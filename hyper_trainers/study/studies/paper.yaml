@@ -1,20 +1,28 @@
-# The paper's study (docs/results.md): hyper-train study paper [--quick]
+# The paper's study on the paper's task (docs/results.md): hyper-train study paper [--quick]
 #
+# The task was chosen by benchmarks/paper_calibration.py from what the paper says about it and
+# its initial population (docs/results.md, "The paper's task"): the `paper` scenario (the
+# original's arena2), 2000 steps per episode, fitness as a fraction of the cruising speed on road.
 # HyperGP (mutation only; recombination 0.75 / mutation 0.25) for 50 generations and HyperNEAT
-# (Table 1) for 300, 10 seeds each, as in the paper; the direct encoding (cmaes) and PPO at the
-# HyperGP runs' env-step budget, 4 950 000 steps = (50 + 49 × 100 evaluations) × 1 000 steps;
-# the same three algorithms trained at a 7 × 15 sensor grid; and the resolution experiment.
+# (Table 1, and with a dynamic compatibility threshold) for 300, 10 seeds each, as in the paper;
+# the direct encoding (cmaes) at the HyperGP runs' env-step budget, 9 900 000 steps =
+# (50 + 49 × 100 evaluations) × 2 000 steps; PPO at half of it (3 seeds), which keeps the study
+# within 90 minutes on 2 cores; the same three algorithms trained at a 7 × 15 sensor grid; and
+# the resolution experiment.
 name: paper
 env: ViVAE-Road-v0
+env_kwargs: {scenario: paper, fitness_scale: road_speed, max_episode_steps: 2000}
 seeds: 10
 target: 0.83
-milestones: [0.9]   # about where "follows the road" starts in our simulator (docs/hypergp.md)
-compare_at: 4950000   # every setting at HyperGP's budget, HyperNEAT's 300 generations included
+milestones: [0.86]   # past the scripted loop driver's 0.82 (benchmarks/paper_calibration.py)
+compare_at: 4950000   # every setting at PPO's budget
 quick: {seeds: 3}
 description: >
-  The paper's three settings on ViVAE-Road-v0 with 10 seeds each, the direct-encoding and PPO
-  baselines at HyperGP's env-step budget, the same algorithms trained from scratch at a 7 × 15
-  sensor grid, and the 3 × 5 genotypes evaluated unchanged at finer grids.
+  The paper's three settings on the paper's task (the `paper` scenario, modelled on the original
+  ViVAE's arena2, 2000 steps, fitness as a fraction of the cruising speed on road) with 10 seeds
+  each, HyperNEAT also with a dynamic compatibility threshold, the direct-encoding and PPO
+  baselines, the same algorithms trained from scratch at a 7 × 15 sensor grid, and the 3 × 5
+  genotypes evaluated unchanged at finer grids.
 settings:
   - name: hypergp-mutation
     label: HyperGP, mutation only
@@ -34,11 +42,16 @@ settings:
     generations: 300
     paper: {median_generation: 92}
     quick: {generations: 30}
+  - name: hyperneat-dynamic
+    label: HyperNEAT, dynamic threshold (8 species)
+    algorithm: {name: hyperneat, target_species: 8}
+    generations: 300
+    quick: {generations: 30}
   - name: cmaes
     label: CMA-ES, direct encoding
     algorithm: {name: cmaes}
-    env_steps: 4950000
-    quick: {env_steps: 950000}
+    env_steps: 9900000
+    quick: {env_steps: 1900000}
   - name: ppo
     label: PPO (SB3, 16 envs)
     # 16 envs × 128 steps = SB3's 2 048 steps per update; minibatch 256 instead of 64: 4× the
@@ -65,9 +78,9 @@ settings:
     label: CMA-ES, 7 × 15 sensors
     algorithm: {name: cmaes}
     env_kwargs: {sensor_grid: [7, 15]}
-    env_steps: 4950000
+    env_steps: 9900000
     seeds: 5
-    quick: {env_steps: 950000, seeds: 2}
+    quick: {env_steps: 1900000, seeds: 2}
 transfer:
   settings: [hypergp-mutation, hypergp-crossover, hyperneat]
   grids: [[3, 5], [5, 9], [7, 15], [11, 21]]
