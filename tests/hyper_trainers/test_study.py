@@ -384,7 +384,7 @@ def test_study_env_kwargs_reach_every_run_and_a_setting_wins():
     data.pop("transfer")
     study = StudySpec.from_dict(data)
     gp, neat = (run_argv(study, s, 0, Path("x")) for s in study.settings)
-    assert "env.kwargs.scenario=\"oval\"" in gp and "env.kwargs.scenario=\"paper\"" in neat
+    assert 'env.kwargs.scenario="oval"' in gp and 'env.kwargs.scenario="paper"' in neat
     assert all('env.kwargs.fitness_scale="road_speed"' in argv for argv in (gp, neat))
     without = StudySpec.from_dict({**data, "env_kwargs": {}})
     assert without.identity() != study.identity()  # the runs depend on them
