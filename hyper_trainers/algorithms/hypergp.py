@@ -32,7 +32,6 @@ from hyper_trainers.gp.individual import (
 )
 from hyper_trainers.gp.operators import PrimitiveSet
 from hyper_trainers.gp.selection import survivors, tournament
-from hyper_trainers.gp.tree import to_json as tree_to_json
 
 #: The paper's population (§4.1: "All 50 individuals").
 DEFAULT_POP_SIZE = 50
@@ -194,7 +193,7 @@ class HyperGP(AlgorithmBase[Individual]):
         # Trees as exact JSON (constants are floats, which JSON round-trips); fitness as an array
         # so that -inf (a NaN episode) survives.
         data = {
-            "population": [ind.to_json() for ind in self.population],
+            "population": [ind.trees_json() for ind in self.population],
             "rng": self._rng.bit_generator.state,
         }
         return data, {"fitness": np.asarray(self.fitness, dtype=np.float64)}
@@ -208,8 +207,6 @@ class HyperGP(AlgorithmBase[Individual]):
 
     def _state(self) -> dict[str, Any]:
         return {
-            "population": [
-                {g: tree_to_json(t) for g, t in ind.trees.items()} for ind in self.population
-            ],
+            "population": [ind.trees_json() for ind in self.population],
             "fitness": self.fitness.tolist(),
         }

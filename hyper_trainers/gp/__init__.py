@@ -1,5 +1,8 @@
 """Genetic programming for HyperGP: functions, expression trees, operators, individuals and the
-CPPF encoding. The evolutionary loop itself is :mod:`hyper_trainers.algorithms.hypergp`."""
+CPPF encoding. The evolutionary loop itself is :mod:`hyper_trainers.algorithms.hypergp`.
+
+Formulas (trees as simplified sympy expressions, text and LaTeX) are
+:mod:`hyper_trainers.gp.symbolic`, not imported here: it loads sympy, which only printing needs."""
 
 from hyper_trainers.gp.encoding import CPPFEncoding
 from hyper_trainers.gp.functions import FUNCTIONS, LIMIT, Function, sanitize
@@ -17,9 +20,7 @@ from hyper_trainers.gp.tree import (
     Var,
     evaluate,
     from_json,
-    to_infix,
     to_json,
-    to_latex,
     walk,
 )
 
@@ -43,8 +44,6 @@ __all__ = [
     "recombine",
     "recombine_individuals",
     "sanitize",
-    "to_infix",
     "to_json",
-    "to_latex",
     "walk",
 ]

@@ -1,8 +1,8 @@
 """The GP function registry: the elementary functions CPPFs are built from.
 
 Each entry knows how to evaluate itself on whole arrays (one numpy call per tree node, over every
-coordinate tuple of a connection group at once) and how to print itself as Python/sympy-readable
-infix and as LaTeX. The default set is the paper's (§3.3, eq. 1).
+coordinate tuple of a connection group at once). The default set is the paper's (§3.3, eq. 1).
+Formulas are printed by :mod:`hyper_trainers.gp.symbolic`, which holds each function's sympy form.
 
 Numeric safety: every node's output is passed through :func:`sanitize`, which maps NaN to 0 and
 clips to ±:data:`LIMIT`. With inputs bounded by ``LIMIT`` every registered function stays finite
@@ -21,9 +21,6 @@ import numpy as np
 #: values this large are saturated long before the bound matters.
 LIMIT = 1e6
 
-#: Printing precedence of atomic terms (variables, calls, non-negative constants).
-ATOMIC = 9
-
 
 def sanitize(values: np.ndarray) -> np.ndarray:
     """NaN → 0, ±inf and anything beyond ±LIMIT → ±LIMIT (in place on a fresh array)."""
@@ -39,23 +36,15 @@ class Function:
         name: registry key, also the name used in JSON.
         arity: number of arguments.
         apply: vectorised implementation, arrays (n,) → array (n,).
-        infix: Python/sympy-readable template, ``{0}``, ``{1}`` for the arguments.
-        latex: LaTeX template.
-        precedence: how tightly the printed term binds (1 sum, 2 product, ATOMIC for calls).
-        operand_precedence: per argument, the least precedence it may have without parentheses.
     """
 
     name: str
     arity: int
     apply: Callable[..., np.ndarray]
-    infix: str
-    latex: str
-    precedence: int = ATOMIC
-    operand_precedence: tuple[int, ...] = (0,)
 
     def __post_init__(self) -> None:
-        if self.arity < 1 or len(self.operand_precedence) != self.arity:
-            raise ValueError(f"function '{self.name}': arity and operand_precedence disagree")
+        if self.arity < 1:
+            raise ValueError(f"function '{self.name}': arity must be >= 1, got {self.arity}")
 
     def __call__(self, *args: np.ndarray) -> np.ndarray:
         with np.errstate(all="ignore"):
@@ -78,24 +67,15 @@ def _sqrt_abs(x: np.ndarray) -> np.ndarray:
 FUNCTIONS: dict[str, Function] = {
     f.name: f
     for f in (
-        Function("add", 2, np.add, "{0} + {1}", "{0} + {1}", 1, (1, 1)),
-        Function("mul", 2, np.multiply, "{0}*{1}", r"{0} \cdot {1}", 2, (2, 2)),
-        Function("sin", 1, np.sin, "sin({0})", r"\sin\left({0}\right)"),
-        Function("cos", 1, np.cos, "cos({0})", r"\cos\left({0}\right)"),
-        Function("atan", 1, np.arctan, "atan({0})", r"\tan^{{-1}}\left({0}\right)"),
-        Function("sqrt_abs", 1, _sqrt_abs, "sqrt(abs({0}))", r"\sqrt{{\left|{0}\right|}}"),
-        Function("abs", 1, np.abs, "abs({0})", r"\left|{0}\right|"),
-        # The base is braced so that an exponential argument does not become e^{..}^{2}.
-        Function("gauss", 1, _gauss, "exp(-{0}**2)", r"e^{{-{{{0}}}^{{2}}}}", ATOMIC, (ATOMIC,)),
-        Function(
-            "gauss2",
-            2,
-            _gauss2,
-            "exp(-({0} - {1})**2)",
-            r"e^{{-\left({0} - {1}\right)^{{2}}}}",
-            ATOMIC,
-            (1, 2),
-        ),
+        Function("add", 2, np.add),
+        Function("mul", 2, np.multiply),
+        Function("sin", 1, np.sin),
+        Function("cos", 1, np.cos),
+        Function("atan", 1, np.arctan),
+        Function("sqrt_abs", 1, _sqrt_abs),
+        Function("abs", 1, np.abs),
+        Function("gauss", 1, _gauss),
+        Function("gauss2", 2, _gauss2),
     )
 }
 

@@ -39,22 +39,31 @@ class Individual:
         return Individual({**self.trees, group: tree})
 
     def formulas(self, digits: int | None = 4) -> dict[str, str]:
-        return {g: trees.to_infix(t, digits) for g, t in self.trees.items()}
+        """Per group, the simplified formula as text, constants to ``digits`` significant digits
+        (:func:`~hyper_trainers.gp.symbolic.formula`)."""
+        from hyper_trainers.gp.symbolic import formula  # sympy loads only when one is printed
+
+        return {g: formula(t, digits).text for g, t in self.trees.items()}
 
     def to_json(self) -> dict[str, Any]:
-        """Per group: the infix formula, its LaTeX and the exact tree (what ``best.json`` holds)."""
-        return {
-            group: {
-                "formula": trees.to_infix(t),
-                "latex": trees.to_latex(t),
-                "tree": trees.to_json(t),
-            }
-            for group, t in self.trees.items()
-        }
+        """Per group: the simplified formula as text and as LaTeX, for reading, and the exact
+        tree, which is the genotype (what ``best.json`` holds)."""
+        from hyper_trainers.gp.symbolic import formula
+
+        data = {}
+        for group, t in self.trees.items():
+            shown = formula(t)
+            data[group] = {"formula": shown.text, "latex": shown.latex, "tree": trees.to_json(t)}
+        return data
+
+    def trees_json(self) -> dict[str, Any]:
+        """Per group, the exact tree only: what checkpoints keep of a population, where nobody
+        reads the formulas and printing each would cost milliseconds."""
+        return {group: trees.to_json(t) for group, t in self.trees.items()}
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> Individual:
-        """Inverse of :meth:`to_json` (reads ``tree``; also accepts bare trees per group)."""
+        """Inverse of :meth:`to_json` and of :meth:`trees_json` (bare trees per group)."""
         return cls(
             {
                 group: trees.from_json(v["tree"] if isinstance(v, Mapping) else v)

@@ -1,4 +1,4 @@
-"""Expression trees (the paper's CPPFs): immutable nodes, vectorised evaluation, printing, JSON.
+"""Expression trees (the paper's CPPFs): immutable nodes, vectorised evaluation, JSON.
 
 A tree is a :class:`Call` of a registered function on subtrees, a :class:`Var` (the CPPF inputs
 x1…x4 = the substrate's (x1, y1, x2, y2)) or a :class:`Const`. Nodes are frozen, so operators
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from hyper_trainers.gp.functions import ATOMIC, LIMIT, get_function, sanitize
+from hyper_trainers.gp.functions import LIMIT, get_function, sanitize
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,53 +126,6 @@ def replace(tree: Tree, path: Path, new: Tree) -> Tree:
     args = list(tree.args)
     args[head] = replace(args[head], rest, new)
     return Call(tree.function, tuple(args))
-
-
-# -- printing -----------------------------------------------------------------------------------
-
-
-def _precedence(tree: Tree) -> int:
-    if isinstance(tree, Call):
-        return get_function(tree.function).precedence
-    if isinstance(tree, Const) and tree.value < 0:
-        return 0  # "-1" is parenthesised as an operand: x1*(-1), (-1)**2
-    return ATOMIC
-
-
-def _format_const(value: float, digits: int | None) -> str:
-    if digits is None:
-        return repr(float(value))
-    return f"{value:.{digits}g}"
-
-
-def _render(tree: Tree, latex: bool, digits: int | None) -> str:
-    if isinstance(tree, Var):
-        return f"x_{{{tree.index + 1}}}" if latex else f"x{tree.index + 1}"
-    if isinstance(tree, Const):
-        return _format_const(tree.value, digits)
-    function = get_function(tree.function)
-    parts = []
-    for arg, least in zip(tree.args, function.operand_precedence, strict=True):
-        text = _render(arg, latex, digits)
-        if _precedence(arg) < least:
-            text = rf"\left({text}\right)" if latex else f"({text})"
-        parts.append(text)
-    return (function.latex if latex else function.infix).format(*parts)
-
-
-def to_infix(tree: Tree, digits: int | None = 4) -> str:
-    """The formula as Python/sympy-readable infix, e.g. ``sin(x1)*(x3 + sin(x4))``.
-
-    Args:
-        digits: significant digits of constants; None prints them exactly (``repr``), so that the
-            string evaluates to the same values as the tree.
-    """
-    return _render(tree, False, digits)
-
-
-def to_latex(tree: Tree, digits: int | None = 4) -> str:
-    r"""The formula as LaTeX, e.g. ``\sin\left(x_{1}\right) \cdot \left(x_{3} + …\right)``."""
-    return _render(tree, True, digits)
 
 
 # -- JSON ---------------------------------------------------------------------------------------

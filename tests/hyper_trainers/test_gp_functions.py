@@ -44,7 +44,7 @@ def test_sanitize_maps_nan_and_inf():
 
 
 def test_a_misbehaving_user_function_is_contained():
-    div = Function("div", 2, np.divide, "{0}/{1}", r"\frac{{{0}}}{{{1}}}", 2, (2, 3))
+    div = Function("div", 2, np.divide)
     out = div(np.array([1.0, 0.0, -1.0]), np.zeros(3))
     np.testing.assert_array_equal(out, [LIMIT, 0.0, -LIMIT])
 
@@ -56,7 +56,7 @@ def test_unknown_function_names_the_choices():
 
 def test_bad_arity_rejected():
     with pytest.raises(ValueError, match="arity"):
-        Function("bad", 2, np.add, "", "", 1, (1,))
+        Function("bad", 0, np.add)
 
 
 def test_gauss_values():
