@@ -168,6 +168,21 @@ def sibling(out: Path, name: str) -> Path:
     return out.with_name(f"{out.stem}-{name}.png")
 
 
+def formulas_of(genotype: dict[str, Any]) -> dict[str, Any]:
+    """A HyperGP genotype's formulas as this version prints them, from each group's exact tree
+    where the run folder holds one, so that runs written by older versions read the same."""
+    from hyper_trainers.gp import tree as trees
+    from hyper_trainers.gp.symbolic import formula
+
+    shown = {}
+    for group, entry in genotype.items():
+        if "tree" in entry:
+            printed = formula(trees.from_json(entry["tree"]))
+            entry = {**entry, "formula": printed.text, "latex": printed.latex}
+        shown[group] = entry
+    return shown
+
+
 def show_run(folder: Path, out: Path | None = None, generation: int | None = None) -> list[str]:
     """Draw a run's best (or generation ``generation``'s best) network to ``out`` (default
     ``folder/network.png``) and its genotype beside it; returns the lines to print (formulas,
@@ -199,6 +214,7 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
     if isinstance(genotype, dict) and all(
         isinstance(v, dict) and "latex" in v for v in genotype.values()
     ):  # HyperGP: one formula per connection group
+        genotype = formulas_of(genotype)
         for group, entry in genotype.items():
             lines.append(f"f_{group} = {entry['formula']}")
         for group, entry in genotype.items():

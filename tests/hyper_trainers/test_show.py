@@ -10,7 +10,9 @@ from hyper_testing import requires_vivae
 from PIL import Image
 
 from hyper_trainers.cli import main
-from hyper_trainers.runs.show import draw_network
+from hyper_trainers.gp import tree as trees
+from hyper_trainers.gp.tree import Call, Const, Var
+from hyper_trainers.runs.show import draw_network, formulas_of
 
 
 def picture(path: Path) -> np.ndarray:
@@ -92,3 +94,11 @@ def test_hyperneat_cppn_and_network(tmp_path, capsys):
     assert main(["show", str(run)]) == 0
     picture(run / "network.png")
     picture(run / "network-cppn.png")
+
+
+def test_formulas_are_printed_from_the_trees_not_the_stored_text():
+    tree = Call("add", (Var(2), Call("sqrt_abs", (Call("mul", (Const(-1.0), Const(-1.0))),))))
+    written_before = {"formula": "x3 + sqrt(abs((-1)*(-1)))", "latex": r"x_{3}"}
+    shown = formulas_of({"input": {**written_before, "tree": trees.to_json(tree)}})
+    assert shown["input"]["formula"] == "x3 + 1" and shown["input"]["latex"] == "x_{3} + 1"
+    assert formulas_of({"bias": written_before}) == {"bias": written_before}  # no tree: as stored
