@@ -225,3 +225,12 @@ def test_the_simulation_never_imports_pygame():
             )
             offenders += [f"{name} (line {node.lineno})" for n in names if n.startswith("pygame")]
     assert offenders == []
+
+
+def test_every_package_folder_is_a_regular_package():
+    # setuptools' find_packages skips a folder without __init__.py: a wheel would lack it
+    folders = {p.parent for package in PACKAGES for p in (ROOT / package).rglob("*.py")}
+    missing = [
+        str(f.relative_to(ROOT)) for f in sorted(folders) if not (f / "__init__.py").exists()
+    ]
+    assert missing == []
