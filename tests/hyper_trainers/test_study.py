@@ -262,16 +262,18 @@ def test_missing_study_file(tmp_path, capsys):
 
 
 def test_quick_and_identity():
-    paper = load_study("paper")
-    quick = paper.quickened()
-    assert quick.name == "paper-quick" and quick.seeds == 3
+    road = load_study("road")
+    quick = road.quickened()
+    assert quick.name == "road-quick" and quick.seeds == 3
     hyperneat = quick.setting("hyperneat")
     assert hyperneat.generations == 30 and quick.seeds_of(hyperneat) == 3
     assert quick.seeds_of(quick.setting("hyperneat-7x15")) == 2
     assert quick.setting("cmaes").env_steps == 950_000
-    relabelled = StudySpec.from_dict({**paper.to_dict(), "description": "other", "target": 0.9})
-    assert relabelled.identity() == paper.identity()  # report-only changes keep the runs
-    assert quick.identity() != paper.identity()
+    relabelled = StudySpec.from_dict({**road.to_dict(), "description": "other", "target": 0.9})
+    assert relabelled.identity() == road.identity()  # report-only changes keep the runs
+    assert quick.identity() != road.identity()
+    paper = load_study("paper")
+    assert paper.identity() != road.identity()  # the same settings on another task
 
 
 def test_ppo_setting_needs_env_steps():
@@ -286,7 +288,7 @@ def test_ppo_setting_needs_env_steps():
 
 @pytest.mark.slow
 def test_quick_paper_study(tmp_path):
-    """The bundled paper study's --quick variant, end to end (about 2 minutes on 2 cores)."""
+    """The bundled paper study's --quick variant, end to end (about 3 minutes on 2 cores)."""
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "quick"
     assert main(["study", "paper", "--quick", "--out", str(out), "--no-progress"]) == 0
@@ -295,6 +297,15 @@ def test_quick_paper_study(tmp_path):
     md = (out / "report" / "results.md").read_text()
     assert "| HyperNEAT (Table 1) | 3 |" in md and "11 × 21 (231 inputs)" in md
     assert (out / "report" / "figures" / "trajectory-hypergp-mutation.png").exists()
+    run = json.loads((out / "runs" / "hypergp-mutation" / "seed-0" / "config.json").read_text())
+    assert run["config"]["env"]["kwargs"] == {
+        "scenario": "paper",
+        "fitness_scale": "road_speed",
+        "max_episode_steps": 2000,
+    }
+    species = md[md.index("Species kept by the NEAT-based settings") :]
+    dynamic = next(line for line in species.splitlines() if "dynamic threshold" in line)
+    assert dynamic.split("|")[4].strip() != "fixed"  # its δ_t moved
 
 
 CARTPOLE = {
