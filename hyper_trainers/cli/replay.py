@@ -1,13 +1,5 @@
-"""``hyper-train replay DIR``: run a run's best (or a chosen generation's) controller again.
-
-By default the controller replays the very episodes it was scored on (episode seeds derived from
-the run seed, its generation and its index in that generation, see
-:mod:`hyper_trainers.core.rollout`), through the same rollout code as training, so the printed
-fitness equals the logged one.
-``--seed S`` plays fresh episodes S, S+1, … instead. ``--video FILE.gif`` (or ``.mp4`` when an
-ffmpeg encoder is installed) records the first episode from the env's ``rgb_array`` rendering;
-``--render human`` shows it in a window. PPO runs (``model.zip``) replay the same way.
-"""
+"""``hyper-train replay DIR``: replay a run's best (or a chosen generation's) controller, print
+its fitness, optionally render it or record a video (:mod:`hyper_trainers.runs.replay`)."""
 
 from __future__ import annotations
 
