@@ -50,7 +50,7 @@ nav:
       - Ray clusters: ray.md
   - Results:
       - The paper reproduced: results.md
-      - The study's generated report: study/results.md
+      - "Generated report: the bundled road": study/road/results.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md
   - API reference:
