@@ -50,6 +50,7 @@ nav:
       - Ray clusters: ray.md
   - Results:
       - The paper reproduced: results.md
+      - "Generated report: the paper task": study/paper/results.md
       - "Generated report: the bundled road": study/road/results.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md
