@@ -306,8 +306,8 @@ class SvgReader:
                 total = 1
                 if depth <= MAX_DEPTH and self.enters(element, via_use):
                     if split_tag(element.tag)[1] == "use":
-                        href = element.get("href") or element.get(f"{{{_XLINK_NS}}}href") or ""
-                        target = self.ids.get(href.strip()[1:]) if href.strip()[:1] == "#" else None
+                        href = self.use_href(element)
+                        target = self.ids.get(href[1:]) if href.startswith("#") else None
                         if target is not None and target not in chain:
                             total += size(target, True, depth + 1, chain | {target})
                     else:
@@ -388,14 +388,19 @@ class SvgReader:
         for child in element:
             self.walk(child, matrix, rule, depth + 1, inner, chain, prefix)
 
-    def expand_use(self, element, matrix, rule, depth, groups, chain, prefix, name) -> None:
-        """Walk a <use> element's target as if it were its child, shifted by (x, y)."""
+    def use_href(self, element) -> str:
+        """A <use> element's reference, stripped: ``href`` (SVG 2), else ``xlink:href``; "" if
+        it has none."""
         href = element.get("href")
         if href is None:
             href = element.get(f"{{{_XLINK_NS}}}href")
-        if href is None or not href.strip():
+        return "" if href is None else href.strip()
+
+    def expand_use(self, element, matrix, rule, depth, groups, chain, prefix, name) -> None:
+        """Walk a <use> element's target as if it were its child, shifted by (x, y)."""
+        href = self.use_href(element)
+        if not href:
             raise self.fail(f"{name}: <use> has no href")
-        href = href.strip()
         if not href.startswith("#"):
             raise self.fail(
                 f"{name}: <use> refers to {href!r}; only references to elements of the same "
