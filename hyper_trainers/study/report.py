@@ -26,6 +26,7 @@ import numpy as np
 
 from hyper_trainers.runs import plots
 from hyper_trainers.runs.replay import read_json
+from hyper_trainers.runs.show import show_run
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder, run_key
 
 
@@ -414,13 +415,6 @@ def trajectory(folder: Path, out: Path) -> Path | None:
     return out
 
 
-def _show(folder: Path, out: Path) -> str:
-    """``hyper-train show``'s pictures (network, formulas or CPPN); returns what it printed."""
-    from hyper_trainers.runs.show import show_run
-
-    return "".join(line + "\n" for line in show_run(folder, out))
-
-
 def write_report(
     study: StudySpec,
     out: Path,
@@ -488,12 +482,12 @@ def write_report(
         if setting.is_ppo:
             continue
         folder = best_runs[setting.name]
-        printed = _show(folder, figures / f"network-{setting.name}.png")
+        printed = show_run(folder, figures / f"network-{setting.name}.png")
         written += [figures / p.name for p in figures.glob(f"network-{setting.name}*.png")]
         path = trajectory(folder, figures / f"trajectory-{setting.name}.png")
         written += [path] if path is not None else []
         fitness = float(read_json(folder / "best.json")["fitness"])
-        formulas = [line for line in printed.splitlines() if line.startswith("f_")]
+        formulas = [line for line in printed if line.startswith("f_")]
         best_lines.append((setting, folder, fitness, formulas))
 
     md = [f"# Study `{study.name}`", ""]
