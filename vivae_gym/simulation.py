@@ -55,8 +55,34 @@ def _edges(rings: Sequence[np.ndarray]) -> np.ndarray:
     return np.concatenate([np.hstack((r, np.roll(r, -1, axis=0))) for r in rings])
 
 
+def check_team_size(team_size: int, num_envs: int, scenario: Scenario, shared_arena: bool) -> None:
+    """Refuse a team size that does not divide the batch or outnumbers the start poses."""
+    if not isinstance(team_size, int) or isinstance(team_size, bool) or team_size < 1:
+        raise ValueError(f"team_size must be a positive integer, got {team_size!r}")
+    if team_size == 1:
+        return
+    if shared_arena:
+        raise ValueError("team_size and shared_arena exclude each other: a team has its own arena")
+    if num_envs % team_size:
+        raise ValueError(f"num_envs={num_envs} is not a whole number of teams of {team_size}")
+    if team_size > len(scenario.robots):
+        raise ValueError(
+            f"team_size={team_size} but scenario {scenario.name!r} has "
+            f"{len(scenario.robots)} start pose(s)"
+        )
+
+
 class Simulation:
-    """``num_envs`` robots on one scenario, independent unless ``shared_arena``."""
+    """``num_envs`` robots on one scenario, independent unless ``shared_arena`` or in teams.
+
+    ``team_size=k`` puts the robots into arenas of ``k`` (``num_envs / k`` of them): robot
+    ``i`` is member ``i % k`` of arena ``i // k`` and starts at the scenario's start pose
+    ``(start + i % k) mod len(scenario.robots)``, so a team of all the scenario's robots drives
+    them all, as the original's multi-robot scenarios. Team members collide with and see each
+    other; a team resets as one (``mask`` selects whole teams), and the first member's generator
+    draws a ``"random"`` start (the team's rotation of the poses) before each member draws its
+    noise, so a team given one generator reproduces from that generator's seed alone.
+    """
 
     def __init__(
         self,
@@ -65,9 +91,11 @@ class Simulation:
         num_envs: int,
         shared_arena: bool = False,
         robot: RobotSpec | None = None,
+        team_size: int = 1,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        check_team_size(team_size, num_envs, scenario, shared_arena)
         if config.start != "random" and config.start >= len(scenario.robots):
             raise ValueError(
                 f"start={config.start} but scenario {scenario.name!r} has "
@@ -78,6 +106,8 @@ class Simulation:
         self.robot = robot or RobotSpec()
         self.num_envs = num_envs
         self.shared_arena = shared_arena
+        #: Robots per arena whose start poses are consecutive (1: each robot on its own).
+        self.team_size = team_size
         #: The unit of reward and fitness (px per step): a step at top speed, or at cruising
         #: speed on the surface that ``config.fitness_scale`` names.
         surface = FITNESS_SCALES[config.fitness_scale]
@@ -96,7 +126,7 @@ class Simulation:
         self._rays = isinstance(self.sensors, VivaeSensors)
         self.law = get_control_law(config.control)
         self._law_code = self.law.code  # type: ignore[attr-defined]
-        tiles, per_tile = (1, num_envs) if shared_arena else (num_envs, 1)
+        tiles, per_tile = (1, num_envs) if shared_arena else (num_envs // team_size, team_size)
         self.world = World(scenario, tiles, per_tile, self.robot)
         self.raster = scenario.raster
 
@@ -153,15 +183,27 @@ class Simulation:
         ``seeds`` (the episodes' seeds, None for unseeded) pick where in the physics space each
         env's arena sits, so an episode with a given seed replays exactly in any batch.
         """
-        n = self.num_envs
+        n, k = self.num_envs, self.team_size
         mask = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if k > 1 and mask.shape == (n,):
+            teams = mask.reshape(-1, k)
+            if (teams != teams[:, :1]).any():
+                partial = np.flatnonzero((teams != teams[:, :1]).any(axis=1)).tolist()
+                raise ValueError(
+                    f"a reset must select whole teams of {k} robots; team(s) {partial} are "
+                    "selected only in part"
+                )
         if seeds is not None and not self.shared_arena:
             self._place(mask, seeds)
         poses = self.scenario.robots
         config = self.config
+        first = 0
         for i in np.flatnonzero(mask):
             rng = rngs[i]
-            index = int(rng.integers(len(poses))) if config.start == "random" else config.start
+            member = i % k
+            if member == 0:  # the team's first start pose (a team of one: the robot's)
+                first = int(rng.integers(len(poses))) if config.start == "random" else config.start
+            index = (first + member) % len(poses)
             pose = poses[index]
             x, y, heading = pose.x, pose.y, pose.heading
             if config.start_position_noise > 0:
@@ -194,16 +236,17 @@ class Simulation:
 
     def _place(self, mask: np.ndarray, seeds: Sequence[int | None]) -> None:
         """Move each seeded env's arena to its seed's slot (the next free one if taken)."""
-        world = self.world
-        moving = [i for i in np.flatnonzero(mask) if seeds[i] is not None]
+        world, k = self.world, self.team_size
+        # A tile is its team's: it moves to the slot of its first member's seed.
+        moving = [i // k for i in np.flatnonzero(mask) if i % k == 0 and seeds[i] is not None]
         if not moving:
             return
         staying = np.ones(world.num_tiles, dtype=bool)
         staying[moving] = False
         taken = set(world.slot_of_tile[staying].tolist())
         slots = []
-        for i in moving:
-            slot = world.slot_for(seeds[i])
+        for tile in moving:
+            slot = world.slot_for(seeds[tile * k])
             while slot in taken:
                 slot = (slot + 1) % world.slots
             taken.add(slot)
@@ -227,7 +270,7 @@ class Simulation:
         per_tile = len(self.world.parts)
         if self.shared_arena:
             return np.arange(per_tile) if mask.all() else np.zeros(0, dtype=np.intp)
-        tiles = np.flatnonzero(mask)
+        tiles = np.flatnonzero(mask[:: self.team_size])
         return (tiles[:, None] * per_tile + np.arange(per_tile)).ravel()
 
     # ------------------------------------------------------------------ step
@@ -352,17 +395,19 @@ class Simulation:
                 np.einsum("tij,ekj->teki", rotation, ends) + movable_pos[:, part, None, None]
             )
             own.append(world_ends.reshape(tiles, -1, 4)[tile])
-        if world.robots_per_tile > 1:
+        k = world.robots_per_tile
+        if k > 1:  # the outlines of the other robots of each robot's own tile
             c, s = np.cos(self.angle[:n]), np.sin(self.angle[:n])
             corners = self._robot_corners
             x = self.position[:n, 0:1] + corners[:, 0] * c[:, None] - corners[:, 1] * s[:, None]
             y = self.position[:n, 1:2] + corners[:, 0] * s[:, None] + corners[:, 1] * c[:, None]
             square = np.stack((x, y), -1)  # (N, 4, 2)
             edges = np.concatenate((square, np.roll(square, -1, axis=1)), -1)  # (N, 4, 4)
-            others = np.broadcast_to(edges.reshape(1, n * 4, 4), (n, n * 4, 4)).copy()
-            same = np.repeat(np.eye(n, dtype=bool), 4, axis=1)  # (N, N*4)
-            others[same] = np.nan
-            own.append(others)
+            by_tile = edges.reshape(tiles, 1, k * 4, 4)
+            others = np.broadcast_to(by_tile, (tiles, k, k * 4, 4)).copy()
+            same = np.repeat(np.eye(k, dtype=bool), 4, axis=1)  # (k, k*4)
+            others[:, same] = np.nan
+            own.append(others.reshape(n, k * 4, 4))
         own_segments = np.concatenate(own, axis=1) if own else np.zeros((n, 0, 4))
         if len(self._puck_parts):
             centers = movable_pos[:, self._puck_parts]  # (T, C, 2)

@@ -2,7 +2,8 @@
 
 ``gymnasium.make_vec("ViVAE-Road-v0", num_envs=N, vectorization_mode="vector_entry_point")``.
 Each env gets its own copy of the arena (robots of different envs never meet) unless
-``shared_arena=True`` puts all N robots into one arena, where they collide and see each other.
+``shared_arena=True`` puts all N robots into one arena, where they collide and see each other,
+or ``team_size=k`` groups them into arenas of k robots each (the scenario's multi-robot teams).
 """
 
 from __future__ import annotations
@@ -27,9 +28,23 @@ class ViVAEVectorEnv(VectorEnv):
     """N ViVAE robots advanced together; robot i behaves as a single env seeded ``seed + i``.
 
     Same arguments as :class:`vivae_gym.ViVAEEnv`, plus ``num_envs``, ``max_episode_steps``
-    (truncation, default 1000) and ``shared_arena``. Autoreset follows Gymnasium's
-    ``NEXT_STEP`` mode: the step after an episode ends returns that env's reset observation
-    with reward 0. ``reset(options={"reset_mask": mask})`` resets only the selected envs.
+    (truncation, default 1000), ``shared_arena`` and ``team_size``. Autoreset follows
+    Gymnasium's ``NEXT_STEP`` mode: the step after an episode ends returns that env's reset
+    observation with reward 0. ``reset(options={"reset_mask": mask})`` resets only the selected
+    envs.
+
+    **Teams** (``team_size=k``, or ``"all"`` for every robot of the scenario): ``num_envs = P·k``
+    sub-envs in ``P`` arenas; sub-env ``i`` is robot ``i % k`` of arena ``i // k``, starting at
+    the scenario's start pose ``(start + i % k) mod len(scenario.robots)``. The robots of an
+    arena collide with each other and their distance rays see each other; observations,
+    rewards and infos stay per robot. An arena is one episode: ``reset(seed=s)`` seeds arena
+    ``t`` with ``s + t`` (a list gives one seed per arena, or one per sub-env repeated across
+    each team), which places the arena and seeds the one generator its robots draw from, so
+    arena ``t`` replays bit for bit as :func:`vivae_gym.parallel_env` reset with the same seed,
+    in any batch. Its robots end together: all truncate at ``max_episode_steps``, and with
+    ``terminate_on_collision`` one robot's collision terminates its whole team. A
+    ``reset_mask`` must select whole teams (ValueError otherwise). ``team_size=1`` (default) is
+    the plain batch of independent robots.
     """
 
     metadata = {
@@ -45,6 +60,7 @@ class ViVAEVectorEnv(VectorEnv):
         max_episode_steps: int = 1000,
         render_mode: str | None = None,
         shared_arena: bool = False,
+        team_size: int | str = 1,
         **options: Any,
     ) -> None:
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
@@ -63,9 +79,17 @@ class ViVAEVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.config = ViVAEConfig.from_kwargs(**options)
         self.scenario = load_scenario(scenario)
+        if team_size == "all":
+            team_size = len(self.scenario.robots)
         self.simulation = Simulation(
-            self.scenario, self.config, num_envs=num_envs, shared_arena=bool(shared_arena)
+            self.scenario,
+            self.config,
+            num_envs=num_envs,
+            shared_arena=bool(shared_arena),
+            team_size=team_size,
         )
+        #: Robots per arena (sub-env i is robot i % team_size of arena i // team_size).
+        self.team_size: int = self.simulation.team_size
         self.single_observation_space = self.simulation.sensors.observation_space
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -87,23 +111,32 @@ class ViVAEVectorEnv(VectorEnv):
         self._renderers: list[Any] = []
 
     def _seed(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
-        """Reseed the envs' generators; returns each env's seed (None where unseeded)."""
-        n = self.num_envs
+        """Reseed the arenas' generators; returns each env's seed (None where unseeded).
+
+        The robots of a team share their arena's seed and one generator.
+        """
+        n, k = self.num_envs, self.team_size
+        teams = n // k
         if seed is None:
-            seeds: list[int | None] = [None] * n
+            seeds: list[int | None] = [None] * teams
         elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
+            seeds = [int(seed) + t for t in range(teams)]
         else:
             seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"reset got {len(seeds)} seeds for {n} envs")
+            if k > 1 and len(seeds) == n:
+                if any(seeds[i] != seeds[i - i % k] for i in range(n)):
+                    raise ValueError(f"reset got different seeds within a team of {k}: {seeds}")
+                seeds = seeds[::k]
+            if len(seeds) != teams:
+                per = "" if k == 1 else f" ({teams} teams of {k}: one seed per team)"
+                raise ValueError(f"reset got {len(seeds)} seeds for {n} envs{per}")
         if self._rngs is None:
-            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+            self._rngs = [g for s in seeds for g in [seeding.np_random(s)[0]] * k]
         else:
-            for i, s in enumerate(seeds):
+            for t, s in enumerate(seeds):
                 if s is not None:
-                    self._rngs[i] = seeding.np_random(s)[0]
-        return seeds
+                    self._rngs[t * k : (t + 1) * k] = [seeding.np_random(s)[0]] * k
+        return [s for s in seeds for _ in range(k)]
 
     def reset(
         self,
@@ -142,6 +175,9 @@ class ViVAEVectorEnv(VectorEnv):
         terminated = nothing
         if self.config.terminate_on_collision and began is not simulation.world.no_contacts:
             terminated = began > 0
+            if self.team_size > 1:  # a team's episode ends as one
+                terminated = terminated.reshape(-1, self.team_size).any(axis=1)
+                terminated = terminated.repeat(self.team_size)
         truncated = simulation.reached(self.max_episode_steps, nothing)
         if self._restarting:
             # NEXT_STEP autoreset: these envs ended last step; they restart instead of moving.
