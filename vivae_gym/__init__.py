@@ -2,7 +2,13 @@
 
 ``import vivae_gym`` registers ``ViVAE-Road-v0`` (idempotently); from anywhere else,
 ``gymnasium.make("vivae_gym:ViVAE-Road-v0")`` imports this package first.
+:func:`parallel_env` gives every robot of a scenario as a PettingZoo ``ParallelEnv``.
 """
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from gymnasium.envs.registration import register, registry
 
@@ -38,6 +44,27 @@ if ENV_ID not in registry:
         max_episode_steps=1000,
     )
 
+if TYPE_CHECKING:
+    from .parallel import ViVAEParallelEnv
+
+
+def parallel_env(
+    scenario: str | Path | Scenario = "road", render_mode: str | None = None, **kwargs: Any
+) -> ViVAEParallelEnv:
+    """Every robot of ``scenario`` as an agent of a PettingZoo ``ParallelEnv``
+    (:class:`vivae_gym.parallel.ViVAEParallelEnv`; the ``multiagent`` extra installs pettingzoo).
+    """
+    try:
+        from .parallel import ViVAEParallelEnv
+    except ModuleNotFoundError as error:
+        if error.name != "pettingzoo":
+            raise
+        raise ImportError(
+            "vivae_gym.parallel_env needs pettingzoo: pip install 'vivae-hyper[multiagent]'"
+        ) from None
+    return ViVAEParallelEnv(scenario=scenario, render_mode=render_mode, **kwargs)
+
+
 __all__ = [
     "CONTROL_LAWS",
     "ENV_ID",
@@ -57,4 +84,5 @@ __all__ = [
     "ViVAEVectorEnv",
     "list_scenarios",
     "load_scenario",
+    "parallel_env",
 ]

@@ -101,6 +101,7 @@ SCENARIOS: dict[str, Path] = {
     "arena": _BUNDLED / "arena.svg",
     "oval": _BUNDLED / "oval.svg",
     "paper": _BUNDLED / "paper.svg",
+    "convoy": _BUNDLED / "convoy.svg",
 }
 
 

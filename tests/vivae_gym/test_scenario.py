@@ -73,7 +73,7 @@ def refused(text: str | bytes, match: str, where: str = "test.svg") -> ScenarioE
 
 
 def test_list_scenarios_matches_the_registry_and_the_files():
-    assert list_scenarios() == ["road", "arena", "oval", "paper"]
+    assert list_scenarios() == ["road", "arena", "oval", "paper", "convoy"]
     assert list(SCENARIOS) == list_scenarios()
     for name, path in SCENARIOS.items():
         assert path.is_file() and path.name == f"{name}.svg"
@@ -105,7 +105,7 @@ def beside(pose, distance):
     )
 
 
-@pytest.mark.parametrize("name", ["road", "oval", "arena"])
+@pytest.mark.parametrize("name", ["road", "oval", "arena", "convoy"])
 def test_bundled_robots_start_on_the_road_facing_along_it(name):
     s = load_scenario(name)
     road = SURFACE_FRICTION["road"]

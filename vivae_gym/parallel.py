@@ -1,0 +1,168 @@
+"""Every robot of a scenario as a PettingZoo ``ParallelEnv``: the original's multi-robot ViVAE.
+
+``vivae_gym.parallel_env(scenario="relay")`` gives one agent per start pose of the scenario,
+``robot_0, robot_1, …`` in document order, all in one arena of one :class:`Simulation` (a team
+of ``len(scenario.robots)``): they collide with each other and their distance rays see each
+other. Each agent has the single env's observation and action spaces, reward (its progress) and
+info, so a one-robot scenario's only agent is ``gymnasium.make("ViVAE-Road-v0")`` bit for bit.
+Needs the ``multiagent`` extra (pettingzoo); see ``docs/multi_robot.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from .config import ViVAEConfig
+from .env import check_action
+from .scenario import Scenario, load_scenario
+from .simulation import Simulation
+
+
+class ViVAEParallelEnv(ParallelEnv):
+    """All robots of a ViVAE scenario, stepped together (PettingZoo's parallel API).
+
+    Arguments: the single env's (``scenario``, ``render_mode`` and every
+    :class:`vivae_gym.ViVAEConfig` option) plus ``max_episode_steps`` (default 1000, the single
+    env's time limit). Robot ``j`` starts at start pose ``(start + j) mod len(scenario.robots)``
+    (``start="random"`` draws the rotation per reset). Every agent truncates at
+    ``max_episode_steps``; with ``terminate_on_collision`` a robot that hits anything terminates
+    alone and is parked: it stays where it stopped, at rest, an obstacle for the others, until
+    the next reset. ``reset(seed=s)`` seeds :attr:`np_random`, the one generator every robot's
+    start draws come from, and places the arena by ``s`` as the single env does.
+    """
+
+    metadata = {
+        "name": "vivae_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 60,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario = "road",
+        render_mode: str | None = None,
+        max_episode_steps: int = 1000,
+        **options: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        if (
+            not isinstance(max_episode_steps, int)
+            or isinstance(max_episode_steps, bool)
+            or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps must be a positive integer, got {max_episode_steps!r}"
+            )
+        self.render_mode = render_mode
+        self.max_episode_steps = max_episode_steps
+        self.config = ViVAEConfig.from_kwargs(**options)
+        self.scenario = load_scenario(scenario)
+        k = len(self.scenario.robots)
+        if k == 0:
+            raise ValueError(f"scenario {self.scenario.name!r} has no robot start pose")
+        self.simulation = Simulation(self.scenario, self.config, num_envs=k, team_size=k)
+        self.possible_agents = [f"robot_{j}" for j in range(k)]
+        self.agents: list[str] = []
+        self._index = {agent: j for j, agent in enumerate(self.possible_agents)}
+        observation = self.simulation.sensors.observation_space
+        # Each agent its own copy: a space carries its own generator.
+        self.observation_spaces = {a: copy.deepcopy(observation) for a in self.possible_agents}
+        self.action_spaces = {
+            a: spaces.Box(-1.0, 1.0, (2,), dtype=np.float32) for a in self.possible_agents
+        }
+        #: (distances, angles, 2) polar position of each observation cell, as the single env's.
+        self.sensor_polar = self.simulation.sensors.polar
+        self.np_random: np.random.Generator | None = None
+        self.np_random_seed: int | None = None
+        self._actions = np.zeros((k, 2))
+        self._parked: dict[int, tuple[float, float, float]] = {}
+        self._renderer: Any = None
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if seed is not None or self.np_random is None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        k = len(self.possible_agents)
+        self.simulation.reset([self.np_random] * k, seeds=[seed] * k)
+        self.agents = list(self.possible_agents)
+        self._parked = {}
+        if self._renderer is not None:
+            self._renderer.reset()
+        if self.render_mode == "human":
+            self.render()
+        observation = self.simulation.observe()
+        return (
+            {a: observation[j] for j, a in enumerate(self.agents)},
+            {a: self.simulation.info_of(j) for j, a in enumerate(self.agents)},
+        )
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if self.np_random is None:
+            raise RuntimeError("call reset() before step()")
+        if not self.agents:
+            raise RuntimeError("every agent is done: call reset() before step()")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"no action for live agent(s) {missing}")
+        simulation = self.simulation
+        for agent in self.agents:
+            self._actions[self._index[agent]] = check_action(actions[agent], (1, 2))[0]
+        progress, began = simulation.step(self._actions)
+        for j, pose in self._parked.items():
+            simulation.teleport(j, *pose)
+        live = self.agents
+        truncate = int(simulation.steps[0]) >= self.max_episode_steps
+        terminate = self.config.terminate_on_collision
+        observation = simulation.observe()
+        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        for agent in live:
+            j = self._index[agent]
+            observations[agent] = observation[j]
+            rewards[agent] = float(progress[j])
+            terminations[agent] = bool(terminate and began[j] > 0)
+            truncations[agent] = truncate
+            infos[agent] = simulation.info_of(j)
+        self.agents = [a for a in live if not (terminations[a] or truncations[a])]
+        for agent in live:
+            if terminations[agent] and not truncate:
+                j = self._index[agent]
+                x, y = simulation.position[j]
+                self._parked[j] = (float(x), float(y), float(simulation.angle[j]))
+                self._actions[j] = 0.0
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def render(self) -> np.ndarray | None:
+        """Every robot of the arena; ``robot_0`` in red with its sensors and trail."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.scenario, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.render(self.simulation.frame(0))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
