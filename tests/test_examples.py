@@ -47,6 +47,14 @@ def test_sb3_vivae(tmp_path):
     assert "PPO after 2048 steps: fitness" in out
 
 
+def test_pettingzoo_ppo(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("supersuit")
+    out = run(tmp_path, "pettingzoo_ppo.py", "--short")
+    assert "PPO (one policy, 4 robots) after 256 steps: mean average speed" in out
+    assert out.count("robot_") == 4
+
+
 @pytest.mark.slow
 def test_ray_cluster(tmp_path):
     pytest.importorskip("ray")

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
+from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from .config import ViVAEConfig
@@ -25,7 +25,7 @@ from .scenario import Scenario, load_scenario
 from .simulation import Simulation
 
 
-class ViVAEParallelEnv(ParallelEnv):
+class ViVAEParallelEnv(ParallelEnv, EzPickle):
     """All robots of a ViVAE scenario, stepped together (PettingZoo's parallel API).
 
     Arguments: the single env's (``scenario``, ``render_mode`` and every
@@ -35,7 +35,9 @@ class ViVAEParallelEnv(ParallelEnv):
     ``max_episode_steps``; with ``terminate_on_collision`` a robot that hits anything terminates
     alone and is parked: it stays where it stopped, at rest, an obstacle for the others, until
     the next reset. ``reset(seed=s)`` seeds :attr:`np_random`, the one generator every robot's
-    start draws come from, and places the arena by ``s`` as the single env does.
+    start draws come from, and places the arena by ``s`` as the single env does. Pickling
+    (``EzPickle``, as the single env) rebuilds the env from its arguments, which is how
+    SuperSuit copies it.
     """
 
     metadata = {
@@ -52,6 +54,7 @@ class ViVAEParallelEnv(ParallelEnv):
         max_episode_steps: int = 1000,
         **options: Any,
     ) -> None:
+        EzPickle.__init__(self, scenario, render_mode, max_episode_steps, **options)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
