@@ -40,6 +40,7 @@ nav:
   - The environment:
       - ViVAE-Road-v0: environment.md
       - Scenarios: scenarios.md
+      - Multi-robot: multi_robot.md
   - Trainers:
       - Substrates, adapter, evaluators: trainers.md
       - HyperGP: hypergp.md

@@ -7,6 +7,10 @@ N = 1, 10, 100, 1000, and the ratios the simulator issue sets as targets:
 
 * vector env at N = 100: ≥ 300,000 robot-steps/s and ≥ 4× CartPole-v1's single-env steps/s;
 * single env: ≥ 0.2× CartPole-v1's steps/s.
+
+``--multi-robot`` measures instead the four robots of the bundled ``convoy`` scenario: the
+PettingZoo parallel env (``vivae_gym.parallel_env``) against the single env on the same
+scenario, and the team vector env (``team_size=4``) at 1 and 25 arenas.
 """
 
 from __future__ import annotations
@@ -50,8 +54,29 @@ def single_env_rate(env_id: str, action, steps: int, repeats: int, **kwargs) -> 
     return rate
 
 
-def vector_env_rate(num_envs: int, steps: int, repeats: int) -> float:
-    envs = gym.make_vec("ViVAE-Road-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+def parallel_env_rate(steps: int, repeats: int, scenario: str = "convoy") -> float:
+    """Robot-steps/s of the PettingZoo parallel env (agents × env steps)."""
+    env = vivae_gym.parallel_env(scenario=scenario)
+    env.reset(seed=0)
+    actions = {a: np.array([0.6, 0.5], np.float32) for a in env.possible_agents}
+
+    def run(n: int) -> None:
+        step = env.step
+        for _ in range(n):
+            step(actions)
+            if not env.agents:
+                env.reset()
+
+    run(min(steps, 200))  # warm-up
+    rate = best_rate(run, steps, repeats) * env.max_num_agents
+    env.close()
+    return rate
+
+
+def vector_env_rate(num_envs: int, steps: int, repeats: int, **kwargs) -> float:
+    envs = gym.make_vec(
+        "ViVAE-Road-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+    )
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (64, num_envs, 2)).astype(np.float32)
@@ -67,15 +92,46 @@ def vector_env_rate(num_envs: int, steps: int, repeats: int) -> float:
     return rate
 
 
+def multi_robot(n, repeats: int) -> None:
+    """The four robots of ``convoy``: parallel env, single env, team vector env."""
+    print("measuring ViVAE-Road-v0 single env on convoy ...", flush=True)
+    single = single_env_rate(
+        "ViVAE-Road-v0", np.array([0.6, 0.5], np.float32), n(20_000), repeats, scenario="convoy"
+    )
+    print("measuring the parallel env on convoy (4 robots) ...", flush=True)
+    parallel = parallel_env_rate(n(10_000), repeats)
+    teams = {}
+    for arenas, steps in ((1, 10_000), (25, 2_000)):
+        print(f"measuring the team vector env, {arenas} arena(s) of 4 ...", flush=True)
+        teams[arenas] = vector_env_rate(
+            4 * arenas, n(steps), repeats, scenario="convoy", team_size=4
+        )
+    print()
+    print(f"{'convoy (4 robots per arena)':46s} {'robot-steps/s':>14s} {'× single':>9s}")
+    rows = [
+        ("single env (gym.make, robot 0 only)", single),
+        ("parallel_env (PettingZoo, 4 agents)", parallel),
+    ] + [(f"team vector env, {k} arena(s) × 4 robots", v) for k, v in teams.items()]
+    for name, rate in rows:
+        print(f"{name:46s} {rate:14,.0f} {rate / single:9.2f}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")
     parser.add_argument("--repeats", type=int, default=3, help="timings per figure (best kept)")
+    parser.add_argument(
+        "--multi-robot", action="store_true", help="the parallel and team envs on convoy"
+    )
     args = parser.parse_args(argv)
     scale = 0.1 if args.quick else 1.0
 
     def n(steps: int) -> int:
         return max(int(steps * scale), 10)
+
+    if args.multi_robot:
+        multi_robot(n, args.repeats)
+        return
 
     print("measuring CartPole-v1 ...", flush=True)
     cartpole = single_env_rate("CartPole-v1", 1, n(50_000), args.repeats)
