@@ -40,6 +40,15 @@ HEAD_ON = scenario(
     [surface("grass", (0, 0, 300, 100)), surface("road", (0, 30, 300, 40))],
     name="head-on",
 )
+#: Two robots driving side by side; a block stands in the way of the first only.
+WALLED = scenario(
+    300,
+    200,
+    [(60, 50, math.pi / 2), (60, 150, math.pi / 2)],
+    [surface("grass", (0, 0, 300, 200)), surface("road", (0, 0, 300, 200))],
+    fixed=[(120, 30, 20, 40)],
+    name="walled",
+)
 
 
 def plan(steps, n, seed=5):
@@ -173,18 +182,18 @@ def test_a_team_ends_together():
     envs = ViVAEVectorEnv(
         num_envs=4,
         team_size=2,
-        scenario=HEAD_ON,
+        scenario=WALLED,
         control="differential",
         max_episode_steps=150,
         terminate_on_collision=True,
     )
     envs.reset(seed=0)
-    drive = np.tile([[1.0, 1.0], [0.3, 0.3]], (2, 1)).astype(np.float32)  # robot 1 creeps
     for _ in range(150):
-        _, _, terminated, truncated, _ = envs.step(drive)
+        _, _, terminated, truncated, info = envs.step(np.ones((4, 2), np.float32))
         if terminated.any() or truncated.any():
             break
-    # robot 0 hits robot 1 in both arenas: both teams terminate, all four robots at once
+    # robot 0 of each arena hits the block, robot 1 touches nothing: yet both teams end
+    assert info["collisions"].tolist() == [1, 0, 1, 0]
     assert terminated.tolist() == [True] * 4 and not truncated.any()
 
 
@@ -252,3 +261,39 @@ def test_render_draws_every_robot_of_the_arena():
     assert 50 < red < 144 and 3 * 50 < blue < 3 * 144
     env.close()
     assert parallel_env(scenario="convoy").render() is None
+
+
+def test_a_robot_that_hits_a_wall_is_parked_while_the_other_drives_on():
+    env = parallel_env(scenario=WALLED, control="differential", terminate_on_collision=True)
+    env.reset(seed=0)
+    full = np.ones(2, np.float32)
+    for _ in range(100):
+        _, _, terminations, _, _ = env.step({a: full for a in env.agents})
+        if terminations.get("robot_0"):
+            break
+    assert terminations == {"robot_0": True, "robot_1": False} and env.agents == ["robot_1"]
+    parked = env.simulation.position[0].copy()
+    for _ in range(20):
+        _, _, _, _, infos = env.step({"robot_1": full})
+    assert list(infos) == ["robot_1"] and infos["robot_1"]["speed"] > 40
+    np.testing.assert_array_equal(env.simulation.position[0], parked)
+
+
+def test_pickling_rebuilds_the_env_from_its_arguments():
+    import pickle
+
+    env = parallel_env(scenario="convoy", sensor_layout="vivae", max_episode_steps=7)
+    copy = pickle.loads(pickle.dumps(env))
+    assert copy.possible_agents == env.possible_agents and copy.max_episode_steps == 7
+    first, _ = env.reset(seed=3)
+    again, _ = copy.reset(seed=3)
+    for agent in env.possible_agents:
+        np.testing.assert_array_equal(first[agent], again[agent])
+
+
+def test_human_render_mode_draws_through_pygame():
+    env = parallel_env(scenario="convoy", render_mode="human", max_episode_steps=3)
+    env.reset(seed=0)
+    while env.agents:
+        env.step({a: np.ones(2, np.float32) for a in env.agents})
+    env.close()
