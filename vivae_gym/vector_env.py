@@ -81,6 +81,8 @@ class ViVAEVectorEnv(VectorEnv):
         self.scenario = load_scenario(scenario)
         if team_size == "all":
             team_size = len(self.scenario.robots)
+        elif isinstance(team_size, str):
+            raise ValueError(f"team_size must be a positive integer or 'all', got {team_size!r}")
         self.simulation = Simulation(
             self.scenario,
             self.config,

@@ -159,8 +159,10 @@ def test_team_sizes_resets_and_seeds_are_checked():
         ViVAEVectorEnv(num_envs=4, team_size=4, scenario=CROWD)
     with pytest.raises(ValueError, match="team_size and shared_arena exclude each other"):
         ViVAEVectorEnv(num_envs=4, team_size=2, scenario=CROWD, shared_arena=True)
-    with pytest.raises(ValueError, match="team_size must be a positive integer"):
+    with pytest.raises(ValueError, match="team_size must be a positive integer, got 0"):
         ViVAEVectorEnv(num_envs=4, team_size=0, scenario=CROWD)
+    with pytest.raises(ValueError, match="team_size must be a positive integer or 'all'"):
+        ViVAEVectorEnv(num_envs=4, team_size="every", scenario=CROWD)
     envs = ViVAEVectorEnv(num_envs=6, team_size=3, scenario=CROWD)
     _, by_team = envs.reset(seed=[4, 9])
     _, by_robot = envs.reset(seed=[4, 4, 4, 9, 9, 9])
