@@ -20,7 +20,7 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from .config import ViVAEConfig
-from .env import check_action
+from .env import ViVAEEnv, check_action
 from .scenario import Scenario, load_scenario
 from .simulation import Simulation
 
@@ -159,13 +159,6 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
         """Every robot of the arena; ``robot_0`` in red with its sensors and trail."""
         if self.render_mode is None:
             return None
-        if self._renderer is None:
-            from .rendering import Renderer
+        return ViVAEEnv.render(self)  # the single env's lazily made renderer, on frame 0
 
-            self._renderer = Renderer(self.scenario, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.simulation.frame(0))
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+    close = ViVAEEnv.close
