@@ -35,7 +35,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--short", action="store_true", help="a tiny run (smoke test)")
     args = parser.parse_args()
-    steps, n_steps = (100, 32) if args.short else (1000, 256)
+    steps, n_steps, epochs = (100, 32, 1) if args.short else (1000, 256, 10)
     timesteps = 256 if args.short else args.timesteps
     torch.set_num_threads(1)  # a small MLP: more threads only contend
     set_random_seed(args.seed)
@@ -45,7 +45,9 @@ def main() -> None:
     # SuperSuit 3.11's SB3 wrapper cannot forward SB3's seed() (its ConcatVecEnv has none), so
     # seed the arenas by resetting them once here and pass no seed to PPO, which seeded above.
     envs.venv.reset(seed=args.seed)
-    model = PPO("MlpPolicy", envs, n_steps=n_steps, batch_size=64, device="cpu", verbose=0)
+    model = PPO(
+        "MlpPolicy", envs, n_steps=n_steps, batch_size=64, n_epochs=epochs, device="cpu", verbose=0
+    )
     model.learn(total_timesteps=timesteps)
     envs.close()
 
