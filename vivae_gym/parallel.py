@@ -1,6 +1,6 @@
 """Every robot of a scenario as a PettingZoo ``ParallelEnv``: the original's multi-robot ViVAE.
 
-``vivae_gym.parallel_env(scenario="relay")`` gives one agent per start pose of the scenario,
+``vivae_gym.parallel_env(scenario="convoy")`` gives one agent per start pose of the scenario,
 ``robot_0, robot_1, …`` in document order, all in one arena of one :class:`Simulation` (a team
 of ``len(scenario.robots)``): they collide with each other and their distance rays see each
 other. Each agent has the single env's observation and action spaces, reward (its progress) and
