@@ -1,13 +1,14 @@
 """``hyper-train study CONFIG``: every run of a study, in parallel and resumable, then its report.
 
 The runs are ``hyper-train`` command lines (:mod:`hyper_trainers.study.runner`), run by
-:func:`hyper_trainers.cli.train.main` in worker processes and checked up front by
-:func:`hyper_trainers.cli.train.check`.
+:func:`hyper_trainers.cli.train.main` in worker processes (or Ray tasks, with ``--ray``) and
+checked up front by :func:`hyper_trainers.cli.train.check`.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -16,10 +17,18 @@ from pathlib import Path
 
 from hyper_trainers.cli import train
 from hyper_trainers.cli.parser import Parser, UsageError, fail
+from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.study.config import bundled_studies, load_study
 from hyper_trainers.study.report import write_report
-from hyper_trainers.study.runner import StudyError, StudyState, plan, run_jobs, validate
+from hyper_trainers.study.runner import (
+    StudyError,
+    StudyState,
+    plan,
+    run_jobs,
+    run_jobs_ray,
+    validate,
+)
 from hyper_trainers.study.transfer import run_transfer
 
 PROG = "hyper-train study"
@@ -50,6 +59,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--report-only", action="store_true", help="only rewrite the report from finished runs"
     )
+    parser.add_argument(
+        "--ray",
+        action="store_true",
+        help="run the runs as Ray tasks: a local Ray with --workers CPUs, or --ray-address",
+    )
+    parser.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="join this Ray cluster ('auto', 'host:6379', 'ray://host:10001'); needs --ray "
+        "and an --out folder every node sees. See docs/ray.md.",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -61,14 +81,54 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
+def _join_ray(
+    args: argparse.Namespace, workers: int, out: Path, stack: contextlib.ExitStack
+) -> tuple[int | None, int]:
+    """Start or join Ray (shut down when ``stack`` closes, if started here) and check that every
+    node shares ``out``; returns the runs at once (None: as the cluster schedules) and nodes."""
+    local = args.ray_address is None
+    if start_ray(args.ray_address, workers if local else None, f"{PROG} --ray"):
+        stack.callback(_shutdown_ray)
+    created = not out.exists()
+    try:
+        nodes = check_shared_folder(out)
+    except RaySessionError:
+        if created:  # refused: leave no trace of the study
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+    return (workers if local or args.workers else None), nodes
+
+
+def _ray_cpus() -> float:
+    import ray
+
+    return ray.cluster_resources().get("CPU", 1)
+
+
+def _shutdown_ray() -> None:
+    import ray
+
+    ray.shutdown()
+
+
 def main(argv: Sequence[str]) -> int:
     """``hyper-train study``: 0 done, 1 a run failed, 2 bad input, 130 interrupted."""
+    with contextlib.ExitStack() as stack:
+        return _study(argv, stack)
+
+
+def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
     try:
         args = build_parser().parse_args(list(argv))
         study = load_study(args.config)
         if args.quick:
             study = study.quickened()
+        if args.ray_address is not None and not args.ray:
+            raise UsageError("--ray-address needs --ray")
         out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
+        if args.ray:  # every node finds the run folders at the same, absolute, path
+            out = out.resolve()
         report = Path(args.report) if args.report else out / "report"
         if args.workers is not None and args.workers < 1:
             raise UsageError(f"--workers must be at least 1, got {args.workers}")
@@ -77,19 +137,29 @@ def main(argv: Sequence[str]) -> int:
         jobs = plan(study, out)
         if not args.report_only:
             validate(study, out, train.check)
-    except (UsageError, ConfigError, StudyError) as error:
+        ray_limit, nodes = None, 0
+        if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
+            ray_limit, nodes = _join_ray(args, workers, out, stack)
+    except (UsageError, ConfigError, StudyError, RaySessionError) as error:
         return fail(str(error), 2)
 
     if not args.report_only:
         todo = [j for j in jobs if not state.done(j)]
+        at_once = f"{workers} at once"
+        if nodes:
+            workers = ray_limit or int(_ray_cpus())
+            at_once = f"Ray tasks on {nodes} node(s), {workers} at once"
         print(
             f"{PROG}: {study.name}: {len(jobs)} runs ({len(jobs) - len(todo)} finished before), "
-            f"{workers} at once, folder {out}",
+            f"{at_once}, folder {out}",
             file=sys.stderr,
         )
         start, started = time.perf_counter(), time.strftime("%Y-%m-%dT%H:%M:%S")
         try:
-            failed = run_jobs(jobs, state, workers, train.main, progress=not args.no_progress)
+            if nodes:
+                failed = run_jobs_ray(jobs, state, train.main, ray_limit, not args.no_progress)
+            else:
+                failed = run_jobs(jobs, state, workers, train.main, progress=not args.no_progress)
         except StudyError as error:
             return fail(str(error), 1)
         except KeyboardInterrupt:
@@ -104,6 +174,7 @@ def main(argv: Sequence[str]) -> int:
                     {
                         "started": started,
                         "workers": workers,
+                        **({"ray": args.ray_address or "local"} if args.ray else {}),
                         "cores": _cores(),
                         "runs": len(todo),
                         "wall_time_s": time.perf_counter() - start,

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.ray_session import import_ray, start_ray
 from hyper_trainers.core.rollout import Evaluation, Rollout, RolloutSpec, run_chunk
 
 log = logging.getLogger(__name__)
@@ -167,24 +168,10 @@ class RayEvaluator:
     """Chunks of the population as Ray tasks; Ray re-runs a task whose worker died."""
 
     def __init__(self, spec: RolloutSpec, options: EvaluatorOptions | None = None) -> None:
-        try:
-            import ray
-        except ImportError:
-            raise EvaluationError(
-                "the 'ray' evaluator needs Ray: pip install 'vivae-hyper[ray]'"
-            ) from None
         self.spec = spec
         self.options = options or EvaluatorOptions()
-        self._ray = ray
-        self._owns_ray = False
-        if not ray.is_initialized():
-            if self.options.ray_address:
-                ray.init(address=self.options.ray_address, log_to_driver=False)
-            else:
-                ray.init(
-                    num_cpus=_workers(self.options), include_dashboard=False, log_to_driver=False
-                )
-            self._owns_ray = True
+        self._ray = ray = import_ray("the 'ray' evaluator")
+        self._owns_ray = start_ray(self.options.ray_address, _workers(self.options))
         self.workers = int(ray.cluster_resources().get("CPU", 1))
         if self.options.workers:
             self.workers = min(self.workers, self.options.workers)

@@ -7,6 +7,10 @@ runs that uses the cores better than splitting each generation (no per-generatio
 run stays bit-for-bit what a serial run gives). Every worker runs with one BLAS and one torch
 thread.
 
+With ``--ray`` (:func:`run_jobs_ray`) the runs are Ray tasks instead, one run per task, on a local
+Ray or a cluster whose nodes share the study folder; Ray re-runs a task whose worker or node
+died, and the re-run continues from the run's checkpoint, so the results are the local pool's.
+
 ``OUT/study.json`` records the study and which runs finished. Running the same command again
 after an interruption (Ctrl-C, a killed worker, a reboot) skips finished runs, continues evolution
 runs from their checkpoints (exactly: a resumed run equals an uninterrupted one) and restarts
@@ -33,6 +37,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.runs.atomic import atomic_write_json
 from hyper_trainers.study.config import (
     SettingSpec,
@@ -165,7 +170,10 @@ def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
             argv = ["--resume", str(folder)]
     Path(job.log).parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
+    cut = _ends_mid_line(job.log)  # a worker killed mid-line (a progress bar) left it open
     with open(job.log, "a", encoding="utf-8") as log:
+        if cut:
+            print(file=log)
         print(f"# {time.strftime('%Y-%m-%d %H:%M:%S')} hyper-train {' '.join(argv)}", file=log)
         log.flush()
         with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
@@ -177,6 +185,15 @@ def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
                 traceback.print_exc()
                 status = 1
     return job.key, status, time.perf_counter() - start
+
+
+def _ends_mid_line(path: str) -> bool:
+    try:
+        with open(path, "rb") as log:
+            log.seek(-1, os.SEEK_END)
+            return log.read(1) != b"\n"
+    except OSError:  # no log yet, or an empty one
+        return False
 
 
 class StudyState:
@@ -243,15 +260,7 @@ def run_jobs(
         return 0
     for variable in _THREAD_VARIABLES:  # spawned workers inherit these before numpy loads
         os.environ.setdefault(variable, "1")
-    bar = tqdm(
-        total=len(jobs),
-        initial=len(jobs) - len(todo),
-        desc="study",
-        unit="run",
-        file=sys.stderr,
-        disable=not progress,
-        dynamic_ncols=True,
-    )
+    bar = _progress_bar(jobs, todo, progress)
     restarts = 0
     try:
         while True:
@@ -288,20 +297,103 @@ def _run_pool(
             for future in finished:
                 job = pending.pop(future)
                 try:
-                    key, status, seconds = future.result()
+                    result = future.result()
                 except BrokenProcessPool:
                     return True
-                state.record(key, status, seconds)
-                if status != 0:
-                    failed.add(key)
-                    bar.write(
-                        f"{PROG}: {key} failed (exit {status}); see {job.log}", file=sys.stderr
-                    )
-                bar.set_postfix_str(f"{key} {seconds:.0f} s", refresh=False)
-                bar.update(1)
+                _record(job, result, state, failed, bar)
         return False
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-__all__ = ["Job", "StudyError", "StudyState", "plan", "run_argv", "run_jobs", "validate"]
+def _progress_bar(jobs: Sequence[Job], todo: Sequence[Job], progress: bool) -> Any:
+    return tqdm(
+        total=len(jobs),
+        initial=len(jobs) - len(todo),
+        desc="study",
+        unit="run",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+
+
+def _record(
+    job: Job, result: tuple[str, int, float], state: StudyState, failed: set[str], bar: Any
+) -> None:
+    """A finished run, whichever backend ran it: into the state file and the progress bar."""
+    key, status, seconds = result
+    state.record(key, status, seconds)
+    if status != 0:
+        failed.add(key)
+        bar.write(f"{PROG}: {key} failed (exit {status}); see {job.log}", file=sys.stderr)
+    bar.set_postfix_str(f"{key} {seconds:.0f} s", refresh=False)
+    bar.update(1)
+
+
+def run_jobs_ray(
+    jobs: Sequence[Job],
+    state: StudyState,
+    train: Train,
+    workers: int | None = None,
+    progress: bool = True,
+    max_retries: int = MAX_POOL_RESTARTS,
+) -> int:
+    """Run the unfinished jobs as Ray tasks, one run per task; returns how many failed.
+
+    Ray must be initialised, and the job folders absolute paths on storage every node sees
+    (:func:`hyper_trainers.core.ray_session.check_shared_folder`). Each task takes one CPU;
+    at most ``workers`` run at once (None: as many as the cluster schedules), longest first.
+    ``train`` is sent to the workers by reference, so it must be importable there.
+
+    A task whose worker process or node dies is re-run by Ray, up to ``max_retries`` times,
+    and :func:`_run_job` continues the run from its checkpoint: the results are the local
+    pool's. A run that loses its worker more often stays unfinished for the next session.
+    """
+    todo = [j for j in jobs if not state.done(j)]
+    if not todo:
+        return 0
+    ray = import_ray(f"{PROG} --ray")
+    task = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(_run_job)
+    failed: set[str] = set()
+    lost: list[str] = []
+    queue: list[Job] = list(todo)
+    pending: dict[Any, Job] = {}
+    bar = _progress_bar(jobs, todo, progress)
+    try:
+        while queue or pending:
+            while queue and len(pending) < (workers or len(todo)):
+                job = queue.pop(0)
+                pending[task.remote(job, train)] = job
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                job = pending.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except ray.exceptions.RayError as error:  # its worker died too often
+                    lost.append(f"{job.key}: {str(error).strip().splitlines()[0]}")
+                    bar.write(f"{PROG}: {lost[-1]}", file=sys.stderr)
+                    continue
+                _record(job, result, state, failed, bar)
+    finally:
+        for ref in pending:  # interrupted: each run stops at its last checkpoint
+            ray.cancel(ref)
+        bar.close()
+    if lost:
+        raise StudyError(
+            f"{len(lost)} run(s) lost their Ray worker {max_retries + 1} time(s) "
+            f"(first {lost[0]}); the finished runs are kept: run the same command to resume"
+        )
+    return len(failed)
+
+
+__all__ = [
+    "Job",
+    "StudyError",
+    "StudyState",
+    "plan",
+    "run_argv",
+    "run_jobs",
+    "run_jobs_ray",
+    "validate",
+]
