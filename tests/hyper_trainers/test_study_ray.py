@@ -21,7 +21,7 @@ from hyper_trainers.cli import main
 from hyper_trainers.core import ray_session
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder
 from hyper_trainers.study.config import load_study
-from hyper_trainers.study.runner import StudyState, plan, run_jobs_ray
+from hyper_trainers.study.runner import StudyError, StudyState, plan, run_jobs_ray
 
 TINY = {
     "name": "tiny-ray",
@@ -155,21 +155,38 @@ def test_ray_study_equals_the_local_pool(config, local, ray_address, capsys):
     assert not list(out.glob(".ray-probe-*"))
 
 
-@pytest.mark.slow
-def test_a_killed_worker_continues_from_its_checkpoint(config, local, ray_address, tmp_path):
-    study = load_study(str(config))
-    out = tmp_path / "killed"
-    jobs = plan(study, out)
-    state = StudyState(out, study, quick=False)
-    marker = tmp_path / "killed-at"
-    train = functools.partial(train_killed_once, str(marker))
-    assert run_jobs_ray(jobs, state, train, workers=2, progress=False) == 0
-    generation = int(marker.read_text())
+def assert_resumed_once(out: Path, generation: int) -> None:
+    """The victim's log: its first command, then ``--resume`` from ``generation``."""
     assert 1 <= generation < 4  # killed mid-run, after its first checkpoint
     log = (out / "logs" / f"{VICTIM.replace('/', '-')}.log").read_text()
     commands = [line for line in log.splitlines() if line.startswith("# ")]
     assert len(commands) == 2 and "--resume" in commands[1], log
     assert f"resuming {out / 'runs' / VICTIM} at generation {generation}" in log
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("retries", [3, 0])
+def test_a_killed_worker_continues_from_its_checkpoint(
+    config, local, ray_address, tmp_path, retries
+):
+    """Ray re-runs the killed run's task, which continues from the checkpoint; without
+    retries, the run stays unfinished and the next session continues it."""
+    study = load_study(str(config))
+    out = tmp_path / "killed"
+    jobs = plan(study, out)
+    marker = tmp_path / "killed-at"
+    train = functools.partial(train_killed_once, str(marker))
+    state = StudyState(out, study, quick=False)
+    if retries:
+        assert run_jobs_ray(jobs, state, train, workers=2, progress=False) == 0
+    else:
+        lost = rf"1 run\(s\) lost their Ray worker 1 time\(s\) \(first {VICTIM}: "
+        with pytest.raises(StudyError, match=lost):
+            run_jobs_ray(jobs, state, train, workers=2, progress=False, max_retries=0)
+        assert sorted(state.data["runs"]) == sorted({j.key for j in jobs} - {VICTIM})
+        state = StudyState(out, study, quick=False)  # the next session
+        assert run_jobs_ray(jobs, state, train, workers=2, progress=False, max_retries=0) == 0
+    assert_resumed_once(out, int(marker.read_text()))
     assert results(out) == results(local)
 
 
