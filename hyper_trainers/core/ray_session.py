@@ -1,15 +1,20 @@
 """Starting or joining Ray, shared by the Ray evaluator and ``hyper-train study --ray``.
 
 Ray is optional (the ``ray`` extra) and imported only here, when asked for. Joining a cluster
-is checked first with a bounded TCP connect, because ``ray.init`` keeps retrying an address
-that does not answer for minutes. :func:`check_shared_folder` proves that every node's workers
+is checked first with a bounded TCP connect, and ``ray.init`` then gets one attempt at the
+cluster instead of twenty, because it keeps retrying an address that does not answer for many
+minutes. :func:`check_shared_folder` proves that every node's workers
 see a folder the driver writes to, which a study needs for its run folders.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import socket
 import uuid
+import warnings
+from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 
@@ -17,6 +22,9 @@ RAY_EXTRA = 'pip install "vivae-hyper[ray]"'
 #: seconds to wait for a Ray address to accept a connection, and for the storage probe
 CONNECT_TIMEOUT_S = 10.0
 PROBE_TIMEOUT_S = 120.0
+#: how many times ``ray.init`` tries a cluster's GCS (each try waits about 40 s; Ray's own
+#: default, 20 tries, waits for many minutes on an address that accepts but does not answer)
+_GCS_ATTEMPTS = "RAY_gcs_server_port_wait_time_s"
 
 
 class RaySessionError(ValueError):
@@ -64,6 +72,19 @@ def check_address(ray: ModuleType, address: str, timeout: float = CONNECT_TIMEOU
         ) from None
 
 
+@contextlib.contextmanager
+def _environment(name: str, value: str) -> Iterator[None]:
+    """``name=value`` in the environment for the block, unless the user set it already."""
+    if name in os.environ:
+        yield
+        return
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        os.environ.pop(name, None)
+
+
 def start_ray(address: str | None, num_cpus: int | None, purpose: str = "Ray") -> bool:
     """Join the cluster at ``address`` or start a local Ray with ``num_cpus`` CPUs.
 
@@ -76,8 +97,10 @@ def start_ray(address: str | None, num_cpus: int | None, purpose: str = "Ray") -
     if address:
         check_address(ray, address)
         try:
-            ray.init(address=address, log_to_driver=False)
-        except ConnectionError as error:
+            with _environment(_GCS_ATTEMPTS, "1"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # Ray Client warns before it raises
+                ray.init(address=address, log_to_driver=False)
+        except (ConnectionError, RuntimeError) as error:
             first = str(error).strip().splitlines()[0]
             raise RaySessionError(f"cannot join Ray at '{address}': {first}") from None
     else:

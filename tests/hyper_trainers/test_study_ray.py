@@ -7,6 +7,7 @@ import csv
 import functools
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -214,20 +215,53 @@ def test_ray_not_installed(config, tmp_path, capsys, monkeypatch):
     assert not out.exists()
 
 
+def study_with_address(config: Path, out: Path, address: str) -> subprocess.CompletedProcess:
+    """``hyper-train study --ray --ray-address`` in a child (this process has a Ray running)."""
+    cmd = [sys.executable, "-m", "hyper_trainers.cli", "study", str(config), "--out", str(out)]
+    return subprocess.run(
+        [*cmd, "--ray", "--ray-address", address], capture_output=True, text=True, timeout=300
+    )
+
+
 def test_an_address_that_does_not_answer(config, tmp_path):
     pytest.importorskip("ray")
-    with socket.socket() as sock:  # a port nothing listens on
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
+    port = free_port()
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "hyper_trainers.cli", "study", str(config), "--out", str(out)]
-    proc = subprocess.run(
-        [*cmd, "--ray", "--ray-address", f"127.0.0.1:{port}"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    proc = study_with_address(config, out, f"127.0.0.1:{port}")
     assert proc.returncode == 2
     assert proc.stderr.startswith(f"hyper-train: error: Ray at '127.0.0.1:{port}' does not answer")
     assert proc.stderr.count("\n") == 1, proc.stderr
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_an_address_that_accepts_but_is_not_ray(config, tmp_path):
+    """A port that accepts connections and never speaks (about 40 s: one GCS attempt)."""
+    pytest.importorskip("ray")
+    with socket.socket() as server:
+        server.bind(("0.0.0.0", 0))
+        server.listen(8)
+        port = server.getsockname()[1]
+        out = tmp_path / "out"
+        proc = study_with_address(config, out, f"127.0.0.1:{port}")
+    assert proc.returncode == 2, proc.stderr
+    ours = [line for line in proc.stderr.splitlines() if line.startswith("hyper-train")]
+    assert len(ours) == 1, proc.stderr
+    assert ours[0].startswith(f"hyper-train: error: cannot join Ray at '127.0.0.1:{port}': ")
+    assert not out.exists()
+
+
+def free_port() -> int:
+    """A local port nothing listens on."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_ray_client_and_ipv6_addresses_are_checked_too():
+    ray = pytest.importorskip("ray")
+    port = free_port()
+    for address in (f"ray://127.0.0.1:{port}", f"[::1]:{port}"):
+        with pytest.raises(RaySessionError, match=rf"Ray at '{re.escape(address)}' does not"):
+            ray_session.check_address(ray, address)
+    ray_session.check_address(ray, "not an address")  # left to ray.init to refuse
