@@ -354,7 +354,13 @@ def run_jobs_ray(
     if not todo:
         return 0
     ray = import_ray(f"{PROG} --ray")
-    task = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(_run_job)
+    threads = {variable: os.environ.get(variable, "1") for variable in _THREAD_VARIABLES}
+    task = ray.remote(
+        num_cpus=1,
+        max_retries=max_retries,
+        retry_exceptions=False,
+        runtime_env={"env_vars": threads},  # one BLAS thread, as in the local pool's workers
+    )(_run_job)
     failed: set[str] = set()
     lost: list[str] = []
     queue: list[Job] = list(todo)
