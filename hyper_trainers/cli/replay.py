@@ -14,7 +14,7 @@ import numpy as np
 
 from hyper_trainers.baselines import ppo
 from hyper_trainers.cli.parser import Parser, UsageError, fail
-from hyper_trainers.core.envs import EnvError, resolve_spec
+from hyper_trainers.core.envs import EnvError, make_vector_env, resolve_spec
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.replay import (
@@ -94,9 +94,17 @@ def main(argv: Sequence[str]) -> int:
             spec: RolloutSpec = prepared.spec
             measure, max_steps = spec.fitness, spec.max_steps
             seeds = _seeds(args, controller.seeds)
-            env_id, kwargs = spec.env_id, dict(spec.env_kwargs)
+            env_id, kwargs, team = spec.env_id, dict(spec.env_kwargs), spec.team_size
+            if team > 1 and args.render:
+                raise ReplayError(
+                    "--render human: a team run (env.robots=all) is drawn by its vector env, "
+                    "which renders rgb_array only; record it with --video FILE.gif"
+                )
 
-            def make_env(render_mode: str | None) -> gym.Env:
+            def make_env(render_mode: str | None) -> gym.Env | gym.vector.VectorEnv:
+                if team > 1:  # one arena of the team vector env: every robot drawn
+                    render = {} if render_mode is None else {"render_mode": render_mode}
+                    return make_vector_env(env_id, {**kwargs, **render}, team, "native", team)
                 return gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
 
             def make_policy() -> tuple[Policy, Callable[[], None]]:

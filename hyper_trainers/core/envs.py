@@ -75,12 +75,21 @@ def make_env(env_id: str, kwargs: Mapping[str, Any] | None = None) -> gym.Env:
 
 
 def make_vector_env(
-    env_id: str, kwargs: Mapping[str, Any] | None, num_envs: int, mode: Literal["native", "sync"]
+    env_id: str,
+    kwargs: Mapping[str, Any] | None,
+    num_envs: int,
+    mode: Literal["native", "sync"],
+    team_size: int = 1,
 ) -> gym.vector.VectorEnv:
     """``num_envs`` copies of the env; ``native`` uses its vector entry point (one batched env),
-    ``sync`` Gymnasium's SyncVectorEnv, both with next-step autoreset."""
+    ``sync`` Gymnasium's SyncVectorEnv, both with next-step autoreset. ``team_size > 1``
+    groups the native env's copies into teams (see :func:`team_size_of`)."""
     spec = resolve_spec(env_id)
     kwargs = dict(kwargs or {})
+    if team_size > 1:
+        if mode != "native":
+            raise EnvError(f"teams of env '{env_id}' need vectorization 'native', not '{mode}'")
+        return _make_team_env(spec.id, env_id, kwargs, num_envs, team_size)
     if mode == "native":
         return gym.make_vec(
             spec.id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
@@ -92,6 +101,45 @@ def make_vector_env(
         vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP},
         **kwargs,
     )
+
+
+def team_size_of(env: gym.Env, env_id: str) -> int:
+    """The robots of a team of ``env``: every agent of its scenario.
+
+    A team env is one whose native vector env takes ``team_size=k`` (sub-env ``i`` is agent
+    ``i % k`` of arena ``i // k``, arena ``t`` seeded ``s + t``, a team's agents ending together;
+    ViVAE's does) and whose single env says how many agents its scenario holds, as
+    ``unwrapped.team_size`` or ``len(unwrapped.scenario.robots)``.
+    """
+    unwrapped = env.unwrapped
+    size = getattr(unwrapped, "team_size", None)
+    if size is None:
+        size = len(getattr(getattr(unwrapped, "scenario", None), "robots", ()))
+    if not isinstance(size, int) or size < 1:
+        raise EnvError(
+            f"env '{env_id}' has no teams (its env says nothing about a scenario's robots); "
+            "use env.robots=first"
+        )
+    return size
+
+
+def _make_team_env(
+    gym_id: str, env_id: str, kwargs: dict[str, Any], num_envs: int, team_size: int
+) -> gym.vector.VectorEnv:
+    try:
+        envs = gym.make_vec(
+            gym_id,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            team_size=team_size,
+            **kwargs,
+        )
+    except TypeError as error:
+        raise EnvError(f"env '{env_id}' has no teams: its native vector env says {error}") from None
+    if getattr(envs, "team_size", None) != team_size:
+        envs.close()
+        raise EnvError(f"env '{env_id}' has no teams: its native vector env has no team_size")
+    return envs
 
 
 def resolve_vectorization(

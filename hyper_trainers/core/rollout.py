@@ -5,6 +5,13 @@ chunk) is reset with seed ``generation_seed + p·K + k``. Vector envs seed copy 
 with ``s`` as ``s + i``, so a chunk starting at individual ``offset`` resets with
 ``generation_seed + offset·K`` and every individual sees the same episodes however the population
 is split — the reason serial, process and Ray evaluation give identical fitness.
+
+Teams (``RolloutSpec.team_size = R > 1``): each episode is an arena of R robots, every robot
+driven by its own copy of the individual's network (its own recurrent state). The native vector
+env holds P·K·R sub-envs, robot r of episode k of individual p at ``(p·K + k)·R + r``, and seeds
+arena t with ``s + t``, so the seeds above still name episodes (arenas) and the contract holds.
+An episode's fitness, return and length are the means over its robots; ``env_steps`` counts
+robot-steps (one controller step of one robot, what a step of a single-robot run is).
 """
 
 from __future__ import annotations
@@ -73,6 +80,9 @@ class RolloutSpec:
         vectorization: ``"native"`` or ``"sync"`` (resolved; see ``envs.resolve_vectorization``).
         activation: the neurons' activation name.
         max_steps: optional cap on episode length, for envs without a time limit.
+        team_size: R, robots per episode, all driven by the individual's network and scored
+            by their mean (1 = one robot; R > 1 needs a native team env, see
+            ``envs.team_size_of``).
     """
 
     env_id: str
@@ -83,11 +93,13 @@ class RolloutSpec:
     vectorization: Literal["native", "sync"] = "sync"
     activation: str = "bipolar_sigmoid"
     max_steps: int | None = None
+    team_size: int = 1
 
     def env_key(self, num_envs: int) -> str:
         """Identifies the vector env a batch of ``num_envs`` needs (cache key)."""
         return json.dumps(
-            [self.env_id, dict(self.env_kwargs), self.vectorization, num_envs], sort_keys=True
+            [self.env_id, dict(self.env_kwargs), self.vectorization, num_envs, self.team_size],
+            sort_keys=True,
         )
 
 
@@ -117,14 +129,17 @@ class Rollout:
             seed: the generation's base episode seed (:func:`generation_seed`).
             offset: index of ``params[0]`` in the whole population (for the seeding contract).
         """
-        pop, k = len(params), spec.episodes
-        n = pop * k
+        pop, k, team = len(params), spec.episodes, spec.team_size
+        copies = k * team  # networks per individual: one per robot of each episode
+        n = pop * copies
         key = spec.env_key(n)
         if key not in self._envs:
-            self._envs[key] = make_vector_env(spec.env_id, spec.env_kwargs, n, spec.vectorization)
+            self._envs[key] = make_vector_env(
+                spec.env_id, spec.env_kwargs, n, spec.vectorization, team
+            )
         envs = self._envs[key]
         substrate = spec.adapter.substrate
-        net = BatchedNetwork(params, k, spec.activation, substrate.activation_steps)
+        net = BatchedNetwork(params, copies, spec.activation, substrate.activation_steps)
         encode, decode = (
             spec.adapter.observation,
             spec.adapter.action.for_activation(spec.activation),
@@ -152,7 +167,7 @@ class Rollout:
         # is the same (a masked add of all-True is a plain add).
         done = None
         while max_steps is None or steps < max_steps:
-            state = net.step(encode(obs).reshape(pop, k, -1))
+            state = net.step(encode(obs).reshape(pop, copies, -1))
             actions = decode(state[..., outputs].reshape(n, -1))
             obs, reward, terminated, truncated, infos = envs.step(actions)
             returns += reward
@@ -172,7 +187,7 @@ class Rollout:
             while live.any():
                 if max_steps is not None and steps >= max_steps:
                     break
-                state = net.step(encode(obs).reshape(pop, k, -1))
+                state = net.step(encode(obs).reshape(pop, copies, -1))
                 actions = decode(state[..., outputs].reshape(n, -1))
                 obs, reward, terminated, truncated, infos = envs.step(actions)
                 # masked updates (multiply/where) rather than boolean indexing: cheaper
@@ -192,14 +207,19 @@ class Rollout:
                     f"fitness info key '{info_key}' is not reported by env '{spec.env_id}'"
                 )
             per_episode = info_values
-        episode_fitness = per_episode.reshape(pop, k)
+        episode_fitness = _per_episode(per_episode, pop, k, team)
         return Evaluation(
             fitness=episode_fitness.mean(axis=1),
             episode_fitness=episode_fitness,
-            episode_returns=returns.reshape(pop, k),
-            episode_lengths=lengths.reshape(pop, k),
+            episode_returns=_per_episode(returns, pop, k, team),
+            episode_lengths=lengths.reshape(pop, k, team).max(axis=2),
             env_steps=int(lengths.sum()),
         )
+
+
+def _per_episode(values: np.ndarray, pop: int, k: int, team: int) -> np.ndarray:
+    """(P·K·R,) per robot → (P, K), the mean over each episode's robots (itself when R = 1)."""
+    return values.reshape(pop, k) if team == 1 else values.reshape(pop, k, team).mean(axis=2)
 
 
 def _record_info(

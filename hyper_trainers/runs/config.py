@@ -33,6 +33,10 @@ class EnvConfig:
         ``average_speed``, others ``return``).
     vectorization: ``auto`` (native vector env when batch-independent), ``native`` or ``sync``.
     max_steps: cap on episode length (for envs without a time limit).
+    robots: ``first`` drives the scenario's first robot (one per episode); ``all`` drives every
+        robot of the scenario at once, each with its own copy of the controller (its own
+        recurrent state), and scores the episode with the robots' mean fitness (a team; needs
+        a native vector env with teams, as ViVAE's).
     """
 
     id: str = "ViVAE-Road-v0"
@@ -41,6 +45,7 @@ class EnvConfig:
     fitness: str | None = None
     vectorization: Literal["auto", "native", "sync"] = "auto"
     max_steps: int | None = None
+    robots: Literal["first", "all"] = "first"
 
     def __post_init__(self) -> None:
         if not self.id.strip():
@@ -193,4 +198,6 @@ BUDGET_KEYS = ("generations", "max_env_steps", "target", "out")
 def run_identity(config: TrainConfig) -> str:
     """A hash of everything but the budget: a checkpoint continues only the run it came from."""
     data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS}
+    if data["env"]["robots"] == "first":  # runs from before env.robots keep their identity
+        del data["env"]["robots"]
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

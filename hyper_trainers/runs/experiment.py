@@ -16,7 +16,13 @@ import numpy as np
 
 from hyper_trainers.algorithms import Algorithm, get_algorithm
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
-from hyper_trainers.core.envs import EnvError, make_env, preset_for, resolve_vectorization
+from hyper_trainers.core.envs import (
+    EnvError,
+    make_env,
+    preset_for,
+    resolve_vectorization,
+    team_size_of,
+)
 from hyper_trainers.core.evaluators import Evaluator, EvaluatorOptions, make_evaluator
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec
 from hyper_trainers.core.trainer import Budget
@@ -68,6 +74,13 @@ def _check_fitness(env: Any, fitness: str) -> None:
         )
 
 
+def _team_size(env: Any, env_id: str) -> int:
+    try:
+        return team_size_of(env, env_id)
+    except EnvError as error:
+        raise ConfigError(f"env.robots=all: {error}") from None
+
+
 def default_out(config: TrainConfig) -> Path:
     name = config.env.id.split(":")[-1]
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -94,12 +107,18 @@ def prepare(config: TrainConfig) -> Prepared:
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
+        team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
     finally:
         env.close()
     try:
         vectorization = resolve_vectorization(env_cfg.id, env_cfg.kwargs, env_cfg.vectorization)
     except EnvError as error:
         raise ConfigError(str(error)) from None
+    if team_size > 1 and vectorization != "native":
+        raise ConfigError(
+            f"env.robots=all needs the env's native vector env (teams), but env "
+            f"'{env_cfg.id}' runs with vectorization '{vectorization}'"
+        )
     spec = RolloutSpec(
         env_id=env_cfg.id,
         adapter=adapter,
@@ -109,6 +128,7 @@ def prepare(config: TrainConfig) -> Prepared:
         vectorization=vectorization,
         activation=sub_cfg.activation,
         max_steps=env_cfg.max_steps,
+        team_size=team_size,
     )
     entry = get_algorithm(config.algorithm.name)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))

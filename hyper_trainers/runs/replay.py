@@ -7,6 +7,8 @@ fitness equals the logged one.
 ``--seed S`` plays fresh episodes S, S+1, … instead. ``--video FILE.gif`` (or ``.mp4`` when an
 ffmpeg encoder is installed) records the first episode from the env's ``rgb_array`` rendering;
 ``--render human`` shows it in a window. PPO runs (``model.zip``) replay the same way.
+A team run (``env.robots=all``) replays in its team vector env of one arena, every robot driven
+by its own copy of the network, and its video shows every robot (the first in front).
 """
 
 from __future__ import annotations
@@ -105,47 +107,60 @@ def load_controller(folder: Path, prepared: Any, generation: int | None = None) 
 
 
 def network_policy(params: NetworkParams, spec: RolloutSpec) -> tuple[Policy, Callable[[], None]]:
-    """A single-env policy for one network, and its reset."""
-    net = BatchedNetwork(params, 1, spec.activation, spec.adapter.substrate.activation_steps)
+    """A single-env policy for one network, and its reset; for a team (``spec.team_size = R >
+    1``) a policy for the R robots of one arena (R observations → R actions), one recurrent
+    state per robot."""
+    team = spec.team_size
+    net = BatchedNetwork(params, team, spec.activation, spec.adapter.substrate.activation_steps)
     outputs = spec.adapter.substrate.output_selector
 
     def act(obs: Any) -> Any:
-        inputs = spec.adapter.observation(np.asarray(obs)[None]).reshape(1, 1, -1)
-        state = net.step(inputs)
-        return spec.adapter.action(state[..., outputs].reshape(1, -1), spec.activation)[0]
+        batch = np.asarray(obs) if team > 1 else np.asarray(obs)[None]
+        state = net.step(spec.adapter.observation(batch).reshape(1, team, -1))
+        actions = spec.adapter.action(state[..., outputs].reshape(team, -1), spec.activation)
+        return actions if team > 1 else actions[0]
 
     return act, net.reset
 
 
-def episode_fitness(measure: str, rewards: list[float], info: dict[str, Any]) -> float:
-    """An episode's fitness as the run measures it (``return``, ``mean_reward`` or info key)."""
-    total = float(np.sum(rewards))
+def episode_fitness(measure: str, rewards: list[Any], info: dict[str, Any]) -> float:
+    """An episode's fitness as the run measures it (``return``, ``mean_reward`` or info key);
+    a team's (rewards and info values per robot) is the mean over its robots."""
+    total = float(np.mean(np.sum(rewards, axis=0)))
     if measure == "return":
         return total
     if measure == "mean_reward":
         return total / max(len(rewards), 1)
-    return float(info[measure])
+    return float(np.mean(info[measure]))
+
+
+def _frame(env: gym.Env | gym.vector.VectorEnv) -> Any:
+    """The env's frame; a (team) vector env's first sub-env's, which shows its whole arena."""
+    frame = env.render()
+    return frame[0] if isinstance(frame, tuple) else frame
 
 
 def play(
-    env: gym.Env,
+    env: gym.Env | gym.vector.VectorEnv,
     act: Policy,
     seed: int,
     measure: str,
     record: bool = False,
     max_steps: int | None = None,
 ) -> tuple[float, int, list[np.ndarray]]:
-    """One episode: (fitness, length, frames if ``record``)."""
+    """One episode: (fitness, length, frames if ``record``). ``env`` may be a team's vector env
+    of one arena (its robots end together)."""
     obs, info = env.reset(seed=int(seed))
-    frames = [env.render()] if record else []
-    rewards: list[float] = []
+    frames = [_frame(env)] if record else []
+    rewards: list[Any] = []
     done = False
     while not done:
         obs, reward, terminated, truncated, info = env.step(act(obs))
-        rewards.append(float(reward))
+        rewards.append(np.asarray(reward, dtype=float))
         if record:
-            frames.append(env.render())
-        done = terminated or truncated or (max_steps is not None and len(rewards) >= max_steps)
+            frames.append(_frame(env))
+        done = bool(np.any(terminated) or np.any(truncated))
+        done = done or (max_steps is not None and len(rewards) >= max_steps)
     return episode_fitness(measure, rewards, info), len(rewards), frames
 
 

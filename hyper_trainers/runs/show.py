@@ -208,8 +208,15 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
 
     algo, env_id = config["algorithm"]["name"], config["env"]["id"]
     title = f"{algo} on {env_id}, generation {shown}, fitness {fitness:.4g}"
+    if config["env"].get("robots") == "all":
+        title += " (team: every robot)"
     names = output_names(env_id, len(saved["substrate"]["outputs"]))
     lines: list[str] = []
+    if config["env"].get("robots") == "all":
+        lines.append(
+            f"{PROG}: env.robots=all: the network drives every robot of the scenario, each with "
+            "its own state; the fitness is the robots' mean"
+        )
     written = [draw_network(network, saved["substrate"], out, title, names)]
     if isinstance(genotype, dict) and all(
         isinstance(v, dict) and "latex" in v for v in genotype.values()
