@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -53,6 +54,15 @@ def test_pettingzoo_ppo(tmp_path):
     out = run(tmp_path, "pettingzoo_ppo.py", "--short")
     assert "PPO (one policy, 4 robots) after 256 steps: mean average speed" in out
     assert out.count("robot_") == 4
+
+
+def test_team_evolution(tmp_path):
+    pytest.importorskip("pettingzoo")
+    out = run(tmp_path, "team_evolution.py", "--short", "--out", "runs/team")
+    assert out.count("robot_") == 4
+    mean, logged = re.search(r"team of 4: mean (\S+), logged (\S+)", out).groups()
+    assert mean == logged  # the robots' mean on the PettingZoo env is the logged fitness
+    assert (tmp_path / "runs" / "team" / "team.png").stat().st_size > 1000
 
 
 @pytest.mark.slow

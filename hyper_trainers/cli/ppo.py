@@ -62,6 +62,11 @@ def resolve(args: argparse.Namespace) -> tuple[EnvConfig, PPOConfig]:
         )
     env_cfg = from_dict(EnvConfig, data["env"], where="env.")
     ppo_cfg = from_dict(PPOConfig, algorithm, where="algorithm.")
+    if env_cfg.robots != "first":
+        raise ConfigError(
+            f"env.robots={env_cfg.robots}: PPO trains one robot; for one policy on every robot "
+            "see examples/pettingzoo_ppo.py"
+        )
     return env_cfg, ppo_cfg
 
 

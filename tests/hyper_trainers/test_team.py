@@ -176,3 +176,8 @@ def test_robots_all_refuses_envs_without_teams(env, message):
     with pytest.raises(ConfigError, match=re.escape(message)) as error:
         prepare(TrainConfig.from_dict({"env": {**env, "robots": "all"}}))
     assert "\n" not in str(error.value)
+
+
+def test_ppo_refuses_a_team(capsys):
+    assert main(["--algo", "ppo", "--timesteps", "64", "--set", "env.robots=all"]) == 2
+    assert "env.robots=all: PPO trains one robot" in capsys.readouterr().err
