@@ -93,14 +93,11 @@ def test_a_team_trains_on_arena1_alike_serial_and_in_processes(reference, tmp_pa
         assert image.n_frames >= 2
 
 
-def team_spec(episodes: int = 2, steps: int = 25):
+def team_spec(episodes: int = 2, steps: int = 25, **kwargs):
+    kwargs = {"scenario": "convoy", "max_episode_steps": steps, **kwargs}
     config = TrainConfig.from_dict(
         {
-            "env": {
-                "robots": "all",
-                "episodes": episodes,
-                "kwargs": {"scenario": "convoy", "max_episode_steps": steps},
-            },
+            "env": {"robots": "all", "episodes": episodes, "kwargs": kwargs},
             "algorithm": {"name": "cmaes", "pop_size": 5},
         }
     )
@@ -132,6 +129,24 @@ def test_team_rollout_scores_each_episode_by_its_robots_mean():
     assert (team.episode_lengths == 25).all()
     assert team.env_steps == 3 * 2 * 4 * 25  # robot-steps
     np.testing.assert_array_equal(team.fitness, team.episode_fitness.mean(axis=1))
+
+
+def test_a_collision_ends_a_team_episode_early_and_alike_in_any_batch(reference):
+    arena1 = str(reference / "scenarios" / "arena1.svg")
+    spec = team_spec(episodes=2, steps=80, scenario=arena1, terminate_on_collision=True)
+    params = random_params(spec, 6)
+    rollout = Rollout()
+    try:
+        team = rollout.run(spec, params, seed=5)
+        lengths = team.episode_lengths
+        assert (lengths < 80).any() and (lengths == 80).any()  # some teams crash, some do not
+        assert team.env_steps == 3 * lengths.sum()  # the robots of a team end together
+        # the individuals after the first, as a chunk of a process or Ray evaluator sees them
+        chunk = rollout.run(spec, params[1:], seed=5, offset=1)
+    finally:
+        rollout.close()
+    np.testing.assert_array_equal(chunk.episode_fitness, team.episode_fitness[1:])
+    np.testing.assert_array_equal(chunk.episode_lengths, lengths[1:])
 
 
 @pytest.mark.slow  # ~25 s: a local Ray instance starts
