@@ -10,8 +10,9 @@ Teams (``RolloutSpec.team_size = R > 1``): each episode is an arena of R robots,
 driven by its own copy of the individual's network (its own recurrent state). The native vector
 env holds P·K·R sub-envs, robot r of episode k of individual p at ``(p·K + k)·R + r``, and seeds
 arena t with ``s + t``, so the seeds above still name episodes (arenas) and the contract holds.
-An episode's fitness, return and length are the means over its robots; ``env_steps`` counts
-robot-steps (one controller step of one robot, what a step of a single-robot run is).
+An episode's fitness and return are the means over its robots, its length theirs (a team ends
+together); ``env_steps`` counts robot-steps (one controller step of one robot, what a step of a
+single-robot run is).
 """
 
 from __future__ import annotations
