@@ -8,6 +8,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -64,6 +65,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Window(gym.vector.VectorWrapper):
+    """Shows a team vector env's first frame (its whole arena) in a pygame window as it resets
+    and steps, since the team env renders ``rgb_array`` only."""
+
+    def __init__(self, env: gym.vector.VectorEnv) -> None:
+        super().__init__(env)
+        self._fps = float(env.metadata.get("render_fps", 30))
+        self._screen: Any = None
+        self._clock: Any = None
+
+    def reset(self, **kwargs: Any) -> Any:
+        result = self.env.reset(**kwargs)
+        self._show()
+        return result
+
+    def step(self, actions: Any) -> Any:
+        result = self.env.step(actions)
+        self._show()
+        return result
+
+    def _show(self) -> None:
+        import pygame
+
+        frame = np.asarray(self.env.render()[0])
+        if self._screen is None:
+            pygame.display.init()
+            pygame.display.set_caption(PROG)
+            self._screen = pygame.display.set_mode(frame.shape[1::-1])
+            self._clock = pygame.time.Clock()
+        pygame.event.pump()
+        pygame.surfarray.blit_array(self._screen, frame.swapaxes(0, 1))
+        pygame.display.flip()
+        self._clock.tick(self._fps)
+
+    def close(self, **kwargs: Any) -> None:
+        if self._screen is not None:
+            import pygame
+
+            pygame.display.quit()
+            self._screen = None
+        self.env.close(**kwargs)
+
+
 def _seeds(args: argparse.Namespace, logged: tuple[int, ...]) -> tuple[int, ...]:
     if args.episodes is not None and args.episodes < 1:
         raise ReplayError(f"--episodes must be at least 1, got {args.episodes}")
@@ -95,16 +139,12 @@ def main(argv: Sequence[str]) -> int:
             measure, max_steps = spec.fitness, spec.max_steps
             seeds = _seeds(args, controller.seeds)
             env_id, kwargs, team = spec.env_id, dict(spec.env_kwargs), spec.team_size
-            if team > 1 and args.render:
-                raise ReplayError(
-                    "--render human: a team run (env.robots=all) is drawn by its vector env, "
-                    "which renders rgb_array only; record it with --video FILE.gif"
-                )
 
             def make_env(render_mode: str | None) -> gym.Env | gym.vector.VectorEnv:
                 if team > 1:  # one arena of the team vector env: every robot drawn
-                    render = {} if render_mode is None else {"render_mode": render_mode}
-                    return make_vector_env(env_id, {**kwargs, **render}, team, "native", team)
+                    render = {} if render_mode is None else {"render_mode": "rgb_array"}
+                    envs = make_vector_env(env_id, {**kwargs, **render}, team, "native", team)
+                    return _Window(envs) if render_mode == "human" else envs
                 return gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
 
             def make_policy() -> tuple[Policy, Callable[[], None]]:

@@ -8,7 +8,7 @@ fitness equals the logged one.
 ffmpeg encoder is installed) records the first episode from the env's ``rgb_array`` rendering;
 ``--render human`` shows it in a window. PPO runs (``model.zip``) replay the same way.
 A team run (``env.robots=all``) replays in its team vector env of one arena, every robot driven
-by its own copy of the network, and its video shows every robot (the first in front).
+by its own copy of the network, and its video or window shows every robot (the first in red).
 """
 
 from __future__ import annotations

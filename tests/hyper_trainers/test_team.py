@@ -42,7 +42,10 @@ def metrics(folder: Path) -> list[dict[str, str]]:
     return rows
 
 
-def test_a_team_trains_on_arena1_alike_serial_and_in_processes(reference, tmp_path, capsys):
+@pytest.mark.slow  # ~20-30 s on 2 shared cores: five short runs (two in processes), show, replays
+def test_a_team_trains_on_arena1_alike_serial_and_in_processes(
+    reference, tmp_path, capsys, monkeypatch
+):
     arena1 = reference / "scenarios" / "arena1.svg"
     serial, process, resumed = tmp_path / "serial", tmp_path / "process", tmp_path / "resumed"
     assert main([*team_args(arena1, "serial", 3), "--out", str(serial)]) == 0
@@ -91,6 +94,13 @@ def test_a_team_trains_on_arena1_alike_serial_and_in_processes(reference, tmp_pa
     assert replayed and float(replayed[1]) == float(replayed[2]) == best["fitness"]
     with Image.open(gif) as image:
         assert image.n_frames >= 2
+    # and in a window (the team env renders rgb_array; replay shows its frames): one per step
+    import pygame
+
+    shown = []
+    monkeypatch.setattr(pygame.display, "flip", lambda: shown.append(pygame.display.get_surface()))
+    assert main(["replay", str(serial), "--render", "human"]) == 0
+    assert len(shown) == STEPS + 1  # the reset and every step
 
 
 def team_spec(episodes: int = 2, steps: int = 25, **kwargs):
