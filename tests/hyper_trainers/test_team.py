@@ -42,7 +42,7 @@ def metrics(folder: Path) -> list[dict[str, str]]:
     return rows
 
 
-@pytest.mark.slow  # ~20-30 s on 2 shared cores: five short runs (two in processes), show, replays
+@pytest.mark.slow  # ~20-30 s on 2 shared cores: four short runs (one in processes), show, replays
 def test_a_team_trains_on_arena1_alike_serial_and_in_processes(
     reference, tmp_path, capsys, monkeypatch
 ):
