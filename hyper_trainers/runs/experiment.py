@@ -105,9 +105,9 @@ def prepare(config: TrainConfig) -> Prepared:
             raise ConfigError(f"env '{env_cfg.id}': {error}") from None
         mapping = WeightMapping(sub_cfg.weight_threshold, sub_cfg.weight_amplitude)
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
+        team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
-        team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
     finally:
         env.close()
     try:
@@ -123,12 +123,12 @@ def prepare(config: TrainConfig) -> Prepared:
         env_id=env_cfg.id,
         adapter=adapter,
         env_kwargs=dict(env_cfg.kwargs),
+        team_size=team_size,
         episodes=env_cfg.episodes,
         fitness=fitness,
         vectorization=vectorization,
         activation=sub_cfg.activation,
         max_steps=env_cfg.max_steps,
-        team_size=team_size,
     )
     entry = get_algorithm(config.algorithm.name)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
