@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .control import CONTROL_LAWS
+from .scenario import check_rules
 from .sensors import SENSOR_LAYOUTS
 
 #: fitness scale → the surface whose cruising speed is 1.0 (None: the robot's top speed)
@@ -35,6 +36,8 @@ class ViVAEConfig:
             the robot's top speed, 50 px/s) or ``"road_speed"`` (a fraction of its cruising
             speed on road, 48 px/s, so that 1.0 is driving flat out on road all the way; the
             scale the authors' later code treats as solved). See :data:`FITNESS_SCALES`.
+        scenario_rules: how a scenario file is read: ``"ours"`` or ``"original"``, the Java
+            loader's rules (see :func:`vivae_gym.load_scenario`).
     """
 
     sensor_layout: str = "grid"
@@ -49,8 +52,10 @@ class ViVAEConfig:
     start_heading_noise: float = 0.0
     terminate_on_collision: bool = False
     fitness_scale: str = "top_speed"
+    scenario_rules: str = "ours"
 
     def __post_init__(self) -> None:
+        check_rules(self.scenario_rules)
         if self.sensor_layout not in SENSOR_LAYOUTS:
             raise ValueError(
                 f"sensor_layout must be one of {list(SENSOR_LAYOUTS)}, got {self.sensor_layout!r}"

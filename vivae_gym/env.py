@@ -131,7 +131,7 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
             )
         self.render_mode = render_mode
         self.config = ViVAEConfig.from_kwargs(**options)
-        self.scenario = load_scenario(scenario)
+        self.scenario = load_scenario(scenario, self.config.scenario_rules)
         self.simulation = Simulation(self.scenario, self.config, num_envs=1)
         self.observation_space = self.simulation.sensors.observation_space
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .scenario_limits import MAX_RASTER_BYTES
+
 #: Fill rules understood by :func:`covers` and :func:`paint` (SVG ``fill-rule`` values).
 FILL_RULES = ("nonzero", "evenodd")
 
@@ -27,6 +29,28 @@ FILL_RULES = ("nonzero", "evenodd")
 _BLOCK = 1 << 21
 # The fixed cost of one coverage() call, in cells: numpy's per-call overhead.
 _OVERHEAD = 1 << 14
+#: Bytes per raster cell while :func:`paint` runs: the float32 raster, and over one layer's
+#: window its int32 crossing counts and windings, the even-odd test's int32 temporary and the
+#: boolean mask.
+RASTER_BYTES_PER_CELL = 4 + 4 + 4 + 4 + 1
+
+
+def raster_size_error(height: int, width: int) -> str | None:
+    """Why a ``height x width`` raster is refused (its memory would exceed
+    :data:`MAX_RASTER_BYTES`), or None; checked before anything is allocated."""
+    cells = height * width
+    need = cells * RASTER_BYTES_PER_CELL
+    if need <= MAX_RASTER_BYTES:
+        return None
+    return (
+        f"needs a raster of {cells} cells, {_mib(need)} to paint ({RASTER_BYTES_PER_CELL} bytes "
+        f"a cell); at most {MAX_RASTER_BYTES // RASTER_BYTES_PER_CELL} cells, "
+        f"{_mib(MAX_RASTER_BYTES)}"
+    )
+
+
+def _mib(size: int) -> str:
+    return f"{size / 2**20:.4g} MiB"
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,7 +241,14 @@ def coverage(table: EdgeTable, fill_rule: str, height: int, width: int):
 def paint(
     layers: Sequence[tuple[EdgeTable, str, float]], height: int, width: int, background: float
 ) -> np.ndarray:
-    """A float32 ``(height, width)`` raster: cell ``[j, i]`` is :func:`lookup` at ``(i, j)``."""
+    """A float32 ``(height, width)`` raster: cell ``[j, i]`` is :func:`lookup` at ``(i, j)``.
+
+    Raises:
+        ValueError: the raster would take more than :data:`MAX_RASTER_BYTES` to paint.
+    """
+    too_big = raster_size_error(height, width)
+    if too_big:
+        raise ValueError(f"{width} x {height} px {too_big}")
     out = np.full((height, width), background, dtype=np.float32)
     for table, fill_rule, value in layers:
         cov = coverage(table, fill_rule, height, width)

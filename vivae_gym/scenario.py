@@ -15,6 +15,10 @@ Where this loader departs from the original Java one, on purpose (see ``docs/sce
 * a puck sits at the centre of what is drawn, not at its bounding box's top-left corner;
 * an unknown label is an error, not silently skipped.
 
+``rules="original"`` reads a file as the Java loader did instead (transforms ignored, labels
+exact class names, abstract and unknown ones skipped, pucks at their bounding box's corner), so
+that an original file replays as it did in Java.
+
 The file is parsed with defusedxml (no DTDs, entities or external references) under limits on
 size, element count and nesting, so a hostile file fails fast with a :class:`ScenarioError`.
 Geometry (path data, transforms, arcs and curves) goes through svgelements.
@@ -35,8 +39,10 @@ from pathlib import Path
 from .scenario_data import (
     LABEL_ALIASES,
     NO_SURFACE,
+    ORIGINAL_LABELS,
     PART_LABELS,
     PUCK_RADIUS,
+    SCENARIO_RULES,
     SURFACE_FRICTION,
     Obstacle,
     Pose,
@@ -55,6 +61,7 @@ from .scenario_limits import (
     MAX_ELEMENTS,
     MAX_FILE_BYTES,
     MAX_PATH_DATA,
+    MAX_RASTER_BYTES,
     MAX_RASTER_WORK,
     MAX_SHAPES,
     MAX_VERTICES,
@@ -74,13 +81,16 @@ __all__ = [
     "MAX_ELEMENTS",
     "MAX_FILE_BYTES",
     "MAX_PATH_DATA",
+    "MAX_RASTER_BYTES",
     "MAX_RASTER_WORK",
     "MAX_SHAPES",
     "MAX_VERTICES",
     "NO_SURFACE",
+    "ORIGINAL_LABELS",
     "PART_LABELS",
     "PUCK_RADIUS",
     "SCENARIOS",
+    "SCENARIO_RULES",
     "SURFACE_FRICTION",
     "Obstacle",
     "Pose",
@@ -109,17 +119,35 @@ def list_scenarios() -> list[str]:
     return list(SCENARIOS)
 
 
-def load_scenario(source: str | os.PathLike | Scenario) -> Scenario:
+def check_rules(rules) -> str:
+    """``rules`` if it is one of :data:`SCENARIO_RULES`, else a ValueError naming them."""
+    if not isinstance(rules, str) or rules not in SCENARIO_RULES:
+        raise ValueError(
+            f"scenario rules must be one of {', '.join(map(repr, SCENARIO_RULES))}, not {rules!r}"
+        )
+    return rules
+
+
+def load_scenario(source: str | os.PathLike | Scenario, rules: str = "ours") -> Scenario:
     """Load a scenario: a bundled name (see :func:`list_scenarios`), an SVG path, or a Scenario.
 
-    Files are cached by path, modification time and size, so repeated loads (one per env) share
-    one read-only :class:`Scenario` and its raster.
+    Files are cached by path, modification time, size and rules, so repeated loads (one per env)
+    share one read-only :class:`Scenario` and its raster.
+
+    Args:
+        source: the scenario; a Scenario is returned as it is, whatever ``rules``.
+        rules: ``"ours"`` (the default) or ``"original"``: read the file as the original Java
+            loader did (transforms ignored, labels case-sensitive class names, abstract
+            ``Fixed``/``Puck`` and unknown labels skipped, pucks at their bounding box's top-left
+            corner); see ``docs/scenarios.md``.
 
     Raises:
         ScenarioError: the file is missing, unreadable or not a valid scenario; the message
             starts with the path and names the problem.
+        ValueError: ``rules`` is not one of :data:`SCENARIO_RULES`.
         TypeError: ``source`` is of another type.
     """
+    check_rules(rules)
     if isinstance(source, Scenario):
         return source
     if isinstance(source, str) and source in SCENARIOS:
@@ -139,11 +167,11 @@ def load_scenario(source: str | os.PathLike | Scenario) -> Scenario:
         stat = path.stat()
     except OSError as exc:
         raise ScenarioError(f"{where}: cannot read the file ({exc.strerror or exc})") from exc
-    return _load_file(str(path.resolve()), where, stat.st_mtime_ns, stat.st_size)
+    return _load_file(str(path.resolve()), where, stat.st_mtime_ns, stat.st_size, rules)
 
 
 @functools.lru_cache(maxsize=16)
-def _load_file(path: str, where: str, mtime_ns: int, size: int) -> Scenario:
+def _load_file(path: str, where: str, mtime_ns: int, size: int, rules: str) -> Scenario:
     if size > MAX_FILE_BYTES:
         raise ScenarioError(f"{where}: file is larger than {MAX_FILE_BYTES // 2**20} MiB")
     try:
@@ -151,11 +179,16 @@ def _load_file(path: str, where: str, mtime_ns: int, size: int) -> Scenario:
             data = handle.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise ScenarioError(f"{where}: cannot read the file ({exc.strerror or exc})") from exc
-    return parse_scenario(data, where, name=Path(path).stem, source=path)
+    return parse_scenario(data, where, name=Path(path).stem, source=path, rules=rules)
 
 
 def parse_scenario(
-    data: bytes | str, where: str = "<string>", *, name: str | None = None, source=None
+    data: bytes | str,
+    where: str = "<string>",
+    *,
+    name: str | None = None,
+    source=None,
+    rules: str = "ours",
 ) -> Scenario:
     """Build a scenario from SVG text (what :func:`load_scenario` does after reading the file).
 
@@ -164,11 +197,13 @@ def parse_scenario(
         where: how messages name the document (a file name or path).
         name: the scenario's name; defaults to ``where``'s stem.
         source: recorded as :attr:`Scenario.source`.
+        rules: ``"ours"`` or ``"original"``, as for :func:`load_scenario`.
     """
+    check_rules(rules)
     if isinstance(data, str):
         data = data.encode("utf-8")
     if len(data) > MAX_FILE_BYTES:
         raise ScenarioError(f"{where}: file is larger than {MAX_FILE_BYTES // 2**20} MiB")
     root, lines = parse_xml(data, where)
-    reader = SvgReader(root, lines, where)
+    reader = SvgReader(root, lines, where, rules)
     return reader.scenario(name if name is not None else Path(where).stem, source)

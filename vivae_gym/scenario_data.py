@@ -46,6 +46,18 @@ LABEL_ALIASES: dict[str, str] = {
     "frnncontrolledrobot": "robot",
     "myrobot": "robot",
 }
+#: The labels the original's loader turned into parts, exactly as written (Java class names,
+#: case-sensitive): a bare name is in ``vivae.arena.parts``. Any other label, the abstract
+#: ``Fixed`` and ``Puck`` included, it skipped (SEMANTICS.md §1.2).
+ORIGINAL_LABELS: dict[str, str] = {
+    **{name: key for key, name in PART_LABELS.items() if key != "puck"},
+    **{f"vivae.arena.parts.{name}": key for key, name in PART_LABELS.items() if key != "puck"},
+    "vivae.example.FRNNControlledRobot": "robot",
+    "vivae.example.MyRobot": "robot",
+}
+#: How a scenario file is read: ``"ours"`` (the default) or ``"original"``, the Java loader's
+#: rules (see ``docs/scenarios.md``).
+SCENARIO_RULES = ("ours", "original")
 #: Drawn radius (px) of the fixed-size pucks, as in the original (diameters 45 and 15).
 PUCK_RADIUS: dict[str, float] = {"bigpuck": 22.5, "smallpuck": 7.5}
 
@@ -200,6 +212,9 @@ class Scenario:
         Cell ``[j, i]`` equals ``friction_at(i, j)``: painted in painter's order, with
         :data:`NO_SURFACE` where nothing is drawn.
         """
-        cells = paint(self._layers, math.ceil(self.height), math.ceil(self.width), NO_SURFACE)
+        try:
+            cells = paint(self._layers, math.ceil(self.height), math.ceil(self.width), NO_SURFACE)
+        except ValueError as exc:  # too large: refused before allocating
+            raise ScenarioError(f"{self.name}: {exc}") from None
         cells.setflags(write=False)
         return cells

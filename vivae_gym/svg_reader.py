@@ -16,9 +16,10 @@ import numpy as np
 import svgelements as se
 
 from .geometry import apply_matrix, arc_pieces, bbox, clean_ring, curve_pieces, matrix_stretch
-from .raster import FILL_RULES, fill_cost
+from .raster import FILL_RULES, fill_cost, raster_size_error
 from .scenario_data import (
     LABEL_ALIASES,
+    ORIGINAL_LABELS,
     PART_LABELS,
     PUCK_RADIUS,
     SURFACE_FRICTION,
@@ -31,7 +32,6 @@ from .scenario_data import (
     Surface,
 )
 from .scenario_limits import (
-    MAX_ARENA_CELLS,
     MAX_ARENA_SIDE,
     MAX_COORDINATE,
     MAX_DEPTH,
@@ -68,6 +68,9 @@ _PATH_CHARS_RE = re.compile(r"[\sMmZzLlHhVvCcSsQqTtAa0-9eE.,+-]*")
 _TRANSFORM_ITEM_RE = re.compile(r"\s*([A-Za-z]+)\s*\(([^()]*)\)\s*,?")
 _MAX_ATTRIBUTE = 100  # characters of a length attribute
 _MAX_TRANSFORM = 10_000  # characters of a transform attribute
+_MAX_VIEWBOX = 400  # characters of a viewBox attribute
+# Counts of the pre-walk measure saturate here: a clone bomb's count stays a small integer.
+_SATURATED = 10**18
 _TRANSFORM_ARITY = {
     "matrix": (6,),
     "translate": (1, 2),
@@ -79,6 +82,11 @@ _TRANSFORM_ARITY = {
 
 # Parts whose outline only gives a bounding box (its centre, a puck's size): flattened finely.
 _BBOX_KINDS = frozenset({"robot", "puck", "smallpuck", "bigpuck"})
+
+
+def _count(n: int) -> str:
+    """A count for messages; a saturated one as a lower bound."""
+    return f"more than {_SATURATED:.0e}" if n >= _SATURATED else str(n)
 
 
 def _numbers(text: str) -> list[float] | None:
@@ -112,11 +120,64 @@ class _Part:
     regions: list[tuple[list[np.ndarray], str]] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class Extent:
+    """What the walk of a document will do, measured without expanding its ``<use>`` clones
+    (counts saturate at 10**18)."""
+
+    elements: int  # element visits, clones expanded
+    depth: int  # deepest nesting, the root at 1, a <use> target one below its <use>
+    shapes: int  # shapes whose outline a part needs, clones counted
+
+
+class _Tally:
+    """One element of the measuring walk: its pending children and its running totals."""
+
+    __slots__ = (
+        "element",
+        "key",
+        "pending",
+        "elements",
+        "depth",
+        "shapes",
+        "labelled_shapes",
+        "labelled",
+    )
+
+    def __init__(self, element, key, pending, shape: bool, labelled: bool) -> None:
+        self.element, self.key, self.pending, self.labelled = element, key, pending, labelled
+        self.elements, self.depth = 1, 1
+        self.shapes = self.labelled_shapes = int(shape)
+        if not labelled:
+            self.labelled_shapes = 0
+
+    def add(self, child: tuple[int, int, int, int]) -> None:
+        elements, depth, shapes, labelled_shapes = child
+        self.elements = min(self.elements + elements, _SATURATED)
+        self.depth = max(self.depth, depth + 1)
+        self.shapes = min(self.shapes + shapes, _SATURATED)
+        self.labelled_shapes = min(self.labelled_shapes + labelled_shapes, _SATURATED)
+
+    def result(self) -> tuple[int, int, int, int]:
+        # Inside a labelled element every shape is part of its outline.
+        return (
+            self.elements,
+            self.depth,
+            self.shapes,
+            self.shapes if self.labelled else self.labelled_shapes,
+        )
+
+
 class SvgReader:
     """Walks the element tree in document order and collects the labelled parts."""
 
-    def __init__(self, root: Element, lines: dict[Element, int], where: str) -> None:
+    def __init__(
+        self, root: Element, lines: dict[Element, int], where: str, rules: str = "ours"
+    ) -> None:
         self.root = root
+        #: The original's rules (see :data:`vivae_gym.scenario.SCENARIO_RULES`): transforms
+        #: ignored, labels exact class names, abstract and unknown ones skipped.
+        self.original = rules == "original"
         self.lines = lines
         self.where = where
         self.ns = split_tag(root.tag)[0]
@@ -131,6 +192,10 @@ class SvgReader:
         self.vertices = 0
         self.path_data = 0
         self.path_cache: dict[Element, se.Path] = {}
+        # Parsed once per element, so that clones cost no re-parsing of long attributes.
+        self.transforms: dict[Element, se.Matrix | None] = {}
+        self.styles: dict[Element, dict[str, str]] = {}
+        self.measured = 0  # elements the measuring walk looked at (a work bound for tests)
 
     # -------------------------------------------------------------------------------- helpers
     def fail(self, message: str) -> ScenarioError:
@@ -147,12 +212,15 @@ class SvgReader:
 
     def prop(self, element: Element, name: str) -> str | None:
         """A presentation property: the ``style`` declaration, else the attribute."""
-        style = element.get("style")
-        if style and name in style:
-            for declaration in style.split(";"):
+        style = self.styles.get(element)
+        if style is None:
+            style = {}
+            for declaration in (element.get("style") or "").split(";"):
                 key, _, value = declaration.partition(":")
-                if key.strip() == name:
-                    return value.replace("!important", "").strip()
+                style.setdefault(key.strip(), value.replace("!important", "").strip())
+            self.styles[element] = style
+        if name in style:
+            return style[name]
         value = element.get(name)
         return value.strip() if value is not None else None
 
@@ -187,7 +255,14 @@ class SvgReader:
         return value
 
     def transform(self, element: Element, where) -> se.Matrix | None:
-        """The element's ``transform`` attribute, validated strictly, as a matrix."""
+        """The element's ``transform`` attribute, validated strictly, as a matrix (parsed once
+        per element: clones share it)."""
+        if element in self.transforms:
+            return self.transforms[element]
+        self.transforms[element] = matrix = self.parse_transform(element, where)
+        return matrix
+
+    def parse_transform(self, element: Element, where) -> se.Matrix | None:
         text = element.get("transform")
         if text is None or not text.strip():
             return None
@@ -228,6 +303,8 @@ class SvgReader:
         text = element.get("viewBox")
         if text is None:
             return None
+        if len(text) > _MAX_VIEWBOX:
+            raise self.fail(f"{where}: viewBox is longer than {_MAX_VIEWBOX} characters")
         values = _numbers(text) or []
         if (
             len(values) != 4
@@ -267,58 +344,123 @@ class SvgReader:
             raise self.fail(f"{where}: the arena size is missing: set width and height (px)")
         if not (width > 0 and height > 0):
             raise self.fail(f"{where}: the arena size {width:g} x {height:g} must be positive")
-        if max(width, height) > MAX_ARENA_SIDE or math.ceil(width) * math.ceil(height) > (
-            MAX_ARENA_CELLS
-        ):
+        if max(width, height) > MAX_ARENA_SIDE:
             raise self.fail(
-                f"{where}: the arena {width:g} x {height:g} px is too large to rasterise "
-                f"(at most {MAX_ARENA_SIDE} px a side and {MAX_ARENA_CELLS} cells)"
+                f"{where}: the arena {width:g} x {height:g} px is too large "
+                f"(at most {MAX_ARENA_SIDE} px a side)"
             )
+        too_big = raster_size_error(math.ceil(height), math.ceil(width))
+        if too_big:
+            raise self.fail(f"{where}: the arena {width:g} x {height:g} px {too_big}")
         # User-space size, for percentages inside the document.
         self.size = (box[2], box[3]) if box else (width, height)
-        # Content goes through the viewBox first, then the root's own transform (SVG 2).
+        # Content goes through the viewBox first, then the root's own transform (SVG 2); the
+        # original's rules ignore both, as every other transform.
         matrix = self.viewport(root, width, height, where)
         local = self.transform(root, where)
         matrix = matrix if local is None else matrix * local
-        if self.expanded_size(root) > MAX_ELEMENTS:  # a clone bomb: refused before expanding it
-            raise self.fail(f"more than {MAX_ELEMENTS} elements once <use> clones are expanded")
+        if self.original:
+            matrix = se.Matrix()
+        self.check_extent(self.measure())  # clone bombs, deep chains, loops: before any expansion
         self.walk(root, matrix, "nonzero", 1, [], frozenset(), "", is_root=True)
         return self.build(name, source, width, height)
 
-    def enters(self, element, via_use: bool) -> bool:
-        """Whether the walk goes on into ``element``'s children or ``<use>`` target."""
+    def check_extent(self, extent: Extent) -> None:
+        """Refuse a document whose walk would exceed the limits, naming the value and limit."""
+        if extent.depth > MAX_DEPTH:
+            raise self.fail(
+                f"elements are nested {_count(extent.depth)} deep once <use> clones are "
+                f"expanded (at most {MAX_DEPTH})"
+            )
+        if extent.elements > MAX_ELEMENTS:
+            raise self.fail(
+                f"{_count(extent.elements)} elements once <use> clones are expanded "
+                f"(at most {MAX_ELEMENTS})"
+            )
+        if extent.shapes > MAX_SHAPES:
+            raise self.fail(
+                f"{_count(extent.shapes)} shapes in labelled elements, counting <use> clones "
+                f"(at most {MAX_SHAPES})"
+            )
+
+    def rendered(self, element, via_use: bool) -> tuple[str, bool]:
+        """The element's tag and whether it is drawn at all (in SVG, not in defs, not hidden)."""
         namespace, tag = split_tag(element.tag)
         if namespace != self.ns or (tag in _NOT_RENDERED and not (via_use and tag == "symbol")):
-            return False
-        if tag in _SHAPES or (tag not in _CONTAINERS and tag not in ("use", "symbol")):
-            return False
-        return self.prop(element, "display") != "none"
+            return tag, False
+        return tag, self.prop(element, "display") != "none"
 
-    def expanded_size(self, root) -> int:
-        """How many elements the walk will visit, ``<use>`` clones expanded, counted without
-        expanding them: each element's count is computed once, so a clone bomb costs time linear
-        in the file, not in its expansion. Stops counting past :data:`MAX_ELEMENTS`."""
-        sizes: dict[tuple[int, bool], int] = {}
+    def target(self, element) -> Element | None:
+        """The element a <use> refers to, or None (the walk names what is wrong)."""
+        href = self.use_href(element)
+        return self.ids.get(href[1:]) if href.startswith("#") else None
 
-        def size(element, via_use: bool, depth: int, chain: frozenset) -> int:
-            key = (id(element), via_use)
-            if key not in sizes:
-                total = 1
-                if depth <= MAX_DEPTH and self.enters(element, via_use):
-                    if split_tag(element.tag)[1] == "use":
-                        href = self.use_href(element)
-                        target = self.ids.get(href[1:]) if href.startswith("#") else None
-                        if target is not None and target not in chain:
-                            total += size(target, True, depth + 1, chain | {target})
-                    else:
-                        for child in element:
-                            total += size(child, False, depth + 1, chain)
-                            if total > MAX_ELEMENTS:
-                                break
-                sizes[key] = total
-            return sizes[key]
+    def measure(self) -> Extent:
+        """How many elements the walk will visit, how deep and how many outlines it will
+        compute, ``<use>`` clones expanded, measured without expanding them.
 
-        return size(root, False, 1, frozenset())
+        Each (element, reached through a <use>) is measured once, so a clone bomb costs time
+        linear in the file, not in its expansion; the walk is iterative, so a long <use> chain
+        cannot exhaust Python's stack. A <use> reference loop is refused here.
+        """
+        done: dict[tuple[int, bool], tuple[int, int, int, int]] = {}
+        on_stack: set[tuple[int, bool]] = set()
+        stack = [self.tally(self.root, False)]
+        on_stack.add(stack[0].key)
+        while True:
+            tally = stack[-1]
+            if tally.pending:
+                child, via_use = tally.pending.pop()
+                key = (id(child), via_use)
+                if key in done:
+                    tally.add(done[key])
+                elif key in on_stack:  # a cycle, closed through some <use> on the stack
+                    loop = next(t for t in stack if t.key == key)
+                    use = next(
+                        t.element
+                        for t in stack[stack.index(loop) :]
+                        if split_tag(t.element.tag)[1] == "use"
+                    )
+                    raise self.fail(
+                        f"{self.describe(use)}: <use> reference loop through {self.use_href(use)!r}"
+                    )
+                else:
+                    stack.append(self.tally(child, via_use))
+                    on_stack.add(key)
+                continue
+            stack.pop()
+            on_stack.discard(tally.key)
+            done[tally.key] = tally.result()
+            if not stack:
+                return Extent(*done[tally.key][:2], done[tally.key][3])
+            stack[-1].add(done[tally.key])
+
+    def tally(self, element, via_use: bool) -> _Tally:
+        """The measuring walk's record of ``element``, with the children the walk enters."""
+        self.measured += 1
+        tag, rendered = self.rendered(element, via_use)
+        is_root = element is self.root and not via_use
+        labelled = rendered and self.label(element, is_root) is not None
+        shape = rendered and tag in _SHAPES
+        pending = []
+        if rendered and not shape:
+            if tag == "use":
+                target = self.target(element)
+                if target is not None:
+                    pending.append((target, True))
+            elif tag in _CONTAINERS or tag == "symbol":
+                pending.extend((child, False) for child in reversed(element))
+        return _Tally(element, (id(element), via_use), pending, shape, labelled)
+
+    def label(self, element, is_root: bool) -> str | None:
+        """The element's label if it makes it a part: not the root's nor a layer's; under the
+        original's rules only the class names it knew (:data:`ORIGINAL_LABELS`), exactly."""
+        if is_root or element.get(_GROUPMODE) == "layer":
+            return None
+        label = element.get(_LABEL)
+        if self.original:
+            return label if label in ORIGINAL_LABELS else None
+        return label.strip() if label is not None and label.strip() else None
 
     def walk(
         self, element, matrix, rule, depth, groups, chain, prefix, *, is_root=False, via_use=False
@@ -333,15 +475,10 @@ class SvgReader:
             raise self.fail(f"more than {MAX_ELEMENTS} elements once <use> clones are expanded")
         if depth > MAX_DEPTH:
             raise self.fail(f"elements are nested more than {MAX_DEPTH} deep (through <use>)")
-        namespace, tag = split_tag(element.tag)
-        if namespace != self.ns or (tag in _NOT_RENDERED and not (via_use and tag == "symbol")):
+        tag, rendered = self.rendered(element, via_use)
+        if not rendered:
             return
-        if self.prop(element, "display") == "none":
-            return
-        label = None
-        if not is_root and element.get(_GROUPMODE) != "layer":
-            label = element.get(_LABEL)
-            label = label.strip() if label is not None and label.strip() else None
+        label = self.label(element, is_root)
         name = _Name(self, element, prefix, label)
         kind = self.kind(label, name) if label is not None else None
         fill_rule = self.prop(element, "fill-rule")
@@ -356,9 +493,18 @@ class SvgReader:
                 )
             matrix = self.compose(element, matrix, name)
             fine = kind in _BBOX_KINDS or any(g.kind in _BBOX_KINDS for g in groups)
-            rings = self.shape_rings(element, tag, matrix, fine, name)
-            region = (rings, rule)
-            for group in groups:
+            if self.original and kind is not None:
+                # The part's own outline ignores its transforms; its group's has them.
+                region = (self.shape_rings(element, tag, se.Matrix(), fine, name), rule)
+                if groups:
+                    rings = self.shape_rings(element, tag, matrix, fine, name)
+                    groups[-1].regions.append((rings, rule))
+                self.parts.append(
+                    self.part(kind, label, name, element, prefix, se.Matrix(), [region])
+                )
+                return
+            region = (self.shape_rings(element, tag, matrix, fine, name), rule)
+            for group in groups[-1:] if self.original else groups:
                 group.regions.append(region)
             if kind is not None:
                 self.parts.append(self.part(kind, label, name, element, prefix, matrix, [region]))
@@ -377,16 +523,24 @@ class SvgReader:
             w = self.number(element, "width", name, default=self.size[0], relative=self.size[0])
             h = self.number(element, "height", name, default=self.size[1], relative=self.size[1])
             matrix = self.viewport(element, w, h, name) * se.Matrix.translate(x, y) * matrix
-        inner = groups
+        inner, outer, part = groups, matrix, None
         if kind is not None:
+            if self.original:  # the outline in the part's own coordinates
+                matrix = se.Matrix()
             part = self.part(kind, label, name, element, prefix, matrix, [])
             self.parts.append(part)  # in document order: before its labelled children
             inner = [*groups, part]
         if tag == "use":
             self.expand_use(element, matrix, rule, depth, inner, chain, prefix, name)
-            return
-        for child in element:
-            self.walk(child, matrix, rule, depth + 1, inner, chain, prefix)
+        else:
+            for child in element:
+                self.walk(child, matrix, rule, depth + 1, inner, chain, prefix)
+        if self.original and part is not None and groups:
+            # The original collects each group's outline only into the nearest labelled group,
+            # which takes it with the transforms in between.
+            groups[-1].regions.extend(
+                (self.placed(rings, outer, name), rule) for rings, rule in part.regions
+            )
 
     def use_href(self, element) -> str:
         """A <use> element's reference, stripped: ``href`` (SVG 2), else ``xlink:href``; "" if
@@ -434,6 +588,8 @@ class SvgReader:
         )
 
     def kind(self, label: str, name: str) -> str:
+        if self.original:
+            return ORIGINAL_LABELS[label]
         key = label.rsplit(".", 1)[-1].strip().lower()
         key = LABEL_ALIASES.get(key, key)
         if key not in PART_LABELS:
@@ -457,9 +613,11 @@ class SvgReader:
         tolerance = BBOX_TOLERANCE if fine else FLATTEN_TOLERANCE
         stretch = matrix_stretch(matrix)
         local_tolerance = tolerance / stretch if stretch > 0 else math.inf
-        rings = [
-            apply_matrix(matrix, r) for r in self.local_rings(element, tag, local_tolerance, name)
-        ]
+        return self.placed(self.local_rings(element, tag, local_tolerance, name), matrix, name)
+
+    def placed(self, rings, matrix, name) -> list[np.ndarray]:
+        """Rings mapped by ``matrix``, refused if a coordinate is not finite or out of range."""
+        rings = [apply_matrix(matrix, r) for r in rings]
         for ring in rings:
             if not np.all(np.isfinite(ring)) or (
                 len(ring) and np.max(np.abs(ring)) > MAX_COORDINATE
@@ -643,10 +801,17 @@ class SvgReader:
                 raise self.fail(f"{part.name} has no shape")
             x, y = (box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0
             if part.kind == "robot":
+                # The original let a robot start off the page (minimal1.svg's, transforms
+                # ignored); the simulation cannot, under either rules.
                 if not (0.0 <= x < width and 0.0 <= y < height):
                     raise self.fail(
                         f"{part.name} is outside the {width:g} x {height:g} arena: its centre "
-                        f"is at ({x:.6g}, {y:.6g}) once transforms are applied"
+                        f"is at ({x:.6g}, {y:.6g}) "
+                        + (
+                            "with transforms ignored (the original's rules)"
+                            if self.original
+                            else "once transforms are applied"
+                        )
                     )
                 m = part.matrix
                 # Heading: where the element's own "up" axis (0, -1) points after transforms.
@@ -656,10 +821,18 @@ class SvgReader:
                 radius = PUCK_RADIUS.get(part.kind, (box[2] - box[0] + box[3] - box[1]) / 4.0)
                 if radius <= 0:
                     raise self.fail(f"{part.name} has zero size")
+                if self.original:  # the original's puck centre: the bounding box's top left
+                    x, y = box[0], box[1]
                 pucks.append(Puck(x, y, radius, part.kind, part.element_id))
         if not robots:
             raise self.fail(
                 "no robot: label at least one element 'Robot' (its centre is the start pose)"
+                + (
+                    "; under the original's rules labels are case-sensitive class names: "
+                    "Robot, vivae.example.FRNNControlledRobot or vivae.example.MyRobot"
+                    if self.original
+                    else ""
+                )
             )
         cost = sum(
             fill_cost(region.edges, math.ceil(height), math.ceil(width))

@@ -62,7 +62,7 @@ class ViVAEVectorEnv(VectorEnv):
         self.max_episode_steps = max_episode_steps
         self.render_mode = render_mode
         self.config = ViVAEConfig.from_kwargs(**options)
-        self.scenario = load_scenario(scenario)
+        self.scenario = load_scenario(scenario, self.config.scenario_rules)
         self.simulation = Simulation(
             self.scenario, self.config, num_envs=num_envs, shared_arena=bool(shared_arena)
         )

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import time
+import math
+import tracemalloc
 from fractions import Fraction
 
 import numpy as np
@@ -254,18 +255,56 @@ def test_arena2_road_cells_are_half_open(reference):
     assert r[440, 570] == 10.0  # the robot starts on grass, below the road's end
 
 
-# ------------------------------------------------------------------------------ timings
+# ------------------------------------------------------------------------------ work bounds
 
 
-def test_raster_640x480_takes_a_few_ms():
-    s = load_scenario("road")
-    s.raster  # noqa: B018  (warm the edge tables)
-    # A copy has no cached raster: each builds its own.
-    best = min(_timed(lambda: dataclasses.replace(s).raster) for _ in range(5))
-    assert best < 0.05, f"640x480 raster took {best * 1e3:.1f} ms"
+def painted_with_work(s: Scenario) -> tuple[np.ndarray, int, int]:
+    """``s``'s raster, the crossings the fill computed and the peak memory it took.
+
+    Timings are in ``benchmarks/env_throughput.py``; a unit test bounds the work instead, which a
+    slower machine does not change.
+    """
+    counted = []
+    real = raster._crossing_x
+
+    def crossing_x(x0, y0, slope, py):
+        counted.append(np.size(py))
+        return real(x0, y0, slope, py)
+
+    def point_test(*args):
+        raise AssertionError("the raster ran the point test (cells x edges)")
+
+    layers = s._layers  # the edge tables, built before measuring
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(raster, "_crossing_x", crossing_x)
+        patch.setattr(raster, "winding_at", point_test)
+        tracemalloc.start()
+        try:
+            cells = raster.paint(layers, math.ceil(s.height), math.ceil(s.width), NO_SURFACE)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    return cells, sum(counted), peak
 
 
-def test_raster_4096_square_with_curved_surfaces_is_fast():
+def crossings(s: Scenario) -> int:
+    """Rows crossed by each edge inside the page: what a scanline fill must compute."""
+    height = math.ceil(s.height)
+    return sum(
+        int((np.ceil(t.yhi).clip(0, height) - np.ceil(t.ylo).clip(0, height)).sum())
+        for t, _, _ in s._layers
+    )
+
+
+def test_raster_640x480_is_one_crossing_per_edge_row_and_a_few_bytes_a_cell():
+    s = dataclasses.replace(load_scenario("road"))  # a copy: no cached raster
+    cells, work, peak = painted_with_work(s)
+    np.testing.assert_array_equal(cells, load_scenario("road").raster)
+    assert work == crossings(s) < 10 * 480  # not cells x edges
+    assert peak <= raster.RASTER_BYTES_PER_CELL * cells.size
+
+
+def test_raster_4096_square_with_curved_surfaces_bounds_its_work_and_memory():
     rng = np.random.default_rng(3)
     angles = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
     surfaces = [Surface("grass", 10.0, (rect(0, 0, 4096, 4096),))]
@@ -274,13 +313,9 @@ def test_raster_4096_square_with_curved_surfaces_is_fast():
         ring = np.column_stack((cx + r * np.cos(angles), cy + r * np.sin(angles)))
         surfaces.append(Surface("road", 1.0, (ring,), "evenodd"))
     s = scenario(4096, 4096, *surfaces)
-    elapsed = _timed(lambda: s.raster)
-    assert elapsed < 2.0, f"4096x4096 raster took {elapsed:.2f} s"
-    assert (s.raster == 1.0).any() and (s.raster == 10.0).any()
-
-
-def _timed(fn) -> float:
-    """CPU seconds ``fn`` takes (other jobs on the machine do not count)."""
-    start = time.process_time()
-    fn()
-    return time.process_time() - start
+    cells, work, peak = painted_with_work(s)
+    edges = sum(len(t) for t, _, _ in s._layers)
+    assert work == crossings(s) < cells.size * edges / 1000
+    # The raster, one layer's window of counts, windings and mask, and one block of crossings.
+    assert peak <= raster.RASTER_BYTES_PER_CELL * cells.size + 64 * raster._BLOCK
+    assert (cells == 1.0).any() and (cells == 10.0).any()

@@ -7,8 +7,9 @@ import pickle
 import re
 import subprocess
 import sys
-import time
+import tracemalloc
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -53,20 +54,46 @@ def load(body: str, **kwargs) -> Scenario:
     return parse_scenario(svg(body, **kwargs), "test.svg")
 
 
-def refused(text: str | bytes, match: str, where: str = "test.svg") -> ScenarioError:
+def refused(
+    text: str | bytes, match: str, where: str = "test.svg", *, memory: bool = True
+) -> ScenarioError:
     """Parse ``text``, expecting a ScenarioError naming the file and matching ``match``.
 
-    The time bound is on this process's CPU time, which other jobs on the machine do not inflate.
+    Refusing costs work in proportion to the file, never to what it would expand to: the
+    measuring pass looks at each element at most twice (as itself and as a <use> target), the
+    walk visits no more elements than the file holds, and memory stays within a few times the
+    file's size (checked unless ``memory`` is False: tracing allocations slows the parse).
     """
-    start = time.process_time()
-    with pytest.raises(ScenarioError) as info:
-        parse_scenario(text, where)
-    elapsed = time.process_time() - start
+    readers = []
+    init = SvgReader.__init__
+
+    def spy(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        readers.append(self)
+
+    if memory:
+        tracemalloc.start()
+    try:
+        with mock.patch.object(SvgReader, "__init__", spy), pytest.raises(ScenarioError) as info:
+            parse_scenario(text, where)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     message = str(info.value)
     assert message.startswith(f"{where}: "), message
+    assert "\n" not in message, message
     assert re.search(match, message), message
-    assert elapsed < 2.0, f"took {elapsed:.2f} s to refuse"
+    for reader in readers:
+        elements = sum(1 for _ in reader.root.iter())
+        assert reader.measured <= 2 * elements, (reader.measured, elements)
+        assert reader.visits <= elements, (reader.visits, elements)
+    assert peak <= MEMORY_BOUND + 16 * len(text), f"peak {peak / 2**20:.1f} MiB"
     return info.value
+
+
+#: Memory any refusal may take besides 16 bytes per byte of the file: up to MAX_VERTICES
+#: flattened vertices (2 float64 each, 32 MiB) and their lists.
+MEMORY_BOUND = 64 * 2**20
 
 
 # ------------------------------------------------------------------------------ registry
@@ -252,10 +279,13 @@ def test_a_huge_file_is_refused_without_reading_it(tmp_path):
     path = tmp_path / "huge.svg"
     with open(path, "wb") as handle:
         handle.truncate(21 * 2**20)  # sparse: nothing is written
-    start = time.process_time()
-    with pytest.raises(ScenarioError, match="huge.svg: file is larger than 20 MiB"):
-        load_scenario(path)
-    assert time.process_time() - start < 1.0
+
+    def unread(*args, **kwargs):
+        raise AssertionError("the file was opened")
+
+    with mock.patch.object(scenario_module, "open", unread, create=True):
+        with pytest.raises(ScenarioError, match="huge.svg: file is larger than 20 MiB"):
+            load_scenario(path)
 
 
 def test_scenarios_are_read_only_and_pickle():
@@ -757,14 +787,49 @@ def test_invalid_elements_are_refused_with_a_clear_message(body, match):
         ("", "the arena size is missing"),
         ('width="0" height="10"', "must be positive"),
         ('width="-3" height="10"', "negative"),
-        ('width="20000" height="10"', "too large to rasterise"),
-        ('width="5000" height="5000"', "too large to rasterise"),
+        ('width="20000" height="10"', r"too large \(at most 16384 px a side\)"),
+        (
+            'width="5000" height="5000"',
+            r"needs a raster of 25000000 cells, 405.3 MiB to paint \(17 bytes a cell\); "
+            r"at most 16777216 cells, 272 MiB",
+        ),
         ('width="abc" height="10"', "not a finite number"),
         ('width="100" height="80" viewBox="0 0 -1 5"', "viewBox"),
     ],
 )
 def test_bad_arena_sizes(size, match):
     refused(svg("", size=size), rf"the <svg> root: .*{match}")
+
+
+@pytest.mark.parametrize("side", [16384, 10**6])
+def test_a_huge_page_is_refused_before_its_raster_is_allocated(side):
+    text = svg("", size=f'width="{side}" height="{side}"')
+    if side > 16384:
+        refused(text, r"too large \(at most 16384 px a side\)")
+        return
+    error = refused(text, "needs a raster")  # within MEMORY_BOUND: nothing was allocated
+    assert str(error) == (
+        f"test.svg: the <svg> root: the arena {side} x {side} px needs a raster of "
+        f"{side * side} cells, 4352 MiB to paint (17 bytes a cell); at most 16777216 cells, "
+        "272 MiB"
+    )
+
+
+def test_a_huge_hand_built_scenario_refuses_its_raster_before_allocating():
+    from tests.vivae_gym.builders import scenario
+
+    huge = scenario(12000, 12000, [(5, 5, 0)])
+    tracemalloc.start()
+    try:
+        with pytest.raises(
+            ScenarioError,
+            match=r"^test: 12000 x 12000 px needs a raster of 144000000 cells, 2335 MiB",
+        ):
+            huge.raster  # noqa: B018
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 2**20
 
 
 def test_no_robot():
@@ -828,54 +893,108 @@ def test_too_many_elements_is_refused_fast():
 
 def test_too_many_shapes_is_refused_fast():
     body = '<g inkscape:label="Road">' + '<rect width="3" height="3"/>' * 10_001 + "</g>"
-    refused(svg(body), "more than 10000 shapes")
-
-
-def test_use_bombs_are_refused_before_they_are_expanded(monkeypatch):
-    levels = "".join(
-        f'<g id="a{i}">' + f'<use href="#a{i - 1}"/>' * 10 + "</g>" for i in range(1, 9)
-    )
-    bomb = svg(f'<defs><g id="a0"/>{levels}</defs><use href="#a8"/>')  # 10**8 clones
-    counted = []
-    real_size = SvgReader.expanded_size
-
-    def expanded_size(self, root):
-        counted.append(real_size(self, root))
-        return counted[-1]
-
-    def walk(*args, **kwargs):
-        raise AssertionError("the walk started on a clone bomb")
-
-    monkeypatch.setattr(SvgReader, "expanded_size", expanded_size)
-    monkeypatch.setattr(SvgReader, "walk", walk)
-    refused(bomb, "more than 100000 elements once <use> clones are expanded")
-    assert counted[0] > 100_000
-    monkeypatch.undo()
-    leaf = '<rect id="a0" inkscape:label="Road" width="10" height="10"/>'
-    wide = "".join(  # 22**3 = 10648 shapes in about 11 000 elements
-        f'<g id="a{i}">' + f'<use href="#a{i - 1}"/>' * 22 + "</g>" for i in range(1, 4)
-    )
-    refused(svg(f"<defs>{leaf}{wide}</defs><use href='#a3'/>"), "more than 10000 shapes")
-    chain = "".join(f'<g id="c{i}"><use href="#c{i + 1}"/></g>' for i in range(150))
     refused(
-        svg(f'<defs>{chain}<g id="c150"/></defs><use href="#c0"/>'), "nested more than 100 deep"
+        svg(body), r"10002 shapes in labelled elements, counting <use> clones \(at most 10000\)"
     )
+
+
+def bomb_levels(prefix: str, levels: int, fan_out: int) -> str:
+    """Groups ``{prefix}1`` ... each holding ``fan_out`` clones of the one before."""
+    return "".join(
+        f'<g id="{prefix}{i}">' + f'<use href="#{prefix}{i - 1}"/>' * fan_out + "</g>"
+        for i in range(1, levels + 1)
+    )
+
+
+def expanded(levels: int, fan_out: int) -> int:
+    """Elements visited from the top group of :func:`bomb_levels` on an empty ``<g>``."""
+    size = 1
+    for _ in range(levels):
+        size = 1 + fan_out * (1 + size)
+    return size
+
+
+LEAF = '<rect id="a0" inkscape:label="Road" width="10" height="10"/>'
+CHAIN = "".join(f'<g id="c{i}"><use href="#c{i + 1}"/></g>' for i in range(150))
+
+
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        (  # 10**8 clones: root, robot, defs and the <use>, then the expansion
+            f'<defs><g id="a0"/>{bomb_levels("a", 8, 10)}</defs><use href="#a8"/>',
+            rf"^test.svg: {4 + expanded(8, 10)} elements once <use> clones are expanded "
+            r"\(at most 100000\)$",
+        ),
+        (  # 10**30 clones: the count saturates instead of growing with the expansion
+            f'<defs><g id="a0"/>{bomb_levels("a", 30, 10)}</defs><use href="#a30"/>',
+            r"more than 1e\+18 elements once <use> clones are expanded",
+        ),
+        (  # 22**3 = 10648 clones of a road and the robot, in about 11 000 elements
+            f"<defs>{LEAF}{bomb_levels('a', 3, 22)}</defs><use href='#a3'/>",
+            r"10649 shapes in labelled elements, counting <use> clones \(at most 10000\)",
+        ),
+        (  # root, <use>, then 150 (g, use) pairs and the last g
+            f'<defs>{CHAIN}<g id="c150"/></defs><use href="#c0"/>',
+            r"elements are nested 303 deep once <use> clones are expanded \(at most 100\)",
+        ),
+        (
+            '<g id="a"><use id="ua" href="#b"/></g><g id="b"><use href="#a"/></g>',
+            r"element 'ua': <use> reference loop through '#b'",
+        ),
+        (
+            f'<defs><g id="a0"><use href="#a9"/></g>{bomb_levels("a", 9, 10)}</defs>'
+            '<use href="#a9"/>',
+            "reference loop through",
+        ),
+    ],
+    ids=["bomb", "saturated", "shapes", "chain", "loop", "loop-in-bomb"],
+)
+def test_use_structure_is_refused_before_it_is_expanded(body, match, monkeypatch):
+    def walk(*args, **kwargs):
+        raise AssertionError("the walk started")
+
+    monkeypatch.setattr(SvgReader, "walk", walk)
+    refused(svg(body), match)  # which also bounds the measuring work by the file's size
 
 
 @pytest.mark.parametrize("name", list_scenarios())
-def test_expanded_size_is_what_the_walk_visits(name, monkeypatch):
+def test_measure_is_what_the_walk_does(name, monkeypatch):
     seen = []
     real = SvgReader.scenario
 
     def scenario(self, *args):
         result = real(self, *args)
-        seen.append((self.expanded_size(self.root), self.visits))
+        seen.append((self.measure(), self.visits, self.shapes))
         return result
 
     monkeypatch.setattr(SvgReader, "scenario", scenario)
     parse_scenario(SCENARIOS[name].read_bytes(), name)
-    ((size, visits),) = seen
-    assert size == visits > 1
+    ((extent, visits, shapes),) = seen
+    assert extent.elements == visits > 1 and extent.shapes == shapes > 1
+    assert 3 <= extent.depth <= 10
+
+
+def test_clones_parse_each_attribute_once(monkeypatch):
+    """A clone re-reads no long attribute: a transform or style is parsed once per element."""
+    long_style = "fill:#000;" * 900 + "display:inline"
+    body = (
+        f'<defs><g id="a0"><rect inkscape:label="Road" width="1" height="1" '
+        f'transform="{"translate(1,0) " * 600}" style="{long_style}"/></g>'
+        f"{bomb_levels('a', 2, 30)}</defs><use href='#a2'/>"
+    )
+    parsed = []
+    real = SvgReader.parse_transform
+
+    def parse_transform(self, element, where):
+        parsed.append(element)
+        return real(self, element, where)
+
+    monkeypatch.setattr(SvgReader, "parse_transform", parse_transform)
+    s = load(body)
+    assert len(s.surfaces) == 900  # the rect, visited 900 times ...
+    assert len(parsed) == len({id(e) for e in parsed})  # ... and every transform parsed once
+    np.testing.assert_allclose(s.surfaces[0].rings[0].min(axis=0), [600, 0])
 
 
 def test_huge_path_data_is_refused_fast():
@@ -891,7 +1010,12 @@ def test_huge_path_data_is_refused_fast():
 
 def test_curves_too_fine_to_flatten_are_refused_fast():
     curves = "c 9e5 9e5 -9e5 9e5 1 1 " * 20_000
-    refused(svg(f'<path inkscape:label="Road" d="M 0 0 {curves}"/>'), "more than 2000000 vertices")
+    # MAX_VERTICES bounds the work and the memory (2 float64 a vertex) by itself.
+    refused(
+        svg(f'<path inkscape:label="Road" d="M 0 0 {curves}"/>'),
+        "more than 2000000 vertices",
+        memory=False,
+    )
 
 
 def test_surfaces_too_costly_to_rasterise_are_refused_fast():
@@ -1016,3 +1140,187 @@ def test_minimal3_and_scenar_files(original):
     assert len(original("scenar2_01.svg").robots) == 10
     assert kinds(original("scenar2_01.svg")) == {"grass": 1, "road": 5}
     assert len(original("scenar1_01.svg").robots) == 2
+
+
+# ---------------------------------------------------------------- the original's own rules
+
+
+def original_rules(body: str, **kwargs) -> Scenario:
+    return parse_scenario(svg(body, **kwargs), "test.svg", rules="original")
+
+
+def test_rules_are_validated_and_cached_apart(tmp_path):
+    for bad in ("java", "Original", None, 1):
+        with pytest.raises(
+            ValueError, match=r"scenario rules must be one of 'ours', 'original', not"
+        ):
+            load_scenario("road", rules=bad)
+    path = tmp_path / "shifted.svg"
+    path.write_text(
+        svg('<rect inkscape:label="Road" transform="translate(10,0)" width="5" height="5"/>')
+    )
+    ours, theirs = load_scenario(path), load_scenario(path, rules="original")
+    assert ours.surfaces[0].rings[0][0, 0] == 10 and theirs.surfaces[0].rings[0][0, 0] == 0
+    assert load_scenario(path, rules="original") is theirs and load_scenario(path) is ours
+
+
+def test_original_rules_ignore_every_transform():
+    body = (
+        '<g inkscape:groupmode="layer" transform="translate(0,-260)">'  # minimal1's layers
+        '<rect id="r" inkscape:label="Road" x="1" y="2" width="3" height="4" '
+        'transform="translate(50,0)"/>'
+        '<rect inkscape:label="Robot" x="40" y="30" width="12" height="12" '
+        'transform="rotate(90 46 36) translate(0,270)"/></g>'
+    )
+    s = original_rules(body, size='width="100" height="80" viewBox="0 0 50 40"')
+    np.testing.assert_array_equal(s.surfaces[0].rings[0], [[1, 2], [4, 2], [4, 6], [1, 6]])
+    assert s.robots[1] == scenario_module.Pose(46.0, 36.0, 0.0)  # θ = 0: facing up
+
+
+def test_original_rules_apply_a_labelled_groups_inner_transforms_only():
+    s = original_rules(
+        '<g transform="translate(1000,1000)">'
+        '<g id="grp" inkscape:label="Road" transform="translate(30,0)">'
+        '<rect width="10" height="10" transform="translate(0,20)"/>'
+        '<g transform="translate(5,0)"><rect id="kid" inkscape:label="Sand" width="4" '
+        'height="4" transform="translate(0,40)"/></g></g></g>'
+    )
+    group, kid = s.surfaces
+    assert group.element_id == "grp" and kid.element_id == "kid"
+    # The group: its children's transforms (and the <g> between), not its own nor above it.
+    np.testing.assert_array_equal(group.rings[0], [[0, 20], [10, 20], [10, 30], [0, 30]])
+    np.testing.assert_array_equal(group.rings[1], [[5, 40], [9, 40], [9, 44], [5, 44]])
+    # The labelled child on its own: no transform at all.
+    np.testing.assert_array_equal(kid.rings[0], [[0, 0], [4, 0], [4, 4], [0, 4]])
+
+
+@pytest.mark.parametrize(
+    "label, kind",
+    [
+        ("Road", "road"),
+        ("vivae.arena.parts.Grass", "grass"),
+        ("FixedObstacle", "fixedobstacle"),
+        ("Obstacle", "obstacle"),
+        ("road", None),  # case-sensitive class names
+        ("ROAD", None),
+        (" Road", None),
+        ("Fixed", None),  # abstract classes
+        ("Puck", None),
+        ("vivae.arena.parts.Puck", None),
+        ("Roda", None),  # unknown: skipped, not an error
+        ("vivae.example.Road", None),
+    ],
+)
+def test_original_rules_take_labels_as_exact_class_names(label, kind):
+    s = original_rules(f'<rect id="x" inkscape:label="{label}" width="10" height="10"/>')
+    parts = [x.kind for x in s.surfaces] + [
+        "obstacle" if o.movable else "fixedobstacle" for o in s.obstacles
+    ]
+    assert parts == ([kind] if kind else [])
+
+
+@pytest.mark.parametrize(
+    "label, robot",
+    [
+        ("Robot", True),
+        ("vivae.example.FRNNControlledRobot", True),
+        ("vivae.example.MyRobot", True),
+        ("vivae.arena.parts.Robot", True),
+        ("FRNNControlledRobot", False),  # vivae.arena.parts.FRNNControlledRobot: no such class
+        ("MyRobot", False),
+        ("robot", False),
+    ],
+)
+def test_original_rules_robot_labels(label, robot):
+    s = original_rules(f'<rect inkscape:label="{label}" x="40" y="30" width="20" height="20"/>')
+    assert [(p.x, p.y) for p in s.robots] == [(10, 10)] + ([(50, 40)] if robot else [])
+
+
+def test_original_rules_skip_an_unknown_group_but_not_its_labelled_children():
+    s = original_rules(
+        '<g inkscape:label="Fixed"><rect inkscape:label="Road" width="10" height="10"/>'
+        '<rect width="50" height="50"/></g>'
+    )
+    assert [x.kind for x in s.surfaces] == ["road"] and s.obstacles == ()
+    refused(
+        svg('<rect id="r" inkscape:label="road" width="5" height="5"/>', robot=False), "no robot"
+    )
+    with pytest.raises(ScenarioError, match=r"no robot: .*under the original's rules labels are"):
+        parse_scenario(svg("", robot=False), "test.svg", rules="original")
+
+
+def test_original_rules_put_pucks_at_their_bounding_boxs_top_left():
+    s = original_rules(
+        '<circle inkscape:label="SmallPuck" cx="30" cy="20" r="9"/>'
+        '<circle inkscape:label="BigPuck" cx="60" cy="40" r="20" transform="translate(5,5)"/>'
+        '<circle inkscape:label="Puck" cx="60" cy="40" r="20"/>'
+    )
+    assert [(p.kind, p.x, p.y, p.radius) for p in s.pucks] == [
+        ("smallpuck", pytest.approx(21), pytest.approx(11), 7.5),
+        ("bigpuck", pytest.approx(40), pytest.approx(20), 22.5),
+    ]
+
+
+def test_original_rules_on_scenario2(reference):
+    """SEMANTICS.md §1.5: every part but the 15 ``Fixed`` and 4 ``Puck`` (abstract classes);
+    no transforms, so what is built sits where ours puts it."""
+    path = reference / "scenarios" / "scenario2.svg"
+    theirs, ours = load_scenario(path, rules="original"), load_scenario(path)
+    assert kinds(theirs) == {"grass": 1, "water": 1, "sand": 1, "road": 9}
+    assert len(theirs.robots) == 6 and theirs.robots == ours.robots
+    assert all(p.heading == 0 for p in theirs.robots)
+    assert [o.movable for o in theirs.obstacles] == [True] * 15  # 7 rects and 8 paths
+    assert sum(not o.movable for o in ours.obstacles) == 15  # ours reads Fixed as FixedObstacle
+    assert theirs.pucks == () and len(ours.pucks) == 4
+    movable = [o for o in ours.obstacles if o.movable]
+    for a, b in zip(theirs.obstacles, movable, strict=True):
+        assert a.element_id == b.element_id
+        for ra, rb in zip(a.rings, b.rings, strict=True):
+            np.testing.assert_array_equal(ra, rb)
+    np.testing.assert_array_equal(theirs.raster, ours.raster)
+
+
+@pytest.mark.parametrize(
+    "name, robots",
+    [
+        ("ushape.svg", [(160, 370)]),  # its layers' translate(-55,0) ignored
+        ("arena1.svg", [(570, 440), (140.68, 334.70), (310, 410)]),
+    ],
+)
+def test_original_rules_robots_as_semantics_lists_them(reference, name, robots):
+    s = load_scenario(reference / "scenarios" / name, rules="original")
+    assert [v for p in s.robots for v in (p.x, p.y)] == pytest.approx(np.ravel(robots), abs=0.01)
+
+
+def test_original_rules_on_the_other_originals(reference):
+    arena1 = load_scenario(reference / "scenarios" / "arena1.svg", rules="original")
+    ((puck),) = arena1.pucks
+    assert (puck.x, puck.y) == pytest.approx((560, 390), abs=0.01)  # SEMANTICS.md §1.5
+    scenar3 = load_scenario(reference / "scenarios" / "scenar3_01.svg", rules="original")
+    assert len({(p.x, p.y) for p in scenar3.pucks}) == 1 and len(scenar3.pucks) == 5  # stacked
+    # minimal1's robots start off the page with its layers' translate ignored: the original let
+    # them; the simulation cannot, so they are refused with where they would be.
+    with pytest.raises(ScenarioError, match=r"is at \(81.06.*, 457.7.*\) with transforms ignored"):
+        load_scenario(reference / "scenarios" / "minimal1.svg", rules="original")
+    for name in ("scenario2_resized.svg", "scenario2_retitled.svg"):  # all lower case: no robot
+        with pytest.raises(ScenarioError, match="no robot"):
+            load_scenario(reference / "scenarios" / name, rules="original")
+
+
+def test_env_keyword_passes_the_rules_through(tmp_path):
+    import gymnasium
+
+    import vivae_gym  # noqa: F401  (registers the envs)
+
+    path = tmp_path / "shifted.svg"
+    shifted_robot = f'<g transform="translate(30,0)">{ROBOT}</g>'
+    path.write_text(
+        svg(f'<rect inkscape:label="Grass" width="100" height="80"/>{shifted_robot}', robot=False)
+    )
+    env = gymnasium.make("ViVAE-Road-v0", scenario=str(path), scenario_rules="original")
+    assert env.unwrapped.scenario.robots[0].x == 10
+    assert gymnasium.make("ViVAE-Road-v0", scenario=str(path)).unwrapped.scenario.robots[0].x == 40
+    vector = vivae_gym.ViVAEVectorEnv(2, scenario=str(path), scenario_rules="original")
+    assert vector.scenario.robots[0].x == 10
+    with pytest.raises(ValueError, match="scenario rules must be one of"):
+        gymnasium.make("ViVAE-Road-v0", scenario_rules="java")
