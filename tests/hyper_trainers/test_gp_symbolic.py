@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import sympy
@@ -22,6 +20,7 @@ from hyper_trainers.gp import (
     Var,
     evaluate,
     random_tree,
+    symbolic,
 )
 from hyper_trainers.gp.symbolic import (
     MAX_SIMPLIFY_SIZE,
@@ -207,12 +206,26 @@ def nested_exponentials():
     return call("gauss", call("gauss", call("gauss", total)))
 
 
-def test_nested_exponentials_print_quickly():
+def counting(monkeypatch, owner, name: str) -> list[int]:
+    """Count the calls of ``owner.name`` (a work bound: a slower machine does not change it)."""
+    calls = [0]
+    real = getattr(owner, name)
+
+    def counted(*args, **kwargs):
+        calls[0] += 1
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, counted)
+    return calls
+
+
+def test_nested_exponentials_print_without_sympys_constant_test(monkeypatch):
     tree = nested_exponentials()
     formula.cache_clear()
-    start = time.perf_counter()
+    # sympy's own printer asks is_constant() of each exponent, a full simplify each (seconds).
+    constant_tests = counting(monkeypatch, sympy.Expr, "is_constant")
     shown = formula(tree)
-    assert time.perf_counter() - start < 2.0  # about 50 ms
+    assert constant_tests == [0]
     assert shown.latex.startswith(r"e^{- e^{- 2\,e^{- 2\,\left(")
 
 
@@ -223,13 +236,15 @@ def big_tree(leaves: int):
     return add(big_tree(leaves // 2), big_tree(leaves - leaves // 2))
 
 
-def test_large_trees_are_printed_unsimplified_in_bounded_time():
+def test_large_trees_are_printed_unsimplified(monkeypatch):
     small, large = big_tree(8), big_tree(400)
     assert small.size <= MAX_SIMPLIFY_SIZE < large.size
-    assert formula(small).text == "8*x1"
-    start = time.perf_counter()
-    shown = formula(large)
-    assert time.perf_counter() - start < 3.0  # about 0.1 s; simplifying would take seconds
+    formula.cache_clear()
+    simplified = counting(monkeypatch, symbolic, "simplify")
+    constant_tests = counting(monkeypatch, sympy.Expr, "is_constant")
+    assert formula(small).text == "8*x1" and simplified == [1]
+    shown = formula(large)  # simplifying it would take seconds
+    assert simplified == [1] and constant_tests == [0]
     assert "x1 + x1" in shown.text
     assert_computes_the_tree(displayed(large), large, coords(8, 1.0, 0))
     from matplotlib.mathtext import MathTextParser
