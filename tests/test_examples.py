@@ -1,4 +1,4 @@
-"""Every script in examples/ runs, with a small budget, in under a minute."""
+"""Every script in examples/ runs with a small budget (each about 10-35 s on 2 cores)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def run(tmp_path: Path, script: str, *args: str) -> str:
         cwd=tmp_path,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=900,  # a guard against a hang, not a speed bound: a slow machine must pass
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout
