@@ -2,7 +2,10 @@
 
 It validates every attribute it reads (lengths, transforms, viewBoxes, path data) strictly, so a
 bad file is refused with a message naming the element, and counts the work against the limits of
-:mod:`vivae_gym.scenario_limits` before doing it. Geometry goes through svgelements.
+:mod:`vivae_gym.scenario_limits` before doing it: the ``<use>`` clones' element visits, depth
+and shapes are measured on the reference graph before any is expanded (:meth:`SvgReader.measure`).
+Under ``rules="original"`` it reads as the Java loader did (see :func:`vivae_gym.load_scenario`).
+Geometry goes through svgelements.
 """
 
 from __future__ import annotations
@@ -147,9 +150,8 @@ class _Tally:
     def __init__(self, element, key, pending, shape: bool, labelled: bool) -> None:
         self.element, self.key, self.pending, self.labelled = element, key, pending, labelled
         self.elements, self.depth = 1, 1
-        self.shapes = self.labelled_shapes = int(shape)
-        if not labelled:
-            self.labelled_shapes = 0
+        self.shapes = int(shape)  # every shape in the subtree
+        self.labelled_shapes = int(shape and labelled)  # those a part needs
 
     def add(self, child: tuple[int, int, int, int]) -> None:
         elements, depth, shapes, labelled_shapes = child
@@ -432,7 +434,8 @@ class SvgReader:
             on_stack.discard(tally.key)
             done[tally.key] = tally.result()
             if not stack:
-                return Extent(*done[tally.key][:2], done[tally.key][3])
+                elements, depth, _, needed = done[tally.key]
+                return Extent(elements, depth, needed)
             stack[-1].add(done[tally.key])
 
     def tally(self, element, via_use: bool) -> _Tally:

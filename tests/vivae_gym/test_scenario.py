@@ -775,6 +775,10 @@ def test_pucks_sit_at_the_drawn_centre():
             "</svg>",
             "viewBox",
         ),
+        (
+            f'<svg id="s" viewBox="{"1 " * 300}"><rect inkscape:label="Road" width="5"/></svg>',
+            r"element 's': viewBox is longer than 400 characters",
+        ),
     ],
 )
 def test_invalid_elements_are_refused_with_a_clear_message(body, match):
