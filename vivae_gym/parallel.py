@@ -71,7 +71,7 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
         self.render_mode = render_mode
         self.max_episode_steps = max_episode_steps
         self.config = ViVAEConfig.from_kwargs(**options)
-        self.scenario = load_scenario(scenario)
+        self.scenario = load_scenario(scenario, self.config.scenario_rules)
         k = len(self.scenario.robots)
         if k == 0:
             raise ValueError(f"scenario {self.scenario.name!r} has no robot start pose")

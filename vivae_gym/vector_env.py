@@ -78,7 +78,7 @@ class ViVAEVectorEnv(VectorEnv):
         self.max_episode_steps = max_episode_steps
         self.render_mode = render_mode
         self.config = ViVAEConfig.from_kwargs(**options)
-        self.scenario = load_scenario(scenario)
+        self.scenario = load_scenario(scenario, self.config.scenario_rules)
         if team_size == "all":
             team_size = len(self.scenario.robots)
         elif isinstance(team_size, str):
