@@ -8,7 +8,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import EzPickle
 
 from .config import ViVAEConfig
 from .scenario import Scenario, load_scenario
@@ -40,7 +39,7 @@ def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
     return array
 
 
-class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
+class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
@@ -123,7 +122,6 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         render_mode: str | None = None,
         **options: Any,
     ) -> None:
-        EzPickle.__init__(self, scenario, render_mode, **options)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -161,6 +159,18 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     def _info(self) -> dict[str, Any]:
         return self.simulation.info_of(0)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """A copy (``pickle``, ``copy.deepcopy``) is the running env, not a rebuilt one.
+
+        Gymnasium's ``EzPickle`` rebuilds an env from its arguments, which loses the episode:
+        copying a running env to branch a rollout must continue exactly where the original is
+        (its physics, sensors, counters and ``np_random``). The window is not copied: a copy
+        opens its own on its first render.
+        """
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

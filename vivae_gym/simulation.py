@@ -101,14 +101,9 @@ class Simulation:
         self.raster = scenario.raster
 
         n, b = num_envs, self.world.num_bodies
-        state = self.world.state  # [angle, x, y, vx, vy, ω] per body, in world coordinates
-        self.angle = state[:, 0]
-        self.velocity = state[:, 3:5]
-        self.angular_velocity = state[:, 5]
-        self._robot_velocity = state[:n, 3:5].view(np.complex128)[:, 0]  # vx + i vy, a view
+        self._bind_views()
         self._robot_angular_factor = self.robot.angular_factor
         self._max_speed = self.robot.max_speed
-        self._robot_angle = state[:n, 0]
         # Local positions double-buffered: the previous step's is the (stale) damping position.
         self.position = np.zeros((b, 2))
         self.damping_position = np.zeros((b, 2))
@@ -140,6 +135,42 @@ class Simulation:
         self._puck_radius = np.array([parts[i].radius for i in self._puck_parts])
         half = self.robot.size / 2
         self._robot_corners = np.array([(-half, -half), (half, -half), (half, half), (-half, half)])
+
+    def _bind_views(self) -> None:
+        """Name the columns of the world's state ([angle, x, y, vx, vy, ω] per body, world
+        coordinates): views, so writing them writes the state."""
+        state, n = self.world.state, self.num_envs
+        self.angle = state[:, 0]
+        self.velocity = state[:, 3:5]
+        self.angular_velocity = state[:, 5]
+        self._robot_velocity = state[:n, 3:5].view(np.complex128)[:, 0]  # vx + i vy
+        self._robot_angle = state[:n, 0]
+
+    #: Attributes rebuilt rather than copied: views of the world's state, the control law (a
+    #: closure) and the raster stack (megabytes, a function of the scenario).
+    _DERIVED = (
+        "angle",
+        "velocity",
+        "angular_velocity",
+        "_robot_velocity",
+        "_robot_angle",
+        "law",
+        "_cells",
+        "_probe_offsets",
+        "_probe_shift",
+        "_movable_layers",
+        "_probes",
+    )
+
+    def __getstate__(self) -> dict:
+        """Everything a copy needs to continue bit for bit: counters, buffers, the world."""
+        return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+        self.law = get_control_law(self.config.control)
+        self._build_cell_lookup()
 
     # ------------------------------------------------------------------ reset
     def reset(

@@ -191,6 +191,18 @@ class ViVAEVectorEnv(VectorEnv):
         info.update(self._present)
         return info
 
+    def __getstate__(self) -> dict[str, Any]:
+        """A copy (``pickle``, ``copy.deepcopy``) continues every env's episode bit for bit:
+        physics, sensors, counters, pending autoresets and generators; renderers stay behind."""
+        state = self.__dict__.copy()
+        state["_renderers"] = []
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        for shared in (self._nothing, *self._present.values()):  # pickle drops read-only flags
+            shared.flags.writeable = False
+
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
             return None

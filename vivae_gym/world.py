@@ -15,7 +15,9 @@ Slots get their walls and fixed obstacles when first used.
 
 from __future__ import annotations
 
+import functools
 import math
+import pickle
 from dataclasses import dataclass
 
 import numpy as np
@@ -264,6 +266,16 @@ class World:
             [(*p.center, 0.0) for _ in range(num_tiles) for p in self.parts], float
         ).reshape(-1, 3)
 
+        #: Returned by :meth:`robot_contacts` while nothing touches (never mutate it).
+        self.no_contacts = np.zeros(self.num_robots, dtype=np.int64)
+        self._bind_batch()
+        self.read()
+
+    def _bind_batch(self, keep: bool = False) -> None:
+        """Where each body sits in pymunk's batch order, the state records and their views, and
+        the batch calls: everything derived from the space (rebuilt when a copy is made).
+        ``keep``: reuse the records and state arrays."""
+        space, bodies = self.space, self.bodies
         # pymunk.batch walks bodies in its own order (dynamic ones, then the static body):
         # find where each of ours sits in it.
         buffer = pb.Buffer()
@@ -275,19 +287,77 @@ class World:
         self._robot_ids = np.array([b.id for b in bodies[: self.num_robots]], dtype=np.uintp)
         self._robot_order = np.argsort(self._robot_ids)
         self._robot_ids_sorted = self._robot_ids[self._robot_order]
-        #: Returned by :meth:`robot_contacts` while nothing touches (never mutate it).
-        self.no_contacts = np.zeros(self.num_robots, dtype=np.int64)
 
         # One record per body in native order, [angle, x, y, vx, vy, ω] in world coordinates;
         # the static body's record stays at the origin. ``state`` is the dynamic bodies' rows
         # in our order: a view of the records when the orders agree, so writing costs no copy.
-        self._records = np.zeros((len(native_ids), 6))
-        self.state = (
-            self._records[: self.num_bodies] if self._identity else np.zeros((self.num_bodies, 6))
-        )
+        # A world moving onto a rebuilt space keeps its arrays (the simulation views them).
+        shape = (len(native_ids), 6)
+        if not keep:
+            self._records = np.zeros(shape)
+            self.state = (
+                self._records[: self.num_bodies]
+                if self._identity
+                else np.zeros((self.num_bodies, 6))
+            )
+        elif self._records.shape != shape or (self.state.base is self._records) != self._identity:
+            raise RuntimeError("a rebuilt pymunk space orders its bodies differently")
         self._batch = _Batch(space, self._records)
         self._read_from = self._read_rows = None
-        self.read()
+
+    # ------------------------------------------------------------------ copies
+    def __getstate__(self) -> dict:
+        """The world without its batch buffers (C structs) and the views into them.
+
+        pymunk copies a space's bodies, shapes and cached contacts, but not the
+        contact-correction ("bias") velocities a step leaves on bodies in contact, which the
+        next step spends (see :meth:`settle`), nor the numbering of polygon vertices that
+        contacts are matched by; both ride along here. Nor can it copy what chipmunk's spatial
+        index remembers (each touching pair's closest features last step): a copy taken
+        mid-contact would drift from its original by rounding. So the original moves onto a
+        rebuilt space too, one that its copies rebuild identically: from here on they step the
+        same way, bit for bit (and may differ in the last bits from an env never copied).
+        """
+        rebuilt = pickle.loads(pickle.dumps((self.space, self.bodies), pickle.HIGHEST_PROTOCOL))
+        self._restore(rebuilt, *self._physics(), keep=True)
+        state = self.__dict__.copy()
+        for name in ("_batch", "_read_from", "_read_rows", "_records", "state"):
+            del state[name]
+        state["physics"] = self._physics()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        physics = state.pop("physics")
+        self.__dict__.update(state)
+        self._restore((self.space, self.bodies), *physics)
+
+    def _physics(self) -> tuple[np.ndarray, np.ndarray, list]:
+        """The state rows, bias velocities and polygon outlines: what a rebuilt space needs put
+        back (pymunk rebuilds a polygon from the convex hull of its vertices, which may start at
+        another vertex and so number the contacts differently, losing their cached impulses)."""
+        outlines = [
+            shape.get_vertices() if isinstance(shape, pymunk.Poly) else None
+            for shape in self.space.shapes
+        ]
+        return self.state.copy(), bias_velocities(self.bodies), outlines
+
+    def _restore(
+        self,
+        space_and_bodies: tuple[pymunk.Space, list],
+        state: np.ndarray,
+        bias: np.ndarray,
+        outlines: list,
+        keep: bool = False,
+    ) -> None:
+        """Take ``space_and_bodies`` (a copy of this world's) with the state, bias velocities
+        and outlines of :meth:`_physics`; the state is what the next step writes into pymunk."""
+        self.space, self.bodies = space_and_bodies
+        self._bind_batch(keep)
+        np.copyto(self.state, state)
+        set_bias_velocities(self.bodies, bias)
+        for shape, outline in zip(self.space.shapes, outlines, strict=True):
+            if outline is not None:
+                shape.unsafe_set_vertices(outline)  # as they were, not re-hulled
 
     def read(self) -> None:
         """Refresh :attr:`state` from pymunk."""
@@ -368,6 +438,66 @@ class World:
         ):
             return self.no_contacts
         return counts
+
+
+#: Where chipmunk's ``cpBody`` keeps v_bias (x, y) and w_bias, in doubles from its start; pymunk
+#: exposes neither. Checked against the fields pymunk does expose (:func:`_body_layout_ok`).
+_BIAS_SLOT = 24
+#: Doubles of ``cpBody`` before v_bias: two function pointers, m, m_inv, i, i_inv, cog (2),
+#: p (2), v (2), f (2), a, w, t, the transform (6) and the user data pointer.
+_LAYOUT = {"p": 8, "v": 10, "a": 14, "w": 15, "transform": 17}
+
+
+def _body_doubles(body: pymunk.Body):
+    return pb.ffi.cast("double *", body._body)
+
+
+@functools.cache
+def _body_layout_ok() -> bool:
+    """Whether ``cpBody`` is laid out as :data:`_LAYOUT` says (this pymunk's chipmunk)."""
+    probe = pymunk.Body(2.0, 3.0)
+    probe.position, probe.velocity = (11.5, -12.25), (1.5, -2.5)
+    probe.angle, probe.angular_velocity = 0.75, 0.125
+    d = _body_doubles(probe)
+    c, s = math.cos(0.75), math.sin(0.75)
+    expected = {
+        "p": (11.5, -12.25),
+        "v": (1.5, -2.5),
+        "a": (0.75,),
+        "w": (0.125,),
+        "transform": (c, s, -s, c, 11.5, -12.25),
+    }
+    for field, values in expected.items():
+        start = _LAYOUT[field]
+        if any(abs(d[start + k] - v) > 1e-12 for k, v in enumerate(values)):
+            return False
+    return d[4] == 3.0 and all(d[_BIAS_SLOT + k] == 0.0 for k in range(3))
+
+
+def _check_layout() -> None:
+    if not _body_layout_ok():  # pragma: no cover - a pymunk whose cpBody differs from 7.x's
+        raise RuntimeError(
+            f"pymunk {pymunk.version}: cannot read chipmunk's bias velocities, so a ViVAE world "
+            "cannot be copied exactly"
+        )
+
+
+def bias_velocities(bodies: list[pymunk.Body]) -> np.ndarray:
+    """(B, 3) contact-correction velocities [vx, vy, ω] each body carries into its next step."""
+    _check_layout()
+    out = np.empty((len(bodies), 3))
+    for row, body in zip(out, bodies, strict=True):
+        d = _body_doubles(body)
+        row[:] = d[_BIAS_SLOT], d[_BIAS_SLOT + 1], d[_BIAS_SLOT + 2]
+    return out
+
+
+def set_bias_velocities(bodies: list[pymunk.Body], bias: np.ndarray) -> None:
+    """Give ``bodies`` the bias velocities :func:`bias_velocities` read."""
+    _check_layout()
+    for body, (vx, vy, w) in zip(bodies, bias.tolist(), strict=True):
+        d = _body_doubles(body)
+        d[_BIAS_SLOT], d[_BIAS_SLOT + 1], d[_BIAS_SLOT + 2] = vx, vy, w
 
 
 class _Batch:
