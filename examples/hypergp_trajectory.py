@@ -37,7 +37,8 @@ def drive(individual: Individual, env_id: str = "ViVAE-Road-v0", seed: int = 0) 
         obs, _, terminated, truncated, info = env.step(action)
         positions.append((info["x"], info["y"]))
         # the sensor straight ahead on the nearest ring reads 0 on road
-        on_road.append(float(obs[0, obs.shape[1] // 2]) < 0.5)
+        grid = obs.reshape(env.unwrapped.observation_grid)
+        on_road.append(float(grid[0, grid.shape[1] // 2]) < 0.5)
         done = terminated or truncated
     scenario = env.unwrapped.scenario
     env.close()

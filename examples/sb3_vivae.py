@@ -1,7 +1,8 @@
 """Use ViVAE-Road-v0 with stable-baselines3 directly (no hyper_trainers involved).
 
-``python examples/sb3_vivae.py --timesteps 20000`` checks the env with SB3's checker, flattens
-its 3 x 5 sensor grid for an MLP policy, trains PPO on a few vectorised copies and reports the
+``python examples/sb3_vivae.py --timesteps 20000`` checks the env with SB3's checker, gives
+its flat observation (the 3 x 5 sensor grid read out row by row) to an MLP policy, trains PPO on
+a few vectorised copies and reports the
 deterministic policy's fitness (average speed as a fraction of the top speed). ``hyper-train
 --algo ppo`` does the same with a run folder, regular evaluations and replay.
 """
@@ -20,7 +21,7 @@ import vivae_gym  # noqa: F401 (registers ViVAE-Road-v0)
 
 
 def make() -> gym.Env:
-    return gym.wrappers.FlattenObservation(gym.make("ViVAE-Road-v0"))
+    return gym.make("ViVAE-Road-v0")
 
 
 def main() -> None:

@@ -2,7 +2,8 @@
 
 ``python -m vivae_gym.demo --out demo.png [--scenario road] [--steps 1000] [--seed 0]``
 
-The controller steers from the default ``(3, 5)`` grid observation (rows near → far, columns
+The controller steers from the default ``(3, 5)`` sensor grid (the flat observation reshaped to
+``env.unwrapped.observation_grid``: rows near → far, columns
 left → right, 0 road … 1 grass), plus the measured speed to notice when an obstacle it cannot
 see holds it up. Under the default ``control="vivae"`` law the turn only has a sign and shrinks
 with speed (at top speed the robot hardly turns), so the follower cuts the thrust when little
@@ -126,7 +127,7 @@ def run_episode(
         observation, info = env.reset(seed=seed)
         positions = [(info["x"], info["y"])]
         for _ in range(steps):
-            action = follower(observation, info["speed"])
+            action = follower(observation.reshape(env.unwrapped.observation_grid), info["speed"])
             observation, _, terminated, truncated, info = env.step(action)
             positions.append((info["x"], info["y"]))
             if terminated or truncated:

@@ -61,12 +61,18 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    With ``sensor_layout="grid"`` (default): ``Box(0, 1, (distances, angles), float32)``, the
-    friction under each sensor point mapped to road 0, grass 1 (sand 0.28, water 0.61); rows are
-    rings from near to far, columns angles from the robot's left (-90°) to its right (+90°). The
-    cells' polar positions are ``env.unwrapped.sensor_polar`` (radius px, angle rad).
+    With ``sensor_layout="grid"`` (default): ``Box(0, 1, (distances * angles,), float32)``, the
+    friction under each sensor point mapped to road 0, grass 1 (sand 0.28, water 0.61), in
+    row-major order of the grid ``env.unwrapped.observation_grid == (distances, angles)``: rings
+    from near to far, and in each ring angles from the robot's left (-90°) to its right (+90°).
+    ``observation.reshape(env.unwrapped.observation_grid)`` is the grid; the cells' polar
+    positions are ``env.unwrapped.sensor_polar``, shape ``(distances, angles, 2)`` (radius px,
+    angle rad). The observation is flat so that any tool built for vector observations takes it
+    as it is (stable-baselines3's checker warns about a 2-D one); the grid's shape stays on the
+    env for whoever lays the sensors out, as the substrate adapter of ``hyper_trainers`` does.
     With ``sensor_layout="vivae"``: the original robot's ``[d0..dk-1, f0..fk-1]``, k distance
-    rays (0 = nothing within 50 px, towards 1 = touching) then k friction probes 27.5 px out.
+    rays (0 = nothing within 50 px, towards 1 = touching) then k friction probes 27.5 px out
+    (``observation_grid == (2, k)``).
 
     ## Rewards
 
@@ -111,7 +117,8 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. The grid observation was ``(distances, angles)`` until it was made
+      flat (same values, row-major), its shape moving to ``observation_grid``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}
@@ -135,6 +142,8 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         #: (distances, angles, 2) polar position of each observation cell: (radius px, angle rad).
         self.sensor_polar = self.simulation.sensors.polar
+        #: The flat observation's shape as a grid, row-major (see Observation Space).
+        self.observation_grid = self.simulation.sensors.grid
         self._renderer = None
 
     def reset(

@@ -166,8 +166,11 @@ class SurfaceGrid(FrictionProbes):
         #: (distances, angles, 2): each cell's (radius px, angle rad; + = robot's right).
         self.polar = np.stack((radius, angle), axis=-1)
         self.offsets = probe_offsets(radius * np.cos(angle), radius * np.sin(angle)).ravel()
-        self.shape = (distances, angles)
+        #: The observation's cells as a (distances, angles) grid, row-major: the observation
+        #: itself is flat, the vector that tools built for Box observations expect.
+        self.grid = (distances, angles)
         self.num_probes = distances * angles
+        self.shape = (self.num_probes,)
         self.reach = float(far)
         self.initial_reading = float(np.clip(normalise_friction(INITIAL_FRICTION), 0.0, 1.0))
         self.observation_space = spaces.Box(0.0, 1.0, self.shape, dtype=np.float32)
@@ -179,8 +182,8 @@ class SurfaceGrid(FrictionProbes):
         angle: np.ndarray,
         obstructions: Obstructions | None = None,
     ) -> np.ndarray:
-        """Observations (N, distances, angles) from the probes' current readings ``memory``."""
-        return memory.astype(np.float32).reshape(len(memory), *self.shape)
+        """Observations (N, distances · angles) from the probes' current readings ``memory``."""
+        return memory.astype(np.float32)
 
 
 class VivaeSensors(FrictionProbes):
@@ -201,6 +204,8 @@ class VivaeSensors(FrictionProbes):
         self.offsets = probe_offsets(probe * np.cos(self.alpha), probe * np.sin(self.alpha))
         self.num_probes = rays
         self.shape = (2 * rays,)
+        #: The observation as a grid: the rays' distances, then the probes' frictions, by angle.
+        self.grid = (2, rays)
         self.reach = max(probe, self.ray_length)
         self.initial_reading = float(normalise_friction(INITIAL_FRICTION))
         frictions = np.array(list(SURFACE_FRICTION.values()))

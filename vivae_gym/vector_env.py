@@ -30,6 +30,8 @@ class ViVAEVectorEnv(VectorEnv):
     (truncation, default 1000) and ``shared_arena``. Autoreset follows Gymnasium's
     ``NEXT_STEP`` mode: the step after an episode ends returns that env's reset observation
     with reward 0. ``reset(options={"reset_mask": mask})`` resets only the selected envs.
+    Observations are the single env's, stacked: ``(num_envs, distances * angles)`` for the grid,
+    whose shape is ``observation_grid`` as on the single env.
     """
 
     metadata = {
@@ -71,6 +73,7 @@ class ViVAEVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.sensor_polar = self.simulation.sensors.polar
+        self.observation_grid = self.simulation.sensors.grid
         self._rngs: list[np.random.Generator] | None = None
         # Envs that ended last step (NEXT_STEP autoreset); ``_restarting``: whether any did.
         # Steps where nothing ends return shared read-only all-False arrays, so they cost no

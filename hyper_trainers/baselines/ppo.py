@@ -91,7 +91,7 @@ class PPOConfig:
 
 
 def flat_env(env_id: str, kwargs: dict[str, Any], render_mode: str | None = None) -> gym.Env:
-    """The env as PPO sees it: a non-flat Box observation (ViVAE's grid) flattened."""
+    """The env as PPO sees it: a non-flat Box observation flattened (ViVAE's is flat already)."""
     env = gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
     space = env.observation_space
     if isinstance(space, gym.spaces.Box) and len(space.shape) != 1:

@@ -5,11 +5,17 @@ Discrete observation is one-hot encoded, a Box one is flattened (optionally resc
 where its bounds are finite); a Box action is the output neurons rescaled from the activation's
 range to the bounds, a Discrete action is the argmax over one output neuron per action. ViVAE
 (an env exposing ``sensor_polar``) gets the paper's substrate instead of the generic layout.
+
+Where the inputs sit is read from the env, not from the observation's shape: an env whose flat
+observation is a grid says so with ``env.unwrapped.observation_grid`` (ViVAE's is
+``(distances, angles)``), and its inputs are laid out on that grid, as a 2-D Box's would be.
+Flat observations keep tools built for vectors (stable-baselines3) content, and the substrate
+keeps its geometry.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -154,7 +160,8 @@ class SubstrateAdapter:
         normalize_observations: bool = False,
     ) -> SubstrateAdapter:
         """The adapter for ``env``; ViVAE (``env.unwrapped.sensor_polar``) gets the paper's
-        substrate, any other env the generic layout of :meth:`from_spaces`."""
+        substrate, any other env the generic layout of :meth:`from_spaces`, with its inputs on
+        ``env.unwrapped.observation_grid`` where the env has one."""
         sensor_polar = getattr(env.unwrapped, "sensor_polar", None)
         if sensor_polar is not None:
             _check_space(env.observation_space, "observation")
@@ -171,6 +178,7 @@ class SubstrateAdapter:
             hidden=hidden,
             recurrent=recurrent,
             normalize_observations=normalize_observations,
+            observation_grid=getattr(env.unwrapped, "observation_grid", None),
         )
 
     @classmethod
@@ -182,17 +190,20 @@ class SubstrateAdapter:
         hidden: int = 0,
         recurrent: bool = False,
         normalize_observations: bool = False,
+        observation_grid: Sequence[int] | None = None,
     ) -> SubstrateAdapter:
         """A generic substrate: 1-D observations on a line at y = -1 (2-D ones on a grid filling
         [-1, 1]²), an optional hidden line at y = 0, and one output per action dimension (or per
-        discrete action) on a line at y = 1."""
+        discrete action) on a line at y = 1. ``observation_grid`` is the shape a Box
+        observation has as a grid (row-major), e.g. ``(distances, angles)`` for a flat one."""
         _check_space(observation_space, "observation")
         _check_space(action_space, "action")
         if hidden < 0:
             raise ValueError(f"hidden must be >= 0, got {hidden}")
         encoder = _observation_encoder(observation_space, normalize_observations)
-        if isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 2:
-            rows, cols = observation_space.shape
+        shape = _grid_shape(observation_space, observation_grid, encoder.size)
+        if len(shape) == 2:
+            rows, cols = shape
             inputs = layouts.cartesian_grid(rows, cols)
             input_shape: tuple[int, ...] = (rows, cols)
         else:
@@ -212,6 +223,21 @@ class SubstrateAdapter:
             input_shape=input_shape,
         )
         return cls(substrate, encoder, decoder)
+
+
+def _grid_shape(space: gym.Space, grid: Sequence[int] | None, size: int) -> tuple[int, ...]:
+    """The shape the inputs are laid out in: ``grid`` if given (it must hold the observation),
+    else a Box's own shape; () for a Discrete observation."""
+    if not isinstance(space, spaces.Box):
+        return ()
+    if grid is None:
+        return tuple(space.shape)
+    shape = tuple(int(n) for n in grid)
+    if not shape or min(shape) < 1 or int(np.prod(shape)) != size:
+        raise UnsupportedSpaceError(
+            f"observation_grid {tuple(grid)} does not hold the observation's {size} values"
+        )
+    return shape
 
 
 def _observation_encoder(space: gym.Space, normalize: bool) -> ObservationEncoder:

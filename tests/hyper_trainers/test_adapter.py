@@ -79,6 +79,27 @@ def test_two_dimensional_observation_on_a_grid():
     assert len(np.unique(s.input_coords[:, 1])) == 3  # one y per row
 
 
+class GridEnv(gym.Env):
+    """A flat 12-value observation that is a 3×4 grid, as its ``observation_grid`` says."""
+
+    observation_space = spaces.Box(0, 1, (12,))
+    action_space = spaces.Discrete(2)
+
+    def __init__(self, grid=(3, 4)):
+        self.observation_grid = grid
+
+
+def test_a_flat_observation_lies_on_the_grid_its_env_names():
+    flat = SubstrateAdapter.from_env(gym.wrappers.TimeLimit(GridEnv(), 10)).substrate
+    grid = SubstrateAdapter.from_spaces(spaces.Box(0, 1, (3, 4)), spaces.Discrete(2)).substrate
+    assert flat.input_shape == (3, 4)
+    np.testing.assert_array_equal(flat.input_coords, grid.input_coords)
+    line = SubstrateAdapter.from_spaces(GridEnv.observation_space, spaces.Discrete(2)).substrate
+    assert line.input_shape == (12,)
+    with pytest.raises(UnsupportedSpaceError, match=r"observation_grid \(5, 5\) does not hold"):
+        SubstrateAdapter.from_env(GridEnv((5, 5)))
+
+
 def test_recurrent_generic_substrate():
     adapter = SubstrateAdapter.from_spaces(
         spaces.Box(-1, 1, (2,)), spaces.Discrete(2), hidden=2, recurrent=True
@@ -118,6 +139,14 @@ def test_vivae_gets_the_paper_substrate():
     assert (s.n_inputs, s.n_neurons, s.n_parameters) == (15, 9, 225)
     assert (s.output_indices + 16).tolist() == [19, 21]
     assert s.coordinates == "polar"
+    # The flat observation's inputs sit on the sensors' (3, 5) polar grid, ring-major.
+    assert env.observation_space.shape == (15,) and s.input_shape == (3, 5)
+    polar = env.unwrapped.sensor_polar.reshape(-1, 2)
+    order = np.lexsort((polar[:, 1], polar[:, 0]))  # by ring, then angle left to right
+    np.testing.assert_array_equal(order, np.arange(15))
+    assert np.all(np.diff(s.input_coords[:5, 1]) > 0) and np.all(
+        np.diff(s.input_coords[::5, 0]) > 0
+    )
 
 
 def test_action_decoder_passes_bounded_outputs_through_and_clips_unbounded_ones():

@@ -48,7 +48,7 @@ def test_make_with_module_prefix_in_a_fresh_interpreter():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "(3, 5) 0.0"
+    assert out.stdout.strip() == "(15,) 0.0"
 
 
 def test_gymnasium_env_checker_passes_without_warnings():
@@ -60,29 +60,68 @@ def test_gymnasium_env_checker_passes_without_warnings():
         check_env(ViVAEEnv(sensor_layout="vivae"), skip_render_check=True)
 
 
-def test_stable_baselines3_env_checker_passes():
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: gym.make("ViVAE-Road-v0"),
+        lambda: ViVAEEnv(sensor_grid=(5, 9), scenario="paper"),
+        lambda: ViVAEEnv(sensor_layout="vivae"),
+    ],
+    ids=["default", "grid-5x9", "vivae"],
+)
+def test_stable_baselines3_env_checker_says_nothing(make):
     sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        # 1-D observations: no warning at all.
-        sb3_env_checker.check_env(ViVAEEnv(sensor_layout="vivae"), warn=True)
-        sb3_env_checker.check_env(gym.wrappers.FlattenObservation(ViVAEEnv()), warn=True)
-    # The grid's (distances, angles) shape is the paper's, and SB3 recommends flattening any 2-D
-    # observation: that recommendation is the only thing it says about the raw env.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sb3_env_checker.check_env(ViVAEEnv(), warn=True)
-    assert [str(w.message) for w in caught if "unconventional shape" not in str(w.message)] == []
+        sb3_env_checker.check_env(make(), warn=True)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_stable_baselines3_env_checker_says_nothing_about_the_vector_envs_spaces():
+    """SB3 checks single envs; the native vector env's single spaces are the single env's, so
+    the single env's silence covers them, and an env with them passes on its own too."""
+    sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    envs = vivae_gym.ViVAEVectorEnv(num_envs=3)
+    single = ViVAEEnv()
+    assert envs.single_observation_space == single.observation_space
+    assert envs.single_action_space == single.action_space
+    assert envs.observation_space.shape == (3, 15)
+
+    class FromVector(gym.Env):
+        """Robot 0 of a vector env, as a single env with the vector env's single spaces."""
+
+        observation_space, action_space = envs.single_observation_space, envs.single_action_space
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            observations, infos = envs.reset(seed=seed)
+            return observations[0], {}
+
+        def step(self, action):
+            observations, rewards, terminated, truncated, _ = envs.step(np.stack([action] * 3))
+            return observations[0], float(rewards[0]), bool(terminated[0]), bool(truncated[0]), {}
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_env_checker.check_env(FromVector(), warn=True)
+    assert [str(w.message) for w in caught] == []
 
 
 def test_spaces():
     env = ViVAEEnv(sensor_grid=(5, 9))
-    assert env.observation_space == gym.spaces.Box(0, 1, (5, 9), np.float32)
+    # Flat, row-major: rings near to far, angles left to right; the grid's shape is on the env.
+    assert env.observation_space == gym.spaces.Box(0, 1, (45,), np.float32)
+    assert env.observation_grid == (5, 9)
     assert env.action_space == gym.spaces.Box(-1, 1, (2,), np.float32)
     assert env.sensor_polar.shape == (5, 9, 2)
     np.testing.assert_allclose(env.sensor_polar[0, :, 1], np.linspace(-np.pi / 2, np.pi / 2, 9))
+    observation, _ = env.reset(seed=0)
+    grid = observation.reshape(env.observation_grid)
+    memory = env.simulation.memory[0]  # the probes, in the order of sensor_polar's cells
+    np.testing.assert_array_equal(grid, memory.reshape(5, 9).astype(np.float32))
     vivae = ViVAEEnv(sensor_layout="vivae", rays=3)
     assert vivae.observation_space.shape == (6,)
+    assert vivae.observation_grid == (2, 3)
     observation, _ = vivae.reset(seed=0)
     assert vivae.observation_space.contains(observation)
 

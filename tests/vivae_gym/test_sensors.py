@@ -50,14 +50,14 @@ def test_grid_reads_road_and_grass_and_keeps_readings_off_the_page():
     sim = Simulation(scn, ViVAEConfig(sensor_grid=(1, 3), sensor_radii=(20, 20)), 1)
     sim.reset([np.random.default_rng(0)])
     # left probe (80, 100) road, ahead (100, 80) grass (half-open: x = 100 is grass), right grass.
-    np.testing.assert_array_equal(place(sim, 100, 100, 0.0), [[0.0, 1.0, 1.0]])
+    np.testing.assert_array_equal(place(sim, 100, 100, 0.0), [0.0, 1.0, 1.0])
     # Near the top edge facing up: the ahead probe is off the page and keeps its last reading.
-    np.testing.assert_array_equal(place(sim, 30, 10, 0.0), [[0.0, 1.0, 0.0]])
+    np.testing.assert_array_equal(place(sim, 30, 10, 0.0), [0.0, 1.0, 0.0])
     # A robot starting with a probe off the page reads the original's initial friction 3.0.
     edge = scenario(200, 200, [(30, 10, 0.0)], [surface("road", (0, 0, 200, 200))])
     sim = Simulation(edge, ViVAEConfig(sensor_grid=(1, 3), sensor_radii=(20, 20)), 1)
     sim.reset([np.random.default_rng(0)])
-    assert sim.observe()[0, 0, 1] == pytest.approx(normalise_friction(3.0))
+    assert sim.observe()[0, 1] == pytest.approx(normalise_friction(3.0))
 
 
 def test_original_sensor_readings_on_arena2(reference):

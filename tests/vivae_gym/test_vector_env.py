@@ -125,7 +125,9 @@ def test_reset_mask_resets_only_selected_envs():
 
 def test_seed_list_and_spaces():
     envs = ViVAEVectorEnv(num_envs=4, **OPTIONS)
-    assert envs.observation_space.shape == (4, 3, 5)
+    assert envs.observation_space.shape == (4, 15)  # the single env's flat observations
+    assert envs.single_observation_space == ViVAEEnv(**OPTIONS).observation_space
+    assert envs.observation_grid == (3, 5)
     assert envs.action_space.shape == (4, 2)
     _, a = envs.reset(seed=[3, 4, 5, 6])
     _, b = envs.reset(seed=3)
