@@ -318,25 +318,26 @@ class World:
         rebuilt space too, one that its copies rebuild identically: from here on they step the
         same way, bit for bit (and may differ in the last bits from an env never copied).
         """
-        rebuilt = pickle.loads(pickle.dumps((self.space, self.bodies), pickle.HIGHEST_PROTOCOL))
-        self._restore(rebuilt, *self._physics(), keep=True)
+        snapshot = pickle.dumps((self.space, self.bodies), pickle.HIGHEST_PROTOCOL)
+        physics = self._physics()
+        self._restore(pickle.loads(snapshot), *physics, keep=True)
         state = self.__dict__.copy()
-        for name in ("_batch", "_read_from", "_read_rows", "_records", "state"):
+        for name in ("space", "bodies", "_batch", "_read_from", "_read_rows", "_records", "state"):
             del state[name]
-        state["physics"] = self._physics()
+        state["snapshot"], state["physics"] = snapshot, physics  # a copy rebuilds from these
         return state
 
     def __setstate__(self, state: dict) -> None:
-        physics = state.pop("physics")
+        snapshot, physics = state.pop("snapshot"), state.pop("physics")
         self.__dict__.update(state)
-        self._restore((self.space, self.bodies), *physics)
+        self._restore(pickle.loads(snapshot), *physics)
 
     def _physics(self) -> tuple[np.ndarray, np.ndarray, list]:
         """The state rows, bias velocities and polygon outlines: what a rebuilt space needs put
         back (pymunk rebuilds a polygon from the convex hull of its vertices, which may start at
         another vertex and so number the contacts differently, losing their cached impulses)."""
         outlines = [
-            shape.get_vertices() if isinstance(shape, pymunk.Poly) else None
+            np.array(shape.get_vertices()) if isinstance(shape, pymunk.Poly) else None
             for shape in self.space.shapes
         ]
         return self.state.copy(), bias_velocities(self.bodies), outlines
@@ -357,7 +358,7 @@ class World:
         set_bias_velocities(self.bodies, bias)
         for shape, outline in zip(self.space.shapes, outlines, strict=True):
             if outline is not None:
-                shape.unsafe_set_vertices(outline)  # as they were, not re-hulled
+                shape.unsafe_set_vertices(outline.tolist())  # as they were, not re-hulled
 
     def read(self) -> None:
         """Refresh :attr:`state` from pymunk."""
