@@ -8,7 +8,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import EzPickle
 
 from .config import ViVAEConfig
 from .scenario import Scenario, load_scenario
@@ -40,7 +39,7 @@ def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
     return array
 
 
-class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
+class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
@@ -62,12 +61,18 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     ## Observation Space
 
-    With ``sensor_layout="grid"`` (default): ``Box(0, 1, (distances, angles), float32)``, the
-    friction under each sensor point mapped to road 0, grass 1 (sand 0.28, water 0.61); rows are
-    rings from near to far, columns angles from the robot's left (-90°) to its right (+90°). The
-    cells' polar positions are ``env.unwrapped.sensor_polar`` (radius px, angle rad).
+    With ``sensor_layout="grid"`` (default): ``Box(0, 1, (distances * angles,), float32)``, the
+    friction under each sensor point mapped to road 0, grass 1 (sand 0.28, water 0.61), in
+    row-major order of the grid ``env.unwrapped.observation_grid == (distances, angles)``: rings
+    from near to far, and in each ring angles from the robot's left (-90°) to its right (+90°).
+    ``observation.reshape(env.unwrapped.observation_grid)`` is the grid; the cells' polar
+    positions are ``env.unwrapped.sensor_polar``, shape ``(distances, angles, 2)`` (radius px,
+    angle rad). The observation is flat so that any tool built for vector observations takes it
+    as it is (stable-baselines3's checker warns about a 2-D one); the grid's shape stays on the
+    env for whoever lays the sensors out, as the substrate adapter of ``hyper_trainers`` does.
     With ``sensor_layout="vivae"``: the original robot's ``[d0..dk-1, f0..fk-1]``, k distance
-    rays (0 = nothing within 50 px, towards 1 = touching) then k friction probes 27.5 px out.
+    rays (0 = nothing within 50 px, towards 1 = touching) then k friction probes 27.5 px out
+    (``observation_grid == (2, k)``).
 
     ## Rewards
 
@@ -112,7 +117,8 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. The grid observation was ``(distances, angles)`` until it was made
+      flat (same values, row-major), its shape moving to ``observation_grid``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}
@@ -123,7 +129,6 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         render_mode: str | None = None,
         **options: Any,
     ) -> None:
-        EzPickle.__init__(self, scenario, render_mode, **options)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -137,6 +142,8 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         #: (distances, angles, 2) polar position of each observation cell: (radius px, angle rad).
         self.sensor_polar = self.simulation.sensors.polar
+        #: The flat observation's shape as a grid, row-major (see Observation Space).
+        self.observation_grid = self.simulation.sensors.grid
         self._renderer = None
 
     def reset(
@@ -161,6 +168,18 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     def _info(self) -> dict[str, Any]:
         return self.simulation.info_of(0)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """A copy (``pickle``, ``copy.deepcopy``) is the running env, not a rebuilt one.
+
+        Gymnasium's ``EzPickle`` rebuilds an env from its arguments, which loses the episode:
+        copying a running env to branch a rollout must continue exactly where the original is
+        (its physics, sensors, counters and ``np_random``). The window is not copied: a copy
+        opens its own on its first render.
+        """
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

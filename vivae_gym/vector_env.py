@@ -31,7 +31,8 @@ class ViVAEVectorEnv(VectorEnv):
     (truncation, default 1000), ``shared_arena`` and ``team_size``. Autoreset follows
     Gymnasium's ``NEXT_STEP`` mode: the step after an episode ends returns that env's reset
     observation with reward 0. ``reset(options={"reset_mask": mask})`` resets only the selected
-    envs.
+    envs. Observations are the single env's, stacked: ``(num_envs, distances * angles)`` for
+    the grid, whose shape is ``observation_grid`` as on the single env.
 
     **Teams** (``team_size=k``, or ``"all"`` for every robot of the scenario): ``num_envs = P·k``
     sub-envs in ``P`` arenas; sub-env ``i`` is robot ``i % k`` of arena ``i // k``, starting at
@@ -97,6 +98,7 @@ class ViVAEVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.sensor_polar = self.simulation.sensors.polar
+        self.observation_grid = self.simulation.sensors.grid
         self._rngs: list[np.random.Generator] | None = None
         # Envs that ended last step (NEXT_STEP autoreset); ``_restarting``: whether any did.
         # Steps where nothing ends return shared read-only all-False arrays, so they cost no
@@ -228,6 +230,18 @@ class ViVAEVectorEnv(VectorEnv):
         info = self.simulation.info()
         info.update(self._present)
         return info
+
+    def __getstate__(self) -> dict[str, Any]:
+        """A copy (``pickle``, ``copy.deepcopy``) continues every env's episode bit for bit:
+        physics, sensors, counters, pending autoresets and generators; renderers stay behind."""
+        state = self.__dict__.copy()
+        state["_renderers"] = []
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        for shared in (self._nothing, *self._present.values()):  # pickle drops read-only flags
+            shared.flags.writeable = False
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
