@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 from hyper_trainers.cli.parser import Parser, UsageError, fail
+from hyper_trainers.core import untrusted
 from hyper_trainers.runs.plots import X_AXES, PlotError, plot_convergence, plot_population
 
 PROG = "hyper-train plot"
@@ -16,7 +16,7 @@ PROG = "hyper-train plot"
 def target_of(folder: Path) -> float | None:
     """The target the run was trained to, for the plot's target line (None if it had none)."""
     try:
-        saved = json.loads((Path(folder) / "config.json").read_text(encoding="utf-8"))
+        saved = untrusted.load_path(Path(folder) / "config.json")
         return saved["config"].get("target")
     except (OSError, ValueError, KeyError, AttributeError):
         return None

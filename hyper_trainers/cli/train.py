@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ from tqdm import tqdm
 
 from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.cli.parser import PROG, Parser, UsageError, fail
+from hyper_trainers.core import untrusted
 from hyper_trainers.core.envs import EnvError
 from hyper_trainers.core.evaluators import EVALUATORS, EvaluationError
 from hyper_trainers.core.rollout import Evaluation
@@ -173,11 +173,13 @@ def _resume_config(args: argparse.Namespace) -> tuple[TrainConfig, dict[str, Any
     folder = Path(args.resume)
     path = folder / "config.json"
     try:
-        saved = json.loads(path.read_text(encoding="utf-8"))
+        saved = untrusted.load_path(path)
     except FileNotFoundError:
         raise UsageError(f"nothing to resume: '{path}' does not exist") from None
-    except (OSError, json.JSONDecodeError) as error:
+    except (OSError, untrusted.UntrustedInputError) as error:
         raise UsageError(f"cannot read '{path}': {error}") from None
+    if not isinstance(saved, dict):
+        saved = {}
     if saved.get("package") != "vivae-hyper" or not isinstance(saved.get("config"), dict):
         raise UsageError(f"'{path}' is not a hyper-train run's config.json")
     if saved["config"].get("algorithm", {}).get("name") == "ppo":

@@ -8,14 +8,14 @@ key and what is allowed. The CLI turns that message into exit status 2.
 from __future__ import annotations
 
 import dataclasses
-import json
+import math
 import types
 import typing
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal, TypeVar, Union
 
-import yaml
+from hyper_trainers.core import untrusted
 
 T = TypeVar("T")
 
@@ -103,7 +103,13 @@ def coerce(hint: Any, value: Any, key: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{key}: expected a number, got {value!r}")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond float's range
+            number = math.inf if value > 0 else -math.inf
+        if not math.isfinite(number):  # every float option is a finite quantity
+            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+        return number
     if hint is str:
         if not isinstance(value, str):
             raise ConfigError(f"{key}: expected a string, got {value!r}")
@@ -127,20 +133,15 @@ def to_dict(config: Any) -> dict[str, Any]:
 
 
 def load_file(path: str | Path) -> dict[str, Any]:
-    """Read a YAML (``.yaml``/``.yml``) or JSON config file into a dict."""
+    """Read a YAML (``.yaml``/``.yml``) or JSON config file into a dict, within the bounds of
+    :mod:`hyper_trainers.core.untrusted` (size, depth, no YAML aliases)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = untrusted.load_path(path, what=f"config file '{path}'")
     except OSError as error:
         raise ConfigError(f"cannot read config file '{path}': {error.strerror}") from None
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            data = yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as error:
-        first = str(error).strip().splitlines()[0]
-        raise ConfigError(f"cannot parse config file '{path}': {first}") from None
+    except untrusted.UntrustedInputError as error:
+        raise ConfigError(str(error)) from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -154,10 +155,16 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     key = key.strip()
     if not sep or not key or any(not part for part in key.split(".")):
         raise ConfigError(f"--set expects KEY=VALUE (e.g. evaluator.workers=2), got '{text}'")
-    try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError:
-        value = raw
+    value: Any = ""
+    if raw.strip():
+        try:
+            value = untrusted.loads_yaml(
+                raw, what=f"--set {key}", max_bytes=untrusted.MAX_VALUE_BYTES
+            )
+        except untrusted.UnparsableError:
+            value = raw  # not YAML: the text itself (a string key's value)
+        except untrusted.UntrustedInputError as error:
+            raise ConfigError(str(error)) from None
     return key.split("."), value
 
 

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import hashlib
 import io
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hyper_trainers.core import untrusted
 from hyper_trainers.runs.atomic import atomic_write_bytes, atomic_write_json
 from hyper_trainers.version import __version__
 
@@ -85,16 +85,16 @@ def read_checkpoint(folder: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]
     """
     path = Path(folder) / CHECKPOINT_JSON
     try:
-        text = path.read_text(encoding="utf-8")
+        text = untrusted.read_text(path, max_bytes=untrusted.MAX_CHECKPOINT_BYTES)
     except FileNotFoundError:
         raise CheckpointError(
             f"{path}: no checkpoint (the run stopped before one was written)"
         ) from None
-    except (OSError, UnicodeDecodeError) as error:
+    except (OSError, untrusted.UntrustedInputError) as error:
         raise CheckpointError(f"{path}: unreadable: {error}") from None
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
+        data = untrusted.loads_json(text, what=str(path), max_bytes=untrusted.MAX_CHECKPOINT_BYTES)
+    except untrusted.UntrustedInputError as error:
         raise CheckpointError(f"{path}: truncated or corrupt JSON ({error})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a vivae-hyper checkpoint (no format '{FORMAT}')")

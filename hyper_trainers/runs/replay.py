@@ -11,7 +11,6 @@ ffmpeg encoder is installed) records the first episode from the env's ``rgb_arra
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from hyper_trainers.core import untrusted
 from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, generation_seed
 
@@ -52,11 +52,14 @@ class Controller:
 
 def read_json(path: Path) -> dict[str, Any]:
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
+        data = untrusted.load_path(path)
     except FileNotFoundError:
         raise ReplayError(f"'{path}' does not exist (is this a hyper-train run folder?)") from None
-    except (OSError, json.JSONDecodeError) as error:
+    except (OSError, untrusted.UntrustedInputError) as error:
         raise ReplayError(f"cannot read '{path}': {error}") from None
+    if not isinstance(data, dict):
+        raise ReplayError(f"'{path}' does not hold a JSON object")
+    return data
 
 
 def run_config(folder: Path) -> dict[str, Any]:
