@@ -90,9 +90,18 @@ class PPOConfig:
             )
 
 
-def flat_env(env_id: str, kwargs: dict[str, Any], render_mode: str | None = None) -> gym.Env:
-    """The env as PPO sees it: a non-flat Box observation (ViVAE's grid) flattened."""
+def flat_env(
+    env_id: str,
+    kwargs: dict[str, Any],
+    render_mode: str | None = None,
+    max_steps: int | None = None,
+) -> gym.Env:
+    """The env as PPO sees it: a non-flat Box observation (ViVAE's grid) flattened, and its
+    episodes truncated after ``max_steps`` (``env.max_steps``) if set, in training and
+    evaluation alike."""
     env = gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
+    if max_steps is not None:
+        env = gym.wrappers.TimeLimit(env, max_steps)
     space = env.observation_space
     if isinstance(space, gym.spaces.Box) and len(space.shape) != 1:
         env = gym.wrappers.FlattenObservation(env)
@@ -108,11 +117,15 @@ def eval_seeds(seed: int, episodes: int) -> tuple[int, ...]:
 
 def _train_env(env_cfg: EnvConfig, n_envs: int) -> Any:
     """One flat env, or ``n_envs`` of them in SB3's DummyVecEnv (PPO seeds them seed + i)."""
+
+    def make() -> gym.Env:
+        return flat_env(env_cfg.id, env_cfg.kwargs, max_steps=env_cfg.max_steps)
+
     if n_envs == 1:
-        return flat_env(env_cfg.id, env_cfg.kwargs)
+        return make()
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    return DummyVecEnv([lambda: flat_env(env_cfg.id, env_cfg.kwargs)] * n_envs)
+    return DummyVecEnv([make] * n_envs)
 
 
 def sb3_policy(model: Any) -> tuple[Callable[[Any], Any], Callable[[], None]]:
@@ -183,7 +196,7 @@ def train(
     print(f"{PROG}: run folder {out}", file=sys.stderr)
     start = time.perf_counter()
     train_env = _train_env(env_cfg, cfg.n_envs)
-    eval_env = flat_env(env_cfg.id, env_cfg.kwargs)
+    eval_env = flat_env(env_cfg.id, env_cfg.kwargs, max_steps=env_cfg.max_steps)
     model = sb3.PPO(
         "MlpPolicy",
         train_env,
@@ -293,7 +306,7 @@ def replay_parts(folder: Path) -> tuple[Controller, Any, Any, str, int | None]:
     model = sb3.PPO.load(model_path, device="cpu")
 
     def make_env(render_mode: str | None) -> gym.Env:
-        return flat_env(env["id"], env.get("kwargs", {}), render_mode)
+        return flat_env(env["id"], env.get("kwargs", {}), render_mode, env.get("max_steps"))
 
     controller = Controller(best["fitness"], int(best["generation"]), tuple(best["seeds"]))
     return controller, make_env, lambda: sb3_policy(model), env["fitness"], env.get("max_steps")

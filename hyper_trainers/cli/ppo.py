@@ -16,7 +16,7 @@ from typing import Any
 from hyper_trainers.baselines import ppo
 from hyper_trainers.baselines.ppo import PPOConfig, require_sb3
 from hyper_trainers.cli.parser import PROG, fail
-from hyper_trainers.core.envs import EnvError, make_env, preset_for
+from hyper_trainers.core.envs import EnvError, episode_cap, make_env, preset_for
 from hyper_trainers.core.rollout import FITNESS_BUILTINS
 from hyper_trainers.core.typed_config import ConfigError, from_dict, merge, nest, parse_override
 from hyper_trainers.runs.config import EnvConfig
@@ -70,7 +70,10 @@ def main_from_args(args: argparse.Namespace) -> int:
     try:
         env_cfg, cfg = resolve(args)
         probe = make_env(env_cfg.id, env_cfg.kwargs)
-        probe.close()
+        try:
+            max_steps, notice = episode_cap(probe, env_cfg.id, env_cfg.max_steps)
+        finally:
+            probe.close()
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         if fitness not in FITNESS_BUILTINS and "ViVAE" not in env_cfg.id:
             raise ConfigError(f"env.fitness '{fitness}': PPO runs support return or mean_reward")
@@ -87,7 +90,9 @@ def main_from_args(args: argparse.Namespace) -> int:
     except (ConfigError, EnvError, ValueError) as error:
         return fail(str(error), 2)
 
-    env_cfg = EnvConfig(**{**asdict(env_cfg), "fitness": fitness})
+    if notice is not None:
+        print(f"{PROG}: {notice}", file=sys.stderr)
+    env_cfg = EnvConfig(**{**asdict(env_cfg), "fitness": fitness, "max_steps": max_steps})
     try:
         best = ppo.train(env_cfg, cfg, args.timesteps, seed, out, args.tensorboard)
     except KeyboardInterrupt:

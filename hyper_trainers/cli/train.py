@@ -293,6 +293,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             tensorboard = TensorBoardCallback.check()
         evaluator = prepared.make_evaluator()
+        for notice in prepared.notices:
+            print(f"{PROG}: {notice}", file=sys.stderr)
     except (UsageError, ConfigError, EnvError, EvaluationError, ValueError) as error:
         return fail(str(error), 2)
     except CheckpointError as error:

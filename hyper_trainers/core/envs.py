@@ -65,6 +65,37 @@ def resolve_spec(env_id: str) -> gym.envs.registration.EnvSpec:
         ) from None
 
 
+#: The episode cap of an env registered without a time limit (no ``max_episode_steps``, no
+#: ``TimeLimit``), whose episodes might never end: 10× ViVAE's 1000-step episodes and above every
+#: Gymnasium time limit (CartPole 500, MuJoCo 1000), so that it only binds on episodes that were
+#: not going to end; yet a generation of 100 such episodes stays at 10⁶ steps, minutes rather
+#: than forever. ``env.max_steps`` overrides it.
+DEFAULT_MAX_STEPS = 10_000
+
+
+def has_time_limit(env: gym.Env) -> bool:
+    """Whether ``env`` truncates its episodes: a ``max_episode_steps`` in its spec or a
+    ``TimeLimit`` anywhere in its wrappers."""
+    if env.spec is not None and env.spec.max_episode_steps is not None:
+        return True
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, gym.wrappers.TimeLimit):
+            return True
+        env = env.env
+    return False
+
+
+def episode_cap(env: gym.Env, env_id: str, max_steps: int | None) -> tuple[int | None, str | None]:
+    """The episode cap to run ``env`` with, and the one-line notice to print when it is the
+    default :data:`DEFAULT_MAX_STEPS` (an env without a time limit and no ``max_steps``)."""
+    if max_steps is not None or has_time_limit(env):
+        return max_steps, None
+    return DEFAULT_MAX_STEPS, (
+        f"env '{env_id}' has no time limit: episodes end after {DEFAULT_MAX_STEPS} steps "
+        "(change with --set env.max_steps=N)"
+    )
+
+
 def make_env(env_id: str, kwargs: Mapping[str, Any] | None = None) -> gym.Env:
     """One env instance (to read its spaces and build the adapter)."""
     spec = resolve_spec(env_id)

@@ -16,7 +16,13 @@ import numpy as np
 
 from hyper_trainers.algorithms import Algorithm, get_algorithm
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
-from hyper_trainers.core.envs import EnvError, make_env, preset_for, resolve_vectorization
+from hyper_trainers.core.envs import (
+    EnvError,
+    episode_cap,
+    make_env,
+    preset_for,
+    resolve_vectorization,
+)
 from hyper_trainers.core.evaluators import Evaluator, EvaluatorOptions, make_evaluator
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec
 from hyper_trainers.core.trainer import Budget
@@ -36,6 +42,7 @@ class Prepared:
     algorithm: Algorithm[Any]
     budget: Budget
     out: Path
+    notices: tuple[str, ...] = ()  # defaults worth a line on stderr (an env's episode cap)
 
     def make_evaluator(self) -> Evaluator:
         e = self.config.evaluator
@@ -94,6 +101,7 @@ def prepare(config: TrainConfig) -> Prepared:
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
+        max_steps, notice = episode_cap(env, env_cfg.id, env_cfg.max_steps)
     finally:
         env.close()
     try:
@@ -108,7 +116,7 @@ def prepare(config: TrainConfig) -> Prepared:
         fitness=fitness,
         vectorization=vectorization,
         activation=sub_cfg.activation,
-        max_steps=env_cfg.max_steps,
+        max_steps=max_steps,
     )
     entry = get_algorithm(config.algorithm.name)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
@@ -122,9 +130,10 @@ def prepare(config: TrainConfig) -> Prepared:
     out = Path(config.out) if config.out else default_out(config)
     resolved = replace(
         config,
-        env=replace(env_cfg, fitness=fitness, vectorization=vectorization),
+        env=replace(env_cfg, fitness=fitness, vectorization=vectorization, max_steps=max_steps),
         algorithm=replace(config.algorithm, pop_size=pop_size),
         out=str(out),
     )
     budget = Budget(config.generations, config.max_env_steps, config.target)
-    return Prepared(resolved, adapter, spec, algorithm, budget, out)
+    notices = () if notice is None else (notice,)
+    return Prepared(resolved, adapter, spec, algorithm, budget, out, notices)
