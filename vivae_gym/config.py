@@ -10,6 +10,13 @@ from typing import Any
 from .control import CONTROL_LAWS
 from .sensors import SENSOR_LAYOUTS
 
+#: bytes each sensor of the grid layout takes per env copy: its polar position and probe points
+#: (float64 pairs), the raster lookup's indices, its reading, memory and observation entry
+BYTES_PER_SENSOR = 128
+#: the most memory a sensor grid may take per env copy (8 388 608 sensors): far beyond any
+#: useful grid (the paper's is 3 × 5), small enough that refusing never needs to allocate
+MAX_SENSOR_BYTES = 2**30
+
 #: fitness scale → the surface whose cruising speed is 1.0 (None: the robot's top speed)
 FITNESS_SCALES: dict[str, str | None] = {"top_speed": None, "road_speed": "road"}
 
@@ -65,6 +72,14 @@ class ViVAEConfig:
                 f"sensor_grid must be two positive integers (distances, angles), got {grid!r}"
             )
         object.__setattr__(self, "sensor_grid", (int(grid[0]), int(grid[1])))
+        sensors = grid[0] * grid[1]
+        if sensors * BYTES_PER_SENSOR > MAX_SENSOR_BYTES:
+            thousands = f"{sensors:,}".replace(",", " ")
+            raise ValueError(
+                f"sensor_grid={list(grid)} gives {thousands} sensors; their arrays would need "
+                f"{sensors * BYTES_PER_SENSOR / 2**30:.1f} GiB per env "
+                f"(limit {MAX_SENSOR_BYTES / 2**30:.1f} GiB)"
+            )
         radii = self.sensor_radii
         if (
             not isinstance(radii, (tuple, list))

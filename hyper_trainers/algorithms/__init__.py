@@ -30,20 +30,35 @@ class AlgorithmEntry:
     config: type
     create: Callable[[Substrate, Any, int | None, np.random.Generator], Algorithm[Any]]
     summary: str
+    #: individuals decoded per generation, ``batch(substrate, options, pop_size)``: what the
+    #: memory check sizes the decoded networks by, before ``create`` allocates anything
+    batch: Callable[[Substrate, Any, int | None], int]
 
 
 ALGORITHMS: dict[str, AlgorithmEntry] = {
     "cmaes": AlgorithmEntry(
-        CMAESConfig, CMAES.create, "CMA-ES on the substrate's weights (direct encoding)"
+        CMAESConfig,
+        CMAES.create,
+        "CMA-ES on the substrate's weights (direct encoding)",
+        CMAES.batch,
     ),
     "hypergp": AlgorithmEntry(
-        HyperGPConfig, HyperGP.create, "HyperGP: GP-evolved CPPFs on the substrate (the paper's)"
+        HyperGPConfig,
+        HyperGP.create,
+        "HyperGP: GP-evolved CPPFs on the substrate (the paper's)",
+        HyperGP.batch,
     ),
     "hyperneat": AlgorithmEntry(
-        HyperNEATConfig, HyperNEAT.create, "HyperNEAT: NEAT-evolved CPPNs on the substrate (§3.4)"
+        HyperNEATConfig,
+        HyperNEAT.create,
+        "HyperNEAT: NEAT-evolved CPPNs on the substrate (§3.4)",
+        HyperNEAT.batch,
     ),
     "neat": AlgorithmEntry(
-        NEATConfig, NEAT.create, "NEAT: the evolved genome is the controller (direct encoding)"
+        NEATConfig,
+        NEAT.create,
+        "NEAT: the evolved genome is the controller (direct encoding)",
+        NEAT.batch,
     ),
 }
 

@@ -24,7 +24,12 @@ import numpy as np
 
 from hyper_trainers.core.algorithm import AlgorithmBase
 from hyper_trainers.core.encodings import DirectEncoding
+from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.substrate import Substrate
+
+#: float64 matrices of n × n that full CMA-ES keeps (the covariance C, its eigenvectors B and
+#: the C = B·D²·Bᵀ product being formed)
+COVARIANCE_COPIES = 3
 
 
 @dataclass(frozen=True)
@@ -85,6 +90,12 @@ class CMAES(AlgorithmBase[np.ndarray]):
         }
         if config.bound is not None:
             options["bounds"] = [-config.bound, config.bound]
+        if not config.diagonal:
+            check_memory(
+                f"cmaes on {count(n_parameters)} weights: its covariance matrix",
+                COVARIANCE_COPIES * 8.0 * float(n_parameters) ** 2,
+                hint="set algorithm.diagonal=true (sep-CMA-ES, linear memory)",
+            )
         self._es = cma.CMAEvolutionStrategy(
             np.full(n_parameters, config.init_mean), config.sigma0, options
         )
@@ -98,7 +109,12 @@ class CMAES(AlgorithmBase[np.ndarray]):
         rng: np.random.Generator,
     ) -> CMAES:
         n = substrate.n_parameters
-        return cls(n, config, pop_size or default_pop_size(n), rng)
+        return cls(n, config, cls.batch(substrate, config, pop_size), rng)
+
+    @staticmethod
+    def batch(substrate: Substrate, config: CMAESConfig, pop_size: int | None) -> int:
+        """Individuals decoded per generation (for the memory check before creating)."""
+        return pop_size or default_pop_size(substrate.n_parameters)
 
     def _ask(self) -> Sequence[np.ndarray]:
         return [np.asarray(x, dtype=np.float64) for x in self._es.ask()]

@@ -133,6 +133,13 @@ class HyperGP(AlgorithmBase[Individual]):
     ) -> HyperGP:
         return cls([g.name for g in substrate.groups], config, pop_size or DEFAULT_POP_SIZE, rng)
 
+    @staticmethod
+    def batch(substrate: Substrate, config: HyperGPConfig, pop_size: int | None) -> int:
+        """Individuals decoded per generation: the initial population, then the offspring (and
+        the parents again with ``reevaluate_parents``)."""
+        pop = pop_size or DEFAULT_POP_SIZE
+        return max(pop, config.offspring + (pop if config.reevaluate_parents else 0))
+
     def _breed(self) -> Individual:
         c, rng = self.config, self._rng
 

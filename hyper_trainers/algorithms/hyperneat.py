@@ -65,6 +65,8 @@ class HyperNEATConfig(NEATConfig):
 class HyperNEAT(NEATAlgorithm):
     """NEAT over CPPNs with one output per substrate connection group."""
 
+    default_pop_size = DEFAULT_POP_SIZE
+
     @classmethod
     def create(
         cls,

@@ -41,6 +41,9 @@ class NEATAlgorithm(AlgorithmBase[Genome]):
         encoding: how genomes become networks.
     """
 
+    #: the population when ``pop_size`` is None
+    default_pop_size = DEFAULT_POP_SIZE
+
     def __init__(
         self,
         spec: GenomeSpec,
@@ -57,6 +60,11 @@ class NEATAlgorithm(AlgorithmBase[Genome]):
 
     def _ask(self) -> Sequence[Genome]:
         return list(self.population.genomes)
+
+    @classmethod
+    def batch(cls, substrate: Substrate, config: NEATConfig, pop_size: int | None) -> int:
+        """Individuals decoded per generation (for the memory check before creating)."""
+        return pop_size or cls.default_pop_size
 
     def _tell(self, genotypes: Sequence[Genome], fitness: np.ndarray) -> None:
         self.population.advance(fitness)

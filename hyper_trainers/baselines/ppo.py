@@ -84,10 +84,25 @@ class PPOConfig:
         for name in ("n_envs", "n_steps", "batch_size", "n_epochs", "eval_every"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"algorithm.{name} must be at least 1, got {getattr(self, name)}")
+        if not self.net_arch or any(n < 1 for n in self.net_arch):
+            raise ConfigError(f"algorithm.net_arch must be layer sizes >= 1, got {self.net_arch}")
         if self.eval_episodes is not None and self.eval_episodes < 1:
             raise ConfigError(
                 f"algorithm.eval_episodes must be at least 1, got {self.eval_episodes}"
             )
+
+
+def ppo_bytes(cfg: PPOConfig, obs_size: int, act_size: int) -> float:
+    """Bytes PPO allocates for these options (float32): the rollout buffer of ``n_steps ×
+    n_envs`` transitions (observation, action, mean and log σ, six scalars), and the policy and
+    value MLPs' parameters four times over (weights, gradients, Adam's two moments) plus a
+    minibatch's activations."""
+    buffer = float(cfg.n_steps) * cfg.n_envs * (obs_size + 3 * act_size + 6)
+    sizes = [obs_size, *cfg.net_arch]
+    layers = sum(float(a) * b + b for a, b in zip(sizes, sizes[1:], strict=False))
+    heads = float(sizes[-1]) * (act_size + 1)
+    activations = float(cfg.batch_size) * sum(sizes) * 2
+    return 4.0 * (buffer + 4 * (2 * layers + heads) + activations)
 
 
 def flat_env(

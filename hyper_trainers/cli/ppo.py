@@ -13,10 +13,13 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+
 from hyper_trainers.baselines import ppo
-from hyper_trainers.baselines.ppo import PPOConfig, require_sb3
+from hyper_trainers.baselines.ppo import PPOConfig, ppo_bytes, require_sb3
 from hyper_trainers.cli.parser import PROG, fail
 from hyper_trainers.core.envs import EnvError, episode_cap, make_env, preset_for
+from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS
 from hyper_trainers.core.typed_config import ConfigError, from_dict, merge, nest, parse_override
 from hyper_trainers.runs.config import EnvConfig
@@ -72,8 +75,16 @@ def main_from_args(args: argparse.Namespace) -> int:
         probe = make_env(env_cfg.id, env_cfg.kwargs)
         try:
             max_steps, notice = episode_cap(probe, env_cfg.id, env_cfg.max_steps)
+            obs_size = gym.spaces.flatdim(probe.observation_space)
+            act_size = gym.spaces.flatdim(probe.action_space)
         finally:
             probe.close()
+        check_memory(
+            f"--algo ppo with algorithm.n_steps={cfg.n_steps}, n_envs={cfg.n_envs}, "
+            f"net_arch={list(cfg.net_arch)} on {count(obs_size)} observations: its rollout "
+            "buffer and networks",
+            ppo_bytes(cfg, obs_size, act_size),
+        )
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         if fitness not in FITNESS_BUILTINS and "ViVAE" not in env_cfg.id:
             raise ConfigError(f"env.fitness '{fitness}': PPO runs support return or mean_reward")

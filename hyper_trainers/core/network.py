@@ -83,6 +83,12 @@ class NetworkParams:
     def __len__(self) -> int:
         return self.w_in.shape[0]
 
+    @staticmethod
+    def nbytes_for(pop: int, n_inputs: int, n_neurons: int) -> float:
+        """Bytes of ``pop`` networks' dense parameters (float64 ``w_in``, ``w_rec``, ``bias``),
+        as a float: the product of config values can exceed any integer type numpy has."""
+        return 8.0 * pop * n_neurons * (n_inputs + n_neurons + 1)
+
     @property
     def n_neurons(self) -> int:
         return self.w_in.shape[1]

@@ -22,6 +22,18 @@ from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 
 FITNESS_BUILTINS = ("return", "mean_reward")
 
+#: copies of a generation's decoded weights alive at once: the decoded ``NetworkParams``, the
+#: ``BatchedNetwork``'s transposed copy and the scaled temporary that copy is made from
+WEIGHT_COPIES = 3
+
+
+def rollout_bytes(pop: int, episodes: int, n_inputs: int, n_neurons: int) -> float:
+    """Bytes a generation's rollout holds: the decoded networks, and for each of the
+    ``pop × episodes`` env copies its observation (as the env returns it, encoded, fed to the
+    network) and neuron states (state, sums, activation, outputs), all float64."""
+    weights = WEIGHT_COPIES * NetworkParams.nbytes_for(pop, n_inputs, n_neurons)
+    return weights + 8.0 * pop * episodes * (3 * n_inputs + 4 * n_neurons)
+
 
 def generation_seed(run_seed: int, generation: int) -> int:
     """The base episode seed of a generation, hashed from (run seed, generation) so that runs

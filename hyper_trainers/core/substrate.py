@@ -20,11 +20,32 @@ from typing import Any, Literal
 import numpy as np
 
 from hyper_trainers.core import layouts
+from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.weight_mapping import WeightMapping
 
 GroupKind = Literal["input", "neuron", "bias"]
 CoordinateSystem = Literal["polar", "cartesian"]
+
+#: bytes per connection while a substrate is built: its int64 sources and targets (16), the
+#: meshgrid and ravel copies they are made from (32), the duplicate check's keys (8) and flags
+#: (1 per possible connection, about one per connection of a dense substrate) and slack
+BYTES_PER_CONNECTION = 64
+
+
+def substrate_bytes(n_inputs: int, n_neurons: int, n_connections: int) -> float:
+    """Bytes to build a substrate: its connection lists and one network's dense weights."""
+    connections = float(n_connections) * BYTES_PER_CONNECTION
+    return connections + NetworkParams.nbytes_for(1, n_inputs, n_neurons)
+
+
+def check_substrate_size(n_inputs: int, n_neurons: int, n_connections: int) -> None:
+    """Refuse, before allocating, a substrate whose construction exceeds the memory budget."""
+    check_memory(
+        f"a substrate of {count(n_inputs)} inputs and {count(n_neurons)} neurons "
+        f"({count(n_connections)} connections)",
+        substrate_bytes(n_inputs, n_neurons, n_connections),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,7 +144,12 @@ class Substrate:
         names = [g.name for g in self.groups]
         if len(set(names)) != len(names):
             raise ValueError(f"connection group names must be unique, got {names}")
-        seen: dict[str, set[tuple[int, int]]] = {"input": set(), "neuron": set(), "bias": set()}
+        # Each connection is a key source · N + target into one flag per possible connection
+        # of its kind (a byte each, an eighth of the dense weights that assemble allocates):
+        # linear time, where a set of tuples took ~150 bytes a connection (what large
+        # substrates ran out of) and np.unique minutes at 10⁷ connections.
+        seen: dict[str, np.ndarray] = {}
+        marked = {"input": 0, "neuron": 0, "bias": 0}
         slices: dict[str, slice] = {}
         start = 0
         for group in self.groups:
@@ -133,11 +159,15 @@ class Substrate:
             if group.kind != "bias" and len(group):
                 if group.sources.min() < 0 or group.sources.max() >= limit:
                     raise ValueError(f"group '{group.name}': source index out of range")
-            sources = group.sources.tolist() if group.kind != "bias" else [0] * len(group)
-            pairs = set(zip(sources, group.targets.tolist(), strict=True))
-            if len(pairs) != len(group) or pairs & seen[group.kind]:
+            keys = group.targets
+            if group.kind != "bias":
+                keys = group.sources * n_neurons + keys
+            flags = seen.setdefault(group.kind, np.zeros(limit * n_neurons, dtype=bool))
+            repeated = flags[keys].any()  # a connection of an earlier group of this kind
+            flags[keys] = True
+            marked[group.kind] += len(group)
+            if repeated or np.count_nonzero(flags) != marked[group.kind]:  # or twice in this one
                 raise ValueError(f"group '{group.name}': a connection appears twice")
-            seen[group.kind] |= pairs
             slices[group.name] = slice(start, start + len(group))
             start += len(group)
         object.__setattr__(self, "_slices", slices)
@@ -278,6 +308,9 @@ def layered_substrate(
     n_hidden, n_out = len(hidden), len(outputs)
     neurons = np.vstack([hidden, outputs])
     n_in = len(np.asarray(input_coords).reshape(-1, 2))
+    n_first, n_all = (n_hidden or n_out), n_hidden + n_out
+    second = n_all * n_all if recurrent else n_hidden * n_out
+    check_substrate_size(n_in, n_all, n_in * n_first + second + n_all)
     hidden_idx = np.arange(n_hidden)
     output_idx = np.arange(n_hidden, n_hidden + n_out)
     first = hidden_idx if n_hidden else output_idx
@@ -323,6 +356,8 @@ def vivae_substrate(
     rings, cols = neuron_grid
     if rings < 1 or cols < 2:
         raise ValueError(f"neuron_grid needs >= 1 ring and >= 2 angles, got {neuron_grid}")
+    n_in, n = polar.shape[0] * polar.shape[1], rings * cols
+    check_substrate_size(n_in, n, n_in * n + n * n + n)
     sensors = polar.reshape(-1, 2)
     r_hi = float(sensors[:, 0].max())
     r_lo = float(sensors[:, 0].min())
@@ -342,7 +377,6 @@ def vivae_substrate(
             return layouts.polar_to_cartesian(points) / r_hi
         raise ValueError(f"coordinates must be 'polar' or 'cartesian', got '{coordinates}'")
 
-    n_in, n = len(sensors), rings * cols
     middle = rings // 2
     all_neurons = np.arange(n)
     return Substrate(

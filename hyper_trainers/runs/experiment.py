@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from hyper_trainers.algorithms import Algorithm, get_algorithm
@@ -24,7 +25,9 @@ from hyper_trainers.core.envs import (
     resolve_vectorization,
 )
 from hyper_trainers.core.evaluators import Evaluator, EvaluatorOptions, make_evaluator
-from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec
+from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
+from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, rollout_bytes
+from hyper_trainers.core.substrate import check_substrate_size
 from hyper_trainers.core.trainer import Budget
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.core.weight_mapping import WeightMapping
@@ -75,6 +78,43 @@ def _check_fitness(env: Any, fitness: str) -> None:
         )
 
 
+def _size_source(config: TrainConfig) -> str:
+    """The config value a memory error blames: the sensor grid if set, else the hidden layer if
+    set, else the env (its observation size)."""
+    grid = config.env.kwargs.get("sensor_grid")
+    if grid is not None:
+        return f"env.kwargs.sensor_grid={list(grid) if isinstance(grid, tuple) else grid}"
+    if config.substrate.hidden:
+        return f"substrate.hidden={config.substrate.hidden}"
+    return f"env '{config.env.id}'"
+
+
+def _check_hidden(env: Any, hidden: int) -> None:
+    """The generic substrate's hidden layer alone (every neuron reads every input), checked
+    before the adapter lays it out."""
+    if hidden:
+        try:
+            n_in = int(gym.spaces.flatdim(env.observation_space))
+        except (TypeError, ValueError):
+            n_in = 1
+        try:
+            check_substrate_size(n_in, hidden, hidden * (n_in + 1))
+        except MemoryLimitError as error:
+            raise MemoryLimitError(f"substrate.hidden={hidden}: {error}") from None
+
+
+def _check_population(config: TrainConfig, adapter: SubstrateAdapter, batch: int) -> None:
+    """The decoded networks and env copies of one generation, before the algorithm exists."""
+    substrate, episodes = adapter.substrate, config.env.episodes
+    each = f" × {count(episodes)} episodes" if episodes > 1 else ""
+    check_memory(
+        f"{_size_source(config)} gives a substrate of {count(substrate.n_inputs)} inputs and "
+        f"{count(substrate.n_neurons)} neurons; its weights and env copies for a population "
+        f"of {count(batch)}{each}",
+        rollout_bytes(batch, episodes, substrate.n_inputs, substrate.n_neurons),
+    )
+
+
 def default_out(config: TrainConfig) -> Path:
     name = config.env.id.split(":")[-1]
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -87,6 +127,7 @@ def prepare(config: TrainConfig) -> Prepared:
     env = make_env(env_cfg.id, env_cfg.kwargs)
     try:
         env.action_space.seed(0)
+        _check_hidden(env, sub_cfg.hidden)
         try:
             adapter = SubstrateAdapter.from_env(
                 env,
@@ -97,6 +138,8 @@ def prepare(config: TrainConfig) -> Prepared:
             )
         except UnsupportedSpaceError as error:
             raise ConfigError(f"env '{env_cfg.id}': {error}") from None
+        except MemoryLimitError as error:
+            raise MemoryLimitError(f"{_size_source(config)}: {error}") from None
         mapping = WeightMapping(sub_cfg.weight_threshold, sub_cfg.weight_amplitude)
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
@@ -119,11 +162,15 @@ def prepare(config: TrainConfig) -> Prepared:
         max_steps=max_steps,
     )
     entry = get_algorithm(config.algorithm.name)
+    batch = entry.batch(adapter.substrate, config.algorithm.options, config.algorithm.pop_size)
+    _check_population(config, adapter, batch)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
     try:
         algorithm = entry.create(
             adapter.substrate, config.algorithm.options, config.algorithm.pop_size, rng
         )
+    except MemoryLimitError:
+        raise
     except ValueError as error:
         raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
     pop_size = getattr(algorithm, "pop_size", config.algorithm.pop_size)

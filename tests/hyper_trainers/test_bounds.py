@@ -3,12 +3,15 @@
 import csv
 import json
 import math
+import tracemalloc
 
+import numpy as np
 import pytest
 
 from hyper_trainers.cli import main
 from hyper_trainers.core import envs
 from hyper_trainers.core.envs import DEFAULT_MAX_STEPS, has_time_limit
+from hyper_trainers.core.limits import MemoryLimitError, check_memory
 from hyper_trainers.core.typed_config import ConfigError, parse_override
 from hyper_trainers.runs.config import TrainConfig
 from hyper_trainers.study.config import StudySpec
@@ -136,3 +139,124 @@ def test_ppo_honours_the_default_cap(tmp_path, capsys, monkeypatch):
     # the evaluation episodes ended at the cap: a return is at most one per step
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     assert rows and all(0 <= float(row["best_fitness"]) <= 40 for row in rows)
+
+
+# Memory bounds. The sizes below exceed any machine's budget (half its physical memory), so
+# the tests hold everywhere; tracemalloc shows that refusing allocated nothing of that size.
+
+BIG = 2**30  # a refusal that allocated even 1 GiB has tried the allocation
+
+
+def refused(argv, tmp_path, capsys):
+    """Run hyper-train; return its one error line and Python's peak allocation meanwhile."""
+    out = tmp_path / "run"
+    budget = [] if "--timesteps" in argv else ["--generations", "1"]
+    tracemalloc.start()
+    try:
+        status = main([*argv, *budget, "--out", str(out)])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and not out.exists()
+    return err[0], peak
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (
+            ["--set", "env.kwargs.sensor_grid=[200, 200]", "--pop-size", "1000000"],
+            "env.kwargs.sensor_grid=[200, 200] gives a substrate of 40 000 inputs and 9 neurons; "
+            "its weights and env copies for a population of 1 000 000 would need 8.7 TiB (limit",
+        ),
+        (
+            ["--env", "CartPole-v1", "--pop-size", "10000000000"],
+            "env 'CartPole-v1' gives a substrate of 4 inputs and 2 neurons; its weights and env "
+            "copies for a population of 10 000 000 000 would need 4.5 TiB (limit",
+        ),
+        (
+            ["--env", "CartPole-v1", "--pop-size", "4", "--episodes", "100000000000"],
+            "for a population of 4 × 100 000 000 000 episodes would need",
+        ),
+        (
+            ["--env", "CartPole-v1", "--set", "substrate.hidden=1000000000"],
+            "substrate.hidden=1000000000: a substrate of 4 inputs and 1 000 000 000 neurons "
+            "(5 000 000 000 connections) would need",
+        ),
+    ],
+)
+def test_sizes_are_refused_before_allocating(tmp_path, capsys, argv, expected):
+    line, peak = refused(argv, tmp_path, capsys)
+    assert line.startswith("hyper-train: error: ")
+    assert expected in line
+    assert "physical memory" in line or "fallback" in line
+    assert peak < BIG
+
+
+def test_hypergp_offspring_are_sized(tmp_path, capsys):
+    argv = ["--env", "CartPole-v1", "--algo", "hypergp", "--pop-size", "2"]
+    line, peak = refused([*argv, "--set", "algorithm.offspring=100000000000"], tmp_path, capsys)
+    assert "for a population of 100 000 000 000 would need" in line and peak < BIG
+
+
+def test_cmaes_covariance_is_sized_and_names_the_diagonal_option(tmp_path, capsys):
+    # 40 000 inputs × 9 neurons: 360 090 weights, a covariance of 1.3e11 entries
+    argv = ["--set", "env.kwargs.sensor_grid=[200, 200]", "--pop-size", "2"]
+    line, peak = refused(argv, tmp_path, capsys)
+    assert "cmaes on 360 090 weights: its covariance matrix would need 2.8 TiB" in line
+    assert line.endswith("; set algorithm.diagonal=true (sep-CMA-ES, linear memory)")
+    assert peak < BIG
+
+
+def test_vivae_refuses_a_sensor_grid_too_large_to_allocate(tmp_path, capsys):
+    from vivae_gym.config import ViVAEConfig
+
+    with pytest.raises(ValueError) as error:
+        ViVAEConfig(sensor_grid=(100_000, 100_000))
+    assert str(error.value) == (
+        "sensor_grid=[100000, 100000] gives 10 000 000 000 sensors; their arrays would need "
+        "1192.1 GiB per env (limit 1.0 GiB)"
+    )
+    line, peak = refused(["--set", "env.kwargs.sensor_grid=[100000,100000]"], tmp_path, capsys)
+    assert "gives 10 000 000 000 sensors" in line and peak < BIG
+
+
+def test_ppo_buffer_and_layers_are_sized(tmp_path, capsys):
+    argv = ["--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "10"]
+    line, peak = refused(
+        [*argv, "--set", "algorithm.n_steps=1000000000", "--set", "algorithm.n_envs=1000"],
+        tmp_path,
+        capsys,
+    )
+    assert "--algo ppo with algorithm.n_steps=1000000000, n_envs=1000" in line
+    assert "its rollout buffer and networks would need" in line and peak < BIG
+    line, _ = refused([*argv, "--set", "algorithm.net_arch=[1000000, 1000000]"], tmp_path, capsys)
+    assert "net_arch=[1000000, 1000000]" in line
+
+
+def test_check_memory_names_value_need_and_limit():
+    with pytest.raises(MemoryLimitError) as error:
+        check_memory("x=3 gives 3 things", 3 * 2**40, budget=(6 * 2**30, "a test budget"))
+    assert (
+        str(error.value) == "x=3 gives 3 things would need 3.0 TiB (limit 6.0 GiB, a test budget)"
+    )
+    check_memory("small", 2**20, budget=(2**21, "fine"))  # within: no error
+
+
+def test_substrate_duplicate_connections_are_still_found():
+    from hyper_trainers.core.substrate import ConnectionGroup, Substrate
+
+    def substrate(*groups):
+        return Substrate(np.zeros((3, 2)), np.zeros((2, 2)), [1], groups)
+
+    substrate(ConnectionGroup("a", "input", [0, 1, 2], [0, 0, 1]), ConnectionGroup.bias([0, 1]))
+    with pytest.raises(ValueError, match="group 'a': a connection appears twice"):
+        substrate(ConnectionGroup("a", "input", [0, 1, 0], [0, 0, 0]))
+    with pytest.raises(ValueError, match="group 'b': a connection appears twice"):
+        substrate(
+            ConnectionGroup("a", "input", [0, 1], [0, 0]),
+            ConnectionGroup("b", "input", [2, 1], [1, 0]),
+        )
+    with pytest.raises(ValueError, match="group 'bias': a connection appears twice"):
+        substrate(ConnectionGroup.bias([0, 0]))
