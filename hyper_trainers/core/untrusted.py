@@ -5,9 +5,13 @@ Parsing is bounded before it starts and while it runs, so a hostile file costs t
 proportional to its size, never to what it would expand to:
 
 * **size**: at most ``max_bytes`` are read (one byte more tells that a file is too large);
-* **aliases**: YAML anchors and aliases are refused outright, in the composer, before any node
-  is shared: a "billion laughs" file of a few hundred bytes that would expand to 10⁹ nodes fails
-  at its first anchor (configs never need them, and ``<<`` merge keys need an alias too);
+* **aliases**: YAML aliases are counted at the size of what they stand for, in the composer,
+  and a document whose expansion exceeds ``max_nodes`` nodes is refused there, before anything
+  downstream (the typed config, ``json.dumps``) walks the shared structure and expands it: a
+  "billion laughs" file of 500 bytes that would expand to 10⁹ nodes fails at the alias that
+  crosses the limit, with one small tree composed. Aliases within that bound stay allowed
+  (``yaml.safe_dump`` writes them for shared objects; ``<<`` merge keys use them); an alias of
+  the node that contains it (a cycle, infinite once walked) is refused;
 * **depth**: nesting deeper than ``max_depth`` is refused, for YAML while composing (before the
   composer's recursion gets that deep), for JSON by one linear scan of the brackets outside
   strings before ``json.loads`` (whose C scanner recurses once per level);
@@ -28,6 +32,8 @@ from typing import Any
 
 import yaml
 
+from hyper_trainers.core.limits import format_bytes
+
 #: config and study files, run folders' config.json: far above any real one (a paper study is
 #: ~3 KiB, a config.json with a 1000-input substrate ~100 KiB)
 MAX_CONFIG_BYTES = 8 * 2**20
@@ -37,6 +43,8 @@ MAX_CHECKPOINT_BYTES = 256 * 2**20
 MAX_VALUE_BYTES = 64 * 2**10
 #: nesting levels of mappings and lists; a config is about 4 deep, a checkpoint about 8
 MAX_DEPTH = 64
+#: YAML nodes once aliases are expanded; the paper's study has about 500
+MAX_NODES = 1_000_000
 
 
 class UntrustedInputError(ValueError):
@@ -51,30 +59,48 @@ class UnparsableError(UntrustedInputError):
 
 
 class _BoundedLoader(yaml.SafeLoader):
-    """PyYAML's safe loader refusing anchors and aliases and nesting beyond ``max_depth``."""
+    """PyYAML's safe loader counting nodes with aliases expanded (at most ``max_nodes``),
+    refusing cyclic aliases and nesting beyond ``max_depth``."""
 
     max_depth = MAX_DEPTH
+    max_nodes = MAX_NODES
 
     def __init__(self, stream: str) -> None:
         super().__init__(stream)
         self._depth = 0
+        self._nodes = 0  # nodes composed so far, each alias counted as its anchor's size
+        self._sizes: dict[int, int] = {}  # id(anchored node) → its expanded size, once complete
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         event = self.peek_event()
-        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
-            raise UntrustedInputError(
-                f"YAML anchors and aliases are not allowed ('{event.anchor}' at line "
-                f"{event.start_mark.line + 1})"
-            )
+        line = event.start_mark.line + 1
+        if isinstance(event, yaml.AliasEvent):
+            node = super().compose_node(parent, index)  # the anchored node itself, shared
+            size = self._sizes.get(id(node))
+            if size is None:
+                raise UntrustedInputError(f"YAML alias '*{event.anchor}' is cyclic (line {line})")
+            self._count(size, line)
+            return node
         self._depth += 1
         if self._depth > self.max_depth:
-            raise UntrustedInputError(
-                f"nesting deeper than {self.max_depth} levels (at line {event.start_mark.line + 1})"
-            )
+            raise UntrustedInputError(f"nesting deeper than {self.max_depth} levels (line {line})")
+        before = self._nodes
         try:
-            return super().compose_node(parent, index)
+            node = super().compose_node(parent, index)
         finally:
             self._depth -= 1
+        self._count(1, line)
+        if event.anchor is not None:
+            self._sizes[id(node)] = self._nodes - before
+        return node
+
+    def _count(self, nodes: int, line: int) -> None:
+        self._nodes += nodes
+        if self._nodes > self.max_nodes:
+            raise UntrustedInputError(
+                f"more than {self.max_nodes:,} YAML nodes once aliases are expanded "
+                f"(at line {line})".replace(",", " ")
+            )
 
 
 def _first_line(error: BaseException) -> str:
@@ -82,17 +108,9 @@ def _first_line(error: BaseException) -> str:
     return " ".join(text.split("\n")[:1]) if text else type(error).__name__
 
 
-def _size(nbytes: int) -> str:
-    for unit in ("bytes", "KiB", "MiB", "GiB"):
-        if nbytes < 1024 or unit == "GiB":
-            return f"{nbytes:.0f} {unit}" if unit == "bytes" else f"{nbytes:.1f} {unit}"
-        nbytes /= 1024  # type: ignore[assignment]
-    raise AssertionError  # pragma: no cover
-
-
 def _check_size(text: str, max_bytes: int, what: str) -> None:
     if len(text) > max_bytes:  # characters ≥ bytes / 4: a cheap pre-check for strings
-        raise UntrustedInputError(f"{what} is larger than the limit of {_size(max_bytes)}")
+        raise UntrustedInputError(f"{what} is larger than the limit of {format_bytes(max_bytes)}")
 
 
 #: a JSON string (skipped) or a bracket (counted)
@@ -115,12 +133,17 @@ def json_depth(text: str) -> int:
 
 
 def loads_yaml(
-    text: str, *, what: str = "YAML", max_bytes: int = MAX_CONFIG_BYTES, max_depth: int = MAX_DEPTH
+    text: str,
+    *,
+    what: str = "YAML",
+    max_bytes: int = MAX_CONFIG_BYTES,
+    max_depth: int = MAX_DEPTH,
+    max_nodes: int = MAX_NODES,
 ) -> Any:
     """Parse YAML ``text`` (a JSON document is YAML too) within the bounds above."""
     _check_size(text, max_bytes, what)
     loader = _BoundedLoader(text)
-    loader.max_depth = max_depth
+    loader.max_depth, loader.max_nodes = max_depth, max_nodes
     try:
         return loader.get_single_data()
     except UntrustedInputError as error:
@@ -158,7 +181,7 @@ def read_text(path: str | Path, *, max_bytes: int = MAX_CONFIG_BYTES, what: str 
         size = os.fstat(handle.fileno()).st_size
         data = handle.read(min(size, max_bytes) + 1 if size else max_bytes + 1)
     if len(data) > max_bytes:
-        raise UntrustedInputError(f"{what} is larger than the limit of {_size(max_bytes)}")
+        raise UntrustedInputError(f"{what} is larger than the limit of {format_bytes(max_bytes)}")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as error:

@@ -5,6 +5,7 @@ import json
 import tracemalloc
 
 import pytest
+import yaml
 
 from hyper_trainers.cli import main
 from hyper_trainers.core import untrusted
@@ -31,17 +32,21 @@ def peak_bytes(call):
         tracemalloc.stop()
 
 
-def test_billion_laughs_config_file_is_refused_at_its_first_anchor(tmp_path, capsys):
+EXPANDED = "more than 1 000 000 YAML nodes once aliases are expanded"
+
+
+def test_billion_laughs_config_file_is_refused_before_anything_expands(tmp_path, capsys):
     path = tmp_path / "laughs.yaml"
     # under a key the old loader's caller rejected as unknown, so the old code fails fast too
     path.write_text(LAUGHS + "generations: 1\n")
     error, peak = peak_bytes(lambda: load_file(path))
     assert isinstance(error, ConfigError)
-    assert "anchors and aliases are not allowed ('a' at line 1)" in str(error)
+    # level g (line 7) is the first whose expansion, 9**7 = 4.8e6 nodes, crosses the limit
+    assert str(error) == f"config file '{path}': {EXPANDED} (at line 7)"
     assert peak < 2**20  # nothing was expanded (one expansion would need gigabytes)
     assert main(["--config", str(path), "--out", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "anchors and aliases are not allowed" in err[0]
+    assert len(err) == 1 and EXPANDED in err[0]
     assert not (tmp_path / "run").exists()
 
 
@@ -49,15 +54,26 @@ def test_billion_laughs_study_file_is_refused(tmp_path):
     path = tmp_path / "laughs.yaml"
     path.write_text(LAUGHS)
     error, peak = peak_bytes(lambda: load_study(str(path)))
-    assert isinstance(error, ConfigError) and "aliases are not allowed" in str(error)
+    assert isinstance(error, ConfigError) and EXPANDED in str(error)
     assert peak < 2**20
 
 
-def test_merge_keys_need_an_alias_and_are_refused(tmp_path):
-    path = tmp_path / "merge.yaml"
-    path.write_text("base: &b {episodes: 2}\nenv:\n  <<: *b\n")
-    with pytest.raises(ConfigError, match="aliases are not allowed"):
-        load_file(path)
+def test_aliases_within_the_bound_load_as_before(tmp_path):
+    shared = {"episodes": 2, "kwargs": {"sensor_grid": [3, 5]}}
+    path = tmp_path / "shared.yaml"
+    path.write_text(yaml.safe_dump({"a": shared, "b": shared}))  # safe_dump writes &id001/*id001
+    assert "*id001" in path.read_text()
+    assert load_file(path) == {"a": shared, "b": shared}
+    path.write_text("base: &b {episodes: 2}\nenv:\n  <<: *b\n  id: X\n")  # a merge key
+    assert load_file(path)["env"] == {"episodes": 2, "id": "X"}
+
+
+def test_the_node_count_includes_every_alias_expansion():
+    nine = "a: &a [" + ", ".join(["1"] * 8) + "]\nb: [" + ", ".join(["*a"] * 10) + "]\n"
+    # a: 9 nodes, b: 1 + 10 × 9, the two keys and the root mapping: 103
+    assert untrusted.loads_yaml(nine, max_nodes=103)["b"][9] == [1] * 8
+    with pytest.raises(untrusted.UntrustedInputError, match="more than 102 YAML nodes"):
+        untrusted.loads_yaml(nine, max_nodes=102)
 
 
 @pytest.mark.parametrize("suffix", [".yaml", ".json"])
@@ -93,8 +109,10 @@ def test_an_oversized_file_is_refused_reading_only_its_limit(tmp_path):
 
 
 def test_set_values_refuse_aliases_and_depth_and_keep_plain_text():
-    with pytest.raises(ConfigError, match="--set env.kwargs: YAML anchors and aliases"):
+    with pytest.raises(ConfigError, match="--set env.kwargs: YAML alias '\\*a' is cyclic"):
         parse_override("env.kwargs=&a [1, *a]")
+    with pytest.raises(ConfigError, match=f"--set env.kwargs: {EXPANDED}"):
+        parse_override("env.kwargs=" + LAUGHS.replace("\n", ", ").join("{}"))
     with pytest.raises(ConfigError, match="--set env.kwargs: nesting deeper"):
         parse_override("env.kwargs=" + "[" * 1000 + "]" * 1000)
     with pytest.raises(ConfigError, match="larger than the limit"):
