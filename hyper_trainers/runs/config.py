@@ -32,8 +32,7 @@ class EnvConfig:
     fitness: ``return``, ``mean_reward`` or an info key; None = the env's default (ViVAE:
         ``average_speed``, others ``return``).
     vectorization: ``auto`` (native vector env when batch-independent), ``native`` or ``sync``.
-    max_steps: cap on episode length; None = the env's time limit, and for an env without one
-        ``core.envs.DEFAULT_MAX_STEPS`` (10 000), resolved and recorded when the run starts.
+    max_steps: cap on episode length (for envs without a time limit).
     """
 
     id: str = "ViVAE-Road-v0"

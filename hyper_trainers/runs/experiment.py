@@ -16,14 +16,9 @@ import gymnasium as gym
 import numpy as np
 
 from hyper_trainers.algorithms import Algorithm, get_algorithm
+from hyper_trainers.core import envs
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
-from hyper_trainers.core.envs import (
-    EnvError,
-    episode_cap,
-    make_env,
-    preset_for,
-    resolve_vectorization,
-)
+from hyper_trainers.core.envs import EnvError, make_env, preset_for, resolve_vectorization
 from hyper_trainers.core.evaluators import Evaluator, EvaluatorOptions, make_evaluator
 from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, rollout_bytes
@@ -63,21 +58,6 @@ class Prepared:
         }
 
 
-def _check_fitness(env: Any, fitness: str) -> None:
-    """An info-key fitness must be reported by the env: check after one step."""
-    if fitness in FITNESS_BUILTINS:
-        return
-    _, info = env.reset(seed=0)
-    if fitness not in info:
-        _, _, _, _, info = env.step(env.action_space.sample())
-    if fitness not in info:
-        keys = ", ".join(sorted(map(str, info))) or "none"
-        raise ConfigError(
-            f"env.fitness '{fitness}' is neither {' nor '.join(FITNESS_BUILTINS)} nor an info key "
-            f"of the env (its info keys: {keys})"
-        )
-
-
 def _size_source(config: TrainConfig) -> str:
     """The config value a memory error blames: the sensor grid if set, else the hidden layer if
     set, else the env (its observation size)."""
@@ -115,6 +95,21 @@ def _check_population(config: TrainConfig, adapter: SubstrateAdapter, batch: int
     )
 
 
+def _check_fitness(env: Any, fitness: str) -> None:
+    """An info-key fitness must be reported by the env: check after one step."""
+    if fitness in FITNESS_BUILTINS:
+        return
+    _, info = env.reset(seed=0)
+    if fitness not in info:
+        _, _, _, _, info = env.step(env.action_space.sample())
+    if fitness not in info:
+        keys = ", ".join(sorted(map(str, info))) or "none"
+        raise ConfigError(
+            f"env.fitness '{fitness}' is neither {' nor '.join(FITNESS_BUILTINS)} nor an info key "
+            f"of the env (its info keys: {keys})"
+        )
+
+
 def default_out(config: TrainConfig) -> Path:
     name = config.env.id.split(":")[-1]
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -144,7 +139,7 @@ def prepare(config: TrainConfig) -> Prepared:
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
-        max_steps, notice = episode_cap(env, env_cfg.id, env_cfg.max_steps)
+        max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
     finally:
         env.close()
     try:
