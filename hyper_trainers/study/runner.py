@@ -37,6 +37,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from hyper_trainers.core import untrusted
 from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.runs.atomic import atomic_write_json
 from hyper_trainers.study.config import (
@@ -212,7 +213,7 @@ class StudyState:
         }
         if self.path.exists():
             try:
-                saved = json.loads(self.path.read_text(encoding="utf-8"))
+                saved = untrusted.load_path(self.path)
             except (OSError, ValueError) as error:
                 raise StudyError(f"cannot read '{self.path}': {error}") from None
             if saved.get("identity") != study.identity():
