@@ -1,22 +1,29 @@
-"""How fast is one generation? Our batched evaluators against what a neat-python user writes.
+"""How fast is one generation? Serial against process evaluation, what ``auto`` picks, and the
+neat-python idiom.
 
-One generation = 100 recurrent controllers (the paper's substrate: 3×5 sensor inputs, a 3×3
-fully recurrent polar layer) × one 1000-step ViVAE episode, evaluated by
+Three cases, each one generation timed on every path in turns (serial, process, auto, serial, …)
+so that a change of machine load hits them alike:
 
-  (a) our serial evaluator: the whole population in one native vector env, one batched network;
-  (b) our process evaluator on all cores (chunks of the population per worker);
-  (c) a per-individual loop of ``env.step`` + neat-python's ``RecurrentNetwork.activate`` with
-      the same weights (the neat-python idiom),
+* ``vivae-100``: 100 recurrent controllers (the paper's substrate: 3×5 sensor inputs, a 3×3
+  fully recurrent polar layer) × one 1000-step ViVAE episode;
+* ``vivae-1000``: the same with 1000 controllers;
+* ``slow-step``: 20 controllers on ``BusyStep-v0``, an env defined here whose step does a fixed
+  amount of Python arithmetic (about 1 ms), 50 steps an episode: an env whose own step dominates.
 
-and prints the times and ratios against the issue's targets: (a) ≤ 0.5 s per generation on one
-core and ≥ 15× faster than (c); (b) ≥ 1.6× faster than (a) on 2 cores. (c) also cross-checks
-correctness: its fitness must equal (a)'s. (a) and (b) are timed in turns, so that a change of
-machine load hits both alike. It also prints the CPU times of the whole population and of one
-worker's chunk in one process: their ratio bounds (a)/(b), since every step of a chunk pays
-the step's fixed cost in full (see docs/benchmarks.md).
+Paths: (a) our serial evaluator (the whole population in one vector env, one batched network);
+(b) our process evaluator on all cores (one chunk of the population per worker); auto: what
+``--evaluator auto`` chooses after its probe (the choice and the probe's prediction are printed).
+For vivae-100 also (c): a per-individual loop of ``env.step`` + neat-python's
+``RecurrentNetwork.activate`` with the same weights, which cross-checks the fitness.
 
-Run: ``python benchmarks/evaluation_throughput.py`` (``--help`` for options; ``--env`` runs the
-same measurement on another env with a fixed episode length, e.g. Pendulum-v1).
+Targets (issue 14, on 2 cores): (b)/(a) speed-up ≥ 1.6 for vivae-1000 and ≥ 1.8 for slow-step;
+auto never more than 5 % slower than the better of (a) and (b). Earlier targets for vivae-100:
+(a) ≤ 0.5 s per generation, (c)/(a) ≥ 15. Run on a quiet machine: the load (``os.getloadavg``)
+is printed at the start and the end, as other processes slow the process evaluator more (it
+waits for the slower of its workers).
+
+Run: ``python benchmarks/evaluation_throughput.py`` (about 2 min on 2 cores; ``--quick``: about
+40 s; ``--case vivae-1000`` one case; ``--env ID --pop N`` a case of your own).
 """
 
 from __future__ import annotations
@@ -28,28 +35,87 @@ import statistics
 import sys
 import time
 
+import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
+
+#: Python arithmetic per BusyStep step: about 1 ms on the 2-core CI machine type.
+BUSY_WORK = 8000
+
+
+def _burn(n: int, x: float) -> float:
+    for i in range(n):
+        x = (x * 0.5 + i) % 7.0
+    return x
+
+
+class BusyStep(gym.Env):
+    """A 4-dim sine observation; each step burns ``work`` iterations of Python arithmetic (a
+    stand-in for an env with an expensive simulator step); reward 1 when the action matches
+    the sign of the first observation."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, work: int = BUSY_WORK):
+        self.work = work
+        self.observation_space = spaces.Box(-1.0, 1.0, (4,), np.float64)
+        self.action_space = spaces.Discrete(2)
+        self._t, self._phase, self._x = 0, 0.0, 0.0
+
+    def _obs(self) -> np.ndarray:
+        return np.sin(self._phase + 0.3 * self._t + np.arange(4))
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._t, self._phase = 0, float(self.np_random.uniform(0, 2 * np.pi))
+        return self._obs(), {}
+
+    def step(self, action):
+        self._x = _burn(self.work, self._x)
+        reward = float(int(action) == int(self._obs()[0] > 0))
+        self._t += 1
+        return self._obs(), reward, False, False, {}
+
+
+# Registered on import: spawn workers import this module by the env id's ``module:`` part.
+if "BusyStep-v0" not in gym.registry:
+    gym.register("BusyStep-v0", entry_point="evaluation_throughput:BusyStep", max_episode_steps=50)
+
+#: case name → (env id, population)
+CASES = {
+    "vivae-100": ("ViVAE-Road-v0", 100),
+    "vivae-1000": ("ViVAE-Road-v0", 1000),
+    "slow-step": ("evaluation_throughput:BusyStep-v0", 20),
+}
+#: case → the (b)/(a) speed-up the issue asks for on 2 cores
+PROCESS_TARGETS = {"vivae-1000": 1.6, "slow-step": 1.8}
+AUTO_TOLERANCE = 1.05
 
 
 def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--env", default="ViVAE-Road-v0", help="env id (default: ViVAE-Road-v0)")
-    p.add_argument("--pop", type=int, default=100, help="controllers per generation (100)")
-    p.add_argument("--repeats", type=int, default=21, help="timed generations per path (21)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="process workers")
+    p.add_argument("--case", choices=list(CASES), action="append", help="(default: all three)")
+    p.add_argument("--env", help="a case of your own: this env id (with --pop)")
+    p.add_argument("--pop", type=int, default=100, help="population of --env (100)")
+    p.add_argument("--repeats", type=int, default=9, help="timed generations per path (9)")
+    p.add_argument("--quick", action="store_true", help="3 repeats, (c) on 5 individuals")
+    p.add_argument("--workers", type=int, default=None, help="process workers (all cores)")
     p.add_argument(
         "--baseline-individuals",
         type=int,
-        default=None,
-        help="run (c) on this many individuals and scale to --pop (default: all)",
+        default=20,
+        help="run (c) on this many individuals and scale to the population (20; 0: skip)",
     )
     p.add_argument("--seed", type=int, default=0)
-    return p.parse_args()
+    args = p.parse_args()
+    if args.quick:
+        args.repeats = min(args.repeats, 3)
+        args.baseline_individuals = min(args.baseline_individuals, 5)
+    return args
 
 
 def neat_python_generation(env_id, kwargs, adapter, params, seed, count):
     """(c): what a neat-python user writes; returns per-individual fitness and seconds."""
-    import gymnasium as gym
     from neat.nn import RecurrentNetwork
 
     def bipolar(z: float) -> float:
@@ -98,103 +164,160 @@ def timed_interleaved(evaluators, params, seed, repeats):
     return results, [(statistics.median(t), min(t)) for t in times]
 
 
-def main() -> int:
-    args = parse_args()
+def make_spec(env_id):
     from hyper_trainers.core.adapter import SubstrateAdapter
-    from hyper_trainers.core.envs import EnvError, make_env, preset_for, resolve_vectorization
-    from hyper_trainers.core.evaluators import EvaluatorOptions, ProcessEvaluator, SerialEvaluator
+    from hyper_trainers.core.envs import make_env, preset_for, resolve_vectorization
     from hyper_trainers.core.rollout import RolloutSpec
 
-    kwargs = {"sensor_grid": (3, 5)} if args.env.startswith("ViVAE") else {}
-    try:
-        env = make_env(args.env, kwargs)
-    except EnvError as error:
-        print(f"cannot run the benchmark: {error}", file=sys.stderr)
-        return 2
+    kwargs = {"sensor_grid": (3, 5)} if env_id.startswith("ViVAE") else {}
+    env = make_env(env_id, kwargs)
     adapter = SubstrateAdapter.from_env(env)
     env.close()
-    mode = resolve_vectorization(args.env, kwargs, "auto")
-    spec = RolloutSpec(
-        args.env, adapter, kwargs, fitness=preset_for(args.env).fitness, vectorization=mode
-    )
-    s = adapter.substrate
-    rng = np.random.default_rng(args.seed)
-    params = s.assemble(rng.uniform(-3.0, 3.0, (args.pop, s.n_parameters)))
-    seed = 1000
-
-    print(
-        f"env {args.env} ({mode} vector mode), {args.pop} controllers: {s.n_inputs} inputs, "
-        f"{s.n_neurons} neurons, {s.n_parameters} weights; {os.cpu_count()} cores"
-    )
-    serial = SerialEvaluator(spec)
-    t = time.perf_counter()
-    serial.evaluate(params, seed)  # builds the vector env
-    first = time.perf_counter() - t
-    with ProcessEvaluator(spec, EvaluatorOptions(workers=args.workers)) as process:
-        for _ in range(2):  # spawn the workers and let each build its env
-            process.evaluate(params, seed)
-        (result_a, result_b), ((time_a, best_a), (time_b, best_b)) = timed_interleaved(
-            [serial.evaluate, process.evaluate], params, seed, args.repeats
-        )
-    steps = result_a.env_steps
-    print(
-        f"(a) serial batched      {time_a:8.3f} s/gen   (best {best_a:.3f}; "
-        f"{steps / time_a:,.0f} env steps/s; first call incl. env build {first:.3f} s)"
-    )
-    same_b = np.array_equal(result_a.fitness, result_b.fitness)
-    print(
-        f"(b) process x{args.workers:<2}         {time_b:8.3f} s/gen   (best {best_b:.3f}; "
-        f"fitness identical to (a): {same_b})"
+    mode = resolve_vectorization(env_id, kwargs, "auto")
+    return RolloutSpec(
+        env_id, adapter, kwargs, fitness=preset_for(env_id).fitness, vectorization=mode
     )
 
-    # What bounds (a)/(b): a worker's chunk still costs a whole step's fixed part. CPU time of
-    # the whole population and of one worker's chunk, in this process (best of the repeats).
+
+def fixed_cost_line(spec, params, seed, pop, workers, repeats):
+    """CPU time per step of the population, of one worker's chunk and of 1 controller (the
+    step's fixed cost), in this process: their ratio bounds (a)/(b), since every step of a
+    chunk pays the fixed cost in full (see docs/benchmarks.md)."""
     from hyper_trainers.core.rollout import Rollout
 
-    chunk = -(-args.pop // args.workers)
+    chunk = -(-pop // workers)
     rollout = Rollout()
-    cpu = {size: math.inf for size in (args.pop, chunk, 1)}  # 1: the per-step fixed cost
-    steps = {}  # loop steps of each batch: its longest episode
-    for size in cpu:
-        steps[size] = int(rollout.run(spec, params[:size], seed).episode_lengths.max())
-    for _ in range(args.repeats):  # in turns, as above
+    cpu = {size: math.inf for size in (pop, chunk, 1)}
+    steps = {
+        size: int(rollout.run(spec, params[:size], seed).episode_lengths.max()) for size in cpu
+    }
+    for _ in range(repeats):  # in turns, as above
         for size in cpu:
             t = time.process_time()
             rollout.run(spec, params[:size], seed)
             cpu[size] = min(cpu[size], time.process_time() - t)
     rollout.close()
     per_step = {size: 1e6 * cpu[size] / steps[size] for size in cpu}
-    print(
-        f"    CPU time per step of {args.pop} controllers {per_step[args.pop]:.1f} us, of one "
-        f"worker's {chunk} {per_step[chunk]:.1f} us, of 1 {per_step[1]:.1f} us (the fixed "
-        f"cost): (a)/(b) <= {cpu[args.pop] / cpu[chunk]:.2f}"
+    return (
+        f"    CPU time per step of {pop} controllers {per_step[pop]:.1f} us, of one worker's "
+        f"{chunk} {per_step[chunk]:.1f} us, of 1 {per_step[1]:.1f} us (the fixed cost): "
+        f"(a)/(b) <= {cpu[pop] / cpu[chunk]:.2f}"
     )
 
-    count = min(args.baseline_individuals or args.pop, args.pop)
-    scores_c, time_c_part = neat_python_generation(
-        spec.env_id, kwargs, adapter, params, seed, count
-    )
-    time_c = time_c_part * args.pop / count
-    diff = float(np.max(np.abs(scores_c - result_a.fitness[:count])))
-    scaled = f" (measured on {count}, scaled)" if count < args.pop else ""
-    print(
-        f"(c) neat-python loop    {time_c:8.3f} s/gen{scaled}   (max |fitness - (a)| = {diff:.2e})"
+
+def run_case(name, env_id, pop, args, checks):
+    from hyper_trainers.core.evaluators import (
+        AutoEvaluator,
+        EvaluatorOptions,
+        ProcessEvaluator,
+        SerialEvaluator,
+        available_cores,
     )
 
+    spec = make_spec(env_id)
+    s = spec.adapter.substrate
+    rng = np.random.default_rng(args.seed)
+    params = s.assemble(rng.uniform(-3.0, 3.0, (pop, s.n_parameters)))
+    seed = 1000
+    options = EvaluatorOptions(workers=args.workers)
+    workers = args.workers or available_cores()
+    print(
+        f"\n== {name}: {env_id} ({spec.vectorization} vector mode), {pop} controllers "
+        f"({s.n_inputs} inputs, {s.n_neurons} neurons), {workers} workers"
+    )
+    serial = SerialEvaluator(spec, options)
+    t = time.perf_counter()
+    serial.evaluate(params, seed)  # builds the vector env
+    first = time.perf_counter() - t
+    auto = AutoEvaluator(spec, options)
+    t = time.perf_counter()
+    choice = auto.choose(pop)
+    probe = time.perf_counter() - t
+    with ProcessEvaluator(spec, options) as process, auto:
+        t = time.perf_counter()
+        process.evaluate(params, seed)  # spawns the workers; each builds its env
+        startup = time.perf_counter() - t
+        process.evaluate(params, seed)
+        auto.evaluate(params, seed)
+        results, times = timed_interleaved(
+            [serial.evaluate, process.evaluate, auto.evaluate], params, seed, args.repeats
+        )
+    serial.close()
+    (result_a, result_b, result_auto), ((time_a, best_a), (time_b, best_b), (time_auto, _)) = (
+        results,
+        times,
+    )
+    steps = result_a.env_steps
+    same_b = np.array_equal(result_a.fitness, result_b.fitness)
+    same_auto = np.array_equal(result_a.fitness, result_auto.fitness)
+    print(
+        f"(a) serial             {time_a:8.3f} s/gen   (best {best_a:.3f}; "
+        f"{steps / time_a:,.0f} env steps/s; first call incl. env build {first:.2f} s)"
+    )
+    print(
+        f"(b) process x{workers:<2}          {time_b:8.3f} s/gen   (best {best_b:.3f}; first "
+        f"call incl. spawn {startup:.2f} s; fitness identical to (a): {same_b})"
+    )
+    print(
+        f"    auto -> {choice.name:7s}      {time_auto:8.3f} s/gen   (probe {probe:.2f} s; "
+        f"fitness identical to (a): {same_auto})"
+    )
+    print(f"    auto's reason: {choice.reason}")
+    ratio = time_a / time_b
+    print(f"    (a)/(b) = {ratio:.2f} (of the best timings {best_a / best_b:.2f})")
+    if name in PROCESS_TARGETS:
+        checks.append((f"{name}: (a) / (b) speed-up", ratio, ">=", PROCESS_TARGETS[name]))
+    checks.append(
+        (f"{name}: auto / best of (a),(b)", time_auto / min(time_a, time_b), "<=", AUTO_TOLERANCE)
+    )
+    if not (same_b and same_auto):
+        checks.append((f"{name}: fitness identical", 0.0, ">=", 1.0))
+    if env_id.startswith("ViVAE"):
+        print(fixed_cost_line(spec, params, seed, pop, workers, min(args.repeats, 5)))
+    if name == "vivae-100":
+        checks.append((f"{name}: (a) seconds per generation", time_a, "<=", 0.5))
+        if args.baseline_individuals:
+            count = min(args.baseline_individuals, pop)
+            scores_c, part = neat_python_generation(
+                env_id, dict(spec.env_kwargs), spec.adapter, params, seed, count
+            )
+            time_c = part * pop / count
+            diff = float(np.max(np.abs(scores_c - result_a.fitness[:count])))
+            scaled = f" (measured on {count}, scaled)" if count < pop else ""
+            print(
+                f"(c) neat-python loop   {time_c:8.3f} s/gen{scaled}   "
+                f"(max |fitness - (a)| = {diff:.2e})"
+            )
+            checks.append((f"{name}: (c) / (a) speed-up", time_c / time_a, ">=", 15.0))
+
+
+def main() -> int:
+    args = parse_args()
+    from hyper_trainers.core.envs import EnvError
+    from hyper_trainers.core.evaluators import available_cores
+
+    if args.env:
+        cases = {f"{args.env}-{args.pop}": (args.env, args.pop)}
+    else:
+        cases = {name: CASES[name] for name in (args.case or CASES)}
+    load = os.getloadavg()
+    print(
+        f"{available_cores()} cores at hand; load average {load[0]:.2f} {load[1]:.2f} "
+        f"{load[2]:.2f}; medians of {args.repeats} interleaved generations per path"
+    )
+    checks: list[tuple[str, float, str, float]] = []
+    for name, (env_id, pop) in cases.items():
+        try:
+            run_case(name, env_id, pop, args, checks)
+        except EnvError as error:
+            print(f"cannot run case {name}: {error}", file=sys.stderr)
+            return 2
     print()
-    checks = [
-        ("(a) seconds per generation", time_a, "<=", 0.5),
-        ("(c) / (a) speed-up", time_c / time_a, ">=", 15.0),
-        ("(a) / (b) speed-up", time_a / time_b, ">=", 1.6),
-    ]
     for name, value, op, target in checks:
         ok = value <= target if op == "<=" else value >= target
-        print(f"{name:28s} {value:8.2f}   target {op} {target:<5}  {'PASS' if ok else 'MISS'}")
-    print(
-        f"(medians of {args.repeats} interleaved timings; (a)/(b) of the best timings: "
-        f"{best_a / best_b:.2f})"
-    )
-    serial.close()
+        print(f"{name:40s} {value:8.2f}   target {op} {target:<5}  {'PASS' if ok else 'MISS'}")
+    load = os.getloadavg()
+    print(f"load average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     return 0
 
 

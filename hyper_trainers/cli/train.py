@@ -99,7 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--episodes", type=int, metavar="K", help="episodes per individual, averaged (1)"
     )
-    parser.add_argument("--evaluator", choices=list(EVALUATORS), help="how to evaluate (serial)")
+    parser.add_argument(
+        "--evaluator",
+        choices=list(EVALUATORS),
+        help="how to evaluate (auto: serial unless a probe predicts process faster)",
+    )
     parser.add_argument(
         "--workers",
         type=int,
@@ -291,6 +295,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             tensorboard = TensorBoardCallback.check()
         evaluator = prepared.make_evaluator()
+        choose = getattr(evaluator, "choose", None)  # auto: probe now, to print and record
+        choice = choose(prepared.config.algorithm.pop_size, config.generations) if choose else None
     except (UsageError, ConfigError, EnvError, EvaluationError, ValueError) as error:
         return fail(str(error), 2)
     except CheckpointError as error:
@@ -299,6 +305,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     config = prepared.config
     try:
         config_json = {**prepared.config_json(), "run": {"checkpoint_every": every}}
+        if choice is not None:
+            config_json["evaluator"] = choice.as_dict()
         folder = RunFolder(
             out,
             config_json,
@@ -339,6 +347,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     else:
         print(f"{PROG}: run folder {out}", file=sys.stderr)
+    if choice is not None:
+        print(f"{PROG}: evaluator auto chose {choice.name}: {choice.reason}", file=sys.stderr)
     progress = ProgressBar(config.generations, initial=len(trainer.records))
     trainer.callbacks.append(progress)
     try:

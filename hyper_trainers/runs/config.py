@@ -89,9 +89,9 @@ class SubstrateConfig:
 @dataclass(frozen=True)
 class EvaluatorConfig:
     """Attributes: see ``hyper_trainers.core.evaluators.EvaluatorOptions``; ``name`` picks one of
-    ``EVALUATORS``."""
+    ``EVALUATORS`` (``auto``: serial unless a probe predicts the process evaluator faster)."""
 
-    name: str = "serial"
+    name: str = "auto"
     workers: int | None = None
     chunk_size: int | None = None
     ray_address: str | None = None

@@ -1,3 +1,5 @@
+import csv
+import json
 import os
 import signal
 import subprocess
@@ -13,11 +15,17 @@ from hyper_testing import requires_vivae
 from hyper_trainers.core.adapter import SubstrateAdapter
 from hyper_trainers.core.evaluators import (
     EVALUATORS,
+    AutoEvaluator,
+    BatchCost,
+    Costs,
     EvaluatorOptions,
     ProcessEvaluator,
     SerialEvaluator,
     chunk_bounds,
+    decide,
     make_evaluator,
+    predict,
+    probe_costs,
 )
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
 
@@ -46,7 +54,7 @@ def test_chunk_bounds_cover_the_population():
 
 
 def test_registry_names():
-    assert list(EVALUATORS) == ["serial", "process", "ray"]
+    assert list(EVALUATORS) == ["auto", "serial", "process", "ray"]
     with pytest.raises(ValueError, match="unknown evaluator 'gpu'"):
         make_evaluator("gpu", make_spec(), EvaluatorOptions())
 
@@ -153,3 +161,147 @@ def test_vivae_fitness_does_not_depend_on_the_batch_position():
     whole = Rollout().run(spec, params, 1000)
     second_half = Rollout().run(spec, params[50:], 1000, 50)  # slots 0-49 instead of 50-99
     np.testing.assert_array_equal(second_half.fitness, whole.fitness[50:])
+
+
+# --- auto: serial unless the process evaluator is predicted faster ----------------------------
+
+#: a cheap env step: 100 robots cost 3 us a step more than 50, each batch 20 us of fixed cost
+CHEAP = Costs(BatchCost(1e-3, 23e-6), BatchCost(5e-4, 21.5e-6), steps=1000, transfer=1e-4)
+#: an expensive step (1 ms a robot): a chunk of half the population costs half as much
+COSTLY = Costs(BatchCost(1e-2, 20e-3), BatchCost(5e-3, 10e-3), steps=50, transfer=1e-4)
+
+
+def test_decide_keeps_serial_when_the_fixed_cost_dominates():
+    choice = decide(CHEAP, 100, 2, EvaluatorOptions())
+    assert choice.name == "serial" and choice.workers == 2
+    serial, process = predict(CHEAP, 100, 2, 2, EvaluatorOptions())
+    assert (choice.serial_seconds, choice.process_seconds) == (serial, process)
+    assert process > serial / 1.05  # the chunk still pays the fixed cost in every worker
+    assert "predicted" in choice.reason and "< 1.05x" in choice.reason
+
+
+def test_decide_picks_process_when_the_model_says_it_pays():
+    choice = decide(COSTLY, 100, 2, EvaluatorOptions())
+    assert choice.name == "process" and choice.workers == 2
+    assert choice.serial_seconds > 1.5 * choice.process_seconds
+    # the workers' start-up is charged when the run is short: 1 generation does not repay it
+    assert decide(COSTLY, 100, 2, EvaluatorOptions(), generations=1).name == "serial"
+    assert decide(COSTLY, 100, 2, EvaluatorOptions(), generations=100).name == "process"
+    # with 1 core, or 1 worker, or a population of 1, nothing runs in parallel
+    for cores, options, pop in [(1, EvaluatorOptions(), 100), (2, EvaluatorOptions(1), 100)]:
+        choice = decide(COSTLY, pop, cores, options)
+        assert choice.name == "serial" and "nothing to run in parallel" in choice.reason
+    assert decide(COSTLY, 1, 2, EvaluatorOptions()).name == "serial"
+
+
+def test_predict_models_waves_chunks_and_load():
+    options = EvaluatorOptions(chunk_size=25)  # 4 chunks on 2 workers: 2 waves; serial: 4 batches
+    costs = Costs(BatchCost(1.0, 0.0), BatchCost(1.0, 0.0), steps=1)
+    serial, process = predict(costs, 100, 2, 2, options)
+    assert serial == 4.0 and process == pytest.approx(2 * 1.1 + 0.002)
+    # 2 other runnable tasks on 2 cores: serial gets 2/3 of a core, each worker 1/2
+    loaded = Costs(BatchCost(1.0, 0.0), BatchCost(1.0, 0.0), steps=1, others=2.0)
+    serial, process = predict(loaded, 100, 2, 2, options)
+    assert serial == pytest.approx(6.0) and process == pytest.approx(4 * 1.1 + 0.002)
+
+
+def test_auto_with_one_core_never_probes():
+    def probe(*args):
+        raise AssertionError("probed")
+
+    spec = make_spec()
+    params = params_for(spec, 5)
+    with AutoEvaluator(spec, cores=1, probe=probe) as auto:
+        got = auto.evaluate(params, 7)
+        assert auto.choice.name == "serial" and auto.choice.reason.startswith("1 core")
+        assert isinstance(auto.chosen, SerialEvaluator)
+    expected = SerialEvaluator(spec).evaluate(params, 7)
+    np.testing.assert_array_equal(got.episode_returns, expected.episode_returns)
+
+
+def test_auto_in_a_pool_worker_stays_serial(monkeypatch):
+    import multiprocessing
+
+    monkeypatch.setattr(multiprocessing, "parent_process", lambda: object())  # a study's worker
+    with AutoEvaluator(make_spec(), probe=lambda *a: COSTLY) as auto:
+        choice = auto.choose(100)
+    assert choice.name == "serial" and choice.cores == 1 and "process pool" in choice.reason
+
+
+def test_auto_runs_the_process_evaluator_where_it_pays_with_identical_results():
+    spec = make_spec(episodes=2)
+    params = params_for(spec, 9)
+    calls = []
+
+    def probe(*args):
+        calls.append(args[1:4])  # population, chunk, serial batch
+        return COSTLY
+
+    with AutoEvaluator(spec, EvaluatorOptions(workers=2), cores=2, probe=probe) as auto:
+        choice = auto.choose(9, generations=50)
+        assert choice.name == "process" and isinstance(auto.chosen, ProcessEvaluator)
+        assert auto.choose(9) is choice and calls == [(9, 5, 9)]  # decided once
+        got = auto.evaluate(params, 42)
+        assert choice.as_dict()["name"] == "auto" and choice.as_dict()["chose"] == "process"
+    expected = SerialEvaluator(spec).evaluate(params, 42)
+    np.testing.assert_array_equal(got.fitness, expected.fitness)
+    np.testing.assert_array_equal(got.episode_lengths, expected.episode_lengths)
+
+
+def test_probe_measures_both_batches_and_leaves_the_results_alone():
+    spec = make_spec("slow_env:SlowSine-v0", {"delay": 0.0}, episodes=2)
+    params = params_for(spec, 6)
+    expected = SerialEvaluator(spec).evaluate(params, 5)
+    with AutoEvaluator(spec, cores=2) as auto:
+        choice = auto.choose(6, generations=1)  # start-up charged: serial, no workers
+        costs = auto.costs
+        # SlowSine's episodes last its 50-step time limit: the probe reads it from the spec
+        assert costs.steps == 50 and costs.serial.first > 0 and costs.chunk.first > 0
+        assert choice.population == 6 and choice.name == "serial"
+        np.testing.assert_array_equal(auto.evaluate(params, 5).fitness, expected.fitness)
+
+
+def test_probe_counts_the_steps_of_a_generation():
+    capped = make_spec("slow_env:SlowSine-v0", {"delay": 0.0}, max_steps=3)
+    assert probe_costs(capped, 4, 2, budget=10.0).steps == 3  # the cap: every episode reaches it
+    # CartPole's random networks fall within a few dozen steps: the probe runs whole episodes
+    spec = make_spec()
+    costs = probe_costs(spec, 4, 2, budget=10.0)
+    s = spec.adapter.substrate
+    probed = s.assemble(np.random.default_rng(0).normal(size=(4, s.n_parameters)))
+    longest = Rollout().run(spec, probed, 0).episode_lengths.max()
+    assert longest < 500 and costs.steps == longest
+
+
+def test_cli_auto_prints_and_records_its_choice_and_matches_serial(tmp_path, capsys):
+    from hyper_trainers.cli import main
+
+    args = ["--env", "CartPole-v1", "--generations", "2", "--pop-size", "6", "--seed", "3"]
+    assert main([*args, "--out", str(tmp_path / "auto")]) == 0
+    chose = [line for line in capsys.readouterr().err.splitlines() if "evaluator auto" in line]
+    # 2 generations of 6 CartPoles cannot repay the workers' start-up
+    assert len(chose) == 1 and chose[0].startswith("hyper-train: evaluator auto chose serial: ")
+    saved = json.loads((tmp_path / "auto" / "config.json").read_text())
+    assert saved["config"]["evaluator"]["name"] == "auto"
+    assert saved["evaluator"]["name"] == "auto" and saved["evaluator"]["chose"] == "serial"
+    assert saved["evaluator"]["population"] == 6 and "predicted" in saved["evaluator"]["reason"]
+    assert main([*args, "--evaluator", "serial", "--out", str(tmp_path / "serial")]) == 0
+    assert "evaluator auto" not in capsys.readouterr().err
+
+    def fitness_columns(path):
+        rows = list(csv.DictReader((path / "metrics.csv").open()))
+        return [(r["best_fitness"], r["mean_fitness"], r["env_steps"]) for r in rows]
+
+    assert fitness_columns(tmp_path / "auto") == fitness_columns(tmp_path / "serial")
+
+
+def test_unknown_evaluator_messages_list_auto(capsys):
+    from hyper_trainers.cli import main
+    from hyper_trainers.core.typed_config import ConfigError
+    from hyper_trainers.runs.config import TrainConfig
+
+    assert main(["--evaluator", "gpu"]) == 2
+    assert "'auto'" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="choose one of auto, serial, process, ray"):
+        TrainConfig.from_dict({"evaluator": {"name": "gpu"}})
+    assert TrainConfig().evaluator.name == "auto"
