@@ -232,15 +232,16 @@ class RayEvaluator:
         self.close()
 
 
-#: Per generation, the process evaluator's own cost beyond its chunks: submitting the chunks,
-#: waking the workers, collecting the results (measured by benchmarks/evaluation_throughput.py).
+# The model's constants, measured on the 2-core CI machine type (docs/benchmarks.md).
+#: Per generation, the process evaluator's own cost beyond its chunks: submitting them, waking
+#: the workers, collecting the results (a one-step generation of 2 individuals: 2-3 ms).
 ROUND_TRIP_SECONDS = 0.002
 #: Starting a worker: a fresh Python importing the package and the env's module (its env build
 #: is measured by the probe and added).
-SPAWN_SECONDS = 1.0
+SPAWN_SECONDS = 1.5
 #: A chunk in a worker, next to the other workers, against the same chunk alone in this process:
 #: cores share caches and memory bandwidth, and the slowest worker sets the pace.
-CONTENTION = 1.1
+CONTENTION = 1.15
 #: ``auto`` picks the process evaluator only if it is predicted at least this much faster.
 MIN_SPEEDUP = 1.05
 #: Wall-time budget of the probe's timed steps (env builds come on top).

@@ -14,7 +14,10 @@ from hyper_testing import requires_vivae
 
 from hyper_trainers.core.adapter import SubstrateAdapter
 from hyper_trainers.core.evaluators import (
+    CONTENTION,
     EVALUATORS,
+    MIN_SPEEDUP,
+    ROUND_TRIP_SECONDS,
     AutoEvaluator,
     BatchCost,
     Costs,
@@ -176,8 +179,8 @@ def test_decide_keeps_serial_when_the_fixed_cost_dominates():
     assert choice.name == "serial" and choice.workers == 2
     serial, process = predict(CHEAP, 100, 2, 2, EvaluatorOptions())
     assert (choice.serial_seconds, choice.process_seconds) == (serial, process)
-    assert process > serial / 1.05  # the chunk still pays the fixed cost in every worker
-    assert "predicted" in choice.reason and "< 1.05x" in choice.reason
+    assert process > serial / MIN_SPEEDUP  # every worker's chunk pays the step's fixed cost
+    assert "predicted" in choice.reason and f"< {MIN_SPEEDUP}x" in choice.reason
 
 
 def test_decide_picks_process_when_the_model_says_it_pays():
@@ -198,11 +201,13 @@ def test_predict_models_waves_chunks_and_load():
     options = EvaluatorOptions(chunk_size=25)  # 4 chunks on 2 workers: 2 waves; serial: 4 batches
     costs = Costs(BatchCost(1.0, 0.0), BatchCost(1.0, 0.0), steps=1)
     serial, process = predict(costs, 100, 2, 2, options)
-    assert serial == 4.0 and process == pytest.approx(2 * 1.1 + 0.002)
+    assert serial == 4.0 and process == pytest.approx(2 * CONTENTION + ROUND_TRIP_SECONDS)
     # 2 other runnable tasks on 2 cores: serial gets 2/3 of a core, each worker 1/2
     loaded = Costs(BatchCost(1.0, 0.0), BatchCost(1.0, 0.0), steps=1, others=2.0)
     serial, process = predict(loaded, 100, 2, 2, options)
-    assert serial == pytest.approx(6.0) and process == pytest.approx(4 * 1.1 + 0.002)
+    assert serial == pytest.approx(6.0) and process == pytest.approx(
+        4 * CONTENTION + ROUND_TRIP_SECONDS
+    )
 
 
 def test_auto_with_one_core_never_probes():
