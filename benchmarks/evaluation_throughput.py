@@ -22,6 +22,9 @@ auto never more than 5 % slower than the better of (a) and (b). Earlier targets 
 is printed at the start and the end, as other processes slow the process evaluator more (it
 waits for the slower of its workers).
 
+All three cases are followed by auto's threshold: its probe's predictions for ViVAE at
+populations 10 to 1000 (no timing of generations), and where it starts to pick process.
+
 Run: ``python benchmarks/evaluation_throughput.py`` (about 2 min on 2 cores; ``--quick``: about
 40 s; ``--case vivae-1000`` one case; ``--env ID --pop N`` a case of your own).
 """
@@ -299,6 +302,29 @@ def run_case(name, env_id, pop, args, checks):
             checks.append((f"{name}: (c) / (a) speed-up", time_c / time_a, ">=", 15.0))
 
 
+def threshold_sweep(env_id, populations, workers):
+    """auto's predictions over populations: where the process evaluator starts to pay."""
+    from hyper_trainers.core.evaluators import AutoEvaluator, EvaluatorOptions
+
+    spec = make_spec(env_id)
+    print(f"\n== auto's threshold on {env_id}: predicted seconds per generation (probe only)")
+    first = None
+    for pop in populations:
+        with AutoEvaluator(spec, EvaluatorOptions(workers=workers)) as auto:
+            choice = auto.choose(pop)
+        if choice.serial_seconds is None:
+            print(f"    {pop:5d}: {choice.name} ({choice.reason})")
+            continue
+        ratio = choice.serial_seconds / choice.process_seconds
+        print(
+            f"    {pop:5d}: serial {choice.serial_seconds:7.3f} s, process "
+            f"{choice.process_seconds:7.3f} s, ratio {ratio:4.2f} -> {choice.name}"
+        )
+        if choice.name == "process" and first is None:
+            first = pop
+    print(f"    auto picks process from population {first} on (of {list(populations)})")
+
+
 def main() -> int:
     args = parse_args()
     from hyper_trainers.core.envs import EnvError
@@ -320,6 +346,8 @@ def main() -> int:
         except EnvError as error:
             print(f"cannot run case {name}: {error}", file=sys.stderr)
             return 2
+    if not args.env and not args.case:
+        threshold_sweep("ViVAE-Road-v0", (10, 20, 50, 100, 200, 500, 1000), args.workers)
     print()
     for name, value, op, target in checks:
         ok = value <= target if op == "<=" else value >= target

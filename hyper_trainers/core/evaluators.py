@@ -242,6 +242,10 @@ SPAWN_SECONDS = 1.5
 #: A chunk in a worker, next to the other workers, against the same chunk alone in this process:
 #: cores share caches and memory bandwidth, and the slowest worker sets the pace.
 CONTENTION = 1.15
+#: Under load, each other runnable task slows a process generation by this much more than its
+#: fair share of the cores says: the generation waits for whichever worker was kept waiting
+#: longest (fitted on runs of the benchmark at loads of 2.5 to 6 on 2 cores).
+STRAGGLER = 0.1
 #: ``auto`` picks the process evaluator only if it is predicted at least this much faster.
 MIN_SPEEDUP = 1.05
 #: Wall-time budget of the probe's timed steps (env builds come on top).
@@ -308,7 +312,8 @@ def predict(
     A serial generation runs its batches one after another; a process generation runs its
     chunks in waves of ``workers`` (each wave as long as a chunk, times :data:`CONTENTION`),
     plus the parameters' transfer and :data:`ROUND_TRIP_SECONDS`. Each path gets its fair share
-    of the ``cores`` next to the ``costs.others`` runnable tasks: at most one core per process.
+    of the ``cores`` next to the ``costs.others`` runnable tasks (at most one core per process),
+    and the process path waits for its slowest worker (:data:`STRAGGLER`).
     """
     chunk = _chunk_size(options, population, workers)
     serial_batches = math.ceil(population / options.chunk_size) if options.chunk_size else 1
@@ -317,7 +322,11 @@ def predict(
     worker_share = min(1.0, cores / (costs.others + workers))
     serial = serial_batches * costs.serial.generation(costs.steps) / serial_share
     process = (
-        waves * costs.chunk.generation(costs.steps) * CONTENTION / worker_share
+        waves
+        * costs.chunk.generation(costs.steps)
+        * CONTENTION
+        / worker_share
+        * (1 + STRAGGLER * costs.others)
         + costs.transfer
         + ROUND_TRIP_SECONDS
     )

@@ -18,6 +18,7 @@ from hyper_trainers.core.evaluators import (
     EVALUATORS,
     MIN_SPEEDUP,
     ROUND_TRIP_SECONDS,
+    STRAGGLER,
     AutoEvaluator,
     BatchCost,
     Costs,
@@ -202,12 +203,12 @@ def test_predict_models_waves_chunks_and_load():
     costs = Costs(BatchCost(1.0, 0.0), BatchCost(1.0, 0.0), steps=1)
     serial, process = predict(costs, 100, 2, 2, options)
     assert serial == 4.0 and process == pytest.approx(2 * CONTENTION + ROUND_TRIP_SECONDS)
-    # 2 other runnable tasks on 2 cores: serial gets 2/3 of a core, each worker 1/2
+    # 2 other runnable tasks on 2 cores: serial gets 2/3 of a core, each worker 1/2, and the
+    # slowest worker sets the pace
     loaded = Costs(BatchCost(1.0, 0.0), BatchCost(1.0, 0.0), steps=1, others=2.0)
     serial, process = predict(loaded, 100, 2, 2, options)
-    assert serial == pytest.approx(6.0) and process == pytest.approx(
-        4 * CONTENTION + ROUND_TRIP_SECONDS
-    )
+    assert serial == pytest.approx(6.0)
+    assert process == pytest.approx(4 * CONTENTION * (1 + 2 * STRAGGLER) + ROUND_TRIP_SECONDS)
 
 
 def test_auto_with_one_core_never_probes():
