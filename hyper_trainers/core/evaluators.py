@@ -244,12 +244,12 @@ SPAWN_SECONDS = 1.5
 CONTENTION = 1.15
 #: Under load, each other runnable task slows a process generation by this much more than its
 #: fair share of the cores says: the generation waits for whichever worker was kept waiting
-#: longest (fitted on runs of the benchmark at loads of 2.5 to 6 on 2 cores).
-STRAGGLER = 0.1
+#: longest (fitted on 8 runs of the benchmark at 1 to 6 other runnable tasks on 2 cores).
+STRAGGLER = 0.05
 #: ``auto`` picks the process evaluator only if it is predicted at least this much faster.
 MIN_SPEEDUP = 1.05
 #: Wall-time budget of the probe's timed steps (env builds come on top).
-PROBE_SECONDS = 0.5
+PROBE_SECONDS = 1.0
 
 
 @dataclass(frozen=True)
@@ -414,10 +414,11 @@ def probe_costs(
     with random networks (a seeded Generator of its own: the run's draws are untouched, and every
     generation resets its envs, so the results do not depend on the probe).
 
-    Each size is timed for one step and for S steps, on :func:`unpreempted_clock`, the best of
-    two or three turns; S doubles while the measurement stays within ``budget`` (a step's cost
-    changes along an episode: ViVAE's robots start bunched), up to the episode cap, or until the
-    probe's episodes all end (a run is then a whole generation). ``rollout`` (the serial
+    Each size is timed for one step (best of two) and for S steps (best of three), the sizes in
+    turns so that a moment of load hits both alike, on :func:`unpreempted_clock`; S doubles
+    while the measurement stays within ``budget`` (a step's cost changes along an episode:
+    ViVAE's robots start bunched), up to the episode cap, or until the probe's episodes all end
+    (a run is then a whole generation). ``rollout`` (the serial
     evaluator's) keeps the serial batch's env for the run; the chunk's env is built here, timed,
     and closed. The load (other runnable tasks) is sampled at every run.
     """
@@ -452,25 +453,32 @@ def probe_costs(
         if serial_batch != chunk:
             run(serial_batch, 1)
         spent[0] = 0.0
-        first = {size: min(run(size, 1)[0] for _ in range(2)) for size in rollouts}
-        steps, longest = 1, 1
+        first = {size: math.inf for size in rollouts}
+        for _ in range(2):  # in turns, so that a moment of load hits both sizes alike
+            for size in rollouts:
+                first[size] = min(first[size], run(size, 1)[0])
+        steps, longest, seconds = 1, 1, first[serial_batch]
         samples: dict[int, list[float]] = {size: [] for size in rollouts}
+        ran = {size: 1 for size in rollouts}
         while steps < cap and longest == steps:
-            seconds = samples[serial_batch][-1] if samples[serial_batch] else first[serial_batch]
-            # at 2S: this search step, one more serial turn and two chunk turns, ~6x a turn at S
-            if steps > 1 and spent[0] + 6 * seconds > budget:
+            # at 2S: this search run and three turns of both sizes, about 11 runs at S
+            if steps > 1 and spent[0] + 11 * seconds > budget:
                 break
             steps = min(2 * steps, cap)
             seconds, longest = run(serial_batch, steps)
             samples[serial_batch] = [seconds]
-        timed: dict[int, BatchCost] = {}
-        for size in rollouts:
-            ran = longest
-            while len(samples[size]) < 2:
-                seconds, ran = run(size, steps)
-                samples[size].append(seconds)
-            per_step = max(0.0, min(samples[size]) - first[size]) / max(1, ran - 1)
-            timed[size] = BatchCost(first[size], per_step)
+            ran[serial_batch] = longest
+        for turn in range(3):
+            for size in rollouts:
+                if len(samples[size]) <= turn:
+                    seconds, ran[size] = run(size, steps)
+                    samples[size].append(seconds)
+        timed = {
+            size: BatchCost(
+                first[size], max(0.0, min(samples[size]) - first[size]) / max(1, ran[size] - 1)
+            )
+            for size in rollouts
+        }
     finally:
         own.close()
     # every probe episode ended: a generation is about this long; else until the cap
