@@ -303,26 +303,45 @@ def run_case(name, env_id, pop, args, checks):
 
 
 def threshold_sweep(env_id, populations, workers):
-    """auto's predictions over populations: where the process evaluator starts to pay."""
-    from hyper_trainers.core.evaluators import AutoEvaluator, EvaluatorOptions
+    """auto's predictions over populations: where the process evaluator starts to pay, as
+    probed (next to the load seen) and on idle cores (the same costs, no other tasks)."""
+    from dataclasses import replace
+
+    from hyper_trainers.core.evaluators import (
+        MIN_SPEEDUP,
+        AutoEvaluator,
+        EvaluatorOptions,
+        available_cores,
+        predict,
+    )
 
     spec = make_spec(env_id)
+    options = EvaluatorOptions(workers=workers)
+    cores = available_cores()
     print(f"\n== auto's threshold on {env_id}: predicted seconds per generation (probe only)")
-    first = None
+    first = {"probed": None, "idle": None}
     for pop in populations:
-        with AutoEvaluator(spec, EvaluatorOptions(workers=workers)) as auto:
+        with AutoEvaluator(spec, options) as auto:
             choice = auto.choose(pop)
-        if choice.serial_seconds is None:
+        if auto.costs is None:
             print(f"    {pop:5d}: {choice.name} ({choice.reason})")
             continue
-        ratio = choice.serial_seconds / choice.process_seconds
-        print(
-            f"    {pop:5d}: serial {choice.serial_seconds:7.3f} s, process "
-            f"{choice.process_seconds:7.3f} s, ratio {ratio:4.2f} -> {choice.name}"
+        serial, process = predict(auto.costs, pop, cores, choice.workers, options)
+        idle_s, idle_p = predict(
+            replace(auto.costs, others=0.0), pop, cores, choice.workers, options
         )
-        if choice.name == "process" and first is None:
-            first = pop
-    print(f"    auto picks process from population {first} on (of {list(populations)})")
+        print(
+            f"    {pop:5d}: serial {serial:7.3f} s, process {process:7.3f} s, ratio "
+            f"{serial / process:4.2f} -> {choice.name} (next to {auto.costs.others:.1f} other "
+            f"tasks); on idle cores ratio {idle_s / idle_p:4.2f}"
+        )
+        for key, ratio in (("probed", serial / process), ("idle", idle_s / idle_p)):
+            if first[key] is None and ratio >= MIN_SPEEDUP:
+                first[key] = pop
+    print(
+        f"    process pays (>= {MIN_SPEEDUP}x) from population {first['probed']} as probed, "
+        f"{first['idle']} on idle cores (of {list(populations)})"
+    )
 
 
 def main() -> int:
