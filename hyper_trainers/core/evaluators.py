@@ -261,6 +261,7 @@ class BatchCost:
     step: float
 
     def generation(self, steps: int) -> float:
+        """Seconds of a generation whose longest episode lasts ``steps``."""
         return self.first + max(0, steps - 1) * self.step
 
 
