@@ -38,6 +38,7 @@ from typing import Any
 from tqdm import tqdm
 
 from hyper_trainers.core import untrusted
+from hyper_trainers.core.evaluators import CORES_VARIABLE
 from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.runs.atomic import atomic_write_json
 from hyper_trainers.study.config import (
@@ -356,6 +357,7 @@ def run_jobs_ray(
         return 0
     ray = import_ray(f"{PROG} --ray")
     threads = {variable: os.environ.get(variable, "1") for variable in _THREAD_VARIABLES}
+    threads[CORES_VARIABLE] = "1"  # a run is one task on one CPU: `auto` evaluates serially
     task = ray.remote(
         num_cpus=1,
         max_retries=max_retries,
