@@ -311,3 +311,16 @@ def test_unknown_evaluator_messages_list_auto(capsys):
     with pytest.raises(ConfigError, match="choose one of auto, serial, process, ray"):
         TrainConfig.from_dict({"evaluator": {"name": "gpu"}})
     assert TrainConfig().evaluator.name == "auto"
+
+
+def test_hyper_train_cores_caps_the_cores_counted(monkeypatch):
+    """A study's Ray task sets it to 1, so that `auto` evaluates its run serially."""
+    from hyper_trainers.core.evaluators import CORES_VARIABLE, available_cores
+
+    monkeypatch.delenv(CORES_VARIABLE, raising=False)
+    assert available_cores() >= 1
+    monkeypatch.setenv(CORES_VARIABLE, "1")
+    assert available_cores() == 1
+    monkeypatch.setenv(CORES_VARIABLE, "zero")
+    with pytest.raises(ValueError, match="HYPER_TRAIN_CORES must be a positive integer"):
+        available_cores()
