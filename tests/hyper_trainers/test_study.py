@@ -288,14 +288,14 @@ def test_ppo_setting_needs_env_steps():
 
 @pytest.mark.slow
 def test_quick_paper_study(tmp_path):
-    """The bundled paper study's --quick variant, end to end (about 3 minutes on 2 cores)."""
+    """The bundled paper study's --quick variant, end to end (about 2 minutes on 2 cores)."""
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "quick"
     assert main(["study", "paper", "--quick", "--out", str(out), "--no-progress"]) == 0
     settings = rows(out / "report" / "results.csv")
     assert [s["setting"] for s in settings] == [s.name for s in load_study("paper").settings]
     md = (out / "report" / "results.md").read_text()
-    assert "| HyperNEAT (Table 1) | 3 |" in md and "11 × 21 (231 inputs)" in md
+    assert "| HyperNEAT (Table 1) | 2 |" in md and "11 × 21 (231 inputs)" in md
     assert (out / "report" / "figures" / "trajectory-hypergp-mutation.png").exists()
     run = json.loads((out / "runs" / "hypergp-mutation" / "seed-0" / "config.json").read_text())
     assert run["config"]["env"]["kwargs"] == {

@@ -16,7 +16,7 @@ seeds: 10
 target: 0.83
 milestones: [0.86]   # past the scripted loop driver's 0.82 (benchmarks/paper_calibration.py)
 compare_at: 4950000   # every setting at PPO's budget
-quick: {seeds: 3}
+quick: {seeds: 2}
 description: >
   The paper's three settings on the paper's task (the `paper` scenario, modelled on the original
   ViVAE's arena2, 2000 steps, fitness as a fraction of the cruising speed on road) with 10 seeds
@@ -29,29 +29,29 @@ settings:
     algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
     generations: 50
     paper: {median_generation: 20, reached: 10/10, mean_final: 0.875}
-    quick: {generations: 10}
+    quick: {generations: 6}
   - name: hypergp-crossover
     label: HyperGP, crossover 0.75 / mutation 0.25
     algorithm: {name: hypergp, mutation_probability: 0.25, recombination_probability: 0.75}
     generations: 50
     paper: {median_generation: slower, reached: 7/10, mean_final: 0.82}
-    quick: {generations: 10}
+    quick: {generations: 6}
   - name: hyperneat
     label: HyperNEAT (Table 1)
     algorithm: {name: hyperneat}
     generations: 300
     paper: {median_generation: 92}
-    quick: {generations: 30}
+    quick: {generations: 8}
   - name: hyperneat-dynamic
     label: HyperNEAT, dynamic threshold (8 species)
     algorithm: {name: hyperneat, target_species: 8}
     generations: 300
-    quick: {generations: 30}
+    quick: {generations: 8}
   - name: cmaes
     label: CMA-ES, direct encoding
     algorithm: {name: cmaes}
     env_steps: 9900000
-    quick: {env_steps: 1900000}
+    quick: {env_steps: 600000}
   - name: ppo
     label: PPO (SB3, 16 envs)
     # 16 envs × 128 steps = SB3's 2 048 steps per update; minibatch 256 instead of 64: 4× the
@@ -66,21 +66,21 @@ settings:
     env_kwargs: {sensor_grid: [7, 15]}
     generations: 50
     seeds: 5
-    quick: {generations: 10, seeds: 2}
+    quick: {generations: 6, seeds: 1}
   - name: hyperneat-7x15
     label: HyperNEAT, 7 × 15 sensors
     algorithm: {name: hyperneat}
     env_kwargs: {sensor_grid: [7, 15]}
     generations: 300
     seeds: 5
-    quick: {generations: 30, seeds: 2}
+    quick: {generations: 8, seeds: 1}
   - name: cmaes-7x15
     label: CMA-ES, 7 × 15 sensors
     algorithm: {name: cmaes}
     env_kwargs: {sensor_grid: [7, 15]}
     env_steps: 9900000
     seeds: 5
-    quick: {env_steps: 1900000, seeds: 2}
+    quick: {env_steps: 600000, seeds: 1}
 transfer:
   settings: [hypergp-mutation, hypergp-crossover, hyperneat]
   grids: [[3, 5], [5, 9], [7, 15], [11, 21]]
