@@ -163,6 +163,12 @@ class SubstrateAdapter:
         substrate, any other env the generic layout of :meth:`from_spaces`, with its inputs on
         ``env.unwrapped.observation_grid`` where the env has one."""
         sensor_polar = getattr(env.unwrapped, "sensor_polar", None)
+        if sensor_polar is not None and np.asarray(sensor_polar)[..., 0].size != _flat_size(
+            env.observation_space
+        ):
+            # Polar positions for only part of the observation (ViVAE's "vivae" layout places
+            # its friction probes, not its distance rays): the generic layout holds it all.
+            sensor_polar = None
         if sensor_polar is not None:
             _check_space(env.observation_space, "observation")
             _check_space(env.action_space, "action")
@@ -263,3 +269,10 @@ def _action_decoder(space: gym.Space) -> ActionDecoder:
         high=np.asarray(space.high, np.float64),
         dtype=str(space.dtype),
     )
+
+
+def _flat_size(space: gym.Space) -> int | None:
+    try:
+        return int(gym.spaces.flatdim(space))
+    except (TypeError, ValueError, NotImplementedError):
+        return None

@@ -149,6 +149,26 @@ def test_vivae_gets_the_paper_substrate():
     )
 
 
+@requires_vivae
+def test_the_vivae_layout_gets_every_input(rng):
+    """Its sensor_polar places the 5 friction probes only; the substrate must still read all 10
+    values (it had 5 inputs, and every rollout failed on the shape)."""
+    env = gym.make("ViVAE-Road-v0", sensor_layout="vivae")
+    adapter = SubstrateAdapter.from_env(env)
+    s = adapter.substrate
+    assert env.observation_space.shape == (10,) and s.n_inputs == 10
+    assert s.input_shape == env.unwrapped.observation_grid == (2, 5)
+    params = s.assemble(rng.normal(size=(2, s.n_parameters)))
+    spec = RolloutSpec(
+        "ViVAE-Road-v0",
+        adapter,
+        {"sensor_layout": "vivae", "max_episode_steps": 20},
+        vectorization="native",
+    )
+    result = SerialEvaluator(spec).evaluate(params, seed=3)
+    assert result.episode_lengths.tolist() == [[20], [20]]
+
+
 def test_action_decoder_passes_bounded_outputs_through_and_clips_unbounded_ones():
     from hyper_trainers.core.adapter import ActionDecoder
 
