@@ -89,10 +89,14 @@ def _check_hidden(env: Any, hidden: int) -> None:
             raise MemoryLimitError(f"substrate.hidden={hidden}: {error}") from None
 
 
-def _check_population(config: TrainConfig, adapter: SubstrateAdapter, batch: int) -> None:
-    """The decoded networks and env copies of one generation, before the algorithm exists."""
-    substrate, episodes = adapter.substrate, config.env.episodes
-    each = f" × {count(episodes)} episodes" if episodes > 1 else ""
+def _check_population(
+    config: TrainConfig, adapter: SubstrateAdapter, batch: int, team_size: int = 1
+) -> None:
+    """The decoded networks and env copies of one generation, before the algorithm exists
+    (a team's robots each have their own env copy and recurrent state)."""
+    substrate, episodes = adapter.substrate, config.env.episodes * team_size
+    each = f" × {count(config.env.episodes)} episodes" if config.env.episodes > 1 else ""
+    each += f" × {count(team_size)} robots" if team_size > 1 else ""
     check_memory(
         f"{_size_source(config)} gives a substrate of {count(substrate.n_inputs)} inputs and "
         f"{count(substrate.n_neurons)} neurons; its weights and env copies for a population "
@@ -178,7 +182,7 @@ def prepare(config: TrainConfig) -> Prepared:
     )
     entry = get_algorithm(config.algorithm.name)
     batch = entry.batch(adapter.substrate, config.algorithm.options, config.algorithm.pop_size)
-    _check_population(config, adapter, batch)
+    _check_population(config, adapter, batch, team_size)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
     try:
         algorithm = entry.create(

@@ -260,3 +260,11 @@ def test_substrate_duplicate_connections_are_still_found():
         )
     with pytest.raises(ValueError, match="group 'bias': a connection appears twice"):
         substrate(ConnectionGroup.bias([0, 0]))
+
+
+def test_a_teams_robots_are_counted(tmp_path, capsys):
+    """Each robot of a team has its own env copy and recurrent state: P × R of them."""
+    pytest.importorskip("vivae_gym")
+    argv = ["--set", "env.robots=all", "--set", "env.kwargs={scenario: convoy}"]
+    line, peak = refused([*argv, "--pop-size", "10000000000"], tmp_path, capsys)
+    assert "for a population of 10 000 000 000 × 4 robots would need" in line and peak < BIG
