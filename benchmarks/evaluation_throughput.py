@@ -1,8 +1,9 @@
 """How fast is one generation? Serial against process evaluation, what ``auto`` picks, and the
 neat-python idiom.
 
-Three cases, each one generation timed on every path in turns (serial, process, auto, serial, …)
-so that a change of machine load hits them alike:
+Three cases, each timed on every path in turns (serial, process, auto, serial, …) so that a
+change of machine load hits them alike; a turn is :data:`TURN` consecutive generations of which
+the first is not timed (see :func:`timed_interleaved`):
 
 * ``vivae-100``: 100 recurrent controllers (the paper's substrate: 3×5 sensor inputs, a 3×3
   fully recurrent polar layer) × one 1000-step ViVAE episode;
@@ -25,7 +26,7 @@ waits for the slower of its workers).
 All three cases are followed by auto's threshold: its probe's predictions for ViVAE at
 populations 10 to 1000 (no timing of generations), and where it starts to pick process.
 
-Run: ``python benchmarks/evaluation_throughput.py`` (about 2 min on 2 cores; ``--quick``: about
+Run: ``python benchmarks/evaluation_throughput.py`` (about 4 min on 2 cores; ``--quick``: about
 40 s; ``--case vivae-1000`` one case; ``--env ID --pop N`` a case of your own).
 """
 
@@ -154,16 +155,34 @@ def neat_python_generation(env_id, kwargs, adapter, params, seed, count):
     return np.asarray(scores), time.perf_counter() - start
 
 
+#: Generations each path runs per turn; the first of each turn is not timed (see below).
+TURN = 3
+
+
+def timed_count(repeats):
+    """Timed generations per path: ``repeats`` rounded up to whole turns."""
+    return -(-repeats // (TURN - 1)) * (TURN - 1)
+
+
 def timed_interleaved(evaluators, params, seed, repeats):
     """Time each evaluator ``repeats`` times, taking turns (a, b, a, b, …) so that a change of
-    machine load hits every path alike; returns their results and (median, best) seconds."""
+    machine load hits every path alike; returns their results and (median, best) seconds.
+
+    Each turn runs :data:`TURN` consecutive generations and times all but the first: while
+    one path has its turn the other's worker processes sit idle for seconds, and on the
+    measured VM the first ~0.1 s after such a pause run slow, which a run never sees (its
+    workers wait between generations only for ask/tell, milliseconds).
+    """
     times = [[] for _ in evaluators]
     results = [None] * len(evaluators)
-    for _ in range(repeats):
+    turns = timed_count(repeats) // (TURN - 1)
+    for _ in range(turns):
         for i, evaluate in enumerate(evaluators):
-            t = time.perf_counter()
-            results[i] = evaluate(params, seed)
-            times[i].append(time.perf_counter() - t)
+            results[i] = evaluate(params, seed)  # the turn's warm-up generation
+            for _ in range(TURN - 1):
+                t = time.perf_counter()
+                results[i] = evaluate(params, seed)
+                times[i].append(time.perf_counter() - t)
     return results, [(statistics.median(t), min(t)) for t in times]
 
 
@@ -356,7 +375,8 @@ def main() -> int:
     load = os.getloadavg()
     print(
         f"{available_cores()} cores at hand; load average {load[0]:.2f} {load[1]:.2f} "
-        f"{load[2]:.2f}; medians of {args.repeats} interleaved generations per path"
+        f"{load[2]:.2f}; medians of {timed_count(args.repeats)} timed generations per path, "
+        f"in turns of {TURN} (the first of each not timed)"
     )
     checks: list[tuple[str, float, str, float]] = []
     for name, (env_id, pop) in cases.items():
