@@ -137,7 +137,7 @@ def ray_address():
     finally:
         ray.shutdown()
     assert started  # Ray's processes, found while it ran
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 120  # slack for a slow machine: it only bounds the wait
     while alive(started) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not alive(started), "Ray left processes behind"
