@@ -23,6 +23,7 @@ from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS
 from hyper_trainers.core.typed_config import ConfigError, from_dict, merge, nest, parse_override
 from hyper_trainers.runs.config import EnvConfig
+from hyper_trainers.runs.folder import occupied
 
 
 def resolve(args: argparse.Namespace) -> tuple[EnvConfig, PPOConfig]:
@@ -97,7 +98,7 @@ def main_from_args(args: argparse.Namespace) -> int:
         seed = 0 if args.seed is None else args.seed
         name = env_cfg.id.split(":")[-1]
         out = Path(args.out or f"runs/ppo-{name}-s{seed}-{time.strftime('%Y%m%d-%H%M%S')}")
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        if occupied(out):
             raise ConfigError(f"run folder '{out}' already exists and is not empty; choose --out")
         if args.tensorboard:
             import tensorboard  # noqa: F401

@@ -34,7 +34,7 @@ from hyper_trainers.runs.config import (
     run_identity,
 )
 from hyper_trainers.runs.experiment import prepare
-from hyper_trainers.runs.folder import RunFolder
+from hyper_trainers.runs.folder import RunFolder, occupied
 from hyper_trainers.version import __version__
 
 #: flag destination → config key path
@@ -289,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"{out / 'checkpoint.json'}: belongs to another run "
                         f"(run {theirs}, config.json is run {run_identity(prepared.config)})"
                     )
-        elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        elif occupied(out):
             raise UsageError(f"run folder '{out}' already exists and is not empty; choose --out")
         tensorboard = None
         if args.tensorboard:

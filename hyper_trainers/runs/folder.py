@@ -34,6 +34,12 @@ from hyper_trainers.runs.atomic import (
 from hyper_trainers.runs.checkpoint import write_checkpoint
 
 
+def occupied(out: Path) -> bool:
+    """Whether a new run may not start in ``out``: it exists and is a file or a non-empty
+    folder (a run never writes over what it did not make)."""
+    return out.exists() and (not out.is_dir() or any(out.iterdir()))
+
+
 def write_population(path: Path, population_fitness: list[np.ndarray]) -> None:
     """``population.npz``: ``fitness`` (all generations, flat, in ask() order), ``generation``
     (the generation of each entry) and ``sizes`` (the population size of each generation)."""

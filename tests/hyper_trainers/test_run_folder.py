@@ -55,3 +55,28 @@ def test_run_folder_artefacts(tmp_path):
         "000001.json",
         "000002.json",
     ]
+
+
+@pytest.mark.parametrize("algo", ["cmaes", "ppo"])
+@pytest.mark.parametrize("kind", ["file", "folder"])
+def test_a_run_never_starts_over_what_it_did_not_make(tmp_path, capsys, algo, kind):
+    """Evolution and PPO refuse an --out that is a file or a non-empty folder, and touch it not."""
+    if algo == "ppo":
+        pytest.importorskip("stable_baselines3")
+    from hyper_trainers.cli import main
+
+    out = tmp_path / "out"
+    mine = out if kind == "file" else out / "notes.txt"
+    mine.parent.mkdir(exist_ok=True)
+    mine.write_text("my data")
+    argv = ["--env", "CartPole-v1", "--algo", algo, "--out", str(out), "--seed", "0"]
+    budget = ["--timesteps", "64"] if algo == "ppo" else ["--generations", "1"]
+    assert main([*argv, *budget]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"hyper-train: error: run folder '{out}' already exists and is not empty; choose --out"
+    ]
+    assert mine.read_text() == "my data"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == sorted(
+        ["out"] if kind == "file" else ["out", "notes.txt"]
+    )
