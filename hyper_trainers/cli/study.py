@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -17,6 +16,7 @@ from pathlib import Path
 
 from hyper_trainers.cli import train
 from hyper_trainers.cli.parser import Parser, UsageError, fail
+from hyper_trainers.core.evaluators import available_cores
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.study.config import bundled_studies, load_study
@@ -74,13 +74,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover (not Linux)
-        return os.cpu_count() or 1
-
-
 def _join_ray(
     args: argparse.Namespace, workers: int, out: Path, stack: contextlib.ExitStack
 ) -> tuple[int | None, int]:
@@ -132,7 +125,8 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         report = Path(args.report) if args.report else out / "report"
         if args.workers is not None and args.workers < 1:
             raise UsageError(f"--workers must be at least 1, got {args.workers}")
-        workers = args.workers or study.workers or _cores()
+        cores = available_cores()
+        workers = args.workers or study.workers or cores
         state = StudyState(out, study, args.quick)
         jobs = plan(study, out)
         if not args.report_only:
@@ -175,7 +169,7 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
                         "started": started,
                         "workers": workers,
                         **({"ray": args.ray_address or "local"} if args.ray else {}),
-                        "cores": _cores(),
+                        "cores": cores,
                         "runs": len(todo),
                         "wall_time_s": time.perf_counter() - start,
                     }

@@ -32,6 +32,7 @@ from hyper_trainers.core.envs import resolve_spec
 from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.ray_session import import_ray, start_ray
 from hyper_trainers.core.rollout import Evaluation, Rollout, RolloutSpec, run_chunk
+from hyper_trainers.core.typed_config import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -83,7 +84,7 @@ def available_cores() -> int:
     override = os.environ.get(CORES_VARIABLE)
     if override is not None:
         if not override.strip().isdigit() or int(override) < 1:
-            raise ValueError(f"{CORES_VARIABLE} must be a positive integer, got {override!r}")
+            raise ConfigError(f"{CORES_VARIABLE} must be a positive integer, got {override!r}")
         return int(override)
     count = getattr(os, "process_cpu_count", None)  # Python >= 3.13
     if count is not None:

@@ -255,6 +255,16 @@ def test_workers_must_be_positive(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("workers", [[], ["--workers", "2"]])
+def test_a_bad_core_count_in_the_environment_is_one_line(tmp_path, capsys, monkeypatch, workers):
+    monkeypatch.setenv("HYPER_TRAIN_CORES", "two")
+    out = tmp_path / "out"
+    assert main(["study", "paper", *workers, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["hyper-train: error: HYPER_TRAIN_CORES must be a positive integer, got 'two'"]
+    assert not out.exists()
+
+
 def test_missing_study_file(tmp_path, capsys):
     assert main(["study", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
