@@ -108,8 +108,8 @@ def _first_line(error: BaseException) -> str:
     return " ".join(text.split("\n")[:1]) if text else type(error).__name__
 
 
-def _check_size(text: str, max_bytes: int, what: str) -> None:
-    if len(text) > max_bytes:  # characters ≥ bytes / 4: a cheap pre-check for strings
+def _check_size(text: str | bytes, max_bytes: int, what: str) -> None:
+    if len(text) > max_bytes:  # for a string, characters ≥ bytes / 4: a cheap pre-check
         raise UntrustedInputError(f"{what} is larger than the limit of {format_bytes(max_bytes)}")
 
 
@@ -180,8 +180,7 @@ def read_text(path: str | Path, *, max_bytes: int = MAX_CONFIG_BYTES, what: str 
         # a regular file's size is known: ask for no more (read(n) allocates n bytes up front)
         size = os.fstat(handle.fileno()).st_size
         data = handle.read(min(size, max_bytes) + 1 if size else max_bytes + 1)
-    if len(data) > max_bytes:
-        raise UntrustedInputError(f"{what} is larger than the limit of {format_bytes(max_bytes)}")
+    _check_size(data, max_bytes, what)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as error:
