@@ -134,7 +134,7 @@ def to_dict(config: Any) -> dict[str, Any]:
 
 def load_file(path: str | Path) -> dict[str, Any]:
     """Read a YAML (``.yaml``/``.yml``) or JSON config file into a dict, within the bounds of
-    :mod:`hyper_trainers.core.untrusted` (size, depth, no YAML aliases)."""
+    :mod:`hyper_trainers.core.untrusted` (size, depth, aliases expanded)."""
     path = Path(path)
     try:
         data = untrusted.load_path(path, what=f"config file '{path}'")
