@@ -48,7 +48,7 @@ MAX_NODES = 1_000_000
 
 
 class UntrustedInputError(ValueError):
-    """A file or value is too large, too deep, expands YAML aliases too far or does not parse (one line).
+    """A file or value is too large, too deep, expands YAML aliases too far or does not parse.
 
     A ValueError, so each reader can turn it into its own error (``ConfigError``,
     ``CheckpointError``, ``ReplayError``) with the message unchanged."""
