@@ -85,7 +85,8 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
         self.action_spaces = {
             a: spaces.Box(-1.0, 1.0, (2,), dtype=np.float32) for a in self.possible_agents
         }
-        #: (distances, angles, 2) polar position of each observation cell, as the single env's.
+        #: The single env's: the observation's grid shape, and the cells' polar positions.
+        self.observation_grid = self.simulation.sensors.grid
         self.sensor_polar = self.simulation.sensors.polar
         self.np_random: np.random.Generator | None = None
         self.np_random_seed: int | None = None

@@ -63,6 +63,8 @@ def test_one_robot_is_the_single_env_bit_for_bit(layout):
     assert multi.possible_agents == ["robot_0"]
     assert multi.observation_space("robot_0") == single.observation_space
     assert multi.action_space("robot_0") == single.action_space
+    assert multi.observation_grid == single.unwrapped.observation_grid
+    np.testing.assert_array_equal(multi.sensor_polar, single.unwrapped.sensor_polar)
     for seed in (7, None):  # a seeded episode, then one that goes on drawing from the generator
         obs, info = single.reset(seed=seed)
         observations, infos = multi.reset(seed=seed)
