@@ -217,9 +217,9 @@ class Simulation:
         n, k = self.num_envs, self.team_size
         mask = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if k > 1 and mask.shape == (n,):
-            teams = mask.reshape(-1, k)
-            if (teams != teams[:, :1]).any():
-                partial = np.flatnonzero((teams != teams[:, :1]).any(axis=1)).tolist()
+            split = (mask.reshape(-1, k) != mask[::k, None]).any(axis=1)
+            if split.any():
+                partial = np.flatnonzero(split).tolist()
                 raise ValueError(
                     f"a reset must select whole teams of {k} robots; team(s) {partial} are "
                     "selected only in part"
