@@ -111,8 +111,8 @@ def flat_env(
     render_mode: str | None = None,
     max_steps: int | None = None,
 ) -> gym.Env:
-    """The env as PPO sees it: a non-flat Box observation flattened (ViVAE's is flat already), and its
-    episodes truncated after ``max_steps`` (``env.max_steps``) if set, in training and
+    """The env as PPO sees it: a non-flat Box observation flattened (ViVAE's is flat already),
+    and its episodes truncated after ``max_steps`` (``env.max_steps``) if set, in training and
     evaluation alike."""
     env = gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
     if max_steps is not None:
