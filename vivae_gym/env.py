@@ -150,7 +150,7 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        self.simulation.reset([self.np_random], seeds=[seed])
+        self.simulation.reset([self.np_random])
         if self._renderer is not None:
             self._renderer.reset()
         if self.render_mode == "human":

@@ -10,7 +10,9 @@ surface probes, odometer, reward), plus :func:`count_first_contacts` when bodies
 Every compiled function of the simulator lives in this one module, the control laws and the
 thrust included (:mod:`vivae_gym.control` and :mod:`vivae_gym.robot` re-export them): numba's
 cache is keyed on the source file of the function it compiled, so a kernel that inlined a law
-from another file would keep running the old law after that file changed.
+from another file would keep running the old law after that file changed. (The loops that call
+into chipmunk live beside what they read, in :mod:`vivae_gym.chipmunk`, and inline nothing from
+elsewhere.)
 
 Each kernel computes, robot by robot, the same IEEE operations in the same order as the numpy
 expressions it replaced, so the model is bit for bit the numpy one: complex products and moduli

@@ -207,13 +207,8 @@ class Simulation:
         self,
         rngs: Sequence[np.random.Generator],
         mask: np.ndarray | None = None,
-        seeds: Sequence[int | None] | None = None,
     ) -> None:
-        """Put the robots selected by ``mask`` (all by default) at a start pose, at rest.
-
-        ``seeds`` (the episodes' seeds, None for unseeded) pick where in the physics space each
-        env's arena sits, so an episode with a given seed replays exactly in any batch.
-        """
+        """Put the robots selected by ``mask`` (all by default) at a start pose, at rest."""
         n, k = self.num_envs, self.team_size
         mask = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if k > 1 and mask.shape == (n,):
@@ -224,8 +219,6 @@ class Simulation:
                     f"a reset must select whole teams of {k} robots; team(s) {partial} are "
                     "selected only in part"
                 )
-        if seeds is not None and not self.shared_arena:
-            self._place(mask, seeds)
         poses = self.scenario.robots
         config = self.config
         first = 0
@@ -264,25 +257,6 @@ class Simulation:
         self.collisions[mask] = 0
         self.memory[mask] = self.sensors.initial_reading
         self._sense(mask)
-
-    def _place(self, mask: np.ndarray, seeds: Sequence[int | None]) -> None:
-        """Move each seeded env's arena to its seed's slot (the next free one if taken)."""
-        world, k = self.world, self.team_size
-        # A tile is its team's: it moves to the slot of its first member's seed.
-        moving = [i // k for i in np.flatnonzero(mask) if i % k == 0 and seeds[i] is not None]
-        if not moving:
-            return
-        staying = np.ones(world.num_tiles, dtype=bool)
-        staying[moving] = False
-        taken = set(world.slot_of_tile[staying].tolist())
-        slots = []
-        for tile in moving:
-            slot = world.slot_for(seeds[tile * k])
-            while slot in taken:
-                slot = (slot + 1) % world.slots
-            taken.add(slot)
-            slots.append(slot)
-        world.move_tiles(np.array(moving), np.array(slots))
 
     def teleport(self, robot: int, x: float, y: float, angle: float) -> None:
         """Put one robot at a pose, at rest, and read its sensors there (keeps its counters)."""

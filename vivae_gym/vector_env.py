@@ -40,7 +40,7 @@ class ViVAEVectorEnv(VectorEnv):
     arena collide with each other and their distance rays see each other; observations,
     rewards and infos stay per robot. An arena is one episode: ``reset(seed=s)`` seeds arena
     ``t`` with ``s + t`` (a list gives one seed per arena, or one per sub-env repeated across
-    each team), which places the arena and seeds the one generator its robots draw from, so
+    each team), which seeds the one generator its robots draw from, so
     arena ``t`` replays bit for bit as :func:`vivae_gym.parallel_env` reset with the same seed,
     in any batch. Its robots end together: all truncate at ``max_episode_steps``, and with
     ``terminate_on_collision`` one robot's collision terminates its whole team. A
@@ -114,11 +114,9 @@ class ViVAEVectorEnv(VectorEnv):
         self._info_keys: tuple[str, ...] | None = None  # None: every key (see select_info)
         self._renderers: list[Any] = []
 
-    def _seed(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
-        """Reseed the arenas' generators; returns each env's seed (None where unseeded).
-
-        The robots of a team share their arena's seed and one generator.
-        """
+    def _seed(self, seed: int | Sequence[int | None] | None) -> None:
+        """Reseed the arenas' generators (those whose seed is not None); the robots of a team
+        share their arena's seed and one generator."""
         n, k = self.num_envs, self.team_size
         teams = n // k
         if seed is None:
@@ -140,7 +138,6 @@ class ViVAEVectorEnv(VectorEnv):
             for t, s in enumerate(seeds):
                 if s is not None:
                     self._rngs[t * k : (t + 1) * k] = [seeding.np_random(s)[0]] * k
-        return [s for s in seeds for _ in range(k)]
 
     def reset(
         self,
@@ -148,7 +145,7 @@ class ViVAEVectorEnv(VectorEnv):
         seed: int | Sequence[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        seeds = self._seed(seed)
+        self._seed(seed)
         mask = None
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=bool)
@@ -157,7 +154,7 @@ class ViVAEVectorEnv(VectorEnv):
                     f"reset_mask must be a boolean array of shape ({self.num_envs},), "
                     f"got shape {mask.shape}"
                 )
-        self.simulation.reset(self._rngs, mask, seeds)
+        self.simulation.reset(self._rngs, mask)
         if mask is None or not self._restarting:
             self._autoreset, self._restarting = self._nothing, False
         else:

@@ -1,21 +1,29 @@
-"""The physical world: copies ("tiles") of a scenario's solid parts in one pymunk space.
+"""The physical world: one pymunk space per arena, all at the same coordinates.
 
-Each independent env of a batch lives in its own tile, so robots of different envs never touch
-and every env has its own movable obstacles and pucks, while one ``space.step`` advances them all.
-State goes in and out through ``pymunk.batch`` as numpy arrays in *local* (scenario) coordinates.
+Each independent env of a batch (or team) has an arena of its own, with its own walls, fixed and
+movable obstacles and pucks, in a chipmunk space of its own; :class:`vivae_gym.chipmunk.Spaces`
+steps them all in one compiled loop. State goes in and out as numpy arrays in *local*
+(scenario) coordinates.
 
-Where a tile sits is a function of the episode's seed (slot ``seed mod SLOTS``), not of the
-env's position in the batch: chipmunk's contact arithmetic works in absolute coordinates and
-rounds differently at different offsets, so an episode is reproducible bit for bit only in the
-same place. A robot seeded ``s`` therefore drives in the same slot whether it is a single env,
-robot 17 of a vector env, or robot 3 of a process worker's chunk. All slots lie in
-[2**20, 2**21), where doubles are evenly spaced, which keeps free motion exact in every slot.
-Slots get their walls and fixed obstacles when first used.
+Why a space per arena, not one space for the batch: chipmunk's result for one arena depends on
+what else shares its space. Its bounding-box tree hands every touching pair of dynamic shapes to
+the narrow phase in the order the tree happens to hold them, and that order depends on every
+shape in the tree; a polygon–polygon contact (a robot against a crate or another robot)
+computed as (A, B) lists its contact points in another order than (B, A), and the solver, which
+applies impulses contact by contact, rounds differently. The order of the arbiters that share a
+body (a crate pushed by a robot and touching a wall) moves with the tree too. In a shared space
+a robot of a batch of 50 and the same robot in a batch of 25 drifted apart by 2e-10 px within
+500 steps of pushing a crate, and then diverged. In a space of its own an arena's tree holds
+only its own shapes, so an episode replays bit for bit in any batch, chunk or process.
+
+Every arena sits at the same place, its page's top-left corner at ``ORIGIN`` in world
+coordinates: chipmunk's arithmetic works in absolute coordinates and rounds differently at
+different offsets. The page lies in [2**20, 2**21), where doubles are evenly spaced, which
+keeps free motion exact.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import pickle
 from dataclasses import dataclass
@@ -23,20 +31,14 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 import pymunk.autogeometry
-import pymunk.batch as pb
 
 from . import kernels
+from .chipmunk import Spaces, bias_velocities, set_bias_velocities
 from .robot import RobotSpec
 from .scenario import Scenario
 
-_BASE = float(2**20)
-_MARGIN = 100  # px of empty space around a tile, beyond its 50 px walls
-#: Number of tile slots seeds map onto (fewer for very large arenas, see ``slot_capacity``).
-SLOTS = 4096
-#: Odd multiplier that scatters consecutive seeds over the slots (a bijection mod a power of 2).
-#: Chipmunk's bounding-box tree degenerates when its leaves arrive sorted along a line: spread
-#: out, a step of 1000 robots costs 0.13 ms instead of 1.2 ms.
-_SCATTER = 2654435761
+#: World coordinates of every arena's page corner: 100 px of room for the 50 px walls.
+ORIGIN = float(2**20) + 100.0
 WALL_THICKNESS = 50.0
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
@@ -44,16 +46,6 @@ ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
 #: Movable obstacle constants of the original (SEMANTICS.md §2.5).
 OBSTACLE_MASS, OBSTACLE_BASE_DAMPING, OBSTACLE_ROTATIONAL_DAMPING = 300.0, 4.5, 4500.0
 PUCK_MASS, PUCK_BASE_DAMPING, PUCK_ROTATIONAL_DAMPING = 100.0, 0.3, 300.0
-#: Chipmunk multiplies the two shapes' coefficients, phys2d took their geometric mean.
-_STATE_FIELDS = (
-    pb.BodyFields.ANGLE
-    | pb.BodyFields.POSITION
-    | pb.BodyFields.VELOCITY
-    | pb.BodyFields.ANGULAR_VELOCITY
-)
-_CONTACT_FIELDS = (
-    pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID | pb.ArbiterFields.IS_FIRST_CONTACT
-)
 
 
 @dataclass(frozen=True)
@@ -144,31 +136,6 @@ def movable_parts(scenario: Scenario) -> list[MovablePart]:
     return parts
 
 
-def _slot_grid(width: float, height: float) -> tuple[int, int, int, int]:
-    """Slot pitch (px) and how many slots fit per row and column inside [2**20, 2**21)."""
-    pitch_x = math.ceil(width) + 2 * _MARGIN
-    pitch_y = math.ceil(height) + 2 * _MARGIN
-    columns = int((_BASE - 2 * _MARGIN) // pitch_x)
-    rows = int((_BASE - 2 * _MARGIN) // pitch_y)
-    return pitch_x, pitch_y, columns, rows
-
-
-def slot_capacity(width: float, height: float) -> int:
-    """How many slots an arena of this size has: :data:`SLOTS`, or a smaller power of 2 if huge."""
-    _, _, columns, rows = _slot_grid(width, height)
-    return min(SLOTS, 1 << ((columns * rows).bit_length() - 1))
-
-
-def slot_origins(slots: np.ndarray, width: float, height: float) -> np.ndarray:
-    """World coordinates (k, 2) of the top-left page corner of each slot; all in one binade."""
-    pitch_x, pitch_y, columns, _ = _slot_grid(width, height)
-    k = np.asarray(slots, dtype=np.int64)
-    return np.stack(
-        (_BASE + _MARGIN + (k % columns) * pitch_x, _BASE + _MARGIN + (k // columns) * pitch_y),
-        axis=1,
-    ).astype(float)
-
-
 def wall_rings(width: float, height: float) -> list[np.ndarray]:
     """The four 50 px walls just outside the page; their inner faces lie on its edges."""
     t = WALL_THICKNESS
@@ -179,7 +146,8 @@ def wall_rings(width: float, height: float) -> list[np.ndarray]:
 
 
 class World:
-    """``num_tiles`` copies of a scenario with ``robots_per_tile`` robots each, in one space.
+    """``num_tiles`` arenas ("tiles") of a scenario with ``robots_per_tile`` robots each, every
+    tile in a pymunk space of its own.
 
     Dynamic bodies are indexed robots first (tile-major), then movables (tile-major); all
     arrays this class returns or takes follow that order and local coordinates.
@@ -200,60 +168,50 @@ class World:
         self.parts = movable_parts(scenario)
         self.num_movables = num_tiles * len(self.parts)
         self.num_bodies = self.num_robots + self.num_movables
-        self.slots = slot_capacity(scenario.width, scenario.height)
-        if num_tiles > self.slots:
-            raise ValueError(
-                f"{num_tiles} independent arenas of {scenario.width:g}×{scenario.height:g} px do "
-                f"not fit in one physics space (at most {self.slots})"
-            )
-        #: The slot each tile occupies; tile i starts where seed i would put it.
-        self.slot_of_tile = np.array([self.slot_for(i) for i in range(num_tiles)], dtype=np.int64)
-        self.origins = slot_origins(self.slot_of_tile, scenario.width, scenario.height)
-
-        space = pymunk.Space()
-        space.iterations = 10
-        space.gravity = (0.0, 0.0)
-        space.damping = 1.0  # damping is applied by hand, per body, from the friction raster
-        # phys2d's contact constants: 0.01 px allowed overlap, 80 % of it corrected per step.
-        space.collision_slop = 0.01
-        space.collision_bias = (1.0 - 0.8) ** 60
-        self.space = space
+        #: World coordinates of a tile's page corner, the same for every tile.
+        self.origin = np.array([ORIGIN, ORIGIN])
+        #: ``origin`` per body, for the kernels that convert between world and local coordinates.
+        self.body_origin = np.broadcast_to(self.origin, (self.num_bodies, 2))
+        # Chipmunk multiplies the two shapes' coefficients, phys2d took their geometric mean.
         self._shape_friction = math.sqrt(robot.friction)
         static_rings = wall_rings(scenario.width, scenario.height)
         static_rings += [r for o in scenario.obstacles if not o.movable for r in o.rings]
-        self._static_pieces = [p for ring in static_rings for p in convex_pieces(ring)]
-        self._built: set[int] = set()
+        static_pieces = [p + self.origin for ring in static_rings for p in convex_pieces(ring)]
+        movable_shapes = [
+            [piece for ring in part.rings for piece in convex_pieces(ring)] for part in self.parts
+        ]
 
-        bodies: list[pymunk.Body] = []
-        for origin in self.origins:
+        robots: list[pymunk.Body] = []
+        movables: list[pymunk.Body] = []
+        self.spaces = []
+        for _ in range(num_tiles):
+            space = self._new_space()
             for _ in range(robots_per_tile):
                 body = pymunk.Body(robot.mass, robot.moment)
-                body.position = tuple(origin)
+                body.position = tuple(self.origin)
                 shape = pymunk.Poly.create_box(body, (robot.size, robot.size))
                 self._configure(shape, ROBOT)
                 space.add(body, shape)
-                bodies.append(body)
-        for slot in self.slot_of_tile:
-            self._build_slot(int(slot))
-        for origin in self.origins:
-            for part in self.parts:
+                robots.append(body)
+            walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
+            for shape in walls:
+                self._configure(shape, STATIC)
+            space.add(*walls)
+            for part, pieces in zip(self.parts, movable_shapes, strict=True):
                 body = pymunk.Body(part.mass, part.moment)
-                body.position = tuple(np.asarray(part.center) + origin)
+                body.position = tuple(np.asarray(part.center) + self.origin)
                 if part.rings:
-                    shapes = [
-                        pymunk.Poly(body, [tuple(v) for v in piece])
-                        for ring in part.rings
-                        for piece in convex_pieces(ring)
-                    ]
+                    shapes = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
                 else:
                     shapes = [pymunk.Circle(body, math.floor(part.radius))]
                 for shape in shapes:
                     self._configure(shape, MOVABLE)
                 space.add(body, *shapes)
-                bodies.append(body)
-        self.bodies = bodies
+                movables.append(body)
+            self.spaces.append(space)
+        self.bodies = robots + movables
 
-        self.mass = np.array([b.mass for b in bodies])
+        self.mass = np.array([b.mass for b in self.bodies])
         self.angular_factor = np.array(
             [robot.angular_factor] * self.num_robots
             + [p.angular_factor for _ in range(num_tiles) for p in self.parts]
@@ -261,7 +219,6 @@ class World:
         tile_of_robot = np.repeat(np.arange(num_tiles), robots_per_tile)
         tile_of_movable = np.repeat(np.arange(num_tiles), len(self.parts))
         self.tile_of_body = np.concatenate([tile_of_robot, tile_of_movable])
-        self.body_origin = self.origins[self.tile_of_body]
         self.movable_home = np.array(
             [(*p.center, 0.0) for _ in range(num_tiles) for p in self.parts], float
         ).reshape(-1, 3)
@@ -271,39 +228,28 @@ class World:
         self._bind_batch()
         self.read()
 
+    @staticmethod
+    def _new_space() -> pymunk.Space:
+        space = pymunk.Space()
+        space.iterations = 10
+        space.gravity = (0.0, 0.0)
+        space.damping = 1.0  # damping is applied by hand, per body, from the friction raster
+        # phys2d's contact constants: 0.01 px allowed overlap, 80 % of it corrected per step.
+        space.collision_slop = 0.01
+        space.collision_bias = (1.0 - 0.8) ** 60
+        return space
+
     def _bind_batch(self, keep: bool = False) -> None:
-        """Where each body sits in pymunk's batch order, the state records and their views, and
-        the batch calls: everything derived from the space (rebuilt when a copy is made).
-        ``keep``: reuse the records and state arrays."""
-        space, bodies = self.space, self.bodies
-        # pymunk.batch walks bodies in its own order (dynamic ones, then the static body):
-        # find where each of ours sits in it.
-        buffer = pb.Buffer()
-        pb.get_space_bodies(space, pb.BodyFields.BODY_ID, buffer)
-        native_ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp).copy()
-        position_of = {int(i): k for k, i in enumerate(native_ids)}
-        self._native = np.array([position_of[b.id] for b in bodies], dtype=np.intp)
-        self._identity = bool(np.array_equal(self._native, np.arange(len(bodies))))
-        self._robot_ids = np.array([b.id for b in bodies[: self.num_robots]], dtype=np.uintp)
+        """The robots' contact ids and the compiled access to the spaces: everything derived
+        from the spaces (rebuilt when a copy is made). ``keep``: reuse the state array (the
+        simulation views it)."""
+        self._robot_ids = np.array([b.id for b in self.bodies[: self.num_robots]], dtype=np.uintp)
         self._robot_order = np.argsort(self._robot_ids)
         self._robot_ids_sorted = self._robot_ids[self._robot_order]
-
-        # One record per body in native order, [angle, x, y, vx, vy, ω] in world coordinates;
-        # the static body's record stays at the origin. ``state`` is the dynamic bodies' rows
-        # in our order: a view of the records when the orders agree, so writing costs no copy.
-        # A world moving onto a rebuilt space keeps its arrays (the simulation views them).
-        shape = (len(native_ids), 6)
         if not keep:
-            self._records = np.zeros(shape)
-            self.state = (
-                self._records[: self.num_bodies]
-                if self._identity
-                else np.zeros((self.num_bodies, 6))
-            )
-        elif self._records.shape != shape or (self.state.base is self._records) != self._identity:
-            raise RuntimeError("a rebuilt pymunk space orders its bodies differently")
-        self._batch = _Batch(space, self._records)
-        self._read_from = self._read_rows = None
+            #: [angle, x, y, vx, vy, ω] per body in world coordinates, in our body order.
+            self.state = np.zeros((self.num_bodies, 6))
+        self._batch = Spaces(self.spaces, self.bodies)
 
     # ------------------------------------------------------------------ copies
     def __getstate__(self) -> dict:
@@ -314,15 +260,15 @@ class World:
         next step spends (see :meth:`settle`), nor the numbering of polygon vertices that
         contacts are matched by; both ride along here. Nor can it copy what chipmunk's spatial
         index remembers (each touching pair's closest features last step): a copy taken
-        mid-contact would drift from its original by rounding. So the original moves onto a
-        rebuilt space too, one that its copies rebuild identically: from here on they step the
+        mid-contact would drift from its original by rounding. So the original moves onto
+        rebuilt spaces too, ones that its copies rebuild identically: from here on they step the
         same way, bit for bit (and may differ in the last bits from an env never copied).
         """
-        snapshot = pickle.dumps((self.space, self.bodies), pickle.HIGHEST_PROTOCOL)
+        snapshot = pickle.dumps((self.spaces, self.bodies), pickle.HIGHEST_PROTOCOL)
         physics = self._physics()
         self._restore(pickle.loads(snapshot), *physics, keep=True)
         state = self.__dict__.copy()
-        for name in ("space", "bodies", "_batch", "_read_from", "_read_rows", "_records", "state"):
+        for name in ("spaces", "bodies", "_batch", "state"):
             del state[name]
         state["snapshot"], state["physics"] = snapshot, physics  # a copy rebuilds from these
         return state
@@ -332,49 +278,45 @@ class World:
         self.__dict__.update(state)
         self._restore(pickle.loads(snapshot), *physics)
 
+    def _shapes(self) -> list[pymunk.Shape]:
+        return [shape for space in self.spaces for shape in space.shapes]
+
     def _physics(self) -> tuple[np.ndarray, np.ndarray, list]:
-        """The state rows, bias velocities and polygon outlines: what a rebuilt space needs put
+        """The state rows, bias velocities and polygon outlines: what rebuilt spaces need put
         back (pymunk rebuilds a polygon from the convex hull of its vertices, which may start at
         another vertex and so number the contacts differently, losing their cached impulses)."""
         outlines = [
             np.array(shape.get_vertices()) if isinstance(shape, pymunk.Poly) else None
-            for shape in self.space.shapes
+            for shape in self._shapes()
         ]
         return self.state.copy(), bias_velocities(self.bodies), outlines
 
     def _restore(
         self,
-        space_and_bodies: tuple[pymunk.Space, list],
+        spaces_and_bodies: tuple[list[pymunk.Space], list],
         state: np.ndarray,
         bias: np.ndarray,
         outlines: list,
         keep: bool = False,
     ) -> None:
-        """Take ``space_and_bodies`` (a copy of this world's) with the state, bias velocities
+        """Take ``spaces_and_bodies`` (a copy of this world's) with the state, bias velocities
         and outlines of :meth:`_physics`; the state is what the next step writes into pymunk."""
-        self.space, self.bodies = space_and_bodies
+        self.spaces, self.bodies = spaces_and_bodies
         self._bind_batch(keep)
         np.copyto(self.state, state)
         set_bias_velocities(self.bodies, bias)
-        for shape, outline in zip(self.space.shapes, outlines, strict=True):
+        for shape, outline in zip(self._shapes(), outlines, strict=True):
             if outline is not None:
                 shape.unsafe_set_vertices(outline.tolist())  # as they were, not re-hulled
 
+    # ------------------------------------------------------------------ state
     def read(self) -> None:
         """Refresh :attr:`state` from pymunk."""
-        records = self._batch.get()
-        if self._identity:
-            if records is not self._read_from:  # a new view of pymunk's array: slice it once
-                self._read_from, self._read_rows = records, records[: self.num_bodies]
-            np.copyto(self.state, self._read_rows)
-        else:
-            np.take(records, self._native, axis=0, out=self.state)
+        self._batch.read(self.state)
 
     def write(self) -> None:
         """Push :attr:`state` (poses and velocities) into pymunk."""
-        if not self._identity:
-            self._records[self._native] = self.state
-        self._batch.set()
+        self._batch.write(self.state)
 
     def settle(self, bodies: np.ndarray) -> None:
         """Forget the contact-correction velocity of teleported ``bodies``.
@@ -389,33 +331,8 @@ class World:
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""
         self.state[bodies, 0] = angle
-        self.state[bodies, 1:3] = position + self.body_origin[bodies]
+        self.state[bodies, 1:3] = position + self.origin
         self.state[bodies, 3:6] = 0.0
-
-    def slot_for(self, seed: int) -> int:
-        """The slot an episode with this seed runs in."""
-        return (int(seed) % self.slots) * _SCATTER % self.slots
-
-    def _build_slot(self, slot: int) -> None:
-        """Give a slot its walls and fixed obstacles (once)."""
-        if slot in self._built:
-            return
-        origin = slot_origins(np.array([slot]), self.scenario.width, self.scenario.height)[0]
-        shapes = []
-        for piece in self._static_pieces:
-            shape = pymunk.Poly(self.space.static_body, [tuple(v) for v in piece + origin])
-            self._configure(shape, STATIC)
-            shapes.append(shape)
-        self.space.add(*shapes)
-        self._built.add(slot)
-
-    def move_tiles(self, tiles: np.ndarray, slots: np.ndarray) -> None:
-        """Move tiles (their robots and movables) to other slots; teleport them afterwards."""
-        for tile, slot in zip(tiles, slots, strict=True):
-            self._build_slot(int(slot))
-            self.slot_of_tile[tile] = slot
-        self.origins = slot_origins(self.slot_of_tile, self.scenario.width, self.scenario.height)
-        self.body_origin = self.origins[self.tile_of_body]
 
     def _configure(self, shape: pymunk.Shape, collision_type: int) -> None:
         shape.friction = self._shape_friction
@@ -423,10 +340,10 @@ class World:
         shape.collision_type = collision_type
 
     def advance(self, dt: float) -> None:
-        """:meth:`write`, one physics step, :meth:`read`: the per-step round trip."""
+        """:meth:`write`, one physics step of every arena, :meth:`read`: the per-step round trip."""
         self.write()
         self._batch.step(dt)
-        self.read()
+        self._batch.read(self.state)
 
     def robot_contacts(self) -> np.ndarray:
         """How many contacts each robot began in the last step (a shared zero array if none)."""
@@ -439,162 +356,3 @@ class World:
         ):
             return self.no_contacts
         return counts
-
-
-#: Where chipmunk's ``cpBody`` keeps v_bias (x, y) and w_bias, in doubles from its start; pymunk
-#: exposes neither. Checked against the fields pymunk does expose (:func:`_body_layout_ok`).
-_BIAS_SLOT = 24
-#: Doubles of ``cpBody`` before v_bias: two function pointers, m, m_inv, i, i_inv, cog (2),
-#: p (2), v (2), f (2), a, w, t, the transform (6) and the user data pointer.
-_LAYOUT = {"p": 8, "v": 10, "a": 14, "w": 15, "transform": 17}
-
-
-def _body_doubles(body: pymunk.Body):
-    return pb.ffi.cast("double *", body._body)
-
-
-@functools.cache
-def _body_layout_ok() -> bool:
-    """Whether ``cpBody`` is laid out as :data:`_LAYOUT` says (this pymunk's chipmunk)."""
-    probe = pymunk.Body(2.0, 3.0)
-    probe.position, probe.velocity = (11.5, -12.25), (1.5, -2.5)
-    probe.angle, probe.angular_velocity = 0.75, 0.125
-    d = _body_doubles(probe)
-    c, s = math.cos(0.75), math.sin(0.75)
-    expected = {
-        "p": (11.5, -12.25),
-        "v": (1.5, -2.5),
-        "a": (0.75,),
-        "w": (0.125,),
-        "transform": (c, s, -s, c, 11.5, -12.25),
-    }
-    for field, values in expected.items():
-        start = _LAYOUT[field]
-        if any(abs(d[start + k] - v) > 1e-12 for k, v in enumerate(values)):
-            return False
-    return d[4] == 3.0 and all(d[_BIAS_SLOT + k] == 0.0 for k in range(3))
-
-
-def _check_layout() -> None:
-    if not _body_layout_ok():  # pragma: no cover - a pymunk whose cpBody differs from 7.x's
-        raise RuntimeError(
-            f"pymunk {pymunk.version}: cannot read chipmunk's bias velocities, so a ViVAE world "
-            "cannot be copied exactly"
-        )
-
-
-def bias_velocities(bodies: list[pymunk.Body]) -> np.ndarray:
-    """(B, 3) contact-correction velocities [vx, vy, ω] each body carries into its next step."""
-    _check_layout()
-    out = np.empty((len(bodies), 3))
-    for row, body in zip(out, bodies, strict=True):
-        d = _body_doubles(body)
-        row[:] = d[_BIAS_SLOT], d[_BIAS_SLOT + 1], d[_BIAS_SLOT + 2]
-    return out
-
-
-def set_bias_velocities(bodies: list[pymunk.Body], bias: np.ndarray) -> None:
-    """Give ``bodies`` the bias velocities :func:`bias_velocities` read."""
-    _check_layout()
-    for body, (vx, vy, w) in zip(bodies, bias.tolist(), strict=True):
-        d = _body_doubles(body)
-        d[_BIAS_SLOT], d[_BIAS_SLOT + 1], d[_BIAS_SLOT + 2] = vx, vy, w
-
-
-class _Batch:
-    """``pymunk.batch`` calls with their C arguments prepared once.
-
-    The public functions rebuild a ``pmBatchedData`` struct and wrap the result in a new buffer on
-    every call, several µs each, which dominates a single robot's step. Here the structs are made
-    once and the output array is viewed once (re-viewed if pymunk ever reallocates it). Falls back
-    to the public functions if pymunk's internals differ from what this expects.
-    """
-
-    def __init__(self, space: pymunk.Space, records: np.ndarray) -> None:
-        self.space = space
-        self.records = records
-        self._get_buffer = pb.Buffer()
-        self._set_buffer = pb.Buffer()
-        self._set_buffer.set_float_buf(records)
-        self._contact_buffer = pb.Buffer()
-        self._contact_view: np.ndarray | None = None
-        self._contact_capacity = -1
-        self._view = None
-        self._view_capacity = -1
-        try:
-            ffi, lib = pb.ffi, pb.lib
-            self._space_ptr = space._space
-            self._get_data = self._prepare(self._get_buffer, _STATE_FIELDS)
-            self._set_data = self._prepare(self._set_buffer, _STATE_FIELDS)
-            self._contact_data = self._prepare(self._contact_buffer, _CONTACT_FIELDS)
-            self._get_fn = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
-            self._set_fn = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
-            self._contact_fn = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
-            self._each_body = lib.cpSpaceEachBody
-            self._space_step = lib.cpSpaceStep
-            self._each_arbiter = lib.cpSpaceEachCachedArbiter
-            self.fast = True
-        except Exception:  # pragma: no cover - a pymunk without these internals
-            self.fast = False
-
-    @staticmethod
-    def _prepare(buffer: pb.Buffer, fields) -> object:
-        data = pb.ffi.new("pmBatchedData *")
-        data.fields = fields.value
-        data.floatArray = buffer._float_arr
-        data.intArray = buffer._int_arr
-        return data
-
-    def get(self) -> np.ndarray:
-        """All bodies' records (native order) as a (num_records, 6) array view."""
-        buffer = self._get_buffer
-        if not self.fast:
-            buffer.clear()
-            pb.get_space_bodies(self.space, _STATE_FIELDS, buffer)
-            return np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, 6)
-        array = buffer._float_arr
-        array.num = 0
-        self._each_body(self._space_ptr, self._get_fn, self._get_data)
-        if array.max != self._view_capacity:  # pymunk grew (reallocated) its array: re-view it
-            view = np.frombuffer(pb.ffi.buffer(array.arr, 8 * array.num), dtype=np.float64)
-            self._view = view.reshape(-1, 6)
-            self._view_capacity = array.max
-        return self._view
-
-    def step(self, dt: float) -> None:
-        """``space.step`` without pymunk's Python bookkeeping for callbacks and deferred adds,
-        neither of which this world uses."""
-        if self.fast:
-            self._space_step(self._space_ptr, dt)
-        else:
-            self.space.step(dt)
-
-    def set(self) -> None:
-        """Apply :attr:`records` to all bodies."""
-        if not self.fast:
-            pb.set_space_bodies(self.space, _STATE_FIELDS, self._set_buffer)
-            return
-        array = self._set_buffer._float_arr
-        array.num = 0
-        self._each_body(self._space_ptr, self._set_fn, self._set_data)
-        array.num = array.max
-
-    def contacts(self) -> np.ndarray | None:
-        """(M, 3) records [body a id, body b id, first contact] of touching pairs, or None."""
-        buffer = self._contact_buffer
-        if not self.fast:
-            buffer.clear()
-            pb.get_space_arbiters(self.space, _CONTACT_FIELDS, buffer)
-            ints = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
-            return ints.reshape(-1, 3) if ints.size else None
-        array = buffer._int_arr
-        array.num = 0
-        self._each_arbiter(self._space_ptr, self._contact_fn, self._contact_data)
-        num = array.num
-        if num == 0:
-            return None
-        if array.max != self._contact_capacity:  # (re)allocated: view its whole capacity once
-            view = np.frombuffer(pb.ffi.buffer(array.arr, 8 * array.max), dtype=np.uintp)
-            self._contact_view = view[: array.max // 3 * 3].reshape(-1, 3)
-            self._contact_capacity = array.max
-        return self._contact_view[: num // 3]

@@ -11,7 +11,7 @@ import pytest
 
 from tests.vivae_gym.builders import scenario, surface
 from vivae_gym import ViVAEEnv, ViVAEVectorEnv
-from vivae_gym.world import bias_velocities
+from vivae_gym.chipmunk import bias_velocities
 
 COPIERS = {
     "deepcopy": copy.deepcopy,

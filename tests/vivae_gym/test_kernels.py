@@ -92,7 +92,7 @@ def test_rotation_is_numpy_complex_exp(rng):
 
 def _simulation(n: int) -> Simulation:
     sim = Simulation(load_scenario("road"), ViVAEConfig(), n)
-    sim.reset([np.random.default_rng(i) for i in range(n)], seeds=list(range(n)))
+    sim.reset([np.random.default_rng(i) for i in range(n)])
     return sim
 
 

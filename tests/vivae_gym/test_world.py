@@ -6,14 +6,17 @@ import numpy as np
 import pytest
 
 from tests.vivae_gym.builders import scenario, strip, surface
+from vivae_gym.chipmunk import LAYOUT, check_layout
 from vivae_gym.config import ViVAEConfig
 from vivae_gym.control import CONTROL_LAWS, differential_control, get_control_law, vivae_control
 from vivae_gym.robot import RobotSpec
+from vivae_gym.scenario import load_scenario
 from vivae_gym.simulation import Simulation
+from vivae_gym.vector_env import ViVAEVectorEnv
 from vivae_gym.world import World, convex_pieces
 
 
-def test_free_motion_is_bit_identical_in_every_tile():
+def test_free_motion_is_bit_identical_in_every_arena():
     sim = Simulation(strip("grass"), ViVAEConfig(), num_envs=64)
     sim.reset([np.random.default_rng(0)] * 64)
     rng = np.random.default_rng(3)
@@ -21,7 +24,7 @@ def test_free_motion_is_bit_identical_in_every_tile():
         action = rng.uniform(-1, 1, (1, 2))
         sim.step(np.repeat(action, 64, axis=0))
         assert (sim.position[:64] == sim.position[0]).all()
-    assert len(np.unique(sim.world.origins[:, 0])) > 1
+    assert len(sim.world.spaces) == 64
 
 
 def test_concave_obstacle_is_split_into_convex_pieces():
@@ -67,9 +70,55 @@ def test_robot_cannot_drive_into_a_concave_obstacle():
     assert sim.position[0, 1] == pytest.approx(126, abs=1.0)
 
 
-def test_too_many_tiles_is_a_clear_error():
-    with pytest.raises(ValueError, match="independent arenas .* do not fit"):
-        World(scenario(16000, 16000, [(5, 5, 0)]), 5000, 1, RobotSpec())
+def _arena_trajectories(scn, team: int, first: int, count: int, steps: int) -> np.ndarray:
+    """(count, steps, …) every body's local pose per arena, for arenas ``first…`` of a batch:
+    robots driving curves from random start poses and headings into crates, pucks and walls."""
+    env = ViVAEVectorEnv(
+        num_envs=count * team,
+        scenario=scn,
+        max_episode_steps=steps,
+        team_size=team,
+        control="differential",
+        start="random",
+        start_heading_noise=3.14,
+    )
+    env.reset(seed=[100 + first + i for i in range(count)])
+    wheels = [
+        0.6 + 0.4 * np.abs(np.random.default_rng(first + i).uniform(-1, 1, 2)) for i in range(count)
+    ]
+    actions = np.repeat(np.array(wheels, dtype=np.float32), team, axis=0)
+    sim, n = env.simulation, env.num_envs
+    out = []
+    for _ in range(steps):
+        env.step(actions)
+        poses = np.column_stack((sim.position, sim.angle))
+        out.append(np.concatenate((poses[:n].reshape(count, -1), poses[n:].reshape(count, -1)), 1))
+    return np.stack(out, axis=1)
+
+
+@pytest.mark.parametrize(
+    ("team", "arenas", "steps", "chunks"), [(1, 50, 600, (25, 5, 1)), (4, 16, 400, (8, 5, 1))]
+)
+def test_an_arena_replays_bit_for_bit_however_the_batch_is_split(team, arenas, steps, chunks):
+    """In one shared physics space these drifted apart (single robots: arena 2 from step 508
+    in a batch of 50 against one of 25; teams of 4: from step 367) as chipmunk handed
+    robot–crate contacts to its solver in an order that depended on the other arenas."""
+    scn = load_scenario("arena")
+    whole = _arena_trajectories(scn, team, 0, arenas, steps)
+    assert np.ptp(whole[:, :, 3 * team :], axis=1).max() > 1  # crates and pucks were pushed
+    for chunk in chunks:
+        part = _arena_trajectories(scn, team, 0, chunk, steps)
+        np.testing.assert_array_equal(part, whole[:chunk], err_msg=f"a chunk of {chunk}")
+    alone = _arena_trajectories(scn, team, 2, 1, steps)
+    np.testing.assert_array_equal(alone[0], whole[2])
+
+
+def test_every_arena_has_a_physics_space_of_its_own():
+    scn = scenario(300, 300, [(50, 50, 0)], movable=[(100, 100, 40, 20)], pucks=[(200, 200, 22.5)])
+    world = World(scn, 5000, 1, RobotSpec())  # more than the 4096 a shared space had room for
+    assert len(world.spaces) == 5000
+    assert all(len(space.bodies) == 3 for space in world.spaces)
+    world.advance(1 / 60)
 
 
 def test_body_constants():
@@ -132,3 +181,12 @@ def test_thrust_adds_along_the_heading_capped_at_the_top_speed():
     # reverse thrust is capped by the same headroom |push| <= 50 - |v|, whatever the direction
     assert push(48 * heading, -10.0) == pytest.approx(46 * heading)
     assert push(-49 * heading, -10.0) == pytest.approx(-50 * heading)  # reverse cap
+
+
+def test_a_chipmunk_laid_out_otherwise_is_refused_loudly():
+    check_layout()  # this pymunk's cpBody is where LAYOUT says
+    for field in LAYOUT:
+        for shift in (-1, 1):
+            wrong = {**LAYOUT, field: LAYOUT[field] + shift}
+            with pytest.raises(RuntimeError, match="cpBody is not laid out as vivae_gym expects"):
+                check_layout(wrong)
