@@ -123,6 +123,50 @@ def set_bias_velocities(bodies: Sequence[pymunk.Body], bias: np.ndarray) -> None
         d[at], d[at + 1], d[at + 2] = vx, vy, w
 
 
+#: Words of ``cpSpace`` searched for its shape counter (the struct is longer than this).
+_SPACE_WORDS = 24
+
+
+@functools.cache
+def shape_counter_slot() -> int | None:
+    """Where ``cpSpace`` keeps ``shapeIDCounter`` (in pointer-sized words from its start), or
+    None if no single word counts the shapes added. Chipmunk numbers each shape it adds with
+    this counter (its ``hashid``), and keys contacts by those numbers."""
+    space = pymunk.Space()
+    words = pb.ffi.cast("uintptr_t *", space._space)
+    candidates = set(range(_SPACE_WORDS))
+    shapes = [pymunk.Circle(space.static_body, 1.0) for _ in range(5)]
+    for count, shape in enumerate(shapes, 1):
+        space.add(shape)
+        candidates = {i for i in candidates if words[i] == count}
+    space.remove(shapes[0])  # removing a shape does not turn the counter back
+    candidates = {i for i in candidates if words[i] == len(shapes)}
+    return candidates.pop() if len(candidates) == 1 else None
+
+
+def readd_shapes(space: pymunk.Space, shapes: Sequence[pymunk.Shape], first_id: int) -> None:
+    """Take ``shapes`` out of ``space`` and put them back in this order, numbered from
+    ``first_id`` as when they were first added (so that contacts keep their keys, and a copy
+    of the space, which pymunk numbers in the order of adding, numbers them alike).
+
+    In chipmunk only: pymunk's own bookkeeping (which shapes a space holds) is the same before
+    and after.
+    """
+    slot = shape_counter_slot()
+    if slot is None:  # pragma: no cover - a pymunk whose cpSpace differs from 7.x's
+        raise RuntimeError(
+            f"pymunk {pymunk.version}: cannot find cpSpace's shape counter, so a ViVAE arena "
+            "cannot be reset to the state it was built in; install a pymunk in the range "
+            "vivae-hyper's pyproject.toml allows"
+        )
+    remove, add, handle = pb.lib.cpSpaceRemoveShape, pb.lib.cpSpaceAddShape, space._space
+    for shape in shapes:
+        remove(handle, shape._shape)
+    pb.ffi.cast("uintptr_t *", handle)[slot] = first_id
+    for shape in shapes:
+        add(handle, shape._shape)
+
+
 # ---------------------------------------------------------------------- native loops
 @intrinsic
 def _load(typingctx, address, index):  # noqa: ARG001 - numba's intrinsic signature

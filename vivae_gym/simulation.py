@@ -247,6 +247,10 @@ class Simulation:
         world.set_local_pose(movables, home[:, :2], home[:, 2])
         world.write()
         world.settle(np.concatenate([robots, movables]))
+        if self.shared_arena:  # one arena: renewed when all of it is reset
+            world.renew(np.zeros(int(mask.all()), dtype=np.intp))
+        else:
+            world.renew(np.flatnonzero(mask[::k]))
         self._pose()
         reset_bodies = np.concatenate([robots, movables])
         self.damping_position[reset_bodies] = self.position[reset_bodies]

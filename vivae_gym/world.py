@@ -33,7 +33,7 @@ import pymunk
 import pymunk.autogeometry
 
 from . import kernels
-from .chipmunk import Spaces, bias_velocities, set_bias_velocities
+from .chipmunk import Spaces, bias_velocities, readd_shapes, set_bias_velocities
 from .robot import RobotSpec
 from .scenario import Scenario
 
@@ -184,8 +184,18 @@ class World:
         robots: list[pymunk.Body] = []
         movables: list[pymunk.Body] = []
         self.spaces = []
+        self._static_shapes = len(static_pieces)  # chipmunk numbers a tile's shapes from 0
+        #: Each tile's dynamic shapes in the order they were added (see :meth:`renew`).
+        self.tile_shapes: list[list[pymunk.Shape]] = []
         for _ in range(num_tiles):
+            # Static shapes first: chipmunk stamps each shape it indexes with a counter, and
+            # :meth:`renew` re-adds only the dynamic ones, after the static ones, as here.
             space = self._new_space()
+            walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
+            for shape in walls:
+                self._configure(shape, STATIC)
+            space.add(*walls)
+            shapes = []
             for _ in range(robots_per_tile):
                 body = pymunk.Body(robot.mass, robot.moment)
                 body.position = tuple(self.origin)
@@ -193,22 +203,21 @@ class World:
                 self._configure(shape, ROBOT)
                 space.add(body, shape)
                 robots.append(body)
-            walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
-            for shape in walls:
-                self._configure(shape, STATIC)
-            space.add(*walls)
+                shapes.append(shape)
             for part, pieces in zip(self.parts, movable_shapes, strict=True):
                 body = pymunk.Body(part.mass, part.moment)
                 body.position = tuple(np.asarray(part.center) + self.origin)
                 if part.rings:
-                    shapes = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
+                    parts = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
                 else:
-                    shapes = [pymunk.Circle(body, math.floor(part.radius))]
-                for shape in shapes:
+                    parts = [pymunk.Circle(body, math.floor(part.radius))]
+                for shape in parts:
                     self._configure(shape, MOVABLE)
-                space.add(body, *shapes)
+                space.add(body, *parts)
                 movables.append(body)
+                shapes.extend(parts)
             self.spaces.append(space)
+            self.tile_shapes.append(shapes)
         self.bodies = robots + movables
 
         self.mass = np.array([b.mass for b in self.bodies])
@@ -264,11 +273,13 @@ class World:
         rebuilt spaces too, ones that its copies rebuild identically: from here on they step the
         same way, bit for bit (and may differ in the last bits from an env never copied).
         """
-        snapshot = pickle.dumps((self.spaces, self.bodies), pickle.HIGHEST_PROTOCOL)
+        snapshot = pickle.dumps(
+            (self.spaces, self.bodies, self.tile_shapes), pickle.HIGHEST_PROTOCOL
+        )
         physics = self._physics()
         self._restore(pickle.loads(snapshot), *physics, keep=True)
         state = self.__dict__.copy()
-        for name in ("spaces", "bodies", "_batch", "state"):
+        for name in ("spaces", "bodies", "tile_shapes", "_batch", "state"):
             del state[name]
         state["snapshot"], state["physics"] = snapshot, physics  # a copy rebuilds from these
         return state
@@ -293,15 +304,16 @@ class World:
 
     def _restore(
         self,
-        spaces_and_bodies: tuple[list[pymunk.Space], list],
+        objects: tuple[list[pymunk.Space], list[pymunk.Body], list[list[pymunk.Shape]]],
         state: np.ndarray,
         bias: np.ndarray,
         outlines: list,
         keep: bool = False,
     ) -> None:
-        """Take ``spaces_and_bodies`` (a copy of this world's) with the state, bias velocities
-        and outlines of :meth:`_physics`; the state is what the next step writes into pymunk."""
-        self.spaces, self.bodies = spaces_and_bodies
+        """Take ``objects`` (a copy of this world's spaces, bodies and tile shapes) with the
+        state, bias velocities and outlines of :meth:`_physics`; the state is what the next step
+        writes into pymunk."""
+        self.spaces, self.bodies, self.tile_shapes = objects
         self._bind_batch(keep)
         np.copyto(self.state, state)
         set_bias_velocities(self.bodies, bias)
@@ -327,6 +339,20 @@ class World:
         """
         for index in np.asarray(bodies, dtype=np.intp):
             pymunk.Body.update_position(self.bodies[index], 0.0)
+
+    def renew(self, tiles: np.ndarray) -> None:
+        """Make the physics of ``tiles`` (their bodies just put back at rest) what it is in a
+        world just built: an episode must not depend on the ones its arena ran before.
+
+        A teleport leaves behind what chipmunk's spatial index learned from the last episode:
+        the shape of its bounding-box tree (which orients and orders the contact pairs, see the
+        module docstring), the pairs' cached closest features and the cached contacts with their
+        impulses. Taking every dynamic shape of the tile out of its space and putting it back,
+        in the order they were first added, after the static shapes, rebuilds all of it as
+        :meth:`__init__` built it: from an empty tree, with no pairs and no contacts.
+        """
+        for tile in np.asarray(tiles, dtype=np.intp).tolist():
+            readd_shapes(self.spaces[tile], self.tile_shapes[tile], self._static_shapes)
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""

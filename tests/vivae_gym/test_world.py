@@ -70,10 +70,8 @@ def test_robot_cannot_drive_into_a_concave_obstacle():
     assert sim.position[0, 1] == pytest.approx(126, abs=1.0)
 
 
-def _arena_trajectories(scn, team: int, first: int, count: int, steps: int) -> np.ndarray:
-    """(count, steps, …) every body's local pose per arena, for arenas ``first…`` of a batch:
-    robots driving curves from random start poses and headings into crates, pucks and walls."""
-    env = ViVAEVectorEnv(
+def _arena_env(scn, team: int, count: int, steps: int) -> ViVAEVectorEnv:
+    return ViVAEVectorEnv(
         num_envs=count * team,
         scenario=scn,
         max_episode_steps=steps,
@@ -82,9 +80,16 @@ def _arena_trajectories(scn, team: int, first: int, count: int, steps: int) -> n
         start="random",
         start_heading_noise=3.14,
     )
+
+
+def _arena_trajectories(scn, team, first, count, steps, env=None, wheels_seed=0) -> np.ndarray:
+    """(count, steps, …) every body's local pose per arena, for arenas ``first…`` of a batch:
+    robots driving curves from random start poses and headings into crates, pucks and walls."""
+    env = env or _arena_env(scn, team, count, steps)
     env.reset(seed=[100 + first + i for i in range(count)])
     wheels = [
-        0.6 + 0.4 * np.abs(np.random.default_rng(first + i).uniform(-1, 1, 2)) for i in range(count)
+        0.6 + 0.4 * np.abs(np.random.default_rng(first + i + 1000 * wheels_seed).uniform(-1, 1, 2))
+        for i in range(count)
     ]
     actions = np.repeat(np.array(wheels, dtype=np.float32), team, axis=0)
     sim, n = env.simulation, env.num_envs
@@ -111,6 +116,20 @@ def test_an_arena_replays_bit_for_bit_however_the_batch_is_split(team, arenas, s
         np.testing.assert_array_equal(part, whole[:chunk], err_msg=f"a chunk of {chunk}")
     alone = _arena_trajectories(scn, team, 2, 1, steps)
     np.testing.assert_array_equal(alone[0], whole[2])
+
+
+@pytest.mark.parametrize(("team", "count", "steps"), [(1, 50, 1000), (4, 16, 800)])
+def test_an_episode_replays_bit_for_bit_after_other_episodes_in_the_same_env(team, count, steps):
+    """Evaluators keep their envs between generations: a reset must leave nothing of the
+    episodes before it (chipmunk's tree, its pairs, its cached contacts). Before resets
+    renewed an arena's index, one arena of the single-robot case drove differently."""
+    scn = load_scenario("arena")
+    fresh = _arena_trajectories(scn, team, 0, count, steps)
+    env = _arena_env(scn, team, count, steps)
+    for drivers in (1, 2):  # other drivers, then these again, in one env
+        _arena_trajectories(scn, team, 0, count, steps, env, wheels_seed=drivers)
+        again = _arena_trajectories(scn, team, 0, count, steps, env)
+        np.testing.assert_array_equal(again, fresh, err_msg=f"after drivers {drivers}")
 
 
 def test_every_arena_has_a_physics_space_of_its_own():
