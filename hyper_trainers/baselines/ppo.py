@@ -22,6 +22,7 @@ stable-baselines3 and torch are imported only when this module is used.
 
 from __future__ import annotations
 
+import io
 import sys
 import time
 from collections.abc import Callable
@@ -36,7 +37,7 @@ from hyper_trainers.core.envs import resolve_spec
 from hyper_trainers.core.rollout import generation_seed
 from hyper_trainers.core.trainer import GenerationRecord
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.runs.atomic import atomic_write_json
+from hyper_trainers.runs.atomic import atomic_write_bytes, atomic_write_json
 from hyper_trainers.runs.config import EnvConfig
 from hyper_trainers.runs.folder import write_metrics
 from hyper_trainers.runs.replay import Controller, ReplayError, play, read_json, run_config
@@ -156,6 +157,14 @@ def evaluate(model: Any, env: gym.Env, seeds: tuple[int, ...], measure: str) -> 
     return np.array([play(env, act, s, measure)[0] for s in seeds])
 
 
+def _save_model(model: Any, path: Path) -> None:
+    """SB3's ``model.save`` into memory, then atomically into ``path``: a crash or a full disk
+    mid-save leaves the previous zip, never half of one."""
+    buffer = io.BytesIO()
+    model.save(buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
 def require_sb3() -> Any:
     """stable-baselines3, or a ConfigError that says how to install it."""
     try:
@@ -236,7 +245,7 @@ def train(
         f = evaluate(model, eval_env, seeds, fitness)
         mean = float(f.mean())
         if mean > best["fitness"]:
-            model.save(out / "best_model.zip")
+            _save_model(model, out / "best_model.zip")
             best.update(fitness=mean, generation=len(records), env_steps=steps)
             atomic_write_json(
                 out / "best.json",
@@ -292,9 +301,9 @@ def train(
         model.learn(total_timesteps=timesteps, callback=EvalCallback(), progress_bar=False)
         if not records or records[-1].env_steps != model.num_timesteps:
             evaluate_now(model.num_timesteps)
-        model.save(out / "model.zip")
+        _save_model(model, out / "model.zip")
     except KeyboardInterrupt:
-        model.save(out / "model.zip")
+        _save_model(model, out / "model.zip")
         raise
     finally:
         train_env.close()

@@ -24,6 +24,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hyper_trainers.runs.atomic import atomic_save_figure  # noqa: E402
+
 X_AXES = {"generation": "generation", "env_steps": "env steps"}
 
 
@@ -129,7 +131,7 @@ def plot_convergence(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    fig.savefig(out)
+    atomic_save_figure(fig, out)
     plt.close(fig)
     return Path(out)
 
@@ -172,6 +174,6 @@ def plot_population(folder: Path, out: Path, title: str | None = None) -> Path:
     ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     ax.set_title(title or f"population: {_label(folder)}")
     fig.tight_layout()
-    fig.savefig(out)
+    atomic_save_figure(fig, out)
     plt.close(fig)
     return Path(out)

@@ -24,6 +24,7 @@ from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 from matplotlib.patches import FancyArrowPatch  # noqa: E402
 
 from hyper_trainers.neat import draw as neat_draw  # noqa: E402
+from hyper_trainers.runs.atomic import atomic_save_figure  # noqa: E402
 from hyper_trainers.runs.replay import (  # noqa: E402
     ReplayError,
     load_controller,
@@ -140,7 +141,7 @@ def draw_network(
     ax.set_title(f"{title}\n{nonzero} of {w_in.size + w_rec.size} connections expressed "
                  "(biases not drawn)", fontsize=10)  # fmt: skip
     fig.tight_layout()
-    fig.savefig(out)
+    atomic_save_figure(fig, out)
     plt.close(fig)
     return Path(out)
 
@@ -158,7 +159,7 @@ def draw_formulas(genotype: dict[str, Any], out: Path, title: str) -> Path:
         except ValueError:
             text = f"f_{group} = {entry['formula']}"
         ax.text(0.01, y, text, fontsize=13, va="center", transform=ax.transAxes)
-    fig.savefig(out, bbox_inches="tight")
+    atomic_save_figure(fig, out, bbox_inches="tight")
     plt.close(fig)
     return Path(out)
 

@@ -16,7 +16,6 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
 
 from __future__ import annotations
 
-import csv
 import statistics
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from hyper_trainers.runs import plots
+from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.replay import read_json
 from hyper_trainers.runs.show import show_run
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder, run_key
@@ -182,12 +182,8 @@ def _columns(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def _csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Path:
-    with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(columns))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: "" if row.get(k) is None else row.get(k) for k in columns})
-    return path
+    cells = [{k: "" if row.get(k) is None else row.get(k) for k in columns} for row in rows]
+    return atomic_write_csv(path, cells, columns)
 
 
 def _steps(n: float | None) -> str:
@@ -318,7 +314,7 @@ def plot_env_steps(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7.5, loc="lower right")
     fig.tight_layout()
-    fig.savefig(out)
+    atomic_save_figure(fig, out)
     plt.close(fig)
     return out
 
@@ -376,7 +372,7 @@ def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -
     right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     right.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out)
+    atomic_save_figure(fig, out)
     plt.close(fig)
     return out
 
@@ -526,6 +522,6 @@ def write_report(
     for s in settings:
         if s["wall_time_per_generation_s"] is not None:
             md.append(f"* {s['label']}: {s['wall_time_per_generation_s']:.2f} s")
-    (report / "results.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    atomic_write_text(report / "results.md", "\n".join(md) + "\n")
     written.append(report / "results.md")
     return written

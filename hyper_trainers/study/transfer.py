@@ -17,7 +17,6 @@ turning function values into weights knows the sensor density.
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Any
 
 from hyper_trainers.core.rollout import Rollout
 from hyper_trainers.core.typed_config import merge
+from hyper_trainers.runs.atomic import atomic_write_csv
 from hyper_trainers.runs.replay import load_controller, read_json, run_config
 from hyper_trainers.study.config import SCALINGS, StudySpec, run_folder
 
@@ -138,8 +138,5 @@ def run_transfer(study: StudySpec, out: Path) -> list[dict[str, Any]]:
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     """``transfer.csv``: one row per run, scaling and grid (:data:`COLUMNS`)."""
-    with Path(path).open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    atomic_write_csv(Path(path), rows, COLUMNS)
     return Path(path)
