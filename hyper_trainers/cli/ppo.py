@@ -7,6 +7,7 @@ The flags and ``--set`` keys PPO takes are checked here (:func:`resolve`); the t
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from dataclasses import asdict, fields
@@ -17,11 +18,12 @@ import gymnasium as gym
 
 from hyper_trainers.baselines import ppo
 from hyper_trainers.baselines.ppo import PPOConfig, ppo_bytes, require_sb3
-from hyper_trainers.cli.parser import PROG, fail
+from hyper_trainers.cli.parser import PROG, fail, interrupted_by, interrupted_status
 from hyper_trainers.core.envs import EnvError, episode_cap, make_env, preset_for
 from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS
 from hyper_trainers.core.typed_config import ConfigError, from_dict, merge, nest, parse_override
+from hyper_trainers.runs.claim import FolderError, claim_folder
 from hyper_trainers.runs.config import EnvConfig
 from hyper_trainers.runs.folder import occupied
 
@@ -74,8 +76,9 @@ def resolve(args: argparse.Namespace) -> tuple[EnvConfig, PPOConfig]:
     return env_cfg, ppo_cfg
 
 
-def main_from_args(args: argparse.Namespace) -> int:
-    """``hyper-train --algo ppo``: train, evaluate regularly, write the run folder."""
+def main_from_args(args: argparse.Namespace, stack: contextlib.ExitStack) -> int:
+    """``hyper-train --algo ppo``: train, evaluate regularly, write the run folder (claimed on
+    ``stack``, released when it closes)."""
     try:
         env_cfg, cfg = resolve(args)
         probe = make_env(env_cfg.id, env_cfg.kwargs)
@@ -98,13 +101,14 @@ def main_from_args(args: argparse.Namespace) -> int:
         seed = 0 if args.seed is None else args.seed
         name = env_cfg.id.split(":")[-1]
         out = Path(args.out or f"runs/ppo-{name}-s{seed}-{time.strftime('%Y%m%d-%H%M%S')}")
+        stack.enter_context(claim_folder(out))  # then look: see cli.train
         if occupied(out):
             raise ConfigError(f"run folder '{out}' already exists and is not empty; choose --out")
         if args.tensorboard:
             import tensorboard  # noqa: F401
     except ImportError:
         return fail("--tensorboard needs tensorboard: pip install tensorboard", 2)
-    except (ConfigError, EnvError, ValueError) as error:
+    except (ConfigError, EnvError, ValueError, FolderError) as error:
         return fail(str(error), 2)
 
     if notice is not None:
@@ -112,9 +116,13 @@ def main_from_args(args: argparse.Namespace) -> int:
     env_cfg = EnvConfig(**{**asdict(env_cfg), "fitness": fitness, "max_steps": max_steps})
     try:
         best = ppo.train(env_cfg, cfg, args.timesteps, seed, out, args.tensorboard)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; {out} holds the evaluations so far", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM
+        print(
+            f"{PROG}: {interrupted_by(interrupt)}; {out} holds the evaluations so far "
+            "(PPO runs cannot be resumed)",
+            file=sys.stderr,
+        )
+        return interrupted_status(interrupt)
     print(
         f"best fitness {best['fitness']:.6g} (evaluation {best['generation']}, "
         f"{best['env_steps']} steps); stopped by timesteps; run folder {out}"

@@ -9,16 +9,27 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import multiprocessing
+import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from hyper_trainers.cli import train
-from hyper_trainers.cli.parser import Parser, UsageError, fail
+from hyper_trainers.cli.parser import (
+    Parser,
+    UsageError,
+    fail,
+    interrupted_by,
+    interrupted_status,
+    sigterm_interrupts,
+)
 from hyper_trainers.core.evaluators import available_cores
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.claim import FolderError, claim_folder
 from hyper_trainers.study.config import bundled_studies, load_study
 from hyper_trainers.study.report import write_report
 from hyper_trainers.study.runner import (
@@ -82,14 +93,7 @@ def _join_ray(
     local = args.ray_address is None
     if start_ray(args.ray_address, workers if local else None, f"{PROG} --ray"):
         stack.callback(_shutdown_ray)
-    created = not out.exists()
-    try:
-        nodes = check_shared_folder(out)
-    except RaySessionError:
-        if created:  # refused: leave no trace of the study
-            with contextlib.suppress(OSError):
-                out.rmdir()
-        raise
+    nodes = check_shared_folder(out)  # refused: the claim's release removes a new, empty out
     return (workers if local or args.workers else None), nodes
 
 
@@ -106,9 +110,28 @@ def _shutdown_ray() -> None:
 
 
 def main(argv: Sequence[str]) -> int:
-    """``hyper-train study``: 0 done, 1 a run failed, 2 bad input, 130 interrupted."""
+    """``hyper-train study``: 0 done, 1 a run failed, 2 bad input or a folder in use, 130
+    interrupted (Ctrl-C), 143 terminated (SIGTERM, passed on to the worker processes)."""
     with contextlib.ExitStack() as stack:
-        return _study(argv, stack)
+        try:
+            stack.enter_context(sigterm_interrupts(forward=_terminate_workers))
+            return _study(argv, stack)
+        except KeyboardInterrupt as interrupt:
+            print(
+                f"{PROG}: {interrupted_by(interrupt)}; finished runs are kept: run the same "
+                "command to resume",
+                file=sys.stderr,
+            )
+            return interrupted_status(interrupt)
+
+
+def _terminate_workers() -> None:
+    """SIGTERM to this process's worker processes: each run stops at a clean point, as on
+    Ctrl-C (which the terminal sends to every process of the group)."""
+    for child in multiprocessing.active_children():
+        with contextlib.suppress(OSError):
+            if child.pid is not None:
+                os.kill(child.pid, signal.SIGTERM)
 
 
 def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
@@ -122,6 +145,7 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
         if args.ray:  # every node finds the run folders at the same, absolute, path
             out = out.resolve()
+        stack.enter_context(claim_folder(out, "study folder"))  # one study at a time in out
         report = Path(args.report) if args.report else out / "report"
         if args.workers is not None and args.workers < 1:
             raise UsageError(f"--workers must be at least 1, got {args.workers}")
@@ -134,7 +158,7 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         ray_limit, nodes = None, 0
         if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
             ray_limit, nodes = _join_ray(args, workers, out, stack)
-    except (UsageError, ConfigError, StudyError, RaySessionError) as error:
+    except (UsageError, ConfigError, StudyError, RaySessionError, FolderError) as error:
         return fail(str(error), 2)
 
     if not args.report_only:
@@ -156,12 +180,6 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
                 failed = run_jobs(jobs, state, workers, train.main, progress=not args.no_progress)
         except StudyError as error:
             return fail(str(error), 1)
-        except KeyboardInterrupt:
-            print(
-                f"{PROG}: interrupted; finished runs are kept: run the same command to resume",
-                file=sys.stderr,
-            )
-            return 130
         finally:
             if todo:
                 state.add_session(

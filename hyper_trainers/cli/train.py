@@ -9,6 +9,7 @@ from its checkpoint.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 from collections.abc import Sequence
@@ -18,7 +19,15 @@ from typing import Any
 from tqdm import tqdm
 
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.cli.parser import PROG, Parser, UsageError, fail
+from hyper_trainers.cli.parser import (
+    PROG,
+    Parser,
+    UsageError,
+    fail,
+    interrupted_by,
+    interrupted_status,
+    sigterm_interrupts,
+)
 from hyper_trainers.core import untrusted
 from hyper_trainers.core.envs import EnvError
 from hyper_trainers.core.evaluators import EVALUATORS, EvaluationError
@@ -26,6 +35,7 @@ from hyper_trainers.core.rollout import Evaluation
 from hyper_trainers.core.trainer import GenerationRecord, Trainer
 from hyper_trainers.core.typed_config import ConfigError, load_file, merge, nest, parse_override
 from hyper_trainers.runs.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
+from hyper_trainers.runs.claim import FolderError, claim_folder
 from hyper_trainers.runs.config import (
     EnvConfig,
     EvaluatorConfig,
@@ -186,14 +196,33 @@ def _resume_config(args: argparse.Namespace) -> tuple[TrainConfig, dict[str, Any
         saved = {}
     if saved.get("package") != "vivae-hyper" or not isinstance(saved.get("config"), dict):
         raise UsageError(f"'{path}' is not a hyper-train run's config.json")
-    if saved["config"].get("algorithm", {}).get("name") == "ppo":
+    algorithm = saved["config"].get("algorithm", {})
+    if not isinstance(algorithm, dict):
+        raise UsageError(f"'{path}': field 'config.algorithm' must be a mapping, got {algorithm!r}")
+    if algorithm.get("name") == "ppo":
         raise UsageError(f"'{folder}' is a PPO run; PPO runs cannot be resumed")
     data = dict(saved["config"], out=str(folder))
     if args.generations is not None:
         data["generations"] = args.generations
     if args.target is not None:
         data["target"] = args.target
-    return TrainConfig.from_dict(data), saved, folder
+    try:
+        return TrainConfig.from_dict(data), saved, folder
+    except ConfigError as error:  # config.json is untrusted too: name it
+        raise UsageError(f"'{path}': {error}") from None
+
+
+def _saved_checkpoint_every(saved: dict[str, Any], path: Path) -> int:
+    """config.json's ``run.checkpoint_every`` (1 if absent), type- and range-checked."""
+    run = saved.get("run", {})
+    if not isinstance(run, dict):
+        raise UsageError(f"'{path}': field 'run' must be a mapping, got {run!r}")
+    every = run.get("checkpoint_every", 1)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+        raise UsageError(
+            f"'{path}': field 'run.checkpoint_every' must be an integer >= 0, got {every!r}"
+        )
+    return every
 
 
 def check(argv: Sequence[str]) -> str | None:
@@ -257,22 +286,46 @@ def summary(result: Any, trainer: Trainer, out: Path) -> tuple[str, str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Train; returns the exit status (0 done, 1 failed while training, 2 bad input)."""
+    """Train; returns the exit status (0 done, 1 failed while training, 2 bad input or a folder
+    in use, 130 Ctrl-C, 143 SIGTERM)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    where: list[Path] = []  # the run folder, once known (for the interrupt message)
+    with contextlib.ExitStack() as stack:
+        try:
+            stack.enter_context(sigterm_interrupts())
+            return _train(argv, stack, where)
+        except KeyboardInterrupt as interrupt:  # before or after the run's own handler
+            print(_interrupt_line(interrupt, where[0] if where else None), file=sys.stderr)
+            return interrupted_status(interrupt)
+
+
+def _interrupt_line(interrupt: BaseException, out: Path | None) -> str:
+    if out is not None and (out / "config.json").exists():
+        return (
+            f"{PROG}: {interrupted_by(interrupt)}; run folder {out} holds the finished "
+            f"generations; continue with: {PROG} --resume {out}"
+        )
+    return f"{PROG}: {interrupted_by(interrupt)} before the run started; nothing was written"
+
+
+def _train(argv: list[str], stack: contextlib.ExitStack, where: list[Path]) -> int:
     checkpoint = None
     try:
         args = build_parser().parse_args(argv)
         if args.algo == "ppo":
             from hyper_trainers.cli import ppo
 
-            return ppo.main_from_args(args)
+            return ppo.main_from_args(args, stack)
         if args.timesteps is not None:
             raise UsageError("--timesteps is the budget of --algo ppo; use --generations")
         if args.checkpoint_every is not None and args.checkpoint_every < 0:
             raise UsageError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
         if args.resume:
+            where.append(Path(args.resume))
+            if Path(args.resume).is_dir():  # claimed first: nobody else runs it meanwhile
+                stack.enter_context(claim_folder(Path(args.resume), create=False))
             config, saved, _ = _resume_config(args)
-            every = int(saved.get("run", {}).get("checkpoint_every", 1))
+            every = _saved_checkpoint_every(saved, Path(args.resume) / "config.json")
             if args.checkpoint_every is not None:
                 every = args.checkpoint_every
         else:
@@ -289,19 +342,26 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"{out / 'checkpoint.json'}: belongs to another run "
                         f"(run {theirs}, config.json is run {run_identity(prepared.config)})"
                     )
-        elif occupied(out):
-            raise UsageError(f"run folder '{out}' already exists and is not empty; choose --out")
+        else:
+            # claim, then look: a run starting at the same moment is refused by one or the other
+            stack.enter_context(claim_folder(out))
+            if occupied(out):
+                raise UsageError(
+                    f"run folder '{out}' already exists and is not empty; choose --out"
+                )
+            where.append(out)
         tensorboard = None
         if args.tensorboard:
             from hyper_trainers.core.callbacks import TensorBoardCallback
 
             tensorboard = TensorBoardCallback.check()
         evaluator = prepared.make_evaluator()
+        stack.callback(evaluator.close)
         for notice in prepared.notices:
             print(f"{PROG}: {notice}", file=sys.stderr)
         choose = getattr(evaluator, "choose", None)  # auto: probe now, to print and record
         choice = choose(prepared.config.algorithm.pop_size, config.generations) if choose else None
-    except (UsageError, ConfigError, EnvError, EvaluationError, ValueError) as error:
+    except (UsageError, ConfigError, EnvError, EvaluationError, ValueError, FolderError) as error:
         return fail(str(error), 2)
     except CheckpointError as error:
         return fail(f"cannot resume: {error}", 2)
@@ -324,8 +384,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_id=run_identity(config),
         )
     except OSError as error:
-        evaluator.close()
-        return fail(f"cannot create run folder '{out}': {error.strerror}", 2)
+        return fail(f"cannot create run folder '{out}': {error.strerror or error}", 2)
     callbacks: list[Any] = [folder]
     if tensorboard is not None:
         callbacks.append(tensorboard(out / "tensorboard"))
@@ -342,9 +401,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             if checkpoint is not None:
                 trainer.restore(*checkpoint)
             folder.resume(trainer)
-        except (ValueError, KeyError, TypeError, RuntimeError) as error:
-            evaluator.close()
-            return fail(f"cannot resume: {out / 'checkpoint.json'}: {error}", 2)
+        except CheckpointError as error:
+            return fail(f"cannot resume: {error}", 2)
+        except Exception as error:  # untrusted state that passed the checks yet does not fit
+            return fail(
+                f"cannot resume: {out / 'checkpoint.json'}: the saved state does not fit this "
+                f"run ({type(error).__name__}: {error})",
+                2,
+            )
         print(
             f"{PROG}: resuming {out} at generation {trainer.algorithm.generation}",
             file=sys.stderr,
@@ -358,19 +422,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = trainer.run()
         folder.close(trainer)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: the checkpoint is intact
         progress.close()
-        print(
-            f"{PROG}: interrupted; run folder {out} holds the finished generations; "
-            f"continue with: {PROG} --resume {out}",
-            file=sys.stderr,
-        )
-        return 130
+        print(_interrupt_line(interrupt, out), file=sys.stderr)
+        return interrupted_status(interrupt)
     except Exception as error:  # an env or worker failure mid-run: report it in one line
         progress.close()
         return fail(f"training failed: {type(error).__name__}: {error}", 1)
     finally:
-        evaluator.close()
         for cb in trainer.callbacks:
             close = getattr(cb, "close", None)
             if close is not None and cb is not folder and cb is not progress:

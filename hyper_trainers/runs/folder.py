@@ -32,12 +32,13 @@ from hyper_trainers.runs.atomic import (
     remove_temp_files,
 )
 from hyper_trainers.runs.checkpoint import write_checkpoint
+from hyper_trainers.runs.claim import LOCK_NAME
 
 
 def occupied(out: Path) -> bool:
     """Whether a new run may not start in ``out``: it exists and is a file or a non-empty
-    folder (a run never writes over what it did not make)."""
-    return out.exists() and (not out.is_dir() or any(out.iterdir()))
+    folder (a run never writes over what it did not make; the claim's lock file aside)."""
+    return out.exists() and (not out.is_dir() or any(p.name != LOCK_NAME for p in out.iterdir()))
 
 
 def write_population(path: Path, population_fitness: list[np.ndarray]) -> None:

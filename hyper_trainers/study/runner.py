@@ -231,7 +231,8 @@ class StudyState:
     def record(self, key: str, status: int, seconds: float) -> None:
         entry = self.data["runs"].get(key, {"wall_time_s": 0.0})
         entry["wall_time_s"] = float(entry.get("wall_time_s", 0.0)) + seconds
-        entry["status"] = "done" if status == 0 else ("interrupted" if status == 130 else "failed")
+        interrupted = status in (130, 143)  # Ctrl-C, SIGTERM
+        entry["status"] = "done" if status == 0 else ("interrupted" if interrupted else "failed")
         entry["exit_status"] = status
         self.data["runs"][key] = entry
         self.save()
