@@ -7,8 +7,9 @@ with ``tell(fitness)``. Fitness is always maximised. The public methods do the b
 
 from __future__ import annotations
 
+import contextlib
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, Protocol, TypeVar
 
@@ -50,6 +51,21 @@ class Algorithm(Protocol[G]):
     def state(self) -> dict[str, Any]:
         """A JSON-able summary for ``state.json``."""
         ...
+
+
+@contextlib.contextmanager
+def _names_field(field: str) -> Iterator[None]:
+    """Turn an unexpected failure while restoring (a KeyError, an AttributeError on a value of
+    the wrong type) into a ValueError naming the checkpoint field; deliberate ValueErrors and
+    RuntimeErrors pass unchanged."""
+    try:
+        yield
+    except (ValueError, RuntimeError):
+        raise
+    except Exception as error:
+        raise ValueError(
+            f"field '{field}' does not fit this run ({type(error).__name__}: {error})"
+        ) from None
 
 
 class AlgorithmBase(ABC, Generic[G]):
@@ -132,17 +148,19 @@ class AlgorithmBase(ABC, Generic[G]):
         self.generation = int(data["generation"])
         self._asked = None
         best = data.get("best")
-        self._best = (
-            None
-            if best is None
-            else Candidate(
-                self.genotype_from_json(best["genotype"]),
-                float(best["fitness"]),
-                int(best["generation"]),
-                int(best.get("index", 0)),
+        with _names_field("algorithm.best"):  # a checkpoint is untrusted: name what failed
+            self._best = (
+                None
+                if best is None
+                else Candidate(
+                    self.genotype_from_json(best["genotype"]),
+                    float(best["fitness"]),
+                    int(best["generation"]),
+                    int(best.get("index", 0)),
+                )
             )
-        )
-        self._restore(data["algorithm"], arrays)
+        with _names_field("algorithm.algorithm"):
+            self._restore(data["algorithm"], arrays)
 
     def genotype_from_json(self, data: Any) -> G:
         """Inverse of ``encoding.to_json``: the encoding's ``from_json`` (override without one)."""
