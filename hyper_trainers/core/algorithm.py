@@ -55,12 +55,12 @@ class Algorithm(Protocol[G]):
 
 @contextlib.contextmanager
 def _names_field(field: str) -> Iterator[None]:
-    """Turn an unexpected failure while restoring (a KeyError, an AttributeError on a value of
-    the wrong type) into a ValueError naming the checkpoint field; deliberate ValueErrors and
-    RuntimeErrors pass unchanged."""
+    """Turn a failure while restoring (a KeyError, an AttributeError on a value of the wrong
+    type, a ValueError) into a ValueError naming the checkpoint field; a RuntimeError (restoring
+    an algorithm that is not freshly built: a caller's mistake) passes unchanged."""
     try:
         yield
-    except (ValueError, RuntimeError):
+    except RuntimeError:
         raise
     except Exception as error:
         raise ValueError(

@@ -73,8 +73,10 @@ def test_a_run_never_starts_over_what_it_did_not_make(tmp_path, capsys, algo, ki
     budget = ["--timesteps", "64"] if algo == "ppo" else ["--generations", "1"]
     assert main([*argv, *budget]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    problem = "is a file, not a folder; choose another" if kind == "file" else (
-        "already exists and is not empty; choose --out"
+    problem = (
+        "is a file, not a folder; choose another"
+        if kind == "file"
+        else ("already exists and is not empty; choose --out")
     )
     assert err == [f"hyper-train: error: run folder '{out}' {problem}"]
     assert mine.read_text() == "my data"
