@@ -107,8 +107,13 @@ class RunFolder:
 
     def resume(self, trainer: Trainer) -> None:
         """Rewrite the files that may be ahead of the restored trainer (a generation finished
-        after the last checkpoint) from its state, and drop leftover temp files."""
+        after the last checkpoint) from its state, and drop leftover temp files and the arrays
+        of a checkpoint that was interrupted before its ``checkpoint.json`` named them."""
         remove_temp_files(self.path)
+        named = trainer.algorithm.generation if trainer.records else None
+        for npz in self.path.glob("checkpoint-*.npz"):
+            if named is None or npz.name != f"checkpoint-{named:06d}.npz":
+                npz.unlink(missing_ok=True)
         self._rows = list(trainer.records)
         if not self._rows:  # killed before the first checkpoint: start the folder afresh
             for name in ("metrics.csv", "best.json", "state.json", "population.npz"):

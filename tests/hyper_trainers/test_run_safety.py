@@ -395,3 +395,11 @@ def test_refuses_a_bad_config_json_value(finished, capsys, change, field):
     path = finished / "config.json"
     _edit(path, change)
     _refused(finished, capsys, str(path), field)
+
+
+def test_resume_drops_the_arrays_of_an_interrupted_checkpoint(finished):
+    """Ctrl-C between a checkpoint's .npz and its checkpoint.json leaves an unnamed .npz."""
+    orphan = finished / "checkpoint-000003.npz"
+    orphan.write_bytes(b"half")
+    assert main(["--resume", str(finished)]) == 0
+    assert sorted(p.name for p in finished.glob("checkpoint-*")) == ["checkpoint-000002.npz"]
