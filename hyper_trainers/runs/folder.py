@@ -32,12 +32,13 @@ from hyper_trainers.runs.atomic import (
     remove_temp_files,
 )
 from hyper_trainers.runs.checkpoint import write_checkpoint
+from hyper_trainers.runs.claim import LOCK_NAME
 
 
 def occupied(out: Path) -> bool:
     """Whether a new run may not start in ``out``: it exists and is a file or a non-empty
-    folder (a run never writes over what it did not make)."""
-    return out.exists() and (not out.is_dir() or any(out.iterdir()))
+    folder (a run never writes over what it did not make; the claim's lock file aside)."""
+    return out.exists() and (not out.is_dir() or any(p.name != LOCK_NAME for p in out.iterdir()))
 
 
 def write_population(path: Path, population_fitness: list[np.ndarray]) -> None:
@@ -106,8 +107,13 @@ class RunFolder:
 
     def resume(self, trainer: Trainer) -> None:
         """Rewrite the files that may be ahead of the restored trainer (a generation finished
-        after the last checkpoint) from its state, and drop leftover temp files."""
+        after the last checkpoint) from its state, and drop leftover temp files and the arrays
+        of a checkpoint that was interrupted before its ``checkpoint.json`` named them."""
         remove_temp_files(self.path)
+        named = trainer.algorithm.generation if trainer.records else None
+        for npz in self.path.glob("checkpoint-*.npz"):
+            if named is None or npz.name != f"checkpoint-{named:06d}.npz":
+                npz.unlink(missing_ok=True)
         self._rows = list(trainer.records)
         if not self._rows:  # killed before the first checkpoint: start the folder afresh
             for name in ("metrics.csv", "best.json", "state.json", "population.npz"):
