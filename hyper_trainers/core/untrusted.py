@@ -94,6 +94,32 @@ class _BoundedLoader(yaml.SafeLoader):
             self._sizes[id(node)] = self._nodes - before
         return node
 
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        """A mapping, refusing a key given twice (YAML would keep the last one silently);
+        ``<<`` merge keys may repeat keys, which the mapping's own keys then override."""
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                line = key_node.start_mark.line + 1
+                try:
+                    first = seen.get(key)
+                except TypeError:  # an unhashable key: the constructor words its own error
+                    break
+                if first is not None:
+                    raise UntrustedInputError(
+                        f"duplicate key '{key}' (line {line}; first given at line {first})"
+                    )
+                seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_timestamp(self, node: Any) -> str:
+        """A date or time as its text: no config takes a date, and a study name or option
+        that looks like one (``2024-05-01``) stays the string it was written as."""
+        return str(self.construct_scalar(node))
+
     def _count(self, nodes: int, line: int) -> None:
         self._nodes += nodes
         if self._nodes > self.max_nodes:
@@ -101,6 +127,11 @@ class _BoundedLoader(yaml.SafeLoader):
                 f"more than {self.max_nodes:,} YAML nodes once aliases are expanded "
                 f"(at line {line})".replace(",", " ")
             )
+
+
+_BoundedLoader.add_constructor(
+    "tag:yaml.org,2002:timestamp", _BoundedLoader.construct_yaml_timestamp
+)
 
 
 def _first_line(error: BaseException) -> str:
@@ -163,9 +194,54 @@ def loads_json(
     if depth > max_depth:
         raise UntrustedInputError(f"{what}: nesting deeper than {max_depth} levels ({depth})")
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique_pairs)
+    except _DuplicateKeyError as error:
+        line = _json_duplicate_line(text)
+        where = f" (line {line})" if line is not None else ""
+        raise UntrustedInputError(f"{what}: duplicate key '{error.key}'{where}") from None
     except (ValueError, RecursionError) as error:  # JSONDecodeError is a ValueError
         raise UnparsableError(f"cannot parse {what}: {_first_line(error)}") from None
+
+
+class _DuplicateKeyError(Exception):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``json.loads``' object hook: a JSON object, refusing a key given twice."""
+    data = dict(pairs)
+    if len(data) != len(pairs):
+        seen: set[str] = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _DuplicateKeyError(key)
+            seen.add(key)
+    return data
+
+
+#: a JSON string, a bracket, or the colon after a key
+_JSON_KEY_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"\s*:|[\[\]{}]|"(?:[^"\\]|\\.)*"')
+
+
+def _json_duplicate_line(text: str) -> int | None:
+    """The line of the first repeated key of a JSON object in ``text`` (only called once
+    ``json.loads`` found one): one linear scan keeping each open object's keys."""
+    stack: list[set[str] | None] = []  # None for a list
+    for match in _JSON_KEY_TOKEN.finditer(text):
+        token = match.group()
+        if token in "[{":
+            stack.append(set() if token == "{" else None)
+        elif token in "]}":
+            if stack:
+                stack.pop()
+        elif token.endswith(":") and stack and stack[-1] is not None:
+            key = json.loads(token[:-1].rstrip())
+            if key in stack[-1]:
+                return text.count("\n", 0, match.start()) + 1
+            stack[-1].add(key)
+    return None
 
 
 def read_text(path: str | Path, *, max_bytes: int = MAX_CONFIG_BYTES, what: str = "") -> str:

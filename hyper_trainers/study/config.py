@@ -12,19 +12,86 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.core.typed_config import ConfigError, from_dict, load_file, to_dict
+from hyper_trainers.core import untrusted
+from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
 
 #: algorithms a setting may name: the evolution registry plus the PPO baseline
 STUDY_ALGORITHMS = (*ALGORITHMS, "ppo")
 #: how the transfer experiment scales decoded input weights at another grid
 SCALINGS = ("none", "density")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+#: a ``set:`` key: dotted identifiers (``substrate.weight_threshold``), nothing a command line
+#: could read otherwise (``=``, spaces, empty parts)
+_SET_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
+
+#: run-config keys the study writes into every run's command line, and where a study says them
+#: instead: a ``set:`` key equal to one, under one or above one is refused, since it would
+#: silently replace what the study (and its report) says the run is
+OWNED_KEYS: dict[str, str] = {
+    "seed": "the study's or the setting's 'seeds' (runs get seeds 0…n-1)",
+    "out": "hyper-train study --out (each run goes to OUT/runs/<setting>/seed-<k>)",
+    "env.id": "the study's 'env'",
+    "env.kwargs": "'env_kwargs' (the study's or the setting's)",
+    "algorithm": "the setting's 'algorithm' (its name and options)",
+    "generations": "the setting's 'generations'",
+    "max_env_steps": "the setting's 'env_steps'",
+    "evaluator": "hyper-train study --workers or --ray (each run evaluates on one core)",
+}
+
+# Bounds on every count of a study file, checked when it is read, before any run is planned.
+# Each is far beyond a real study (the paper's has 9 settings, 10 seeds, 4 grids, budgets of
+# 100 generations and 5·10⁶ env steps) yet small enough that planning, checking and writing
+# the study's files stays instant and its numbers fit the int64 counters of a run.
+#: runs of one setting: 10⁴ seeds resolve a mean to 1 % of its spread, far past any paper
+MAX_SEEDS = 10_000
+#: settings of one study: each is checked as a command line when the study starts
+MAX_SETTINGS = 1_000
+#: runs of one study (settings × seeds): 10⁵ run folders already hold millions of files
+MAX_RUNS = 100_000
+#: a setting's generation budget: 10⁹ generations at 1 ms each (a tiny population on a
+#: trivial env) is eleven days of one core
+MAX_GENERATIONS = 10**9
+#: a setting's env-step budget: 10¹² steps at 10⁶ steps/s is eleven days of one core
+MAX_ENV_STEPS = 10**12
+#: runs at once (``workers``, ``--workers``): each is a process; 1024 is beyond any one
+#: machine's cores (clusters use --ray, whose tasks are scheduled by Ray)
+MAX_WORKERS = 1024
+#: entries of every list of a study file (milestones, transfer grids, settings, scalings)
+MAX_LIST = 1_000
+
+
+def _at_most(key: str, value: int | None, limit: int) -> None:
+    if value is not None and value > limit:
+        shown = f"{limit:,}".replace(",", " ") if limit >= 10_000 else str(limit)
+        raise ConfigError(
+            f"{key}={value} is above the limit of {shown} (see docs/cli.md, 'hyper-train study')"
+        )
+
+
+def _flat_keys(key: str, value: Any) -> list[str]:
+    """The dotted keys a ``set:`` entry reaches: a mapping value reaches each of its keys."""
+    if isinstance(value, dict) and value:
+        return [k for sub, v in value.items() for k in _flat_keys(f"{key}.{sub}", v)]
+    return [key]
+
+
+def owned_key(key: str, value: Any) -> str | None:
+    """The study-owned key that ``set: {key: value}`` would replace, or None."""
+    for reached in _flat_keys(key, value):
+        for owned in OWNED_KEYS:
+            if (
+                reached == owned
+                or reached.startswith(f"{owned}.")
+                or owned.startswith(f"{reached}.")
+            ):
+                return owned
+    return None
 
 
 @dataclass(frozen=True)
@@ -42,10 +109,12 @@ class QuickSpec:
     env_steps: int | None = None
 
     def __post_init__(self) -> None:
-        for key in ("seeds", "generations", "env_steps"):
+        limits = {"seeds": MAX_SEEDS, "generations": MAX_GENERATIONS, "env_steps": MAX_ENV_STEPS}
+        for key, limit in limits.items():
             value = getattr(self, key)
             if value is not None and value < 1:
                 raise ConfigError(f"quick.{key} must be at least 1, got {value}")
+            _at_most(f"quick.{key}", value, limit)
 
 
 @dataclass(frozen=True)
@@ -94,10 +163,24 @@ class SettingSpec:
             raise ConfigError(f"{where}: give exactly one budget, generations or env_steps")
         if algo == "ppo" and self.env_steps is None:
             raise ConfigError(f"{where}: a ppo setting's budget is env_steps")
-        for key in ("generations", "env_steps", "seeds"):
+        limits = {"generations": MAX_GENERATIONS, "env_steps": MAX_ENV_STEPS, "seeds": MAX_SEEDS}
+        for key, limit in limits.items():
             value = getattr(self, key)
             if value is not None and value < 1:
                 raise ConfigError(f"{where}: {key} must be at least 1, got {value}")
+            _at_most(f"{where}: {key}", value, limit)
+        for key, value in self.set.items():
+            if not isinstance(key, str) or not _SET_KEY.match(key):
+                raise ConfigError(
+                    f"{where}: set key {key!r} is not a dotted config key "
+                    "(e.g. substrate.weight_threshold)"
+                )
+            owned = owned_key(key, value)
+            if owned is not None:
+                what = f"'{key}'" if key == owned else f"'{key}' would replace '{owned}', which"
+                raise ConfigError(
+                    f"{where}: set: {what} is decided by the study; use {OWNED_KEYS[owned]}"
+                )
         if not self.label:
             object.__setattr__(self, "label", self.name)
 
@@ -145,6 +228,11 @@ class TransferSpec:
     scalings: tuple[str, ...] = ("none", "density")
 
     def __post_init__(self) -> None:
+        for key in ("settings", "grids", "trained", "scalings"):
+            if len(getattr(self, key)) > MAX_LIST:
+                raise ConfigError(
+                    f"transfer.{key} has {len(getattr(self, key))} entries; the limit is {MAX_LIST}"
+                )
         unknown = [s for s in self.scalings if s not in SCALINGS]
         if unknown or not self.scalings:
             raise ConfigError(
@@ -199,10 +287,24 @@ class StudySpec:
         duplicate = next((n for n in names if names.count(n) > 1), None)
         if duplicate:
             raise ConfigError(f"setting name '{duplicate}' is used twice")
+        if len(self.settings) > MAX_SETTINGS:
+            raise ConfigError(
+                f"the study has {len(self.settings)} settings; the limit is {MAX_SETTINGS}"
+            )
+        if len(self.milestones) > MAX_LIST:
+            raise ConfigError(
+                f"milestones has {len(self.milestones)} entries; the limit is {MAX_LIST}"
+            )
         if self.seeds < 1:
             raise ConfigError(f"seeds must be at least 1, got {self.seeds}")
+        _at_most("seeds", self.seeds, MAX_SEEDS)
+        runs = sum(self.seeds_of(s) for s in self.settings)
+        if runs > MAX_RUNS:
+            text = f"the study has {runs:,} runs (settings × seeds); the limit is {MAX_RUNS:,}"
+            raise ConfigError(text.replace(",", " "))
         if self.workers is not None and self.workers < 1:
             raise ConfigError(f"workers must be at least 1, got {self.workers}")
+        _at_most("workers", self.workers, MAX_WORKERS)
         if self.transfer is not None:
             t = self.transfer
             for key, refs in (("settings", t.settings), ("trained", t.trained)):
@@ -285,8 +387,60 @@ def load_study(name_or_path: str) -> StudySpec:
         raise ConfigError(
             f"no study file '{name_or_path}' (bundled studies: {', '.join(sorted(bundled))})"
         )
-    data = load_file(path)
+    try:
+        data = untrusted.load_path(path, what=f"study file '{path}'")
+    except OSError as error:
+        raise ConfigError(f"cannot read study file '{path}': {error.strerror}") from None
+    except untrusted.UntrustedInputError as error:
+        raise ConfigError(str(error)) from None
+    return study_from_data(data, path)
+
+
+def study_from_data(data: Any, path: str | Path) -> StudySpec:
+    """The study a parsed study file holds; its shape is checked first, each problem in one
+    line naming the file."""
+    required = ", ".join(
+        f.name
+        for f in fields(StudySpec)
+        if f.default is MISSING and f.default_factory is MISSING and f.init
+    )
+    if data is None:
+        raise ConfigError(f"{path}: the study file is empty; a study needs at least {required}")
+    if not isinstance(data, dict):
+        kind = "a list" if isinstance(data, list) else f"{type(data).__name__} {data!r}"
+        raise ConfigError(
+            f"{path}: a study file holds a mapping of study keys ({required}, …), not {kind}"
+        )
+    missing = [name for name in required.split(", ") if name not in data]
+    unknown = [k for k in data if k not in {f.name for f in fields(StudySpec)}]
+    if missing and not unknown:
+        raise ConfigError(f"{path}: the study has no '{missing[0]}' (a study needs {required})")
+    settings = data.get("settings")
+    if isinstance(settings, list):
+        _at_most_list("settings", settings, MAX_SETTINGS)
+        for index, setting in enumerate(settings):
+            if not isinstance(setting, dict):
+                raise ConfigError(
+                    f"{path}: settings[{index}]: expected a mapping (name, algorithm, a budget), "
+                    f"got {setting!r}"
+                )
+            name = setting.get("name", index)
+            where = f"setting '{name}'" if isinstance(name, str) else f"settings[{index}]"
+            absent = [k for k in ("name", "algorithm") if k not in setting]
+            if absent:
+                raise ConfigError(f"{path}: {where}: no '{absent[0]}'")
+            try:
+                from_dict(SettingSpec, setting)
+            except ConfigError as error:
+                text = str(error)
+                prefix = "" if text.startswith(where) else f"{where}: "
+                raise ConfigError(f"{path}: {prefix}{text}") from None
     try:
         return StudySpec.from_dict(data)
     except ConfigError as error:
         raise ConfigError(f"{path}: {error}") from None
+
+
+def _at_most_list(key: str, values: list[Any], limit: int) -> None:
+    if len(values) > limit:
+        raise ConfigError(f"{key} has {len(values)} entries; the limit is {limit}")

@@ -419,3 +419,128 @@ def test_bundled_studies_paper_and_road():
     assert {s.name for s in road.settings} <= {s.name for s in paper.settings}
     dynamic = paper.setting("hyperneat-dynamic").algorithm
     assert dynamic["name"] == "hyperneat" and dynamic["target_species"] >= 2
+
+
+def _one_setting(**setting: Any) -> dict[str, Any]:
+    base = {"name": "a", "algorithm": {"name": "cmaes", "pop_size": 6}, "generations": 2}
+    return {"name": "s", "env": "CartPole-v1", "seeds": 2, "settings": [{**base, **setting}]}
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "instead"),
+    [
+        ("seed", 5, "'seeds'"),
+        ("out", "/elsewhere", "--out"),
+        ("env.id", "CartPole-v1", "the study's 'env'"),
+        ("env", None, "the study's 'env'"),
+        ("env", {"id": "Pendulum-v1"}, "the study's 'env'"),
+        ("env.kwargs.sensor_grid", [5, 9], "'env_kwargs'"),
+        ("env.kwargs", {"sensor_grid": [5, 9]}, "'env_kwargs'"),
+        ("algorithm.name", "neat", "the setting's 'algorithm'"),
+        ("algorithm", {"name": "neat"}, "the setting's 'algorithm'"),
+        ("algorithm.sigma0", 1.0, "the setting's 'algorithm'"),
+        ("generations", 100, "the setting's 'generations'"),
+        ("max_env_steps", 1000, "the setting's 'env_steps'"),
+        ("evaluator.name", "process", "--workers or --ray"),
+        ("evaluator.workers", 8, "--workers or --ray"),
+        ("evaluator.ray_address", "auto", "--workers or --ray"),
+    ],
+)
+def test_set_refuses_keys_the_study_decides(tmp_path, capsys, key, value, instead):
+    config = write_study(tmp_path, _one_setting(set={key: value}))
+    out = tmp_path / "out"
+    assert main(["study", str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert f"setting 'a': set: '{key}'" in err[0] and "decided by the study" in err[0]
+    assert instead in err[0]
+    assert not out.exists()
+
+
+def test_set_keeps_the_keys_a_setting_may_change():
+    study = StudySpec.from_dict(
+        _one_setting(set={"env.max_steps": 150, "substrate": {"hidden": 2}, "target": 400.0})
+    )
+    argv = run_argv(study, study.settings[0], 1, Path("x"))
+    assert "env.max_steps=150" in argv and 'substrate={"hidden": 2}' in argv
+
+
+@pytest.mark.parametrize("key", ["a=b", "", "env..id", "seed x", 3])
+def test_set_keys_must_be_dotted_config_keys(key):
+    with pytest.raises(ConfigError, match="not a dotted config key"):
+        StudySpec.from_dict(_one_setting(set={key: 1}))
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"seeds": 1_000_000_000}, "seeds=1000000000 is above the limit of 10 000"),
+        ({"settings": [{"seeds": 10**9}]}, "setting 'a': seeds=1000000000 is above the limit"),
+        ({"settings": [{"generations": 10**30}]}, "generations=" + "1" + "0" * 30),
+        ({"settings": [{"generations": None, "env_steps": 10**13}]}, "env_steps=10000000000000"),
+        ({"quick": {"seeds": 10**6}}, "quick.seeds=1000000 is above the limit"),
+        ({"workers": 10**6}, "workers=1000000 is above the limit of 1024"),
+        ({"milestones": [0.5] * 1001}, "milestones has 1001 entries; the limit is 1000"),
+        ({"settings": [{"seeds": 10_000, "name": f"s{i}"} for i in range(11)]}, "110 000 runs"),
+    ],
+)
+def test_counts_are_bounded_before_anything_is_planned(tmp_path, capsys, change, message):
+    data = _one_setting()
+    if "settings" in change:
+        base = data["settings"][0]
+        change = {"settings": [{**base, **s} for s in change["settings"]]}
+    data.update(change)
+    config = tmp_path / "big.json"
+    config.write_text(json.dumps(data))
+    start = time.perf_counter()
+    with pytest.raises(ConfigError) as error:
+        load_study(str(config))
+    assert message in str(error.value)
+    assert time.perf_counter() - start < 1
+    out = tmp_path / "out"
+    assert main(["study", str(config), "--out", str(out)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_transfer_lists_are_bounded():
+    data = {**_one_setting(), "transfer": {"settings": ["a"], "grids": [[3, 5]] * 1001}}
+    with pytest.raises(ConfigError, match="transfer.grids has 1001 entries; the limit is 1000"):
+        StudySpec.from_dict(data)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("", "the study file is empty; a study needs at least name, settings"),
+        ("# nothing yet\n", "the study file is empty"),
+        ("- name: a\n", "holds a mapping of study keys (name, settings, …), not a list"),
+        ("3\n", "not int 3"),
+        ("name: x\n", "the study has no 'settings'"),
+        ("name: x\nsettings: {name: a}\n", "settings: expected a list"),
+        ("name: x\nsettings: [3]\n", "settings[0]: expected a mapping"),
+        ("name: x\nsettings: [{name: a}]\n", "setting 'a': no 'algorithm'"),
+        ("name: x\nsettings: [{algorithm: {name: cmaes}}]\n", "settings[0]: no 'name'"),
+        (
+            "name: x\nsettings: [{name: a, algorithm: {name: cmaes}, generations: many}]\n",
+            "setting 'a': generations: expected an integer, got 'many'",
+        ),
+        (
+            "name: x\nsettings: [{name: a, algorithm: cmaes, generations: 3}]\n",
+            "setting 'a': algorithm: expected a mapping",
+        ),
+        ("name: x\nseeds: ten\nsettings: []\n", "seeds: expected an integer, got 'ten'"),
+        ("name: x\ncolour: red\nsettings: []\n", "unknown key 'colour'"),
+        ("name: 2024-05-01\nsettings: []\n", "a study needs at least one setting"),
+        ("name: x\nname: y\nsettings: []\n", "duplicate key 'name' (line 2; first given at line 1"),
+    ],
+)
+def test_a_malformed_study_file_is_one_line_naming_the_file(tmp_path, capsys, text, message):
+    path = tmp_path / "study.yaml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and message in err[0], err
+    assert "__init__" not in err[0]
+    assert not out.exists()
