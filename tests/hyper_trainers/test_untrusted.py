@@ -2,6 +2,7 @@
 refused in one line, in memory bounded by the input's size, never expanded."""
 
 import json
+import re
 import tracemalloc
 
 import pytest
@@ -138,3 +139,55 @@ def test_resume_refuses_a_deep_config_json(tmp_path, capsys):
     assert main(["--resume", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nesting deeper than" in err[0]
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "message"),
+    [
+        (
+            "c.yaml",
+            "generations: 3\nseed: 1\ngenerations: 5\n",
+            "duplicate key 'generations' (line 3",
+        ),
+        ("c.yaml", "env:\n  id: CartPole-v1\n  id: Pendulum-v1\n", "duplicate key 'id' (line 3"),
+        ("c.yaml", "env: {episodes: 1, episodes: 2}\n", "duplicate key 'episodes' (line 1"),
+        (
+            "c.json",
+            '{"seed": 1,\n "env": {"id": "a"},\n "seed": 2}',
+            "duplicate key 'seed' (line 3)",
+        ),
+        ("c.json", '{"env": {"id": "a",\n  "id": "b"}}', "duplicate key 'id' (line 2)"),
+    ],
+)
+def test_a_key_given_twice_is_refused(tmp_path, capsys, name, text, message):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        load_file(path)
+    assert main(["--config", str(path), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and message in err[0], err
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_key_given_twice_in_a_set_value_is_refused():
+    with pytest.raises(ConfigError, match="--set env.kwargs: duplicate key 'sensor_grid'"):
+        parse_override("env.kwargs={sensor_grid: [3, 5], sensor_grid: [7, 15]}")
+
+
+def test_same_keys_in_different_mappings_and_merge_keys_stay_allowed():
+    text = "base: &b {a: 1, b: 2}\nc:\n  <<: *b\n  a: 3\nlist: [{a: 1}, {a: 2}]\n"
+    assert untrusted.loads_yaml(text) == {
+        "base": {"a": 1, "b": 2},
+        "c": {"a": 3, "b": 2},
+        "list": [{"a": 1}, {"a": 2}],
+    }
+    assert untrusted.loads_json('[{"a": 1}, {"a": {"a": 2}}]') == [{"a": 1}, {"a": {"a": 2}}]
+
+
+def test_a_yaml_date_stays_the_text_it_was():
+    # a datetime.date is no config value, and json.dumps (study.json, --set) fails on one
+    assert untrusted.loads_yaml("name: 2024-05-01\nt: 2024-05-01 10:00:00\n") == {
+        "name": "2024-05-01",
+        "t": "2024-05-01 10:00:00",
+    }
