@@ -38,6 +38,7 @@ def resolve(args: argparse.Namespace) -> tuple[EnvConfig, PPOConfig]:
         "resume": "--resume",
         "checkpoint_every": "--checkpoint-every",
         "config": "--config",
+        "target": "--target",
     }
     for dest, flag in unused.items():
         if getattr(args, dest) is not None:

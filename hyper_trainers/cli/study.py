@@ -19,7 +19,7 @@ from hyper_trainers.cli.parser import Parser, UsageError, fail
 from hyper_trainers.core.evaluators import available_cores
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.study.config import bundled_studies, load_study
+from hyper_trainers.study.config import MAX_WORKERS, bundled_studies, load_study
 from hyper_trainers.study.report import write_report
 from hyper_trainers.study.runner import (
     StudyError,
@@ -125,6 +125,15 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         report = Path(args.report) if args.report else out / "report"
         if args.workers is not None and args.workers < 1:
             raise UsageError(f"--workers must be at least 1, got {args.workers}")
+        if args.workers is not None and args.workers > MAX_WORKERS:
+            raise UsageError(
+                f"--workers {args.workers} is above the limit of {MAX_WORKERS} runs at once "
+                "(a process each); for more, use --ray on a cluster"
+            )
+        if args.report_only:
+            given = [f for f, v in (("--workers", args.workers), ("--ray", args.ray)) if v]
+            if given:
+                raise UsageError(f"{given[0]} is unused by --report-only, which runs nothing")
         cores = available_cores()
         workers = args.workers or study.workers or cores
         state = StudyState(out, study, args.quick)

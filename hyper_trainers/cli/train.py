@@ -31,6 +31,7 @@ from hyper_trainers.runs.config import (
     EvaluatorConfig,
     SubstrateConfig,
     TrainConfig,
+    check_evaluator_options,
     run_identity,
 )
 from hyper_trainers.runs.experiment import prepare
@@ -163,7 +164,9 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
     for item in args.set:
         path, value = parse_override(item)
         data = merge(data, nest(path, value))
-    return TrainConfig.from_dict(data)
+    config = TrainConfig.from_dict(data)
+    check_evaluator_options(config.evaluator)
+    return config
 
 
 def _resume_config(args: argparse.Namespace) -> tuple[TrainConfig, dict[str, Any], Path]:

@@ -112,6 +112,24 @@ class EvaluatorConfig:
         _at_least("evaluator.max_retries", self.max_retries, 0)
 
 
+def check_evaluator_options(evaluator: EvaluatorConfig) -> None:
+    """Refuse an evaluator option the chosen evaluator would ignore (a new run's config; a
+    saved run's is not re-checked, so every run folder still resumes).
+
+    ``ray_address`` is read by the Ray evaluator only (``auto`` chooses between serial and
+    process), ``workers`` by every evaluator but the serial one."""
+    if evaluator.ray_address is not None and evaluator.name != "ray":
+        raise ConfigError(
+            f"--ray-address (evaluator.ray_address) is read by --evaluator ray only, not "
+            f"'{evaluator.name}'; add --evaluator ray or drop it"
+        )
+    if evaluator.workers is not None and evaluator.name == "serial":
+        raise ConfigError(
+            "--workers (evaluator.workers) is unused by --evaluator serial, which evaluates in "
+            "this process; drop it or choose --evaluator auto, process or ray"
+        )
+
+
 @dataclass(frozen=True)
 class AlgorithmConfig:
     """``name`` (one of ``ALGORITHMS``), ``pop_size`` (None = the algorithm's default) and the

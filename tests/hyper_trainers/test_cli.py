@@ -106,6 +106,12 @@ def test_resolved_config_reproduces_the_run(tmp_path):
         (["--set", "env.fitness=no_such_info"], "env.fitness 'no_such_info' is neither"),
         (["--set", "env.kwargs={bogus: 1}"], "cannot create env 'CartPole-v1'"),
         (["--bogus-flag"], "unrecognized arguments: --bogus-flag"),
+        (["--ray-address", "auto"], "--ray-address (evaluator.ray_address) is read by"),
+        (["--evaluator", "process", "--ray-address", "auto"], "only, not 'process'"),
+        (["--set", "evaluator.ray_address=auto"], "--evaluator ray only, not 'auto'"),
+        (["--evaluator", "serial", "--workers", "2"], "unused by --evaluator serial"),
+        (["--set", "evaluator={name: serial, workers: 2}"], "unused by --evaluator serial"),
+        (["--set", "env={id: CartPole-v1, id: Pendulum-v1}"], "duplicate key 'id'"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(

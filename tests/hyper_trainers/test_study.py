@@ -248,6 +248,22 @@ def test_bad_study_input(tmp_path, capsys, change, message):
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--workers", "100000"], "--workers 100000 is above the limit of 1024"),
+        (["--report-only", "--workers", "2"], "--workers is unused by --report-only"),
+        (["--report-only", "--ray"], "--ray is unused by --report-only"),
+    ],
+)
+def test_study_flags_that_would_be_ignored_are_refused(tmp_path, capsys, flags, message):
+    out = tmp_path / "out"
+    assert main(["study", "paper", *flags, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
 def test_workers_must_be_positive(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["study", "paper", "--workers", "0", "--out", str(out)]) == 2
