@@ -62,6 +62,14 @@ class ViVAEConfig:
     scenario_rules: str = "ours"
 
     def __post_init__(self) -> None:
+        choices = {
+            "sensor_layout": list(SENSOR_LAYOUTS),
+            "fitness_scale": list(FITNESS_SCALES),
+        }
+        for name, allowed in choices.items():  # before `in`, which fails on unhashable values
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
         check_rules(self.scenario_rules)
         if self.sensor_layout not in SENSOR_LAYOUTS:
             raise ValueError(
@@ -102,9 +110,10 @@ class ViVAEConfig:
             value = getattr(self, name)
             if not _finite(value) or value <= 0:
                 raise ValueError(f"{name} must be a positive number of px, got {value!r}")
-        if self.control not in CONTROL_LAWS:
+        if not isinstance(self.control, str) or self.control not in CONTROL_LAWS:
             raise ValueError(
-                f"unknown control law {self.control!r}; choose one of {sorted(CONTROL_LAWS)}"
+                f"control: unknown control law {self.control!r}; choose one of "
+                f"{sorted(CONTROL_LAWS)}"
             )
         if self.start != "random" and (
             not isinstance(self.start, int) or isinstance(self.start, bool) or self.start < 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 import subprocess
 import sys
@@ -14,6 +15,7 @@ import pytest
 import vivae_gym
 from tests.vivae_gym.builders import scenario, surface
 from vivae_gym import ViVAEEnv
+from vivae_gym.config import ViVAEConfig
 
 
 def rollout(env, seed, steps=200, action_seed=1):
@@ -273,3 +275,48 @@ def test_reset_after_a_crash_replays_the_episode_exactly():
     for _ in range(2):
         assert episode(env) == fresh
     assert episode(ViVAEEnv(scenario=scn, control="differential")) == fresh
+
+
+#: values of the wrong type for each option (None, bool for int, dict, list, string)
+WRONG_TYPES = {
+    "sensor_layout": [{"a": 1}, ["grid"], None, 3],
+    "sensor_grid": [{"a": 1}, None, [3.0, 5], [True, 5], "3x5", [[3], [5]]],
+    "sensor_radii": [{"a": 1}, None, ["15", 45], [True, 45.0], 30],
+    "rays": [{"a": 1}, [5], None, True, "5", 5.0],
+    "ray_length": [{"a": 1}, [50], None, True, "50"],
+    "friction_distance": [{"a": 1}, [25], None, False, "25"],
+    "control": [{"a": 1}, ["vivae"], None, 1],
+    "start": [{"a": 1}, [0], None, True, 1.5],
+    "start_position_noise": [{"a": 1}, [1.0], None, True, "1"],
+    "start_heading_noise": [{"a": 1}, [1.0], None, True, "1"],
+    "terminate_on_collision": [{"a": 1}, [True], None, 1, "yes"],
+    "fitness_scale": [{"a": 1}, ["top_speed"], None, 1.0],
+    "scenario_rules": [{"a": 1}, ["ours"], None, True],
+}
+
+
+def test_every_option_is_covered():
+    assert set(WRONG_TYPES) == {f.name for f in dataclasses.fields(ViVAEConfig)}
+
+
+@pytest.mark.parametrize(
+    ("key", "value"), [(k, v) for k, values in WRONG_TYPES.items() for v in values]
+)
+def test_a_value_of_the_wrong_type_is_named(key, value):
+    with pytest.raises(ValueError) as error:
+        ViVAEConfig.from_kwargs(**{key: value})
+    message = str(error.value)
+    assert key.replace("scenario_rules", "scenario rules") in message, message
+    assert "must be" in message or "choose one of" in message, message
+    assert len(message.splitlines()) == 1
+
+
+def test_an_unhashable_fitness_scale_is_one_line_from_the_cli(tmp_path, capsys):
+    from hyper_trainers.cli import main
+
+    out = tmp_path / "run"
+    argv = ["--set", "env.kwargs={fitness_scale: {a: 1}}", "--generations", "1", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "fitness_scale must be one of ['top_speed', 'road_speed']" in err[0]
+    assert "unhashable" not in err[0] and not out.exists()
