@@ -26,6 +26,7 @@ from gymnasium import spaces
 from hyper_trainers.core import layouts
 from hyper_trainers.core.activations import get_activation
 from hyper_trainers.core.substrate import (
+    VIVAE_NEURONS,
     CoordinateSystem,
     Substrate,
     layered_substrate,
@@ -216,11 +217,7 @@ class SubstrateAdapter:
             inputs = layouts.line(encoder.size, y=-1.0)
             input_shape = (encoder.size,)
         decoder = _action_decoder(action_space)
-        n_out = (
-            int(action_space.n)
-            if isinstance(action_space, spaces.Discrete)
-            else int(np.prod(action_space.shape))
-        )
+        n_out = _output_count(action_space)
         substrate = layered_substrate(
             inputs,
             layouts.line(n_out, y=1.0),
@@ -269,6 +266,25 @@ def _action_decoder(space: gym.Space) -> ActionDecoder:
         high=np.asarray(space.high, np.float64),
         dtype=str(space.dtype),
     )
+
+
+def _output_count(action_space: gym.Space) -> int:
+    """Output neurons of the generic layout: one per discrete action or action dimension."""
+    if isinstance(action_space, spaces.Discrete):
+        return int(action_space.n)
+    return int(np.prod(action_space.shape))
+
+
+def planned_sizes(env: gym.Env, hidden: int = 0) -> tuple[int, int] | None:
+    """(inputs, neurons) of the substrate :meth:`SubstrateAdapter.from_env` would build for
+    ``env``, computed without building it (None for spaces it would refuse anyway)."""
+    n_inputs = _flat_size(env.observation_space)
+    if n_inputs is None or not isinstance(env.action_space, (spaces.Box, spaces.Discrete)):
+        return None
+    polar = getattr(env.unwrapped, "sensor_polar", None)
+    if polar is not None and np.asarray(polar)[..., 0].size == n_inputs:
+        return n_inputs, VIVAE_NEURONS
+    return n_inputs, hidden + _output_count(env.action_space)
 
 
 def _flat_size(space: gym.Space) -> int | None:

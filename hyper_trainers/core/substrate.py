@@ -331,11 +331,16 @@ def layered_substrate(
     )
 
 
+#: The paper's 3 × 3 polar layer of neurons.
+VIVAE_NEURON_GRID = (3, 3)
+VIVAE_NEURONS = VIVAE_NEURON_GRID[0] * VIVAE_NEURON_GRID[1]
+
+
 def vivae_substrate(
     sensor_polar: np.ndarray,
     *,
     coordinates: CoordinateSystem = "polar",
-    neuron_grid: tuple[int, int] = (3, 3),
+    neuron_grid: tuple[int, int] = VIVAE_NEURON_GRID,
 ) -> Substrate:
     """The paper's controller substrate for any ViVAE sensor grid (§3.2, Fig. 2 and 5).
 

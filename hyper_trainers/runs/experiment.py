@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
@@ -17,7 +18,7 @@ import numpy as np
 
 from hyper_trainers.algorithms import Algorithm, get_algorithm
 from hyper_trainers.core import envs
-from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
+from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError, planned_sizes
 from hyper_trainers.core.envs import (
     EnvError,
     make_env,
@@ -89,20 +90,42 @@ def _check_hidden(env: Any, hidden: int) -> None:
             raise MemoryLimitError(f"substrate.hidden={hidden}: {error}") from None
 
 
+def _flatdim(space: Any, default: int) -> int:
+    try:
+        return int(gym.spaces.flatdim(space))
+    except (TypeError, ValueError, NotImplementedError):
+        return default
+
+
 def _check_population(
-    config: TrainConfig, adapter: SubstrateAdapter, batch: int, team_size: int = 1
+    config: TrainConfig, n_inputs: int, n_neurons: int, batch: int, team_size: int = 1
 ) -> None:
     """The decoded networks and env copies of one generation, before the algorithm exists
     (a team's robots each have their own env copy and recurrent state)."""
-    substrate, episodes = adapter.substrate, config.env.episodes * team_size
+    episodes = config.env.episodes * team_size
     each = f" × {count(config.env.episodes)} episodes" if config.env.episodes > 1 else ""
     each += f" × {count(team_size)} robots" if team_size > 1 else ""
     check_memory(
-        f"{_size_source(config)} gives a substrate of {count(substrate.n_inputs)} inputs and "
-        f"{count(substrate.n_neurons)} neurons; its weights and env copies for a population "
+        f"{_size_source(config)} gives a substrate of {count(n_inputs)} inputs and "
+        f"{count(n_neurons)} neurons; its weights and env copies for a population "
         f"of {count(batch)}{each}",
-        rollout_bytes(batch, episodes, substrate.n_inputs, substrate.n_neurons),
+        rollout_bytes(batch, episodes, n_inputs, n_neurons),
     )
+
+
+def _check_planned_population(config: TrainConfig, env: Any, team_size: int) -> None:
+    """:func:`_check_population` before the substrate is built, from the sizes it will have:
+    a sensor grid of 2000 × 2000 fails here in milliseconds, instead of after seconds and
+    gigabytes of substrate. The batch is sized for a stand-in with the parameters of those
+    sizes' input and neuron weights (CMA-ES's default population grows with them)."""
+    sizes = planned_sizes(env, config.substrate.hidden)
+    if sizes is None:  # the adapter refuses the env's spaces, with its own message
+        return
+    n_inputs, n_neurons = sizes
+    stand_in = SimpleNamespace(n_parameters=n_inputs * n_neurons + n_neurons * n_neurons)
+    entry = get_algorithm(config.algorithm.name)
+    batch = entry.batch(stand_in, config.algorithm.options, config.algorithm.pop_size)  # type: ignore[arg-type]
+    _check_population(config, n_inputs, n_neurons, batch, team_size)
 
 
 def _check_fitness(env: Any, fitness: str) -> None:
@@ -140,6 +163,8 @@ def prepare(config: TrainConfig) -> Prepared:
     try:
         env.action_space.seed(0)
         _check_hidden(env, sub_cfg.hidden)
+        team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
+        _check_planned_population(config, env, team_size)
         try:
             adapter = SubstrateAdapter.from_env(
                 env,
@@ -154,7 +179,6 @@ def prepare(config: TrainConfig) -> Prepared:
             raise MemoryLimitError(f"{_size_source(config)}: {error}") from None
         mapping = WeightMapping(sub_cfg.weight_threshold, sub_cfg.weight_amplitude)
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
-        team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
@@ -182,7 +206,8 @@ def prepare(config: TrainConfig) -> Prepared:
     )
     entry = get_algorithm(config.algorithm.name)
     batch = entry.batch(adapter.substrate, config.algorithm.options, config.algorithm.pop_size)
-    _check_population(config, adapter, batch, team_size)
+    substrate = adapter.substrate
+    _check_population(config, substrate.n_inputs, substrate.n_neurons, batch, team_size)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
     try:
         algorithm = entry.create(

@@ -268,3 +268,22 @@ def test_a_teams_robots_are_counted(tmp_path, capsys):
     argv = ["--set", "env.robots=all", "--set", "env.kwargs={scenario: convoy}"]
     line, peak = refused([*argv, "--pop-size", "10000000000"], tmp_path, capsys)
     assert "for a population of 10 000 000 000 × 4 robots would need" in line and peak < BIG
+
+
+def test_a_sensor_grid_too_large_for_the_population_is_refused_before_the_substrate(
+    tmp_path, capsys, monkeypatch
+):
+    """[2000, 2000] fits the env and its substrate alone (seconds and ~2 GB to build), but not
+    a generation of 100 networks: refused from the planned sizes, nothing built."""
+    from hyper_trainers.core import adapter
+
+    def never(*args, **kwargs):
+        raise AssertionError("the substrate was built")
+
+    monkeypatch.setattr(adapter, "vivae_substrate", never)
+    argv = ["--algo", "hypergp", "--set", "env.kwargs.sensor_grid=[2000, 2000]"]
+    assert main([*argv, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and not (tmp_path / "run").exists()
+    assert "gives a substrate of 4 000 000 inputs and 9 neurons" in err[0]
+    assert "for a population of 100 would need" in err[0]
