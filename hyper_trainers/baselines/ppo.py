@@ -32,14 +32,24 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from hyper_trainers.core.envs import resolve_spec
+from hyper_trainers.core.envs import preset_for, resolve_spec
 from hyper_trainers.core.rollout import generation_seed
 from hyper_trainers.core.trainer import GenerationRecord
-from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.core.typed_config import ConfigError, from_dict
 from hyper_trainers.runs.atomic import atomic_write_json
 from hyper_trainers.runs.config import EnvConfig
 from hyper_trainers.runs.folder import write_metrics
-from hyper_trainers.runs.replay import Controller, ReplayError, play, read_json, run_config
+from hyper_trainers.runs.replay import (
+    Controller,
+    ReplayError,
+    bad_field,
+    count_field,
+    fitness_field,
+    is_integer,
+    play,
+    read_json,
+    run_config,
+)
 from hyper_trainers.version import __version__
 
 PROG = "hyper-train"
@@ -313,15 +323,33 @@ def replay_parts(folder: Path) -> tuple[Controller, Any, Any, str, int | None]:
     sb3 = require_sb3()
     folder = Path(folder)
     config = run_config(folder)
-    best = read_json(folder / "best.json")
-    env = config["env"]
-    model_path = folder / best.get("model", "best_model.zip")
+    path = folder / "best.json"
+    best = read_json(path)
+    saved_env = dict(config["env"])
+    if isinstance(saved_env.get("kwargs"), dict):  # replay renders as asked
+        saved_env["kwargs"] = {k: v for k, v in saved_env["kwargs"].items() if k != "render_mode"}
+    try:  # config.json's env, checked as the run checked it
+        env = from_dict(EnvConfig, saved_env, where="env.")
+    except ConfigError as error:
+        raise ReplayError(f"'{folder / 'config.json'}': {error}") from None
+    model = best.get("model", "best_model.zip")
+    if not isinstance(model, str) or Path(model).name != model or model in ("", ".", ".."):
+        raise bad_field(path, "model", "a file name in the run folder", model)
+    seeds = best.get("seeds")
+    if not isinstance(seeds, list) or not seeds or not all(is_integer(s) for s in seeds):
+        raise bad_field(path, "seeds", "a list of episode seeds", seeds)
+    if min(seeds) < 0:
+        raise bad_field(path, "seeds", "non-negative", seeds)
+    controller = Controller(
+        fitness_field(best, path), count_field(best, path, "generation"), tuple(seeds)
+    )
+    model_path = folder / model
     if not model_path.exists():
         raise ReplayError(f"'{model_path}' does not exist")
     model = sb3.PPO.load(model_path, device="cpu")
 
     def make_env(render_mode: str | None) -> gym.Env:
-        return flat_env(env["id"], env.get("kwargs", {}), render_mode, env.get("max_steps"))
+        return flat_env(env.id, env.kwargs, render_mode, env.max_steps)
 
-    controller = Controller(best["fitness"], int(best["generation"]), tuple(best["seeds"]))
-    return controller, make_env, lambda: sb3_policy(model), env["fitness"], env.get("max_steps")
+    fitness = env.fitness or preset_for(env.id).fitness
+    return controller, make_env, lambda: sb3_policy(model), fitness, env.max_steps

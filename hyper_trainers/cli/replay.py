@@ -14,11 +14,14 @@ import gymnasium as gym
 import numpy as np
 
 from hyper_trainers.baselines import ppo
-from hyper_trainers.cli.parser import Parser, UsageError, fail
+from hyper_trainers.cli.parser import Parser, UsageError, check_output, fail, integer, number
 from hyper_trainers.core.envs import EnvError, make_vector_env, resolve_spec
+from hyper_trainers.core.limits import count
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.replay import (
+    VIDEO_FRAMES,
+    FrameRecorder,
     Policy,
     ReplayError,
     check_video,
@@ -32,6 +35,14 @@ from hyper_trainers.runs.replay import (
 )
 
 PROG = "hyper-train replay"
+#: the most episodes one replay plays (one after the other; each is a whole rollout)
+MAX_EPISODES = 100_000
+#: the largest episode seed: the rollout's seeds are 31-bit (envs may store them in an int32)
+MAX_SEED = 2**31 - 1
+#: the largest --frame-skip (beyond any episode length: first and last frame only)
+MAX_FRAME_SKIP = 1_000_000
+#: the largest --fps (GIF frames last at least 20 ms; video players do not go beyond this)
+MAX_FPS = 1000.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,13 +53,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("folder", metavar="DIR", help="a hyper-train run folder")
     parser.add_argument(
-        "--generation", type=int, metavar="G", help="replay generation G's best instead"
+        "--generation",
+        type=integer(0, MAX_SEED),
+        metavar="G",
+        help="replay generation G's best instead",
     )
     parser.add_argument(
-        "--episodes", type=int, metavar="K", help="episodes (default: those it was scored on)"
+        "--episodes",
+        type=integer(1, MAX_EPISODES),
+        metavar="K",
+        help=f"episodes (default: those it was scored on; at most {count(MAX_EPISODES)})",
     )
     parser.add_argument(
-        "--seed", type=int, metavar="S", help="play fresh episodes with seeds S, S+1, …"
+        "--seed",
+        type=integer(0, MAX_SEED),
+        metavar="S",
+        help="play fresh episodes with seeds S, S+1, … (up to 2**31 - 1)",
     )
     parser.add_argument("--render", choices=["human"], help="show the first episode in a window")
     parser.add_argument(
@@ -56,12 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--frame-skip",
-        type=int,
+        type=integer(0, MAX_FRAME_SKIP),
         default=0,
         metavar="N",
-        help="keep every N-th frame in the video (default: at most 300 frames)",
+        help=f"keep every N-th frame in the video (default: at most {VIDEO_FRAMES} frames)",
     )
-    parser.add_argument("--fps", type=float, default=30.0, help="video frame rate (30)")
+    parser.add_argument(
+        "--fps",
+        type=number(0.0, MAX_FPS, open_low=True),
+        default=30.0,
+        help=f"video frame rate (30; at most {MAX_FPS:g})",
+    )
     return parser
 
 
@@ -109,8 +134,6 @@ class _Window(gym.vector.VectorWrapper):
 
 
 def _seeds(args: argparse.Namespace, logged: tuple[int, ...]) -> tuple[int, ...]:
-    if args.episodes is not None and args.episodes < 1:
-        raise ReplayError(f"--episodes must be at least 1, got {args.episodes}")
     if args.seed is None:
         k = len(logged) if args.episodes is None else args.episodes
         if k > len(logged):  # more than it was scored on: continue the same seed sequence
@@ -122,8 +145,16 @@ def _seeds(args: argparse.Namespace, logged: tuple[int, ...]) -> tuple[int, ...]
 def main(argv: Sequence[str]) -> int:
     try:
         args = build_parser().parse_args(list(argv))
+        if args.render and args.video:
+            raise ReplayError("choose --render human or --video, not both")
+        if args.seed is not None and args.seed + (args.episodes or 1) - 1 > MAX_SEED:
+            raise ReplayError(
+                f"--seed {args.seed} --episodes {args.episodes or 1}: the last episode seed "
+                f"would be above the limit of {count(MAX_SEED)}"
+            )
         if args.video is not None:
             check_video(Path(args.video))
+            check_output(Path(args.video))
         folder = Path(args.folder)
         config = run_config(folder)
         if is_ppo(config):
@@ -159,15 +190,11 @@ def main(argv: Sequence[str]) -> int:
                 )
             finally:
                 rollout.close()
-        if args.render and args.video:
-            raise ReplayError("choose --render human or --video, not both")
-        if args.frame_skip < 0 or not args.fps > 0:
-            raise ReplayError("--frame-skip must be >= 0 and --fps positive")
     except (ReplayError, UsageError, ConfigError, EnvError, ValueError) as error:
         return fail(str(error), 2)
 
     per_episode: list[float] = []
-    frames: list[np.ndarray] = []
+    recorder = FrameRecorder(args.frame_skip)
     for i, seed in enumerate(seeds):
         record = i == 0 and (args.video is not None or args.render is not None)
         if env_fitness is not None and not record:
@@ -178,9 +205,17 @@ def main(argv: Sequence[str]) -> int:
         try:
             act, reset = make_policy()
             reset()
-            fitness, _, episode_frames = play(
-                env, act, seed, measure, record=args.video is not None, max_steps=max_steps
+            fitness, _, _ = play(
+                env,
+                act,
+                seed,
+                measure,
+                record=args.video is not None,
+                max_steps=max_steps,
+                recorder=recorder,
             )
+        except ReplayError as error:  # the video would not fit in memory
+            return fail(str(error), 2)
         finally:
             env.close()
         if env_fitness is not None and not np.isclose(fitness, env_fitness[i], 1e-9, 1e-12):
@@ -191,7 +226,6 @@ def main(argv: Sequence[str]) -> int:
             )
             fitness = float(env_fitness[i])
         per_episode.append(fitness)
-        frames = episode_frames
     mean = float(np.mean(per_episode))
     which = "best" if args.generation is None else f"generation {args.generation}'s best"
     # full precision (repr): the replay reproduces the logged number exactly, so show all of it
@@ -204,15 +238,14 @@ def main(argv: Sequence[str]) -> int:
     if len(per_episode) > 1:
         print("  per episode: " + ", ".join(repr(f) for f in per_episode))
     if args.video is not None:
-        if not frames or frames[0] is None:
+        kept, skip = recorder.frames()
+        if not kept or kept[0] is None:
             return fail("the env rendered no rgb_array frames", 1)
-        skip = args.frame_skip or max(1, int(np.ceil(len(frames) / 300)))
-        kept = frames[::skip]
-        if len(frames) > 1 and kept[-1] is not frames[-1]:
-            kept.append(frames[-1])  # always show where the episode ended
         try:
             path = write_video(Path(args.video), kept, args.fps)
         except ReplayError as error:
             return fail(str(error), 2)
-        print(f"video {path} ({len(kept)} frames, every {skip}. of {len(frames)})")
+        except OSError as error:  # the folder went away while the episode played
+            return fail(f"cannot write the video: {error}", 1)
+        print(f"video {path} ({len(kept)} frames, every {skip}. of {recorder.seen})")
     return 0

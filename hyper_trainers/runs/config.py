@@ -52,6 +52,11 @@ class EnvConfig:
             raise ConfigError("env.id must not be empty")
         _at_least("env.episodes", self.episodes, 1)
         _at_least("env.max_steps", self.max_steps, 1)
+        if "render_mode" in self.kwargs:  # a window in every worker, or frames nobody reads
+            raise ConfigError(
+                "env.kwargs.render_mode: training envs are not rendered; watch a run's "
+                "controller with hyper-train replay DIR --render human (or --video FILE.gif)"
+            )
 
 
 @dataclass(frozen=True)

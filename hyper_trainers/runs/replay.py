@@ -22,6 +22,13 @@ import gymnasium as gym
 import numpy as np
 
 from hyper_trainers.core import untrusted
+from hyper_trainers.core.limits import (
+    MemoryLimitError,
+    check_memory,
+    count,
+    format_bytes,
+    memory_budget,
+)
 from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, generation_seed
 
@@ -33,6 +40,84 @@ Policy = Callable[[Any], Any]
 
 class ReplayError(Exception):
     """Bad input to replay, reported in one line with exit status 2."""
+
+
+#: the most frames a video keeps by default (``--frame-skip`` 0): longer episodes are thinned
+VIDEO_FRAMES = 300
+
+
+def _shown(value: Any) -> str:
+    """A value for an error message, cut short (a field may hold a megabyte)."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def bad_field(path: Path, key: str, expected: str, value: Any) -> ReplayError:
+    """The error for a run folder's JSON field that is missing or not what the run writes."""
+    if value is _MISSING:
+        return ReplayError(f"'{path}': no field '{key}' (is this a hyper-train run folder?)")
+    return ReplayError(f"'{path}': field '{key}' must be {expected}, got {_shown(value)}")
+
+
+_MISSING = object()
+
+
+def is_integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def count_field(data: dict[str, Any], path: Path, key: str, default: Any = _MISSING) -> int:
+    """A non-negative integer field (a generation, an index)."""
+    value = data.get(key, default)
+    if not is_integer(value) or value < 0:
+        raise bad_field(path, key, "a non-negative integer", value)
+    return int(value)
+
+
+def fitness_field(data: dict[str, Any], path: Path) -> float | None:
+    """The logged fitness: a number, or null (None; also for NaN and infinity)."""
+    value = data.get("fitness", _MISSING)
+    if value is not None and not is_number(value):
+        raise bad_field(path, "fitness", "a number or null", value)
+    return None if value is None or not np.isfinite(value) else float(value)
+
+
+def array_field(data: dict[str, Any], path: Path, key: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A finite float array of exactly ``shape`` (a network's weights)."""
+    value = data.get(key, _MISSING)
+    expected = f"a finite {' x '.join(map(str, shape))} array of numbers"
+    if value is _MISSING:
+        raise bad_field(path, key, expected, value)
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise bad_field(path, key, expected, value) from None
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        got = f"shape {' x '.join(map(str, array.shape)) or 'scalar'}"
+        if array.shape == shape:
+            got = "non-finite values"
+        raise ReplayError(f"'{path}': field '{key}' must be {expected}, got {got}")
+    return array
+
+
+def network_field(data: dict[str, Any], path: Path, n_inputs: int, n_neurons: int) -> Any:
+    """``best.json``'s decoded network, checked against the run's substrate."""
+    net = data.get("network", _MISSING)
+    if not isinstance(net, dict):
+        raise bad_field(path, "network", "an object (w_in, w_rec, bias)", net)
+    n, i = n_neurons, n_inputs
+    try:
+        arrays = [
+            array_field(net, path, key, shape)
+            for key, shape in (("w_in", (n, i)), ("w_rec", (n, n)), ("bias", (n,)))
+        ]
+    except ReplayError as error:
+        raise ReplayError(str(error).replace("field '", "field 'network.", 1)) from None
+    return NetworkParams(*arrays)
 
 
 @dataclass(frozen=True)
@@ -65,11 +150,21 @@ def read_json(path: Path) -> dict[str, Any]:
 
 
 def run_config(folder: Path) -> dict[str, Any]:
-    """The resolved config of a run (``config.json``'s ``config``)."""
-    saved = read_json(Path(folder) / "config.json")
+    """The resolved config of a run (``config.json``'s ``config``), with the fields every
+    read-side tool looks at before the config is rebuilt checked: ``algorithm.name`` and
+    ``env.id`` (strings), ``env`` and ``algorithm`` (objects)."""
+    path = Path(folder) / "config.json"
+    saved = read_json(path)
     if saved.get("package") != "vivae-hyper" or not isinstance(saved.get("config"), dict):
-        raise ReplayError(f"'{Path(folder) / 'config.json'}' is not a hyper-train run's config")
-    return saved["config"]
+        raise ReplayError(f"'{path}' is not a hyper-train run's config")
+    config = saved["config"]
+    for section, key in (("algorithm", "name"), ("env", "id")):
+        part = config.get(section, _MISSING)
+        if not isinstance(part, dict):
+            raise bad_field(path, f"config.{section}", "an object", part)
+        if not isinstance(part.get(key), str):
+            raise bad_field(path, f"config.{section}.{key}", "a string", part.get(key, _MISSING))
+    return config
 
 
 def is_ppo(config: dict[str, Any]) -> bool:
@@ -77,12 +172,24 @@ def is_ppo(config: dict[str, Any]) -> bool:
 
 
 def load_prepared(folder: Path) -> Any:
-    """The run's parts rebuilt from ``config.json`` (env spec, adapter, algorithm)."""
+    """The run's parts rebuilt from ``config.json`` (env spec, adapter, algorithm); a config
+    that does not check fails naming the file. A ``render_mode`` in ``env.kwargs`` (written by
+    versions that did not refuse it) is dropped: replay renders as asked, and rendering does not
+    change an episode."""
+    from hyper_trainers.core.envs import EnvError
+    from hyper_trainers.core.typed_config import ConfigError
     from hyper_trainers.runs.config import TrainConfig
     from hyper_trainers.runs.experiment import prepare
 
-    config = run_config(folder)
-    return prepare(TrainConfig.from_dict({**config, "out": str(folder)}))
+    config = dict(run_config(folder))
+    env = config["env"]
+    if isinstance(env.get("kwargs"), dict) and "render_mode" in env["kwargs"]:
+        kwargs = {k: v for k, v in env["kwargs"].items() if k != "render_mode"}
+        config["env"] = {**env, "kwargs": kwargs}
+    try:
+        return prepare(TrainConfig.from_dict({**config, "out": str(folder)}))
+    except (ConfigError, EnvError) as error:
+        raise ReplayError(f"'{Path(folder) / 'config.json'}': {error}") from None
 
 
 def load_controller(folder: Path, prepared: Any, generation: int | None = None) -> Controller:
@@ -90,23 +197,51 @@ def load_controller(folder: Path, prepared: Any, generation: int | None = None) 
     folder = Path(folder)
     config = prepared.config
     episodes = config.env.episodes
+    substrate = prepared.adapter.substrate
     if generation is None:
-        best = read_json(folder / "best.json")
-        net = best["network"]
-        params = NetworkParams(
-            np.array(net["w_in"], float), np.array(net["w_rec"], float), np.array(net["bias"])
-        )
+        path = folder / "best.json"
+        best = read_json(path)
+        params = network_field(best, path, substrate.n_inputs, substrate.n_neurons)
     else:
-        best = read_json(folder / "generations" / f"{generation:06d}.json")
-        algorithm = prepared.algorithm
-        try:
-            genotype = algorithm.genotype_from_json(best["genotype"])
-        except NotImplementedError as error:
-            raise ReplayError(f"--generation: {error}") from None
-        params = algorithm.encoding.decode([genotype], prepared.adapter.substrate)
-    g, index = int(best["generation"]), int(best.get("index", 0))
+        if generation < 0:
+            raise ReplayError(f"--generation must be at least 0, got {generation}")
+        path = folder / "generations" / f"{generation:06d}.json"
+        best = read_json(path)
+        params = decoded_genotype(best, path, prepared.algorithm, substrate)
+    g, index = count_field(best, path, "generation"), count_field(best, path, "index", 0)
+    fitness = fitness_field(best, path)
     base = generation_seed(config.seed, g) + index * episodes
-    return Controller(best["fitness"], g, tuple(range(base, base + episodes)), params)
+    return Controller(fitness, g, tuple(range(base, base + episodes)), params)
+
+
+def decoded_genotype(
+    data: dict[str, Any], path: Path, algorithm: Any, substrate: Any
+) -> NetworkParams:
+    """A saved genotype rebuilt by the run's algorithm and decoded into its network; one that
+    does not rebuild or decode (a field missing, of the wrong type or size) fails naming the
+    file."""
+    raw = data.get("genotype", _MISSING)
+    if raw is _MISSING:
+        raise bad_field(path, "genotype", "", raw)
+    try:
+        genotype = algorithm.genotype_from_json(raw)
+    except NotImplementedError as error:
+        raise ReplayError(f"--generation: {error}") from None
+    except Exception as error:  # untrusted: whatever the decoder trips over
+        raise ReplayError(
+            f"'{path}': field 'genotype' is not a genotype of this run "
+            f"({type(error).__name__}: {error})"
+        ) from None
+    try:
+        params = algorithm.encoding.decode([genotype], substrate)
+    except Exception as error:  # a genotype of the wrong size for the substrate
+        raise ReplayError(
+            f"'{path}': field 'genotype' is not a genotype of this run "
+            f"({type(error).__name__}: {error})"
+        ) from None
+    if not all(np.all(np.isfinite(a)) for a in (params.w_in, params.w_rec, params.bias)):
+        raise ReplayError(f"'{path}': field 'genotype' decodes to non-finite weights")
+    return params
 
 
 def network_policy(params: NetworkParams, spec: RolloutSpec) -> tuple[Policy, Callable[[], None]]:
@@ -143,6 +278,52 @@ def _frame(env: gym.Env | gym.vector.VectorEnv) -> Any:
     return frame[0] if isinstance(frame, tuple) else frame
 
 
+class FrameRecorder:
+    """An episode's frames kept as they are rendered, within bounds: every ``skip``-th frame,
+    or with ``skip`` 0 at most :data:`VIDEO_FRAMES` evenly spaced (the stride doubles as the
+    episode grows, so at most twice that are held); the last frame always. Frames that would
+    take more than the memory budget (twice: the video writer copies them) raise ReplayError
+    as soon as they would, before the episode goes on."""
+
+    def __init__(self, skip: int = 0) -> None:
+        self.skip = int(skip)
+        self.stride = self.skip or 1
+        self.kept: list[np.ndarray] = []
+        self.seen = 0
+        self.last: np.ndarray | None = None
+        self._budget = memory_budget()
+
+    def add(self, frame: Any) -> None:
+        index, self.seen = self.seen, self.seen + 1
+        self.last = frame
+        if index % self.stride:
+            return
+        self.kept.append(frame)
+        if not self.skip and len(self.kept) > 2 * VIDEO_FRAMES:
+            self.kept, self.stride = self.kept[::2], self.stride * 2
+        nbytes = getattr(frame, "nbytes", 0)
+        try:
+            check_memory(
+                f"--frame-skip {self.skip}: a video of {count(len(self.kept))}+ frames of "
+                f"{format_bytes(nbytes)}",
+                2.0 * nbytes * len(self.kept),
+                hint="give a larger --frame-skip",
+                budget=self._budget,
+            )
+        except MemoryLimitError as error:
+            raise ReplayError(str(error)) from None
+
+    def frames(self) -> tuple[list[np.ndarray], int]:
+        """The frames to write and the stride they were taken at."""
+        kept, stride = list(self.kept), self.stride
+        if not self.skip and len(kept) > VIDEO_FRAMES:
+            extra = -(-len(kept) // VIDEO_FRAMES)
+            kept, stride = kept[::extra], stride * extra
+        if self.seen > 1 and (self.seen - 1) % stride:
+            kept.append(self.last)  # always show where the episode ended
+        return kept, stride
+
+
 def play(
     env: gym.Env | gym.vector.VectorEnv,
     act: Policy,
@@ -150,20 +331,25 @@ def play(
     measure: str,
     record: bool = False,
     max_steps: int | None = None,
+    recorder: FrameRecorder | None = None,
 ) -> tuple[float, int, list[np.ndarray]]:
-    """One episode: (fitness, length, frames if ``record``). ``env`` may be a team's vector env
-    of one arena (its robots end together)."""
+    """One episode: (fitness, length, frames if ``record``: every one, or those ``recorder``
+    keeps). ``env`` may be a team's vector env of one arena (its robots end together)."""
+    if record and recorder is None:
+        recorder = FrameRecorder(1)
     obs, info = env.reset(seed=int(seed))
-    frames = [_frame(env)] if record else []
+    if record:
+        recorder.add(_frame(env))
     rewards: list[Any] = []
     done = False
     while not done:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         rewards.append(np.asarray(reward, dtype=float))
         if record:
-            frames.append(_frame(env))
+            recorder.add(_frame(env))
         done = bool(np.any(terminated) or np.any(truncated))
         done = done or (max_steps is not None and len(rewards) >= max_steps)
+    frames = recorder.frames()[0] if record else []
     return episode_fitness(measure, rewards, info), len(rewards), frames
 
 
@@ -208,6 +394,7 @@ def write_video(path: Path, frames: Sequence[np.ndarray], fps: float) -> Path:
 
 __all__ = [
     "Controller",
+    "FrameRecorder",
     "FITNESS_BUILTINS",
     "ReplayError",
     "load_controller",

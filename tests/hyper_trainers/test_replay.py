@@ -63,7 +63,7 @@ def test_replay_fresh_episodes_and_gif(cartpole_run, capsys, tmp_path):
     ("extra", "message"),
     [
         (["--video", "x.avi"], "unknown format '.avi'"),
-        (["--episodes", "0"], "--episodes must be at least 1"),
+        (["--episodes", "0"], "argument --episodes: must be at least 1, got 0"),
         (["--generation", "99"], "does not exist"),
     ],
 )
