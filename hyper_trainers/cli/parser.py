@@ -72,6 +72,19 @@ def number(low: float, high: float, *, open_low: bool = False) -> Callable[[str]
     return parse
 
 
+def text(most: int) -> Callable[[str], str]:
+    """An argparse ``type`` for a string of at most ``most`` characters (a title, a label)."""
+
+    def parse(value: str) -> str:
+        if len(value) > most:
+            raise argparse.ArgumentTypeError(
+                f"{count(len(value))} characters, above the limit of {count(most)}"
+            )
+        return value
+
+    return parse
+
+
 def check_output(path: Path) -> None:
     """Refuse an output file that cannot be written (its folder missing or read-only, or the
     path a folder), before any work is done. The one check ``replay --video``, ``show --out``

@@ -7,8 +7,8 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from hyper_trainers.cli.parser import Parser, UsageError, fail
-from hyper_trainers.runs.replay import ReplayError
+from hyper_trainers.cli.parser import Parser, UsageError, check_output, fail, integer
+from hyper_trainers.runs.replay import ReplayError, run_config
 from hyper_trainers.runs.show import show_run
 
 PROG = "hyper-train show"
@@ -26,16 +26,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="the network picture (default DIR/network.png); the genotype's picture goes "
         "beside it as FILE-formulas.png or FILE-cppn.png",
     )
-    parser.add_argument("--generation", type=int, metavar="G", help="generation G's best instead")
+    parser.add_argument(
+        "--generation",
+        type=integer(0, 2**31 - 1),
+        metavar="G",
+        help="generation G's best instead",
+    )
     return parser
 
 
 def main(argv: Sequence[str]) -> int:
     try:
         args = build_parser().parse_args(list(argv))
-        lines = show_run(Path(args.folder), Path(args.out) if args.out else None, args.generation)
-    except (ReplayError, UsageError, KeyError) as error:
+        folder = Path(args.folder)
+        out = Path(args.out) if args.out else folder / "network.png"
+        run_config(folder)  # a run folder, before its pictures' folder is looked at
+        check_output(out)
+        lines = show_run(folder, out, args.generation)
+    except (ReplayError, UsageError) as error:
         return fail(str(error), 2)
+    except OSError as error:  # the folder went away while drawing
+        return fail(f"cannot write the picture: {error}", 1)
     for line in lines:
         print(line)
     return 0

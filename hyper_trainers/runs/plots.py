@@ -12,6 +12,7 @@ matplotlib with the Agg backend: works without a display.
 from __future__ import annotations
 
 import csv
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hyper_trainers.core.limits import (  # noqa: E402
+    MemoryLimitError,
+    check_memory,
+    format_bytes,
+)
+
 X_AXES = {"generation": "generation", "env_steps": "env steps"}
 
 
@@ -31,26 +38,60 @@ class PlotError(Exception):
     """Bad input to plot, reported in one line with exit status 2."""
 
 
-def read_metrics(folder: Path) -> dict[str, np.ndarray]:
-    """``metrics.csv`` as float columns."""
+#: the columns every run's metrics.csv has, read as finite numbers
+REQUIRED_COLUMNS = ("generation", "best_so_far", "env_steps")
+#: bytes of Python rows per byte of CSV read (strings in a dict per row), for the memory check
+ROW_BYTES_PER_BYTE = 16
+
+
+def read_metrics(folder: Path, columns: Sequence[str] = ()) -> dict[str, np.ndarray]:
+    """``metrics.csv`` as float columns; the required columns must be numbers in every row
+    (``generation`` and ``env_steps`` finite), and so must ``columns`` where the file has them;
+    other columns that are not are left out. A file
+    too large for the memory budget, or that is not a run's CSV, raises PlotError naming it."""
     path = Path(folder) / "metrics.csv"
     try:
+        size = path.stat().st_size
+        check_memory(f"'{path}' ({format_bytes(size)}) read into rows", ROW_BYTES_PER_BYTE * size)
         with open(path, newline="", encoding="utf-8") as handle:
             rows = list(csv.DictReader(handle))
     except FileNotFoundError:
         raise PlotError(f"'{path}' does not exist (is this a hyper-train run folder?)") from None
+    except MemoryLimitError as error:
+        raise PlotError(str(error)) from None
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise PlotError(f"cannot read '{path}': {error}") from None
     if not rows:
-        raise PlotError(f"'{path}' has no rows yet")
+        raise PlotError(f"'{path}' has no rows yet (no generation finished)")
+    for key in REQUIRED_COLUMNS:
+        if key not in rows[0]:
+            raise PlotError(f"'{path}' has no '{key}' column (is this a hyper-train run?)")
     out: dict[str, np.ndarray] = {}
     for key in rows[0]:
+        if key is None:
+            continue
         try:
             out[key] = np.array([float(r[key]) for r in rows])
         except (TypeError, ValueError):
-            continue
-    for key in ("generation", "best_so_far", "env_steps"):
-        if key not in out:
-            raise PlotError(f"'{path}' has no '{key}' column")
+            if key in REQUIRED_COLUMNS or key in columns:
+                line, value = next(
+                    (i + 2, r[key]) for i, r in enumerate(rows) if not _is_float(r[key])
+                )
+                raise PlotError(
+                    f"'{path}' line {line}: column '{key}' must be a number, got {value!r}"
+                ) from None
+    for key in ("generation", "env_steps"):
+        if not np.all(np.isfinite(out[key])):
+            raise PlotError(f"'{path}': column '{key}' must be finite")
     return out
+
+
+def _is_float(value: Any) -> bool:
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def _label(folder: Path) -> str:
@@ -98,7 +139,7 @@ def plot_convergence(
     saved as a PNG."""
     if x not in X_AXES:
         raise PlotError(f"--x must be one of {', '.join(X_AXES)}, got '{x}'")
-    curves = [read_metrics(f) for f in folders]
+    curves = [read_metrics(f, (metric,)) for f in folders]
     labels = list(labels) if labels else [_label(f) for f in folders]
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
     xs = [c[x] for c in curves]
@@ -135,16 +176,43 @@ def plot_convergence(
 
 
 def read_population(folder: Path) -> list[np.ndarray]:
-    """Every generation's population fitness from ``population.npz``."""
+    """Every generation's population fitness from ``population.npz``; a file that is not one
+    (corrupt, a key missing, sizes that do not add up) raises PlotError naming it."""
     path = Path(folder) / "population.npz"
     try:
         with np.load(path, allow_pickle=False) as data:
+            for key in ("fitness", "sizes"):
+                if key not in data.files:
+                    raise PlotError(f"'{path}' has no '{key}' array")
+                shape, dtype = _npz_header(data, key)
+                if len(shape) != 1 or dtype.kind not in "iuf":
+                    raise PlotError(f"'{path}': '{key}' must be a 1-d array of numbers")
+                check_memory(f"'{path}' array '{key}'", 2.0 * dtype.itemsize * shape[0])
             fitness, sizes = data["fitness"], data["sizes"]
     except FileNotFoundError:
         raise PlotError(
             f"'{path}' does not exist (PPO runs have no population; evolution runs write it)"
         ) from None
-    return np.split(fitness, np.cumsum(sizes)[:-1]) if sizes.size else []
+    except MemoryLimitError as error:
+        raise PlotError(str(error)) from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
+        raise PlotError(f"cannot read '{path}': truncated or corrupt ({error})") from None
+    if np.any(sizes < 0) or int(np.sum(sizes)) != fitness.size:
+        raise PlotError(f"'{path}': the sizes do not add up to the fitness values")
+    return np.split(fitness, np.cumsum(sizes)[:-1].astype(int)) if sizes.size else []
+
+
+def _npz_header(data: Any, key: str) -> tuple[tuple[int, ...], np.dtype]:
+    """An array's shape and dtype from its .npy header in the archive, without reading it."""
+    with data.zip.open(f"{key}.npy") as member:
+        version = np.lib.format.read_magic(member)
+        reader = (
+            np.lib.format.read_array_header_1_0
+            if version == (1, 0)
+            else np.lib.format.read_array_header_2_0
+        )
+        shape, _, dtype = reader(member)
+    return shape, dtype
 
 
 def plot_population(folder: Path, out: Path, title: str | None = None) -> Path:

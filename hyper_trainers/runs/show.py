@@ -186,42 +186,53 @@ def formulas_of(genotype: dict[str, Any]) -> dict[str, Any]:
 def show_run(folder: Path, out: Path | None = None, generation: int | None = None) -> list[str]:
     """Draw a run's best (or generation ``generation``'s best) network to ``out`` (default
     ``folder/network.png``) and its genotype beside it; returns the lines to print (formulas,
-    notes, the pictures written). Bad input raises :class:`ReplayError` or ``KeyError``."""
+    notes, the pictures written). Bad input (a folder that is not a run, a field of its JSON
+    missing or of the wrong type or shape) raises :class:`ReplayError` naming the file."""
     folder = Path(folder)
     config = run_config(folder)
-    if config.get("algorithm", {}).get("name") == "ppo":
+    if config["algorithm"]["name"] == "ppo":
         raise ReplayError("a PPO run has an MLP policy, not a substrate network to draw")
-    saved = read_json(folder / "config.json")
-    best = read_json(folder / "best.json")
     out = Path(out) if out is not None else folder / "network.png"
     if out.suffix.lower() != ".png":
         raise ReplayError(f"--out must end in .png, got '{out}'")
-    genotype = best["genotype"]
-    network = best["network"]
-    fitness, shown = best["fitness"], best["generation"]
-    if generation is not None:
-        prepared = load_prepared(folder)
-        controller = load_controller(folder, prepared, generation)
-        genotype = read_json(folder / "generations" / f"{generation:06d}.json")
-        genotype, fitness, shown = genotype["genotype"], genotype["fitness"], generation
-        network = {"outputs": saved["substrate"]["outputs"], **controller.params.to_json(0)}
+    prepared = load_prepared(folder)  # the config checked, the substrate rebuilt from it
+    substrate = prepared.adapter.substrate
+    described = substrate.describe()
+    controller = load_controller(folder, prepared, generation)  # fields checked
+    path = (
+        folder / "best.json"
+        if generation is None
+        else folder / "generations" / f"{generation:06d}.json"
+    )
+    genotype = read_json(path).get("genotype")
+    network = {"outputs": described["outputs"], **controller.params.to_json(0)}
+    fitness, shown = controller.fitness, controller.generation
 
     algo, env_id = config["algorithm"]["name"], config["env"]["id"]
-    title = f"{algo} on {env_id}, generation {shown}, fitness {fitness:.4g}"
+    shown_fitness = "n/a" if fitness is None else f"{fitness:.4g}"
+    title = f"{algo} on {env_id}, generation {shown}, fitness {shown_fitness}"
     if config["env"].get("robots") == "all":
         title += " (team: every robot)"
-    names = output_names(env_id, len(saved["substrate"]["outputs"]))
+    names = output_names(env_id, len(described["outputs"]))
     lines: list[str] = []
     if config["env"].get("robots") == "all":
         lines.append(
             f"{PROG}: env.robots=all: the network drives every robot of the scenario, each with "
             "its own state; the fitness is the robots' mean"
         )
-    written = [draw_network(network, saved["substrate"], out, title, names)]
+    written = [draw_network(network, described, out, title, names)]
     if isinstance(genotype, dict) and all(
         isinstance(v, dict) and "latex" in v for v in genotype.values()
     ):  # HyperGP: one formula per connection group
-        genotype = formulas_of(genotype)
+        try:
+            genotype = formulas_of(genotype)
+            if not all(isinstance(e.get("formula"), str) for e in genotype.values()):
+                raise TypeError("a formula that is not a string")
+        except Exception as error:  # untrusted: whatever the tree reader trips over
+            raise ReplayError(
+                f"'{path}': field 'genotype' holds no readable formulas "
+                f"({type(error).__name__}: {error})"
+            ) from None
         for group, entry in genotype.items():
             lines.append(f"f_{group} = {entry['formula']}")
         for group, entry in genotype.items():
@@ -230,7 +241,7 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
     elif isinstance(genotype, dict):  # a NEAT genome: HyperNEAT's CPPN or NEAT's network
         cppn = "outputs" in genotype
         try:
-            genome = load_prepared(folder).algorithm.genotype_from_json(genotype)
+            genome = prepared.algorithm.genotype_from_json(genotype)
             outputs = (
                 {k: f"f_{g}" for k, g in enumerate(genotype["outputs"])}
                 if cppn
