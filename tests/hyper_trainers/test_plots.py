@@ -88,3 +88,92 @@ def test_bad_input_is_one_line(runs, argv, message, capsys):
 def test_plot_of_no_run(tmp_path, capsys):
     assert main(["plot", str(tmp_path)]) == 2
     assert "metrics.csv' does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--target", "nan"], "argument --target: expected a finite number, got nan"),
+        (["--target=-inf"], "argument --target: expected a finite number, got -inf"),
+        (["--out", "/missing/folder/c.png"], "folder '/missing/folder' does not exist"),
+        (["--population", "--out", "/missing/p.png"], "folder '/missing' does not exist"),
+        (["--title", "t" * 5000], "argument --title: 5 000 characters, above the limit"),
+    ],
+)
+def test_refused_before_drawing(runs, argv, message, capsys, monkeypatch):
+    import hyper_trainers.cli.plot as cli_plot
+
+    def drawn(*args, **kwargs):
+        raise AssertionError("drawn before the input was checked")
+
+    monkeypatch.setattr(cli_plot, "plot_convergence", drawn)
+    monkeypatch.setattr(cli_plot, "plot_population", drawn)
+    assert main(["plot", str(runs[0]), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def broken_run(runs, tmp_path) -> Path:
+    import shutil
+
+    run = Path(shutil.copytree(runs[0], tmp_path / "broken"))
+    for picture_file in run.glob("*.png"):  # drawn by the tests above
+        picture_file.unlink()
+    return run
+
+
+@pytest.mark.parametrize(
+    ("content", "argv", "message"),
+    [
+        ("", [], "has no rows yet"),
+        ("generation,best_so_far,env_steps\n", [], "has no rows yet"),
+        ("a,b\n1,2\n", [], "has no 'generation' column"),
+        ("generation,best_so_far,env_steps\n0,1,10\n1,x,20\n", [], "line 3: column 'best_so"),
+        ("generation,best_so_far,env_steps\n0,1,10\n1,2\n", [], "line 3: column 'env_steps'"),
+        ("generation,best_so_far,env_steps\n0,1,nan\n", [], "column 'env_steps' must be finite"),
+        ("generation,best_so_far,env_steps,m\n0,1,1,a\n", ["--metric", "m"], "column 'm' must"),
+        (b"\xff\xfe\x00", [], "cannot read"),
+    ],
+)
+def test_bad_metrics_csv(runs, tmp_path, capsys, content, argv, message):
+    run = broken_run(runs, tmp_path)
+    path = run / "metrics.csv"
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    assert main(["plot", str(run), *argv, "--out", str(tmp_path / "c.png")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and str(path) in err and err.count("\n") == 1
+    assert not (tmp_path / "c.png").exists()
+
+
+@pytest.mark.parametrize(
+    ("arrays", "message"),
+    [
+        (None, "truncated or corrupt"),
+        ({"fitness": np.ones(3)}, "has no 'sizes' array"),
+        ({"fitness": np.ones(3), "sizes": np.array([2, 2])}, "sizes do not add up"),
+        ({"fitness": np.ones((3, 1)), "sizes": np.array([3])}, "must be a 1-d array"),
+    ],
+)
+def test_bad_population_npz(runs, tmp_path, capsys, arrays, message):
+    run = broken_run(runs, tmp_path)
+    path = run / "population.npz"
+    if arrays is None:
+        path.write_bytes(path.read_bytes()[:100])  # cut short, as by a full disk
+    else:
+        np.savez(path, **arrays)
+    assert main(["plot", str(run), "--population"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (run / "population.png").exists()
+
+
+def test_a_run_config_with_a_bad_target(runs, tmp_path, capsys):
+    import json
+
+    run = broken_run(runs, tmp_path)
+    saved = json.loads((run / "config.json").read_text())
+    saved["config"]["target"] = "high"
+    (run / "config.json").write_text(json.dumps(saved))
+    assert main(["plot", str(run)]) == 2
+    assert "config.json': field 'config.target' must be a finite number" in capsys.readouterr().err
+    assert main(["plot", str(run), "--target", "100"]) == 0  # a target given is used instead

@@ -6,6 +6,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hyper_testing import requires_vivae
 from PIL import Image
@@ -111,3 +112,150 @@ def test_vivae_replay_records_the_track(tmp_path, capsys):
     # a window (SDL's dummy video driver under pytest): the same episode, the same fitness
     human, _ = replayed(capsys, str(run), "--render", "human")
     assert human == fitness
+
+
+def refused(capsys, argv: list[str], message: str) -> None:
+    """The CLI exits 2 with one line on stderr that holds ``message``."""
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def no_rollout(monkeypatch) -> None:
+    """Any episode played from now on fails the test: the input must be refused before."""
+    import hyper_trainers.cli.replay as cli_replay
+
+    def played(*args, **kwargs):
+        raise AssertionError("an episode was played before the input was checked")
+
+    monkeypatch.setattr(cli_replay, "Rollout", played)
+    monkeypatch.setattr(cli_replay, "play", played)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--seed", "-1"], "argument --seed: must be at least 0, got -1"),
+        (["--episodes", "1000000000"], "argument --episodes: 1000000000 is above the limit of"),
+        (["--frame-skip", "10000000"], "argument --frame-skip: 10000000 is above the limit of"),
+        (["--frame-skip", "-1"], "argument --frame-skip: must be at least 0"),
+        (["--fps", "inf"], "argument --fps: expected a finite number, got inf"),
+        (["--fps", "nan"], "argument --fps: expected a finite number, got nan"),
+        (["--fps", "0"], "argument --fps: must be in (0, 1000]"),
+        (["--generation", "-1"], "argument --generation: must be at least 0"),
+        (["--seed", "2147483647", "--episodes", "2"], "the last episode seed would be above"),
+        (["--video", "/missing/folder/x.gif"], "folder '/missing/folder' does not exist"),
+        (["--render", "human", "--video", "x.gif"], "choose --render human or --video"),
+    ],
+)
+def test_replay_refuses_before_playing(cartpole_run, capsys, monkeypatch, extra, message):
+    no_rollout(monkeypatch)
+    refused(capsys, ["replay", str(cartpole_run), *extra], message)
+
+
+def test_replay_video_into_a_read_only_folder(cartpole_run, capsys, monkeypatch, tmp_path):
+    import os
+
+    if os.geteuid() == 0:
+        pytest.skip("root writes anywhere")
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    no_rollout(monkeypatch)
+    refused(capsys, ["replay", str(cartpole_run), "--video", str(locked / "x.gif")], "permission")
+
+
+def copied(run: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(run, tmp_path / "copy"))
+
+
+def edit_json(path: Path, change) -> None:
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda b: b.pop("network"), "best.json': no field 'network'"),
+        (lambda b: b.update(network=[1, 2]), "field 'network' must be an object"),
+        (lambda b: b["network"].pop("w_rec"), "no field 'network.w_rec'"),
+        (lambda b: b["network"].update(w_in=[[1.0]]), "field 'network.w_in' must be a finite"),
+        (lambda b: b["network"].update(bias="x"), "field 'network.bias' must be a finite"),
+        (lambda b: b.update(generation="2"), "field 'generation' must be a non-negative integer"),
+        (lambda b: b.update(index=-3), "field 'index' must be a non-negative integer"),
+        (lambda b: b.update(fitness=[1]), "field 'fitness' must be a number or null"),
+    ],
+)
+def test_replay_checks_best_json(cartpole_run, capsys, monkeypatch, tmp_path, change, message):
+    run = copied(cartpole_run, tmp_path)
+    edit_json(run / "best.json", change)
+    no_rollout(monkeypatch)
+    refused(capsys, ["replay", str(run)], message)
+
+
+def test_replay_checks_a_generation_and_the_config(cartpole_run, capsys, tmp_path):
+    run = copied(cartpole_run, tmp_path)
+    edit_json(run / "generations" / "000001.json", lambda g: g.update(genotype=[1.0, 2.0]))
+    refused(
+        capsys,
+        ["replay", str(run), "--generation", "1"],
+        "000001.json': field 'genotype' is not a genotype of this run",
+    )
+    edit_json(run / "config.json", lambda c: c["config"].update(env=["CartPole-v1"]))
+    refused(capsys, ["replay", str(run)], "config.json': field 'config.env' must be an object")
+    edit_json(run / "config.json", lambda c: c["config"].update(env={"id": "CartPole-v1"}))
+    edit_json(run / "config.json", lambda c: c["config"]["env"].update(episodes=0))
+    refused(capsys, ["replay", str(run)], "config.json': env.episodes must be at least 1")
+
+
+def test_a_run_in_progress_or_not_a_run(cartpole_run, capsys, tmp_path):
+    run = copied(cartpole_run, tmp_path)
+    (run / "best.json").unlink()  # killed before its first generation ended
+    refused(capsys, ["replay", str(run)], "best.json' does not exist")
+    refused(capsys, ["replay", str(tmp_path / "nowhere")], "config.json' does not exist")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "config.json").write_text('{"a": 1}')
+    refused(capsys, ["replay", str(tmp_path / "other")], "is not a hyper-train run's config")
+
+
+def test_training_refuses_render_mode(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = [*CARTPOLE.split(), "--set", "env.kwargs={render_mode: human}", "--out", str(out)]
+    refused(capsys, argv, "env.kwargs.render_mode: training envs are not rendered")
+    assert not out.exists()
+
+
+def test_an_old_run_with_render_mode_replays(cartpole_run, capsys, tmp_path):
+    run = copied(cartpole_run, tmp_path)
+    edit_json(
+        run / "config.json", lambda c: c["config"]["env"]["kwargs"].update(render_mode="rgb_array")
+    )
+    gif = tmp_path / "old.gif"
+    fitness, logged = replayed(capsys, str(run), "--video", str(gif), "--frame-skip", "20")
+    assert fitness == logged and gif.stat().st_size > 0
+
+
+def test_frames_are_thinned_as_they_come_and_bounded():
+    from hyper_trainers.runs.replay import VIDEO_FRAMES, FrameRecorder, ReplayError
+
+    frame = np.zeros((2, 2, 3), np.uint8)
+    recorder = FrameRecorder(0)
+    for _ in range(1001):  # a ViVAE episode: 1000 steps and the first frame
+        recorder.add(frame)
+        assert len(recorder.kept) <= 2 * VIDEO_FRAMES + 1
+    kept, stride = recorder.frames()
+    assert stride == 4 and len(kept) == 251  # every 4th, as -(-1001 // 300) = 4 gave before
+    recorder = FrameRecorder(7)
+    for _ in range(30):
+        recorder.add(frame)
+    kept, stride = recorder.frames()
+    assert stride == 7 and len(kept) == 6  # 0, 7, 14, 21, 28 and the last (29)
+    small = FrameRecorder(1)
+    small._budget = (10 * frame.nbytes, "a test budget")
+    with pytest.raises(ReplayError, match="--frame-skip 1: a video of .* would need"):
+        for _ in range(100):
+            small.add(frame)

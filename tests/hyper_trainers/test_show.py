@@ -102,3 +102,50 @@ def test_formulas_are_printed_from_the_trees_not_the_stored_text():
     shown = formulas_of({"input": {**written_before, "tree": trees.to_json(tree)}})
     assert shown["input"]["formula"] == "x3 + 1" and shown["input"]["latex"] == "x_{3} + 1"
     assert formulas_of({"bias": written_before}) == {"bias": written_before}  # no tree: as stored
+
+
+@pytest.fixture(scope="module")
+def cmaes_run(tmp_path_factory) -> Path:
+    run = tmp_path_factory.mktemp("show") / "run"
+    args = "--env CartPole-v1 --algo cmaes --pop-size 4 --generations 2"
+    assert main([*args.split(), "--out", str(run)]) == 0
+    return run
+
+
+def refused(capsys, argv: list[str], message: str) -> None:
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def test_show_refuses_before_drawing(cmaes_run, tmp_path, capsys):
+    refused(capsys, ["show", str(cmaes_run), "--out", "/missing/x.png"], "folder '/missing'")
+    refused(capsys, ["show", str(cmaes_run), "--generation", "-2"], "must be at least 0")
+    refused(capsys, ["show", str(cmaes_run), "--out", str(tmp_path / "x.jpg")], "end in .png")
+    assert not (cmaes_run / "network.png").exists() and not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda b: b.pop("network"), "best.json': no field 'network'"),
+        (lambda b: b["network"].update(w_in=[[0.0]]), "field 'network.w_in' must be a finite"),
+        (lambda b: b.update(fitness="good"), "field 'fitness' must be a number or null"),
+    ],
+)
+def test_show_checks_best_json(cmaes_run, tmp_path, capsys, change, message):
+    import json
+    import shutil
+
+    run = Path(shutil.copytree(cmaes_run, tmp_path / "copy"))
+    best = json.loads((run / "best.json").read_text())
+    change(best)
+    (run / "best.json").write_text(json.dumps(best))
+    refused(capsys, ["show", str(run)], message)
+    assert not (run / "network.png").exists()
+
+
+def test_show_of_a_config_that_is_not_a_run(tmp_path, capsys):
+    (tmp_path / "config.json").write_text('{"package": "vivae-hyper", "config": {"env": 3}}')
+    refused(capsys, ["show", str(tmp_path)], "field 'config.env' must be an object")
