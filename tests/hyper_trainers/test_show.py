@@ -147,5 +147,6 @@ def test_show_checks_best_json(cmaes_run, tmp_path, capsys, change, message):
 
 
 def test_show_of_a_config_that_is_not_a_run(tmp_path, capsys):
-    (tmp_path / "config.json").write_text('{"package": "vivae-hyper", "config": {"env": 3}}')
+    saved = '{"package": "vivae-hyper", "config": {"algorithm": {"name": "cmaes"}, "env": 3}}'
+    (tmp_path / "config.json").write_text(saved)
     refused(capsys, ["show", str(tmp_path)], "field 'config.env' must be an object")
