@@ -200,6 +200,8 @@ def load_controller(folder: Path, prepared: Any, generation: int | None = None) 
     substrate = prepared.adapter.substrate
     if generation is None:
         path = folder / "best.json"
+        if not path.exists():  # config.json is there: a run killed or still in generation 0
+            raise ReplayError(f"'{path}' does not exist yet: the run has not finished a generation")
         best = read_json(path)
         params = network_field(best, path, substrate.n_inputs, substrate.n_neurons)
     else:
