@@ -9,34 +9,18 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .checks import (
+    check_action,
+    check_render_mode,
+    check_reset_options,
+    check_seed,
+    raise_if_not_finite,
+)
 from .config import ViVAEConfig
 from .scenario import Scenario, load_scenario
 from .simulation import Simulation
 
-
-def check_action(action: Any, shape: tuple[int, int]) -> np.ndarray:
-    """Actions as a float array of ``shape == (N, 2)``, or a clear error.
-
-    Clipping to [-1, 1] and refusing non-finite values happen in the step kernel
-    (:func:`vivae_gym.kernels.drive`), which reads every action anyway.
-    """
-    array = np.asarray(action)
-    if array.dtype != np.float32 and array.dtype != np.float64:
-        try:
-            array = array.astype(np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"action must be numbers (left, right wheel), got {action!r}"
-            ) from None
-    if array.shape != shape:
-        if array.size == 2 and shape == (1, 2):
-            array = array.reshape(shape)
-        else:
-            raise ValueError(
-                f"action must have shape {shape[1:] if shape[0] == 1 else shape} (left, right "
-                f"wheel in [-1, 1]), got shape {array.shape}"
-            )
-    return array
+__all__ = ["ViVAEEnv", "check_action"]
 
 
 class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -129,12 +113,7 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         **options: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                f"got {render_mode!r}"
-            )
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.config = ViVAEConfig.from_kwargs(**options)
         self.scenario = load_scenario(scenario, self.config.scenario_rules)
         self.simulation = Simulation(self.scenario, self.config, num_envs=1)
@@ -149,6 +128,8 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = check_seed(seed)
+        check_reset_options(options, ())
         super().reset(seed=seed)
         self.simulation.reset([self.np_random], seeds=[seed])
         if self._renderer is not None:
@@ -158,7 +139,12 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.simulation.observe()[0], self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        progress, began = self.simulation.step(check_action(action, (1, 2)))
+        actions = check_action(action, (1, 2))
+        try:
+            progress, began = self.simulation.step(actions)
+        except ValueError:
+            raise_if_not_finite(actions)
+            raise
         reward = float(progress[0])
         terminated = bool(self.config.terminate_on_collision and began[0] > 0)
         observation = self.simulation.observe()[0]

@@ -19,8 +19,19 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
+from .checks import (
+    check_action,
+    check_count,
+    check_render_mode,
+    check_reset_options,
+    check_robots_per_arena,
+    check_seed,
+    check_start_poses,
+    raise_if_not_finite,
+)
 from .config import ViVAEConfig
-from .env import ViVAEEnv, check_action
+from .env import ViVAEEnv
+from .robot import RobotSpec
 from .scenario import Scenario, load_scenario
 from .simulation import Simulation
 
@@ -55,26 +66,16 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
         **options: Any,
     ) -> None:
         EzPickle.__init__(self, scenario, render_mode, max_episode_steps, **options)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                f"got {render_mode!r}"
-            )
-        if (
-            not isinstance(max_episode_steps, int)
-            or isinstance(max_episode_steps, bool)
-            or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"max_episode_steps must be a positive integer, got {max_episode_steps!r}"
-            )
-        self.render_mode = render_mode
-        self.max_episode_steps = max_episode_steps
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self.max_episode_steps = check_count(max_episode_steps, "max_episode_steps")
         self.config = ViVAEConfig.from_kwargs(**options)
         self.scenario = load_scenario(scenario, self.config.scenario_rules)
         k = len(self.scenario.robots)
         if k == 0:
             raise ValueError(f"scenario {self.scenario.name!r} has no robot start pose")
+        where = f"scenario {self.scenario.name!r}"
+        check_robots_per_arena(k, where)
+        check_start_poses(self.scenario.robots, RobotSpec().size, k, self.config.start, where)
         self.simulation = Simulation(self.scenario, self.config, num_envs=k, team_size=k)
         self.possible_agents = [f"robot_{j}" for j in range(k)]
         self.agents: list[str] = []
@@ -103,6 +104,9 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        seed = check_seed(seed)
+        # PettingZoo's parallel_api_test resets with an unknown option: keys are not checked.
+        check_reset_options(options, None)
         if seed is not None or self.np_random is None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
         k = len(self.possible_agents)
@@ -124,13 +128,26 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
             raise RuntimeError("call reset() before step()")
         if not self.agents:
             raise RuntimeError("every agent is done: call reset() before step()")
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict of agent name -> action, got {actions!r:.80}")
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"no action for live agent(s) {missing}")
+        unknown = [a for a in actions if a not in self._index]
+        if unknown:
+            raise ValueError(
+                f"actions for unknown agent(s) {unknown}; the agents are "
+                f"{self.possible_agents[0]}..{self.possible_agents[-1]}"
+            )
         simulation = self.simulation
-        for agent in self.agents:
-            self._actions[self._index[agent]] = check_action(actions[agent], (1, 2))[0]
-        progress, began = simulation.step(self._actions)
+        for agent in self.agents:  # an agent's entry is overwritten at each of its steps
+            action = check_action(actions[agent], (1, 2), f"action of {agent}")
+            self._actions[self._index[agent]] = action[0]
+        try:
+            progress, began = simulation.step(self._actions)
+        except ValueError:
+            raise_if_not_finite(self._actions, self.possible_agents)
+            raise
         for j, pose in self._parked.items():
             simulation.teleport(j, *pose)
         live = self.agents

@@ -18,8 +18,20 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .checks import (
+    check_action,
+    check_count,
+    check_flag,
+    check_render_mode,
+    check_reset_mask,
+    check_reset_options,
+    check_robots_per_arena,
+    check_seeds,
+    check_start_poses,
+    raise_if_not_finite,
+)
 from .config import ViVAEConfig
-from .env import check_action
+from .robot import RobotSpec
 from .scenario import Scenario, load_scenario
 from .simulation import Simulation
 
@@ -64,31 +76,42 @@ class ViVAEVectorEnv(VectorEnv):
         team_size: int | str = 1,
         **options: Any,
     ) -> None:
-        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if not isinstance(max_episode_steps, int) or max_episode_steps < 1:
-            raise ValueError(
-                f"max_episode_steps must be a positive integer, got {max_episode_steps!r}"
-            )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                f"got {render_mode!r}"
-            )
+        num_envs = check_count(num_envs, "num_envs")
         self.num_envs = num_envs
-        self.max_episode_steps = max_episode_steps
-        self.render_mode = render_mode
+        self.max_episode_steps = check_count(max_episode_steps, "max_episode_steps")
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        shared_arena = check_flag(shared_arena, "shared_arena")
         self.config = ViVAEConfig.from_kwargs(**options)
         self.scenario = load_scenario(scenario, self.config.scenario_rules)
-        if team_size == "all":
+        if isinstance(team_size, str):
+            if team_size != "all":
+                raise ValueError(
+                    f"team_size must be a positive integer or 'all', got {team_size!r}"
+                )
             team_size = len(self.scenario.robots)
-        elif isinstance(team_size, str):
-            raise ValueError(f"team_size must be a positive integer or 'all', got {team_size!r}")
+        elif not isinstance(team_size, (int, np.integer)) or isinstance(
+            team_size, (bool, np.bool_)
+        ):
+            raise TypeError(f"team_size must be a positive integer or 'all', got {team_size!r}")
+        elif team_size < 1:
+            raise ValueError(f"team_size must be a positive integer, got {team_size!r}")
+        team_size = int(team_size)
+        if shared_arena:
+            check_robots_per_arena(num_envs, f"shared_arena=True with num_envs={num_envs}")
+        elif team_size > 1:
+            check_robots_per_arena(team_size, f"team_size={team_size}")
+            check_start_poses(
+                self.scenario.robots,
+                RobotSpec().size,
+                team_size,
+                self.config.start,
+                f"team_size={team_size} on scenario {self.scenario.name!r}",
+            )
         self.simulation = Simulation(
             self.scenario,
             self.config,
             num_envs=num_envs,
-            shared_arena=bool(shared_arena),
+            shared_arena=shared_arena,
             team_size=team_size,
         )
         #: Robots per arena (sub-env i is robot i % team_size of arena i // team_size).
@@ -121,17 +144,13 @@ class ViVAEVectorEnv(VectorEnv):
         """
         n, k = self.num_envs, self.team_size
         teams = n // k
-        if seed is None:
-            seeds: list[int | None] = [None] * teams
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + t for t in range(teams)]
-        else:
-            seeds = list(seed)
+        seeds = check_seeds(seed, teams)
+        if len(seeds) != teams:
             if k > 1 and len(seeds) == n:
                 if any(seeds[i] != seeds[i - i % k] for i in range(n)):
                     raise ValueError(f"reset got different seeds within a team of {k}: {seeds}")
                 seeds = seeds[::k]
-            if len(seeds) != teams:
+            else:
                 per = "" if k == 1 else f" ({teams} teams of {k}: one seed per team)"
                 raise ValueError(f"reset got {len(seeds)} seeds for {n} envs{per}")
         if self._rngs is None:
@@ -148,15 +167,11 @@ class ViVAEVectorEnv(VectorEnv):
         seed: int | Sequence[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        seeds = self._seed(seed)
+        options = check_reset_options(options, ("reset_mask",))
         mask = None
-        if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"], dtype=bool)
-            if mask.shape != (self.num_envs,):
-                raise ValueError(
-                    f"reset_mask must be a boolean array of shape ({self.num_envs},), "
-                    f"got shape {mask.shape}"
-                )
+        if "reset_mask" in options:
+            mask = check_reset_mask(options["reset_mask"], self.num_envs)
+        seeds = self._seed(seed)
         self.simulation.reset(self._rngs, mask, seeds)
         if mask is None or not self._restarting:
             self._autoreset, self._restarting = self._nothing, False
@@ -175,7 +190,12 @@ class ViVAEVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         simulation = self.simulation
         nothing = self._nothing
-        reward, began = simulation.step(check_action(actions, (self.num_envs, 2)))
+        actions = check_action(actions, (self.num_envs, 2), "actions")
+        try:
+            reward, began = simulation.step(actions)
+        except ValueError:
+            raise_if_not_finite(actions)
+            raise
         terminated = nothing
         if self.config.terminate_on_collision and began is not simulation.world.no_contacts:
             terminated = began > 0

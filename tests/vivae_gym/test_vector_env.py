@@ -170,7 +170,7 @@ def test_bad_vector_arguments():
     with pytest.raises(RuntimeError, match="reset"):
         envs.step(np.zeros((2, 2)))
     envs.reset(seed=0)
-    with pytest.raises(ValueError, match=r"action must have shape \(2, 2\)"):
+    with pytest.raises(ValueError, match=r"actions must have shape \(2, 2\)"):
         envs.step(np.zeros((3, 2)))
 
 
