@@ -216,36 +216,41 @@ def overlapping_start_poses(
 
     A team of ``team_size`` takes the consecutive poses ``start, start + 1, ...`` (cyclically);
     with ``start="random"`` any such run may be drawn. Poses that never share an arena may
-    overlap (they are alternatives, as every pose is for the single env).
+    overlap (they are alternatives, as every pose is for the single env). Work: the pairs that
+    can share an arena, ``m (m - 1) / 2`` for ``m = min(team_size, len(poses))`` members, or
+    ``len(poses) (team_size - 1)`` for a random start, in numpy; milliseconds for 500 robots.
     """
     count = len(poses)
     if team_size < 2 or count < 2:
         return None
-    if start == "random" or team_size >= count:
-        members = list(range(count))
-    else:
-        members = [(int(start) + m) % count for m in range(team_size)]
-    together = team_size >= count or start != "random"  # every pair of members shares an arena
+    xy = np.array([(p.x, p.y) for p in poses], dtype=float)
     reach = size * math.sqrt(2)  # centres farther apart than this never overlap
-    cells: dict[tuple[int, int], list[int]] = {}
-    xy = np.array([(poses[i].x, poses[i].y) for i in members], dtype=float)
-    keys = np.floor(xy / reach).astype(np.int64)
-    for a, i in enumerate(members):
-        kx, ky = int(keys[a, 0]), int(keys[a, 1])
-        near = [
-            b for dx in (-1, 0, 1) for dy in (-1, 0, 1) for b in cells.get((kx + dx, ky + dy), ())
-        ]
-        if near:
-            near_array = np.array(near)
-            if not together:  # poses a team's run of team_size can hold at once
-                j = np.array(members)[near_array]
-                gap = np.minimum((i - j) % count, (j - i) % count)
-                near_array = near_array[gap < team_size]
-            distance = np.hypot(*(xy[near_array] - xy[a]).T)
-            for b in near_array[distance < reach]:
-                if _squares_overlap(poses[members[b]], poses[i], size):
-                    return members[b], i
-        cells.setdefault((kx, ky), []).append(a)
+
+    def first(mine: np.ndarray, others: np.ndarray) -> tuple[int, int] | None:
+        """The first pair (mine[k], others[k]) that overlaps."""
+        distance = np.hypot(*(xy[others] - xy[mine]).T)
+        for k in np.flatnonzero(distance < reach).tolist():
+            i, j = int(mine[k]), int(others[k])
+            if distance[k] < size or _squares_overlap(poses[i], poses[j], size):
+                return min(i, j), max(i, j)
+        return None
+
+    if start == "random" and team_size < count:  # pose i shares a run with i + 1 .. i + k - 1
+        index = np.arange(count)
+        for offset in range(1, team_size):
+            found = first(index, (index + offset) % count)
+            if found:
+                return found
+        return None
+    if team_size >= count:  # every pose is in the arena
+        members = np.arange(count)
+    else:  # one fixed run of members: every pair of them shares the arena
+        members = (int(start) + np.arange(team_size)) % count
+    for a in range(len(members) - 1):
+        rest = members[a + 1 :]
+        found = first(np.full(len(rest), members[a]), rest)
+        if found:
+            return found
     return None
 
 
