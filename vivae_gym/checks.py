@@ -30,12 +30,12 @@ OVERLAP_TOLERANCE = 1e-6
 
 
 class SeedError(error.Error, TypeError):
-    """A seed Gymnasium refuses: ``gymnasium.error.Error`` (what Gymnasium's ``np_random``
-    raises, with its wording), also a TypeError (the wrong type) ..."""
+    """A seed of the wrong type: ``gymnasium.error.Error`` (what Gymnasium's ``np_random``
+    raises, in its words), and a TypeError."""
 
 
 class NegativeSeedError(error.Error, ValueError):
-    """... or a ValueError (a negative integer)."""
+    """A negative seed: ``gymnasium.error.Error`` in Gymnasium's words, and a ValueError."""
 
 
 def check_flag(value: Any, name: str) -> bool:
