@@ -72,8 +72,9 @@ def check_robots_per_arena(robots: int, what: str) -> None:
 
 
 # ------------------------------------------------------------------------------------ actions
-def _shape_text(shape: tuple[int, int]) -> str:
-    return str(shape[1:] if shape[0] == 1 else shape)
+def _expected(shape: tuple[int, int]) -> str:
+    """What an action must be, for messages (built only when one is refused)."""
+    return f"shape {shape[1:] if shape[0] == 1 else shape} (left, right wheel in [-1, 1], float32)"
 
 
 def _described(array: np.ndarray) -> str:
@@ -90,22 +91,25 @@ def check_action(action: Any, shape: tuple[int, int], name: str = "action") -> n
     step kernel (:func:`vivae_gym.kernels.drive`), which reads every action anyway; the faces
     turn its refusal into a message naming the env with :func:`raise_if_not_finite`.
     """
-    expected = f"shape {_shape_text(shape)} (left, right wheel in [-1, 1], float32)"
     if action is None:
-        raise TypeError(f"{name} must be numbers of {expected}, got None")
+        raise TypeError(f"{name} must be numbers of {_expected(shape)}, got None")
     try:
         array = np.asarray(action)
     except (TypeError, ValueError):  # ragged nesting, objects numpy cannot hold
-        raise ValueError(f"{name} must be numbers of {expected}, got {action!r:.80}") from None
-    if array.dtype.kind not in "biuf":
-        raise TypeError(f"{name} must be real numbers of {expected}, got {_described(array)}")
+        raise ValueError(
+            f"{name} must be numbers of {_expected(shape)}, got {action!r:.80}"
+        ) from None
     if array.dtype != np.float32 and array.dtype != np.float64:
+        if array.dtype.kind not in "biuf":
+            raise TypeError(
+                f"{name} must be real numbers of {_expected(shape)}, got {_described(array)}"
+            )
         array = array.astype(np.float64)
     if array.shape != shape:
         if array.size == 2 and shape == (1, 2):
             array = array.reshape(shape)
         else:
-            raise ValueError(f"{name} must have {expected}, got {_described(array)}")
+            raise ValueError(f"{name} must have {_expected(shape)}, got {_described(array)}")
     return array
 
 
