@@ -150,8 +150,8 @@ def check_seeds(seed: Any, count: int) -> list[int | None]:
     if seed is None or isinstance(seed, (int, np.integer)):
         first = check_seed(seed)
         return [None if first is None else first + i for i in range(count)]
-    if isinstance(seed, np.ndarray) and seed.ndim == 1 and seed.dtype.kind in "iu":
-        seed = seed.tolist()
+    if isinstance(seed, np.ndarray) and seed.ndim == 1:
+        seed = seed.tolist()  # numpy integers to ints; anything else is refused one by one
     if not isinstance(seed, (list, tuple)):
         raise SeedError(
             f"Seed must be a python integer, a list of them or None, actual type: {type(seed)}"

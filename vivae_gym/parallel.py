@@ -48,7 +48,9 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
     the next reset. ``reset(seed=s)`` seeds :attr:`np_random`, the one generator every robot's
     start draws come from, and places the arena by ``s`` as the single env does. Pickling
     (``EzPickle``, as the single env) rebuilds the env from its arguments, which is how
-    SuperSuit copies it.
+    SuperSuit copies it. A scenario of more than
+    :data:`vivae_gym.checks.MAX_ROBOTS_PER_ARENA` (500) robots, or whose start poses overlap,
+    is refused.
     """
 
     metadata = {

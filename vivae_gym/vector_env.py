@@ -58,6 +58,11 @@ class ViVAEVectorEnv(VectorEnv):
     ``terminate_on_collision`` one robot's collision terminates its whole team. A
     ``reset_mask`` must select whole teams (ValueError otherwise). ``team_size=1`` (default) is
     the plain batch of independent robots.
+
+    **Limits**: an arena holds at most :data:`vivae_gym.checks.MAX_ROBOTS_PER_ARENA` (500)
+    robots (``num_envs`` of a shared arena, ``team_size`` of a team), and a team's start poses
+    must not overlap; arguments, seeds, options and actions are checked as the single env's
+    (:mod:`vivae_gym.checks`, ``docs/environment.md``).
     """
 
     metadata = {

@@ -126,6 +126,10 @@ def test_vector_seeds_as_a_list_tuple_or_integer_array():
     np.testing.assert_array_equal(envs.reset(seed=4)[1]["x"], by_list)
     with pytest.raises(ValueError, match="Seed must be greater or equal to zero"):
         envs.reset(seed=[4, -5, 6])
+    with pytest.raises(
+        TypeError, match="Seed must be a python integer, actual type: <class 'float'>"
+    ):
+        envs.reset(seed=np.array([4.0, 5.0, 6.0]))
 
 
 # --------------------------------------------------------------------------- reset options
