@@ -22,8 +22,8 @@ from .scenario_data import Pose
 #: The most robots one physics space (one arena) may hold: a shared arena's ``num_envs``, a
 #: team's ``team_size``, a scenario's robots in the parallel env. Chipmunk's cost grows with the
 #: square of the robots that touch: 500 robots stacked on one start pose (what a shared arena
-#: with a fixed start does) step in 0.36 s and 0.3 GB, 1000 in 2 s, 1500 in 7.4 s and 0.9 GB;
-#: about 10 000 crash chipmunk (a segfault). See docs/environment.md, "Limits".
+#: with a fixed start does) step in 0.36 s and 0.3 GB, 1000 in 2 s, 2000 in 23 s and 1.2 GB;
+#: 5000 crash chipmunk (a segfault). See docs/environment.md, "Accepted values and limits".
 MAX_ROBOTS_PER_ARENA = 500
 #: Overlap smaller than this (px) counts as touching, not overlapping (robots drawn edge to edge).
 OVERLAP_TOLERANCE = 1e-6
