@@ -86,6 +86,8 @@ def sigterm_interrupts(forward: Callable[[], None] | None = None) -> Iterator[No
         yield
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def integer(low: int, high: int) -> Callable[[str], int]:
     """An argparse ``type`` for an integer in [low, high]: a flag that sizes work or memory
     is refused at parse time (``argument --episodes: 1000000000 is above the limit of …``)."""
