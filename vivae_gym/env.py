@@ -123,6 +123,8 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
         self.sensor_polar = self.simulation.sensors.polar
         #: The flat observation's shape as a grid, row-major (see Observation Space).
         self.observation_grid = self.simulation.sensors.grid
+        #: Bytes one env copy (robot) holds: what a trainer's memory check counts per copy.
+        self.copy_nbytes: int = self.simulation.copy_nbytes
         self._renderer = None
 
     def reset(

@@ -90,6 +90,8 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
         }
         #: The single env's: the observation's grid shape, and the cells' polar positions.
         self.observation_grid = self.simulation.sensors.grid
+        #: Bytes one env copy (robot) holds: what a trainer's memory check counts per copy.
+        self.copy_nbytes: int = self.simulation.copy_nbytes
         self.sensor_polar = self.simulation.sensors.polar
         self.np_random: np.random.Generator | None = None
         self.np_random_seed: int | None = None

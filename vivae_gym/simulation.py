@@ -22,13 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
-from .config import FITNESS_SCALES, ViVAEConfig
+from .config import BYTES_PER_SENSOR, FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
 from .lookup import PaddedRaster
 from .robot import DT, RobotSpec
 from .scenario import SURFACE_FRICTION, Scenario
 from .sensors import Obstructions, SurfaceGrid, VivaeSensors
-from .world import World, wall_rings
+from .world import ARENA_BYTES, World, wall_rings
 
 
 @dataclass(frozen=True)
@@ -128,6 +128,10 @@ class Simulation:
         self._law_code = self.law.code  # type: ignore[attr-defined]
         tiles, per_tile = (1, num_envs) if shared_arena else (num_envs // team_size, team_size)
         self.world = World(scenario, tiles, per_tile, self.robot)
+        #: Bytes a robot of this batch holds (its arena, shared in a team, and its sensors).
+        self.copy_nbytes = int(
+            ARENA_BYTES * tiles / num_envs + self.sensors.num_probes * BYTES_PER_SENSOR
+        )
         self.raster = scenario.raster
 
         n, b = num_envs, self.world.num_bodies

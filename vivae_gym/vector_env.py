@@ -127,6 +127,8 @@ class ViVAEVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.sensor_polar = self.simulation.sensors.polar
         self.observation_grid = self.simulation.sensors.grid
+        #: Bytes one env copy (robot) holds: what a trainer's memory check counts per copy.
+        self.copy_nbytes: int = self.simulation.copy_nbytes
         self._rngs: list[np.random.Generator] | None = None
         # Envs that ended last step (NEXT_STEP autoreset); ``_restarting``: whether any did.
         # Steps where nothing ends return shared read-only all-False arrays, so they cost no

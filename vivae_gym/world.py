@@ -40,6 +40,10 @@ from .scenario import Scenario
 #: World coordinates of every arena's page corner: 100 px of room for the 50 px walls.
 ORIGIN = float(2**20) + 100.0
 WALL_THICKNESS = 50.0
+#: Memory an arena holds, for memory checks: chipmunk's buffers of a space (four 32 KiB contact
+#: buffers, arbiter and tree pools) and the pymunk objects (measured: 180-300 KiB on the
+#: bundled and reference scenarios after stepping).
+ARENA_BYTES = 320 * 2**10
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
 

@@ -98,10 +98,17 @@ def _flatdim(space: Any, default: int) -> int:
 
 
 def _check_population(
-    config: TrainConfig, n_inputs: int, n_neurons: int, batch: int, team_size: int = 1
+    config: TrainConfig,
+    n_inputs: int,
+    n_neurons: int,
+    batch: int,
+    team_size: int = 1,
+    copy_nbytes: int = 0,
 ) -> None:
     """The decoded networks and env copies of one generation, before the algorithm exists
-    (a team's robots each have their own env copy and recurrent state)."""
+    (a team's robots each have their own env copy and recurrent state). ``copy_nbytes``: what
+    the env says one copy holds (``env.unwrapped.copy_nbytes``, ViVAE's arena and sensors), the
+    same whatever evaluator splits the population."""
     episodes = config.env.episodes * team_size
     each = f" × {count(config.env.episodes)} episodes" if config.env.episodes > 1 else ""
     each += f" × {count(team_size)} robots" if team_size > 1 else ""
@@ -109,8 +116,13 @@ def _check_population(
         f"{_size_source(config)} gives a substrate of {count(n_inputs)} inputs and "
         f"{count(n_neurons)} neurons; its weights and env copies for a population "
         f"of {count(batch)}{each}",
-        rollout_bytes(batch, episodes, n_inputs, n_neurons),
+        rollout_bytes(batch, episodes, n_inputs, n_neurons) + float(batch) * episodes * copy_nbytes,
     )
+
+
+def _copy_nbytes(env: Any) -> int:
+    value = getattr(env.unwrapped, "copy_nbytes", 0)
+    return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 else 0
 
 
 def _check_planned_population(config: TrainConfig, env: Any, team_size: int) -> None:
@@ -125,7 +137,7 @@ def _check_planned_population(config: TrainConfig, env: Any, team_size: int) -> 
     stand_in = SimpleNamespace(n_parameters=n_inputs * n_neurons + n_neurons * n_neurons)
     entry = get_algorithm(config.algorithm.name)
     batch = entry.batch(stand_in, config.algorithm.options, config.algorithm.pop_size)  # type: ignore[arg-type]
-    _check_population(config, n_inputs, n_neurons, batch, team_size)
+    _check_population(config, n_inputs, n_neurons, batch, team_size, _copy_nbytes(env))
 
 
 def _check_fitness(env: Any, fitness: str) -> None:
@@ -182,6 +194,7 @@ def prepare(config: TrainConfig) -> Prepared:
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
+        copy_nbytes = _copy_nbytes(env)
     finally:
         env.close()
     try:
@@ -207,7 +220,9 @@ def prepare(config: TrainConfig) -> Prepared:
     entry = get_algorithm(config.algorithm.name)
     batch = entry.batch(adapter.substrate, config.algorithm.options, config.algorithm.pop_size)
     substrate = adapter.substrate
-    _check_population(config, substrate.n_inputs, substrate.n_neurons, batch, team_size)
+    _check_population(
+        config, substrate.n_inputs, substrate.n_neurons, batch, team_size, copy_nbytes
+    )
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
     try:
         algorithm = entry.create(

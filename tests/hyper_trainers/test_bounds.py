@@ -287,3 +287,36 @@ def test_a_sensor_grid_too_large_for_the_population_is_refused_before_the_substr
     assert len(err) == 1 and not (tmp_path / "run").exists()
     assert "gives a substrate of 4 000 000 inputs and 9 neurons" in err[0]
     assert "for a population of 100 would need" in err[0]
+
+
+@pytest.mark.parametrize("evaluator", ["serial", "process"])
+def test_the_env_copies_own_memory_is_counted_alike_for_every_evaluator(
+    tmp_path, capsys, monkeypatch, evaluator
+):
+    """ViVAE says what a copy holds (its arena's physics space, ~320 KiB): 1000 of them exceed a
+    budget of 100 MiB that the networks alone fit, whichever evaluator would split them."""
+    from hyper_trainers.core import limits
+    from hyper_trainers.runs import experiment
+
+    monkeypatch.setattr(limits, "memory_budget", lambda: (100 * 2**20, "a test's budget"))
+    argv = ["--algo", "hyperneat", "--pop-size", "1000", "--evaluator", evaluator]
+    assert main([*argv, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "for a population of 1 000 would need 3" in err[0], err
+    assert not (tmp_path / "run").exists()
+    # without the copies' own bytes the same population fits the budget
+    monkeypatch.setattr(experiment, "_copy_nbytes", lambda env: 0)
+    assert (
+        main(
+            [
+                *argv,
+                "--set",
+                "env.kwargs.max_episode_steps=2",
+                "--generations",
+                "1",
+                "--out",
+                str(tmp_path / "run"),
+            ]
+        )
+        == 0
+    )
