@@ -44,6 +44,9 @@ WALL_THICKNESS = 50.0
 #: buffers, arbiter and tree pools) and the pymunk objects (measured: 180-300 KiB on the
 #: bundled and reference scenarios after stepping).
 ARENA_BYTES = 320 * 2**10
+#: The most memory a world's arenas may take (25 600 arenas): far beyond a batch that pays
+#: (a generation of 1000 single-robot episodes holds 1000), well within a workstation's memory.
+MAX_WORLD_BYTES = 8 * 2**30
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
 
@@ -172,6 +175,14 @@ class World:
         self.parts = movable_parts(scenario)
         self.num_movables = num_tiles * len(self.parts)
         self.num_bodies = self.num_robots + self.num_movables
+        if num_tiles * ARENA_BYTES > MAX_WORLD_BYTES:
+            raise ValueError(
+                f"{num_tiles} independent arenas would hold about "
+                f"{num_tiles * ARENA_BYTES / 2**30:.1f} GiB of physics (each has a pymunk space "
+                f"of its own, ~{ARENA_BYTES // 2**10} KiB); at most "
+                f"{MAX_WORLD_BYTES // ARENA_BYTES} arenas ({MAX_WORLD_BYTES / 2**30:.0f} GiB) "
+                "are built at once"
+            )
         #: World coordinates of a tile's page corner, the same for every tile.
         self.origin = np.array([ORIGIN, ORIGIN])
         #: ``origin`` per body, for the kernels that convert between world and local coordinates.

@@ -209,3 +209,8 @@ def test_a_chipmunk_laid_out_otherwise_is_refused_loudly():
             wrong = {**LAYOUT, field: LAYOUT[field] + shift}
             with pytest.raises(RuntimeError, match="cpBody is not laid out as vivae_gym expects"):
                 check_layout(wrong)
+
+
+def test_more_arenas_than_memory_allows_is_a_clear_error_before_building():
+    with pytest.raises(ValueError, match=r"100000 independent arenas would hold about 30.5 GiB"):
+        World(scenario(300, 300, [(50, 50, 0)]), 100_000, 1, RobotSpec())
