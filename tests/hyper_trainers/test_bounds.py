@@ -168,7 +168,7 @@ def refused(argv, tmp_path, capsys):
         (
             ["--set", "env.kwargs.sensor_grid=[200, 200]", "--pop-size", "1000000"],
             "env.kwargs.sensor_grid=[200, 200] gives a substrate of 40 000 inputs and 9 neurons; "
-            "its weights and env copies for a population of 1 000 000 would need 8.7 TiB (limit",
+            "its weights and env copies for a population of 1 000 000 would need 13.7 TiB (limit",
         ),
         (
             ["--env", "CartPole-v1", "--pop-size", "10000000000"],

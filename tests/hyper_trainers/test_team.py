@@ -30,7 +30,8 @@ STEPS = 40
 def team_args(scenario: Path | str, evaluator: str, generations: int) -> list[str]:
     return [
         *f"--algo hyperneat --pop-size 6 --seed 3 --generations {generations}".split(),
-        *["--evaluator", evaluator, "--workers", "2", "--set", "env.robots=all"],
+        *["--evaluator", evaluator, "--set", "env.robots=all"],
+        *(["--workers", "2"] if evaluator != "serial" else []),
         *["--set", f"env.kwargs={{scenario: '{scenario}', max_episode_steps: {STEPS}}}"],
     ]
 
