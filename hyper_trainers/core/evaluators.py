@@ -246,8 +246,13 @@ CONTENTION = 1.15
 STRAGGLER = 0.05
 #: ``auto`` picks the process evaluator only if it is predicted at least this much faster.
 MIN_SPEEDUP = 1.05
-#: Wall-time budget of the probe's timed steps (env builds come on top).
+#: Wall-time budget of the probe's timed steps (env builds come on top), spent once a run of
+#: S steps costs at least :data:`STEPS_DOMINATE` times a run of one (reset, network, a step).
 PROBE_SECONDS = 1.0
+STEPS_DOMINATE = 3.0
+#: At most this much dearer a step late in the probe than on average over it counts (a bound
+#: on one noisy sample's effect).
+MAX_GROWTH = 4.0
 
 
 @dataclass(frozen=True)
@@ -276,6 +281,9 @@ class Costs:
         build: building a chunk's vector env (every worker does it once, at its first chunk).
         others: tasks runnable besides the probe, on average while it ran (other processes'
             load: the workers share the cores with them).
+        probed: the steps the probe timed from an episode's start (what ``steps`` extrapolates
+            from, at the cost of its later half's steps: where an env's step keeps getting
+            dearer after them, the prediction is low by as much, for both paths alike).
     """
 
     serial: BatchCost
@@ -284,6 +292,7 @@ class Costs:
     transfer: float = 0.0
     build: float = 0.0
     others: float = 0.0
+    probed: int = 0
 
 
 @dataclass(frozen=True)
@@ -354,8 +363,9 @@ def decide(
     total_s = serial * (generations or 1)
     total_p = process * (generations or 1) + (startup if generations else 0.0)
     speedup = total_s / total_p if total_p > 0 else math.inf
+    probed = f" (from its first {costs.probed} steps)" if 0 < costs.probed < costs.steps else ""
     figures = (
-        f"a generation of {population} predicted {serial:.3g} s serially, "
+        f"a generation of {population} predicted{probed} {serial:.3g} s serially, "
         f"{process:.3g} s on {workers} workers"
     )
     if generations:
@@ -457,12 +467,18 @@ def probe_costs(
             for size in rollouts:
                 first[size] = min(first[size], run(size, 1)[0])
         steps, longest, seconds = 1, 1, first[serial_batch]
+        half = (1, seconds)  # the search's run before the last: (steps, seconds)
         samples: dict[int, list[float]] = {size: [] for size in rollouts}
         ran = {size: 1 for size in rollouts}
         while steps < cap and longest == steps:
-            # at 2S: this search run and three turns of both sizes, about 11 runs at S
-            if steps > 1 and spent[0] + 11 * seconds > budget:
+            # Stop once the steps, not the reset, dominate a run (a step's cost is a difference
+            # of two runs: buried in the reset's noise, it came out 0 and predicted a 1000-robot
+            # ViVAE generation 30x too fast) and the budget is spent: at 2S, this search run
+            # and three turns of both sizes, about 11 runs at S.
+            dominated = seconds >= STEPS_DOMINATE * first[serial_batch]
+            if steps > 1 and dominated and spent[0] + 11 * seconds > budget:
                 break
+            half = (steps, seconds)
             steps = min(2 * steps, cap)
             seconds, longest = run(serial_batch, steps)
             samples[serial_batch] = [seconds]
@@ -472,12 +488,17 @@ def probe_costs(
                 if len(samples[size]) <= turn:
                     seconds, ran[size] = run(size, steps)
                     samples[size].append(seconds)
-        timed = {
-            size: BatchCost(
-                first[size], max(0.0, min(samples[size]) - first[size]) / max(1, ran[size] - 1)
-            )
+        average = {
+            size: max(0.0, min(samples[size]) - first[size]) / max(1, ran[size] - 1)
             for size in rollouts
         }
+        # A step's cost can grow along an episode (ViVAE's robots spread out and meet walls):
+        # the serial batch's steps from S/2 to S, against its average over S, scale both sizes.
+        growth = 1.0
+        if half[0] > 1 and ran[serial_batch] == steps and average[serial_batch] > 0:
+            late = (min(samples[serial_batch]) - half[1]) / (steps - half[0])
+            growth = min(max(late / average[serial_batch], 1.0), MAX_GROWTH)
+        timed = {size: BatchCost(first[size], average[size] * growth) for size in rollouts}
     finally:
         own.close()
     # every probe episode ended: a generation is about this long; else until the cap
@@ -486,7 +507,7 @@ def probe_costs(
     pickle.loads(pickle.dumps(params[:population], protocol=pickle.HIGHEST_PROTOCOL))
     transfer = time.perf_counter() - t
     load = float(np.mean(others)) if others else 0.0
-    return Costs(timed[serial_batch], timed[chunk], gen_steps, transfer, build, load)
+    return Costs(timed[serial_batch], timed[chunk], gen_steps, transfer, build, load, steps)
 
 
 class AutoEvaluator:
