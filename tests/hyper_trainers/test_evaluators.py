@@ -324,3 +324,45 @@ def test_hyper_train_cores_caps_the_cores_counted(monkeypatch):
     monkeypatch.setenv(CORES_VARIABLE, "zero")
     with pytest.raises(ValueError, match="HYPER_TRAIN_CORES must be a positive integer"):
         available_cores()
+
+
+class _Clocked:
+    """A stand-in rollout on a fake clock: a reset of 50 ms give or take 4 ms (the noise of
+    rebuilding a population's networks and resetting its envs), then steps that cost 0.6 ms
+    each for the first 100 and 1.2 ms after (an env whose steps get dearer, as ViVAE's do)."""
+
+    clock = [0.0]
+
+    def __init__(self) -> None:
+        self._noise = np.random.default_rng(1)
+
+    def run(self, spec, params, seed, offset=0):
+        steps = spec.max_steps
+        late = max(0, steps - 100)
+        self.clock[0] += 0.05 + self._noise.uniform(-0.004, 0.004)
+        self.clock[0] += len(params) / 1000 * (0.6e-3 * (steps - late) + 1.2e-3 * late)
+        return type("Result", (), {"episode_lengths": np.full(len(params), steps)})()
+
+    def close(self) -> None:
+        pass
+
+
+def test_probe_costs_steps_that_a_noisy_reset_would_hide(monkeypatch):
+    """A step's cost is the difference of two runs: with runs of a few steps it drowned in the
+    reset's noise and came out 0 (a 1000-robot ViVAE generation predicted at 0.06 s, measured at
+    2 s). The probe now runs until the steps dominate and costs them by its later half."""
+    from hyper_trainers.core import evaluators
+
+    monkeypatch.setattr(evaluators, "Rollout", _Clocked)
+    monkeypatch.setattr(evaluators, "unpreempted_clock", lambda: _Clocked.clock[0])
+    monkeypatch.setattr(evaluators, "_runnable_others", lambda: 0.0)
+    spec = make_spec("ViVAE-Road-v0", {"sensor_grid": (3, 5)}, vectorization="native")
+    costs = probe_costs(spec, 1000, 500, rollout=_Clocked())
+    assert costs.steps == 1000 and costs.probed >= 128
+    true_serial = 0.05 + 100 * 0.6e-3 + 900 * 1.2e-3  # 1.19 s
+    predicted = costs.serial.generation(costs.steps)
+    assert 0.8 * true_serial < predicted < 1.2 * true_serial, (predicted, costs)
+    assert 0.8 < costs.chunk.step / (costs.serial.step / 2) < 1.25
+    assert (
+        f"from its first {costs.probed} steps" in decide(costs, 1000, 2, EvaluatorOptions()).reason
+    )
