@@ -14,7 +14,9 @@ applies impulses contact by contact, rounds differently. The order of the arbite
 body (a crate pushed by a robot and touching a wall) moves with the tree too. In a shared space
 a robot of a batch of 50 and the same robot in a batch of 25 drifted apart by 2e-10 px within
 500 steps of pushing a crate, and then diverged. In a space of its own an arena's tree holds
-only its own shapes, so an episode replays bit for bit in any batch, chunk or process.
+only its own shapes, so an episode replays bit for bit in any batch, chunk or process; and a
+reset renews the arena's index (:meth:`World.renew`), so that it replays after other episodes
+in the same env too.
 
 Every arena sits at the same place, its page's top-left corner at ``ORIGIN`` in world
 coordinates: chipmunk's arithmetic works in absolute coordinates and rounds differently at
@@ -44,7 +46,7 @@ WALL_THICKNESS = 50.0
 #: buffers, arbiter and tree pools) and the pymunk objects (measured: 180-300 KiB on the
 #: bundled and reference scenarios after stepping).
 ARENA_BYTES = 320 * 2**10
-#: The most memory a world's arenas may take (25 600 arenas): far beyond a batch that pays
+#: The most memory a world's arenas may take (26 214 arenas): far beyond a batch that pays
 #: (a generation of 1000 single-robot episodes holds 1000), well within a workstation's memory.
 MAX_WORLD_BYTES = 8 * 2**30
 

@@ -163,7 +163,7 @@ def test_vivae_fitness_does_not_depend_on_the_batch_position():
     s = spec.adapter.substrate
     params = s.assemble(np.random.default_rng(0).uniform(-3, 3, (100, s.n_parameters)))
     whole = Rollout().run(spec, params, 1000)
-    second_half = Rollout().run(spec, params[50:], 1000, 50)  # slots 0-49 instead of 50-99
+    second_half = Rollout().run(spec, params[50:], 1000, 50)  # robots 0-49 of their batch
     np.testing.assert_array_equal(second_half.fitness, whole.fitness[50:])
 
 
