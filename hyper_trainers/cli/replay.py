@@ -218,12 +218,15 @@ def main(argv: Sequence[str]) -> int:
             return fail(str(error), 2)
         finally:
             env.close()
-        if env_fitness is not None and not np.isclose(fitness, env_fitness[i], 1e-9, 1e-12):
-            print(
-                f"{PROG}: note: the rendered episode scored {fitness:.6g}, the vector env "
-                f"{env_fitness[i]:.6g}",
-                file=sys.stderr,
-            )
+        if env_fitness is not None:
+            # The training path's number is the run's (a close-but-not-equal rendered score was
+            # printed before, differing from the logged fitness in the last digit).
+            if not np.isclose(fitness, env_fitness[i], 1e-9, 1e-12):
+                print(
+                    f"{PROG}: note: the rendered episode scored {fitness:.6g}, the vector env "
+                    f"{env_fitness[i]:.6g}",
+                    file=sys.stderr,
+                )
             fitness = float(env_fitness[i])
         per_episode.append(fitness)
     mean = float(np.mean(per_episode))

@@ -106,12 +106,28 @@ def test_vivae_replay_records_the_track(tmp_path, capsys):
     run = train(VIVAE, tmp_path / "run")  # 120-step episodes: a quick video
     gif = tmp_path / "vivae.gif"
     fitness, logged = replayed(capsys, str(run), "--video", str(gif))
-    assert fitness == pytest.approx(logged, rel=1e-12)
+    assert fitness == logged  # the run's number, not the rendered episode's last digits
     with Image.open(gif) as image:
         assert image.n_frames > 30
     # a window (SDL's dummy video driver under pytest): the same episode, the same fitness
     human, _ = replayed(capsys, str(run), "--render", "human")
     assert human == fitness
+
+
+def test_a_rendered_episode_reports_the_runs_fitness_not_its_own_last_digits(
+    cartpole_run, capsys, monkeypatch, tmp_path
+):
+    import hyper_trainers.cli.replay as cli_replay
+
+    played = cli_replay.play
+
+    def off_by_an_ulp(*args, **kwargs):
+        fitness, length, frames = played(*args, **kwargs)
+        return float(np.nextafter(fitness, np.inf)), length, frames
+
+    monkeypatch.setattr(cli_replay, "play", off_by_an_ulp)
+    fitness, logged = replayed(capsys, str(cartpole_run), "--video", str(tmp_path / "c.gif"))
+    assert fitness == logged
 
 
 def refused(capsys, argv: list[str], message: str) -> None:
