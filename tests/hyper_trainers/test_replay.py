@@ -121,11 +121,11 @@ def test_a_rendered_episode_reports_the_runs_fitness_not_its_own_last_digits(
 
     played = cli_replay.play
 
-    def off_by_an_ulp(*args, **kwargs):
+    def off_in_the_last_digits(*args, **kwargs):
         fitness, length, frames = played(*args, **kwargs)
-        return float(np.nextafter(fitness, np.inf)), length, frames
+        return fitness * (1 + 1e-12), length, frames  # within the note's tolerance
 
-    monkeypatch.setattr(cli_replay, "play", off_by_an_ulp)
+    monkeypatch.setattr(cli_replay, "play", off_in_the_last_digits)
     fitness, logged = replayed(capsys, str(cartpole_run), "--video", str(tmp_path / "c.gif"))
     assert fitness == logged
 
