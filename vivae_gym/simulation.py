@@ -245,16 +245,15 @@ class Simulation:
             self.angle[i] = heading  # a view of the world's state, written by set_local_pose
         robots = np.flatnonzero(mask)
         world = self.world
-        movables = world.num_robots + self._movables_of(mask)
+        tiles = self._whole_tiles(mask)
+        per_tile = len(world.parts)
+        movables = world.num_robots + (tiles[:, None] * per_tile + np.arange(per_tile)).ravel()
         home = world.movable_home[movables - world.num_robots]
         world.set_local_pose(robots, self.position[robots], self.angle[robots])
         world.set_local_pose(movables, home[:, :2], home[:, 2])
         world.write()
         world.settle(np.concatenate([robots, movables]))
-        if self.shared_arena:  # one arena: renewed when all of it is reset
-            world.renew(np.zeros(int(mask.all()), dtype=np.intp))
-        else:
-            world.renew(np.flatnonzero(mask[::k]))
+        world.renew(tiles)
         self._pose()
         reset_bodies = np.concatenate([robots, movables])
         self.damping_position[reset_bodies] = self.position[reset_bodies]
@@ -278,13 +277,13 @@ class Simulation:
         mask[robot] = True
         self._sense(mask)
 
-    def _movables_of(self, mask: np.ndarray) -> np.ndarray:
-        """Movable-body indices to put back: a tile's own, or all of a shared arena at once."""
-        per_tile = len(self.world.parts)
+    def _whole_tiles(self, mask: np.ndarray) -> np.ndarray:
+        """The arenas a reset puts back whole (their movables home, their physics renewed):
+        each selected team's (a robot alone is a team of one), or a shared arena's once all of
+        its robots are selected."""
         if self.shared_arena:
-            return np.arange(per_tile) if mask.all() else np.zeros(0, dtype=np.intp)
-        tiles = np.flatnonzero(mask[:: self.team_size])
-        return (tiles[:, None] * per_tile + np.arange(per_tile)).ravel()
+            return np.zeros(int(mask.all()), dtype=np.intp)
+        return np.flatnonzero(mask[:: self.team_size])
 
     # ------------------------------------------------------------------ step
     def _build_cell_lookup(self) -> None:

@@ -90,13 +90,6 @@ def _check_hidden(env: Any, hidden: int) -> None:
             raise MemoryLimitError(f"substrate.hidden={hidden}: {error}") from None
 
 
-def _flatdim(space: Any, default: int) -> int:
-    try:
-        return int(gym.spaces.flatdim(space))
-    except (TypeError, ValueError, NotImplementedError):
-        return default
-
-
 def _check_population(
     config: TrainConfig,
     n_inputs: int,
@@ -125,7 +118,9 @@ def _copy_nbytes(env: Any) -> int:
     return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 else 0
 
 
-def _check_planned_population(config: TrainConfig, env: Any, team_size: int) -> None:
+def _check_planned_population(
+    config: TrainConfig, env: Any, team_size: int, copy_nbytes: int
+) -> None:
     """:func:`_check_population` before the substrate is built, from the sizes it will have:
     a sensor grid of 2000 × 2000 fails here in milliseconds, instead of after seconds and
     gigabytes of substrate. The batch is sized for a stand-in with the parameters of those
@@ -137,7 +132,7 @@ def _check_planned_population(config: TrainConfig, env: Any, team_size: int) -> 
     stand_in = SimpleNamespace(n_parameters=n_inputs * n_neurons + n_neurons * n_neurons)
     entry = get_algorithm(config.algorithm.name)
     batch = entry.batch(stand_in, config.algorithm.options, config.algorithm.pop_size)  # type: ignore[arg-type]
-    _check_population(config, n_inputs, n_neurons, batch, team_size, _copy_nbytes(env))
+    _check_population(config, n_inputs, n_neurons, batch, team_size, copy_nbytes)
 
 
 def _check_fitness(env: Any, fitness: str) -> None:
@@ -176,7 +171,8 @@ def prepare(config: TrainConfig) -> Prepared:
         env.action_space.seed(0)
         _check_hidden(env, sub_cfg.hidden)
         team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
-        _check_planned_population(config, env, team_size)
+        copy_nbytes = _copy_nbytes(env)
+        _check_planned_population(config, env, team_size, copy_nbytes)
         try:
             adapter = SubstrateAdapter.from_env(
                 env,
@@ -194,7 +190,6 @@ def prepare(config: TrainConfig) -> Prepared:
         fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
         _check_fitness(env, fitness)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
-        copy_nbytes = _copy_nbytes(env)
     finally:
         env.close()
     try:
