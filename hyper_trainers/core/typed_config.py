@@ -132,16 +132,22 @@ def to_dict(config: Any) -> dict[str, Any]:
     return plain(config)
 
 
-def load_file(path: str | Path) -> dict[str, Any]:
-    """Read a YAML (``.yaml``/``.yml``) or JSON config file into a dict, within the bounds of
-    :mod:`hyper_trainers.core.untrusted` (size, depth, aliases expanded)."""
+def load_untrusted(path: str | Path, kind: str = "config file") -> Any:
+    """A YAML (``.yaml``/``.yml``) or JSON file's data, of any shape, within the bounds of
+    :mod:`hyper_trainers.core.untrusted` (size, depth, aliases expanded, no duplicate keys);
+    a file that cannot be read or parsed is a ConfigError naming the ``kind`` of file."""
     path = Path(path)
     try:
-        data = untrusted.load_path(path, what=f"config file '{path}'")
+        return untrusted.load_path(path, what=f"{kind} '{path}'")
     except OSError as error:
-        raise ConfigError(f"cannot read config file '{path}': {error.strerror}") from None
+        raise ConfigError(f"cannot read {kind} '{path}': {error.strerror}") from None
     except untrusted.UntrustedInputError as error:
         raise ConfigError(str(error)) from None
+
+
+def load_file(path: str | Path) -> dict[str, Any]:
+    """Read a YAML or JSON config file (:func:`load_untrusted`) into a dict."""
+    data = load_untrusted(path)
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -18,8 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.core import untrusted
-from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
+from hyper_trainers.core.typed_config import ConfigError, from_dict, load_untrusted, to_dict
 
 #: algorithms a setting may name: the evolution registry plus the PPO baseline
 STUDY_ALGORITHMS = (*ALGORITHMS, "ppo")
@@ -387,13 +386,7 @@ def load_study(name_or_path: str) -> StudySpec:
         raise ConfigError(
             f"no study file '{name_or_path}' (bundled studies: {', '.join(sorted(bundled))})"
         )
-    try:
-        data = untrusted.load_path(path, what=f"study file '{path}'")
-    except OSError as error:
-        raise ConfigError(f"cannot read study file '{path}': {error.strerror}") from None
-    except untrusted.UntrustedInputError as error:
-        raise ConfigError(str(error)) from None
-    return study_from_data(data, path)
+    return study_from_data(load_untrusted(path, "study file"), path)
 
 
 def study_from_data(data: Any, path: str | Path) -> StudySpec:
