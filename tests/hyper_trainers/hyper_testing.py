@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import gymnasium as gym
 import pytest
 
@@ -24,3 +27,12 @@ REQUIRED_METRIC_COLUMNS = frozenset(
     "generation best_fitness mean_fitness median_fitness best_so_far evaluations env_steps "
     "wall_time_s".split()
 )
+
+
+def metrics(folder: Path) -> list[dict[str, str]]:
+    """A run's metrics.csv without its wall-time column (the only one allowed to differ)."""
+    with open(folder / "metrics.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        row.pop("wall_time_s")
+    return rows

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hyper_testing import requires_vivae
+from hyper_testing import metrics, requires_vivae
 
 from hyper_trainers.algorithms import ALGORITHMS, CMAES, CMAESConfig, HyperGP, HyperGPConfig
 from hyper_trainers.cli import main
@@ -24,15 +24,6 @@ from hyper_trainers.runs.checkpoint import FORMAT_VERSION, CheckpointError, read
 
 CARTPOLE = ["--env", "CartPole-v1", "--algo", "cmaes", "--pop-size", "6", "--seed", "4"]
 HYPERGP = ["--algo", "hypergp", "--pop-size", "4", "--set", "algorithm.offspring=4", "--seed", "2"]
-
-
-def metrics(folder: Path) -> list[dict[str, str]]:
-    """metrics.csv without its wall-time column (the only one allowed to differ)."""
-    with open(folder / "metrics.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    for row in rows:
-        row.pop("wall_time_s")
-    return rows
 
 
 def run(args: list[str], out: Path, generations: int) -> None:

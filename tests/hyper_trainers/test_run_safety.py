@@ -4,7 +4,6 @@ readable as the umask says, SIGTERM stopping cleanly, untrusted checkpoint value
 from __future__ import annotations
 
 import contextlib
-import csv
 import errno
 import json
 import os
@@ -18,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hyper_testing import metrics
 
 from hyper_trainers.cli import main
 from hyper_trainers.runs import atomic
@@ -25,14 +25,6 @@ from hyper_trainers.runs.claim import LOCK_NAME, FolderBusy, FolderError, claim_
 
 CARTPOLE = ["--env", "CartPole-v1", "--algo", "cmaes", "--pop-size", "6", "--seed", "4"]
 CLI = [sys.executable, "-m", "hyper_trainers.cli"]
-
-
-def metrics(folder: Path) -> list[dict[str, str]]:
-    with open(folder / "metrics.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    for row in rows:
-        row.pop("wall_time_s")
-    return rows
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import re
 from dataclasses import replace
@@ -10,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hyper_testing import requires_vivae
+from hyper_testing import metrics, requires_vivae
 from PIL import Image
 
 from hyper_trainers.cli import main
@@ -34,13 +33,6 @@ def team_args(scenario: Path | str, evaluator: str, generations: int) -> list[st
         *(["--workers", "2"] if evaluator != "serial" else []),
         *["--set", f"env.kwargs={{scenario: '{scenario}', max_episode_steps: {STEPS}}}"],
     ]
-
-
-def metrics(folder: Path) -> list[dict[str, str]]:
-    rows = list(csv.DictReader((folder / "metrics.csv").open()))
-    for row in rows:
-        del row["wall_time_s"]
-    return rows
 
 
 @pytest.mark.slow  # ~20-30 s on 2 shared cores: four short runs (one in processes), show, replays
