@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import tracemalloc
 from pathlib import Path
 from typing import Any
 
@@ -508,11 +509,16 @@ def test_counts_are_bounded_before_anything_is_planned(tmp_path, capsys, change,
     data.update(change)
     config = tmp_path / "big.json"
     config.write_text(json.dumps(data))
-    start = time.perf_counter()
-    with pytest.raises(ConfigError) as error:
-        load_study(str(config))
+    # refused from the counts, before anything in proportion to them exists (work, not seconds)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError) as error:
+            load_study(str(config))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     assert message in str(error.value)
-    assert time.perf_counter() - start < 1
+    assert peak < 4 * 2**20, peak
     out = tmp_path / "out"
     assert main(["study", str(config), "--out", str(out)]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
