@@ -46,6 +46,7 @@ nav:
       - HyperGP: hypergp.md
       - HyperNEAT and NEAT: hyperneat.md
       - The CLI: cli.md
+      - The Python API: python_api.md
       - "Runs: resume, replay, plots, pictures": runs.md
       - The PPO baseline: ppo.md
       - Ray clusters: ray.md

@@ -24,6 +24,7 @@ LAYERS = (
     ("algorithms",),
     ("runs",),
     ("baselines",),
+    ("training",),
     ("study",),
     ("cli",),
 )
@@ -159,7 +160,10 @@ def test_the_graph_sees_the_imports(graph):
     # the test is only as good as its parser: it must see lazy and relative imports
     pairs = {(e.source, e.target) for e in graph}
     assert ("hyper_trainers.cli", "hyper_trainers.cli.train") not in pairs  # importlib by name
-    assert ("hyper_trainers.cli.train", "hyper_trainers.cli.ppo") in pairs  # inside a function
+    assert (
+        "hyper_trainers.runs.replay",
+        "hyper_trainers.runs.experiment",
+    ) in pairs  # in a function
     assert ("vivae_gym.env", "vivae_gym.simulation") in pairs  # a relative import
     assert ("hyper_trainers.gp.individual", "hyper_trainers.gp.tree") in pairs  # package import
 
@@ -207,6 +211,22 @@ def test_vivae_gym_only_through_gymnasium(graph):
         for e in graph
         if e.source.startswith("vivae_gym.") and e.target.startswith("hyper_trainers")
     ]
+
+
+def test_no_module_names_vivae_gym_to_import_it_by_name():
+    # importlib.import_module("vivae_gym") is an edge the graph cannot see: below the layers
+    # that may import vivae_gym, not even the name may appear as a string (bare ViVAE ids go
+    # through the declared env families, hyper_trainers.core.traits.family_module)
+    offenders = []
+    for name, path in modules().items():
+        layer = layer_of(name)
+        if layer is None or layer[1] in MAY_IMPORT_VIVAE:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                if node.value.split(".")[0] == "vivae_gym":
+                    offenders.append(f"{name} (line {node.lineno}): {node.value!r}")
+    assert offenders == []
 
 
 def test_the_simulation_never_imports_pygame():

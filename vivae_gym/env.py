@@ -106,6 +106,10 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}
+    #: what a trainer scores an episode by, unless told otherwise: the paper's fitness
+    default_fitness = "average_speed"
+    #: the two actions, for pictures of a controller
+    action_names = ("left wheel", "right wheel")
 
     def __init__(
         self,

@@ -59,6 +59,9 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
         "render_fps": 60,
         "is_parallelizable": True,
     }
+    #: the paper's fitness and the two actions (as the single env's; see env.py)
+    default_fitness = "average_speed"
+    action_names = ("left wheel", "right wheel")
 
     def __init__(
         self,

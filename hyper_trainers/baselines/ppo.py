@@ -22,38 +22,39 @@ stable-baselines3 and torch are imported only when this module is used.
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
 import io
-import sys
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from hyper_trainers.core.envs import preset_for, resolve_spec
+from hyper_trainers.core.envs import episode_cap, make_env, resolve_spec
+from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.rollout import generation_seed
 from hyper_trainers.core.trainer import GenerationRecord
+from hyper_trainers.core.traits import env_traits
 from hyper_trainers.core.typed_config import ConfigError, from_dict
-from hyper_trainers.runs.atomic import atomic_write_bytes, atomic_write_json
+from hyper_trainers.runs.atomic import atomic_write_bytes
 from hyper_trainers.runs.config import EnvConfig
-from hyper_trainers.runs.folder import write_metrics
-from hyper_trainers.runs.replay import (
-    Controller,
-    ReplayError,
+from hyper_trainers.runs.experiment import check_fitness
+from hyper_trainers.runs.folder import RunFiles, claim_new_folder, config_document
+from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
+from hyper_trainers.runs.replay import Controller, ReplayError, ReplayParts, play
+from hyper_trainers.runs.saved import (
+    RunFolderError,
     bad_field,
     count_field,
     fitness_field,
     is_integer,
-    play,
     read_json,
     run_config,
 )
-from hyper_trainers.version import __version__
-
-PROG = "hyper-train"
 
 
 @dataclass(frozen=True)
@@ -186,52 +187,106 @@ def require_sb3() -> Any:
     return stable_baselines3
 
 
-def train(
-    env_cfg: EnvConfig,
-    cfg: PPOConfig,
-    timesteps: int,
-    seed: int,
-    out: Path,
-    tensorboard: bool = False,
-) -> dict[str, Any]:
-    """Train PPO for ``timesteps`` env steps, evaluating every ``cfg.eval_every``, and write the
-    run folder ``out``; returns the best evaluation (``fitness``, ``generation``, ``env_steps``).
+def _checked_options(data: Mapping[str, Any]) -> PPOConfig:
+    options = {k: v for k, v in data.items() if k != "name"}
+    allowed = {f.name for f in fields(PPOConfig)}
+    unknown = [k for k in options if k not in allowed]
+    if unknown:
+        raise ConfigError(
+            f"unknown key 'algorithm.{unknown[0]}'; allowed keys for 'ppo': "
+            f"{', '.join(sorted(allowed))}"
+        )
+    return from_dict(PPOConfig, options, where="algorithm.")
 
-    ``env_cfg.fitness`` must be resolved. Ctrl-C saves ``model.zip`` and propagates.
+
+@dataclass(frozen=True)
+class PPORunConfig:
+    """A whole PPO run, as ``config.json`` records it.
+
+    Attributes:
+        env: the env, as for evolution (``env.robots`` must be ``first``: PPO trains one robot).
+        algorithm: PPO's options.
+        timesteps: the env-step budget (``--timesteps``).
+        seed: SB3's seed and the evaluation episodes' (:func:`eval_seeds`).
+        out: the run folder (None = ``runs/ppo-<env>-s<seed>-<time>``).
     """
-    sb3 = require_sb3()
-    fitness = env_cfg.fitness
-    import torch
 
-    # One thread: PPO's small MLP gains nothing from more, and on a shared machine torch's
-    # default (one thread per core) spends its time contending for them.
-    torch.set_num_threads(1)
-    episodes = cfg.eval_episodes or env_cfg.episodes
-    seeds = eval_seeds(seed, episodes)
-    out.mkdir(parents=True, exist_ok=True)
-    config = {
-        "env": asdict(env_cfg),
-        "algorithm": {"name": "ppo", **asdict(cfg), "net_arch": list(cfg.net_arch)},
-        "timesteps": timesteps,
-        "seed": seed,
-        "out": str(out),
-    }
-    atomic_write_json(
-        out / "config.json",
-        {
-            "package": "vivae-hyper",
-            "version": __version__,
-            "stable_baselines3": sb3.__version__,
-            "seed": seed,
-            "config": config,
-            "eval_seeds": list(seeds),
-        },
+    env: EnvConfig = field(default_factory=EnvConfig)
+    algorithm: PPOConfig = field(default_factory=PPOConfig)
+    timesteps: int = 0
+    seed: int = 0
+    out: str | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.timesteps, bool) or not isinstance(self.timesteps, int):
+            raise ConfigError(f"timesteps: expected an integer, got {self.timesteps!r}")
+        if self.timesteps < 1:
+            raise ConfigError("--algo ppo needs --timesteps N (N >= 1)")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be at least 0, got {self.seed}")
+        if self.env.robots != "first":
+            raise ConfigError(
+                f"env.robots={self.env.robots}: PPO trains one robot; for one policy on every "
+                "robot see examples/pettingzoo_ppo.py"
+            )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PPORunConfig:
+        """From plain data (``algorithm.name`` may be given as ``ppo``); unknown keys fail."""
+        data = dict(data)
+        algorithm = data.pop("algorithm", None) or {}
+        if not isinstance(algorithm, Mapping):
+            raise ConfigError(f"algorithm: expected a mapping, got {algorithm!r}")
+        if algorithm.get("name", "ppo") != "ppo":
+            raise ConfigError(f"algorithm.name: '{algorithm['name']}' is not ppo")
+        env = data.pop("env", None) or {}
+        if not isinstance(env, Mapping):
+            raise ConfigError(f"env: expected a mapping, got {env!r}")
+        env_cfg = from_dict(EnvConfig, dict(env), where="env.")
+        options = _checked_options(algorithm)
+        return from_dict(cls, {**data, "env": env_cfg, "algorithm": options})
+
+    def to_dict(self) -> dict[str, Any]:
+        cfg = self.algorithm
+        return {
+            "env": asdict(self.env),
+            "algorithm": {"name": "ppo", **asdict(cfg), "net_arch": list(cfg.net_arch)},
+            "timesteps": self.timesteps,
+            "seed": self.seed,
+            "out": self.out,
+        }
+
+
+def resolve(config: PPORunConfig) -> tuple[PPORunConfig, str | None]:
+    """``config`` with the env's fitness, episode cap and run folder resolved, checked as the
+    run will use it (memory, fitness measure, stable-baselines3 installed); and the env's notice
+    (an episode cap it needs), if any."""
+    env_cfg, cfg = config.env, config.algorithm
+    probe = make_env(env_cfg.id, env_cfg.kwargs)
+    try:
+        max_steps, notice = episode_cap(probe, env_cfg.id, env_cfg.max_steps)
+        obs_size = gym.spaces.flatdim(probe.observation_space)
+        act_size = gym.spaces.flatdim(probe.action_space)
+        fitness = env_cfg.fitness or env_traits(probe).default_fitness
+        check_fitness(probe, fitness)  # an info key must be one the env reports
+    finally:
+        probe.close()
+    check_memory(
+        f"--algo ppo with algorithm.n_steps={cfg.n_steps}, n_envs={cfg.n_envs}, "
+        f"net_arch={list(cfg.net_arch)} on {count(obs_size)} observations: its rollout "
+        "buffer and networks",
+        ppo_bytes(cfg, obs_size, act_size),
     )
-    print(f"{PROG}: run folder {out}", file=sys.stderr)
-    start = time.perf_counter()
-    train_env = _train_env(env_cfg, cfg.n_envs)
-    eval_env = flat_env(env_cfg.id, env_cfg.kwargs, max_steps=env_cfg.max_steps)
-    model = sb3.PPO(
+    require_sb3()
+    name = env_cfg.id.split(":")[-1]
+    out = config.out or f"runs/ppo-{name}-s{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+    env_cfg = replace(env_cfg, fitness=fitness, max_steps=max_steps)
+    return replace(config, env=env_cfg, out=out), notice
+
+
+def _model(sb3: Any, config: PPORunConfig, train_env: Any, tensorboard: Path | None) -> Any:
+    cfg = config.algorithm
+    return sb3.PPO(
         "MlpPolicy",
         train_env,
         learning_rate=cfg.learning_rate,
@@ -243,91 +298,210 @@ def train(
         clip_range=cfg.clip_range,
         ent_coef=cfg.ent_coef,
         policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
-        seed=seed,
+        seed=config.seed,
         device="cpu",
         verbose=0,
-        tensorboard_log=str(out / "tensorboard") if tensorboard else None,
+        tensorboard_log=None if tensorboard is None else str(tensorboard),
     )
-    records: list[GenerationRecord] = []
-    best: dict[str, Any] = {"fitness": -np.inf}
 
-    def evaluate_now(steps: int) -> None:
-        f = evaluate(model, eval_env, seeds, fitness)
-        mean = float(f.mean())
-        if mean > best["fitness"]:
+
+class _Evaluations:
+    """The fixed evaluation episodes, scored now and then: a metrics.csv row each, best.json and
+    best_model.zip whenever the mean improves; ``callbacks`` hear each row as a generation's
+    (``on_generation(None, record, None)``; False stops the run)."""
+
+    def __init__(
+        self, config: PPORunConfig, files: RunFiles, callbacks: Sequence[Any], say: Say
+    ) -> None:
+        self.config, self.files, self.callbacks, self.say = config, files, callbacks, say
+        self.seeds = eval_seeds(config.seed, config.algorithm.eval_episodes or config.env.episodes)
+        self.env = flat_env(config.env.id, config.env.kwargs, max_steps=config.env.max_steps)
+        self.best: dict[str, Any] = {"fitness": -np.inf}
+        self.start = time.perf_counter()
+
+    @property
+    def records(self) -> list[GenerationRecord]:
+        return self.files.rows
+
+    def __call__(self, model: Any, steps: int) -> bool:
+        env_cfg, out = self.config.env, self.files.path
+        f = evaluate(model, self.env, self.seeds, str(env_cfg.fitness))
+        mean, n = float(f.mean()), len(self.records)
+        if mean > self.best["fitness"]:
             _save_model(model, out / "best_model.zip")
-            best.update(fitness=mean, generation=len(records), env_steps=steps)
-            atomic_write_json(
-                out / "best.json",
+            self.best.update(fitness=mean, generation=n, env_steps=steps)
+            self.files.write_best(
                 {
                     "fitness": mean,
-                    "generation": len(records),
+                    "generation": n,
                     "env_steps": steps,
                     "env": env_cfg.id,
                     "algorithm": "ppo",
-                    "fitness_measure": fitness,
-                    "seed": seed,
-                    "seeds": list(seeds),
+                    "fitness_measure": env_cfg.fitness,
+                    "seed": self.config.seed,
+                    "seeds": list(self.seeds),
                     "episode_fitness": f.tolist(),
                     "model": "best_model.zip",
-                },
+                }
             )
-        records.append(
-            GenerationRecord(
-                generation=len(records),
-                best_fitness=float(f.max()),
-                mean_fitness=mean,
-                median_fitness=float(np.median(f)),
-                std_fitness=float(f.std()),
-                best_so_far=float(best["fitness"]),
-                evaluations=len(seeds) * (len(records) + 1),
-                env_steps=steps,
-                wall_time_s=time.perf_counter() - start,
-            )
+        record = GenerationRecord(
+            generation=n,
+            best_fitness=float(f.max()),
+            mean_fitness=mean,
+            median_fitness=float(np.median(f)),
+            std_fitness=float(f.std()),
+            best_so_far=float(self.best["fitness"]),
+            evaluations=len(self.seeds) * (n + 1),
+            env_steps=steps,
+            wall_time_s=time.perf_counter() - self.start,
         )
-        write_metrics(out / "metrics.csv", records)
-        print(
-            f"{PROG}: {steps} steps: eval fitness {mean:.4g} (best {best['fitness']:.4g})",
-            file=sys.stderr,
+        self.files.add_row(record)
+        self.say(f"{steps} steps: eval fitness {mean:.4g} (best {self.best['fitness']:.4g})")
+        results = [cb.on_generation(None, record, None) for cb in self.callbacks]
+        return all(r is not False for r in results)
+
+
+class PPORun(ClosesOnExit):
+    """A PPO run, checked and its folder claimed (by ``stack``); :meth:`train` runs it.
+
+    PPO runs do not resume: a stopped run keeps its evaluations so far and ``model.zip``."""
+
+    def __init__(
+        self,
+        config: PPORunConfig,
+        stack: contextlib.ExitStack,
+        tensorboard: bool = False,
+        say: Say = quiet,
+    ) -> None:
+        self.config = config
+        self.out = Path(str(config.out))
+        self._stack, self._tensorboard, self._say = stack, tensorboard, say
+        self.generation = 0  # PPO runs start afresh
+
+    def train(self, callbacks: Sequence[Any] = ()) -> RunResult:
+        """Train for ``timesteps`` env steps, evaluating every ``eval_every``. Ctrl-C saves
+        ``model.zip`` and propagates."""
+        sb3 = require_sb3()
+        import torch
+
+        # One thread: PPO's small MLP gains nothing from more, and on a shared machine torch's
+        # default (one thread per core) spends its time contending for them.
+        torch.set_num_threads(1)
+        config, out, cfg = self.config, self.out, self.config.algorithm
+        seeds = eval_seeds(config.seed, cfg.eval_episodes or config.env.episodes)
+        files = RunFiles(
+            out,
+            config_document(
+                config.to_dict(),
+                config.seed,
+                stable_baselines3=sb3.__version__,
+                eval_seeds=list(seeds),
+            ),
         )
+        self._say(f"run folder {out}")
+        train_env = _train_env(config.env, cfg.n_envs)
+        evaluations = _Evaluations(config, files, callbacks, self._say)
+        board = out / "tensorboard" if self._tensorboard else None
+        model = _model(sb3, config, train_env, board)
+        from stable_baselines3.common.callbacks import BaseCallback
 
-    from stable_baselines3.common.callbacks import BaseCallback
+        class EvalCallback(BaseCallback):
+            """Evaluates every ``eval_every`` env steps (checked after each step)."""
 
-    class EvalCallback(BaseCallback):
-        """Evaluates every ``eval_every`` env steps (checked after each step)."""
+            def __init__(self) -> None:
+                super().__init__()
+                self.next_eval = cfg.eval_every
 
-        def __init__(self) -> None:
-            super().__init__()
-            self.next_eval = cfg.eval_every
-
-        def _on_step(self) -> bool:
-            if self.num_timesteps >= self.next_eval:
-                evaluate_now(self.num_timesteps)
+            def _on_step(self) -> bool:
+                if self.num_timesteps < self.next_eval:
+                    return True
                 self.next_eval += cfg.eval_every
-            return True
+                return evaluations(model, self.num_timesteps)
 
-    try:
-        evaluate_now(0)
-        model.learn(total_timesteps=timesteps, callback=EvalCallback(), progress_bar=False)
-        if not records or records[-1].env_steps != model.num_timesteps:
-            evaluate_now(model.num_timesteps)
-        _save_model(model, out / "model.zip")
-    except KeyboardInterrupt:
-        _save_model(model, out / "model.zip")
-        raise
-    finally:
-        train_env.close()
-        eval_env.close()
-    wall = time.perf_counter() - start
-    print(
-        f"{PROG}: {len(records)} evaluations, {model.num_timesteps} env steps, {wall:.1f} s wall "
-        f"time\n{PROG}: files: {out / 'metrics.csv'}, {out / 'best.json'}, {out / 'model.zip'}",
-        file=sys.stderr,
-    )
-    return best
+        try:
+            if evaluations(model, 0):
+                model.learn(config.timesteps, callback=EvalCallback(), progress_bar=False)
+            if evaluations.records[-1].env_steps != model.num_timesteps:
+                evaluations(model, model.num_timesteps)
+            _save_model(model, out / "model.zip")
+        except KeyboardInterrupt:
+            _save_model(model, out / "model.zip")
+            raise
+        finally:
+            train_env.close()
+            evaluations.env.close()
+        best = evaluations.best
+        return RunResult(
+            out=out,
+            best_fitness=best["fitness"],
+            best_at=f"evaluation {best['generation']}, {best['env_steps']} steps",
+            stop_reason="timesteps",
+            records=tuple(evaluations.records),
+            evaluations=len(seeds) * len(evaluations.records),
+            env_steps=model.num_timesteps,
+            wall_time_s=time.perf_counter() - evaluations.start,
+            files=("metrics.csv", "best.json", "model.zip"),
+        )
+
+    def close(self) -> None:
+        self._stack.close()
 
 
-def replay_parts(folder: Path) -> tuple[Controller, Any, Any, str, int | None]:
+class PPOKind:
+    """``--algo ppo``: stable-baselines3's PPO, writing the same run folder as evolution."""
+
+    name = "ppo"
+    title = "PPO"
+    config_type = PPORunConfig
+    algorithms = ("ppo",)
+    resumable = False
+    counts_generations = False
+    has_genotype = False
+
+    summaries = {"ppo": "stable-baselines3's PPO baseline, needs --timesteps"}
+
+    def options(self, algorithm: str) -> type:
+        return PPOConfig
+
+    def budget(self, generations: int | None, env_steps: int | None) -> dict[str, Any]:
+        if generations is not None:
+            raise ConfigError("a ppo run's budget is env_steps (timesteps), not generations")
+        return {"timesteps": env_steps}
+
+    def config_from_dict(self, data: Mapping[str, Any]) -> PPORunConfig:
+        return PPORunConfig.from_dict(data)
+
+    def check(self, config: PPORunConfig) -> None:
+        resolve(config)
+
+    def open(
+        self,
+        config: PPORunConfig,
+        *,
+        checkpoint_every: int | None = None,
+        tensorboard: bool = False,
+        say: Say = quiet,
+    ) -> PPORun:
+        if checkpoint_every is not None:
+            raise ConfigError("--checkpoint-every is not used by --algo ppo (it cannot resume)")
+        config, notice = resolve(config)
+        if tensorboard and importlib.util.find_spec("tensorboard") is None:
+            raise ConfigError("--tensorboard needs tensorboard: pip install tensorboard")
+        stack = claim_new_folder(Path(str(config.out)))
+        if notice is not None:
+            say(notice)
+        return PPORun(config, stack, tensorboard, say)
+
+    def resume(self, folder: Path, **_: Any) -> PPORun:
+        raise RunFolderError(f"'{folder}' is a PPO run; PPO runs cannot be resumed")
+
+    def replay(self, folder: Path, generation: int | None = None) -> ReplayParts:
+        if generation is not None:
+            raise ReplayError("--generation: a PPO run keeps its best and final model only")
+        return replay_parts(folder)
+
+
+def replay_parts(folder: Path) -> ReplayParts:
     """What ``hyper-train replay`` needs for a PPO run: the best model and its episodes."""
     sb3 = require_sb3()
     folder = Path(folder)
@@ -360,5 +534,7 @@ def replay_parts(folder: Path) -> tuple[Controller, Any, Any, str, int | None]:
     def make_env(render_mode: str | None) -> gym.Env:
         return flat_env(env.id, env.kwargs, render_mode, env.max_steps)
 
-    fitness = env.fitness or preset_for(env.id).fitness
-    return controller, make_env, lambda: sb3_policy(model), fitness, env.max_steps
+    fitness = env.fitness  # config.json holds the resolved measure
+    if fitness is None:
+        raise bad_field(folder / "config.json", "config.env.fitness", "a fitness measure", None)
+    return ReplayParts(controller, make_env, lambda: sb3_policy(model), fitness, env.max_steps)

@@ -5,15 +5,11 @@ flags, and the one check of an output file's path (before any work is done)."""
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
-import signal
 import sys
-import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from hyper_trainers.core.limits import count
 
@@ -37,55 +33,6 @@ def fail(message: str, status: int) -> int:
     first = str(message).strip().splitlines()[0] if str(message).strip() else "failed"
     print(f"{PROG}: error: {first}", file=sys.stderr)
     return status
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (a cluster scheduler, ``docker stop``), raised where the process is, as Ctrl-C
-    raises KeyboardInterrupt: every ``except KeyboardInterrupt`` stops cleanly on it too."""
-
-
-#: exit statuses of a run stopped by SIGINT (Ctrl-C) and by SIGTERM: 128 + the signal number
-INTERRUPTED = 128 + signal.SIGINT
-TERMINATED = 128 + signal.SIGTERM
-
-
-def interrupted_status(interrupt: BaseException) -> int:
-    """130 for Ctrl-C, 143 for SIGTERM."""
-    return TERMINATED if isinstance(interrupt, Terminated) else INTERRUPTED
-
-
-def interrupted_by(interrupt: BaseException) -> str:
-    return "terminated (SIGTERM)" if isinstance(interrupt, Terminated) else "interrupted"
-
-
-@contextlib.contextmanager
-def sigterm_interrupts(forward: Callable[[], None] | None = None) -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`Terminated` (once; later ones are ignored while
-    the process cleans up, a scheduler's SIGKILL still ends it). ``forward`` is called first
-    (a study passes SIGTERM on to its worker processes). Nothing changes outside the main
-    thread or where SIGTERM already has a handler (a Ray worker's)."""
-    if (
-        threading.current_thread() is not threading.main_thread()
-        or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
-    ):
-        yield
-        return
-    raised = False
-
-    def handler(signum: int, frame: Any) -> None:
-        nonlocal raised
-        if raised:
-            return
-        raised = True
-        if forward is not None:
-            forward()
-        raise Terminated()
-
-    signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def integer(low: int, high: int) -> Callable[[str], int]:

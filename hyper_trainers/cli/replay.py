@@ -5,34 +5,27 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
-from dataclasses import replace
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from hyper_trainers.baselines import ppo
 from hyper_trainers.cli.parser import Parser, UsageError, check_output, fail, integer, number
-from hyper_trainers.core.envs import EnvError, make_vector_env, resolve_spec
+from hyper_trainers.core.envs import EnvError
 from hyper_trainers.core.limits import count
-from hyper_trainers.core.rollout import Rollout, RolloutSpec
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.replay import (
     VIDEO_FRAMES,
     FrameRecorder,
-    Policy,
     ReplayError,
     check_video,
-    is_ppo,
-    load_controller,
-    load_prepared,
-    network_policy,
     play,
-    run_config,
     write_video,
 )
+from hyper_trainers.runs.saved import RunFolderError
+from hyper_trainers.training import run_kind_of
 
 PROG = "hyper-train replay"
 #: the most episodes one replay plays (one after the other; each is a whole rollout)
@@ -155,42 +148,11 @@ def main(argv: Sequence[str]) -> int:
         if args.video is not None:
             check_video(Path(args.video))
             check_output(Path(args.video))
-        folder = Path(args.folder)
-        config = run_config(folder)
-        if is_ppo(config):
-            if args.generation is not None:
-                raise ReplayError("--generation: a PPO run keeps its best and final model only")
-            controller, make_env, make_policy, measure, max_steps = ppo.replay_parts(folder)
-            seeds = _seeds(args, controller.seeds)
-            env_fitness = None
-        else:
-            prepared = load_prepared(folder)
-            controller = load_controller(folder, prepared, args.generation)
-            spec: RolloutSpec = prepared.spec
-            measure, max_steps = spec.fitness, spec.max_steps
-            seeds = _seeds(args, controller.seeds)
-            env_id, kwargs, team = spec.env_id, dict(spec.env_kwargs), spec.team_size
-
-            def make_env(render_mode: str | None) -> gym.Env | gym.vector.VectorEnv:
-                if team > 1:  # one arena of the team vector env: every robot drawn
-                    render = {} if render_mode is None else {"render_mode": "rgb_array"}
-                    envs = make_vector_env(env_id, {**kwargs, **render}, team, "native", team)
-                    return _Window(envs) if render_mode == "human" else envs
-                return gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
-
-            def make_policy() -> tuple[Policy, Callable[[], None]]:
-                return network_policy(controller.params, spec)
-
-            # the training code path: the logged fitness, bit for bit
-            rollout = Rollout()
-            try:
-                one = replace(spec, episodes=1)
-                env_fitness = np.array(
-                    [rollout.run(one, controller.params, s).fitness[0] for s in seeds]
-                )
-            finally:
-                rollout.close()
-    except (ReplayError, UsageError, ConfigError, EnvError, ValueError) as error:
+        parts = run_kind_of(Path(args.folder)).replay(Path(args.folder), args.generation)
+        seeds = _seeds(args, parts.controller.seeds)
+        # the training code path: the logged fitness, bit for bit
+        env_fitness = None if parts.scored is None else parts.scored(seeds)
+    except (RunFolderError, UsageError, ConfigError, EnvError, ValueError) as error:
         return fail(str(error), 2)
 
     per_episode: list[float] = []
@@ -201,17 +163,19 @@ def main(argv: Sequence[str]) -> int:
             per_episode.append(float(env_fitness[i]))
             continue
         mode = args.render if args.render else ("rgb_array" if args.video else None)
-        env = make_env(mode)
+        env = parts.make_env(mode)
+        if mode == "human" and isinstance(env, gym.vector.VectorEnv):
+            env = _Window(env)  # a team's vector env renders rgb_array only
         try:
-            act, reset = make_policy()
+            act, reset = parts.make_policy()
             reset()
             fitness, _, _ = play(
                 env,
                 act,
                 seed,
-                measure,
+                parts.measure,
                 record=args.video is not None,
-                max_steps=max_steps,
+                max_steps=parts.max_steps,
                 recorder=recorder,
             )
         except ReplayError as error:  # the video would not fit in memory
@@ -232,6 +196,7 @@ def main(argv: Sequence[str]) -> int:
     mean = float(np.mean(per_episode))
     which = "best" if args.generation is None else f"generation {args.generation}'s best"
     # full precision (repr): the replay reproduces the logged number exactly, so show all of it
+    controller = parts.controller
     logged = "n/a" if controller.fitness is None else repr(float(controller.fitness))
     seeds_text = ", ".join(map(str, seeds)) if len(seeds) <= 5 else f"{seeds[0]}…{seeds[-1]}"
     print(

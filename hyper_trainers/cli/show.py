@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from hyper_trainers.cli.parser import Parser, UsageError, check_output, fail, integer
-from hyper_trainers.runs.replay import ReplayError, run_config
+from hyper_trainers.runs.saved import RunFolderError, run_config
 from hyper_trainers.runs.show import show_run
 
 PROG = "hyper-train show"
@@ -43,7 +43,7 @@ def main(argv: Sequence[str]) -> int:
         run_config(folder)  # a run folder, before its pictures' folder is looked at
         check_output(out)
         lines = show_run(folder, out, args.generation)
-    except (ReplayError, UsageError) as error:
+    except (RunFolderError, UsageError) as error:
         return fail(str(error), 2)
     except OSError as error:  # the folder went away while drawing
         return fail(f"cannot write the picture: {error}", 1)

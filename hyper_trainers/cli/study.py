@@ -1,8 +1,7 @@
 """``hyper-train study CONFIG``: every run of a study, in parallel and resumable, then its report.
 
-The runs are ``hyper-train`` command lines (:mod:`hyper_trainers.study.runner`), run by
-:func:`hyper_trainers.cli.train.main` in worker processes (or Ray tasks, with ``--ray``) and
-checked up front by :func:`hyper_trainers.cli.train.check`.
+The runs are run configs (:mod:`hyper_trainers.study.runner`), checked up front and run by
+:mod:`hyper_trainers.training` in worker processes (or Ray tasks, with ``--ray``).
 """
 
 from __future__ import annotations
@@ -17,16 +16,9 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from hyper_trainers.cli import train
-from hyper_trainers.cli.parser import (
-    Parser,
-    UsageError,
-    fail,
-    interrupted_by,
-    interrupted_status,
-    sigterm_interrupts,
-)
+from hyper_trainers.cli.parser import Parser, UsageError, fail
 from hyper_trainers.core.evaluators import available_cores
+from hyper_trainers.core.interrupts import interrupted_by, interrupted_status, sigterm_interrupts
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.claim import FolderError, claim_folder
@@ -163,7 +155,7 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         state = StudyState(out, study, args.quick)
         jobs = plan(study, out)
         if not args.report_only:
-            validate(study, out, train.check)
+            validate(study, out)
         ray_limit, nodes = None, 0
         if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
             ray_limit, nodes = _join_ray(args, workers, out, stack)
@@ -184,9 +176,9 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         start, started = time.perf_counter(), time.strftime("%Y-%m-%dT%H:%M:%S")
         try:
             if nodes:
-                failed = run_jobs_ray(jobs, state, train.main, ray_limit, not args.no_progress)
+                failed = run_jobs_ray(jobs, state, workers=ray_limit, progress=not args.no_progress)
             else:
-                failed = run_jobs(jobs, state, workers, train.main, progress=not args.no_progress)
+                failed = run_jobs(jobs, state, workers, progress=not args.no_progress)
         except StudyError as error:
             return fail(str(error), 1)
         finally:

@@ -3,7 +3,8 @@
 Settings are resolved in this order, later winning: built-in defaults, ``--config FILE`` (YAML or
 JSON), the flags, then ``--set KEY=VALUE`` overrides. Any bad input exits with status 2 and a
 one-line message before the run folder is created. ``hyper-train --resume DIR`` continues a run
-from its checkpoint.
+from its checkpoint. The run itself is :func:`hyper_trainers.training.train`'s: this module only
+parses and prints.
 """
 
 from __future__ import annotations
@@ -12,40 +13,33 @@ import argparse
 import contextlib
 import dataclasses
 import sys
+import typing
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.cli.parser import (
-    PROG,
-    Parser,
-    UsageError,
-    fail,
-    interrupted_by,
-    interrupted_status,
-    sigterm_interrupts,
-)
-from hyper_trainers.core import untrusted
-from hyper_trainers.core.envs import EnvError
-from hyper_trainers.core.evaluators import EVALUATORS, EvaluationError
+from hyper_trainers import training
+from hyper_trainers.cli.parser import PROG, Parser, UsageError, fail
+from hyper_trainers.core.evaluators import EVALUATORS
+from hyper_trainers.core.interrupts import interrupted_by, interrupted_status, sigterm_interrupts
 from hyper_trainers.core.rollout import Evaluation
 from hyper_trainers.core.trainer import GenerationRecord, Trainer
-from hyper_trainers.core.typed_config import ConfigError, load_file, merge, nest, parse_override
-from hyper_trainers.runs.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
-from hyper_trainers.runs.claim import FolderError, claim_folder
-from hyper_trainers.runs.config import (
-    EnvConfig,
-    EvaluatorConfig,
-    SubstrateConfig,
-    TrainConfig,
-    check_evaluator_options,
-    run_identity,
+from hyper_trainers.core.typed_config import merge, nest, parse_override
+from hyper_trainers.runs.checkpoint import CheckpointError
+from hyper_trainers.runs.config import EnvConfig, EvaluatorConfig, SubstrateConfig, TrainConfig
+from hyper_trainers.runs.kind import Run, RunKind
+from hyper_trainers.training import (
+    RUN_KINDS,
+    algorithm_names,
+    kind_of_config,
+    open_resumed,
+    open_run,
+    summary,
 )
-from hyper_trainers.runs.experiment import prepare
-from hyper_trainers.runs.folder import RunFolder, occupied
+from hyper_trainers.training.kinds import kind_of
+from hyper_trainers.training.run import config_data
 from hyper_trainers.version import __version__
 
 #: flag destination → config key path
@@ -61,7 +55,10 @@ FLAG_KEYS: dict[str, list[str]] = {
     "ray_address": ["evaluator", "ray_address"],
     "target": ["target"],
     "out": ["out"],
+    "timesteps": ["timesteps"],
 }
+#: the errors of bad input, reported in one line with exit status 2
+BAD_INPUT = (UsageError, *training.BAD_INPUT)
 
 
 def _config_keys() -> str:
@@ -71,9 +68,10 @@ def _config_keys() -> str:
     for name, cls in sections.items():
         lines.append(f"  {name}.{{{','.join(f.name for f in dataclasses.fields(cls))}}}")
     lines.append("  algorithm.{name,pop_size}")
-    for name, entry in ALGORITHMS.items():
-        options = ",".join(f.name for f in dataclasses.fields(entry.config))
-        lines.append(f"  algorithm.{{{options}}}  (--algo {name})")
+    for kind in RUN_KINDS.values():
+        for name in kind.algorithms:
+            options = ",".join(f.name for f in dataclasses.fields(kind.options(name)))
+            lines.append(f"  algorithm.{{{options}}}  (--algo {name})")
     skip = {*sections, "algorithm"}
     lines.append(
         "  " + ", ".join(f.name for f in dataclasses.fields(TrainConfig) if f.name not in skip)
@@ -82,7 +80,8 @@ def _config_keys() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    algos = "; ".join(f"{name}: {entry.summary}" for name, entry in ALGORITHMS.items())
+    summaries = {name: text for kind in RUN_KINDS.values() for name, text in kind.summaries.items()}
+    algos = "; ".join(f"{name}: {text}" for name, text in summaries.items())
     parser = Parser(
         prog=PROG,
         description="Evolve neural controllers for a Gymnasium env (HyperNEAT-style substrates). "
@@ -99,8 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--algo",
-        choices=[*ALGORITHMS, "ppo"],
-        help=f"algorithm ({algos}; ppo: stable-baselines3's PPO baseline, needs --timesteps)",
+        choices=algorithm_names(),
+        help=f"algorithm ({algos})",
     )
     parser.add_argument("--generations", type=int, metavar="N", help="generation budget (50)")
     parser.add_argument(
@@ -162,11 +161,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def resolve_config(args: argparse.Namespace) -> TrainConfig:
-    """Merge defaults, the config file, flags and --set overrides into one TrainConfig."""
-    data: dict[str, Any] = load_file(args.config) if args.config else {}
-    if data.get("package") == "vivae-hyper" and isinstance(data.get("config"), dict):
-        data = data["config"]  # a run folder's config.json: re-run it
+def _accepts(cls: Any, path: Sequence[str]) -> bool:
+    """Whether the typed config ``cls`` has the key ``path`` (through nested dataclasses)."""
+    hints = typing.get_type_hints(cls)
+    if path[0] not in hints:
+        return False
+    inner = hints[path[0]]
+    return len(path) == 1 or not dataclasses.is_dataclass(inner) or _accepts(inner, path[1:])
+
+
+def _refuse_unused_flags(args: argparse.Namespace, kind: RunKind, algorithm: Any) -> None:
+    """A flag whose key the run's kind does not have, named (``--generations`` for PPO)."""
+    for dest, path in FLAG_KEYS.items():
+        if dest == "algo" or getattr(args, dest) is None or _accepts(kind.config_type, path):
+            continue
+        users = [
+            n for k in RUN_KINDS.values() if _accepts(k.config_type, path) for n in k.algorithms
+        ]
+        flag = "--" + dest.replace("_", "-")
+        raise UsageError(
+            f"{flag} is not used by --algo {algorithm} (it is for --algo {'/'.join(users)})"
+        )
+
+
+def resolve_config(args: argparse.Namespace) -> Any:
+    """Merge defaults, the config file, flags and --set overrides into the run's typed config
+    (a TrainConfig, or the config of another kind of run: PPO's)."""
+    data: dict[str, Any] = config_data(args.config) if args.config else {}
     for dest, path in FLAG_KEYS.items():
         value = getattr(args, dest)
         if value is not None:
@@ -174,75 +195,19 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
     for item in args.set:
         path, value = parse_override(item)
         data = merge(data, nest(path, value))
-    config = TrainConfig.from_dict(data)
-    check_evaluator_options(config.evaluator)
-    return config
+    kind = kind_of(data)
+    _refuse_unused_flags(args, kind, (data.get("algorithm") or {}).get("name", "cmaes"))
+    return kind.config_from_dict(data)
 
 
-def _resume_config(args: argparse.Namespace) -> tuple[TrainConfig, dict[str, Any], Path]:
-    """The config of the run in ``--resume DIR``, with a new budget if given."""
+def _check_resume_flags(args: argparse.Namespace) -> None:
+    """Only the budget may change when a run resumes."""
     allowed = {"resume", "generations", "target", "set", "tensorboard", "checkpoint_every"}
     defaults = vars(build_parser().parse_args([]))
     given = [k for k, v in vars(args).items() if v != defaults.get(k) and k not in allowed]
     if given or args.set:
         flag = "--" + (given[0] if given else "set").replace("_", "-")
         raise UsageError(f"{flag} cannot be changed when resuming; only --generations and --target")
-    folder = Path(args.resume)
-    path = folder / "config.json"
-    try:
-        saved = untrusted.load_path(path)
-    except FileNotFoundError:
-        raise UsageError(f"nothing to resume: '{path}' does not exist") from None
-    except (OSError, untrusted.UntrustedInputError) as error:
-        raise UsageError(f"cannot read '{path}': {error}") from None
-    if not isinstance(saved, dict):
-        saved = {}
-    if saved.get("package") != "vivae-hyper" or not isinstance(saved.get("config"), dict):
-        raise UsageError(f"'{path}' is not a hyper-train run's config.json")
-    algorithm = saved["config"].get("algorithm", {})
-    if not isinstance(algorithm, dict):
-        raise UsageError(f"'{path}': field 'config.algorithm' must be a mapping, got {algorithm!r}")
-    if algorithm.get("name") == "ppo":
-        raise UsageError(f"'{folder}' is a PPO run; PPO runs cannot be resumed")
-    data = dict(saved["config"], out=str(folder))
-    if args.generations is not None:
-        data["generations"] = args.generations
-    if args.target is not None:
-        data["target"] = args.target
-    try:
-        return TrainConfig.from_dict(data), saved, folder
-    except ConfigError as error:  # config.json is untrusted too: name it
-        raise UsageError(f"'{path}': {error}") from None
-
-
-def _saved_checkpoint_every(saved: dict[str, Any], path: Path) -> int:
-    """config.json's ``run.checkpoint_every`` (1 if absent), type- and range-checked."""
-    run = saved.get("run", {})
-    if not isinstance(run, dict):
-        raise UsageError(f"'{path}': field 'run' must be a mapping, got {run!r}")
-    every = run.get("checkpoint_every", 1)
-    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
-        raise UsageError(
-            f"'{path}': field 'run.checkpoint_every' must be an integer >= 0, got {every!r}"
-        )
-    return every
-
-
-def check(argv: Sequence[str]) -> str | None:
-    """Resolve a command line as :func:`main` would, running nothing: its error, or None."""
-    try:
-        args = build_parser().parse_args(list(argv))
-        if args.algo == "ppo":
-            from hyper_trainers.baselines.ppo import require_sb3
-            from hyper_trainers.cli.ppo import resolve
-
-            resolve(args)
-            require_sb3()  # fail now, not after the evolution runs
-        else:
-            prepare(resolve_config(args))
-    except (UsageError, ConfigError, EnvError, ValueError) as error:
-        return str(error)
-    return None
 
 
 class ProgressBar:
@@ -272,20 +237,8 @@ class ProgressBar:
         self._bar.close()
 
 
-def summary(result: Any, trainer: Trainer, out: Path) -> tuple[str, str]:
-    """The end-of-run summary: the result line (stdout) and the details (stderr): generations,
-    env steps, wall time, where the files are and what to run next."""
-    best = result.best
-    fitness = "n/a" if best is None else f"{best.fitness:.6g} (generation {best.generation})"
-    return f"best fitness {fitness}; stopped by {result.stop_reason}; run folder {out}", "\n".join(
-        [
-            f"{PROG}: {len(trainer.records)} generations, {trainer.evaluations} evaluations, "
-            f"{trainer.env_steps} env steps, {trainer.wall_time_s:.1f} s wall time",
-            f"{PROG}: files: {out / 'metrics.csv'}, {out / 'best.json'}, {out / 'checkpoint.json'}",
-            f"{PROG}: next: hyper-train replay {out} | hyper-train plot {out} | "
-            f"hyper-train show {out}",
-        ]
-    )
+def say(message: str) -> None:
+    print(f"{PROG}: {message}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -302,8 +255,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return interrupted_status(interrupt)
 
 
-def _interrupt_line(interrupt: BaseException, out: Path | None) -> str:
+def _interrupt_line(interrupt: BaseException, out: Path | None, kind: RunKind | None = None) -> str:
     if out is not None and (out / "config.json").exists():
+        if kind is not None and not kind.resumable:
+            return (
+                f"{PROG}: {interrupted_by(interrupt)}; {out} holds the evaluations so far "
+                f"({kind.title} runs cannot be resumed)"
+            )
         return (
             f"{PROG}: {interrupted_by(interrupt)}; run folder {out} holds the finished "
             f"generations; continue with: {PROG} --resume {out}"
@@ -311,138 +269,60 @@ def _interrupt_line(interrupt: BaseException, out: Path | None) -> str:
     return f"{PROG}: {interrupted_by(interrupt)} before the run started; nothing was written"
 
 
+def _open(args: argparse.Namespace, stack: contextlib.ExitStack, where: list[Path]) -> Run:
+    """The run the command line asks for, opened (checked, its folder claimed) on ``stack``."""
+    if args.checkpoint_every is not None and args.checkpoint_every < 0:
+        raise UsageError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
+    if args.resume:
+        _check_resume_flags(args)
+        where.append(Path(args.resume))
+        run = open_resumed(
+            args.resume,
+            generations=args.generations,
+            target=args.target,
+            checkpoint_every=args.checkpoint_every,
+            tensorboard=args.tensorboard,
+            say=say,
+        )
+    else:
+        run = open_run(
+            resolve_config(args),
+            checkpoint_every=args.checkpoint_every,
+            tensorboard=args.tensorboard,
+            say=say,
+        )
+        where.append(run.out)
+    stack.callback(run.close)
+    return run
+
+
 def _train(argv: list[str], stack: contextlib.ExitStack, where: list[Path]) -> int:
-    checkpoint = None
     try:
-        args = build_parser().parse_args(argv)
-        if args.algo == "ppo":
-            from hyper_trainers.cli import ppo
-
-            return ppo.main_from_args(args, stack)
-        if args.timesteps is not None:
-            raise UsageError("--timesteps is the budget of --algo ppo; use --generations")
-        if args.checkpoint_every is not None and args.checkpoint_every < 0:
-            raise UsageError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
-        if args.resume:
-            where.append(Path(args.resume))
-            if Path(args.resume).is_dir():  # claimed first: nobody else runs it meanwhile
-                stack.enter_context(claim_folder(Path(args.resume), create=False))
-            config, saved, _ = _resume_config(args)
-            every = _saved_checkpoint_every(saved, Path(args.resume) / "config.json")
-            if args.checkpoint_every is not None:
-                every = args.checkpoint_every
-        else:
-            config = resolve_config(args)
-            every = 1 if args.checkpoint_every is None else args.checkpoint_every
-        prepared = prepare(config)
-        out = prepared.out
-        if args.resume:
-            if has_checkpoint(out):
-                checkpoint = read_checkpoint(out)
-                theirs = checkpoint[0].get("run")
-                if theirs != run_identity(prepared.config):
-                    raise CheckpointError(
-                        f"{out / 'checkpoint.json'}: belongs to another run "
-                        f"(run {theirs}, config.json is run {run_identity(prepared.config)})"
-                    )
-        else:
-            # claim, then look: a run starting at the same moment is refused by one or the other
-            stack.enter_context(claim_folder(out))
-            if occupied(out):
-                raise UsageError(
-                    f"run folder '{out}' already exists and is not empty; choose --out"
-                )
-            where.append(out)
-        tensorboard = None
-        if args.tensorboard:
-            from hyper_trainers.core.callbacks import TensorBoardCallback
-
-            tensorboard = TensorBoardCallback.check()
-        evaluator = prepared.make_evaluator()
-        stack.callback(evaluator.close)
-        for notice in prepared.notices:
-            print(f"{PROG}: {notice}", file=sys.stderr)
-        choose = getattr(evaluator, "choose", None)  # auto: probe now, to print and record
-        choice = choose(prepared.config.algorithm.pop_size, config.generations) if choose else None
-    except (UsageError, ConfigError, EnvError, EvaluationError, ValueError, FolderError) as error:
+        run = _open(build_parser().parse_args(argv), stack, where)
+    except BAD_INPUT as error:
         return fail(str(error), 2)
     except CheckpointError as error:
         return fail(f"cannot resume: {error}", 2)
-
-    config = prepared.config
-    try:
-        config_json = {**prepared.config_json(), "run": {"checkpoint_every": every}}
-        if choice is not None:
-            config_json["evaluator"] = choice.as_dict()
-        folder = RunFolder(
-            out,
-            config_json,
-            extra={
-                "env": config.env.id,
-                "algorithm": config.algorithm.name,
-                "fitness_measure": config.env.fitness,
-                "seed": config.seed,
-            },
-            checkpoint_every=every,
-            run_id=run_identity(config),
-        )
-    except OSError as error:
-        return fail(f"cannot create run folder '{out}': {error.strerror or error}", 2)
-    callbacks: list[Any] = [folder]
-    if tensorboard is not None:
-        callbacks.append(tensorboard(out / "tensorboard"))
-    trainer = Trainer(
-        prepared.algorithm,
-        evaluator,
-        prepared.adapter.substrate,
-        prepared.budget,
-        config.seed,
-        callbacks=callbacks,
+    kind = kind_of_config(run.config)
+    progress = (
+        ProgressBar(run.config.generations, run.generation) if kind.counts_generations else None
     )
-    if args.resume:
-        try:
-            if checkpoint is not None:
-                trainer.restore(*checkpoint)
-            folder.resume(trainer)
-        except CheckpointError as error:
-            return fail(f"cannot resume: {error}", 2)
-        except Exception as error:  # untrusted state that passed the checks yet does not fit
-            return fail(
-                f"cannot resume: {out / 'checkpoint.json'}: the saved state does not fit this "
-                f"run ({type(error).__name__}: {error})",
-                2,
-            )
-        print(
-            f"{PROG}: resuming {out} at generation {trainer.algorithm.generation}",
-            file=sys.stderr,
-        )
-    else:
-        print(f"{PROG}: run folder {out}", file=sys.stderr)
-    if choice is not None:
-        print(f"{PROG}: evaluator auto chose {choice.name}: {choice.reason}", file=sys.stderr)
-    progress = ProgressBar(config.generations, initial=len(trainer.records))
-    trainer.callbacks.append(progress)
     try:
-        result = trainer.run()
-        folder.close(trainer)
+        result = run.train([] if progress is None else [progress])
     except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: the checkpoint is intact
-        progress.close()
-        print(_interrupt_line(interrupt, out), file=sys.stderr)
+        if progress is not None:
+            progress.close()
+        print(_interrupt_line(interrupt, run.out, kind), file=sys.stderr)
         return interrupted_status(interrupt)
     except Exception as error:  # an env or worker failure mid-run: report it in one line
-        progress.close()
+        if progress is not None:
+            progress.close()
         return fail(f"training failed: {type(error).__name__}: {error}", 1)
-    finally:
-        for cb in trainer.callbacks:
-            close = getattr(cb, "close", None)
-            if close is not None and cb is not folder and cb is not progress:
-                close()
-    progress.close()
-    headline, details = summary(result, trainer, out)
+    if progress is not None:
+        progress.close()
+    headline, details = summary(result, kind)
     print(details, file=sys.stderr)
     print(headline)
-    best = result.best
-    describe = getattr(prepared.algorithm.encoding, "describe", None)
-    if best is not None and describe is not None:  # an encoding's readable form (HyperGP's CPPFs)
-        print(describe(best.genotype))
+    if result.description is not None:  # an encoding's readable form (HyperGP's CPPFs)
+        print(result.description)
     return 0

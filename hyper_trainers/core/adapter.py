@@ -4,10 +4,11 @@ Any env with a Box or Discrete observation space and a Box or Discrete action sp
 Discrete observation is one-hot encoded, a Box one is flattened (optionally rescaled to [-1, 1]
 where its bounds are finite); a Box action is the output neurons rescaled from the activation's
 range to the bounds, a Discrete action is the argmax over one output neuron per action. ViVAE
-(an env exposing ``sensor_polar``) gets the paper's substrate instead of the generic layout.
+(an env with the ``sensor_polar`` trait, :mod:`hyper_trainers.core.traits`) gets the paper's
+substrate instead of the generic layout.
 
 Where the inputs sit is read from the env, not from the observation's shape: an env whose flat
-observation is a grid says so with ``env.unwrapped.observation_grid`` (ViVAE's is
+observation is a grid says so with its ``observation_grid`` trait (ViVAE's is
 ``(distances, angles)``), and its inputs are laid out on that grid, as a 2-D Box's would be.
 Flat observations keep tools built for vectors (stable-baselines3) content, and the substrate
 keeps its geometry.
@@ -32,6 +33,7 @@ from hyper_trainers.core.substrate import (
     layered_substrate,
     vivae_substrate,
 )
+from hyper_trainers.core.traits import env_traits
 
 SUPPORTED = "Box and Discrete"
 
@@ -160,11 +162,12 @@ class SubstrateAdapter:
         coordinates: CoordinateSystem = "polar",
         normalize_observations: bool = False,
     ) -> SubstrateAdapter:
-        """The adapter for ``env``; ViVAE (``env.unwrapped.sensor_polar``) gets the paper's
-        substrate, any other env the generic layout of :meth:`from_spaces`, with its inputs on
-        ``env.unwrapped.observation_grid`` where the env has one."""
-        sensor_polar = getattr(env.unwrapped, "sensor_polar", None)
-        if sensor_polar is not None and np.asarray(sensor_polar)[..., 0].size != _flat_size(
+        """The adapter for ``env``; an env with the ``sensor_polar`` trait (ViVAE's) gets the
+        paper's substrate, any other env the generic layout of :meth:`from_spaces`, with its
+        inputs on its ``observation_grid`` where it has one (:mod:`hyper_trainers.core.traits`)."""
+        traits = env_traits(env)
+        sensor_polar = traits.sensor_polar
+        if sensor_polar is not None and sensor_polar[..., 0].size != _flat_size(
             env.observation_space
         ):
             # Polar positions for only part of the observation (ViVAE's "vivae" layout places
@@ -185,7 +188,7 @@ class SubstrateAdapter:
             hidden=hidden,
             recurrent=recurrent,
             normalize_observations=normalize_observations,
-            observation_grid=getattr(env.unwrapped, "observation_grid", None),
+            observation_grid=traits.observation_grid,
         )
 
     @classmethod
@@ -281,8 +284,8 @@ def planned_sizes(env: gym.Env, hidden: int = 0) -> tuple[int, int] | None:
     n_inputs = _flat_size(env.observation_space)
     if n_inputs is None or not isinstance(env.action_space, (spaces.Box, spaces.Discrete)):
         return None
-    polar = getattr(env.unwrapped, "sensor_polar", None)
-    if polar is not None and np.asarray(polar)[..., 0].size == n_inputs:
+    polar = env_traits(env).sensor_polar
+    if polar is not None and polar[..., 0].size == n_inputs:
         return n_inputs, VIVAE_NEURONS
     return n_inputs, hidden + _output_count(env.action_space)
 

@@ -1,44 +1,27 @@
 """Env ids, per-env defaults and the vector envs the evaluators step.
 
 Ids are Gymnasium ids; ``module:EnvId`` imports ``module`` first (so third-party packages register
-their envs), and a bare ``ViVAE-…`` id imports :mod:`vivae_gym` on demand.
+their envs), and a bare id Gymnasium does not know imports the module of the env family that
+claims it (``ViVAE-…``: :mod:`vivae_gym`; see :func:`hyper_trainers.core.traits.family_module`).
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from hyper_trainers.core.traits import env_traits, family_module
+
 Vectorization = Literal["auto", "native", "sync"]
 
 
 class EnvError(ValueError):
     """An env id cannot be resolved or the env cannot be built; the message is one line."""
-
-
-@dataclass(frozen=True)
-class EnvPreset:
-    """Defaults for a family of envs, matched by id prefix."""
-
-    fitness: str = "return"
-
-
-#: Per-family defaults. ViVAE's fitness is the paper's: the average speed over the episode.
-ENV_PRESETS: dict[str, EnvPreset] = {"ViVAE-": EnvPreset(fitness="average_speed")}
-
-
-def preset_for(env_id: str) -> EnvPreset:
-    name = env_id.split(":")[-1]
-    for prefix, preset in ENV_PRESETS.items():
-        if name.startswith(prefix):
-            return preset
-    return EnvPreset()
 
 
 def resolve_spec(env_id: str) -> gym.envs.registration.EnvSpec:
@@ -49,12 +32,12 @@ def resolve_spec(env_id: str) -> gym.envs.registration.EnvSpec:
             importlib.import_module(module)
         except ImportError as error:
             raise EnvError(f"cannot import module '{module}' for env '{env_id}': {error}") from None
-    elif name not in gym.registry and name.startswith("ViVAE-"):
+    elif name not in gym.registry and (family := family_module(name)) is not None:
         try:
-            importlib.import_module("vivae_gym")
+            importlib.import_module(family)
         except ImportError as error:
             raise EnvError(
-                f"env '{env_id}' needs vivae_gym, which fails to import: {error}"
+                f"env '{env_id}' needs {family}, which fails to import: {error}"
             ) from None
     try:
         return gym.spec(name)
@@ -139,14 +122,11 @@ def team_size_of(env: gym.Env, env_id: str) -> int:
 
     A team env is one whose native vector env takes ``team_size=k`` (sub-env ``i`` is agent
     ``i % k`` of arena ``i // k``, arena ``t`` seeded ``s + t``, a team's agents ending together;
-    ViVAE's does) and whose single env says how many agents its scenario holds, as
-    ``unwrapped.team_size`` or ``len(unwrapped.scenario.robots)``.
+    ViVAE's does) and whose single env says how many agents its scenario holds (its
+    ``team_size`` trait, :mod:`hyper_trainers.core.traits`).
     """
-    unwrapped = env.unwrapped
-    size = getattr(unwrapped, "team_size", None)
+    size = env_traits(env).team_size
     if size is None:
-        size = len(getattr(getattr(unwrapped, "scenario", None), "robots", ()))
-    if not isinstance(size, int) or size < 1:
         raise EnvError(
             f"env '{env_id}' has no teams (its env says nothing about a scenario's robots); "
             "use env.robots=first"

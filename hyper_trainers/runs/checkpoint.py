@@ -27,7 +27,7 @@ import numpy as np
 from hyper_trainers.core import untrusted
 from hyper_trainers.core.trainer import METRIC_COLUMNS
 from hyper_trainers.runs.atomic import atomic_write_bytes, atomic_write_json
-from hyper_trainers.version import __version__
+from hyper_trainers.version import PACKAGE, __version__
 
 FORMAT = "vivae-hyper-checkpoint"
 FORMAT_VERSION = 1
@@ -58,7 +58,7 @@ def write_checkpoint(folder: Path, data: dict[str, Any], arrays: dict[str, np.nd
         {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
-            "package": "vivae-hyper",
+            "package": PACKAGE,
             "version": __version__,
             **data,
             "arrays": {

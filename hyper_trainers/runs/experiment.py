@@ -8,7 +8,7 @@ size, vectorization). Only then does the caller create the run folder and the ev
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -22,7 +22,6 @@ from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError,
 from hyper_trainers.core.envs import (
     EnvError,
     make_env,
-    preset_for,
     resolve_vectorization,
     team_size_of,
 )
@@ -31,10 +30,11 @@ from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, rollout_bytes
 from hyper_trainers.core.substrate import check_substrate_size
 from hyper_trainers.core.trainer import Budget
+from hyper_trainers.core.traits import EnvTraits, env_traits
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.core.weight_mapping import WeightMapping
 from hyper_trainers.runs.config import TrainConfig
-from hyper_trainers.version import __version__
+from hyper_trainers.runs.folder import config_document
 
 
 @dataclass
@@ -48,6 +48,7 @@ class Prepared:
     budget: Budget
     out: Path
     notices: tuple[str, ...] = ()  # defaults worth a line on stderr (an env's episode cap)
+    traits: EnvTraits = field(default_factory=EnvTraits)  # what the env says of itself
 
     def make_evaluator(self) -> Evaluator:
         e = self.config.evaluator
@@ -56,13 +57,9 @@ class Prepared:
 
     def config_json(self) -> dict[str, Any]:
         """What ``config.json`` holds: the resolved config, the package version and the seed."""
-        return {
-            "package": "vivae-hyper",
-            "version": __version__,
-            "seed": self.config.seed,
-            "config": self.config.to_dict(),
-            "substrate": self.adapter.substrate.describe(),
-        }
+        return config_document(
+            self.config.to_dict(), self.config.seed, substrate=self.adapter.substrate.describe()
+        )
 
 
 def _size_source(config: TrainConfig) -> str:
@@ -113,11 +110,6 @@ def _check_population(
     )
 
 
-def _copy_nbytes(env: Any) -> int:
-    value = getattr(env.unwrapped, "copy_nbytes", 0)
-    return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 else 0
-
-
 def _check_planned_population(
     config: TrainConfig, env: Any, team_size: int, copy_nbytes: int
 ) -> None:
@@ -135,7 +127,7 @@ def _check_planned_population(
     _check_population(config, n_inputs, n_neurons, batch, team_size, copy_nbytes)
 
 
-def _check_fitness(env: Any, fitness: str) -> None:
+def check_fitness(env: Any, fitness: str) -> None:
     """An info-key fitness must be reported by the env: check after one step."""
     if fitness in FITNESS_BUILTINS:
         return
@@ -167,11 +159,12 @@ def prepare(config: TrainConfig) -> Prepared:
     """Build and validate every part of a run (ConfigError/EnvError carry one-line messages)."""
     env_cfg, sub_cfg = config.env, config.substrate
     env = make_env(env_cfg.id, env_cfg.kwargs)
+    traits = env_traits(env)
     try:
         env.action_space.seed(0)
         _check_hidden(env, sub_cfg.hidden)
         team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
-        copy_nbytes = _copy_nbytes(env)
+        copy_nbytes = traits.copy_nbytes
         _check_planned_population(config, env, team_size, copy_nbytes)
         try:
             adapter = SubstrateAdapter.from_env(
@@ -187,8 +180,8 @@ def prepare(config: TrainConfig) -> Prepared:
             raise MemoryLimitError(f"{_size_source(config)}: {error}") from None
         mapping = WeightMapping(sub_cfg.weight_threshold, sub_cfg.weight_amplitude)
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
-        fitness = env_cfg.fitness or preset_for(env_cfg.id).fitness
-        _check_fitness(env, fitness)
+        fitness = env_cfg.fitness or traits.default_fitness
+        check_fitness(env, fitness)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
     finally:
         env.close()
@@ -237,4 +230,4 @@ def prepare(config: TrainConfig) -> Prepared:
     )
     budget = Budget(config.generations, config.max_env_steps, config.target)
     notices = () if notice is None else (notice,)
-    return Prepared(resolved, adapter, spec, algorithm, budget, out, notices)
+    return Prepared(resolved, adapter, spec, algorithm, budget, out, notices, traits)

@@ -16,6 +16,7 @@ CSV: readable without this package and loadable without executing anything.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 from pathlib import Path
@@ -32,13 +33,29 @@ from hyper_trainers.runs.atomic import (
     remove_temp_files,
 )
 from hyper_trainers.runs.checkpoint import write_checkpoint
-from hyper_trainers.runs.claim import LOCK_NAME
+from hyper_trainers.runs.claim import LOCK_NAME, FolderError, claim_folder
+from hyper_trainers.version import PACKAGE, __version__
 
 
 def occupied(out: Path) -> bool:
     """Whether a new run may not start in ``out``: it exists and is a file or a non-empty
     folder (a run never writes over what it did not make; the claim's lock file aside)."""
     return out.exists() and (not out.is_dir() or any(p.name != LOCK_NAME for p in out.iterdir()))
+
+
+def claim_new_folder(out: Path) -> contextlib.ExitStack:
+    """A claim on ``out`` for a new run, on a stack the run closes to release it: claimed,
+    then looked at, so of two runs starting at the same moment one or the other is refused;
+    refused with FolderError if ``out`` holds anything already."""
+    stack = contextlib.ExitStack()
+    try:
+        stack.enter_context(claim_folder(out))
+        if occupied(out):
+            raise FolderError(f"run folder '{out}' already exists and is not empty; choose --out")
+    except BaseException:
+        stack.close()
+        raise
+    return stack
 
 
 def write_population(path: Path, population_fitness: list[np.ndarray]) -> None:
@@ -70,6 +87,36 @@ def write_metrics(path: Path, rows: list[GenerationRecord]) -> None:
     atomic_write_text(path, buffer.getvalue())
 
 
+def config_document(config: dict[str, Any], seed: int, **extra: Any) -> dict[str, Any]:
+    """What ``config.json`` holds, whatever kind of run: this package and its version, the
+    seed, the resolved config, then the kind's own entries (the substrate, PPO's evaluation
+    seeds)."""
+    return {"package": PACKAGE, "version": __version__, "seed": seed, "config": config, **extra}
+
+
+class RunFiles:
+    """The files every run folder holds, whatever trained it, and their one writer:
+    ``config.json`` (at creation), ``metrics.csv`` (a row per generation, or per evaluation of
+    PPO) and ``best.json``; each written atomically."""
+
+    def __init__(self, path: Path, config_json: dict[str, Any]) -> None:
+        self.path = Path(path)
+        self.rows: list[GenerationRecord] = []
+        self.path.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(self.path / "config.json", config_json)
+
+    def add_row(self, record: GenerationRecord) -> None:
+        self.rows.append(record)
+        write_metrics(self.path / "metrics.csv", self.rows)
+
+    def set_rows(self, rows: list[GenerationRecord]) -> None:
+        self.rows = list(rows)
+        write_metrics(self.path / "metrics.csv", self.rows)
+
+    def write_best(self, best: dict[str, Any]) -> None:
+        atomic_write_json(self.path / "best.json", best)
+
+
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
@@ -98,12 +145,10 @@ class RunFolder:
         self.extra = extra or {}
         self.checkpoint_every = checkpoint_every
         self.run_id = run_id
-        self._rows: list[GenerationRecord] = []
+        self._files = RunFiles(self.path, config)
         self._best_generation: int | None = None
         self._checkpointed: int | None = None
-        self.path.mkdir(parents=True, exist_ok=True)
         (self.path / "generations").mkdir(exist_ok=True)
-        atomic_write_json(self.path / "config.json", config)
 
     def resume(self, trainer: Trainer) -> None:
         """Rewrite the files that may be ahead of the restored trainer (a generation finished
@@ -114,12 +159,11 @@ class RunFolder:
         for npz in self.path.glob("checkpoint-*.npz"):
             if named is None or npz.name != f"checkpoint-{named:06d}.npz":
                 npz.unlink(missing_ok=True)
-        self._rows = list(trainer.records)
-        if not self._rows:  # killed before the first checkpoint: start the folder afresh
+        if not trainer.records:  # killed before the first checkpoint: start the folder afresh
             for name in ("metrics.csv", "best.json", "state.json", "population.npz"):
                 (self.path / name).unlink(missing_ok=True)
         self._checkpointed = trainer.algorithm.generation
-        self._write_metrics()
+        self._files.set_rows(list(trainer.records))
         write_population(self.path / "population.npz", trainer.population_fitness)
         for stale in (self.path / "generations").glob("*.json"):
             if stale.stem.isdigit() and int(stale.stem) >= len(trainer.records):
@@ -140,8 +184,7 @@ class RunFolder:
     def on_generation(
         self, trainer: Trainer, record: GenerationRecord, evaluation: Evaluation
     ) -> None:
-        self._rows.append(record)
-        self._write_metrics()
+        self._files.add_row(record)
         write_population(self.path / "population.npz", trainer.population_fitness)
         f = np.where(np.isnan(evaluation.fitness), -np.inf, evaluation.fitness)
         i = int(np.argmax(f))
@@ -158,9 +201,6 @@ class RunFolder:
         self._write_best(trainer, record)
         if self.checkpoint_every and (record.generation + 1) % self.checkpoint_every == 0:
             self.checkpoint(trainer)
-
-    def _write_metrics(self) -> None:
-        write_metrics(self.path / "metrics.csv", self._rows)
 
     def _write_best(self, trainer: Trainer, record: GenerationRecord | None) -> None:
         if record is None:
@@ -181,8 +221,7 @@ class RunFolder:
             self._best_generation = best.generation
             encoding = trainer.algorithm.encoding
             network = encoding.decode([best.genotype], trainer.substrate)
-            atomic_write_json(
-                self.path / "best.json",
+            self._files.write_best(
                 {
                     "fitness": _finite(best.fitness),
                     "generation": best.generation,

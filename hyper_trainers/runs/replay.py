@@ -14,14 +14,14 @@ by its own copy of the network, and its video or window shows every robot (the f
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from hyper_trainers.core import untrusted
+from hyper_trainers.core.envs import make_vector_env, resolve_spec
 from hyper_trainers.core.limits import (
     MemoryLimitError,
     check_memory,
@@ -30,7 +30,16 @@ from hyper_trainers.core.limits import (
     memory_budget,
 )
 from hyper_trainers.core.network import BatchedNetwork, NetworkParams
-from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, generation_seed
+from hyper_trainers.core.rollout import FITNESS_BUILTINS, Rollout, RolloutSpec, generation_seed
+from hyper_trainers.runs.saved import (
+    MISSING,
+    RunFolderError,
+    bad_field,
+    count_field,
+    fitness_field,
+    read_json,
+    run_config,
+)
 
 PROG = "hyper-train replay"
 
@@ -38,7 +47,7 @@ PROG = "hyper-train replay"
 Policy = Callable[[Any], Any]
 
 
-class ReplayError(Exception):
+class ReplayError(RunFolderError):
     """Bad input to replay, reported in one line with exit status 2."""
 
 
@@ -46,51 +55,11 @@ class ReplayError(Exception):
 VIDEO_FRAMES = 300
 
 
-def _shown(value: Any) -> str:
-    """A value for an error message, cut short (a field may hold a megabyte)."""
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def bad_field(path: Path, key: str, expected: str, value: Any) -> ReplayError:
-    """The error for a run folder's JSON field that is missing or not what the run writes."""
-    if value is _MISSING:
-        return ReplayError(f"'{path}': no field '{key}' (is this a hyper-train run folder?)")
-    return ReplayError(f"'{path}': field '{key}' must be {expected}, got {_shown(value)}")
-
-
-_MISSING = object()
-
-
-def is_integer(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def count_field(data: dict[str, Any], path: Path, key: str, default: Any = _MISSING) -> int:
-    """A non-negative integer field (a generation, an index)."""
-    value = data.get(key, default)
-    if not is_integer(value) or value < 0:
-        raise bad_field(path, key, "a non-negative integer", value)
-    return int(value)
-
-
-def fitness_field(data: dict[str, Any], path: Path) -> float | None:
-    """The logged fitness: a number, or null (None; also for NaN and infinity)."""
-    value = data.get("fitness", _MISSING)
-    if value is not None and not is_number(value):
-        raise bad_field(path, "fitness", "a number or null", value)
-    return None if value is None or not np.isfinite(value) else float(value)
-
-
 def array_field(data: dict[str, Any], path: Path, key: str, shape: tuple[int, ...]) -> np.ndarray:
     """A finite float array of exactly ``shape`` (a network's weights)."""
-    value = data.get(key, _MISSING)
+    value = data.get(key, MISSING)
     expected = f"a finite {' x '.join(map(str, shape))} array of numbers"
-    if value is _MISSING:
+    if value is MISSING:
         raise bad_field(path, key, expected, value)
     try:
         array = np.array(value, dtype=float)
@@ -106,7 +75,7 @@ def array_field(data: dict[str, Any], path: Path, key: str, shape: tuple[int, ..
 
 def network_field(data: dict[str, Any], path: Path, n_inputs: int, n_neurons: int) -> Any:
     """``best.json``'s decoded network, checked against the run's substrate."""
-    net = data.get("network", _MISSING)
+    net = data.get("network", MISSING)
     if not isinstance(net, dict):
         raise bad_field(path, "network", "an object (w_in, w_rec, bias)", net)
     n, i = n_neurons, n_inputs
@@ -115,7 +84,7 @@ def network_field(data: dict[str, Any], path: Path, n_inputs: int, n_neurons: in
             array_field(net, path, key, shape)
             for key, shape in (("w_in", (n, i)), ("w_rec", (n, n)), ("bias", (n,)))
         ]
-    except ReplayError as error:
+    except RunFolderError as error:
         raise ReplayError(str(error).replace("field '", "field 'network.", 1)) from None
     return NetworkParams(*arrays)
 
@@ -137,38 +106,55 @@ class Controller:
     params: NetworkParams | None = None
 
 
-def read_json(path: Path) -> dict[str, Any]:
-    try:
-        data = untrusted.load_path(path)
-    except FileNotFoundError:
-        raise ReplayError(f"'{path}' does not exist (is this a hyper-train run folder?)") from None
-    except (OSError, untrusted.UntrustedInputError) as error:
-        raise ReplayError(f"cannot read '{path}': {error}") from None
-    if not isinstance(data, dict):
-        raise ReplayError(f"'{path}' does not hold a JSON object")
-    return data
+@dataclass(frozen=True)
+class ReplayParts:
+    """What replaying a run's controller needs, whatever kind of run made it.
+
+    Attributes:
+        controller: the controller as the run folder records it.
+        make_env: a render mode (or None) → the env to play an episode in.
+        make_policy: → a fresh policy and its reset.
+        measure: the run's fitness measure.
+        max_steps: the run's episode cap.
+        scored: episode seeds → their fitness through the training code path (the logged
+            numbers, bit for bit), if the run kind has one (None: PPO plays its episodes).
+    """
+
+    controller: Controller
+    make_env: Callable[[str | None], gym.Env | gym.vector.VectorEnv]
+    make_policy: Callable[[], tuple[Policy, Callable[[], None]]]
+    measure: str
+    max_steps: int | None
+    scored: Callable[[Sequence[int]], np.ndarray] | None = None
 
 
-def run_config(folder: Path) -> dict[str, Any]:
-    """The resolved config of a run (``config.json``'s ``config``), with the fields every
-    read-side tool looks at before the config is rebuilt checked: ``algorithm.name`` and
-    ``env.id`` (strings), ``env`` and ``algorithm`` (objects)."""
-    path = Path(folder) / "config.json"
-    saved = read_json(path)
-    if saved.get("package") != "vivae-hyper" or not isinstance(saved.get("config"), dict):
-        raise ReplayError(f"'{path}' is not a hyper-train run's config")
-    config = saved["config"]
-    for section, key in (("algorithm", "name"), ("env", "id")):
-        part = config.get(section, _MISSING)
-        if not isinstance(part, dict):
-            raise bad_field(path, f"config.{section}", "an object", part)
-        if not isinstance(part.get(key), str):
-            raise bad_field(path, f"config.{section}.{key}", "a string", part.get(key, _MISSING))
-    return config
+def evolution_replay(folder: Path, generation: int | None = None) -> ReplayParts:
+    """An evolution run's best controller (or generation ``generation``'s best), replayed in the
+    env it trained in: a team run's in its team vector env of one arena, every robot drawn."""
+    prepared = load_prepared(folder)
+    controller = load_controller(folder, prepared, generation)
+    spec: RolloutSpec = prepared.spec
+    env_id, kwargs, team = spec.env_id, dict(spec.env_kwargs), spec.team_size
 
+    def make_env(render_mode: str | None) -> gym.Env | gym.vector.VectorEnv:
+        if team > 1:  # one arena of the team vector env: its frame shows every robot
+            render = {} if render_mode is None else {"render_mode": "rgb_array"}
+            return make_vector_env(env_id, {**kwargs, **render}, team, "native", team)
+        return gym.make(resolve_spec(env_id).id, render_mode=render_mode, **kwargs)
 
-def is_ppo(config: dict[str, Any]) -> bool:
-    return config.get("algorithm", {}).get("name") == "ppo"
+    def make_policy() -> tuple[Policy, Callable[[], None]]:
+        assert controller.params is not None
+        return network_policy(controller.params, spec)
+
+    def scored(seeds: Sequence[int]) -> np.ndarray:
+        rollout = Rollout()
+        try:
+            one = replace(spec, episodes=1)
+            return np.array([rollout.run(one, controller.params, s).fitness[0] for s in seeds])
+        finally:
+            rollout.close()
+
+    return ReplayParts(controller, make_env, make_policy, spec.fitness, spec.max_steps, scored)
 
 
 def load_prepared(folder: Path) -> Any:
@@ -222,8 +208,8 @@ def decoded_genotype(
     """A saved genotype rebuilt by the run's algorithm and decoded into its network; one that
     does not rebuild or decode (a field missing, of the wrong type or size) fails naming the
     file."""
-    raw = data.get("genotype", _MISSING)
-    if raw is _MISSING:
+    raw = data.get("genotype", MISSING)
+    if raw is MISSING:
         raise bad_field(path, "genotype", "", raw)
     try:
         genotype = algorithm.genotype_from_json(raw)
@@ -396,6 +382,8 @@ def write_video(path: Path, frames: Sequence[np.ndarray], fps: float) -> Path:
 
 __all__ = [
     "Controller",
+    "ReplayParts",
+    "evolution_replay",
     "FrameRecorder",
     "FITNESS_BUILTINS",
     "ReplayError",

@@ -23,24 +23,21 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 from matplotlib.patches import FancyArrowPatch  # noqa: E402
 
+from hyper_trainers.algorithms import ALGORITHMS  # noqa: E402
 from hyper_trainers.neat import draw as neat_draw  # noqa: E402
 from hyper_trainers.runs.atomic import atomic_save_figure  # noqa: E402
-from hyper_trainers.runs.replay import (  # noqa: E402
-    ReplayError,
-    load_controller,
-    load_prepared,
-    read_json,
-    run_config,
-)
+from hyper_trainers.runs.replay import ReplayError, load_controller, load_prepared  # noqa: E402
+from hyper_trainers.runs.saved import read_json, run_config  # noqa: E402
 
 PROG = "hyper-train show"
 POSITIVE, NEGATIVE = "#c0392b", "#2e6fb7"
 
 
-def output_names(env_id: str, n_outputs: int) -> list[str]:
-    """The output neurons' names in pictures: ViVAE's two wheels, else ``out k``."""
-    if "ViVAE" in env_id and n_outputs == 2:
-        return ["left wheel", "right wheel"]
+def output_names(names: Sequence[str] | None, n_outputs: int) -> list[str]:
+    """The output neurons' names in pictures: the env's ``action_names`` trait (ViVAE's two
+    wheels) where it names each output, else ``out k``."""
+    if names is not None and len(names) == n_outputs:
+        return list(names)
     return [f"out {k}" for k in range(n_outputs)]
 
 
@@ -191,8 +188,11 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
     missing or of the wrong type or shape) raises :class:`ReplayError` naming the file."""
     folder = Path(folder)
     config = run_config(folder)
-    if config["algorithm"]["name"] == "ppo":
-        raise ReplayError("a PPO run has an MLP policy, not a substrate network to draw")
+    if config["algorithm"]["name"] not in ALGORITHMS:  # PPO's MLP policy is no substrate
+        raise ReplayError(
+            f"a {config['algorithm']['name']} run has no substrate network to draw "
+            "(hyper-train show draws evolution runs)"
+        )
     out = Path(out) if out is not None else folder / "network.png"
     if out.suffix.lower() != ".png":
         raise ReplayError(f"--out must end in .png, got '{out}'")
@@ -214,7 +214,7 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
     title = f"{algo} on {env_id}, generation {shown}, fitness {shown_fitness}"
     if config["env"].get("robots") == "all":
         title += " (team: every robot)"
-    names = output_names(env_id, len(described["outputs"]))
+    names = output_names(prepared.traits.action_names, len(described["outputs"]))
     lines: list[str] = []
     if config["env"].get("robots") == "all":
         lines.append(

@@ -17,11 +17,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.typed_config import ConfigError, from_dict, load_untrusted, to_dict
+from hyper_trainers.runs.kind import RunKind
+from hyper_trainers.training import algorithm_names, kind_for
 
 #: algorithms a setting may name: the evolution registry plus the PPO baseline
-STUDY_ALGORITHMS = (*ALGORITHMS, "ppo")
 #: how the transfer experiment scales decoded input weights at another grid
 SCALINGS = ("none", "density")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -153,15 +153,17 @@ class SettingSpec:
                 "(it names a folder)"
             )
         algo = self.algorithm.get("name")
-        if algo not in STUDY_ALGORITHMS:
+        if algo not in algorithm_names():
             raise ConfigError(
                 f"{where}: algorithm.name '{algo}' unknown; choose one of "
-                f"{', '.join(STUDY_ALGORITHMS)}"
+                f"{', '.join(algorithm_names())}"
             )
         if (self.generations is None) == (self.env_steps is None):
             raise ConfigError(f"{where}: give exactly one budget, generations or env_steps")
-        if algo == "ppo" and self.env_steps is None:
-            raise ConfigError(f"{where}: a ppo setting's budget is env_steps")
+        try:
+            kind_for(algo).budget(self.generations, self.env_steps)
+        except ConfigError as error:
+            raise ConfigError(f"{where}: {error}") from None
         limits = {"generations": MAX_GENERATIONS, "env_steps": MAX_ENV_STEPS, "seeds": MAX_SEEDS}
         for key, limit in limits.items():
             value = getattr(self, key)
@@ -189,9 +191,9 @@ class SettingSpec:
         return str(self.algorithm["name"])
 
     @property
-    def is_ppo(self) -> bool:
-        """PPO runs have no genotype, no generations and cannot resume."""
-        return self.algo == "ppo"
+    def kind(self) -> RunKind:
+        """The kind of run its algorithm makes (whether it counts generations, has genotypes)."""
+        return kind_for(self.algo)
 
     def quickened(self) -> SettingSpec:
         """This setting under ``--quick``."""
@@ -312,9 +314,12 @@ class StudySpec:
                         raise ConfigError(f"transfer.{key}: no setting named '{ref}'")
             if t.direct is not None and t.direct not in names:
                 raise ConfigError(f"transfer.direct: no setting named '{t.direct}'")
-            ppo = [r for r in t.settings if self.setting(r).is_ppo]
-            if ppo:
-                raise ConfigError(f"transfer.settings: '{ppo[0]}' is PPO; it has no genotype")
+            kinds = [self.setting(r).kind for r in t.settings]
+            for ref, kind in zip(t.settings, kinds, strict=True):
+                if not kind.has_genotype:
+                    raise ConfigError(
+                        f"transfer.settings: '{ref}' is {kind.title}; it has no genotype"
+                    )
 
     def setting(self, name: str) -> SettingSpec:
         """The setting called ``name``."""

@@ -25,9 +25,10 @@ import numpy as np
 
 from hyper_trainers.runs import plots
 from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv, atomic_write_text
-from hyper_trainers.runs.replay import read_json
+from hyper_trainers.runs.saved import read_json
 from hyper_trainers.runs.show import show_run
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder, run_key
+from hyper_trainers.training import kind_for
 
 
 def first_reaching(values: Sequence[float], target: float) -> int | None:
@@ -50,7 +51,9 @@ def _reaching(
     rows are evaluations) and env steps, "" for never."""
     at = first_reaching(m["best_so_far"].tolist(), level)
     return {
-        f"generation_reaching_{suffix}": "" if at is None or setting.is_ppo else int(at),
+        f"generation_reaching_{suffix}": ""
+        if at is None or not setting.kind.counts_generations
+        else int(at),
         f"env_steps_reaching_{suffix}": "" if at is None else int(m["env_steps"][at]),
     }
 
@@ -71,7 +74,7 @@ def summarize_run(
         "algorithm": setting.algo,
         "final_best": float(m["best_so_far"][-1]),
         **_reaching(m, target, setting, "target"),
-        "generations": "" if setting.is_ppo else len(m["generation"]),
+        "generations": len(m["generation"]) if setting.kind.counts_generations else "",
         "env_steps": int(m["env_steps"][-1]),
         "wall_time_s": wall,
         "training_time_s": float(m["wall_time_s"][-1]),
@@ -102,7 +105,9 @@ def _level_summary(
     return {
         f"runs_reaching_{suffix}": sum(r[f"env_steps_reaching_{suffix}"] != "" for r in runs),
         f"median_generation_to_{suffix}": (
-            None if setting.is_ppo else median_or_never(hits(f"generation_reaching_{suffix}"))
+            median_or_never(hits(f"generation_reaching_{suffix}"))
+            if setting.kind.counts_generations
+            else None
         ),
         f"median_env_steps_to_{suffix}": median_or_never(hits(f"env_steps_reaching_{suffix}")),
     }
@@ -130,9 +135,9 @@ def summarize_setting(
         "mean_env_steps": statistics.mean(r["env_steps"] for r in runs),
         "mean_wall_time_s": statistics.mean(r["wall_time_s"] for r in runs),
         "wall_time_per_generation_s": (
-            None
-            if setting.is_ppo
-            else statistics.mean(r["training_time_s"] / r["generations"] for r in runs)
+            statistics.mean(r["training_time_s"] / r["generations"] for r in runs)
+            if setting.kind.counts_generations
+            else None
         ),
         "paper_median_generation": setting.paper.get("median_generation", ""),
         "paper_reached": setting.paper.get("reached", ""),
@@ -232,7 +237,7 @@ def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> st
         generation = s["median_generation_to_target"]
         generation_text = (
             "n/a"
-            if s["algorithm"] == "ppo"
+            if not kind_for(s["algorithm"]).counts_generations
             else ("never" if generation is None else f"{generation:g}")
         )
         paper_generation = _paper(s["paper_median_generation"])
@@ -379,10 +384,11 @@ def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -
 
 def trajectory(folder: Path, out: Path) -> Path | None:
     """The path of a run's best controller on the track (the paper's Fig. 1b), on the episode it
-    was scored on; None for envs without a ViVAE scenario."""
+    was scored on; None for envs without a ``scenario`` trait to draw it on (ViVAE's)."""
     import gymnasium as gym
 
     from hyper_trainers.core.envs import resolve_spec
+    from hyper_trainers.core.traits import env_traits
     from hyper_trainers.runs.replay import load_controller, load_prepared, network_policy
     from vivae_gym.rendering import render_trajectory, save_png
 
@@ -391,7 +397,8 @@ def trajectory(folder: Path, out: Path) -> Path | None:
     spec = prepared.spec
     env = gym.make(resolve_spec(spec.env_id).id, **dict(spec.env_kwargs))
     try:
-        if not hasattr(env.unwrapped, "scenario"):
+        scenario = env_traits(env).scenario
+        if scenario is None:
             return None
         act, reset = network_policy(controller.params, spec)
         reset()
@@ -405,30 +412,22 @@ def trajectory(folder: Path, out: Path) -> Path | None:
             done = (
                 terminated or truncated or (spec.max_steps is not None and steps >= spec.max_steps)
             )
-        save_png(render_trajectory(env.unwrapped.scenario, np.array(positions), scale=2.0), out)
+        save_png(render_trajectory(scenario, np.array(positions), scale=2.0), out)
     finally:
         env.close()
     return out
 
 
-def write_report(
-    study: StudySpec,
-    out: Path,
-    report: Path,
-    state: dict[str, Any],
-    transfers: list[dict[str, Any]] | None,
-) -> list[Path]:
-    """Write every table and figure of the study into ``report``; returns the files."""
-    from hyper_trainers.study import transfer as transfer_module
-
-    figures = report / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
-    walls = state.get("runs", {})
+def _summaries(
+    study: StudySpec, out: Path, figures: Path, walls: dict[str, Any]
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any], dict[str, Path], list[Path]]:
+    """Every run's and setting's summary, the curves, each setting's best run, and the
+    convergence and population figures."""
     all_runs: list[dict[str, Any]] = []
     settings: list[dict[str, Any]] = []
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     best_runs: dict[str, Path] = {}
+    written: list[Path] = []
     for setting in study.settings:
         seeds = range(study.seeds_of(setting))
         folders = [run_folder(out, setting.name, s) for s in seeds]
@@ -450,7 +449,7 @@ def write_report(
         curves[setting.name] = [(m["env_steps"], m["best_so_far"]) for m in metrics]
         finals = [r["final_best"] for r in runs]
         best_runs[setting.name] = folders[int(np.argmax(finals))]
-        x = "env_steps" if setting.is_ppo else "generation"
+        x = "generation" if setting.kind.counts_generations else "env_steps"
         written.append(
             plots.plot_convergence(
                 folders,
@@ -460,7 +459,7 @@ def write_report(
                 title=f"{setting.label}: best fitness so far, {len(folders)} runs",
             )
         )
-        if not setting.is_ppo:
+        if setting.kind.counts_generations:
             median_seed = int(np.argsort(finals)[(len(finals) - 1) // 2])
             written.append(
                 plots.plot_population(
@@ -469,13 +468,18 @@ def write_report(
                     title=f"{setting.label}: population of the median run (seed {median_seed})",
                 )
             )
-    written.append(_csv(report / "runs.csv", all_runs, _columns(all_runs)))
-    written.append(_csv(report / "results.csv", settings, _columns(settings)))
-    written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
+    return all_runs, settings, curves, best_runs, written
 
+
+def _best_controllers(
+    study: StudySpec, best_runs: dict[str, Path], figures: Path
+) -> tuple[list[tuple[SettingSpec, Path, float, list[str]]], list[Path]]:
+    """Each genotype setting's best run: its network and trajectory pictures, its fitness and
+    formulas."""
     best_lines = []
+    written: list[Path] = []
     for setting in study.settings:
-        if setting.is_ppo:
+        if not setting.kind.has_genotype:
             continue
         folder = best_runs[setting.name]
         printed = show_run(folder, figures / f"network-{setting.name}.png")
@@ -485,6 +489,46 @@ def write_report(
         fitness = float(read_json(folder / "best.json")["fitness"])
         formulas = [line for line in printed if line.startswith("f_")]
         best_lines.append((setting, folder, fitness, formulas))
+    return best_lines, written
+
+
+def _cost_markdown(settings: list[dict[str, Any]], state: dict[str, Any]) -> list[str]:
+    sessions = state.get("sessions", [])
+    total = sum(s.get("wall_time_s", 0.0) for s in sessions)
+    cores = max((s.get("cores", 0) for s in sessions), default=0)
+    md = [
+        "## Cost",
+        "",
+        f"Running the runs took {total / 60:.1f} min of wall time on {cores} cores "
+        f"over {len(sessions)} session(s); per generation:",
+        "",
+    ]
+    for s in settings:
+        if s["wall_time_per_generation_s"] is not None:
+            md.append(f"* {s['label']}: {s['wall_time_per_generation_s']:.2f} s")
+    return md
+
+
+def write_report(
+    study: StudySpec,
+    out: Path,
+    report: Path,
+    state: dict[str, Any],
+    transfers: list[dict[str, Any]] | None,
+) -> list[Path]:
+    """Write every table and figure of the study into ``report``; returns the files."""
+    from hyper_trainers.study import transfer as transfer_module
+
+    figures = report / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    all_runs, settings, curves, best_runs, written = _summaries(
+        study, out, figures, state.get("runs", {})
+    )
+    written.append(_csv(report / "runs.csv", all_runs, _columns(all_runs)))
+    written.append(_csv(report / "results.csv", settings, _columns(settings)))
+    written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
+    best_lines, pictures = _best_controllers(study, best_runs, figures)
+    written += pictures
 
     md = [f"# Study `{study.name}`", ""]
     if study.description:
@@ -509,19 +553,7 @@ def write_report(
                 "",
                 results_markdown(study, trained),
             ]
-    sessions = state.get("sessions", [])
-    total = sum(s.get("wall_time_s", 0.0) for s in sessions)
-    cores = max((s.get("cores", 0) for s in sessions), default=0)
-    md += [
-        "## Cost",
-        "",
-        f"Running the runs took {total / 60:.1f} min of wall time on {cores} cores "
-        f"over {len(sessions)} session(s); per generation:",
-        "",
-    ]
-    for s in settings:
-        if s["wall_time_per_generation_s"] is not None:
-            md.append(f"* {s['label']}: {s['wall_time_per_generation_s']:.2f} s")
+    md += _cost_markdown(settings, state)
     atomic_write_text(report / "results.md", "\n".join(md) + "\n")
     written.append(report / "results.md")
     return written

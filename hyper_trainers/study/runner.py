@@ -1,10 +1,11 @@
 """``hyper-train study CONFIG``: every run of a study, in parallel and resumable, then its report.
 
-Each run is an ordinary ``hyper-train`` run (the same command line a user would type, so
-``replay``, ``plot`` and ``show`` work on it) in ``OUT/runs/<setting>/seed-<k>``, its output in
-``OUT/logs``. Runs go to a process pool, one run per core and the longest first: for many small
-runs that uses the cores better than splitting each generation (no per-generation IPC, and each
-run stays bit-for-bit what a serial run gives). Every worker runs with one BLAS and one torch
+Each run is an ordinary run of :func:`hyper_trainers.training.train` (the config a user would
+give ``hyper-train``, so ``replay``, ``plot`` and ``show`` work on it) in
+``OUT/runs/<setting>/seed-<k>``, its output in ``OUT/logs``. Runs go to a process pool, one
+run per core and the longest first: for many small runs that uses the cores better than
+splitting each generation (no per-generation IPC, and each run stays bit-for-bit what a serial
+run gives). Every worker runs with one BLAS and one torch
 thread.
 
 With ``--ray`` (:func:`run_jobs_ray`) the runs are Ray tasks instead, one run per task, on a local
@@ -14,7 +15,7 @@ died, and the re-run continues from the run's checkpoint, so the results are the
 ``OUT/study.json`` records the study and which runs finished. Running the same command again
 after an interruption (Ctrl-C, a killed worker, a reboot) skips finished runs, continues evolution
 runs from their checkpoints (exactly: a resumed run equals an uninterrupted one) and restarts
-unfinished PPO runs, which cannot resume. Then come the transfer experiment
+unfinished runs of kinds that cannot resume (PPO). Then come the transfer experiment
 (:mod:`hyper_trainers.study.transfer`) and the report (:mod:`hyper_trainers.study.report`).
 """
 
@@ -37,17 +38,22 @@ from typing import Any
 
 from tqdm import tqdm
 
+from hyper_trainers import training
 from hyper_trainers.core import untrusted
 from hyper_trainers.core.evaluators import CORES_VARIABLE
+from hyper_trainers.core.interrupts import interrupted_status, sigterm_interrupts
 from hyper_trainers.core.ray_session import import_ray
+from hyper_trainers.core.typed_config import merge, nest, parse_override
 from hyper_trainers.runs.atomic import atomic_write_json
+from hyper_trainers.runs.checkpoint import CheckpointError
 from hyper_trainers.study.config import (
     SettingSpec,
     StudySpec,
     run_folder,
     run_key,
 )
-from hyper_trainers.version import __version__
+from hyper_trainers.training import BAD_INPUT, kind_for, summary
+from hyper_trainers.version import PACKAGE, __version__
 
 PROG = "hyper-train study"
 #: rough seconds per unit of budget, only to start the longest runs first
@@ -59,26 +65,20 @@ _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS
 MAX_POOL_RESTARTS = 3
 
 
-#: runs one ``hyper-train`` command line (without the program name); returns the exit status
-Train = Callable[[Sequence[str]], int]
-#: resolves one command line as ``hyper-train`` would; returns the error message, or None
-Check = Callable[[Sequence[str]], "str | None"]
-
-
 class StudyError(Exception):
     """Bad study input or output folder; reported in one line with exit status 2."""
 
 
 @dataclass(frozen=True)
 class Job:
-    """One run of a study: its command line, folder and log."""
+    """One run of a study: its config (plain data), folder and log."""
 
     setting: str
     seed: int
-    argv: tuple[str, ...]
+    config: dict[str, Any]
     folder: str
     log: str
-    ppo: bool
+    resumable: bool
     cost: float
 
     @property
@@ -86,35 +86,41 @@ class Job:
         return run_key(self.setting, self.seed)
 
 
-def run_argv(study: StudySpec, setting: SettingSpec, seed: int, folder: Path) -> list[str]:
-    """The ``hyper-train`` command line of one run (without the program name)."""
+#: runs one job in this (worker) process, its output already going to the job's log; returns
+#: the run's exit status (``hyper-train``'s: 0 done, 1 failed, 2 bad input, 130/143 stopped)
+Train = Callable[[Job, bool], int]
+
+
+def run_data(study: StudySpec, setting: SettingSpec, seed: int, folder: Path) -> dict[str, Any]:
+    """The config of one run, as plain data: the study's env, the setting's algorithm, budget,
+    env arguments and further keys, the seed and the folder. Values go through ``--set``'s
+    parsing (JSON in, YAML out), so a study's run equals the same run typed on the command
+    line."""
+    kind = kind_for(setting.algo)
+    data: dict[str, Any] = {
+        "env": {"id": study.env},
+        "algorithm": {"name": setting.algo},
+        "seed": seed,
+        "out": str(folder),
+        **kind.budget(setting.generations, setting.env_steps),
+    }
     options = {k: v for k, v in setting.algorithm.items() if k != "name"}
-    argv = ["--env", study.env, "--algo", setting.algo, "--seed", str(seed), "--out", str(folder)]
-    if setting.is_ppo:
-        argv += ["--timesteps", str(setting.env_steps)]
-    elif setting.generations is not None:
-        argv += ["--generations", str(setting.generations)]
-    else:
-        argv += ["--set", "generations=null", "--set", f"max_env_steps={setting.env_steps}"]
     overrides = {
         **{f"algorithm.{k}": v for k, v in options.items()},
         **{f"env.kwargs.{k}": v for k, v in study.env_kwargs_of(setting).items()},
         **setting.set,
     }
     for key, value in overrides.items():
-        argv += ["--set", f"{key}={_yaml_value(value)}"]
-    return argv
-
-
-def _yaml_value(value: Any) -> str:
-    return json.dumps(value)  # JSON is YAML: --set parses it back to the same value
+        path, parsed = parse_override(f"{key}={json.dumps(value)}")
+        data = merge(data, nest(path, parsed))
+    return data
 
 
 def _cost(study: StudySpec, setting: SettingSpec) -> float:
     kwargs = study.env_kwargs_of(setting)
     grid = kwargs.get("sensor_grid")
     scale = 1.0 if grid is None else max(1.0, (grid[0] * grid[1] / 15) ** 0.5)
-    if setting.is_ppo:
+    if not kind_for(setting.algo).counts_generations:  # a gradient learner's env steps
         return float(setting.env_steps or 0) * _SECONDS_PER_PPO_STEP
     if setting.generations is not None:  # a generation's episodes are as long as the env's
         episode = kwargs.get("max_episode_steps", 1000) / 1000
@@ -132,28 +138,34 @@ def plan(study: StudySpec, out: Path) -> list[Job]:
                 Job(
                     setting.name,
                     seed,
-                    tuple(run_argv(study, setting, seed, folder)),
+                    run_data(study, setting, seed, folder),
                     str(folder),
                     str(out / "logs" / f"{setting.name}-seed-{seed}.log"),
-                    setting.is_ppo,
+                    kind_for(setting.algo).resumable,
                     _cost(study, setting),
                 )
             )
     return sorted(jobs, key=lambda j: -j.cost)
 
 
-def validate(study: StudySpec, out: Path, check: Check) -> None:
-    """Resolve every setting as the CLI would (seed 0), so a bad key fails before any run.
+def _error_of(data: dict[str, Any]) -> str | None:
+    try:
+        training.check(data)
+    except (*BAD_INPUT, CheckpointError) as error:
+        return str(error)
+    return None
 
-    ``check(argv)`` resolves one command line and returns its error message, or None.
-    """
+
+def validate(study: StudySpec, out: Path) -> None:
+    """Check every setting as its runs will be checked (seed 0), so a bad key fails before
+    any run; a setting in the transfer experiment at each of its sensor grids too."""
     transfer = study.transfer
     for setting in study.settings:
-        argv = run_argv(study, setting, 0, run_folder(out, setting.name, 0))
+        data = run_data(study, setting, 0, run_folder(out, setting.name, 0))
         grids = transfer.grids if transfer and setting.name in transfer.settings else ()
-        error, where = check(argv), ""
+        error, where = _error_of(data), ""
         for grid in () if error else grids:  # the transfer experiment needs each grid to work
-            error = check([*argv, "--set", f"env.kwargs.sensor_grid={list(grid)}"])
+            error = _error_of(merge(data, nest(["env", "kwargs", "sensor_grid"], list(grid))))
             if error:
                 where = f" at sensor grid {list(grid)}"
                 break
@@ -161,26 +173,52 @@ def validate(study: StudySpec, out: Path, check: Check) -> None:
             raise StudyError(f"setting '{setting.name}'{where}: {error}")
 
 
+def _say(message: str) -> None:
+    print(f"hyper-train: {message}", file=sys.stderr)
+
+
+def train_job(job: Job, resume: bool) -> int:
+    """One run, as ``hyper-train`` runs it (SIGTERM stops it as Ctrl-C does): a new run from
+    the job's config, or the run in its folder continued from its checkpoint."""
+    with sigterm_interrupts():
+        try:
+            if resume:
+                result = training.resume(job.folder, say=_say)
+            else:
+                result = training.train(job.config, say=_say)
+        except KeyboardInterrupt as interrupt:
+            return interrupted_status(interrupt)
+        except (*BAD_INPUT, CheckpointError) as error:
+            print(f"hyper-train: error: {error}", file=sys.stderr)
+            return 2
+    headline, details = summary(result, kind_for(job.config["algorithm"]["name"]))
+    print(details, file=sys.stderr)
+    print(headline)
+    return 0
+
+
 def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
     """Run one job in this (worker) process, its output going to the job's log."""
     folder = Path(job.folder)
-    argv = list(job.argv)
+    resume = False
     if folder.exists():
-        if job.ppo or not (folder / "config.json").exists():
-            shutil.rmtree(folder)  # PPO cannot resume, and a folder without config holds nothing
+        if not job.resumable or not (folder / "config.json").exists():
+            shutil.rmtree(folder)  # it cannot resume, or a folder without config holds nothing
         else:
-            argv = ["--resume", str(folder)]
+            resume = True
     Path(job.log).parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     cut = _ends_mid_line(job.log)  # a worker killed mid-line (a progress bar) left it open
     with open(job.log, "a", encoding="utf-8") as log:
         if cut:
             print(file=log)
-        print(f"# {time.strftime('%Y-%m-%d %H:%M:%S')} hyper-train {' '.join(argv)}", file=log)
+        # as on the command line: hyper-train --resume FOLDER continues it, too
+        what = f"hyper-train --resume {folder}" if resume else f"config {json.dumps(job.config)}"
+        print(f"# {time.strftime('%Y-%m-%d %H:%M:%S')} {job.key}: {what}", file=log)
         log.flush()
         with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
             try:
-                status = train(argv)
+                status = train(job, resume)
             except KeyboardInterrupt:
                 status = 130
             except BaseException:  # an unexpected failure: keep the traceback in the log
@@ -204,7 +242,7 @@ class StudyState:
     def __init__(self, out: Path, study: StudySpec, quick: bool) -> None:
         self.path = out / "study.json"
         self.data: dict[str, Any] = {
-            "package": "vivae-hyper",
+            "package": PACKAGE,
             "version": __version__,
             "study": study.to_dict(),
             "identity": study.identity(),
@@ -247,12 +285,17 @@ class StudyState:
 
 
 def run_jobs(
-    jobs: Sequence[Job], state: StudyState, workers: int, train: Train, progress: bool = True
+    jobs: Sequence[Job],
+    state: StudyState,
+    workers: int,
+    train: Train = train_job,
+    progress: bool = True,
 ) -> int:
     """Run the unfinished jobs on ``workers`` processes; returns how many failed.
 
-    ``train(argv)`` runs one ``hyper-train`` command line in a worker and returns its exit
-    status; it must be a module-level function, which the spawned workers import by name.
+    ``train(job, resume)`` runs one job in a worker and returns its exit status (default
+    :func:`train_job`); it must be a module-level function, which the spawned workers import
+    by name.
 
     A worker process that dies (killed, out of memory) breaks the pool: the pool is rebuilt, up
     to ``MAX_POOL_RESTARTS`` times, and the runs it was running continue from their checkpoints.
@@ -337,7 +380,7 @@ def _record(
 def run_jobs_ray(
     jobs: Sequence[Job],
     state: StudyState,
-    train: Train,
+    train: Train = train_job,
     workers: int | None = None,
     progress: bool = True,
     max_retries: int = MAX_POOL_RESTARTS,
@@ -402,7 +445,8 @@ __all__ = [
     "StudyError",
     "StudyState",
     "plan",
-    "run_argv",
+    "run_data",
+    "train_job",
     "run_jobs",
     "run_jobs_ray",
     "validate",

@@ -25,7 +25,8 @@ from typing import Any
 from hyper_trainers.core.rollout import Rollout
 from hyper_trainers.core.typed_config import merge
 from hyper_trainers.runs.atomic import atomic_write_csv
-from hyper_trainers.runs.replay import load_controller, read_json, run_config
+from hyper_trainers.runs.replay import load_controller
+from hyper_trainers.runs.saved import read_json, run_config
 from hyper_trainers.study.config import SCALINGS, StudySpec, run_folder
 
 #: transfer.csv's columns

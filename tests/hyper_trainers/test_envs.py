@@ -3,7 +3,6 @@ import pytest
 from hyper_trainers.core.envs import (
     EnvError,
     make_env,
-    preset_for,
     resolve_spec,
     resolve_vectorization,
 )
@@ -22,12 +21,6 @@ def test_unknown_ids_and_modules_are_one_line_errors():
         resolve_spec("no_such_module:Foo-v0")
     with pytest.raises(EnvError, match="cannot create env"):
         make_env("CartPole-v1", {"no_such_kwarg": 1})
-
-
-def test_presets():
-    assert preset_for("ViVAE-Road-v0").fitness == "average_speed"
-    assert preset_for("vivae_gym:ViVAE-Road-v0").fitness == "average_speed"
-    assert preset_for("CartPole-v1").fitness == "return"
 
 
 def test_vectorization_resolution():

@@ -69,7 +69,7 @@ def test_plot_by_env_steps(cartpole, tmp_path):
         (["--algo", "ppo"], "--algo ppo needs --timesteps"),
         (["--algo", "ppo", "--timesteps", "10", "--generations", "3"], "--generations is not used"),
         (["--algo", "ppo", "--timesteps", "10", "--set", "algorithm.lr=1"], "'algorithm.lr'"),
-        (["--algo", "cmaes", "--timesteps", "10"], "--timesteps is the budget of --algo ppo"),
+        (["--algo", "cmaes", "--timesteps", "10"], "--timesteps is not used by --algo cmaes"),
         (["--algo", "ppo", "--timesteps", "10", "--target", "0.5"], "--target is not used"),
     ],
 )

@@ -21,7 +21,7 @@ from hyper_testing import requires_vivae
 from hyper_trainers.cli import main
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.study.config import StudySpec, bundled_studies, load_study
-from hyper_trainers.study.runner import run_argv
+from hyper_trainers.study.runner import run_data
 
 pytestmark = requires_vivae
 
@@ -421,9 +421,9 @@ def test_study_env_kwargs_reach_every_run_and_a_setting_wins():
     }
     data.pop("transfer")
     study = StudySpec.from_dict(data)
-    gp, neat = (run_argv(study, s, 0, Path("x")) for s in study.settings)
-    assert 'env.kwargs.scenario="oval"' in gp and 'env.kwargs.scenario="paper"' in neat
-    assert all('env.kwargs.fitness_scale="road_speed"' in argv for argv in (gp, neat))
+    gp, neat = (run_data(study, s, 0, Path("x"))["env"]["kwargs"] for s in study.settings)
+    assert gp["scenario"] == "oval" and neat["scenario"] == "paper"
+    assert gp["fitness_scale"] == neat["fitness_scale"] == "road_speed"
     without = StudySpec.from_dict({**data, "env_kwargs": {}})
     assert without.identity() != study.identity()  # the runs depend on them
 
@@ -478,8 +478,9 @@ def test_set_keeps_the_keys_a_setting_may_change():
     study = StudySpec.from_dict(
         _one_setting(set={"env.max_steps": 150, "substrate": {"hidden": 2}, "target": 400.0})
     )
-    argv = run_argv(study, study.settings[0], 1, Path("x"))
-    assert "env.max_steps=150" in argv and 'substrate={"hidden": 2}' in argv
+    data = run_data(study, study.settings[0], 1, Path("x"))
+    assert data["env"]["max_steps"] == 150 and data["substrate"] == {"hidden": 2}
+    assert data["target"] == 400.0 and data["seed"] == 1
 
 
 @pytest.mark.parametrize("key", ["a=b", "", "env..id", "seed x", 3])

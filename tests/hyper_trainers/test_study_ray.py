@@ -22,7 +22,7 @@ from hyper_trainers.cli import main
 from hyper_trainers.core import ray_session
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder
 from hyper_trainers.study.config import load_study
-from hyper_trainers.study.runner import StudyError, StudyState, plan, run_jobs_ray
+from hyper_trainers.study.runner import Job, StudyError, StudyState, plan, run_jobs_ray, train_job
 
 TINY = {
     "name": "tiny-ray",
@@ -58,10 +58,9 @@ def results(out: Path) -> dict[str, object]:
     }
 
 
-def train_killed_once(marker: str, argv: list[str]) -> int:
+def train_killed_once(marker: str, job: Job, resume: bool) -> int:
     """``hyper-train``, except that the worker running ``VICTIM`` SIGKILLs itself right after
     that run's first checkpoint, once (``marker`` holds the checkpointed generation)."""
-    from hyper_trainers.cli import train
     from hyper_trainers.runs.folder import RunFolder
 
     original = RunFolder.checkpoint
@@ -74,7 +73,7 @@ def train_killed_once(marker: str, argv: list[str]) -> int:
 
     RunFolder.checkpoint = checkpoint  # type: ignore[method-assign]
     try:
-        return train.main(argv)
+        return train_job(job, resume)
     finally:
         RunFolder.checkpoint = original  # type: ignore[method-assign]
 

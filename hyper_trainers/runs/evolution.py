@@ -1,0 +1,282 @@
+"""An evolution run, opened from its config or resumed from its folder, then trained.
+
+:class:`EvolutionKind` is the evolution algorithms' :class:`~hyper_trainers.runs.kind.RunKind`.
+Opening does every check and claims the folder before anything is written (the CLI's exit
+status 2); :meth:`EvolutionRun.train` runs the generations. A resumed run continues from its
+checkpoint bit for bit: it equals the run left uninterrupted.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from hyper_trainers.algorithms import ALGORITHMS
+from hyper_trainers.core.callbacks import TensorBoardCallback
+from hyper_trainers.core.trainer import Trainer
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
+from hyper_trainers.runs.claim import FolderError, claim_folder
+from hyper_trainers.runs.config import TrainConfig, check_evaluator_options, run_identity
+from hyper_trainers.runs.experiment import Prepared, prepare
+from hyper_trainers.runs.folder import RunFolder, claim_new_folder
+from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
+from hyper_trainers.runs.replay import ReplayParts, evolution_replay
+from hyper_trainers.runs.saved import RunFolderError, read_config
+
+#: the files a summary of an evolution run points at
+FILES = ("metrics.csv", "best.json", "checkpoint.json")
+
+
+class EvolutionRun(ClosesOnExit):
+    """A validated evolution run with its folder claimed and its trainer built (restored from the
+    checkpoint when resuming). Build it with :meth:`EvolutionKind.open` or ``.resume``.
+
+    ``stack`` holds the claim; the run adds its evaluator and callbacks, and :meth:`close`
+    releases them all. ``say`` hears the run folder, the env's notices and the evaluator that
+    ``auto`` chose, each when it is known.
+    """
+
+    def __init__(
+        self,
+        prepared: Prepared,
+        stack: contextlib.ExitStack,
+        checkpoint_every: int,
+        *,
+        tensorboard: bool = False,
+        say: Say = quiet,
+        checkpoint: tuple[dict[str, Any], dict[str, Any]] | None = None,
+        resuming: bool = False,
+    ) -> None:
+        self.config: TrainConfig = prepared.config
+        self.out: Path = prepared.out
+        self._prepared = prepared
+        self._stack = stack
+        try:
+            self._build(checkpoint_every, tensorboard, say, checkpoint, resuming)
+        except BaseException:
+            stack.close()
+            raise
+
+    def _build(
+        self,
+        every: int,
+        tensorboard: bool,
+        say: Say,
+        checkpoint: tuple[dict[str, Any], dict[str, Any]] | None,
+        resuming: bool,
+    ) -> None:
+        prepared, config, out = self._prepared, self.config, self.out
+        writer = TensorBoardCallback.check() if tensorboard else None
+        evaluator = prepared.make_evaluator()
+        self._stack.callback(evaluator.close)
+        for notice in prepared.notices:
+            say(notice)
+        choose = getattr(evaluator, "choose", None)  # auto: probe now, to report and record
+        choice = choose(config.algorithm.pop_size, config.generations) if choose else None
+        config_json = {**prepared.config_json(), "run": {"checkpoint_every": every}}
+        if choice is not None:
+            config_json["evaluator"] = choice.as_dict()
+        try:
+            self._folder = RunFolder(
+                out,
+                config_json,
+                extra={
+                    "env": config.env.id,
+                    "algorithm": config.algorithm.name,
+                    "fitness_measure": config.env.fitness,
+                    "seed": config.seed,
+                },
+                checkpoint_every=every,
+                run_id=run_identity(config),
+            )
+        except OSError as error:
+            raise FolderError(
+                f"cannot create run folder '{out}': {error.strerror or error}"
+            ) from None
+        callbacks: list[Any] = [self._folder]
+        if writer is not None:
+            board = writer(out / "tensorboard")
+            self._stack.callback(board.close)
+            callbacks.append(board)
+        self.trainer = Trainer(
+            prepared.algorithm,
+            evaluator,
+            prepared.adapter.substrate,
+            prepared.budget,
+            config.seed,
+            callbacks=callbacks,
+        )
+        if resuming:
+            self._restore(checkpoint)
+            say(f"resuming {out} at generation {self.trainer.algorithm.generation}")
+        else:
+            say(f"run folder {out}")
+        if choice is not None:
+            say(f"evaluator auto chose {choice.name}: {choice.reason}")
+
+    def _restore(self, checkpoint: tuple[dict[str, Any], dict[str, Any]] | None) -> None:
+        try:
+            if checkpoint is not None:
+                self.trainer.restore(*checkpoint)
+            self._folder.resume(self.trainer)
+        except CheckpointError:
+            raise
+        except Exception as error:  # untrusted state that passed the checks yet does not fit
+            raise CheckpointError(
+                f"{self.out / 'checkpoint.json'}: the saved state does not fit this run "
+                f"({type(error).__name__}: {error})"
+            ) from None
+
+    @property
+    def generation(self) -> int:
+        """Generations done (a resumed run's; 0 when new)."""
+        return len(self.trainer.records)
+
+    def train(self, callbacks: Sequence[Any] = ()) -> RunResult:
+        trainer = self.trainer
+        trainer.callbacks.extend(callbacks)
+        result = trainer.run()
+        self._folder.close(trainer)
+        best = result.best
+        describe = getattr(self._prepared.algorithm.encoding, "describe", None)
+        return RunResult(
+            out=self.out,
+            best_fitness=None if best is None else best.fitness,
+            best_at="" if best is None else f"generation {best.generation}",
+            stop_reason=result.stop_reason,
+            records=tuple(trainer.records),
+            evaluations=trainer.evaluations,
+            env_steps=trainer.env_steps,
+            wall_time_s=trainer.wall_time_s,
+            files=FILES,
+            best=best,
+            description=None if best is None or describe is None else describe(best.genotype),
+        )
+
+    def close(self) -> None:
+        self._stack.close()
+
+
+def saved_checkpoint_every(saved: Mapping[str, Any], path: Path) -> int:
+    """config.json's ``run.checkpoint_every`` (1 if absent), type- and range-checked."""
+    run = saved.get("run", {})
+    if not isinstance(run, dict):
+        raise RunFolderError(f"'{path}': field 'run' must be a mapping, got {run!r}")
+    every = run.get("checkpoint_every", 1)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+        raise RunFolderError(
+            f"'{path}': field 'run.checkpoint_every' must be an integer >= 0, got {every!r}"
+        )
+    return every
+
+
+def resumed_config(
+    folder: Path, saved: Mapping[str, Any], budget: Mapping[str, Any]
+) -> TrainConfig:
+    """The config of the run in ``folder`` (its ``config.json`` is ``saved``), with the new
+    budget values in ``budget`` (``generations``, ``target``)."""
+    path = folder / "config.json"
+    algorithm = saved["config"].get("algorithm", {})
+    if not isinstance(algorithm, dict):
+        raise RunFolderError(
+            f"'{path}': field 'config.algorithm' must be a mapping, got {algorithm!r}"
+        )
+    data = {**saved["config"], "out": str(folder), **budget}
+    try:
+        return TrainConfig.from_dict(data)
+    except ConfigError as error:  # config.json is untrusted too: name it
+        raise RunFolderError(f"'{path}': {error}") from None
+
+
+class EvolutionKind:
+    """The evolution algorithms' runs (``ALGORITHMS``): generations, checkpoints, genotypes."""
+
+    name = "evolution"
+    title = "evolution"
+    config_type = TrainConfig
+    algorithms = tuple(ALGORITHMS)
+    resumable = True
+    counts_generations = True
+    has_genotype = True
+
+    @property
+    def summaries(self) -> dict[str, str]:
+        return {name: entry.summary for name, entry in ALGORITHMS.items()}
+
+    def options(self, algorithm: str) -> type:
+        return ALGORITHMS[algorithm].config
+
+    def budget(self, generations: int | None, env_steps: int | None) -> dict[str, Any]:
+        if generations is not None:
+            return {"generations": generations}
+        return {"generations": None, "max_env_steps": env_steps}
+
+    def config_from_dict(self, data: Mapping[str, Any]) -> TrainConfig:
+        return TrainConfig.from_dict(dict(data))
+
+    def check(self, config: TrainConfig) -> None:
+        check_evaluator_options(config.evaluator)
+        prepare(config)
+
+    def open(
+        self,
+        config: TrainConfig,
+        *,
+        checkpoint_every: int | None = None,
+        tensorboard: bool = False,
+        say: Say = quiet,
+    ) -> EvolutionRun:
+        check_evaluator_options(config.evaluator)
+        prepared = prepare(config)
+        stack = claim_new_folder(prepared.out)
+        every = 1 if checkpoint_every is None else checkpoint_every
+        return EvolutionRun(prepared, stack, every, tensorboard=tensorboard, say=say)
+
+    def resume(
+        self,
+        folder: Path,
+        *,
+        budget: Mapping[str, Any],
+        checkpoint_every: int | None = None,
+        tensorboard: bool = False,
+        say: Say = quiet,
+    ) -> EvolutionRun:
+        folder = Path(folder)
+        stack = contextlib.ExitStack()
+        try:
+            if folder.is_dir():  # claimed first: nobody else runs it meanwhile
+                stack.enter_context(claim_folder(folder, create=False))
+            path = folder / "config.json"
+            saved = read_config(path)
+            config = resumed_config(folder, saved, budget)
+            every = saved_checkpoint_every(saved, path)
+            if checkpoint_every is not None:
+                every = checkpoint_every
+            prepared = prepare(config)
+            checkpoint = None
+            if has_checkpoint(prepared.out):
+                checkpoint = read_checkpoint(prepared.out)
+                theirs, ours = checkpoint[0].get("run"), run_identity(prepared.config)
+                if theirs != ours:
+                    raise CheckpointError(
+                        f"{prepared.out / 'checkpoint.json'}: belongs to another run "
+                        f"(run {theirs}, config.json is run {ours})"
+                    )
+        except BaseException:
+            stack.close()
+            raise
+        return EvolutionRun(
+            prepared,
+            stack,
+            every,
+            tensorboard=tensorboard,
+            say=say,
+            checkpoint=checkpoint,
+            resuming=True,
+        )
+
+    def replay(self, folder: Path, generation: int | None = None) -> ReplayParts:
+        return evolution_replay(folder, generation)
