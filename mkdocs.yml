@@ -41,6 +41,7 @@ nav:
       - ViVAE-Road-v0: environment.md
       - Scenarios: scenarios.md
       - Multi-robot: multi_robot.md
+      - Fidelity to the original: fidelity.md
   - Trainers:
       - Substrates, adapter, evaluators: trainers.md
       - HyperGP: hypergp.md

@@ -1,6 +1,7 @@
 """Batched recurrent networks: P individuals × B envs advanced together, one kernel call a step.
 
-Every neuron updates synchronously from the previous state (``SEMANTICS.md`` §5):
+Every neuron updates synchronously from the previous state, as in the original ViVAE's controller
+(``docs/fidelity.md#controller-network``):
 h ← σ(W_in·x + W_rec·h + b), with h starting at 0 and σ the bipolar sigmoid by default. A layered
 feed-forward net is the special case whose W_rec only links one layer to the next, run for as many
 updates per input as it has neuron layers.

@@ -10,7 +10,7 @@ from hyper_trainers.core.substrate import layered_substrate
 
 
 def reference_run(w_in, w_rec, b, inputs):
-    """Per-neuron Python loops, straight from SEMANTICS.md §5 (one network, one env)."""
+    """Per-neuron Python loops, straight from the rule (docs/fidelity.md#controller-network)."""
     n = len(b)
     s = [0.0] * n
     history = []

@@ -1,8 +1,8 @@
 """The two 1000-step trajectories logged from the original Java ViVAE, reproduced through the env.
 
 After the k-th ``step``, ``info["x"], info["y"]`` must match row k+1 of the CSV (row 1 is the
-pose the controller sees before its first action; SEMANTICS.md §9). The FRNN run feeds the
-network our own observations, so the sensors are checked along the whole path too.
+pose the controller sees before its first action; docs/fidelity.md#reference-runs). The FRNN run
+feeds the network our own observations, so the sensors are checked along the whole path too.
 """
 
 from __future__ import annotations

@@ -29,7 +29,8 @@ from vivae_gym.scenario import (
 )
 from vivae_gym.svg_reader import SvgReader
 
-#: The 14 scenario files of the original ViVAE (SEMANTICS.md §1.5), read from shared/ if present.
+#: The 14 scenario files of the original ViVAE (docs/fidelity.md#scenario-format), read from
+#: shared/ if present.
 ORIGINALS = [
     "arena1.svg", "arena2.svg", "minimal1.svg", "minimal2.svg", "minimal3.svg",
     "scenar1_01.svg", "scenar2_01.svg", "scenar3_01.svg", "scenario2.svg",
@@ -1266,8 +1267,8 @@ def test_original_rules_put_pucks_at_their_bounding_boxs_top_left():
 
 
 def test_original_rules_on_scenario2(reference):
-    """SEMANTICS.md §1.5: every part but the 15 ``Fixed`` and 4 ``Puck`` (abstract classes);
-    no transforms, so what is built sits where ours puts it."""
+    """The original built every part but the 15 ``Fixed`` and 4 ``Puck`` (abstract classes,
+    docs/fidelity.md#scenario-format); no transforms, so what is built sits where ours puts it."""
     path = reference / "scenarios" / "scenario2.svg"
     theirs, ours = load_scenario(path, rules="original"), load_scenario(path)
     assert kinds(theirs) == {"grass": 1, "water": 1, "sand": 1, "road": 9}
@@ -1299,7 +1300,7 @@ def test_original_rules_robots_as_semantics_lists_them(reference, name, robots):
 def test_original_rules_on_the_other_originals(reference):
     arena1 = load_scenario(reference / "scenarios" / "arena1.svg", rules="original")
     ((puck),) = arena1.pucks
-    assert (puck.x, puck.y) == pytest.approx((560, 390), abs=0.01)  # SEMANTICS.md §1.5
+    assert (puck.x, puck.y) == pytest.approx((560, 390), abs=0.01)  # as the original put it
     scenar3 = load_scenario(reference / "scenarios" / "scenar3_01.svg", rules="original")
     assert len({(p.x, p.y) for p in scenar3.pucks}) == 1 and len(scenar3.pucks) == 5  # stacked
     # minimal1's robots start off the page with its layers' translate ignored: the original let

@@ -66,7 +66,8 @@ def test_original_sensor_readings_on_arena2(reference):
     sim = Simulation(
         load_scenario(reference / "scenarios" / "arena2.svg"), ViVAEConfig(sensor_layout="vivae"), 1
     )
-    # SEMANTICS.md §4.5: the original's readings at given poses (after a fresh reset each).
+    # The original's readings at given poses, after a fresh reset each
+    # (docs/fidelity.md#sensor-layout).
     table = [
         ((570, 440, 0), [0, 0, 0, 0, 0], [1, 1, 0, 1, 1]),
         ((570, 300, 0), [0, 0, 0, 0, 0], [1, 0, 0, 0, 1]),

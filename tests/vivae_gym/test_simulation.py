@@ -1,4 +1,5 @@
-"""The batched model against the original simulator's measured behaviour (SEMANTICS.md §3, §9)."""
+"""The batched model against the original simulator's measured behaviour
+(docs/fidelity.md#reference-runs)."""
 
 from __future__ import annotations
 
