@@ -23,7 +23,6 @@ stable-baselines3 and torch are imported only when this module is used.
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import io
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -34,6 +33,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from hyper_trainers.core.callbacks import check_loggers, make_loggers
 from hyper_trainers.core.envs import episode_cap, make_env, resolve_spec
 from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.rollout import generation_seed
@@ -41,7 +41,7 @@ from hyper_trainers.core.trainer import GenerationRecord
 from hyper_trainers.core.traits import env_traits
 from hyper_trainers.core.typed_config import ConfigError, from_dict
 from hyper_trainers.runs.atomic import atomic_write_bytes
-from hyper_trainers.runs.config import EnvConfig
+from hyper_trainers.runs.config import EnvConfig, check_logger_names
 from hyper_trainers.runs.experiment import check_fitness
 from hyper_trainers.runs.folder import RunFiles, claim_new_folder, config_document
 from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
@@ -209,6 +209,7 @@ class PPORunConfig:
         timesteps: the env-step budget (``--timesteps``).
         seed: SB3's seed and the evaluation episodes' (:func:`eval_seeds`).
         out: the run folder (None = ``runs/ppo-<env>-s<seed>-<time>``).
+        log: loggers of the evaluations (``tensorboard`` adds SB3's own scalars, ``wandb``).
     """
 
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -216,8 +217,10 @@ class PPORunConfig:
     timesteps: int = 0
     seed: int = 0
     out: str | None = None
+    log: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        check_logger_names(self.log)
         if isinstance(self.timesteps, bool) or not isinstance(self.timesteps, int):
             raise ConfigError(f"timesteps: expected an integer, got {self.timesteps!r}")
         if self.timesteps < 1:
@@ -254,6 +257,7 @@ class PPORunConfig:
             "timesteps": self.timesteps,
             "seed": self.seed,
             "out": self.out,
+            "log": list(self.log),
         }
 
 
@@ -370,12 +374,11 @@ class PPORun(ClosesOnExit):
         self,
         config: PPORunConfig,
         stack: contextlib.ExitStack,
-        tensorboard: bool = False,
         say: Say = quiet,
     ) -> None:
         self.config = config
         self.out = Path(str(config.out))
-        self._stack, self._tensorboard, self._say = stack, tensorboard, say
+        self._stack, self._say = stack, say
         self.generation = 0  # PPO runs start afresh
 
     def train(self, callbacks: Sequence[Any] = ()) -> RunResult:
@@ -389,19 +392,18 @@ class PPORun(ClosesOnExit):
         torch.set_num_threads(1)
         config, out, cfg = self.config, self.out, self.config.algorithm
         seeds = eval_seeds(config.seed, cfg.eval_episodes or config.env.episodes)
-        files = RunFiles(
-            out,
-            config_document(
-                config.to_dict(),
-                config.seed,
-                stable_baselines3=sb3.__version__,
-                eval_seeds=list(seeds),
-            ),
+        document = config_document(
+            config.to_dict(), config.seed, stable_baselines3=sb3.__version__, eval_seeds=list(seeds)
         )
+        files = RunFiles(out, document)
         self._say(f"run folder {out}")
+        loggers = make_loggers(config.log, out, document)
+        for logger in loggers:
+            self._stack.callback(logger.close)
+        callbacks = [*loggers, *callbacks]
         train_env = _train_env(config.env, cfg.n_envs)
         evaluations = _Evaluations(config, files, callbacks, self._say)
-        board = out / "tensorboard" if self._tensorboard else None
+        board = out / "tensorboard" if "tensorboard" in config.log else None
         model = _model(sb3, config, train_env, board)
         from stable_baselines3.common.callbacks import BaseCallback
 
@@ -473,24 +475,23 @@ class PPOKind:
 
     def check(self, config: PPORunConfig) -> None:
         resolve(config)
+        check_loggers(config.log)
 
     def open(
         self,
         config: PPORunConfig,
         *,
         checkpoint_every: int | None = None,
-        tensorboard: bool = False,
         say: Say = quiet,
     ) -> PPORun:
         if checkpoint_every is not None:
             raise ConfigError("--checkpoint-every is not used by --algo ppo (it cannot resume)")
         config, notice = resolve(config)
-        if tensorboard and importlib.util.find_spec("tensorboard") is None:
-            raise ConfigError("--tensorboard needs tensorboard: pip install tensorboard")
+        check_loggers(config.log)
         stack = claim_new_folder(Path(str(config.out)))
         if notice is not None:
             say(notice)
-        return PPORun(config, stack, tensorboard, say)
+        return PPORun(config, stack, say)
 
     def resume(self, folder: Path, **_: Any) -> PPORun:
         raise RunFolderError(f"'{folder}' is a PPO run; PPO runs cannot be resumed")

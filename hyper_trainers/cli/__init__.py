@@ -1,9 +1,10 @@
 """``hyper-train``: train a controller on any Gymnasium env from the command line.
 
 ``hyper-train [flags]`` trains (:mod:`hyper_trainers.cli.train`, which parses the flags into a
-run config for :func:`hyper_trainers.train`). The subcommands look at finished or running runs (``replay``,
-``plot``, ``show``) or run many of them (``study``); each is a module of this package with a
-``main(argv) -> int``, imported only when used, so that training never pays for matplotlib.
+run config for :func:`hyper_trainers.train`). The subcommands look at finished or running runs
+(``replay``, ``plot``, ``show``) or run many of them (``study``); each is a module of this
+package with a ``main(argv) -> int``, imported only when used, so that training never pays for
+matplotlib.
 """
 
 from __future__ import annotations

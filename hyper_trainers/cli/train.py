@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from hyper_trainers import training
 from hyper_trainers.cli.parser import PROG, Parser, UsageError, fail
+from hyper_trainers.core.callbacks import LOGGERS
 from hyper_trainers.core.evaluators import EVALUATORS
 from hyper_trainers.core.interrupts import interrupted_by, interrupted_status, sigterm_interrupts
 from hyper_trainers.core.rollout import Evaluation
@@ -56,6 +57,7 @@ FLAG_KEYS: dict[str, list[str]] = {
     "target": ["target"],
     "out": ["out"],
     "timesteps": ["timesteps"],
+    "log": ["log"],
 }
 #: the errors of bad input, reported in one line with exit status 2
 BAD_INPUT = (UsageError, *training.BAD_INPUT)
@@ -153,9 +155,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--timesteps", type=int, metavar="N", help="env-step budget of --algo ppo")
     parser.add_argument(
+        "--log",
+        action="append",
+        choices=list(LOGGERS),
+        metavar="NAME",
+        help="also log each generation to tensorboard (DIR/tensorboard) or wandb "
+        "(repeatable; config key log)",
+    )
+    parser.add_argument(
         "--tensorboard",
         action="store_true",
-        help="also log scalars for TensorBoard to DIR/tensorboard (needs tensorboard)",
+        help="the same as --log tensorboard",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return parser
@@ -189,7 +199,7 @@ def resolve_config(args: argparse.Namespace) -> Any:
     (a TrainConfig, or the config of another kind of run: PPO's)."""
     data: dict[str, Any] = config_data(args.config) if args.config else {}
     for dest, path in FLAG_KEYS.items():
-        value = getattr(args, dest)
+        value = _loggers(args) or None if dest == "log" else getattr(args, dest)
         if value is not None:
             data = merge(data, nest(path, value))
     for item in args.set:
@@ -200,14 +210,22 @@ def resolve_config(args: argparse.Namespace) -> Any:
     return kind.config_from_dict(data)
 
 
+def _loggers(args: argparse.Namespace) -> list[str]:
+    """``--log`` names and ``--tensorboard``, each once, in order."""
+    names = [*(args.log or []), *(["tensorboard"] if args.tensorboard else [])]
+    return list(dict.fromkeys(names))
+
+
 def _check_resume_flags(args: argparse.Namespace) -> None:
     """Only the budget may change when a run resumes."""
-    allowed = {"resume", "generations", "target", "set", "tensorboard", "checkpoint_every"}
+    allowed = {"resume", "generations", "target", "set", "log", "tensorboard", "checkpoint_every"}
     defaults = vars(build_parser().parse_args([]))
     given = [k for k, v in vars(args).items() if v != defaults.get(k) and k not in allowed]
     if given or args.set:
         flag = "--" + (given[0] if given else "set").replace("_", "-")
-        raise UsageError(f"{flag} cannot be changed when resuming; only --generations and --target")
+        raise UsageError(
+            f"{flag} cannot be changed when resuming; only --generations, --target and --log"
+        )
 
 
 class ProgressBar:
@@ -280,17 +298,12 @@ def _open(args: argparse.Namespace, stack: contextlib.ExitStack, where: list[Pat
             args.resume,
             generations=args.generations,
             target=args.target,
+            log=_loggers(args) or None,
             checkpoint_every=args.checkpoint_every,
-            tensorboard=args.tensorboard,
             say=say,
         )
     else:
-        run = open_run(
-            resolve_config(args),
-            checkpoint_every=args.checkpoint_every,
-            tensorboard=args.tensorboard,
-            say=say,
-        )
+        run = open_run(resolve_config(args), checkpoint_every=args.checkpoint_every, say=say)
         where.append(run.out)
     stack.callback(run.close)
     return run

@@ -1,50 +1,160 @@
-"""Trainer callbacks beyond the run folder: optional TensorBoard scalars (``--tensorboard``).
+"""Logging where researchers look, beside metrics.csv: TensorBoard and Weights & Biases.
 
-Every column of a generation's ``metrics.csv`` row becomes a scalar ``metrics/<column>`` at step
-= env steps so far, so evolution and PPO runs line up on the same x-axis in TensorBoard. The
-writer is torch's ``SummaryWriter``, which needs the ``tensorboard`` package; without it the CLI
-refuses ``--tensorboard`` with an install hint before anything is written.
+``log: [tensorboard, wandb]`` (``hyper-train --log NAME``) adds a logger per name to a run. Each
+generation (a PPO run: each evaluation) every logger gets the row of ``metrics.csv`` (the
+algorithm's own columns included: species and δ_t for NEAT, tree sizes for HyperGP) as scalars
+``metrics/<column>``, and the population's fitness as a histogram ``population/fitness``, all
+at step = env steps so far, so evolution and PPO runs line up on one x-axis. metrics.csv stays
+the record: a logger only mirrors it.
+
+* ``tensorboard``: torch's ``SummaryWriter`` into ``RUN/tensorboard`` (the ``tensorboard``
+  extra: torch and tensorboard). PPO runs also get SB3's own TensorBoard scalars there.
+* ``wandb``: a W&B run named after the run folder, holding the resolved config, its files under
+  ``RUN/wandb`` (the ``wandb`` extra). ``WANDB_MODE=offline`` keeps it on disk; a resumed run
+  continues the same W&B run.
+
+A logger whose package is missing is refused with an install hint before anything is written.
 """
 
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
+
+import numpy as np
 
 from hyper_trainers.core.rollout import Evaluation
 from hyper_trainers.core.trainer import GenerationRecord, Trainer
+from hyper_trainers.core.typed_config import ConfigError
+
+
+class Logger(Protocol):
+    """A Trainer callback mirroring each generation somewhere; closed at the end of the run."""
+
+    def on_generation(
+        self, trainer: Trainer | None, record: GenerationRecord, evaluation: Evaluation | None
+    ) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _scalars(record: GenerationRecord) -> dict[str, float]:
+    return {
+        f"metrics/{key}": float(value)
+        for key, value in record.as_row().items()
+        if isinstance(value, (int, float)) and key != "env_steps"
+    }
+
+
+def _population(evaluation: Evaluation | None) -> np.ndarray | None:
+    if evaluation is None:
+        return None
+    fitness = np.asarray(evaluation.fitness, dtype=float).ravel()
+    fitness = fitness[np.isfinite(fitness)]
+    return fitness if fitness.size else None
 
 
 class TensorBoardCallback:
-    """A Trainer callback writing each generation's metrics as TensorBoard scalars."""
+    """Scalars and the population histogram as TensorBoard events in ``out/tensorboard``."""
 
-    def __init__(self, log_dir: Path) -> None:
+    name = "tensorboard"
+
+    def __init__(self, out: Path, config: Mapping[str, Any] | None = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
-        self.writer = SummaryWriter(log_dir=str(log_dir))
+        self.writer = SummaryWriter(log_dir=str(Path(out) / "tensorboard"))
 
     @staticmethod
-    def check() -> type[TensorBoardCallback]:
-        """The class, if TensorBoard logging is possible here; else a one-line ValueError."""
+    def check() -> None:
         try:
             import tensorboard  # noqa: F401
             from torch.utils.tensorboard import SummaryWriter  # noqa: F401
         except ImportError:
-            raise ValueError(
-                "--tensorboard needs torch and tensorboard: pip install 'vivae-hyper[tensorboard]'"
+            raise ConfigError(
+                "log: tensorboard needs torch and tensorboard: "
+                "pip install 'vivae-hyper[tensorboard]'"
             ) from None
-        return TensorBoardCallback
-
-    def record(self, row: dict[str, Any], step: int) -> None:
-        for key, value in row.items():
-            if isinstance(value, (int, float)) and key != "env_steps":
-                self.writer.add_scalar(f"metrics/{key}", value, step)
-        self.writer.flush()
 
     def on_generation(
-        self, trainer: Trainer, record: GenerationRecord, evaluation: Evaluation
+        self, trainer: Trainer | None, record: GenerationRecord, evaluation: Evaluation | None
     ) -> None:
-        self.record(record.as_row(), record.env_steps)
+        for key, value in _scalars(record).items():
+            self.writer.add_scalar(key, value, record.env_steps)
+        population = _population(evaluation)
+        if population is not None:
+            self.writer.add_histogram("population/fitness", population, record.env_steps)
+        self.writer.flush()
 
     def close(self) -> None:
         self.writer.close()
+
+
+class WandbCallback:
+    """Scalars and the population histogram in a W&B run (``out/wandb``), one per run folder:
+    its id is derived from the folder and the run's identity, so a resumed run continues it."""
+
+    name = "wandb"
+
+    def __init__(self, out: Path, config: Mapping[str, Any] | None = None) -> None:
+        import wandb
+
+        out = Path(out)
+        (out / "wandb").mkdir(parents=True, exist_ok=True)
+        key = f"{out.resolve()}:{(config or {}).get('run', '')}"
+        self._wandb = wandb
+        self._run = wandb.init(
+            project="vivae-hyper",
+            name=out.name,
+            id=hashlib.sha256(key.encode()).hexdigest()[:16],
+            resume="allow",
+            dir=str(out),
+            config=dict((config or {}).get("config", {})),
+            reinit="create_new",
+        )
+
+    @staticmethod
+    def check() -> None:
+        try:
+            import wandb  # noqa: F401
+        except ImportError:
+            raise ConfigError("log: wandb needs wandb: pip install 'vivae-hyper[wandb]'") from None
+
+    def on_generation(
+        self, trainer: Trainer | None, record: GenerationRecord, evaluation: Evaluation | None
+    ) -> None:
+        data: dict[str, Any] = dict(_scalars(record))
+        population = _population(evaluation)
+        if population is not None:
+            data["population/fitness"] = self._wandb.Histogram(population)
+        self._run.log(data, step=record.env_steps)
+
+    def close(self) -> None:
+        self._run.finish()
+
+
+#: logger name → class (``log:`` in a run config, ``hyper-train --log NAME``)
+LOGGERS: dict[str, Any] = {"tensorboard": TensorBoardCallback, "wandb": WandbCallback}
+
+
+def check_loggers(names: Sequence[str]) -> None:
+    """Refuse an unknown logger, or one whose package is not installed (ConfigError)."""
+    for name in names:
+        if name not in LOGGERS:
+            raise ConfigError(f"log: unknown logger '{name}'; choose from {', '.join(LOGGERS)}")
+        LOGGERS[name].check()
+
+
+def make_loggers(names: Sequence[str], out: Path, config: Mapping[str, Any]) -> list[Logger]:
+    """One logger per name for the run in ``out`` (``config``: its config.json)."""
+    check_loggers(names)
+    made: list[Logger] = []
+    try:
+        for name in names:
+            made.append(LOGGERS[name](out, config))
+    except BaseException:
+        for logger in made:
+            logger.close()
+        raise
+    return made

@@ -14,8 +14,18 @@ from typing import Any, Literal
 
 from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.activations import ACTIVATIONS
+from hyper_trainers.core.callbacks import LOGGERS
 from hyper_trainers.core.evaluators import EVALUATORS
 from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
+
+
+def check_logger_names(names: tuple[str, ...]) -> None:
+    """``log``: known logger names, each once (their packages are checked when a run opens)."""
+    unknown = [name for name in names if name not in LOGGERS]
+    if unknown:
+        raise ConfigError(f"log: unknown logger '{unknown[0]}'; choose from {', '.join(LOGGERS)}")
+    if len(set(names)) != len(names):
+        raise ConfigError(f"log: a logger named twice in {list(names)}")
 
 
 def _at_least(key: str, value: int | None, low: int) -> None:
@@ -178,6 +188,8 @@ class TrainConfig:
     target: stop once the best fitness reaches this.
     seed: the run seed; every random draw of the run derives from it.
     out: the run folder (None = ``runs/<algo>-<env>-s<seed>-<time>``).
+    log: loggers mirroring each generation (``tensorboard``, ``wandb``; see
+        :mod:`hyper_trainers.core.callbacks`); not part of the run's identity.
     """
 
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -189,8 +201,10 @@ class TrainConfig:
     target: float | None = None
     seed: int = 0
     out: str | None = None
+    log: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        check_logger_names(self.log)
         _at_least("generations", self.generations, 1)
         _at_least("max_env_steps", self.max_env_steps, 1)
         _at_least("seed", self.seed, 0)
@@ -216,11 +230,13 @@ class TrainConfig:
 
 #: budget keys a resumed run may change; everything else must match the checkpoint's run
 BUDGET_KEYS = ("generations", "max_env_steps", "target", "out")
+#: keys that change what a run reports, not the run: outside its identity too
+REPORTING_KEYS = ("log",)
 
 
 def run_identity(config: TrainConfig) -> str:
     """A hash of everything but the budget: a checkpoint continues only the run it came from."""
-    data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS}
+    data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS + REPORTING_KEYS}
     if data["env"]["robots"] == "first":  # runs from before env.robots keep their identity
         del data["env"]["robots"]
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from hyper_trainers.algorithms import ALGORITHMS
-from hyper_trainers.core.callbacks import TensorBoardCallback
+from hyper_trainers.core.callbacks import check_loggers, make_loggers
 from hyper_trainers.core.trainer import Trainer
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
@@ -45,7 +45,6 @@ class EvolutionRun(ClosesOnExit):
         stack: contextlib.ExitStack,
         checkpoint_every: int,
         *,
-        tensorboard: bool = False,
         say: Say = quiet,
         checkpoint: tuple[dict[str, Any], dict[str, Any]] | None = None,
         resuming: bool = False,
@@ -55,7 +54,7 @@ class EvolutionRun(ClosesOnExit):
         self._prepared = prepared
         self._stack = stack
         try:
-            self._build(checkpoint_every, tensorboard, say, checkpoint, resuming)
+            self._build(checkpoint_every, say, checkpoint, resuming)
         except BaseException:
             stack.close()
             raise
@@ -63,13 +62,12 @@ class EvolutionRun(ClosesOnExit):
     def _build(
         self,
         every: int,
-        tensorboard: bool,
         say: Say,
         checkpoint: tuple[dict[str, Any], dict[str, Any]] | None,
         resuming: bool,
     ) -> None:
         prepared, config, out = self._prepared, self.config, self.out
-        writer = TensorBoardCallback.check() if tensorboard else None
+        check_loggers(config.log)
         evaluator = prepared.make_evaluator()
         self._stack.callback(evaluator.close)
         for notice in prepared.notices:
@@ -97,10 +95,9 @@ class EvolutionRun(ClosesOnExit):
                 f"cannot create run folder '{out}': {error.strerror or error}"
             ) from None
         callbacks: list[Any] = [self._folder]
-        if writer is not None:
-            board = writer(out / "tensorboard")
-            self._stack.callback(board.close)
-            callbacks.append(board)
+        for logger in make_loggers(config.log, out, config_json):
+            self._stack.callback(logger.close)
+            callbacks.append(logger)
         self.trainer = Trainer(
             prepared.algorithm,
             evaluator,
@@ -177,7 +174,7 @@ def resumed_config(
     folder: Path, saved: Mapping[str, Any], budget: Mapping[str, Any]
 ) -> TrainConfig:
     """The config of the run in ``folder`` (its ``config.json`` is ``saved``), with the new
-    budget values in ``budget`` (``generations``, ``target``)."""
+    values in ``budget`` (``generations``, ``target``; ``log``, which is no part of the run)."""
     path = folder / "config.json"
     algorithm = saved["config"].get("algorithm", {})
     if not isinstance(algorithm, dict):
@@ -219,6 +216,7 @@ class EvolutionKind:
 
     def check(self, config: TrainConfig) -> None:
         check_evaluator_options(config.evaluator)
+        check_loggers(config.log)
         prepare(config)
 
     def open(
@@ -226,14 +224,14 @@ class EvolutionKind:
         config: TrainConfig,
         *,
         checkpoint_every: int | None = None,
-        tensorboard: bool = False,
         say: Say = quiet,
     ) -> EvolutionRun:
         check_evaluator_options(config.evaluator)
+        check_loggers(config.log)
         prepared = prepare(config)
         stack = claim_new_folder(prepared.out)
         every = 1 if checkpoint_every is None else checkpoint_every
-        return EvolutionRun(prepared, stack, every, tensorboard=tensorboard, say=say)
+        return EvolutionRun(prepared, stack, every, say=say)
 
     def resume(
         self,
@@ -241,7 +239,6 @@ class EvolutionKind:
         *,
         budget: Mapping[str, Any],
         checkpoint_every: int | None = None,
-        tensorboard: bool = False,
         say: Say = quiet,
     ) -> EvolutionRun:
         folder = Path(folder)
@@ -272,7 +269,6 @@ class EvolutionKind:
             prepared,
             stack,
             every,
-            tensorboard=tensorboard,
             say=say,
             checkpoint=checkpoint,
             resuming=True,

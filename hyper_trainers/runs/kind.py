@@ -127,9 +127,7 @@ class RunKind(Protocol):
     def check(self, config: Any) -> None:
         """Validate ``config`` as :meth:`open` would, writing and claiming nothing."""
 
-    def open(
-        self, config: Any, *, checkpoint_every: int | None, tensorboard: bool, say: Say
-    ) -> Run:
+    def open(self, config: Any, *, checkpoint_every: int | None, say: Say) -> Run:
         """A new run in ``config.out``, refused if the folder holds anything."""
 
     def resume(
@@ -138,7 +136,6 @@ class RunKind(Protocol):
         *,
         budget: Mapping[str, Any],
         checkpoint_every: int | None,
-        tensorboard: bool,
         say: Say,
     ) -> Run:
         """The run in ``folder``, to continue; ``budget``: new values of its budget keys."""

@@ -83,14 +83,13 @@ def open_run(
     *,
     out: str | Path | None = None,
     checkpoint_every: int | None = None,
-    tensorboard: bool = False,
     say: Say = quiet,
 ) -> Run:
     """A new run, checked, its folder (``out``, else ``config.out``, else a fresh name under
     ``runs/``) claimed; close it when done (it is a context manager too)."""
     typed = _with_out(load_config(config), out)
     kind = kind_of_config(typed)
-    return kind.open(typed, checkpoint_every=checkpoint_every, tensorboard=tensorboard, say=say)
+    return kind.open(typed, checkpoint_every=checkpoint_every, say=say)
 
 
 def open_resumed(
@@ -98,12 +97,13 @@ def open_resumed(
     *,
     generations: int | None = None,
     target: float | None = None,
+    log: Sequence[str] | None = None,
     checkpoint_every: int | None = None,
-    tensorboard: bool = False,
     say: Say = quiet,
 ) -> Run:
     """The stopped run in ``folder``, restored from its checkpoint, with a new budget if given
-    (``generations``, ``target``); nothing else of a run may change when it resumes."""
+    (``generations``, ``target``) and other loggers (``log``, None: those it had); nothing else
+    of a run may change when it resumes."""
     folder = Path(folder)
     path = folder / "config.json"
     if not path.exists():
@@ -113,18 +113,9 @@ def open_resumed(
         raise RunFolderError(
             f"'{folder}' is a {kind.title} run; {kind.title} runs cannot be resumed"
         )
-    budget = {
-        key: value
-        for key, value in (("generations", generations), ("target", target))
-        if value is not None
-    }
-    return kind.resume(
-        folder,
-        budget=budget,
-        checkpoint_every=checkpoint_every,
-        tensorboard=tensorboard,
-        say=say,
-    )
+    changes = {"generations": generations, "target": target, "log": log}
+    budget = {key: value for key, value in changes.items() if value is not None}
+    return kind.resume(folder, budget=budget, checkpoint_every=checkpoint_every, say=say)
 
 
 def train(
@@ -133,7 +124,6 @@ def train(
     out: str | Path | None = None,
     callbacks: Sequence[Any] = (),
     checkpoint_every: int | None = None,
-    tensorboard: bool = False,
     say: Say = quiet,
 ) -> RunResult:
     """Run one experiment to its budget and return its result; the run folder holds it all.
@@ -143,9 +133,7 @@ def train(
     ``say`` hears what the CLI prints (the run folder, notices). Ctrl-C propagates; an
     evolution run's folder then holds its checkpoint, to :func:`resume` from.
     """
-    run = open_run(
-        config, out=out, checkpoint_every=checkpoint_every, tensorboard=tensorboard, say=say
-    )
+    run = open_run(config, out=out, checkpoint_every=checkpoint_every, say=say)
     try:
         return run.train(callbacks)
     finally:
@@ -157,9 +145,9 @@ def resume(
     *,
     generations: int | None = None,
     target: float | None = None,
+    log: Sequence[str] | None = None,
     callbacks: Sequence[Any] = (),
     checkpoint_every: int | None = None,
-    tensorboard: bool = False,
     say: Say = quiet,
 ) -> RunResult:
     """Continue the run in ``folder`` from its checkpoint to its (new) budget; a resumed run
@@ -168,8 +156,8 @@ def resume(
         folder,
         generations=generations,
         target=target,
+        log=log,
         checkpoint_every=checkpoint_every,
-        tensorboard=tensorboard,
         say=say,
     )
     try:
