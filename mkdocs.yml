@@ -19,6 +19,9 @@ markdown_extensions:
       generic: true
 plugins:
   - search
+  - mkdocs-jupyter:
+      execute: false  # shown with the outputs it was saved with; tests/test_examples.py runs it
+      include_source: true
   - mkdocstrings:
       handlers:
         python:
@@ -37,6 +40,7 @@ nav:
   - Home: index.md
   - Installation: installation.md
   - Quickstart: quickstart.md
+  - Quickstart notebook: quickstart_notebook.ipynb
   - The environment:
       - ViVAE-Road-v0: environment.md
       - Scenarios: scenarios.md

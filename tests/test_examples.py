@@ -36,6 +36,33 @@ def test_train_from_python(tmp_path):
     assert [int(r["generation"]) for r in rows(tmp_path / "run")] == [0, 1, 2, 3]
 
 
+def test_quickstart_notebook(tmp_path, monkeypatch):
+    """The notebook runs top to bottom (a tiny budget), and its replay scores the logged
+    fitness."""
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    for key, value in {"QUICKSTART_GENERATIONS": "2", "QUICKSTART_POP": "4"}.items():
+        monkeypatch.setenv(key, value)
+    monkeypatch.setenv("QUICKSTART_OUT", str(tmp_path / "run"))
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    notebook = nbformat.read(EXAMPLES / "quickstart.ipynb", as_version=4)
+    client = nbclient.NotebookClient(
+        notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": tmp_path}}
+    )
+    client.execute()
+    text = "".join(
+        output.get("text", "")
+        for cell in notebook.cells
+        if cell.cell_type == "code"
+        for output in cell.outputs
+    )
+    match = re.search(r"replayed fitness (\S+) over 1000 steps \(logged (\S+)\)", text)
+    assert match and match.group(1) == match.group(2), text
+    assert "f_input" in text and len(rows(tmp_path / "run")) == 2
+    assert (tmp_path / "run" / "best.gif").stat().st_size > 10_000
+
+
 def test_custom_scenario(tmp_path):
     out = run(tmp_path, "custom_scenario.py", "--out", "runs/ring", "--generations", "2")
     assert "ring: 400 x 400 px" in out and "best fitness" in out
