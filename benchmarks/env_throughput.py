@@ -10,7 +10,9 @@ N = 1, 10, 100, 1000, and the ratios the simulator issue sets as targets:
 
 ``--multi-robot`` measures instead the four robots of the bundled ``convoy`` scenario: the
 PettingZoo parallel env (``vivae_gym.parallel_env``) against the single env on the same
-scenario, and the team vector env (``team_size=4``) at 1 and 25 arenas.
+scenario, and the team vector env (``team_size=4``) at 1 and 25 arenas. ``--pettingzoo`` runs
+PettingZoo's own ``performance_benchmark`` (random actions, agents in turn, 5 s each) on the
+parallel env as an AEC env, beside PettingZoo's butterfly envs pistonball and cooperative pong.
 """
 
 from __future__ import annotations
@@ -116,12 +118,63 @@ def multi_robot(n, repeats: int) -> None:
         print(f"{name:46s} {rate:14,.0f} {rate / single:9.2f}")
 
 
+def pettingzoo_rate(env) -> tuple[float, float]:
+    """PettingZoo's own ``performance_benchmark`` on an AEC env (5 s of random actions, every
+    agent stepped in turn): its turns/s and cycles/s, parsed from what it prints."""
+    import contextlib
+    import io
+    import re
+
+    from pettingzoo.test import performance_benchmark
+
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        performance_benchmark(env)
+    text = printed.getvalue()
+    turns = float(re.search(r"([\d.e+]+) turns per second", text).group(1))
+    cycles = float(re.search(r"([\d.e+]+) cycles per second", text).group(1))
+    return turns, cycles
+
+
+def pettingzoo_benchmark() -> None:
+    """``performance_benchmark`` on ViVAE's parallel env as an AEC env (convoy, 4 robots;
+    paper, 1 robot) beside PettingZoo's own butterfly envs, measured in the same run."""
+    from pettingzoo.butterfly import cooperative_pong_v6, pistonball_v6
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    envs = {
+        "ViVAE convoy (4 robots)": lambda: parallel_to_aec(
+            vivae_gym.parallel_env(scenario="convoy")
+        ),
+        "ViVAE paper (1 robot)": lambda: parallel_to_aec(vivae_gym.parallel_env(scenario="paper")),
+        "pistonball_v6 (20 pistons)": lambda: pistonball_v6.env(),
+        "cooperative_pong_v6 (2 paddles)": lambda: cooperative_pong_v6.env(),
+    }
+    results = {}
+    for name, make in envs.items():
+        print(f"measuring {name} (5 s) ...", flush=True)
+        env = make()
+        results[name] = pettingzoo_rate(env)
+        env.close()
+    peer = results["pistonball_v6 (20 pistons)"][0]
+    print()
+    header = f"{'PettingZoo performance_benchmark':36s} {'turns/s':>10s} {'cycles/s':>10s}"
+    print(f"{header} {'× pistonball':>13s}")
+    for name, (turns, cycles) in results.items():
+        print(f"{name:36s} {turns:10,.0f} {cycles:10,.0f} {turns / peer:13.2f}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")
     parser.add_argument("--repeats", type=int, default=3, help="timings per figure (best kept)")
     parser.add_argument(
         "--multi-robot", action="store_true", help="the parallel and team envs on convoy"
+    )
+    parser.add_argument(
+        "--pettingzoo",
+        action="store_true",
+        help="PettingZoo's performance_benchmark on the parallel env beside PettingZoo's own",
     )
     args = parser.parse_args(argv)
     scale = 0.1 if args.quick else 1.0
@@ -131,6 +184,9 @@ def main(argv: list[str] | None = None) -> None:
 
     if args.multi_robot:
         multi_robot(n, args.repeats)
+        return
+    if args.pettingzoo:
+        pettingzoo_benchmark()
         return
 
     print("measuring CartPole-v1 ...", flush=True)
