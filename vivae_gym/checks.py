@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from gymnasium import error
 
-from .scenario_data import Pose
+from .scenario.data import Pose
 
 #: The most robots one physics space (one arena) may hold: a shared arena's ``num_envs``, a
 #: team's ``team_size``, a scenario's robots in the parallel env. Chipmunk's cost grows with the

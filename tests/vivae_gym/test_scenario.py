@@ -27,7 +27,7 @@ from vivae_gym.scenario import (
     load_scenario,
     parse_scenario,
 )
-from vivae_gym.svg_reader import SvgReader
+from vivae_gym.scenario.svg_reader import SvgReader
 
 #: The 14 scenario files of the original ViVAE (SEMANTICS.md §1.5), read from shared/ if present.
 ORIGINALS = [

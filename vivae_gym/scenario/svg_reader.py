@@ -18,9 +18,8 @@ from xml.etree.ElementTree import Element
 import numpy as np
 import svgelements as se
 
-from .geometry import apply_matrix, arc_pieces, bbox, clean_ring, curve_pieces, matrix_stretch
-from .raster import FILL_RULES, fill_cost, raster_size_error
-from .scenario_data import (
+from ..raster import FILL_RULES, fill_cost, raster_size_error
+from .data import (
     LABEL_ALIASES,
     ORIGINAL_LABELS,
     PART_LABELS,
@@ -34,7 +33,8 @@ from .scenario_data import (
     ScenarioError,
     Surface,
 )
-from .scenario_limits import (
+from .geometry import apply_matrix, arc_pieces, bbox, clean_ring, curve_pieces, matrix_stretch
+from .limits import (
     MAX_ARENA_SIDE,
     MAX_COORDINATE,
     MAX_DEPTH,

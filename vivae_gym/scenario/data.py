@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .raster import FILL_RULES, EdgeTable, covers, lookup, paint
+from ..raster import FILL_RULES, EdgeTable, covers, lookup, paint
 
 #: Friction of each surface type, as in the original ViVAE (Road 1, Grass 10, ...).
 SURFACE_FRICTION: dict[str, float] = {

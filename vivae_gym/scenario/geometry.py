@@ -7,7 +7,7 @@ import math
 import numpy as np
 import svgelements as se
 
-from .scenario_limits import MAX_CURVE_PIECES
+from .limits import MAX_CURVE_PIECES
 
 
 def matrix_stretch(m: se.Matrix) -> float:

@@ -36,7 +36,7 @@ import functools
 import os
 from pathlib import Path
 
-from .scenario_data import (
+from .data import (
     LABEL_ALIASES,
     NO_SURFACE,
     ORIGINAL_LABELS,
@@ -52,7 +52,7 @@ from .scenario_data import (
     ScenarioError,
     Surface,
 )
-from .scenario_limits import (
+from .limits import (
     MAX_ARENA_CELLS,
     MAX_ARENA_SIDE,
     MAX_COORDINATE,
@@ -104,7 +104,7 @@ __all__ = [
     "parse_scenario",
 ]
 
-_BUNDLED = Path(__file__).resolve().parent / "scenarios"
+_BUNDLED = Path(__file__).resolve().parents[1] / "scenarios"
 #: The bundled scenarios, name -> file. ``"road"`` is the environment's default.
 SCENARIOS: dict[str, Path] = {
     "road": _BUNDLED / "road.svg",

@@ -12,8 +12,8 @@ from xml.etree.ElementTree import Element, ParseError, TreeBuilder
 import defusedxml
 import defusedxml.ElementTree as defused_et
 
-from .scenario_data import ScenarioError
-from .scenario_limits import MAX_DEPTH, MAX_ELEMENTS
+from .data import ScenarioError
+from .limits import MAX_DEPTH, MAX_ELEMENTS
 
 _SVG_NS = "http://www.w3.org/2000/svg"
 
