@@ -26,8 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import raster
-from .scenario import Scenario
+from .scenario import Scenario, insideness
 from .simulation import Frame
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
@@ -142,8 +141,8 @@ class SurfaceDrawer:
         for surface in scenario.surfaces:
             colour = SURFACE_COLOURS.get(surface.kind, UNKNOWN_SURFACE_COLOUR)
             for region in surface.regions:
-                table = raster.EdgeTable.from_rings([ring * scale for ring in region.rings])
-                covered = raster.coverage(table, region.fill_rule, height, width)
+                table = insideness.EdgeTable.from_rings([ring * scale for ring in region.rings])
+                covered = insideness.coverage(table, region.fill_rule, height, width)
                 if covered is None:
                     continue
                 mask, row, col = covered

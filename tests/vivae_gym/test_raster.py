@@ -13,13 +13,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.vivae_gym.builders import rect
-from vivae_gym import raster
 from vivae_gym.scenario import (
     NO_SURFACE,
     Pose,
     Region,
     Scenario,
     Surface,
+    insideness,
     list_scenarios,
     load_scenario,
 )
@@ -81,7 +81,7 @@ def pentagram(cx, cy, r) -> np.ndarray:
 def test_self_overlapping_star_respects_the_fill_rule(fill_rule, centre_inside):
     star = pentagram(50.3, 50.3, 40)
     s = scenario(101, 101, Surface("sand", 3.5, (star,), fill_rule))
-    assert raster.winding_at(s.surfaces[0].regions[0].edges, [50.3], [50.3])[0] in (2, -2)
+    assert insideness.winding_at(s.surfaces[0].regions[0].edges, [50.3], [50.3])[0] in (2, -2)
     assert (s.friction_at(50.3, 50.3) == 3.5) == centre_inside
     assert bool(s.raster[50, 50] == 3.5) == centre_inside
     # A point in a tip has winding number 1: inside under both rules.
@@ -170,11 +170,11 @@ def test_empty_scenario_raster_is_all_no_surface():
 
 
 def test_edge_table_drops_horizontal_edges_and_keeps_bbox():
-    table = raster.EdgeTable.from_rings([rect(1, 2, 3, 4)])
+    table = insideness.EdgeTable.from_rings([rect(1, 2, 3, 4)])
     assert len(table) == 2
     assert table.bbox == (1.0, 2.0, 4.0, 6.0)
     assert sorted(table.sign.tolist()) == [-1, 1]
-    assert len(raster.EdgeTable.from_rings([])) == 0
+    assert len(insideness.EdgeTable.from_rings([])) == 0
 
 
 # ------------------------------------------------------------- random polygons (hypothesis)
@@ -200,7 +200,7 @@ def exact_winding(rings, px: Fraction, py: Fraction) -> tuple[int, bool]:
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     rings=st.lists(ring_strategy, min_size=1, max_size=3),
-    fill_rule=st.sampled_from(raster.FILL_RULES),
+    fill_rule=st.sampled_from(insideness.FILL_RULES),
     shift=st.tuples(st.sampled_from([0.0, 0.5, 0.25, -0.75]), st.sampled_from([0.0, 0.5])),
 )
 def test_raster_equals_point_lookup_on_random_polygons(rings, fill_rule, shift):
@@ -212,14 +212,14 @@ def test_raster_equals_point_lookup_on_random_polygons(rings, fill_rule, shift):
 @settings(max_examples=150, deadline=None)
 @given(
     rings=st.lists(ring_strategy, min_size=1, max_size=3),
-    fill_rule=st.sampled_from(raster.FILL_RULES),
+    fill_rule=st.sampled_from(insideness.FILL_RULES),
     points=st.lists(st.tuples(st.integers(-80, 320), st.integers(-80, 320)), max_size=40),
 )
 def test_point_lookup_matches_exact_arithmetic(rings, fill_rule, points):
-    table = raster.EdgeTable.from_rings([np.array(r, dtype=np.float64) for r in rings])
+    table = insideness.EdgeTable.from_rings([np.array(r, dtype=np.float64) for r in rings])
     qx = np.array([p[0] / 4 for p in points], dtype=np.float64)  # quarter-px points
     qy = np.array([p[1] / 4 for p in points], dtype=np.float64)
-    got = raster.covers(table, fill_rule, qx, qy)
+    got = insideness.covers(table, fill_rule, qx, qy)
     for (ix, iy), inside in zip(points, got, strict=True):
         winding, ambiguous = exact_winding(rings, Fraction(ix, 4), Fraction(iy, 4))
         if ambiguous:  # exactly on a slanted edge: rounding may go either way
@@ -265,7 +265,7 @@ def painted_with_work(s: Scenario) -> tuple[np.ndarray, int, int]:
     slower machine does not change.
     """
     counted = []
-    real = raster._crossing_x
+    real = insideness._crossing_x
 
     def crossing_x(x0, y0, slope, py):
         counted.append(np.size(py))
@@ -276,11 +276,11 @@ def painted_with_work(s: Scenario) -> tuple[np.ndarray, int, int]:
 
     layers = s._layers  # the edge tables, built before measuring
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(raster, "_crossing_x", crossing_x)
-        patch.setattr(raster, "winding_at", point_test)
+        patch.setattr(insideness, "_crossing_x", crossing_x)
+        patch.setattr(insideness, "winding_at", point_test)
         tracemalloc.start()
         try:
-            cells = raster.paint(layers, math.ceil(s.height), math.ceil(s.width), NO_SURFACE)
+            cells = insideness.paint(layers, math.ceil(s.height), math.ceil(s.width), NO_SURFACE)
             peak = tracemalloc.get_traced_memory()[1]
         finally:
             tracemalloc.stop()
@@ -301,7 +301,7 @@ def test_raster_640x480_is_one_crossing_per_edge_row_and_a_few_bytes_a_cell():
     cells, work, peak = painted_with_work(s)
     np.testing.assert_array_equal(cells, load_scenario("road").raster)
     assert work == crossings(s) < 10 * 480  # not cells x edges
-    assert peak <= raster.RASTER_BYTES_PER_CELL * cells.size
+    assert peak <= insideness.RASTER_BYTES_PER_CELL * cells.size
 
 
 def test_raster_4096_square_with_curved_surfaces_bounds_its_work_and_memory():
@@ -317,5 +317,5 @@ def test_raster_4096_square_with_curved_surfaces_bounds_its_work_and_memory():
     edges = sum(len(t) for t, _, _ in s._layers)
     assert work == crossings(s) < cells.size * edges / 1000
     # The raster, one layer's window of counts, windings and mask, and one block of crossings.
-    assert peak <= raster.RASTER_BYTES_PER_CELL * cells.size + 64 * raster._BLOCK
+    assert peak <= insideness.RASTER_BYTES_PER_CELL * cells.size + 64 * insideness._BLOCK
     assert (cells == 1.0).any() and (cells == 10.0).any()

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..raster import FILL_RULES, EdgeTable, covers, lookup, paint
+from .insideness import FILL_RULES, EdgeTable, covers, lookup, paint
 
 #: Friction of each surface type, as in the original ViVAE (Road 1, Grass 10, ...).
 SURFACE_FRICTION: dict[str, float] = {
@@ -106,7 +106,7 @@ class Region:
         return EdgeTable.from_rings(self.rings)
 
     def contains(self, x, y) -> np.ndarray:
-        """Whether each point is inside (half-open rule, see :mod:`vivae_gym.raster`)."""
+        """Whether each point is inside (half-open rule, see :mod:`vivae_gym.scenario.insideness`)."""
         return covers(self.edges, self.fill_rule, x, y)
 
 

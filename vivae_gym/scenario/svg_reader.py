@@ -18,7 +18,6 @@ from xml.etree.ElementTree import Element
 import numpy as np
 import svgelements as se
 
-from ..raster import FILL_RULES, fill_cost, raster_size_error
 from .data import (
     LABEL_ALIASES,
     ORIGINAL_LABELS,
@@ -34,6 +33,7 @@ from .data import (
     Surface,
 )
 from .geometry import apply_matrix, arc_pieces, bbox, clean_ring, curve_pieces, matrix_stretch
+from .insideness import FILL_RULES, fill_cost, raster_size_error
 from .limits import (
     MAX_ARENA_SIDE,
     MAX_COORDINATE,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scenario.limits import MAX_RASTER_BYTES
+from .limits import MAX_RASTER_BYTES
 
 #: Fill rules understood by :func:`covers` and :func:`paint` (SVG ``fill-rule`` values).
 FILL_RULES = ("nonzero", "evenodd")
