@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from vivae_gym.raster import friction_raster
 from vivae_gym.scenario import SCENARIOS, ScenarioError, parse_scenario
 
 ROBOT = '<rect inkscape:label="Robot" x="4" y="4" width="12" height="12"/>'
@@ -117,7 +118,7 @@ def main() -> None:
         data = path.read_bytes()
 
         def load(data=data, name=name) -> None:
-            parse_scenario(data, name).raster  # noqa: B018  (a new scenario: no cached raster)
+            friction_raster(parse_scenario(data, name))  # a new scenario: no cached raster
 
         print(f"{name:34} {len(data):>9,} {cpu_seconds(load, args.repeats):7.3f}")
 

@@ -25,6 +25,7 @@ from . import kernels
 from .config import BYTES_PER_SENSOR, FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
 from .lookup import PaddedRaster
+from .raster import friction_raster
 from .robot import DT, RobotSpec
 from .scenario import SURFACE_FRICTION, Scenario
 from .sensors import Obstructions, SurfaceGrid, VivaeSensors
@@ -132,7 +133,7 @@ class Simulation:
         self.copy_nbytes = int(
             ARENA_BYTES * tiles / num_envs + self.sensors.num_probes * BYTES_PER_SENSOR
         )
-        self.raster = scenario.raster
+        self.raster = friction_raster(scenario)
 
         n, b = num_envs, self.world.num_bodies
         self._bind_views()

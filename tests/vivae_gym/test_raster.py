@@ -13,6 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.vivae_gym.builders import rect
+from vivae_gym import raster
+from vivae_gym.raster import friction_raster
 from vivae_gym.scenario import (
     NO_SURFACE,
     Pose,
@@ -23,6 +25,7 @@ from vivae_gym.scenario import (
     list_scenarios,
     load_scenario,
 )
+from vivae_gym.scenario.limits import RASTER_BYTES_PER_CELL
 
 
 def scenario(width, height, *surfaces: Surface) -> Scenario:
@@ -31,7 +34,7 @@ def scenario(width, height, *surfaces: Surface) -> Scenario:
 
 def grid_lookup(s: Scenario) -> np.ndarray:
     """friction_at at every integer point of the raster, in raster layout."""
-    rows, cols = np.mgrid[0 : s.raster.shape[0], 0 : s.raster.shape[1]]
+    rows, cols = np.mgrid[0 : friction_raster(s).shape[0], 0 : friction_raster(s).shape[1]]
     return s.friction_at(cols.astype(np.float64), rows.astype(np.float64))
 
 
@@ -56,16 +59,16 @@ def test_rect_raster_cells_follow_the_half_open_rule(x, y, w, h):
     s = scenario(12, 10, Surface("road", 1.0, (rect(x, y, w, h),)))
     rows, cols = np.mgrid[0:10, 0:12]
     expected = (x <= cols) & (cols < x + w) & (y <= rows) & (rows < y + h)
-    np.testing.assert_array_equal(s.raster == 1.0, expected)
-    np.testing.assert_array_equal(s.raster[~expected], NO_SURFACE)
+    np.testing.assert_array_equal(friction_raster(s) == 1.0, expected)
+    np.testing.assert_array_equal(friction_raster(s)[~expected], NO_SURFACE)
 
 
 def test_ring_orientation_does_not_matter():
     forward = rect(1, 1, 4, 3)
     s1 = scenario(8, 6, Surface("road", 1.0, (forward,)))
     s2 = scenario(8, 6, Surface("road", 1.0, (forward[::-1],)))
-    np.testing.assert_array_equal(s1.raster, s2.raster)
-    assert (s1.raster == 1.0).sum() == 12
+    np.testing.assert_array_equal(friction_raster(s1), friction_raster(s2))
+    assert (friction_raster(s1) == 1.0).sum() == 12
 
 
 # --------------------------------------------------------------------------------- fill rules
@@ -83,17 +86,17 @@ def test_self_overlapping_star_respects_the_fill_rule(fill_rule, centre_inside):
     s = scenario(101, 101, Surface("sand", 3.5, (star,), fill_rule))
     assert insideness.winding_at(s.surfaces[0].regions[0].edges, [50.3], [50.3])[0] in (2, -2)
     assert (s.friction_at(50.3, 50.3) == 3.5) == centre_inside
-    assert bool(s.raster[50, 50] == 3.5) == centre_inside
+    assert bool(friction_raster(s)[50, 50] == 3.5) == centre_inside
     # A point in a tip has winding number 1: inside under both rules.
     assert s.friction_at(50.3, 14.0) == 3.5
-    assert s.raster[14, 50] == 3.5
-    np.testing.assert_array_equal(grid_lookup(s), s.raster)
+    assert friction_raster(s)[14, 50] == 3.5
+    np.testing.assert_array_equal(grid_lookup(s), friction_raster(s))
 
 
 def test_star_evenodd_covers_less_than_nonzero():
     star = pentagram(30, 30, 25)
-    nonzero = scenario(60, 60, Surface("sand", 3.5, (star,), "nonzero")).raster == 3.5
-    evenodd = scenario(60, 60, Surface("sand", 3.5, (star,), "evenodd")).raster == 3.5
+    nonzero = friction_raster(scenario(60, 60, Surface("sand", 3.5, (star,), "nonzero"))) == 3.5
+    evenodd = friction_raster(scenario(60, 60, Surface("sand", 3.5, (star,), "evenodd"))) == 3.5
     assert evenodd.sum() < nonzero.sum()
     assert not (evenodd & ~nonzero).any()
 
@@ -111,9 +114,9 @@ def test_holes(reverse_hole, fill_rule, hole_filled):
     hole = rect(4, 4, 4, 4)
     rings = (rect(0, 0, 12, 12), hole[::-1] if reverse_hole else hole)
     s = scenario(12, 12, Surface("water", 6.5, rings, fill_rule))
-    assert bool(s.raster[6, 6] == 6.5) == hole_filled
-    assert s.raster[1, 1] == 6.5
-    np.testing.assert_array_equal(grid_lookup(s), s.raster)
+    assert bool(friction_raster(s)[6, 6] == 6.5) == hole_filled
+    assert friction_raster(s)[1, 1] == 6.5
+    np.testing.assert_array_equal(grid_lookup(s), friction_raster(s))
 
 
 def test_unknown_fill_rule_is_rejected():
@@ -136,8 +139,9 @@ def test_later_surface_wins_and_undrawn_cells_are_no_surface():
     assert s.friction_at(6, 3) == 1.0
     assert s.friction_at(9, 3) == 0.5  # topmost of three
     assert s.friction_at(16, 5) == NO_SURFACE
-    assert s.raster[3, 9] == 0.5 and s.raster[3, 6] == 1.0 and s.raster[5, 16] == NO_SURFACE
-    np.testing.assert_array_equal(grid_lookup(s), s.raster)
+    r = friction_raster(s)
+    assert r[3, 9] == 0.5 and r[3, 6] == 1.0 and r[5, 16] == NO_SURFACE
+    np.testing.assert_array_equal(grid_lookup(s), friction_raster(s))
 
 
 def test_friction_at_shapes_and_types():
@@ -155,9 +159,9 @@ def test_friction_at_shapes_and_types():
 
 def test_raster_shape_dtype_and_read_only():
     s = scenario(10.5, 7.2, Surface("road", 1.0, (rect(0, 0, 20, 20),)))
-    r = s.raster
+    r = friction_raster(s)
     assert r.shape == (8, 11) and r.dtype == np.float32
-    assert s.raster is r  # cached
+    assert friction_raster(s) is r  # cached
     with pytest.raises(ValueError):
         r[0, 0] = 3.0
     assert (r == 1.0).all()
@@ -165,7 +169,7 @@ def test_raster_shape_dtype_and_read_only():
 
 def test_empty_scenario_raster_is_all_no_surface():
     s = scenario(5, 4)
-    assert (s.raster == NO_SURFACE).all() and s.raster.shape == (4, 5)
+    assert (friction_raster(s) == NO_SURFACE).all() and friction_raster(s).shape == (4, 5)
     assert s.friction_at(1, 1) == NO_SURFACE
 
 
@@ -206,7 +210,7 @@ def exact_winding(rings, px: Fraction, py: Fraction) -> tuple[int, bool]:
 def test_raster_equals_point_lookup_on_random_polygons(rings, fill_rule, shift):
     arrays = [np.array(r, dtype=np.float64) + shift for r in rings]
     s = scenario(60, 50, Surface("road", 1.0, tuple(arrays), fill_rule))
-    np.testing.assert_array_equal(grid_lookup(s), s.raster)
+    np.testing.assert_array_equal(grid_lookup(s), friction_raster(s))
 
 
 @settings(max_examples=150, deadline=None)
@@ -233,7 +237,7 @@ def test_point_lookup_matches_exact_arithmetic(rings, fill_rule, points):
 @pytest.mark.parametrize("name", list_scenarios())
 def test_bundled_raster_equals_point_lookup(name):
     s = load_scenario(name)
-    np.testing.assert_array_equal(grid_lookup(s), s.raster)
+    np.testing.assert_array_equal(grid_lookup(s), friction_raster(s))
 
 
 def test_original_rasters_equal_point_lookup(reference):
@@ -241,12 +245,12 @@ def test_original_rasters_equal_point_lookup(reference):
     assert len(paths) == 14
     for path in paths:
         s = load_scenario(path)
-        np.testing.assert_array_equal(grid_lookup(s), s.raster, err_msg=path.name)
+        np.testing.assert_array_equal(grid_lookup(s), friction_raster(s), err_msg=path.name)
 
 
 def test_arena2_road_cells_are_half_open(reference):
     s = load_scenario(reference / "scenarios" / "arena2.svg")
-    r = s.raster
+    r = friction_raster(s)
     # Road rect (550, 90, 40, 330) over grass: columns 550..589, rows 90..419.
     assert r[200, 550] == 1.0 and r[200, 589] == 1.0
     assert r[200, 549] == 10.0 and r[200, 590] == 10.0
@@ -274,13 +278,13 @@ def painted_with_work(s: Scenario) -> tuple[np.ndarray, int, int]:
     def point_test(*args):
         raise AssertionError("the raster ran the point test (cells x edges)")
 
-    layers = s._layers  # the edge tables, built before measuring
+    layers = s.friction_layers  # the edge tables, built before measuring
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(insideness, "_crossing_x", crossing_x)
         patch.setattr(insideness, "winding_at", point_test)
         tracemalloc.start()
         try:
-            cells = insideness.paint(layers, math.ceil(s.height), math.ceil(s.width), NO_SURFACE)
+            cells = raster.paint(layers, math.ceil(s.height), math.ceil(s.width), NO_SURFACE)
             peak = tracemalloc.get_traced_memory()[1]
         finally:
             tracemalloc.stop()
@@ -292,16 +296,16 @@ def crossings(s: Scenario) -> int:
     height = math.ceil(s.height)
     return sum(
         int((np.ceil(t.yhi).clip(0, height) - np.ceil(t.ylo).clip(0, height)).sum())
-        for t, _, _ in s._layers
+        for t, _, _ in s.friction_layers
     )
 
 
 def test_raster_640x480_is_one_crossing_per_edge_row_and_a_few_bytes_a_cell():
     s = dataclasses.replace(load_scenario("road"))  # a copy: no cached raster
     cells, work, peak = painted_with_work(s)
-    np.testing.assert_array_equal(cells, load_scenario("road").raster)
+    np.testing.assert_array_equal(cells, friction_raster(load_scenario("road")))
     assert work == crossings(s) < 10 * 480  # not cells x edges
-    assert peak <= insideness.RASTER_BYTES_PER_CELL * cells.size
+    assert peak <= RASTER_BYTES_PER_CELL * cells.size
 
 
 def test_raster_4096_square_with_curved_surfaces_bounds_its_work_and_memory():
@@ -314,8 +318,8 @@ def test_raster_4096_square_with_curved_surfaces_bounds_its_work_and_memory():
         surfaces.append(Surface("road", 1.0, (ring,), "evenodd"))
     s = scenario(4096, 4096, *surfaces)
     cells, work, peak = painted_with_work(s)
-    edges = sum(len(t) for t, _, _ in s._layers)
+    edges = sum(len(t) for t, _, _ in s.friction_layers)
     assert work == crossings(s) < cells.size * edges / 1000
     # The raster, one layer's window of counts, windings and mask, and one block of crossings.
-    assert peak <= insideness.RASTER_BYTES_PER_CELL * cells.size + 64 * insideness._BLOCK
+    assert peak <= RASTER_BYTES_PER_CELL * cells.size + 64 * insideness._BLOCK
     assert (cells == 1.0).any() and (cells == 10.0).any()

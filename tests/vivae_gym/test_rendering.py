@@ -15,6 +15,7 @@ import pytest
 from tests.vivae_gym import builders
 from tests.vivae_gym.builders import rect, surface
 from vivae_gym import SURFACE_FRICTION, Scenario, ScenarioError, Surface, rendering
+from vivae_gym.raster import friction_raster
 from vivae_gym.rendering import (
     FIXED_FILL,
     HEADING_MARK,
@@ -139,15 +140,16 @@ def test_road_grass_and_obstacle_pixels_have_their_colours(scenario, scale):
 def test_background_matches_the_friction_raster_pixel_for_pixel(scenario):
     """At scale 1 the picture shows the surface the sensors read (the raster) at every pixel."""
     background = rendering.static_background(scenario, 1.0)
-    fixed = np.zeros(scenario.raster.shape, dtype=bool)
+    fixed = np.zeros(friction_raster(scenario).shape, dtype=bool)
     for obstacle in scenario.obstacles:
         x0, y0 = obstacle.rings[0].min(axis=0).astype(int)
         x1, y1 = obstacle.rings[0].max(axis=0).astype(int)
         fixed[y0 - 1 : y1 + 2, x0 - 1 : x1 + 2] = True  # with the outline
     road = np.all(background == ROAD, axis=-1)
     grass = np.all(background == GRASS, axis=-1)
-    assert np.array_equal(road[~fixed], (scenario.raster == SURFACE_FRICTION["road"])[~fixed])
-    assert np.array_equal(grass[~fixed], (scenario.raster == SURFACE_FRICTION["grass"])[~fixed])
+    cells = friction_raster(scenario)
+    assert np.array_equal(road[~fixed], (cells == SURFACE_FRICTION["road"])[~fixed])
+    assert np.array_equal(grass[~fixed], (cells == SURFACE_FRICTION["grass"])[~fixed])
 
 
 def test_background_is_cached_per_scenario_and_scale(scenario):

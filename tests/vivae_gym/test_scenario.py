@@ -17,6 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vivae_gym import scenario as scenario_module
+from vivae_gym.raster import friction_raster
 from vivae_gym.scenario import (
     NO_SURFACE,
     SCENARIOS,
@@ -114,7 +115,7 @@ def test_bundled_scenarios_load(name):
     for pose in s.robots:
         assert 0 <= pose.x < s.width and 0 <= pose.y < s.height
     assert s.surfaces[0].kind == "grass"  # a grass background under everything
-    assert (s.raster != NO_SURFACE).all()
+    assert (friction_raster(s) != NO_SURFACE).all()
 
 
 def forward(pose, distance):
@@ -153,13 +154,13 @@ def test_road_scenario_is_the_papers_task():
     road = s.surfaces[1]
     assert road.fill_rule == "evenodd" and len(road.rings) == 2  # a ring: outer and inner edge
     # 40 px wide, so the centre line is its area / 40: long enough for 1000 steps at full speed.
-    assert (s.raster == 1.0).sum() / 40 >= 1200
+    assert (friction_raster(s) == 1.0).sum() / 40 >= 1200
     fixed = [o for o in s.obstacles if not o.movable]
     assert 2 <= len(fixed) <= 3 and len(s.obstacles) == len(fixed)
     for obstacle in fixed:  # each is beside the road or partly on it
         lo = np.min(np.concatenate(obstacle.rings), axis=0).astype(int) - 8
         hi = np.max(np.concatenate(obstacle.rings), axis=0).astype(int) + 8
-        assert (s.raster[lo[1] : hi[1], lo[0] : hi[0]] == 1.0).any()
+        assert (friction_raster(s)[lo[1] : hi[1], lo[0] : hi[0]] == 1.0).any()
     # The road has curves: some road cells are not on the axis-aligned straights.
     assert any(len(ring) > 20 for ring in road.rings)
 
@@ -193,7 +194,7 @@ def test_paper_scenario_matches_the_originals_arena2(reference):
     xs, ys = np.meshgrid(np.arange(0.5, 640, 4.0), np.arange(0.5, 480, 4.0))
     for x, y in zip(xs.ravel(), ys.ravel(), strict=True):
         assert ours.friction_at(x, y) == theirs.friction_at(x, y), (x, y)
-    assert np.array_equal(ours.raster, theirs.raster)
+    assert np.array_equal(friction_raster(ours), friction_raster(theirs))
 
     def boxes(s):
         return sorted(
@@ -211,7 +212,7 @@ def test_arena_scenario_has_everything():
     assert {x.kind for x in s.surfaces} == set(SURFACE_FRICTION)
     assert any(o.movable for o in s.obstacles) and any(not o.movable for o in s.obstacles)
     assert {p.kind for p in s.pucks} >= {"smallpuck", "bigpuck"}
-    frictions = set(np.unique(s.raster).tolist())
+    frictions = set(np.unique(friction_raster(s)).tolist())
     assert frictions == set(SURFACE_FRICTION.values())
 
 
@@ -296,7 +297,7 @@ def test_scenarios_are_read_only_and_pickle():
         s.obstacles[0].rings[0][0, 0] = 5.0
     copy = pickle.loads(pickle.dumps(s))
     assert copy.robots == s.robots and copy.pucks == s.pucks
-    np.testing.assert_array_equal(copy.raster, s.raster)
+    np.testing.assert_array_equal(friction_raster(copy), friction_raster(s))
 
 
 # ------------------------------------------------------------------------------- labels
@@ -552,7 +553,7 @@ def test_random_rects_in_shifted_layers_paint_in_document_order(rects):
         expected[(x <= cols) & (cols < x + w) & (y <= rows) & (rows < y + h)] = SURFACE_FRICTION[
             kind
         ]
-    np.testing.assert_array_equal(s.raster, expected)
+    np.testing.assert_array_equal(friction_raster(s), expected)
 
 
 def test_fill_rule_from_attribute_style_and_inheritance():
@@ -675,7 +676,7 @@ def test_size_from_viewbox_and_percentages():
     s = parse_scenario(svg("", size='width="100%" height="50%" viewBox="0 0 300 200"'), "v.svg")
     assert (s.width, s.height) == (300, 100)
     s = parse_scenario(svg("", size='width="640.5px" height="480"'), "v.svg")
-    assert s.raster.shape == (480, 641)
+    assert friction_raster(s).shape == (480, 641)
 
 
 def test_use_clones_are_shifted_and_may_not_loop():
@@ -829,7 +830,7 @@ def test_a_huge_hand_built_scenario_refuses_its_raster_before_allocating():
             ScenarioError,
             match=r"^test: 12000 x 12000 px needs a raster of 144000000 cells, 2335 MiB",
         ):
-            huge.raster  # noqa: B018
+            friction_raster(huge)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -1091,7 +1092,7 @@ def test_minimal1_robots_are_inside_once_transforms_are_applied(original):
     expected = [81.06, 197.76, 201.43, 128.38]
     assert [v for p in s.robots for v in (p.x, p.y)] == pytest.approx(expected, abs=0.01)
     # Its grass layer is shifted off the page by the same translate(0,-260): as Inkscape shows.
-    assert (s.raster == NO_SURFACE).all()
+    assert (friction_raster(s) == NO_SURFACE).all()
 
 
 def test_scenar3_01_pucks_are_no_longer_stacked(original):
@@ -1281,7 +1282,7 @@ def test_original_rules_on_scenario2(reference):
         assert a.element_id == b.element_id
         for ra, rb in zip(a.rings, b.rings, strict=True):
             np.testing.assert_array_equal(ra, rb)
-    np.testing.assert_array_equal(theirs.raster, ours.raster)
+    np.testing.assert_array_equal(friction_raster(theirs), friction_raster(ours))
 
 
 @pytest.mark.parametrize(

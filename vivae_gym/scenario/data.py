@@ -1,18 +1,17 @@
 """The scenario data model: an arena as read-only plain data (no pymunk, no pygame, no SVG).
 
-The SVG reader (:mod:`vivae_gym.svg_reader`) builds these; the simulator, sensors and renderer
-only read them, so one loaded scenario can be shared by every env.
+The SVG reader (:mod:`vivae_gym.scenario.svg_reader`) builds these; the simulator, sensors and
+renderer only read them, so one loaded scenario can be shared by every env.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .insideness import FILL_RULES, EdgeTable, covers, lookup, paint
+from .insideness import FILL_RULES, EdgeTable, covers, lookup
 
 #: Friction of each surface type, as in the original ViVAE (Road 1, Grass 10, ...).
 SURFACE_FRICTION: dict[str, float] = {
@@ -106,7 +105,8 @@ class Region:
         return EdgeTable.from_rings(self.rings)
 
     def contains(self, x, y) -> np.ndarray:
-        """Whether each point is inside (half-open rule, see :mod:`vivae_gym.scenario.insideness`)."""
+        """Whether each point is inside (the half-open rule of
+        :mod:`vivae_gym.scenario.insideness`)."""
         return covers(self.edges, self.fill_rule, x, y)
 
 
@@ -184,7 +184,9 @@ class Scenario:
     source: str | None = None
 
     @functools.cached_property
-    def _layers(self) -> tuple[tuple[EdgeTable, str, float], ...]:
+    def friction_layers(self) -> tuple[tuple[EdgeTable, str, float], ...]:
+        """``(edges, fill rule, friction)`` of every region in painting order: what
+        :meth:`friction_at` looks up and :func:`vivae_gym.raster.friction_raster` paints."""
         return tuple(
             (region.edges, region.fill_rule, float(surface.friction))
             for surface in self.surfaces
@@ -203,18 +205,4 @@ class Scenario:
         Returns:
             A float for scalar input, else a float64 array of the broadcast shape.
         """
-        return lookup(self._layers, x, y, NO_SURFACE)
-
-    @functools.cached_property
-    def raster(self) -> np.ndarray:
-        """Friction per cell, float32 of shape ``(ceil(height), ceil(width))``, read-only.
-
-        Cell ``[j, i]`` equals ``friction_at(i, j)``: painted in painter's order, with
-        :data:`NO_SURFACE` where nothing is drawn.
-        """
-        try:
-            cells = paint(self._layers, math.ceil(self.height), math.ceil(self.width), NO_SURFACE)
-        except ValueError as exc:  # too large: refused before allocating
-            raise ScenarioError(f"{self.name}: {exc}") from None
-        cells.setflags(write=False)
-        return cells
+        return lookup(self.friction_layers, x, y, NO_SURFACE)

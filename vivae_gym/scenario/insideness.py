@@ -1,4 +1,4 @@
-"""Exact point-in-polygon tests and the friction raster, on rings of float vertices.
+"""Exact insideness on rings of float vertices: the point test and the grid test.
 
 Insideness follows Java's ``Shape.contains`` (the original simulator's): a point is inside when
 the crossing-number (evenodd) or winding-number (nonzero) test says so, where an edge counts for a
@@ -6,9 +6,10 @@ point at height ``py`` when ``min(y0, y1) <= py < max(y0, y1)`` and a crossing c
 strictly right of the point. A ``<rect x y w h>`` therefore contains exactly
 ``x <= px < x + w, y <= py < y + h`` (half-open), which the original's damping relies on.
 
-The point lookup (:func:`winding_at`) and the scanline fill (:func:`paint`) compute the crossing
-abscissa with the same float64 expression, so a raster cell equals the point test at its integer
-corner bit for bit.
+The point test (:func:`winding_at`) and the scanline fill of a grid (:func:`coverage`, which
+:mod:`vivae_gym.raster` paints the friction raster with) compute the crossing abscissa with the
+same float64 expression, so a raster cell equals the point test at its integer corner bit for
+bit. :func:`fill_cost` is what a fill costs, for the loader to bound before anything is painted.
 """
 
 from __future__ import annotations
@@ -20,37 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .limits import MAX_RASTER_BYTES
-
-#: Fill rules understood by :func:`covers` and :func:`paint` (SVG ``fill-rule`` values).
+#: Fill rules understood by :func:`covers` and :func:`coverage` (SVG ``fill-rule`` values).
 FILL_RULES = ("nonzero", "evenodd")
 
 # Work in blocks of about this many (point, edge) pairs or (edge, row) crossings, to bound memory.
 _BLOCK = 1 << 21
 # The fixed cost of one coverage() call, in cells: numpy's per-call overhead.
 _OVERHEAD = 1 << 14
-#: Bytes per raster cell while :func:`paint` runs: the float32 raster, and over one layer's
-#: window its int32 crossing counts and windings, the even-odd test's int32 temporary and the
-#: boolean mask.
-RASTER_BYTES_PER_CELL = 4 + 4 + 4 + 4 + 1
-
-
-def raster_size_error(height: int, width: int) -> str | None:
-    """Why a ``height x width`` raster is refused (its memory would exceed
-    :data:`MAX_RASTER_BYTES`), or None; checked before anything is allocated."""
-    cells = height * width
-    need = cells * RASTER_BYTES_PER_CELL
-    if need <= MAX_RASTER_BYTES:
-        return None
-    return (
-        f"needs a raster of {cells} cells, {_mib(need)} to paint ({RASTER_BYTES_PER_CELL} bytes "
-        f"a cell); at most {MAX_RASTER_BYTES // RASTER_BYTES_PER_CELL} cells, "
-        f"{_mib(MAX_RASTER_BYTES)}"
-    )
-
-
-def _mib(size: int) -> str:
-    return f"{size / 2**20:.4g} MiB"
 
 
 @dataclass(frozen=True, eq=False)
@@ -238,30 +215,8 @@ def coverage(table: EdgeTable, fill_rule: str, height: int, width: int):
     return _inside(winding, fill_rule), r0, c0
 
 
-def paint(
-    layers: Sequence[tuple[EdgeTable, str, float]], height: int, width: int, background: float
-) -> np.ndarray:
-    """A float32 ``(height, width)`` raster: cell ``[j, i]`` is :func:`lookup` at ``(i, j)``.
-
-    Raises:
-        ValueError: the raster would take more than :data:`MAX_RASTER_BYTES` to paint.
-    """
-    too_big = raster_size_error(height, width)
-    if too_big:
-        raise ValueError(f"{width} x {height} px {too_big}")
-    out = np.full((height, width), background, dtype=np.float32)
-    for table, fill_rule, value in layers:
-        cov = coverage(table, fill_rule, height, width)
-        if cov is None:
-            continue
-        mask, r0, c0 = cov
-        window = out[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]]
-        np.copyto(window, np.float32(value), where=mask)
-    return out
-
-
 def fill_cost(table: EdgeTable, height: int, width: int) -> int:
-    """About how many elementary steps :func:`paint` spends on these rings.
+    """About how many elementary steps :func:`coverage` spends on these rings.
 
     Crossings plus window cells plus a fixed per-call overhead: what a loader bounds so that a
     hostile scenario cannot make the raster take minutes.

@@ -33,7 +33,7 @@ from .data import (
     Surface,
 )
 from .geometry import apply_matrix, arc_pieces, bbox, clean_ring, curve_pieces, matrix_stretch
-from .insideness import FILL_RULES, fill_cost, raster_size_error
+from .insideness import FILL_RULES, fill_cost
 from .limits import (
     MAX_ARENA_SIDE,
     MAX_COORDINATE,
@@ -43,6 +43,7 @@ from .limits import (
     MAX_RASTER_WORK,
     MAX_SHAPES,
     MAX_VERTICES,
+    raster_size_error,
 )
 from .svg_xml import split_tag
 
