@@ -28,6 +28,7 @@ from vivae_gym.scenario import (
     load_scenario,
     parse_scenario,
 )
+from vivae_gym.scenario.svg_attributes import Attributes
 from vivae_gym.scenario.svg_reader import SvgReader
 
 #: The 14 scenario files of the original ViVAE (SEMANTICS.md §1.5), read from shared/ if present.
@@ -86,7 +87,7 @@ def refused(
     assert re.search(match, message), message
     for reader in readers:
         elements = sum(1 for _ in reader.root.iter())
-        assert reader.measured <= 2 * elements, (reader.measured, elements)
+        assert reader.measuring.measured <= 2 * elements, (reader.measuring.measured, elements)
         assert reader.visits <= elements, (reader.visits, elements)
     assert peak <= MEMORY_BOUND + 16 * len(text), f"peak {peak / 2**20:.1f} MiB"
     return info.value
@@ -970,7 +971,7 @@ def test_measure_is_what_the_walk_does(name, monkeypatch):
 
     def scenario(self, *args):
         result = real(self, *args)
-        seen.append((self.measure(), self.visits, self.shapes))
+        seen.append((self.measuring.extent(), self.visits, self.shapes))
         return result
 
     monkeypatch.setattr(SvgReader, "scenario", scenario)
@@ -989,13 +990,13 @@ def test_clones_parse_each_attribute_once(monkeypatch):
         f"{bomb_levels('a', 2, 30)}</defs><use href='#a2'/>"
     )
     parsed = []
-    real = SvgReader.parse_transform
+    real = Attributes.parse_transform
 
     def parse_transform(self, element, where):
         parsed.append(element)
         return real(self, element, where)
 
-    monkeypatch.setattr(SvgReader, "parse_transform", parse_transform)
+    monkeypatch.setattr(Attributes, "parse_transform", parse_transform)
     s = load(body)
     assert len(s.surfaces) == 900  # the rect, visited 900 times ...
     assert len(parsed) == len({id(e) for e in parsed})  # ... and every transform parsed once

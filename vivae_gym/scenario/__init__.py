@@ -23,11 +23,11 @@ The file is parsed with defusedxml (no DTDs, entities or external references) un
 size, element count and nesting, so a hostile file fails fast with a :class:`ScenarioError`.
 Geometry (path data, transforms, arcs and curves) goes through svgelements.
 
-This module is the entry point: the bundled scenarios and the loader. The pieces live in
-:mod:`vivae_gym.scenario_data` (the data model), :mod:`vivae_gym.scenario_limits`,
-:mod:`vivae_gym.svg_xml` (bounded XML parsing), :mod:`vivae_gym.svg_reader` (SVG to a
-:class:`Scenario`) and :mod:`vivae_gym.geometry`; the model, limits and tolerances are also
-importable from here.
+This package's root is the entry point: the bundled scenarios and the loader. The pieces live in
+:mod:`~vivae_gym.scenario.data` (the data model), :mod:`~vivae_gym.scenario.insideness` (what is
+inside an outline), :mod:`~vivae_gym.scenario.limits`, :mod:`~vivae_gym.scenario.geometry`, and
+the SVG reader's stages (:mod:`~vivae_gym.scenario.svg_reader` lists them); the model, limits and
+tolerances are also importable from here.
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ from .limits import (
     MAX_SHAPES,
     MAX_VERTICES,
 )
-from .svg_reader import BBOX_TOLERANCE, FLATTEN_TOLERANCE, SvgReader
+from .svg_reader import SvgReader
+from .svg_shapes import BBOX_TOLERANCE, FLATTEN_TOLERANCE
 from .svg_xml import parse_xml
 
 __all__ = [
