@@ -1,6 +1,6 @@
 """What the world reads of chipmunk beyond pymunk's public API, in one place.
 
-Two things, both checked against the pymunk they run on:
+Three things, each checked against the pymunk it runs on:
 
 * **Stepping many spaces at native speed.** Every arena has a pymunk space of its own (see
   :mod:`vivae_gym.world` for why), so a step of N arenas is N ``cpSpaceStep`` calls, and
@@ -12,9 +12,14 @@ Two things, both checked against the pymunk they run on:
   across processes.
 * **Bias velocities.** Chipmunk carries each body's position-correction ("bias") velocity from
   one step into the next; pymunk exposes neither it nor a way to copy it, and a copied world
-  must carry it (:func:`bias_velocities`). It is read from ``cpBody``'s memory at the offsets of
+  must carry it (:func:`bias_velocities`), a teleported body lose it
+  (:func:`clear_bias_velocities`). It is read from ``cpBody``'s memory at the offsets of
   :data:`LAYOUT`, which :func:`check_layout` verifies against the fields pymunk does expose and
   refuses loudly on a pymunk laid out otherwise.
+* **Shape numbers.** Chipmunk numbers each shape a space adds with the space's counter and keys
+  contacts by those numbers; an arena renewed at a reset re-adds its shapes numbered as when it
+  was built (:func:`readd_shapes`), the counter found by probing a space
+  (:func:`shape_counter_slot`).
 
 The pymunk versions this was checked on are the range ``pyproject.toml`` allows.
 """
@@ -23,7 +28,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import pymunk
@@ -121,6 +126,17 @@ def set_bias_velocities(bodies: Sequence[pymunk.Body], bias: np.ndarray) -> None
     for body, (vx, vy, w) in zip(bodies, np.asarray(bias).tolist(), strict=True):
         d = _body_doubles(body)
         d[at], d[at + 1], d[at + 2] = vx, vy, w
+
+
+def clear_bias_velocities(bodies: Iterable[pymunk.Body]) -> None:
+    """Forget the bias velocities ``bodies`` would carry into their next step.
+
+    Chipmunk's position update spends a body's bias velocity, ``p + (v + v_bias)·dt``, and then
+    zeroes it: an update over dt = 0 moves nothing and clears it (through pymunk's API, so this
+    needs no :data:`LAYOUT`).
+    """
+    for body in bodies:
+        pymunk.Body.update_position(body, 0.0)
 
 
 #: Words of ``cpSpace`` searched for its shape counter (the struct is longer than this).

@@ -35,7 +35,13 @@ import pymunk
 import pymunk.autogeometry
 
 from . import kernels
-from .chipmunk import Spaces, bias_velocities, readd_shapes, set_bias_velocities
+from .chipmunk import (
+    Spaces,
+    bias_velocities,
+    clear_bias_velocities,
+    readd_shapes,
+    set_bias_velocities,
+)
 from .robot import RobotSpec
 from .scenario import Scenario
 
@@ -348,14 +354,9 @@ class World:
         self._batch.write(self.state)
 
     def settle(self, bodies: np.ndarray) -> None:
-        """Forget the contact-correction velocity of teleported ``bodies``.
-
-        Chipmunk carries each body's position-correction ("bias") velocity from one step's
-        solver into the next step's position update; a body put back at its start must not
-        inherit its last contact's push. A position update over dt = 0 moves nothing and clears it.
-        """
-        for index in np.asarray(bodies, dtype=np.intp):
-            pymunk.Body.update_position(self.bodies[index], 0.0)
+        """Forget the contact-correction ("bias") velocity of teleported ``bodies``: a body put
+        back at its start must not inherit its last contact's push."""
+        clear_bias_velocities(self.bodies[index] for index in np.asarray(bodies, dtype=np.intp))
 
     def renew(self, tiles: np.ndarray) -> None:
         """Make the physics of ``tiles`` (their bodies just put back at rest) what it is in a
