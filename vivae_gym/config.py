@@ -71,10 +71,6 @@ class ViVAEConfig:
             if not isinstance(value, str) or value not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
         check_rules(self.scenario_rules)
-        if self.sensor_layout not in SENSOR_LAYOUTS:
-            raise ValueError(
-                f"sensor_layout must be one of {list(SENSOR_LAYOUTS)}, got {self.sensor_layout!r}"
-            )
         grid = self.sensor_grid
         if (
             not isinstance(grid, (tuple, list))
@@ -128,11 +124,6 @@ class ViVAEConfig:
         if not isinstance(self.terminate_on_collision, bool):
             raise ValueError(
                 f"terminate_on_collision must be True or False, got {self.terminate_on_collision!r}"
-            )
-
-        if self.fitness_scale not in FITNESS_SCALES:
-            raise ValueError(
-                f"fitness_scale must be one of {list(FITNESS_SCALES)}, got {self.fitness_scale!r}"
             )
 
     @classmethod

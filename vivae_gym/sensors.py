@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from gymnasium import spaces
@@ -131,12 +132,41 @@ def _circle_hits(
     return best
 
 
+class SensorOptions(Protocol):
+    """The sensor options of a :class:`vivae_gym.ViVAEConfig`, which a layout is built from."""
+
+    sensor_grid: tuple[int, int]
+    sensor_radii: tuple[float, float]
+    rays: int
+    ray_length: float
+    friction_distance: float
+
+
 class FrictionProbes:
     """What both layouts share: friction probes at complex ``offsets`` from each robot."""
 
     offsets: np.ndarray
+    num_probes: int
     #: Whether readings are clipped to [0, 1] (the grid's observation space) or kept as is.
     clip_readings: bool = True
+    #: Whether the layout has distance rays, whose observation needs :class:`Obstructions`.
+    has_rays: bool = False
+
+    @classmethod
+    def from_options(cls, options: SensorOptions) -> FrictionProbes:
+        """The layout built from a config's sensor options (the ones it reads)."""
+        raise NotImplementedError
+
+    def observation(
+        self,
+        memory: np.ndarray,
+        position: np.ndarray,
+        angle: np.ndarray,
+        obstructions: Obstructions | None = None,
+    ) -> np.ndarray:
+        """Observations (N, ...) of robots at ``position``/``angle`` whose probes last read
+        ``memory``; ``obstructions`` is what rays can hit (None for a layout without rays)."""
+        raise NotImplementedError
 
     def readings(self, raster: np.ndarray) -> np.ndarray:
         """Per-cell readings of a friction raster."""
@@ -156,6 +186,10 @@ class SurfaceGrid(FrictionProbes):
     angles span the front half-plane from the robot's left (-90°) to its right (+90°).
     Readings are clipped to [0, 1], the observation space.
     """
+
+    @classmethod
+    def from_options(cls, options: SensorOptions) -> SurfaceGrid:
+        return cls(options.sensor_grid, options.sensor_radii)
 
     def __init__(self, grid: tuple[int, int] = (3, 5), radii: tuple[float, float] = (15.0, 45.0)):
         distances, angles = grid
@@ -193,9 +227,14 @@ class VivaeSensors(FrictionProbes):
     """
 
     clip_readings = False
+    has_rays = True
 
     #: Rays start this far to the robot's left of its centre, as the original's 1-px-wide ray.
     RAY_OFFSET = 0.5
+
+    @classmethod
+    def from_options(cls, options: SensorOptions) -> VivaeSensors:
+        return cls(options.rays, options.ray_length, options.friction_distance)
 
     def __init__(self, rays: int = 5, ray_length: float = 50.0, friction_distance: float = 25.0):
         self.alpha = half_plane_angles(rays)
@@ -255,4 +294,5 @@ class VivaeSensors(FrictionProbes):
         return np.concatenate((distance, memory), axis=1).astype(np.float32)
 
 
-SENSOR_LAYOUTS = {"grid": SurfaceGrid, "vivae": VivaeSensors}
+#: The layouts by name: ``ViVAEConfig.sensor_layout`` is one of its keys.
+SENSOR_LAYOUTS: dict[str, type[FrictionProbes]] = {"grid": SurfaceGrid, "vivae": VivaeSensors}

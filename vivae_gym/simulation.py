@@ -28,7 +28,7 @@ from .lookup import PaddedRaster
 from .raster import friction_raster
 from .robot import DT, RobotSpec
 from .scenario import SURFACE_FRICTION, Scenario
-from .sensors import Obstructions, SurfaceGrid, VivaeSensors
+from .sensors import SENSOR_LAYOUTS, Obstructions
 from .world import ARENA_BYTES, World, wall_rings
 
 
@@ -118,13 +118,7 @@ class Simulation:
             else self.robot.cruising_speed(SURFACE_FRICTION[surface])
         )
         self.fitness_unit = speed * DT
-        if config.sensor_layout == "grid":
-            self.sensors: SurfaceGrid | VivaeSensors = SurfaceGrid(
-                config.sensor_grid, config.sensor_radii
-            )
-        else:
-            self.sensors = VivaeSensors(config.rays, config.ray_length, config.friction_distance)
-        self._rays = isinstance(self.sensors, VivaeSensors)
+        self.sensors = SENSOR_LAYOUTS[config.sensor_layout].from_options(config)
         self.law = get_control_law(config.control)
         self._law_code = self.law.code  # type: ignore[attr-defined]
         tiles, per_tile = (1, num_envs) if shared_arena else (num_envs // team_size, team_size)
@@ -384,11 +378,10 @@ class Simulation:
     # ------------------------------------------------------------------ sensing
     def observe(self) -> np.ndarray:
         """Observations of every robot at its current pose (probes were read by the step)."""
-        if not self._rays:  # the grid reads only the probes' memory
-            return self.sensors.observation(self.memory, self.position, self.angle)
         n = self.num_envs
+        obstructions = self.obstructions() if self.sensors.has_rays else None
         return self.sensors.observation(
-            self.memory, self.position[:n], self.angle[:n], self.obstructions()
+            self.memory, self.position[:n], self.angle[:n], obstructions
         )
 
     def obstructions(self) -> Obstructions:
@@ -515,7 +508,7 @@ class Simulation:
         probes = self.sensors.probes(position, angle)[0]
         rays = np.zeros((0, 2, 2))
         ray_readings = np.zeros(0)
-        if isinstance(self.sensors, VivaeSensors):
+        if self.sensors.has_rays:
             start, ray = self.sensors.ray_segments(position, angle)
             rays = np.stack((start[0], start[0] + ray[0]), axis=1)
             ray_readings = self.sensors.ranges(
