@@ -164,7 +164,7 @@ def drive(
     result is False (a NaN velocity would poison the physics space). ``state`` rows are
     ``[angle, x, y, vx, vy, ω]`` (updated in place); ``previous_speed`` gets this step's ``|v|``
     before thrust (the next step's ``v_prev``); ``damping`` is each robot's stale velocity
-    factor ``1 - D/m``.
+    factor ``1 - D/m`` and ``angular_factor`` the robots' ``1 - R/I`` (:mod:`vivae_gym.damping`).
     """
     n = actions.shape[0]
     for i in range(n):

@@ -1,17 +1,18 @@
-"""The robot's vehicle model: body constants, thrust with a speed cap, isotropic damping.
+"""The robot's physical constants, and the physics step.
 
-Kept apart from the env (as Gymnasium keeps ``car_dynamics.py`` apart from CarRacing) and written
-so that the single env and the vector env run the same arithmetic: the thrust,
-:func:`thrust_velocity`, is compiled with the step kernels in :mod:`vivae_gym.kernels` and
-applied robot by robot.
-The constants are the original ViVAE's (SEMANTICS.md §2.5, §3): a 12×12 px box of mass 50 that
-behaves like a hovercraft, damped per step by a factor ``1 - D/m`` where ``D = 1 + friction``.
+A 12×12 px box of mass 50 that behaves like a hovercraft: the original ViVAE's constants
+(SEMANTICS.md §2.5, §3). What moves it is elsewhere, each written once for the single env and
+the vector env alike: the thrust with its speed cap, :func:`thrust_velocity`, is compiled with
+the step kernels in :mod:`vivae_gym.kernels` (and re-exported here), the control laws in
+:mod:`vivae_gym.control`, and the damping from friction that slows it, ``1 - D/m`` with
+``D = 1 + friction``, is :mod:`vivae_gym.damping`'s rule for every body.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .damping import angular_factor, velocity_factor
 from .kernels import thrust_velocity
 
 __all__ = ["DT", "RobotSpec", "thrust_velocity"]
@@ -37,9 +38,9 @@ class RobotSpec:
         """The steady speed (px/s) of full thrust straight ahead on a surface of ``friction``:
         thrust tops the speed up to ``max_speed``, then the step's damping ``1 - D/m`` takes its
         share (48 px/s on road, 0.96 of the top speed, which nothing on road can beat)."""
-        return self.max_speed * (1.0 - (self.base_damping + friction) / self.mass)
+        return self.max_speed * velocity_factor(friction, self.base_damping, self.mass)
 
     @property
     def angular_factor(self) -> float:
         """Per-step multiplier of the angular velocity (1/6 for the original robot)."""
-        return 1.0 - self.rotational_damping / self.moment
+        return angular_factor(self.rotational_damping, self.moment)

@@ -5,9 +5,8 @@ Per step and robot, as the original (SEMANTICS.md §2.2, §3, §11):
 
 1. the control law turns (left, right) into thrust and a turn, using last step's speed;
 2. thrust is added along the heading (capped at the top speed), the turn to ω;
-3. every dynamic body is damped by ``1 - D/m`` with ``D = base + friction`` read from the raster
-   at the pose it had at the *start of the previous step* (phys2d's stale damping), ω by
-   ``1 - R/I``;
+3. every dynamic body is damped by the friction under it at the start of the previous step
+   (:mod:`vivae_gym.damping`);
 4. one pymunk step of 1/60 s; the distance moved goes to the odometer.
 
 Steps 1–3 and the sensing after step 4 run as compiled kernels (:mod:`vivae_gym.kernels`).
@@ -24,6 +23,7 @@ import numpy as np
 from . import kernels
 from .config import BYTES_PER_SENSOR, FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
+from .damping import factor_layers
 from .lookup import PaddedRaster
 from .raster import friction_raster
 from .robot import DT, RobotSpec
@@ -284,19 +284,16 @@ class Simulation:
     def _build_cell_lookup(self) -> None:
         """One padded raster stack for every per-cell lookup of a step.
 
-        Layers: a robot's per-step velocity factor ``1 - (base + friction)/m`` (friction 0 off
-        the page as in the original's raster, -1 where nothing is drawn so D = 0), the sensors'
-        readings (NaN where there is nothing to read), then the factor of each movable part.
-        A robot's own cell rides along with its probes as probe 0, so one ``take`` per step
-        serves both its damping and its sensing.
+        Layers: a robot's velocity factor (:mod:`vivae_gym.damping`), the sensors' readings
+        (NaN where there is nothing to read), then the factor of each movable part. A robot's
+        own cell rides along with its probes as probe 0, so one ``take`` per step serves both
+        its damping and its sensing.
         """
         world, sensors = self.world, self.sensors
         pad = 64 + math.ceil(sensors.reach)
-        friction = np.pad(self.raster.astype(np.float64), pad, constant_values=0.0)
+        robot, *parts = factor_layers(self.raster, pad, [self.robot, *world.parts])
         readings = np.pad(sensors.readings(self.raster), pad, constant_values=np.nan)
-        layers = [1.0 - (self.robot.base_damping + friction) / self.robot.mass, readings]
-        layers += [1.0 - (p.base_damping + friction) / p.mass for p in world.parts]
-        self._cells = PaddedRaster(np.stack(layers), pad)
+        self._cells = PaddedRaster(np.stack([robot, readings, *parts]), pad)
         size = self._cells.layer_size
         self._probe_offsets = np.concatenate(([0j], sensors.offsets))
         # Per probe: the padding shift plus its layer (0 for the robot's own cell, 1 for probes).

@@ -42,6 +42,15 @@ from .chipmunk import (
     readd_shapes,
     set_bias_velocities,
 )
+from .damping import (
+    OBSTACLE_BASE_DAMPING,
+    OBSTACLE_MASS,
+    OBSTACLE_ROTATIONAL_DAMPING,
+    PUCK_BASE_DAMPING,
+    PUCK_MASS,
+    PUCK_ROTATIONAL_DAMPING,
+    angular_factor,
+)
 from .robot import RobotSpec
 from .scenario import Scenario
 
@@ -57,10 +66,6 @@ ARENA_BYTES = 320 * 2**10
 MAX_WORLD_BYTES = 8 * 2**30
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
-
-#: Movable obstacle constants of the original (SEMANTICS.md §2.5).
-OBSTACLE_MASS, OBSTACLE_BASE_DAMPING, OBSTACLE_ROTATIONAL_DAMPING = 300.0, 4.5, 4500.0
-PUCK_MASS, PUCK_BASE_DAMPING, PUCK_ROTATIONAL_DAMPING = 100.0, 0.3, 300.0
 
 
 @dataclass(frozen=True)
@@ -122,7 +127,7 @@ def movable_parts(scenario: Scenario) -> list[MovablePart]:
         area = sum(abs(_signed_area(r)) for r in obstacle.rings)
         moment = OBSTACLE_MASS * area / 12.0  # phys2d: I = m * area / 12
         # phys2d's per-step factor 1 - R/I goes negative below 180 px²; clamp to stay stable.
-        factor = min(max(1.0 - OBSTACLE_ROTATIONAL_DAMPING / moment, 0.0), 1.0)
+        factor = min(max(angular_factor(OBSTACLE_ROTATIONAL_DAMPING, moment), 0.0), 1.0)
         parts.append(
             MovablePart(
                 center=(float(center[0]), float(center[1])),
@@ -145,7 +150,7 @@ def movable_parts(scenario: Scenario) -> list[MovablePart]:
                 mass=PUCK_MASS,
                 moment=moment,
                 base_damping=PUCK_BASE_DAMPING,
-                angular_factor=1.0 - PUCK_ROTATIONAL_DAMPING / moment,
+                angular_factor=angular_factor(PUCK_ROTATIONAL_DAMPING, moment),
             )
         )
     return parts
