@@ -160,7 +160,7 @@ def test_the_graph_sees_the_imports(graph):
     pairs = {(e.source, e.target) for e in graph}
     assert ("hyper_trainers.cli", "hyper_trainers.cli.train") not in pairs  # importlib by name
     assert ("hyper_trainers.cli.train", "hyper_trainers.cli.ppo") in pairs  # inside a function
-    assert ("vivae_gym.env", "vivae_gym.simulation") in pairs  # a relative import
+    assert ("vivae_gym.env", "vivae_gym.faces") in pairs  # a relative import
     assert ("hyper_trainers.gp.individual", "hyper_trainers.gp.tree") in pairs  # package import
 
 

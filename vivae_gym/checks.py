@@ -62,6 +62,20 @@ def check_render_mode(render_mode: Any, modes: Sequence[str]) -> str | None:
     return render_mode
 
 
+def check_team(team_size: Any, robots: int) -> int:
+    """The vector env's ``team_size`` as an ``int``: a positive integer, or ``"all"`` for every
+    one of the scenario's ``robots``."""
+    if isinstance(team_size, str):
+        if team_size != "all":
+            raise ValueError(f"team_size must be a positive integer or 'all', got {team_size!r}")
+        return robots
+    if not isinstance(team_size, (int, np.integer)) or isinstance(team_size, (bool, np.bool_)):
+        raise TypeError(f"team_size must be a positive integer or 'all', got {team_size!r}")
+    if team_size < 1:
+        raise ValueError(f"team_size must be a positive integer, got {team_size!r}")
+    return int(team_size)
+
+
 def check_robots_per_arena(robots: int, what: str) -> None:
     """Refuse an arena of more than :data:`MAX_ROBOTS_PER_ARENA` robots, up front."""
     if robots > MAX_ROBOTS_PER_ARENA:

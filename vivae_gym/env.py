@@ -7,7 +7,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from .checks import (
     check_action,
@@ -16,14 +15,13 @@ from .checks import (
     check_seed,
     raise_if_not_finite,
 )
-from .config import ViVAEConfig
-from .scenario import Scenario, load_scenario
-from .simulation import Simulation
+from .faces import Face, action_space, build
+from .scenario import Scenario
 
 __all__ = ["ViVAEEnv", "check_action"]
 
 
-class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
+class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
@@ -114,17 +112,10 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
         **options: Any,
     ) -> None:
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        self.config = ViVAEConfig.from_kwargs(**options)
-        self.scenario = load_scenario(scenario, self.config.scenario_rules)
-        self.simulation = Simulation(self.scenario, self.config, num_envs=1)
+        self.simulation = build(scenario, options)
         self.observation_space = self.simulation.sensors.observation_space
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
-        #: (distances, angles, 2) polar position of each observation cell: (radius px, angle rad).
-        self.sensor_polar = self.simulation.sensors.polar
-        #: The flat observation's shape as a grid, row-major (see Observation Space).
-        self.observation_grid = self.simulation.sensors.grid
-        #: Bytes one env copy (robot) holds: what a trainer's memory check counts per copy.
-        self.copy_nbytes: int = self.simulation.copy_nbytes
+        self.action_space = action_space()
+        self._none = np.zeros(1, dtype=bool)  # what ``collided`` returns when nothing ends
         self._renderer = None
 
     def reset(
@@ -148,7 +139,7 @@ class ViVAEEnv(gym.Env[np.ndarray, np.ndarray]):
             raise_if_not_finite(actions)
             raise
         reward = float(progress[0])
-        terminated = bool(self.config.terminate_on_collision and began[0] > 0)
+        terminated = bool(self.collided(began, self._none)[0])
         observation = self.simulation.observe()[0]
         if self.render_mode == "human":
             self.render()

@@ -24,19 +24,15 @@ from .checks import (
     check_count,
     check_render_mode,
     check_reset_options,
-    check_robots_per_arena,
     check_seed,
-    check_start_poses,
     raise_if_not_finite,
 )
-from .config import ViVAEConfig
 from .env import ViVAEEnv
-from .robot import RobotSpec
-from .scenario import Scenario, load_scenario
-from .simulation import Simulation
+from .faces import Face, action_space, build
+from .scenario import Scenario
 
 
-class ViVAEParallelEnv(ParallelEnv, EzPickle):
+class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
     """All robots of a ViVAE scenario, stepped together (PettingZoo's parallel API).
 
     Arguments: the single env's (``scenario``, ``render_mode`` and every
@@ -70,32 +66,19 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
         EzPickle.__init__(self, scenario, render_mode, max_episode_steps, **options)
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.max_episode_steps = check_count(max_episode_steps, "max_episode_steps")
-        self.config = ViVAEConfig.from_kwargs(**options)
-        self.scenario = load_scenario(scenario, self.config.scenario_rules)
-        k = len(self.scenario.robots)
-        if k == 0:
-            raise ValueError(f"scenario {self.scenario.name!r} has no robot start pose")
-        where = f"scenario {self.scenario.name!r}"
-        check_robots_per_arena(k, where)
-        check_start_poses(self.scenario.robots, RobotSpec().size, k, self.config.start, where)
-        self.simulation = Simulation(self.scenario, self.config, num_envs=k, team_size=k)
+        self.simulation = build(scenario, options, num_envs=None)
+        k = self.simulation.num_envs
         self.possible_agents = [f"robot_{j}" for j in range(k)]
         self.agents: list[str] = []
         self._index = {agent: j for j, agent in enumerate(self.possible_agents)}
         observation = self.simulation.sensors.observation_space
         # Each agent its own copy: a space carries its own generator.
         self.observation_spaces = {a: copy.deepcopy(observation) for a in self.possible_agents}
-        self.action_spaces = {
-            a: spaces.Box(-1.0, 1.0, (2,), dtype=np.float32) for a in self.possible_agents
-        }
-        #: The single env's: the observation's grid shape, and the cells' polar positions.
-        self.observation_grid = self.simulation.sensors.grid
-        #: Bytes one env copy (robot) holds: what a trainer's memory check counts per copy.
-        self.copy_nbytes: int = self.simulation.copy_nbytes
-        self.sensor_polar = self.simulation.sensors.polar
+        self.action_spaces = {a: action_space() for a in self.possible_agents}
         self.np_random: np.random.Generator | None = None
         self.np_random_seed: int | None = None
         self._actions = np.zeros((k, 2))
+        self._none = np.zeros(k, dtype=bool)  # what ``collided`` returns when nothing ends
         self._parked: dict[int, tuple[float, float, float]] = {}
         self._renderer: Any = None
 
@@ -156,14 +139,14 @@ class ViVAEParallelEnv(ParallelEnv, EzPickle):
             simulation.teleport(j, *pose)
         live = self.agents
         truncate = int(simulation.steps[0]) >= self.max_episode_steps
-        terminate = self.config.terminate_on_collision
+        ended = self.collided(began, self._none)
         observation = simulation.observe()
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
         for agent in live:
             j = self._index[agent]
             observations[agent] = observation[j]
             rewards[agent] = float(progress[j])
-            terminations[agent] = bool(terminate and began[j] > 0)
+            terminations[agent] = bool(ended[j])
             truncations[agent] = truncate
             infos[agent] = simulation.info_of(j)
         self.agents = [a for a in live if not (terminations[a] or truncations[a])]

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -25,18 +24,14 @@ from .checks import (
     check_render_mode,
     check_reset_mask,
     check_reset_options,
-    check_robots_per_arena,
     check_seeds,
-    check_start_poses,
     raise_if_not_finite,
 )
-from .config import ViVAEConfig
-from .robot import RobotSpec
-from .scenario import Scenario, load_scenario
-from .simulation import Simulation
+from .faces import Face, action_space, build
+from .scenario import Scenario
 
 
-class ViVAEVectorEnv(VectorEnv):
+class ViVAEVectorEnv(Face, VectorEnv):
     """N ViVAE robots advanced together; robot i behaves as a single env seeded ``seed + i``.
 
     Same arguments as :class:`vivae_gym.ViVAEEnv`, plus ``num_envs``, ``max_episode_steps``
@@ -86,49 +81,15 @@ class ViVAEVectorEnv(VectorEnv):
         self.max_episode_steps = check_count(max_episode_steps, "max_episode_steps")
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         shared_arena = check_flag(shared_arena, "shared_arena")
-        self.config = ViVAEConfig.from_kwargs(**options)
-        self.scenario = load_scenario(scenario, self.config.scenario_rules)
-        if isinstance(team_size, str):
-            if team_size != "all":
-                raise ValueError(
-                    f"team_size must be a positive integer or 'all', got {team_size!r}"
-                )
-            team_size = len(self.scenario.robots)
-        elif not isinstance(team_size, (int, np.integer)) or isinstance(
-            team_size, (bool, np.bool_)
-        ):
-            raise TypeError(f"team_size must be a positive integer or 'all', got {team_size!r}")
-        elif team_size < 1:
-            raise ValueError(f"team_size must be a positive integer, got {team_size!r}")
-        team_size = int(team_size)
-        if shared_arena:
-            check_robots_per_arena(num_envs, f"shared_arena=True with num_envs={num_envs}")
-        elif team_size > 1:
-            check_robots_per_arena(team_size, f"team_size={team_size}")
-            check_start_poses(
-                self.scenario.robots,
-                RobotSpec().size,
-                team_size,
-                self.config.start,
-                f"team_size={team_size} on scenario {self.scenario.name!r}",
-            )
-        self.simulation = Simulation(
-            self.scenario,
-            self.config,
-            num_envs=num_envs,
-            shared_arena=shared_arena,
-            team_size=team_size,
+        self.simulation = build(
+            scenario, options, num_envs, shared_arena=shared_arena, team_size=team_size
         )
         #: Robots per arena (sub-env i is robot i % team_size of arena i // team_size).
         self.team_size: int = self.simulation.team_size
         self.single_observation_space = self.simulation.sensors.observation_space
-        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self.sensor_polar = self.simulation.sensors.polar
-        self.observation_grid = self.simulation.sensors.grid
-        #: Bytes one env copy (robot) holds: what a trainer's memory check counts per copy.
-        self.copy_nbytes: int = self.simulation.copy_nbytes
         self._rngs: list[np.random.Generator] | None = None
         # Envs that ended last step (NEXT_STEP autoreset); ``_restarting``: whether any did.
         # Steps where nothing ends return shared read-only all-False arrays, so they cost no
@@ -200,12 +161,10 @@ class ViVAEVectorEnv(VectorEnv):
         except ValueError:
             raise_if_not_finite(actions)
             raise
-        terminated = nothing
-        if self.config.terminate_on_collision and began is not simulation.world.no_contacts:
-            terminated = began > 0
-            if self.team_size > 1:  # a team's episode ends as one
-                terminated = terminated.reshape(-1, self.team_size).any(axis=1)
-                terminated = terminated.repeat(self.team_size)
+        terminated = self.collided(began, nothing)
+        if terminated is not nothing and self.team_size > 1:  # a team's episode ends as one
+            terminated = terminated.reshape(-1, self.team_size).any(axis=1)
+            terminated = terminated.repeat(self.team_size)
         truncated = simulation.reached(self.max_episode_steps, nothing)
         if self._restarting:
             # NEXT_STEP autoreset: these envs ended last step; they restart instead of moving.

@@ -1,0 +1,109 @@
+"""What the three env faces share beyond their argument checks: the way from their arguments to
+a :class:`~vivae_gym.simulation.Simulation`, what they show of it, and when a collision ends an
+episode.
+
+:class:`vivae_gym.ViVAEEnv` (one robot), :class:`vivae_gym.ViVAEVectorEnv` (a batch: robots
+alone, in teams or all in one arena) and :class:`vivae_gym.parallel.ViVAEParallelEnv` (every
+robot of a scenario in one arena) differ in how they hand out robots and episodes, not in how
+they are built, so that a robot behaves the same behind each of them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .checks import check_robots_per_arena, check_start_poses, check_team
+from .config import ViVAEConfig
+from .robot import RobotSpec
+from .scenario import Scenario, load_scenario
+from .simulation import Simulation
+
+
+def build(
+    scenario: str | Path | Scenario,
+    options: dict[str, Any],
+    num_envs: int | None = 1,
+    *,
+    shared_arena: bool = False,
+    team_size: int | str = 1,
+) -> Simulation:
+    """A face's simulation, from its arguments: ``options`` become the config, the scenario is
+    loaded under the config's rules, the arenas are checked (robots per arena, a team's start
+    poses), then the simulation is built.
+
+    Args:
+        scenario: a bundled name, an SVG path or a :class:`Scenario`.
+        options: the :class:`ViVAEConfig` options.
+        num_envs: robots in the batch; None: every robot of the scenario in one arena (the
+            parallel env, whose messages name the scenario).
+        shared_arena, team_size: the vector env's (``team_size="all"``: every robot of the
+            scenario per arena).
+    """
+    config = ViVAEConfig.from_kwargs(**options)
+    scenario = load_scenario(scenario, config.scenario_rules)
+    if num_envs is None:  # the scenario's robots are the one team
+        num_envs = team_size = len(scenario.robots)
+        if team_size == 0:
+            raise ValueError(f"scenario {scenario.name!r} has no robot start pose")
+        arena = where = f"scenario {scenario.name!r}"
+    else:
+        team_size = check_team(team_size, len(scenario.robots))
+        arena, where = (
+            f"team_size={team_size}",
+            f"team_size={team_size} on scenario {scenario.name!r}",
+        )
+    if shared_arena:
+        check_robots_per_arena(num_envs, f"shared_arena=True with num_envs={num_envs}")
+    elif team_size > 1:
+        check_robots_per_arena(team_size, arena)
+        check_start_poses(scenario.robots, RobotSpec().size, team_size, config.start, where)
+    return Simulation(scenario, config, num_envs, shared_arena=shared_arena, team_size=team_size)
+
+
+def action_space() -> spaces.Box:
+    """One robot's action space: its left and right wheel outputs."""
+    return spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+
+class Face:
+    """What every face shows of its simulation (the three env classes take it in)."""
+
+    simulation: Simulation
+
+    @property
+    def config(self) -> ViVAEConfig:
+        """The options, typed and checked."""
+        return self.simulation.config
+
+    @property
+    def scenario(self) -> Scenario:
+        """The arena every robot drives in."""
+        return self.simulation.scenario
+
+    @property
+    def sensor_polar(self) -> np.ndarray:
+        """Polar position of each observation cell, ``(rows, columns, 2)``: (radius px, angle
+        rad)."""
+        return self.simulation.sensors.polar
+
+    @property
+    def observation_grid(self) -> tuple[int, int]:
+        """The flat observation's shape as a grid, row-major (see the env's Observation Space)."""
+        return self.simulation.sensors.grid
+
+    @property
+    def copy_nbytes(self) -> int:
+        """Bytes one env copy (robot) holds: what a trainer's memory check counts per copy."""
+        return self.simulation.copy_nbytes
+
+    def collided(self, began: np.ndarray, none: np.ndarray) -> np.ndarray:
+        """The robots whose episode a collision ends this step, the rule of every face: those
+        that began a contact, with ``terminate_on_collision``. ``none`` (all False) is returned
+        as it is when no robot's ends."""
+        if not self.config.terminate_on_collision or began is self.simulation.world.no_contacts:
+            return none
+        return began > 0
