@@ -23,13 +23,13 @@ import numpy as np
 from . import kernels
 from .config import BYTES_PER_SENSOR, FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
-from .damping import factor_layers
-from .lookup import PaddedRaster
+from .lookup import cell_lookup
 from .raster import friction_raster
+from .rays import RayTargets
 from .robot import DT, RobotSpec
 from .scenario import SURFACE_FRICTION, Scenario
 from .sensors import SENSOR_LAYOUTS, Obstructions
-from .world import ARENA_BYTES, World, wall_rings
+from .world import ARENA_BYTES, World
 
 
 @dataclass(frozen=True)
@@ -49,11 +49,26 @@ class Frame:
     steps: int
 
 
-def _edges(rings: Sequence[np.ndarray]) -> np.ndarray:
-    """Closed rings → (E, 4) segments x0, y0, x1, y1."""
-    if not rings:
-        return np.zeros((0, 4))
-    return np.concatenate([np.hstack((r, np.roll(r, -1, axis=0))) for r in rings])
+def fitness_unit(robot: RobotSpec, fitness_scale: str) -> float:
+    """The unit of reward and fitness (px per step): a step at top speed, or at cruising speed
+    on the surface that ``fitness_scale`` names (:data:`vivae_gym.config.FITNESS_SCALES`)."""
+    surface = FITNESS_SCALES[fitness_scale]
+    speed = robot.max_speed if surface is None else robot.cruising_speed(SURFACE_FRICTION[surface])
+    return speed * DT
+
+
+def check_batch(
+    scenario: Scenario, config: ViVAEConfig, num_envs: int, shared_arena: bool, team_size: int
+) -> None:
+    """Refuse a batch the scenario cannot hold: its size, its teams, its start pose."""
+    if not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+    check_team_size(team_size, num_envs, scenario, shared_arena)
+    if config.start != "random" and config.start >= len(scenario.robots):
+        raise ValueError(
+            f"start={config.start} but scenario {scenario.name!r} has "
+            f"{len(scenario.robots)} start pose(s) (0..{len(scenario.robots) - 1})"
+        )
 
 
 def check_team_size(team_size: int, num_envs: int, scenario: Scenario, shared_arena: bool) -> None:
@@ -94,14 +109,7 @@ class Simulation:
         robot: RobotSpec | None = None,
         team_size: int = 1,
     ) -> None:
-        if not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        check_team_size(team_size, num_envs, scenario, shared_arena)
-        if config.start != "random" and config.start >= len(scenario.robots):
-            raise ValueError(
-                f"start={config.start} but scenario {scenario.name!r} has "
-                f"{len(scenario.robots)} start pose(s) (0..{len(scenario.robots) - 1})"
-            )
+        check_batch(scenario, config, num_envs, shared_arena, team_size)
         self.scenario = scenario
         self.config = config
         self.robot = robot or RobotSpec()
@@ -109,15 +117,8 @@ class Simulation:
         self.shared_arena = shared_arena
         #: Robots per arena whose start poses are consecutive (1: each robot on its own).
         self.team_size = team_size
-        #: The unit of reward and fitness (px per step): a step at top speed, or at cruising
-        #: speed on the surface that ``config.fitness_scale`` names.
-        surface = FITNESS_SCALES[config.fitness_scale]
-        speed = (
-            self.robot.max_speed
-            if surface is None
-            else self.robot.cruising_speed(SURFACE_FRICTION[surface])
-        )
-        self.fitness_unit = speed * DT
+        #: The unit of reward and fitness (px per step), see :func:`fitness_unit`.
+        self.fitness_unit = fitness_unit(self.robot, config.fitness_scale)
         self.sensors = SENSOR_LAYOUTS[config.sensor_layout].from_options(config)
         self.law = get_control_law(config.control)
         self._law_code = self.law.code  # type: ignore[attr-defined]
@@ -153,17 +154,7 @@ class Simulation:
         # Each robot's velocity factor at its pose at the start of this step and the last one.
         self._fresh_factor, self._stale_factor = np.ones(n), np.ones(n)
 
-        self._static_segments = _edges(
-            wall_rings(scenario.width, scenario.height)
-            + [r for o in scenario.obstacles if not o.movable for r in o.rings]
-        )
-        parts = self.world.parts
-        self._part_edges = [_edges(p.rings) for p in parts if p.rings]
-        self._polygon_parts = np.array([i for i, p in enumerate(parts) if p.rings], dtype=np.intp)
-        self._puck_parts = np.array([i for i, p in enumerate(parts) if not p.rings], dtype=np.intp)
-        self._puck_radius = np.array([parts[i].radius for i in self._puck_parts])
-        half = self.robot.size / 2
-        self._robot_corners = np.array([(-half, -half), (half, -half), (half, half), (-half, half)])
+        self.ray_targets = RayTargets(self.world, self.robot)
 
     def _bind_views(self) -> None:
         """Name the columns of the world's state ([angle, x, y, vx, vy, ω] per body, world
@@ -185,8 +176,6 @@ class Simulation:
         "_robot_angle",
         "law",
         "_cells",
-        "_probe_offsets",
-        "_probe_shift",
         "_movable_layers",
         "_probes",
     )
@@ -282,28 +271,11 @@ class Simulation:
 
     # ------------------------------------------------------------------ step
     def _build_cell_lookup(self) -> None:
-        """One padded raster stack for every per-cell lookup of a step.
-
-        Layers: a robot's velocity factor (:mod:`vivae_gym.damping`), the sensors' readings
-        (NaN where there is nothing to read), then the factor of each movable part. A robot's
-        own cell rides along with its probes as probe 0, so one ``take`` per step serves both
-        its damping and its sensing.
-        """
-        world, sensors = self.world, self.sensors
-        pad = 64 + math.ceil(sensors.reach)
-        robot, *parts = factor_layers(self.raster, pad, [self.robot, *world.parts])
-        readings = np.pad(sensors.readings(self.raster), pad, constant_values=np.nan)
-        self._cells = PaddedRaster(np.stack([robot, readings, *parts]), pad)
-        size = self._cells.layer_size
-        self._probe_offsets = np.concatenate(([0j], sensors.offsets))
-        # Per probe: the padding shift plus its layer (0 for the robot's own cell, 1 for probes).
-        self._probe_shift = pad * (1 + 1j) + np.array(
-            [0j] + [self._cells.layer_shift(1)] * sensors.num_probes
-        )
-        parts = np.tile(np.arange(len(world.parts)), world.num_tiles)
-        self._movable_layers = (2 + parts) * size
-        #: What the probe kernels read: mountings, shifts, the flat raster stack and its width.
-        self._probes = (self._probe_offsets, self._probe_shift, self._cells.flat, self._cells.width)
+        """The padded raster stack a step reads (:func:`vivae_gym.lookup.cell_lookup`)."""
+        world = self.world
+        lookup = cell_lookup(self.raster, self.sensors, self.robot, world.parts, world.num_tiles)
+        self._cells, self._probes = lookup.cells, lookup.probes
+        self._movable_layers = lookup.movable_layers
 
     def _pose(self) -> None:
         """Local positions and rotations from the physics state (after a teleport)."""
@@ -383,42 +355,7 @@ class Simulation:
 
     def obstructions(self) -> Obstructions:
         """What each robot's rays can hit right now: its tile's movables and other robots."""
-        n = self.num_envs
-        world = self.world
-        tiles, per_tile = world.num_tiles, len(world.parts)
-        tile = world.tile_of_body[:n]
-        movable_pos = self.position[n:].reshape(tiles, per_tile, 2)
-        movable_angle = self.angle[n:].reshape(tiles, per_tile)
-        own = []
-        for part, edges in zip(self._polygon_parts, self._part_edges, strict=True):
-            c, s = np.cos(movable_angle[:, part]), np.sin(movable_angle[:, part])
-            rotation = np.stack((np.stack((c, -s), -1), np.stack((s, c), -1)), -2)  # (T, 2, 2)
-            ends = edges.reshape(-1, 2, 2)
-            world_ends = (
-                np.einsum("tij,ekj->teki", rotation, ends) + movable_pos[:, part, None, None]
-            )
-            own.append(world_ends.reshape(tiles, -1, 4)[tile])
-        k = world.robots_per_tile
-        if k > 1:  # the outlines of the other robots of each robot's own tile
-            c, s = np.cos(self.angle[:n]), np.sin(self.angle[:n])
-            corners = self._robot_corners
-            x = self.position[:n, 0:1] + corners[:, 0] * c[:, None] - corners[:, 1] * s[:, None]
-            y = self.position[:n, 1:2] + corners[:, 0] * s[:, None] + corners[:, 1] * c[:, None]
-            square = np.stack((x, y), -1)  # (N, 4, 2)
-            edges = np.concatenate((square, np.roll(square, -1, axis=1)), -1)  # (N, 4, 4)
-            by_tile = edges.reshape(tiles, 1, k * 4, 4)
-            others = np.broadcast_to(by_tile, (tiles, k, k * 4, 4)).copy()
-            same = np.repeat(np.eye(k, dtype=bool), 4, axis=1)  # (k, k*4)
-            others[:, same] = np.nan
-            own.append(others.reshape(n, k * 4, 4))
-        own_segments = np.concatenate(own, axis=1) if own else np.zeros((n, 0, 4))
-        if len(self._puck_parts):
-            centers = movable_pos[:, self._puck_parts]  # (T, C, 2)
-            radius = np.broadcast_to(self._puck_radius, centers.shape[:2])[..., None]
-            circles = np.concatenate((centers, radius), -1)[tile]
-        else:
-            circles = np.zeros((n, 0, 3))
-        return Obstructions(self._static_segments, own_segments, circles)
+        return self.ray_targets.at(self.position, self.angle)
 
     @property
     def steps(self) -> np.ndarray:

@@ -165,6 +165,18 @@ def wall_rings(width: float, height: float) -> list[np.ndarray]:
     ]
 
 
+def check_arenas(num_tiles: int) -> None:
+    """Refuse more arenas than :data:`MAX_WORLD_BYTES` holds, before building any."""
+    if num_tiles * ARENA_BYTES > MAX_WORLD_BYTES:
+        raise ValueError(
+            f"{num_tiles} independent arenas would hold about "
+            f"{num_tiles * ARENA_BYTES / 2**30:.1f} GiB of physics (each has a pymunk space "
+            f"of its own, ~{ARENA_BYTES // 2**10} KiB); at most "
+            f"{MAX_WORLD_BYTES // ARENA_BYTES} arenas ({MAX_WORLD_BYTES / 2**30:.0f} GiB) "
+            "are built at once"
+        )
+
+
 class World:
     """``num_tiles`` arenas ("tiles") of a scenario with ``robots_per_tile`` robots each, every
     tile in a pymunk space of its own.
@@ -188,14 +200,7 @@ class World:
         self.parts = movable_parts(scenario)
         self.num_movables = num_tiles * len(self.parts)
         self.num_bodies = self.num_robots + self.num_movables
-        if num_tiles * ARENA_BYTES > MAX_WORLD_BYTES:
-            raise ValueError(
-                f"{num_tiles} independent arenas would hold about "
-                f"{num_tiles * ARENA_BYTES / 2**30:.1f} GiB of physics (each has a pymunk space "
-                f"of its own, ~{ARENA_BYTES // 2**10} KiB); at most "
-                f"{MAX_WORLD_BYTES // ARENA_BYTES} arenas ({MAX_WORLD_BYTES / 2**30:.0f} GiB) "
-                "are built at once"
-            )
+        check_arenas(num_tiles)
         #: World coordinates of a tile's page corner, the same for every tile.
         self.origin = np.array([ORIGIN, ORIGIN])
         #: ``origin`` per body, for the kernels that convert between world and local coordinates.
@@ -216,34 +221,9 @@ class World:
         #: Each tile's dynamic shapes in the order they were added (see :meth:`renew`).
         self.tile_shapes: list[list[pymunk.Shape]] = []
         for _ in range(num_tiles):
-            # Static shapes first: chipmunk stamps each shape it indexes with a counter, and
-            # :meth:`renew` re-adds only the dynamic ones, after the static ones, as here.
-            space = self._new_space()
-            walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
-            for shape in walls:
-                self._configure(shape, STATIC)
-            space.add(*walls)
-            shapes = []
-            for _ in range(robots_per_tile):
-                body = pymunk.Body(robot.mass, robot.moment)
-                body.position = tuple(self.origin)
-                shape = pymunk.Poly.create_box(body, (robot.size, robot.size))
-                self._configure(shape, ROBOT)
-                space.add(body, shape)
-                robots.append(body)
-                shapes.append(shape)
-            for part, pieces in zip(self.parts, movable_shapes, strict=True):
-                body = pymunk.Body(part.mass, part.moment)
-                body.position = tuple(np.asarray(part.center) + self.origin)
-                if part.rings:
-                    parts = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
-                else:
-                    parts = [pymunk.Circle(body, math.floor(part.radius))]
-                for shape in parts:
-                    self._configure(shape, MOVABLE)
-                space.add(body, *parts)
-                movables.append(body)
-                shapes.extend(parts)
+            space, its_robots, its_movables, shapes = self._new_tile(static_pieces, movable_shapes)
+            robots += its_robots
+            movables += its_movables
             self.spaces.append(space)
             self.tile_shapes.append(shapes)
         self.bodies = robots + movables
@@ -264,6 +244,42 @@ class World:
         self.no_contacts = np.zeros(self.num_robots, dtype=np.int64)
         self._bind_batch()
         self.read()
+
+    def _new_tile(
+        self, static_pieces: list[np.ndarray], movable_shapes: list[list[np.ndarray]]
+    ) -> tuple[pymunk.Space, list[pymunk.Body], list[pymunk.Body], list[pymunk.Shape]]:
+        """A tile's space with its walls and fixed obstacles, its robots and its movables; the
+        robots, the movables and the dynamic shapes in the order they were added."""
+        robot = self.robot
+        # Static shapes first: chipmunk stamps each shape it indexes with a counter, and
+        # :meth:`renew` re-adds only the dynamic ones, after the static ones, as here.
+        space = self._new_space()
+        walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
+        for shape in walls:
+            self._configure(shape, STATIC)
+        space.add(*walls)
+        robots, movables, shapes = [], [], []
+        for _ in range(self.robots_per_tile):
+            body = pymunk.Body(robot.mass, robot.moment)
+            body.position = tuple(self.origin)
+            shape = pymunk.Poly.create_box(body, (robot.size, robot.size))
+            self._configure(shape, ROBOT)
+            space.add(body, shape)
+            robots.append(body)
+            shapes.append(shape)
+        for part, pieces in zip(self.parts, movable_shapes, strict=True):
+            body = pymunk.Body(part.mass, part.moment)
+            body.position = tuple(np.asarray(part.center) + self.origin)
+            if part.rings:
+                parts = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
+            else:
+                parts = [pymunk.Circle(body, math.floor(part.radius))]
+            for shape in parts:
+                self._configure(shape, MOVABLE)
+            space.add(body, *parts)
+            movables.append(body)
+            shapes.extend(parts)
+        return space, robots, movables, shapes
 
     @staticmethod
     def _new_space() -> pymunk.Space:
