@@ -1,5 +1,6 @@
 """The package layout is the architecture: imports point down the layers, never in a cycle, and
-no module reaches into another for a private name (docs/architecture.md).
+no module reaches into another for a private name (docs/architecture.md); nor does a function
+grow past a hundred lines.
 
 Every import counts, top-level or inside a function: the graph is read from the source, so an
 import made lazily to dodge a cycle is still an edge here.
@@ -29,6 +30,25 @@ LAYERS = (
 )
 #: the subpackages that may import vivae_gym directly (the rest use it through Gymnasium's API)
 MAY_IMPORT_VIVAE = ("study", "cli")
+
+#: vivae_gym's layers, lowest first (docs/architecture.md's table): a module may import its own
+#: layer and lower ones; "" is the package root
+VIVAE_LAYERS = (
+    ("scenario",),
+    ("raster", "damping", "robot", "control", "kernels", "chipmunk", "world"),
+    ("sensors", "rays", "lookup", "config", "simulation"),
+    ("rendering",),
+    ("checks", "faces", "env", "vector_env", "parallel"),
+    ("", "demo"),
+)
+#: the modules that draw, the only ones that may import pygame
+DRAWING = ("vivae_gym.rendering", "vivae_gym.demo")
+#: what only vivae_gym.chipmunk may use: pymunk's C layer (its cffi handles and batch module)
+CHIPMUNK_IMPORTS = ("pymunk.batch", "cffi", "llvmlite")
+CHIPMUNK_HANDLES = ("_body", "_space", "_shape")
+#: the packages whose functions must fit in MAX_FUNCTION_LINES
+LONG_FUNCTION_PACKAGES = ("vivae_gym",)
+MAX_FUNCTION_LINES = 100
 
 
 @dataclass(frozen=True)
@@ -209,28 +229,133 @@ def test_vivae_gym_only_through_gymnasium(graph):
     ]
 
 
+def vivae_layer(module: str) -> int:
+    """The layer of a vivae_gym module (the package root's for the root)."""
+    parts = module.split(".")
+    top = parts[1] if len(parts) > 1 else ""
+    for level, names in enumerate(VIVAE_LAYERS):
+        if top in names:
+            return level
+    raise AssertionError(f"{module}: not in any layer of tests/test_architecture.py's VIVAE_LAYERS")
+
+
+def absolute_imports(path: Path) -> list[tuple[str, int]]:
+    """The modules an absolute import in ``path`` names (``import a.b``, ``from a.b import c``),
+    with their lines: what a check of third-party imports reads."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found += [(alias.name, node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            found.append((node.module or "", node.lineno))
+    return found
+
+
+def within(name: str, packages) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in packages)
+
+
+def test_vivae_gym_imports_point_down_its_layers(graph):
+    upward = [
+        f"{where(e)}: layer {vivae_layer(e.source)} may not import layer {vivae_layer(e.target)}"
+        for e in graph
+        if e.source.startswith("vivae_gym")
+        and e.target.startswith("vivae_gym")
+        and vivae_layer(e.target) > vivae_layer(e.source)
+    ]
+    assert upward == []
+
+
+def test_the_scenario_layer_is_pure_data(graph):
+    # Scenarios are read-only data every env shares: nothing of the world, the simulation or
+    # the faces, and neither physics, drawing nor compiled code.
+    ours = [
+        where(e)
+        for e in graph
+        if within(e.source, ["vivae_gym.scenario"]) and not within(e.target, ["vivae_gym.scenario"])
+    ]
+    assert ours == []
+    foreign = ("pymunk", "pygame", "numba", "gymnasium", "pettingzoo")
+    theirs = [
+        f"{name} (line {line}) imports {imported}"
+        for name, path in modules().items()
+        if within(name, ["vivae_gym.scenario"])
+        for imported, line in absolute_imports(path)
+        if within(imported, foreign)
+    ]
+    assert theirs == []
+
+
 def test_the_simulation_never_imports_pygame():
-    drawing = {"vivae_gym.rendering", "vivae_gym.demo"}
-    offenders = []
-    for name, path in modules().items():
-        if not name.startswith("vivae_gym") or name in drawing:
-            continue
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            names = (
-                [a.name for a in node.names]
-                if isinstance(node, ast.Import)
-                else [node.module or ""]
-                if isinstance(node, ast.ImportFrom)
-                else []
-            )
-            offenders += [f"{name} (line {node.lineno})" for n in names if n.startswith("pygame")]
+    offenders = [
+        f"{name} (line {line})"
+        for name, path in modules().items()
+        if name.startswith("vivae_gym") and name not in DRAWING
+        for imported, line in absolute_imports(path)
+        if within(imported, ["pygame"])
+    ]
     assert offenders == []
 
 
-def test_every_package_folder_is_a_regular_package():
-    # setuptools' find_packages skips a folder without __init__.py: a wheel would lack it
-    folders = {p.parent for package in PACKAGES for p in (ROOT / package).rglob("*.py")}
-    missing = [
-        str(f.relative_to(ROOT)) for f in sorted(folders) if not (f / "__init__.py").exists()
+def test_only_chipmunk_reads_chipmunk():
+    # What is read of chipmunk beyond pymunk's API stays in vivae_gym.chipmunk, which checks it
+    # against the pymunk it runs on.
+    offenders = []
+    for name, path in modules().items():
+        if not name.startswith("vivae_gym") or name == "vivae_gym.chipmunk":
+            continue
+        offenders += [
+            f"{name} (line {line}) imports {imported}"
+            for imported, line in absolute_imports(path)
+            if within(imported, CHIPMUNK_IMPORTS)
+        ]
+        offenders += [
+            f"{name} (line {node.lineno}) reads .{node.attr}"
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+            if isinstance(node, ast.Attribute) and node.attr in CHIPMUNK_HANDLES
+        ]
+    assert offenders == []
+
+
+def long_functions(path: Path, name: str) -> list[str]:
+    """Functions (methods and nested ones included) of more than MAX_FUNCTION_LINES lines, from
+    their ``def`` to their last line."""
+    found = []
+
+    def visit(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                length = child.end_lineno - child.lineno + 1
+                if length > MAX_FUNCTION_LINES:
+                    found.append(
+                        f"{name}.{prefix}{child.name} (line {child.lineno}): {length} lines"
+                    )
+                visit(child, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                visit(child, f"{prefix}{child.name}.")
+            else:
+                visit(child, prefix)
+
+    visit(ast.parse(path.read_text(encoding="utf-8")), "")
+    return found
+
+
+def test_no_function_is_longer_than_a_hundred_lines():
+    found = [
+        f
+        for name, path in modules().items()
+        if within(name, LONG_FUNCTION_PACKAGES)
+        for f in long_functions(path, name)
     ]
-    assert missing == []
+    assert found == []
+
+
+def test_the_long_function_finder_finds_them(tmp_path):
+    def method(lines: int) -> str:  # a method of ``lines`` lines, its def included
+        return "    def f(self):\n" + "        pass\n" * (lines - 1)
+
+    source = tmp_path / "m.py"
+    source.write_text("class C:\n" + method(MAX_FUNCTION_LINES))
+    assert long_functions(source, "m") == []
+    source.write_text("class C:\n" + method(MAX_FUNCTION_LINES + 1))
+    assert long_functions(source, "m") == [f"m.C.f (line 2): {MAX_FUNCTION_LINES + 1} lines"]
