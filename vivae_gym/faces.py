@@ -104,6 +104,7 @@ class Face:
         """The robots whose episode a collision ends this step, the rule of every face: those
         that began a contact, with ``terminate_on_collision``. ``none`` (all False) is returned
         as it is when no robot's ends."""
-        if not self.config.terminate_on_collision or began is self.simulation.world.no_contacts:
+        simulation = self.simulation
+        if not simulation.config.terminate_on_collision or began is simulation.world.no_contacts:
             return none
         return began > 0

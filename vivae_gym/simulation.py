@@ -347,10 +347,11 @@ class Simulation:
     # ------------------------------------------------------------------ sensing
     def observe(self) -> np.ndarray:
         """Observations of every robot at its current pose (probes were read by the step)."""
+        if not self.sensors.has_rays:  # the grid reads only the probes' memory
+            return self.sensors.observation(self.memory, self.position, self.angle)
         n = self.num_envs
-        obstructions = self.obstructions() if self.sensors.has_rays else None
         return self.sensors.observation(
-            self.memory, self.position[:n], self.angle[:n], obstructions
+            self.memory, self.position[:n], self.angle[:n], self.obstructions()
         )
 
     def obstructions(self) -> Obstructions:
