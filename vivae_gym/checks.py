@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from gymnasium import error
 
-from .scenario_data import Pose
+from .scenario.data import Pose
 
 #: The most robots one physics space (one arena) may hold: a shared arena's ``num_envs``, a
 #: team's ``team_size``, a scenario's robots in the parallel env. Chipmunk's cost grows with the
@@ -60,6 +60,20 @@ def check_render_mode(render_mode: Any, modes: Sequence[str]) -> str | None:
     if render_mode is not None and (not isinstance(render_mode, str) or render_mode not in modes):
         raise ValueError(f"render_mode must be one of {list(modes)} or None, got {render_mode!r}")
     return render_mode
+
+
+def check_team(team_size: Any, robots: int) -> int:
+    """The vector env's ``team_size`` as an ``int``: a positive integer, or ``"all"`` for every
+    one of the scenario's ``robots``."""
+    if isinstance(team_size, str):
+        if team_size != "all":
+            raise ValueError(f"team_size must be a positive integer or 'all', got {team_size!r}")
+        return robots
+    if not isinstance(team_size, (int, np.integer)) or isinstance(team_size, (bool, np.bool_)):
+        raise TypeError(f"team_size must be a positive integer or 'all', got {team_size!r}")
+    if team_size < 1:
+        raise ValueError(f"team_size must be a positive integer, got {team_size!r}")
+    return int(team_size)
 
 
 def check_robots_per_arena(robots: int, what: str) -> None:

@@ -35,7 +35,22 @@ import pymunk
 import pymunk.autogeometry
 
 from . import kernels
-from .chipmunk import Spaces, bias_velocities, readd_shapes, set_bias_velocities
+from .chipmunk import (
+    Spaces,
+    bias_velocities,
+    clear_bias_velocities,
+    readd_shapes,
+    set_bias_velocities,
+)
+from .damping import (
+    OBSTACLE_BASE_DAMPING,
+    OBSTACLE_MASS,
+    OBSTACLE_ROTATIONAL_DAMPING,
+    PUCK_BASE_DAMPING,
+    PUCK_MASS,
+    PUCK_ROTATIONAL_DAMPING,
+    angular_factor,
+)
 from .robot import RobotSpec
 from .scenario import Scenario
 
@@ -51,10 +66,6 @@ ARENA_BYTES = 320 * 2**10
 MAX_WORLD_BYTES = 8 * 2**30
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
-
-#: Movable obstacle constants of the original (SEMANTICS.md §2.5).
-OBSTACLE_MASS, OBSTACLE_BASE_DAMPING, OBSTACLE_ROTATIONAL_DAMPING = 300.0, 4.5, 4500.0
-PUCK_MASS, PUCK_BASE_DAMPING, PUCK_ROTATIONAL_DAMPING = 100.0, 0.3, 300.0
 
 
 @dataclass(frozen=True)
@@ -116,7 +127,7 @@ def movable_parts(scenario: Scenario) -> list[MovablePart]:
         area = sum(abs(_signed_area(r)) for r in obstacle.rings)
         moment = OBSTACLE_MASS * area / 12.0  # phys2d: I = m * area / 12
         # phys2d's per-step factor 1 - R/I goes negative below 180 px²; clamp to stay stable.
-        factor = min(max(1.0 - OBSTACLE_ROTATIONAL_DAMPING / moment, 0.0), 1.0)
+        factor = min(max(angular_factor(OBSTACLE_ROTATIONAL_DAMPING, moment), 0.0), 1.0)
         parts.append(
             MovablePart(
                 center=(float(center[0]), float(center[1])),
@@ -139,7 +150,7 @@ def movable_parts(scenario: Scenario) -> list[MovablePart]:
                 mass=PUCK_MASS,
                 moment=moment,
                 base_damping=PUCK_BASE_DAMPING,
-                angular_factor=1.0 - PUCK_ROTATIONAL_DAMPING / moment,
+                angular_factor=angular_factor(PUCK_ROTATIONAL_DAMPING, moment),
             )
         )
     return parts
@@ -152,6 +163,18 @@ def wall_rings(width: float, height: float) -> list[np.ndarray]:
     return [
         np.array([(x, y), (x + w, y), (x + w, y + h), (x, y + h)], float) for x, y, w, h in boxes
     ]
+
+
+def check_arenas(num_tiles: int) -> None:
+    """Refuse more arenas than :data:`MAX_WORLD_BYTES` holds, before building any."""
+    if num_tiles * ARENA_BYTES > MAX_WORLD_BYTES:
+        raise ValueError(
+            f"{num_tiles} independent arenas would hold about "
+            f"{num_tiles * ARENA_BYTES / 2**30:.1f} GiB of physics (each has a pymunk space "
+            f"of its own, ~{ARENA_BYTES // 2**10} KiB); at most "
+            f"{MAX_WORLD_BYTES // ARENA_BYTES} arenas ({MAX_WORLD_BYTES / 2**30:.0f} GiB) "
+            "are built at once"
+        )
 
 
 class World:
@@ -177,14 +200,7 @@ class World:
         self.parts = movable_parts(scenario)
         self.num_movables = num_tiles * len(self.parts)
         self.num_bodies = self.num_robots + self.num_movables
-        if num_tiles * ARENA_BYTES > MAX_WORLD_BYTES:
-            raise ValueError(
-                f"{num_tiles} independent arenas would hold about "
-                f"{num_tiles * ARENA_BYTES / 2**30:.1f} GiB of physics (each has a pymunk space "
-                f"of its own, ~{ARENA_BYTES // 2**10} KiB); at most "
-                f"{MAX_WORLD_BYTES // ARENA_BYTES} arenas ({MAX_WORLD_BYTES / 2**30:.0f} GiB) "
-                "are built at once"
-            )
+        check_arenas(num_tiles)
         #: World coordinates of a tile's page corner, the same for every tile.
         self.origin = np.array([ORIGIN, ORIGIN])
         #: ``origin`` per body, for the kernels that convert between world and local coordinates.
@@ -205,34 +221,9 @@ class World:
         #: Each tile's dynamic shapes in the order they were added (see :meth:`renew`).
         self.tile_shapes: list[list[pymunk.Shape]] = []
         for _ in range(num_tiles):
-            # Static shapes first: chipmunk stamps each shape it indexes with a counter, and
-            # :meth:`renew` re-adds only the dynamic ones, after the static ones, as here.
-            space = self._new_space()
-            walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
-            for shape in walls:
-                self._configure(shape, STATIC)
-            space.add(*walls)
-            shapes = []
-            for _ in range(robots_per_tile):
-                body = pymunk.Body(robot.mass, robot.moment)
-                body.position = tuple(self.origin)
-                shape = pymunk.Poly.create_box(body, (robot.size, robot.size))
-                self._configure(shape, ROBOT)
-                space.add(body, shape)
-                robots.append(body)
-                shapes.append(shape)
-            for part, pieces in zip(self.parts, movable_shapes, strict=True):
-                body = pymunk.Body(part.mass, part.moment)
-                body.position = tuple(np.asarray(part.center) + self.origin)
-                if part.rings:
-                    parts = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
-                else:
-                    parts = [pymunk.Circle(body, math.floor(part.radius))]
-                for shape in parts:
-                    self._configure(shape, MOVABLE)
-                space.add(body, *parts)
-                movables.append(body)
-                shapes.extend(parts)
+            space, its_robots, its_movables, shapes = self._new_tile(static_pieces, movable_shapes)
+            robots += its_robots
+            movables += its_movables
             self.spaces.append(space)
             self.tile_shapes.append(shapes)
         self.bodies = robots + movables
@@ -253,6 +244,42 @@ class World:
         self.no_contacts = np.zeros(self.num_robots, dtype=np.int64)
         self._bind_batch()
         self.read()
+
+    def _new_tile(
+        self, static_pieces: list[np.ndarray], movable_shapes: list[list[np.ndarray]]
+    ) -> tuple[pymunk.Space, list[pymunk.Body], list[pymunk.Body], list[pymunk.Shape]]:
+        """A tile's space with its walls and fixed obstacles, its robots and its movables; the
+        robots, the movables and the dynamic shapes in the order they were added."""
+        robot = self.robot
+        # Static shapes first: chipmunk stamps each shape it indexes with a counter, and
+        # :meth:`renew` re-adds only the dynamic ones, after the static ones, as here.
+        space = self._new_space()
+        walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
+        for shape in walls:
+            self._configure(shape, STATIC)
+        space.add(*walls)
+        robots, movables, shapes = [], [], []
+        for _ in range(self.robots_per_tile):
+            body = pymunk.Body(robot.mass, robot.moment)
+            body.position = tuple(self.origin)
+            shape = pymunk.Poly.create_box(body, (robot.size, robot.size))
+            self._configure(shape, ROBOT)
+            space.add(body, shape)
+            robots.append(body)
+            shapes.append(shape)
+        for part, pieces in zip(self.parts, movable_shapes, strict=True):
+            body = pymunk.Body(part.mass, part.moment)
+            body.position = tuple(np.asarray(part.center) + self.origin)
+            if part.rings:
+                parts = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
+            else:
+                parts = [pymunk.Circle(body, math.floor(part.radius))]
+            for shape in parts:
+                self._configure(shape, MOVABLE)
+            space.add(body, *parts)
+            movables.append(body)
+            shapes.extend(parts)
+        return space, robots, movables, shapes
 
     @staticmethod
     def _new_space() -> pymunk.Space:
@@ -348,14 +375,9 @@ class World:
         self._batch.write(self.state)
 
     def settle(self, bodies: np.ndarray) -> None:
-        """Forget the contact-correction velocity of teleported ``bodies``.
-
-        Chipmunk carries each body's position-correction ("bias") velocity from one step's
-        solver into the next step's position update; a body put back at its start must not
-        inherit its last contact's push. A position update over dt = 0 moves nothing and clears it.
-        """
-        for index in np.asarray(bodies, dtype=np.intp):
-            pymunk.Body.update_position(self.bodies[index], 0.0)
+        """Forget the contact-correction ("bias") velocity of teleported ``bodies``: a body put
+        back at its start must not inherit its last contact's push."""
+        clear_bias_velocities(self.bodies[index] for index in np.asarray(bodies, dtype=np.intp))
 
     def renew(self, tiles: np.ndarray) -> None:
         """Make the physics of ``tiles`` (their bodies just put back at rest) what it is in a
