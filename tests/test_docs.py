@@ -68,12 +68,7 @@ def test_docs_site_builds_strictly(tmp_path):
 #: Where the project's own text lives; none of it may send a reader to the team's reference notes,
 #: which users do not have (docs/fidelity.md states what the code relies on instead).
 OWN_TEXT = (
-    pytest.param(
-        "vivae_gym",
-        marks=pytest.mark.xfail(
-            strict=True, reason="vivae_gym citations applied after the issue-21 move"
-        ),
-    ),
+    "vivae_gym",
     "hyper_trainers",
     "docs",
     "examples",

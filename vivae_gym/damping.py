@@ -1,7 +1,7 @@
 """Damping from friction: the one rule by which every dynamic body slows down.
 
-The original (phys2d under ViVAE, SEMANTICS.md §2.2, §2.5) damps each robot, crate and puck by
-hand every step, the same way in every direction:
+The original (phys2d under ViVAE; docs/fidelity.md#damping-from-friction) damps each robot,
+crate and puck by hand every step, the same way in every direction:
 
 * its velocity by ``1 - D/m`` with ``D = base + friction``: ``base`` is the body's own (robot 1,
   crate 4.5, puck 0.3), ``friction`` the surface's under it
@@ -26,9 +26,10 @@ import numpy as np
 
 #: Friction read off the page (the original's raster held 0 there).
 OFF_PAGE_FRICTION = 0.0
-#: Movable obstacle (crate) constants of the original (SEMANTICS.md §2.5).
+#: Movable obstacle (crate) constants of the original
+#: (docs/fidelity.md#movable-obstacles-and-pucks).
 OBSTACLE_MASS, OBSTACLE_BASE_DAMPING, OBSTACLE_ROTATIONAL_DAMPING = 300.0, 4.5, 4500.0
-#: Puck constants of the original (SEMANTICS.md §2.5).
+#: Puck constants of the original (docs/fidelity.md#movable-obstacles-and-pucks).
 PUCK_MASS, PUCK_BASE_DAMPING, PUCK_ROTATIONAL_DAMPING = 100.0, 0.3, 300.0
 
 

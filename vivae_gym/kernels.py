@@ -32,7 +32,8 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-#: The original FRNN controller's constants (SEMANTICS.md §3.2), not Robot.java's 15 and 80.
+#: The original FRNN controller's constants (docs/fidelity.md#control-law), not Robot.java's
+#: 15 and 80.
 THRUST_GAIN = 5.0
 MAX_THRUST = 10.0
 TURN_RATE = 10.0

@@ -1,7 +1,7 @@
 """The robot's physical constants, and the physics step.
 
 A 12×12 px box of mass 50 that behaves like a hovercraft: the original ViVAE's constants
-(SEMANTICS.md §2.5, §3). What moves it is elsewhere, each written once for the single env and
+(docs/fidelity.md#robot-body). What moves it is elsewhere, each written once for the single env and
 the vector env alike: the thrust with its speed cap, :func:`thrust_velocity`, is compiled with
 the step kernels in :mod:`vivae_gym.kernels` (and re-exported here), the control laws in
 :mod:`vivae_gym.control`, and the damping from friction that slows it, ``1 - D/m`` with

@@ -4,8 +4,8 @@ Two layouts, looked up by name in :data:`SENSOR_LAYOUTS`:
 
 * ``"grid"``: the paper's polar grid of surface sensors (distances × angles over the front
   half-plane), each reading the friction under its point, mapped to [0, 1] (road 0, grass 1).
-* ``"vivae"``: the original FRNN robot's sensors (SEMANTICS.md §4): k distance rays of 50 px,
-  then k friction probes 27.5 px out, observation ``[d0..dk-1, f0..fk-1]``.
+* ``"vivae"``: the original FRNN robot's sensors (docs/fidelity.md#sensor-layout): k distance
+  rays of 50 px, then k friction probes 27.5 px out, observation ``[d0..dk-1, f0..fk-1]``.
 
 Friction probes read the scenario's friction raster at ``floor(x), floor(y)`` (exact for
 integer-aligned shapes, within 1 px of any edge otherwise). A probe over no surface, or off the
@@ -221,7 +221,8 @@ class SurfaceGrid(FrictionProbes):
 
 
 class VivaeSensors(FrictionProbes):
-    """The original FRNN robot's k distance rays and k friction probes (SEMANTICS.md §4).
+    """The original FRNN robot's k distance rays and k friction probes
+    (docs/fidelity.md#distance-rays, docs/fidelity.md#friction-probes).
 
     Friction readings are not clipped: target (0.5) reads -0.056, as in the original.
     """

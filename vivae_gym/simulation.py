@@ -1,7 +1,7 @@
 """The batched ViVAE model: N robots stepped, sensed and measured together.
 
 This is the one code path behind both the single env (a batch of one) and the vector env.
-Per step and robot, as the original (SEMANTICS.md §2.2, §3, §11):
+Per step and robot, as the original (docs/fidelity.md#order-of-a-step):
 
 1. the control law turns (left, right) into thrust and a turn, using last step's speed;
 2. thrust is added along the heading (capped at the top speed), the turn to ω;

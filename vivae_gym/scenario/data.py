@@ -47,7 +47,7 @@ LABEL_ALIASES: dict[str, str] = {
 }
 #: The labels the original's loader turned into parts, exactly as written (Java class names,
 #: case-sensitive): a bare name is in ``vivae.arena.parts``. Any other label, the abstract
-#: ``Fixed`` and ``Puck`` included, it skipped (SEMANTICS.md §1.2).
+#: ``Fixed`` and ``Puck`` included, it skipped (docs/fidelity.md#scenario-format).
 ORIGINAL_LABELS: dict[str, str] = {
     **{name: key for key, name in PART_LABELS.items() if key != "puck"},
     **{f"vivae.arena.parts.{name}": key for key, name in PART_LABELS.items() if key != "puck"},
