@@ -63,6 +63,9 @@ MAX_ENV_STEPS = 10**12
 MAX_WORKERS = 1024
 #: entries of every list of a study file (milestones, transfer grids, settings, scalings)
 MAX_LIST = 1_000
+#: without ``compare``, the report tests every pair of settings up to this many settings (15
+#: pairs, each a few rows of its table); a larger study names the pairs it compares
+ALL_PAIRS_UP_TO = 6
 
 
 def _at_most(key: str, value: int | None, limit: int) -> None:
@@ -260,6 +263,9 @@ class StudySpec:
         milestones: further fitness levels the table reports runs reaching (e.g. 0.9).
         compare_at: an env-step count at which the table also reports every setting's mean
             best so far (an equal-budget comparison of settings with different budgets).
+        compare: the pairs of settings whose runs the report tests against each other
+            (:mod:`hyper_trainers.study.statistics`); None = every pair when the study has at
+            most :data:`ALL_PAIRS_UP_TO` settings, else none.
         workers: runs at once (None = every core).
         transfer: the resolution experiment (None = none).
         quick: the study-level ``--quick`` change (its ``seeds``).
@@ -274,6 +280,7 @@ class StudySpec:
     target: float = 0.83
     milestones: tuple[float, ...] = ()
     compare_at: int | None = None
+    compare: tuple[tuple[str, str], ...] | None = None
     workers: int | None = None
     transfer: TransferSpec | None = None
     quick: QuickSpec = field(default_factory=lambda: QuickSpec(seeds=3))
@@ -306,6 +313,7 @@ class StudySpec:
         if self.workers is not None and self.workers < 1:
             raise ConfigError(f"workers must be at least 1, got {self.workers}")
         _at_most("workers", self.workers, MAX_WORKERS)
+        self._check_compare(names)
         if self.transfer is not None:
             t = self.transfer
             for key, refs in (("settings", t.settings), ("trained", t.trained)):
@@ -320,6 +328,32 @@ class StudySpec:
                     raise ConfigError(
                         f"transfer.settings: '{ref}' is {kind.title}; it has no genotype"
                     )
+
+    def _check_compare(self, names: list[str]) -> None:
+        if self.compare is None:
+            return
+        if len(self.compare) > MAX_LIST:
+            raise ConfigError(f"compare has {len(self.compare)} entries; the limit is {MAX_LIST}")
+        seen: set[frozenset[str]] = set()
+        for a, b in self.compare:
+            for ref in (a, b):
+                if ref not in names:
+                    raise ConfigError(f"compare: no setting named '{ref}' (in [{a}, {b}])")
+            if a == b:
+                raise ConfigError(f"compare: [{a}, {b}] compares a setting with itself")
+            if frozenset((a, b)) in seen:
+                raise ConfigError(f"compare: [{a}, {b}] is given twice")
+            seen.add(frozenset((a, b)))
+
+    def pairs(self) -> tuple[tuple[str, str], ...]:
+        """The pairs of settings the report compares: ``compare``, or every pair (in table
+        order) of a study with at most :data:`ALL_PAIRS_UP_TO` settings."""
+        if self.compare is not None:
+            return self.compare
+        if len(self.settings) > ALL_PAIRS_UP_TO:
+            return ()
+        names = [s.name for s in self.settings]
+        return tuple((a, b) for i, a in enumerate(names) for b in names[i + 1 :])
 
     def setting(self, name: str) -> SettingSpec:
         """The setting called ``name``."""
@@ -349,7 +383,8 @@ class StudySpec:
     def identity(self) -> str:
         """A hash of what the runs depend on (env, seeds, each setting's algorithm, budget and
         env): an output folder holds the runs of one study only, while labels, the paper's
-        numbers, the target and the transfer experiment can change between report rewrites."""
+        numbers, the target, the compared pairs and the transfer experiment can change between
+        report rewrites."""
         report_only = ("label", "paper", "quick")
         settings = [
             {k: v for k, v in to_dict(s).items() if k not in report_only}
@@ -413,6 +448,9 @@ def study_from_data(data: Any, path: str | Path) -> StudySpec:
     unknown = [k for k in data if k not in {f.name for f in fields(StudySpec)}]
     if missing and not unknown:
         raise ConfigError(f"{path}: the study has no '{missing[0]}' (a study needs {required})")
+    compare = data.get("compare")
+    if isinstance(compare, list):
+        _at_most_list(f"{path}: compare", compare, MAX_LIST)
     settings = data.get("settings")
     if isinstance(settings, list):
         _at_most_list("settings", settings, MAX_SETTINGS)

@@ -1,8 +1,10 @@
-"""``hyper_trainers.study.statistics`` on hand-made samples with known answers."""
+"""``hyper_trainers.study.statistics`` on hand-made samples with known answers, and the study
+file's ``compare`` key."""
 
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from math import comb, inf
 
@@ -10,6 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from hyper_trainers.cli import main
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.study.config import ALL_PAIRS_UP_TO, StudySpec, load_study
 from hyper_trainers.study.statistics import (
     EXACT_UP_TO,
     compare,
@@ -156,3 +161,70 @@ def test_large_samples_use_the_normal_approximation():
 def test_a_sample_is_numbers_or_never(bad):
     with pytest.raises(ValueError, match="sample"):
         mann_whitney(bad, [1.0, 2.0])
+
+
+# the study file's compare key
+
+BASE = {"name": "s", "env": "CartPole-v1", "seeds": 2}
+
+
+def _study(names: list[str], **keys) -> dict:
+    settings = [
+        {"name": n, "algorithm": {"name": "cmaes", "pop_size": 6}, "generations": 2} for n in names
+    ]
+    return {**BASE, "settings": settings, **keys}
+
+
+def test_without_compare_every_pair_of_a_small_study():
+    small = StudySpec.from_dict(_study(["a", "b", "c"]))
+    assert small.pairs() == (("a", "b"), ("a", "c"), ("b", "c"))
+    names = [f"s{i}" for i in range(ALL_PAIRS_UP_TO + 1)]
+    assert StudySpec.from_dict(_study(names)).pairs() == ()  # too many: name them
+    chosen = StudySpec.from_dict(_study(names, compare=[["s3", "s0"]]))
+    assert chosen.pairs() == (("s3", "s0"),)
+    assert StudySpec.from_dict(_study(["a", "b"], compare=[])).pairs() == ()
+
+
+@pytest.mark.parametrize(
+    ("compare", "message"),
+    [
+        ([["a", "nope"]], "compare: no setting named 'nope' (in [a, nope])"),
+        ([["a", "a"]], "compare: [a, a] compares a setting with itself"),
+        ([["a", "b"], ["b", "a"]], "compare: [b, a] is given twice"),
+        ([["a", "b", "c"]], "compare: expected 2 values, got 3"),
+        (["a"], "compare: expected a list, got 'a'"),
+        ([["a", 3]], "compare: expected a string, got 3"),
+        ([["a", "b"]] * 1001, "compare has 1001 entries; the limit is 1000"),
+    ],
+)
+def test_bad_compare_is_one_line(tmp_path, capsys, compare, message):
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(_study(["a", "b", "c"], compare=compare)))
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and str(path) in err[0], err
+    assert not out.exists()
+
+
+def test_compare_is_not_part_of_the_identity():
+    """The pairs change only the report: a study folder keeps its runs when they change."""
+    data = _study(["a", "b", "c"])
+    plain = StudySpec.from_dict(data)
+    assert StudySpec.from_dict({**data, "compare": [["c", "a"]]}).identity() == plain.identity()
+    paper = load_study("paper")
+    assert (
+        paper.compare
+        and StudySpec.from_dict({**paper.to_dict(), "compare": None}).identity() == paper.identity()
+    )
+    with pytest.raises(ConfigError):  # while the runs' own keys are still checked
+        StudySpec.from_dict({**data, "compare": [["a", "z"]]})
+
+
+def test_the_bundled_studies_compare_what_docs_results_discusses():
+    for name in ("paper", "road"):
+        pairs = set(load_study(name).pairs())
+        assert ("hypergp-mutation", "hyperneat") in pairs  # the paper's headline
+        assert ("hypergp-mutation", "hypergp-crossover") in pairs
+        assert ("cmaes", "ppo") in pairs
+    assert ("hyperneat", "hyperneat-dynamic") in load_study("paper").pairs()

@@ -16,6 +16,18 @@ seeds: 10
 target: 0.83
 milestones: [0.86]   # past the scripted loop driver's 0.82 (benchmarks/paper_calibration.py)
 compare_at: 4950000   # every setting at PPO's budget
+# the pairs docs/results.md compares, each tested in the report (a run never reaching a level
+# ranks last); not part of the study's identity, so adding a pair only rewrites the report
+compare:
+  - [hypergp-mutation, hyperneat]           # the paper's headline
+  - [hypergp-mutation, hypergp-crossover]   # mutation only against crossover
+  - [hyperneat, hyperneat-dynamic]          # Table 1's threshold against 8 species
+  - [hyperneat, cmaes]                      # the direct-encoding baseline
+  - [hypergp-mutation, cmaes]
+  - [cmaes, ppo]                            # the two baselines
+  - [hypergp-mutation, hypergp-mutation-7x15]   # trained at 3 × 5 against at 7 × 15
+  - [hyperneat, hyperneat-7x15]
+  - [cmaes, cmaes-7x15]
 quick: {seeds: 2}
 description: >
   The paper's three settings on the paper's task (the `paper` scenario, modelled on the original

@@ -12,6 +12,17 @@ seeds: 10
 target: 0.83
 milestones: [0.9]   # about where "follows the road" starts in our simulator (docs/hypergp.md)
 compare_at: 4950000   # every setting at HyperGP's budget, HyperNEAT's 300 generations included
+# the pairs docs/results.md compares, each tested in the report (a run never reaching a level
+# ranks last); not part of the study's identity, so adding a pair only rewrites the report
+compare:
+  - [hypergp-mutation, hyperneat]           # the paper's headline
+  - [hypergp-mutation, hypergp-crossover]   # mutation only against crossover
+  - [hyperneat, cmaes]                      # the direct-encoding baseline
+  - [hypergp-mutation, cmaes]
+  - [cmaes, ppo]                            # the two baselines
+  - [hypergp-mutation, hypergp-mutation-7x15]   # trained at 3 × 5 against at 7 × 15
+  - [hyperneat, hyperneat-7x15]
+  - [cmaes, cmaes-7x15]
 quick: {seeds: 3}
 description: >
   The paper's three settings on ViVAE-Road-v0 with 10 seeds each, the direct-encoding and PPO
