@@ -8,6 +8,9 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
   generation and env steps to reach it (a run that never does counts as never, so the median
   is "never" when fewer than half do), mean and best final fitness, env steps, wall time, and the
   paper's numbers beside ours; ``runs.csv``: the same per run;
+* ``comparisons.csv`` and the page's "Comparisons": each pair of settings the study compares
+  (:meth:`StudySpec.pairs`), per level and at the equal budget, tested and with an interval
+  (:mod:`hyper_trainers.study.statistics`);
 * ``transfer.csv``: the resolution experiment (:mod:`hyper_trainers.study.transfer`);
 * ``figures/``: convergence per setting (the paper's Fig. 3a, 4a, 6) and of every setting by env
   steps, population heatmaps (Fig. 3b, 4b), the best controller's network (Fig. 5) with its
@@ -16,8 +19,10 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
 
 from __future__ import annotations
 
+import math
 import statistics
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +32,21 @@ from hyper_trainers.runs import plots
 from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.saved import read_json
 from hyper_trainers.runs.show import show_run
-from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder, run_key
+from hyper_trainers.study.config import (
+    ALL_PAIRS_UP_TO,
+    SettingSpec,
+    StudySpec,
+    run_folder,
+    run_key,
+)
+from hyper_trainers.study.statistics import (
+    ALPHA,
+    CONFIDENCE,
+    RESAMPLES,
+    Comparison,
+    compare,
+    seeded_rng,
+)
 from hyper_trainers.training import kind_for
 
 
@@ -292,6 +311,235 @@ def _inputs(rows: Sequence[dict[str, Any]], grid: str) -> Any:
     return next((r["inputs"] for r in rows if r["grid"] == grid), "?")
 
 
+@dataclass(frozen=True)
+class Measure:
+    """One number per run that two settings are compared on.
+
+    Attributes:
+        name: its name in ``comparisons.csv`` (``generation_to_0.83``, ``best_at_4950000_steps``).
+        column: the ``runs.csv`` column it is read from ("" there is never).
+        title: what the page calls it.
+        unit: ``generation``, ``env_steps`` or ``fitness``: how its values are printed.
+        never: the value of a run without one, ranking last: +∞ for the time to reach a level
+            (lower is better), −∞ for the best at a budget no evaluation was within.
+        level: the fitness level it times (None for the best at a budget).
+    """
+
+    name: str
+    column: str
+    title: str
+    unit: str
+    never: float
+    level: float | None = None
+
+    def value(self, run: dict[str, Any]) -> float:
+        """The run's value (a ``runs.csv`` row, as written or as read back)."""
+        cell = run[self.column]
+        return self.never if cell in ("", None) else float(cell)
+
+    def show(self, value: float) -> str:
+        """A value, or a difference of two, as the page prints it."""
+        if math.isinf(value):
+            return ("+" if value > 0 else "−") + "∞"
+        size = abs(value)
+        if self.unit == "fitness":  # settings near one ceiling differ in the 4th digit
+            text = f"{size:.4f}"
+        elif self.unit == "env_steps" and size >= 1e4:
+            text = _steps(size)
+        else:
+            text = f"{size:.10g}"
+        return f"−{text}" if value < 0 and text.strip("0.") else text
+
+    def show_median(self, value: float) -> str:
+        """A median: "never" (a level) or "none" (the budget) when it is a never-run's."""
+        if math.isinf(value):
+            return "never" if self.never > 0 else "none"
+        return self.show(value)
+
+
+def measures(study: StudySpec, a: SettingSpec, b: SettingSpec) -> list[Measure]:
+    """What ``a`` and ``b`` are compared on: for the target and each milestone, the generation
+    (when both count generations) and the env steps at which a run first reached it; and the
+    best so far at ``compare_at`` env steps."""
+    levels = {study.target: "target"}
+    for level in study.milestones:
+        levels.setdefault(level, f"{level:g}")
+    both = a.kind.counts_generations and b.kind.counts_generations
+    found = []
+    for level, suffix in levels.items():
+        if both:
+            found.append(
+                Measure(
+                    f"generation_to_{level:g}",
+                    f"generation_reaching_{suffix}",
+                    f"generations to {level:g}",
+                    "generation",
+                    math.inf,
+                    level,
+                )
+            )
+        found.append(
+            Measure(
+                f"env_steps_to_{level:g}",
+                f"env_steps_reaching_{suffix}",
+                f"env steps to {level:g}",
+                "env_steps",
+                math.inf,
+                level,
+            )
+        )
+    if study.compare_at is not None:
+        name = f"best_at_{study.compare_at}_steps"
+        title = f"best at {_steps(study.compare_at)} env steps"
+        found.append(Measure(name, name, title, "fitness", -math.inf))
+    return found
+
+
+def comparisons(
+    study: StudySpec, runs: Sequence[dict[str, Any]]
+) -> list[tuple[SettingSpec, SettingSpec, Measure, Comparison]]:
+    """Every compared pair (:meth:`StudySpec.pairs`) on every measure, from ``runs.csv``'s rows;
+    each interval's bootstrap is seeded by the study's identity, the pair and the measure."""
+    found = []
+    identity = study.identity()
+    for name_a, name_b in study.pairs():
+        a, b = study.setting(name_a), study.setting(name_b)
+        for measure in measures(study, a, b):
+            values_a = [measure.value(r) for r in runs if r["setting"] == a.name]
+            values_b = [measure.value(r) for r in runs if r["setting"] == b.name]
+            rng = seeded_rng(identity, a.name, b.name, measure.name)
+            found.append((a, b, measure, compare(values_a, values_b, rng)))
+    return found
+
+
+#: ``comparisons.csv``'s columns; medians and bounds are ±inf where a never-run's value is
+COMPARISON_COLUMNS = (
+    "setting_a",
+    "setting_b",
+    "measure",
+    "n_a",
+    "n_b",
+    "never_a",
+    "never_b",
+    "median_a",
+    "median_b",
+    "u",
+    "p",
+    "p_method",
+    "median_difference",
+    "ci_low",
+    "ci_high",
+)
+
+
+def comparison_rows(
+    found: Sequence[tuple[SettingSpec, SettingSpec, Measure, Comparison]],
+) -> list[dict[str, Any]]:
+    """The rows of ``comparisons.csv``."""
+    return [
+        {
+            "setting_a": a.name,
+            "setting_b": b.name,
+            "measure": measure.name,
+            "n_a": c.n_a,
+            "n_b": c.n_b,
+            "never_a": c.never_a,
+            "never_b": c.never_b,
+            "median_a": c.median_a,
+            "median_b": c.median_b,
+            "u": c.test.u,
+            "p": c.test.p,
+            "p_method": c.test.method,
+            "median_difference": c.interval.difference,
+            "ci_low": c.interval.low,
+            "ci_high": c.interval.high,
+        }
+        for a, b, measure, c in found
+    ]
+
+
+_CONFIDENCE = f"{CONFIDENCE * 100:g} %"
+
+
+def _p(p: float) -> str:
+    return "< 0.001" if p < 0.001 else f"{p:.3g}"
+
+
+def _p_is(p: float) -> str:
+    return f"p {_p(p)}" if p < 0.001 else f"p = {_p(p)}"
+
+
+def verdict(a: SettingSpec, b: SettingSpec, measure: Measure, c: Comparison) -> str:
+    """The plain sentence: which is ahead where the test finds a difference, with p and the
+    interval; elsewhere that none was detected with these runs."""
+    if not c.differs:
+        return f"no difference detected with n = {c.n_a} and {c.n_b} runs ({_p_is(c.test.p)})"
+    a_larger = c.test.u > c.n_a * c.n_b / 2  # U is a's: the test's direction
+    if measure.unit == "fitness":
+        how = f"{(a if a_larger else b).label} is higher"
+    else:
+        what = "generations" if measure.unit == "generation" else "env steps"
+        how = f"{(b if a_larger else a).label} reaches {measure.level:g} in fewer {what}"
+    i = c.interval
+    return (
+        f"differs ({_p_is(c.test.p)}, {_CONFIDENCE} CI of the difference of medians "
+        f"[{measure.show(i.low)}, {measure.show(i.high)}]): {how}"
+    )
+
+
+def comparisons_markdown(
+    study: StudySpec, found: Sequence[tuple[SettingSpec, SettingSpec, Measure, Comparison]]
+) -> list[str]:
+    """The page's "Comparisons": the table, then a sentence per pair and measure."""
+    if not found:
+        if study.compare is None and len(study.settings) > ALL_PAIRS_UP_TO:
+            return [
+                "## Comparisons",
+                "",
+                f"The study has {len(study.settings)} settings and no `compare:` list, so no "
+                "pairs are tested; name them in the study file (docs/cli.md).",
+                "",
+            ]
+        return []
+    where = "on each level" + (" and at the equal budget" if study.compare_at else "")
+    md = [
+        "## Comparisons",
+        "",
+        f"Each pair of settings the study compares, {where}: a two-sided Mann–Whitney U test "
+        "(a run that never reaches a level ranks last, and such runs tie) and a "
+        f"{_CONFIDENCE} percentile-bootstrap interval of the difference of the medians, a − b "
+        f"({f'{RESAMPLES:,}'.replace(',', ' ')} resamples, seeded by the study, the pair and "
+        "the measure); a bound of ±∞ means that in 2.5 % or more of the resamples one median "
+        "is never and the other is not. U is a's: the pairs of runs in which a's value is the "
+        "larger, ties counting ½. "
+        f"Each p is its own comparison's, not adjusted for the {len(found)} in this table; a "
+        f"difference is claimed where p < {ALPHA:g}. The test asks whether one setting's runs "
+        "tend to be larger, the interval how far apart the medians are: with few and tied runs "
+        "the two can disagree at the edge (a difference whose interval reaches 0).",
+        "",
+        "| a | b | measure | runs (a, b) | median a | median b | U | p "
+        f"| median a − median b ({_CONFIDENCE} CI) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for a, b, measure, c in found:
+        i = c.interval
+        md.append(
+            f"| {a.label} | {b.label} | {measure.title} | {c.n_a}, {c.n_b} "
+            f"| {measure.show_median(c.median_a)} | {measure.show_median(c.median_b)} "
+            f"| {c.test.u:.10g} | {_p(c.test.p)} "
+            f"| {measure.show(i.difference)} [{measure.show(i.low)}, {measure.show(i.high)}] |"
+        )
+    md.append("")
+    pair = None
+    for a, b, measure, c in found:
+        if (a.name, b.name) != pair:
+            pair = (a.name, b.name)
+            md.append(f"* **{a.label}** (a) against **{b.label}** (b):")
+        md.append(f"    * {measure.title}: {verdict(a, b, measure, c)}")
+    md.append("")
+    return md
+
+
 def plot_env_steps(
     study: StudySpec, out: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
 ) -> Path:
@@ -526,6 +774,8 @@ def write_report(
     )
     written.append(_csv(report / "runs.csv", all_runs, _columns(all_runs)))
     written.append(_csv(report / "results.csv", settings, _columns(settings)))
+    compared = comparisons(study, all_runs)
+    written.append(_csv(report / "comparisons.csv", comparison_rows(compared), COMPARISON_COLUMNS))
     written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
     best_lines, pictures = _best_controllers(study, best_runs, figures)
     written += pictures
@@ -542,6 +792,7 @@ def write_report(
         md.append(f"* {setting.label}: {folder.name}, fitness {fitness:.4f}")
         md += [f"    * `{f}`" for f in formulas]
     md.append("")
+    md += comparisons_markdown(study, compared)
     if transfers is not None:
         written.append(transfer_module.write_csv(report / "transfer.csv", transfers))
         written.append(plot_transfer(study, transfers, figures / "transfer.png"))

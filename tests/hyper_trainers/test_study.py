@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import re
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -169,6 +171,79 @@ def test_figures(tiny):
         "transfer",
     ):
         assert (figures / f"{name}.png").stat().st_size > 5_000, name
+
+
+#: comparisons.csv's measures of the tiny study: their runs.csv column and never-value
+TINY_MEASURES = {
+    "generation_to_0.83": ("generation_reaching_target", math.inf),
+    "env_steps_to_0.83": ("env_steps_reaching_target", math.inf),
+    "generation_to_0.5": ("generation_reaching_0.5", math.inf),
+    "env_steps_to_0.5": ("env_steps_reaching_0.5", math.inf),
+    "best_at_2000_steps": ("best_at_2000_steps", -math.inf),
+}
+
+
+def test_comparisons_come_from_the_runs(tiny):
+    """Without ``compare`` every pair is tested on every level and at the equal budget; each
+    row's counts, medians and U are those of runs.csv, a never-run ranking last."""
+    report = tiny / "report"
+    runs = rows(report / "runs.csv")
+    compared = rows(report / "comparisons.csv")
+    pairs = list(dict.fromkeys((r["setting_a"], r["setting_b"]) for r in compared))
+    assert pairs == [("gp", "neat"), ("gp", "direct"), ("neat", "direct")]
+    assert [r["measure"] for r in compared if r["setting_b"] == "neat"] == list(TINY_MEASURES)
+    for r in compared:
+        column, never = TINY_MEASURES[r["measure"]]
+        a, b = (
+            [never if x[column] == "" else float(x[column]) for x in runs if x["setting"] == s]
+            for s in (r["setting_a"], r["setting_b"])
+        )
+        assert (int(r["n_a"]), int(r["n_b"])) == (len(a), len(b))
+        assert int(r["never_a"]) == sum(math.isinf(x) for x in a)
+        assert float(r["median_a"]) == statistics.median(a)
+        assert float(r["median_b"]) == statistics.median(b)
+        assert float(r["u"]) == sum((x > y) + (x == y) / 2 for x in a for y in b)
+        assert 0 < float(r["p"]) <= 1 and r["p_method"] == "exact"
+        low, high = float(r["ci_low"]), float(r["ci_high"])
+        assert low <= high
+        if math.isinf(statistics.median(a)) and math.isinf(statistics.median(b)):
+            assert float(r["median_difference"]) == 0.0  # never and never do not differ
+    md = (report / "results.md").read_text()
+    section = md[md.index("## Comparisons") : md.index("## Resolution")]
+    table = [line for line in section.splitlines() if line.startswith("| ") and "---" not in line]
+    assert len(table) == 1 + len(compared)  # the header and a row per comparison
+    sentences = [line for line in section.splitlines() if line.startswith("    * ")]
+    assert len(sentences) == len(compared)
+    for line in sentences:
+        assert "differs (p" in line or "no difference detected with n = " in line, line
+    assert "* **HyperGP** (a) against **neat** (b):" in section
+
+
+def test_report_only_compares_the_pairs_the_study_file_names(tiny, tmp_path):
+    """``compare`` (and the milestones) are not part of the study's identity: a study file
+    naming other pairs and a level no run reaches rewrites the report of the same runs; a pair
+    compared again gives the same bytes (seeded), and never against never is no difference."""
+    data = {**TINY, "compare": [["gp", "neat"]], "milestones": [0.5, 0.999]}
+    config = write_study(tmp_path, data)
+    report = tmp_path / "report"
+    argv = ["study", str(config), "--out", str(tiny), "--report-only", "--report", str(report)]
+    assert main(argv) == 0
+    mine = (report / "comparisons.csv").read_text().splitlines()
+    every = (tiny / "report" / "comparisons.csv").read_text().splitlines()
+    assert [line for line in mine if "0.999" not in line] == every[: 1 + len(TINY_MEASURES)]
+    never = [r for r in rows(report / "comparisons.csv") if r["measure"].endswith("_to_0.999")]
+    assert [r["measure"] for r in never] == ["generation_to_0.999", "env_steps_to_0.999"]
+    for r in never:  # no run reaches 0.999: every run is never, and they all tie
+        assert r["never_a"] == r["n_a"] == "2" and r["median_a"] == r["median_b"] == "inf"
+        assert float(r["p"]) == 1.0 and float(r["u"]) == 2.0
+        assert float(r["median_difference"]) == float(r["ci_low"]) == float(r["ci_high"]) == 0
+    md = (report / "results.md").read_text()
+    section = md[md.index("## Comparisons") : md.index("## Resolution")]
+    assert "**HyperGP** (a) against **neat** (b)" in section and "direct" not in section
+    assert (
+        "| HyperGP | neat | generations to 0.999 | 2, 2 | never | never | 2 | 1 | 0 [0, 0] |"
+        in (section)
+    )
 
 
 def test_rerun_skips_finished_runs(tiny, capsys):
