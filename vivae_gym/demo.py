@@ -2,12 +2,12 @@
 
 ``python -m vivae_gym.demo --out demo.png [--scenario road] [--steps 1000] [--seed 0]``
 
-The controller steers from the default ``(3, 5)`` sensor grid (the flat observation reshaped to
-``env.unwrapped.observation_grid``: rows near → far, columns
-left → right, 0 road … 1 grass), plus the measured speed to notice when an obstacle it cannot
-see holds it up. Under the default ``control="vivae"`` law the turn only has a sign and shrinks
-with speed (at top speed the robot hardly turns), so the follower cuts the thrust when little
-road lies ahead: coasting slows the robot, which lets it turn.
+The controller steers from the default ``(3, 5)`` sensor grid (the env's flat observation read
+as ``env.unwrapped.observation_grid``: rows near → far, columns left → right, 0 road … 1 grass),
+plus the measured speed to notice when an obstacle it cannot see holds it up. Under the default
+``control="vivae"`` law the turn only has a sign and shrinks with speed (at top speed the robot
+hardly turns), so the follower cuts the thrust when little road lies ahead: coasting slows the
+robot, which lets it turn.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from .simulation import Frame
 
 
 class RoadFollower:
-    """A (left, right) action for the ``vivae`` law from a ``(distances, angles)`` grid view.
+    """A (left, right) action for the ``vivae`` law from the grid observation.
 
     The law's turn has a fixed size and only a sign, so a proportional steering command is
     sigma-delta modulated into a sequence of left and right turns whose mean follows it (the
@@ -43,6 +43,8 @@ class RoadFollower:
     it crawls while turning one way for a while, the other way the next time.
 
     Args:
+        grid: the observation's ``(distances, angles)``, ``env.unwrapped.observation_grid``: the
+            follower takes the env's observation as it comes (flat, row-major) or as that grid.
         gain: steering command per unit of lateral balance (the command is clipped to ±1).
         coast: share of road ahead at or below which the robot only crawls.
         crawl: thrust, as ``l + r`` (2 is full), with no road ahead; keeps it off a standstill.
@@ -53,6 +55,7 @@ class RoadFollower:
 
     def __init__(
         self,
+        grid: tuple[int, int] = (3, 5),
         gain: float = 2.0,
         coast: float = 0.3,
         crawl: float = 0.2,
@@ -60,6 +63,7 @@ class RoadFollower:
         patience: int = 20,
         recovery: int = 30,
     ) -> None:
+        self.grid = tuple(grid)
         self.gain, self.coast, self.crawl = gain, coast, crawl
         self.stuck_speed, self.patience, self.recovery = stuck_speed, patience, recovery
         self.reset()
@@ -82,7 +86,13 @@ class RoadFollower:
             self._recovering -= 1
             return self._action(self.crawl, -self._escape)
         road = 1.0 - np.clip(np.asarray(observation, dtype=np.float64), 0.0, 1.0)
-        rings, angles = road.shape
+        if road.size != self.grid[0] * self.grid[1]:
+            raise ValueError(
+                f"RoadFollower(grid={self.grid}) reads {self.grid[0] * self.grid[1]} sensors, "
+                f"got an observation of shape {road.shape}"
+            )
+        road = road.reshape(self.grid)
+        rings, angles = self.grid
         sine = np.sin(np.linspace(-np.pi / 2, np.pi / 2, angles)) if angles > 1 else np.zeros(1)
         balance = (road @ sine).mean() / max(np.abs(sine).sum() / 2, 1e-9)  # in [-1, 1]
         self._residual += float(np.clip(self.gain * balance, -1.0, 1.0))
@@ -122,12 +132,12 @@ def run_episode(
     env = gymnasium.make(
         ENV_ID, render_mode="rgb_array", scenario=scenario, max_episode_steps=steps
     )
-    follower = RoadFollower()
+    follower = RoadFollower(env.unwrapped.observation_grid)
     try:
         observation, info = env.reset(seed=seed)
         positions = [(info["x"], info["y"])]
         for _ in range(steps):
-            action = follower(observation.reshape(env.unwrapped.observation_grid), info["speed"])
+            action = follower(observation, info["speed"])
             observation, _, terminated, truncated, info = env.step(action)
             positions.append((info["x"], info["y"]))
             if terminated or truncated:

@@ -35,7 +35,7 @@ def close_up(scenario: str, steps: int, box: tuple[int, int, int, int], **option
     ``vivae`` layout, which the follower cannot read)."""
     scale = 4
     env = gymnasium.make("ViVAE-Road-v0", scenario=scenario, **options)
-    follower = demo.RoadFollower()
+    follower = demo.RoadFollower(env.unwrapped.observation_grid)
     if options.get("sensor_layout") == "vivae":
         turns = itertools.cycle([np.array([1.0, 0.96]), np.array([0.96, 1.0])])
         follower = lambda observation, speed: next(turns)  # noqa: E731  (left, right, ...)

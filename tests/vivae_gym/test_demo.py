@@ -6,6 +6,7 @@ import os
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
+import gymnasium
 import numpy as np
 import pygame
 import pytest
@@ -129,3 +130,26 @@ def test_follower_turns_away_when_stuck_and_forgets_it_on_reset():
     assert all(wheels_sum_and_turn(follower(straight, 0.0)) == (thrust, turn) for _ in range(5))
     follower.reset()
     assert wheels_sum_and_turn(follower(straight, speed=0.0))[0] > 1.5
+
+
+def test_follower_reads_the_envs_flat_observation_as_its_grid():
+    # docs/images/make_images.py hands it the env's observation as it comes: flat, row-major
+    road_right = np.ones((3, 5), dtype=np.float32)
+    road_right[:, 3:] = 0.0
+    flat, grid = RoadFollower(), RoadFollower()
+    for _ in range(10):
+        np.testing.assert_array_equal(flat(road_right.ravel(), 30.0), grid(road_right, 30.0))
+    wide = RoadFollower(grid=(2, 7))
+    assert wide(np.zeros(14, dtype=np.float32)).shape == (2,)
+    with pytest.raises(ValueError, match=r"grid=\(3, 5\).*shape \(14,\)"):
+        RoadFollower()(np.zeros(14, dtype=np.float32))
+
+
+def test_follower_drives_an_env_of_another_grid():
+    env = gymnasium.make("ViVAE-Road-v0", sensor_grid=(2, 7))
+    follower = RoadFollower(env.unwrapped.observation_grid)
+    observation, info = env.reset(seed=0)
+    for _ in range(50):
+        observation, _, _, _, info = env.step(follower(observation, info["speed"]))
+    env.close()
+    assert info["odometer"] > 0
