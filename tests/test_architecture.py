@@ -40,10 +40,10 @@ VIVAE_LAYERS = (
     ("sensors", "rays", "lookup", "config", "simulation"),
     ("rendering",),
     ("checks", "faces", "env", "vector_env", "parallel"),
-    ("", "demo"),
+    ("", "demo", "play"),
 )
 #: the modules that draw, the only ones that may import pygame
-DRAWING = ("vivae_gym.rendering", "vivae_gym.demo")
+DRAWING = ("vivae_gym.rendering", "vivae_gym.demo", "vivae_gym.play")
 #: what only vivae_gym.chipmunk may use: pymunk's C layer (its cffi handles and batch module)
 CHIPMUNK_IMPORTS = ("pymunk.batch", "cffi", "llvmlite")
 CHIPMUNK_HANDLES = ("_body", "_space", "_shape")

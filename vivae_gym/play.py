@@ -1,0 +1,257 @@
+"""Drive a ViVAE robot yourself: ``python -m vivae_gym.play [--scenario paper] [--control ...]``.
+
+The arrow keys (or WASD) drive the two wheels, in the env's own window (``render_mode="human"``,
+paced at its ``render_fps``): the arena, the robot, its sensor probes coloured by what they read
+and the live step, speed and average speed. R starts a new episode, Esc or the window's close
+button quits; each episode's fitness, ``info["average_speed"]``, is printed when it ends (on R,
+on quit, or when it truncates or terminates, after which a new one starts). As in Gymnasium's
+CarRacing and Minigrid's manual control, the keys held make the action of every step.
+
+The keys mix into the wheels as an arcade drive: a throttle (up - down) and a turn (right - left)
+become ``throttle ∓ turn`` on the wheels, clipped to [-1, 1], with the side that makes the
+robot turn the way the arrow points under the env's control law; which side that is, and
+whether equal wheels drive straight, is asked of the law itself (:func:`steering`). Under the
+``vivae`` law equal wheels turn left (ties turn left, as in the original), so with no turn key
+held the turn alternates right and left every step and the robot holds its heading.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import sys
+from collections.abc import Callable, Collection, Iterable, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from . import ENV_ID
+from .checks import check_seed
+from .control import CONTROL_LAWS, get_control_law
+from .robot import RobotSpec
+from .scenario import list_scenarios
+
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+import pygame  # noqa: E402  (once its support prompt is hidden, as rendering does)
+
+#: the driving keys: arrows and WASD alike
+FORWARD = (pygame.K_UP, pygame.K_w)
+BACK = (pygame.K_DOWN, pygame.K_s)
+LEFT = (pygame.K_LEFT, pygame.K_a)
+RIGHT = (pygame.K_RIGHT, pygame.K_d)
+RESET_KEY = pygame.K_r
+QUIT_KEY = pygame.K_ESCAPE
+#: the turn, either way, when no turn key is held under a law whose equal wheels turn: only its
+#: sign reaches the ``vivae`` law, so it is small to leave the throttle as it is
+STRAIGHT_DITHER = 0.01
+
+KEY_HELP = """\
+keys (hold them; the robot turns the way the arrow points, under either law):
+  up, W      forward: both wheels ahead
+  down, S    back: both wheels back (the vivae law has no reverse: the robot coasts)
+  left, A    turn left: with up, one wheel stops; alone, the wheels turn opposite ways
+             (on the spot under differential; coasting under vivae)
+  right, D   turn right
+  R          a new episode (prints the finished one's fitness)
+  Esc        quit (prints the episode's fitness); so does the window's close button
+Under the vivae law the turn shrinks with speed: let go of up to turn sharply."""
+
+Events = Callable[[], Iterable[Any]]
+
+
+@functools.cache
+def steering(control: str) -> tuple[float, bool]:
+    """How a control law turns: ``(side, ties_turn)``.
+
+    ``side`` is +1 if a faster right wheel turns the robot right (clockwise), as the ``vivae``
+    law does, -1 if a faster left wheel does, as a differential drive does; ``ties_turn`` is
+    whether equal wheels turn the robot at all. Both are read off the law by running it, so a
+    law added to :data:`~vivae_gym.control.CONTROL_LAWS` is driven the right way round.
+    """
+    law = get_control_law(control)
+    actions = np.array([[0.0, 1.0], [1.0, 1.0]])  # the right wheel ahead; equal wheels
+    _, turn = law(actions, np.zeros(2), RobotSpec().max_speed)
+    return (1.0 if turn[0] > 0 else -1.0), bool(turn[1] != 0)
+
+
+def action_for(held: Collection[int], control: str = "vivae", step: int = 0) -> np.ndarray:
+    """The (left, right) wheel outputs for the keys ``held`` (pygame key codes) at ``step`` of
+    an episode under the law ``control``.
+
+    Opposite keys cancel (up and down: no throttle); an arrow and its letter are the same key.
+    ``step`` matters only with no turn key held under a law whose equal wheels turn (the
+    ``vivae`` law's ties turn left): then the turn alternates right and left, step by step.
+    """
+    throttle = float(any(k in held for k in FORWARD)) - float(any(k in held for k in BACK))
+    turn = float(any(k in held for k in RIGHT)) - float(any(k in held for k in LEFT))
+    side, ties_turn = steering(control)
+    if turn == 0 and ties_turn:
+        turn = STRAIGHT_DITHER if step % 2 == 0 else -STRAIGHT_DITHER
+    wheels = [throttle - side * turn, throttle + side * turn]
+    return np.clip(wheels, -1.0, 1.0).astype(np.float32)
+
+
+class Keyboard:
+    """What the events have said so far: the keys held, and whether a reset or quit is asked.
+
+    Keys held are followed from key-down and key-up events, as CarRacing does, rather than read
+    from ``pygame.key.get_pressed()``, whose state posted events (a test's, a script's) never
+    change. A window that loses the focus forgets them: their key-up goes elsewhere.
+    """
+
+    def __init__(self) -> None:
+        self.held: set[int] = set()
+        self.reset = False
+        self.quit = False
+
+    def read(self, events: Iterable[Any]) -> None:
+        for event in events:
+            if event.type == pygame.QUIT:
+                self.quit = True
+            elif event.type == pygame.KEYDOWN:
+                if event.key == QUIT_KEY:
+                    self.quit = True
+                elif event.key == RESET_KEY:
+                    self.reset = True
+                else:
+                    self.held.add(event.key)
+            elif event.type == pygame.KEYUP:
+                self.held.discard(event.key)
+            elif event.type == pygame.WINDOWFOCUSLOST:
+                self.held.clear()
+
+
+def report(episode: int, info: dict[str, Any], steps: int, end: str) -> float:
+    """Print an episode's fitness line; returns the fitness."""
+    fitness = float(info["average_speed"])
+    print(f"episode {episode}: average speed {fitness:.3f} over {steps} steps ({end})")
+    return fitness
+
+
+def play(
+    env: gymnasium.Env, events: Events = pygame.event.get, seed: int | None = None
+) -> list[float]:
+    """Drive ``env`` from the keyboard until Esc or the window's close button.
+
+    Each turn of the loop reads ``events()`` (pygame's queue, or a script's events), then steps
+    the env once with the keys held (:func:`action_for`); an env made with
+    ``render_mode="human"`` draws every step in its window, paced at its ``render_fps``. An
+    episode ends on R, on quit, or when it truncates or terminates; a new one then starts
+    (except on quit). An episode ended before its first step is not counted.
+
+    Args:
+        env: a ViVAE env (``gymnasium.make("ViVAE-Road-v0", render_mode="human", ...)``).
+        events: what returns the events since its last call.
+        seed: the first reset's seed (the later resets continue its generator).
+
+    Returns:
+        The fitness (``info["average_speed"]``) of each episode played, in order, as printed.
+    """
+    control = env.unwrapped.config.control
+    keyboard = Keyboard()
+    fitnesses: list[float] = []
+    _, info = env.reset(seed=seed)
+    if pygame.display.get_init() and pygame.display.get_surface() is not None:
+        pygame.display.set_caption("ViVAE: arrows or WASD drive, R resets, Esc quits")
+    steps = 0
+    while True:
+        keyboard.read(events())
+        end = "quit" if keyboard.quit else "reset" if keyboard.reset else None
+        if end is None:
+            action = action_for(keyboard.held, control, steps)
+            _, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            end = "collision" if terminated else "time up" if truncated else None
+        if end is None:
+            continue
+        if steps:
+            fitnesses.append(report(len(fitnesses) + 1, info, steps, end))
+        if keyboard.quit:
+            return fitnesses
+        keyboard.reset = False
+        _, info = env.reset()
+        steps = 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m vivae_gym.play",
+        description="Drive a ViVAE robot yourself in a pygame window: the arena, the robot,\n"
+        "its sensors coloured by what they read (road dark, grass light) and the live\n"
+        "average speed. Each episode's fitness (info['average_speed']) is printed when\n"
+        "it ends: on R, on Esc, or when it truncates or terminates (a new one starts).",
+        epilog=KEY_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--scenario",
+        default="road",
+        help=f"a bundled scenario ({', '.join(list_scenarios())}) or an Inkscape SVG file "
+        "(default road)",
+    )
+    parser.add_argument(
+        "--sensor-grid",
+        nargs=2,
+        type=int,
+        default=(3, 5),
+        metavar=("D", "A"),
+        help="the sensor grid's distances and angles (default 3 5)",
+    )
+    parser.add_argument(
+        "--control",
+        default="vivae",
+        metavar="|".join(CONTROL_LAWS),
+        help="the control law: vivae (the original's: the turn has only a sign and shrinks "
+        "with speed, no reverse) or differential (a plain differential drive) (default vivae)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="the first reset's seed (default 0)")
+    parser.add_argument(
+        "--max-steps",
+        type=int,
+        default=1000,
+        help="steps before an episode truncates (default 1000, 16.7 s)",
+    )
+    parser.add_argument(
+        "--terminate-on-collision",
+        action="store_true",
+        help="end an episode when the robot hits anything",
+    )
+    return parser
+
+
+def main(argv: Sequence[str | os.PathLike[str]] | None = None, events: Events | None = None) -> int:
+    """The CLI. Returns 0 (1 if pygame fails, 130 on Ctrl-C); a bad argument exits with status
+    2 and one line. ``events`` replaces pygame's queue (a script's keys, for tests)."""
+    parser = _parser()
+    args = parser.parse_args(None if argv is None else [os.fspath(a) for a in argv])
+    try:
+        check_seed(args.seed)
+        env = gymnasium.make(
+            ENV_ID,
+            render_mode="human",
+            scenario=args.scenario,
+            sensor_grid=tuple(args.sensor_grid),
+            control=args.control,
+            terminate_on_collision=args.terminate_on_collision,
+            max_episode_steps=args.max_steps,
+        )
+    except (TypeError, ValueError) as exc:  # the env's own checks (ScenarioError included)
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(KEY_HELP)
+    try:
+        play(env, events or pygame.event.get, seed=args.seed)
+    except pygame.error as exc:  # no display to open a window on, typically
+        print(f"{parser.prog}: error: pygame: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
