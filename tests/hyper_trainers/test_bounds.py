@@ -1,6 +1,7 @@
 """Bounds checked up front: non-finite numbers, episode caps and memory limits."""
 
 import csv
+import dataclasses
 import json
 import math
 import tracemalloc
@@ -305,7 +306,10 @@ def test_the_env_copies_own_memory_is_counted_alike_for_every_evaluator(
     assert len(err) == 1 and "for a population of 1 000 would need 3" in err[0], err
     assert not (tmp_path / "run").exists()
     # without the copies' own bytes the same population fits the budget
-    monkeypatch.setattr(experiment, "_copy_nbytes", lambda env: 0)
+    real = experiment.env_traits
+    monkeypatch.setattr(
+        experiment, "env_traits", lambda env: dataclasses.replace(real(env), copy_nbytes=0)
+    )
     assert (
         main(
             [
