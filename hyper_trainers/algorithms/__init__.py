@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from hyper_trainers.algorithms.cmaes import CMAES, CMAESConfig
+from hyper_trainers.algorithms.eshyperneat import ESHyperNEAT, ESHyperNEATConfig
 from hyper_trainers.algorithms.hypergp import HyperGP, HyperGPConfig
 from hyper_trainers.algorithms.hyperneat import HyperNEAT, HyperNEATConfig
 from hyper_trainers.algorithms.neat import NEAT
@@ -33,6 +34,11 @@ class AlgorithmEntry:
     #: individuals decoded per generation, ``batch(substrate, options, pop_size)``: what the
     #: memory check sizes the decoded networks by, before ``create`` allocates anything
     batch: Callable[[Substrate, Any, int | None], int]
+    #: the substrate the algorithm runs on, ``fit(adapter's substrate, options)``; None: as is
+    fit: Callable[[Substrate, Any], Substrate] | None = None
+    #: the most neurons a decoded network has, ``neurons(substrate, options)``, for the memory
+    #: check; None: the substrate's (algorithms whose networks grow count their cap here)
+    neurons: Callable[[Substrate, Any], int] | None = None
 
 
 ALGORITHMS: dict[str, AlgorithmEntry] = {
@@ -41,6 +47,14 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
         CMAES.create,
         "CMA-ES on the substrate's weights (direct encoding)",
         CMAES.batch,
+    ),
+    "eshyperneat": AlgorithmEntry(
+        ESHyperNEATConfig,
+        ESHyperNEAT.create,
+        "ES-HyperNEAT: NEAT-evolved CPPNs that also place the hidden neurons",
+        ESHyperNEAT.batch,
+        ESHyperNEAT.fit,
+        ESHyperNEAT.neurons,
     ),
     "hypergp": AlgorithmEntry(
         HyperGPConfig,

@@ -352,22 +352,34 @@ def discover(
     )
 
 
-def network_params(networks: Sequence[Discovered], n_hidden: int | None = None) -> NetworkParams:
-    """Dense parameters of discovered networks for the batched network: neurons are the
-    outputs (0 … O−1) then the hidden nodes, padded to ``n_hidden`` (default: the batch's
-    largest). A padded neuron has no connections at all: it stays at σ(0) and feeds nothing,
-    so a network's outputs do not depend on its padding. Biases are 0 (ES-HyperNEAT has none)."""
+def network_params(
+    networks: Sequence[Discovered],
+    n_hidden: int | None = None,
+    *,
+    output_indices: Sequence[int] | None = None,
+    n_fixed: int | None = None,
+) -> NetworkParams:
+    """Dense parameters of discovered networks for the batched network: the substrate's
+    ``n_fixed`` neurons (default: just the outputs) with output j at ``output_indices[j]``
+    (default j), then the hidden nodes, padded to ``n_hidden`` (default: the batch's largest).
+    A padded neuron, and a fixed one that is not an output, has no connections at all: it stays
+    at σ(0) and feeds nothing, so a network's outputs do not depend on its padding. Biases are 0
+    (ES-HyperNEAT has none)."""
     n_in, n_out = networks[0].n_inputs, networks[0].n_outputs
+    outputs = np.arange(n_out) if output_indices is None else np.asarray(output_indices)
+    fixed = n_out if n_fixed is None else int(n_fixed)
     largest = max(d.n_hidden for d in networks)
-    size = n_out + (largest if n_hidden is None else max(n_hidden, largest))
+    size = fixed + (largest if n_hidden is None else max(n_hidden, largest))
+    # node number (inputs, outputs, hidden) → neuron index, for nodes that are neurons
+    neuron = np.concatenate([np.full(n_in, -1), outputs, fixed + np.arange(size - fixed)])
     pop = len(networks)
     w_in, w_rec = np.zeros((pop, size, n_in)), np.zeros((pop, size, size))
     for p, d in enumerate(networks):
         if (d.n_inputs, d.n_outputs) != (n_in, n_out):
             raise ValueError("networks of one batch must share their inputs and outputs")
         from_input = d.sources < n_in
-        neuron_of_target = d.targets - n_in
-        w_in[p, neuron_of_target[from_input], d.sources[from_input]] = d.weights[from_input]
+        to = neuron[d.targets]
+        w_in[p, to[from_input], d.sources[from_input]] = d.weights[from_input]
         rec = ~from_input
-        w_rec[p, neuron_of_target[rec], d.sources[rec] - n_in] = d.weights[rec]
+        w_rec[p, to[rec], neuron[d.sources[rec]]] = d.weights[rec]
     return NetworkParams(w_in, w_rec, np.zeros((pop, size)))

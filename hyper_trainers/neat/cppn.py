@@ -33,9 +33,13 @@ class FeedForward:
     Args:
         genome: an acyclic genome (its bias is the input after the I real ones).
         functions: activation name → vectorised function.
+        bias: the bias input's value (MultiNEAT's ``CPPN_Bias``).
     """
 
-    def __init__(self, genome: Genome, functions: Functions = CPPN_FUNCTIONS) -> None:
+    def __init__(
+        self, genome: Genome, functions: Functions = CPPN_FUNCTIONS, bias: float = 1.0
+    ) -> None:
+        self.bias_value = float(bias)
         self.n_inputs = int(np.sum(genome.kinds == NodeKind.INPUT))
         self.n_nodes = genome.n_nodes
         self.outputs = np.flatnonzero(genome.kinds == NodeKind.OUTPUT)
@@ -60,7 +64,7 @@ class FeedForward:
         points = np.asarray(points, np.float64)
         values = np.zeros((self.n_nodes, len(points)))
         values[: self.n_inputs] = points.T
-        values[self.bias] = 1.0
+        values[self.bias] = self.bias_value
         for i, sources, weights, fn in self.steps:
             values[i] = fn(weights @ values[sources])
         return values[self.outputs].T

@@ -127,6 +127,19 @@ def _check_planned_population(
     _check_population(config, n_inputs, n_neurons, batch, team_size, copy_nbytes)
 
 
+def _fitted(adapter: SubstrateAdapter, config: TrainConfig) -> SubstrateAdapter:
+    """The adapter with the substrate the algorithm runs on (its registry entry's ``fit``:
+    ES-HyperNEAT keeps the inputs and outputs and sets the updates per step)."""
+    fit = get_algorithm(config.algorithm.name).fit
+    if fit is None:
+        return adapter
+    try:
+        substrate = fit(adapter.substrate, config.algorithm.options)
+    except ValueError as error:
+        raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
+    return replace(adapter, substrate=substrate)
+
+
 def check_fitness(env: Any, fitness: str) -> None:
     """An info-key fitness must be reported by the env: check after one step."""
     if fitness in FITNESS_BUILTINS:
@@ -180,6 +193,7 @@ def prepare(config: TrainConfig) -> Prepared:
             raise MemoryLimitError(f"{_size_source(config)}: {error}") from None
         mapping = WeightMapping(sub_cfg.weight_threshold, sub_cfg.weight_amplitude)
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
+        adapter = _fitted(adapter, config)
         fitness = env_cfg.fitness or traits.default_fitness
         check_fitness(env, fitness)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
@@ -208,9 +222,10 @@ def prepare(config: TrainConfig) -> Prepared:
     entry = get_algorithm(config.algorithm.name)
     batch = entry.batch(adapter.substrate, config.algorithm.options, config.algorithm.pop_size)
     substrate = adapter.substrate
-    _check_population(
-        config, substrate.n_inputs, substrate.n_neurons, batch, team_size, copy_nbytes
-    )
+    neurons = substrate.n_neurons
+    if entry.neurons is not None:
+        neurons = entry.neurons(substrate, config.algorithm.options)
+    _check_population(config, substrate.n_inputs, neurons, batch, team_size, copy_nbytes)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
     try:
         algorithm = entry.create(

@@ -74,11 +74,15 @@ def array_field(data: dict[str, Any], path: Path, key: str, shape: tuple[int, ..
 
 
 def network_field(data: dict[str, Any], path: Path, n_inputs: int, n_neurons: int) -> Any:
-    """``best.json``'s decoded network, checked against the run's substrate."""
+    """``best.json``'s decoded network, checked against the run's substrate: its ``n_neurons``
+    neurons, or more where an encoding adds hidden neurons after them (NEAT, ES-HyperNEAT)."""
     net = data.get("network", MISSING)
     if not isinstance(net, dict):
         raise bad_field(path, "network", "an object (w_in, w_rec, bias)", net)
+    rows = net.get("w_in")
     n, i = n_neurons, n_inputs
+    if isinstance(rows, list) and len(rows) > n_neurons:
+        n = len(rows)
     try:
         arrays = [
             array_field(net, path, key, shape)

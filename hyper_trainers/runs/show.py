@@ -5,7 +5,9 @@
 * every algorithm: the substrate network (``<out>``), drawn like the paper's Fig. 5: the input
   grid below, the neuron layer above, each connection's strength as line width and its sign as
   colour (red excitatory, blue inhibitory), each neuron's recurrent self-weight as its shade, the
-  output (wheel) neurons ringed and named.
+  output (wheel) neurons ringed and named;
+* ES-HyperNEAT: the discovered substrate instead (:func:`draw_discovered`): inputs, outputs and
+  the hidden neurons its CPPN placed, each where it sits in the plane the search divides.
 """
 
 from __future__ import annotations
@@ -143,6 +145,79 @@ def draw_network(
     return Path(out)
 
 
+def draw_discovered(
+    network: dict[str, Any],
+    substrate: dict[str, Any],
+    neuron_coords: np.ndarray,
+    out: Path,
+    title: str,
+    output_names: Sequence[str],
+) -> Path:
+    """An evolvable substrate's network (ES-HyperNEAT) as a PNG: every node at its coordinates
+    in the searched plane (polar ones as θ to the right, r upwards), inputs as squares, hidden
+    neurons as dots, the outputs ringed and named; connections as arrows, red positive and blue
+    negative, their width and opacity growing with |w|, self-connections as rings."""
+    w_in, w_rec = np.asarray(network["w_in"], float), np.asarray(network["w_rec"], float)
+    mode = substrate.get("coordinates", "layout")
+    inputs = _layout(np.asarray(substrate["input_coords"]), mode)
+    neurons = _layout(np.asarray(neuron_coords), mode)
+    outputs = list(substrate["outputs"])
+    peak = max(float(np.abs(w_in).max(initial=0)), float(np.abs(w_rec).max(initial=0)), 1e-9)
+    fig, ax = plt.subplots(figsize=(7.5, 7), dpi=120)
+
+    def arrow(a: np.ndarray, b: np.ndarray, w: float) -> None:
+        strength = abs(w) / peak
+        ax.add_patch(
+            FancyArrowPatch(
+                tuple(a), tuple(b), arrowstyle="-|>", mutation_scale=7, shrinkA=4, shrinkB=4,
+                connectionstyle="arc3,rad=0.12", lw=0.3 + 2.2 * strength,
+                color=POSITIVE if w > 0 else NEGATIVE, alpha=0.2 + 0.6 * strength, zorder=1,
+            )
+        )  # fmt: skip
+
+    for i, j in zip(*np.nonzero(w_in), strict=True):
+        arrow(inputs[j], neurons[i], w_in[i, j])
+    for i, j in zip(*np.nonzero(w_rec), strict=True):
+        if i == j:
+            strength = abs(w_rec[i, i]) / peak
+            ax.scatter(*neurons[i], s=260, facecolors="none", zorder=2, alpha=0.3 + 0.6 * strength,
+                       edgecolors=POSITIVE if w_rec[i, i] > 0 else NEGATIVE)  # fmt: skip
+        else:
+            arrow(neurons[j], neurons[i], w_rec[i, j])
+    hidden = np.setdiff1d(np.arange(len(neurons)), outputs)
+    used = np.flatnonzero(np.any(w_rec != 0, axis=0) | np.any(w_rec != 0, axis=1))
+    used = np.union1d(used, np.flatnonzero(np.any(w_in != 0, axis=1)))
+    shown = np.intersect1d(hidden, used)  # padding and unconnected neurons are not drawn
+    ax.scatter(inputs[:, 0], inputs[:, 1], s=110, marker="s", c="#dddddd", edgecolors="black",
+               zorder=3, label="input")  # fmt: skip
+    ax.scatter(neurons[shown, 0], neurons[shown, 1], s=60, c="#444444", zorder=3,
+               label=f"hidden ({len(shown)})")  # fmt: skip
+    for o, name in zip(outputs, output_names, strict=False):
+        x, y = neurons[o]
+        ax.scatter([x], [y], s=420, facecolors="#ffffff", edgecolors="#2c7a2c", linewidths=2.5,
+                   zorder=4)  # fmt: skip
+        ax.annotate(name, (x, y), xytext=(0, 14), textcoords="offset points", ha="center",
+                    color="#2c7a2c", fontsize=10, weight="bold")  # fmt: skip
+    ax.plot([], [], color=POSITIVE, lw=2, label="positive weight")
+    ax.plot([], [], color=NEGATIVE, lw=2, label="negative weight")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    everything = np.vstack([inputs, neurons])
+    lo, hi = everything.min(axis=0) - 0.2, everything.max(axis=0) + 0.2
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    labels = ("θ (normalised)", "r (normalised)") if mode == "polar" else ("x", "y")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    nonzero = int(np.count_nonzero(w_in) + np.count_nonzero(w_rec))
+    ax.set_title(f"{title}\n{len(shown)} hidden neurons discovered, {nonzero} connections",
+                 fontsize=10)  # fmt: skip
+    fig.tight_layout()
+    atomic_save_figure(fig, out, bbox_inches="tight")
+    plt.close(fig)
+    return Path(out)
+
+
 def draw_formulas(genotype: dict[str, Any], out: Path, title: str) -> Path:
     """HyperGP's CPPFs typeset with matplotlib's mathtext (text where mathtext cannot)."""
     fig, ax = plt.subplots(figsize=(9, 0.9 + 0.8 * len(genotype)), dpi=120)
@@ -221,7 +296,25 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
             f"{PROG}: env.robots=all: the network drives every robot of the scenario, each with "
             "its own state; the fitness is the robots' mean"
         )
-    written = [draw_network(network, described, out, title, names)]
+    layout = getattr(prepared.algorithm.encoding, "neuron_coords", None)
+    if layout is not None and isinstance(genotype, dict):  # an evolvable substrate
+        try:
+            coords = layout(prepared.algorithm.genotype_from_json(genotype), substrate)
+        except Exception as error:  # untrusted: whatever the genome reader trips over
+            raise ReplayError(
+                f"'{path}': field 'genotype' is not a genotype of this run "
+                f"({type(error).__name__}: {error})"
+            ) from None
+        coords = np.vstack([coords, np.zeros((len(network["w_in"]) - len(coords), 2))])
+        written = [draw_discovered(network, described, coords, out, title, names)]
+    else:
+        if len(network["w_in"]) > described["neurons"]:  # NEAT's hidden neurons: a row below
+            extra = len(network["w_in"]) - described["neurons"]
+            across, low = np.linspace(-1, 1, extra + 2)[1:-1], np.full(extra, -1.0)
+            polar = described.get("coordinates") == "polar"  # (r, θ): the lowest ring
+            row = np.column_stack([low, across] if polar else [across, low])
+            described = {**described, "neuron_coords": [*described["neuron_coords"], *row]}
+        written = [draw_network(network, described, out, title, names)]
     if isinstance(genotype, dict) and all(
         isinstance(v, dict) and "latex" in v for v in genotype.values()
     ):  # HyperGP: one formula per connection group

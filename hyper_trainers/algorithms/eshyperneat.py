@@ -1,0 +1,232 @@
+"""ES-HyperNEAT (``--algo eshyperneat``): NEAT-evolved CPPNs that also place the hidden neurons.
+
+Risi & Stanley (2012): the CPPN's own weight pattern decides where hidden neurons go
+(:mod:`hyper_trainers.core.evolvable_substrate`: quadtree division by variance, band pruning,
+iterated discovery from the inputs, connection to the outputs, path pruning). Composition, as
+HyperNEAT: the same NEAT population (:mod:`hyper_trainers.neat`, Table 1's defaults) evolves
+CPPNs with one output, the connection weight; :class:`ESHyperNEATEncoding` decodes each one by
+searching the plane between the substrate adapter's inputs and outputs, so any Gymnasium env
+works, ViVAE's polar layout included (there the plane is the normalised (r, θ) plane the
+inputs already sit in). The search's options are MultiNEAT's defaults.
+
+Networks run in the batched recurrent network, every genome padded to the generation's largest
+hidden count (a padded neuron has no connections and changes nothing); ``activation_steps``
+synchronous updates per env step (default ``iteration_level + 2``, the longest input → hidden →
+… → output chain the search builds) let a step's input reach the outputs within the step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from hyper_trainers.algorithms.hyperneat import CPPN_INPUTS, DEFAULT_POP_SIZE, HyperNEATConfig
+from hyper_trainers.algorithms.neat import NEATAlgorithm
+from hyper_trainers.core.evolvable_substrate import (
+    Discovered,
+    SearchParams,
+    discover,
+    network_params,
+)
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.neat.activations import CPPN_FUNCTIONS, OUTPUT_FUNCTION
+from hyper_trainers.neat.cppn import FeedForward
+from hyper_trainers.neat.genome import Genome, describe
+from hyper_trainers.neat.operators import GenomeSpec
+
+#: the CPPN's one output
+WEIGHT = "weight"
+_SEARCH = SearchParams()
+_SEARCH_FIELDS = tuple(f.name for f in fields(SearchParams))
+#: the metrics.csv columns of the discovered networks
+SIZE_COLUMNS = (
+    "hidden_neurons_best",
+    "hidden_neurons_mean",
+    "connections_best",
+    "connections_mean",
+    "over_cap",
+)
+
+
+@dataclass(frozen=True)
+class ESHyperNEATConfig(HyperNEATConfig):
+    """ES-HyperNEAT's options: HyperNEAT's (NEAT with Table 1's defaults), the search's
+    (:class:`~hyper_trainers.core.evolvable_substrate.SearchParams`, MultiNEAT's defaults) and:
+
+    Attributes:
+        cppn_bias: the CPPN's bias input (MultiNEAT's ``CPPN_Bias``, 1.0).
+        activation_steps: synchronous network updates per env step; None = iteration_level + 2.
+    """
+
+    # the search's options, with its defaults (SearchParams is where they are set)
+    initial_depth: int = _SEARCH.initial_depth
+    max_depth: int = _SEARCH.max_depth
+    division_threshold: float = _SEARCH.division_threshold
+    variance_threshold: float = _SEARCH.variance_threshold
+    band_threshold: float = _SEARCH.band_threshold
+    iteration_level: int = _SEARCH.iteration_level
+    weight_threshold: float = _SEARCH.weight_threshold
+    max_weight: float = _SEARCH.max_weight
+    center_x: float = _SEARCH.center_x
+    center_y: float = _SEARCH.center_y
+    width: float = _SEARCH.width
+    height: float = _SEARCH.height
+    max_hidden: int = _SEARCH.max_hidden
+    cppn_bias: float = 1.0
+    activation_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.search()  # checks the search's options
+        if self.activation_steps is not None and self.activation_steps < 1:
+            raise ValueError(f"activation_steps must be at least 1, got {self.activation_steps}")
+
+    def search(self) -> SearchParams:
+        """The options of the evolvable substrate's search."""
+        return SearchParams(**{name: getattr(self, name) for name in _SEARCH_FIELDS})
+
+    @property
+    def steps(self) -> int:
+        """Network updates per env step."""
+        return self.activation_steps or self.iteration_level + 2
+
+
+class ESHyperNEATEncoding:
+    """CPPN genomes → the networks their weight patterns discover on a substrate's inputs and
+    outputs (the substrate's other neurons, if any, stay unconnected).
+
+    Args:
+        search: the evolvable substrate's options.
+        functions: the genomes' activation table (for :meth:`from_json`).
+        output_amplitude: the CPPN's output is scaled by this first (Table 1: 1.0).
+        cppn_bias: the CPPN's bias input.
+    """
+
+    def __init__(
+        self,
+        search: SearchParams,
+        functions: tuple[str, ...] = tuple(CPPN_FUNCTIONS),
+        output_amplitude: float = 1.0,
+        cppn_bias: float = 1.0,
+    ) -> None:
+        self.search = search
+        self.functions = functions
+        self.output_amplitude = output_amplitude
+        self.cppn_bias = cppn_bias
+        #: the last batch decoded and what each genome discovered (the algorithm's metrics)
+        self.last: tuple[list[Genome], list[Discovered]] = ([], [])
+
+    def weight_function(self, genome: Genome):
+        """The CPPN's weight output over (n, 4) coordinate tuples."""
+        net = FeedForward(genome, bias=self.cppn_bias)
+        scale = self.output_amplitude
+        return lambda coords: scale * net(coords)[:, 0]
+
+    def discover(self, genome: Genome, substrate: Substrate) -> Discovered:
+        """What one genome discovers between the substrate's inputs and outputs."""
+        outputs = substrate.neuron_coords[substrate.output_indices]
+        return discover(self.weight_function(genome), substrate.input_coords, outputs, self.search)
+
+    def decode(self, genotypes: Sequence[Genome], substrate: Substrate) -> NetworkParams:
+        found = [self.discover(g, substrate) for g in genotypes]
+        self.last = (list(genotypes), found)
+        return network_params(
+            found, output_indices=substrate.output_indices, n_fixed=substrate.n_neurons
+        )
+
+    def neuron_coords(self, genotype: Genome, substrate: Substrate) -> np.ndarray:
+        """(N, 2) coordinates of the decoded network's neurons: the substrate's, then the hidden
+        ones the genome discovered (``show`` draws them there)."""
+        return np.vstack([substrate.neuron_coords, self.discover(genotype, substrate).hidden])
+
+    def to_json(self, genotype: Genome) -> dict[str, Any]:
+        return {"outputs": [WEIGHT], **genotype.to_json()}
+
+    def from_json(self, data: dict[str, Any]) -> Genome:
+        return Genome.from_json(data, self.functions)
+
+    def size(self, genotype: Genome) -> int:
+        """Node genes plus enabled connection genes."""
+        return sum(genotype.size)
+
+    def describe(self, genotype: Genome) -> str:
+        return "CPPN: " + describe(genotype, {0: f"f_{WEIGHT}"})
+
+
+class ESHyperNEAT(NEATAlgorithm):
+    """NEAT over CPPNs whose weight patterns are decoded by the evolvable substrate."""
+
+    default_pop_size = DEFAULT_POP_SIZE
+    encoding: ESHyperNEATEncoding
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._sizes: dict[str, float] = {}
+
+    @classmethod
+    def create(
+        cls,
+        substrate: Substrate,
+        config: ESHyperNEATConfig,
+        pop_size: int | None,
+        rng: np.random.Generator,
+    ) -> ESHyperNEAT:
+        names = tuple(dict.fromkeys((OUTPUT_FUNCTION, *config.functions)))
+        spec = GenomeSpec(CPPN_INPUTS, 1, names, OUTPUT_FUNCTION, config.functions)
+        encoding = ESHyperNEATEncoding(
+            config.search(), names, config.output_amplitude, config.cppn_bias
+        )
+        return cls(spec, config, pop_size or DEFAULT_POP_SIZE, rng, encoding)
+
+    @staticmethod
+    def fit(substrate: Substrate, config: ESHyperNEATConfig) -> Substrate:
+        """The run's substrate: the adapter's inputs and outputs only (ES-HyperNEAT finds its
+        own hidden neurons: ViVAE's 3 × 3 layer and ``substrate.hidden`` are left out), updated
+        ``config.steps`` times per env step."""
+        outputs = substrate.output_indices
+        return replace(
+            substrate,
+            neuron_coords=substrate.neuron_coords[outputs],
+            output_indices=np.arange(outputs.size),
+            groups=(),
+            activation_steps=config.steps,
+        )
+
+    @staticmethod
+    def neurons(substrate: Substrate, config: ESHyperNEATConfig) -> int:
+        """The most neurons a decoded network has (the memory check's size)."""
+        return substrate.n_neurons + config.max_hidden
+
+    def _tell(self, genotypes: Sequence[Genome], fitness: np.ndarray) -> None:
+        decoded, found = self.encoding.last
+        if len(decoded) != len(genotypes) or any(
+            a is not b for a, b in zip(decoded, genotypes, strict=True)
+        ):  # told about genomes decoded elsewhere: nothing to report of their networks
+            found = []
+        self._sizes = _sizes(found, fitness)
+        super()._tell(genotypes, fitness)
+
+    def metrics(self) -> dict[str, float]:
+        """NEAT's (species, CPPN sizes) and the discovered networks': hidden neurons and
+        connections of the generation's best and their population means, and how many genomes
+        found more than ``max_hidden`` hidden nodes (and express nothing)."""
+        return {**super().metrics(), **self._sizes}
+
+
+def _sizes(found: Sequence[Discovered], fitness: np.ndarray) -> dict[str, float]:
+    if not found:
+        return dict.fromkeys(SIZE_COLUMNS, float("nan"))
+    best = found[int(np.argmax(fitness))]
+    hidden = np.array([d.n_hidden for d in found], float)
+    connections = np.array([d.n_connections for d in found], float)
+    return {
+        "hidden_neurons_best": float(best.n_hidden),
+        "hidden_neurons_mean": float(hidden.mean()),
+        "connections_best": float(best.n_connections),
+        "connections_mean": float(connections.mean()),
+        "over_cap": float(sum(d.over_cap for d in found)),
+    }
