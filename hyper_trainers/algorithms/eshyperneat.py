@@ -32,7 +32,7 @@ from hyper_trainers.core.evolvable_substrate import (
     network_params,
 )
 from hyper_trainers.core.network import NetworkParams
-from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.core.substrate import ConnectionGroup, Substrate
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS, OUTPUT_FUNCTION
 from hyper_trainers.neat.cppn import FeedForward
 from hyper_trainers.neat.genome import Genome, describe
@@ -188,11 +188,22 @@ class ESHyperNEAT(NEATAlgorithm):
         own hidden neurons: ViVAE's 3 × 3 layer and ``substrate.hidden`` are left out), updated
         ``config.steps`` times per env step."""
         outputs = substrate.output_indices
+        index = np.full(substrate.n_neurons, -1)
+        index[outputs] = np.arange(outputs.size)
+        groups = []  # the adapter's groups among what is left (the evaluator's probe sizes them)
+        for g in substrate.groups:
+            keep = index[g.targets] >= 0
+            if g.kind == "neuron":
+                keep &= index[g.sources] >= 0
+            sources = g.sources if g.kind == "bias" else g.sources[keep]
+            sources = index[sources] if g.kind == "neuron" else sources
+            targets = index[g.targets[keep]]
+            groups.append(ConnectionGroup(g.name, g.kind, sources, targets))
         return replace(
             substrate,
             neuron_coords=substrate.neuron_coords[outputs],
             output_indices=np.arange(outputs.size),
-            groups=(),
+            groups=tuple(groups),
             activation_steps=config.steps,
         )
 

@@ -107,11 +107,17 @@ def test_the_runs_substrate_is_the_adapters_inputs_and_outputs():
     assert np.array_equal(fitted.input_coords, CARTPOLE.input_coords)
     assert fitted.n_neurons == 2 and fitted.output_indices.tolist() == [0, 1]
     assert np.array_equal(fitted.neuron_coords, CARTPOLE.neuron_coords[CARTPOLE.output_indices])
-    assert fitted.activation_steps == 4 and fitted.groups == ()
+    assert fitted.activation_steps == 4
+    assert [(g.name, len(g)) for g in fitted.groups] == [("input", 8), ("bias", 2)]
     # ViVAE: the sensors' (r, θ) plane; its 3 × 3 layer is left out, the two wheels stay
     vivae = ESHyperNEAT.fit(vivae_substrate(POLAR), ESHyperNEATConfig())
     assert vivae.n_inputs == 15 and vivae.neuron_coords.tolist() == [[0.0, -1.0], [0.0, 1.0]]
     assert vivae.coordinates == "polar"
+    assert [(g.name, len(g)) for g in vivae.groups] == [
+        ("input", 30),
+        ("recurrent", 4),
+        ("bias", 2),
+    ]
 
 
 def test_a_genome_decodes_to_what_its_cppn_discovers():
