@@ -46,6 +46,7 @@ nav:
       - Substrates, adapter, evaluators: trainers.md
       - HyperGP: hypergp.md
       - HyperNEAT and NEAT: hyperneat.md
+      - ES-HyperNEAT: eshyperneat.md
       - The CLI: cli.md
       - The Python API: python_api.md
       - "Runs: resume, replay, plots, pictures": runs.md
