@@ -79,6 +79,8 @@ class SubstrateConfig:
     activation: the neurons' activation (see ``hyper_trainers.core.activations``).
     weight_threshold: HyperNEAT expression threshold for indirect encodings.
     weight_amplitude: HyperNEAT weight amplitude for indirect encodings.
+    weight_squash: how raw weight-function outputs reach [-1, 1] before the threshold:
+        ``clip`` or ``tanh`` (see ``hyper_trainers.core.weight_mapping``).
     """
 
     hidden: int = 0
@@ -88,6 +90,7 @@ class SubstrateConfig:
     activation: str = "bipolar_sigmoid"
     weight_threshold: float = 0.2
     weight_amplitude: float = 3.0
+    weight_squash: Literal["clip", "tanh"] = "clip"
 
     def __post_init__(self) -> None:
         _at_least("substrate.hidden", self.hidden, 0)
@@ -239,4 +242,6 @@ def run_identity(config: TrainConfig) -> str:
     data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS + REPORTING_KEYS}
     if data["env"]["robots"] == "first":  # runs from before env.robots keep their identity
         del data["env"]["robots"]
+    if data["substrate"]["weight_squash"] == "clip":  # and those from before weight_squash
+        del data["substrate"]["weight_squash"]
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

@@ -191,7 +191,9 @@ def prepare(config: TrainConfig) -> Prepared:
             raise ConfigError(f"env '{env_cfg.id}': {error}") from None
         except MemoryLimitError as error:
             raise MemoryLimitError(f"{_size_source(config)}: {error}") from None
-        mapping = WeightMapping(sub_cfg.weight_threshold, sub_cfg.weight_amplitude)
+        mapping = WeightMapping(
+            sub_cfg.weight_threshold, sub_cfg.weight_amplitude, sub_cfg.weight_squash
+        )
         adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
         adapter = _fitted(adapter, config)
         fitness = env_cfg.fitness or traits.default_fitness
