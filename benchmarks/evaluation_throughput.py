@@ -228,7 +228,7 @@ def fixed_cost_line(spec, params, seed, pop, workers, repeats):
 
 
 def run_case(name, env_id, pop, args, checks):
-    from hyper_trainers.core.evaluators import (
+    from hyper_trainers.core.evaluators.costs import (
         AutoEvaluator,
         EvaluatorOptions,
         ProcessEvaluator,
@@ -326,7 +326,7 @@ def threshold_sweep(env_id, populations, workers):
     probed (next to the load seen) and on idle cores (the same costs, no other tasks)."""
     from dataclasses import replace
 
-    from hyper_trainers.core.evaluators import (
+    from hyper_trainers.core.evaluators.costs import (
         MIN_SPEEDUP,
         AutoEvaluator,
         EvaluatorOptions,
@@ -366,7 +366,7 @@ def threshold_sweep(env_id, populations, workers):
 def main() -> int:
     args = parse_args()
     from hyper_trainers.core.envs import EnvError
-    from hyper_trainers.core.evaluators import available_cores
+    from hyper_trainers.core.evaluators.costs import available_cores
 
     if args.env:
         cases = {f"{args.env}-{args.pop}": (args.env, args.pop)}

@@ -13,7 +13,7 @@ import pytest
 from hyper_testing import requires_vivae
 
 from hyper_trainers.core.adapter import SubstrateAdapter
-from hyper_trainers.core.evaluators import (
+from hyper_trainers.core.evaluators.costs import (
     CONTENTION,
     EVALUATORS,
     MIN_SPEEDUP,
@@ -315,7 +315,7 @@ def test_unknown_evaluator_messages_list_auto(capsys):
 
 def test_hyper_train_cores_caps_the_cores_counted(monkeypatch):
     """A study's Ray task sets it to 1, so that `auto` evaluates its run serially."""
-    from hyper_trainers.core.evaluators import CORES_VARIABLE, available_cores
+    from hyper_trainers.core.evaluators.costs import CORES_VARIABLE, available_cores
 
     monkeypatch.delenv(CORES_VARIABLE, raising=False)
     assert available_cores() >= 1
@@ -351,7 +351,7 @@ def test_probe_costs_steps_that_a_noisy_reset_would_hide(monkeypatch):
     """A step's cost is the difference of two runs: with runs of a few steps it drowned in the
     reset's noise and came out 0 (a 1000-robot ViVAE generation predicted at 0.06 s, measured at
     2 s). The probe now runs until the steps dominate and costs them by its later half."""
-    from hyper_trainers.core import evaluators
+    from hyper_trainers.core.evaluators import costs as evaluators
 
     monkeypatch.setattr(evaluators, "Rollout", _Clocked)
     monkeypatch.setattr(evaluators, "unpreempted_clock", lambda: _Clocked.clock[0])

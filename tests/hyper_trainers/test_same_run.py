@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from hyper_testing import requires_vivae
 
-from hyper_trainers.core import evaluators
-from hyper_trainers.core.evaluators import (
+from hyper_trainers.core.evaluators import costs as evaluators
+from hyper_trainers.core.evaluators.costs import (
     Choice,
     EvaluatorOptions,
     ProcessEvaluator,

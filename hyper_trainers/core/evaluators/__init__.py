@@ -1,0 +1,1 @@
+"""Evaluators: turn a population's network parameters into fitness, serially or in parallel."""
