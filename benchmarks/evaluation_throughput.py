@@ -228,13 +228,10 @@ def fixed_cost_line(spec, params, seed, pop, workers, repeats):
 
 
 def run_case(name, env_id, pop, args, checks):
-    from hyper_trainers.core.evaluators.costs import (
-        AutoEvaluator,
-        EvaluatorOptions,
-        ProcessEvaluator,
-        SerialEvaluator,
-        available_cores,
-    )
+    from hyper_trainers.core.evaluators.auto import AutoEvaluator
+    from hyper_trainers.core.evaluators.base import EvaluatorOptions, available_cores
+    from hyper_trainers.core.evaluators.process import ProcessEvaluator
+    from hyper_trainers.core.evaluators.serial import SerialEvaluator
 
     spec = make_spec(env_id)
     s = spec.adapter.substrate
@@ -326,13 +323,9 @@ def threshold_sweep(env_id, populations, workers):
     probed (next to the load seen) and on idle cores (the same costs, no other tasks)."""
     from dataclasses import replace
 
-    from hyper_trainers.core.evaluators.costs import (
-        MIN_SPEEDUP,
-        AutoEvaluator,
-        EvaluatorOptions,
-        available_cores,
-        predict,
-    )
+    from hyper_trainers.core.evaluators.auto import AutoEvaluator
+    from hyper_trainers.core.evaluators.base import EvaluatorOptions, available_cores
+    from hyper_trainers.core.evaluators.costs import MIN_SPEEDUP, predict
 
     spec = make_spec(env_id)
     options = EvaluatorOptions(workers=workers)
@@ -366,7 +359,7 @@ def threshold_sweep(env_id, populations, workers):
 def main() -> int:
     args = parse_args()
     from hyper_trainers.core.envs import EnvError
-    from hyper_trainers.core.evaluators.costs import available_cores
+    from hyper_trainers.core.evaluators.base import available_cores
 
     if args.env:
         cases = {f"{args.env}-{args.pop}": (args.env, args.pop)}

@@ -12,7 +12,8 @@ from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
 from hyper_trainers.core.algorithm import Algorithm, AlgorithmBase
 from hyper_trainers.core.encodings import DirectEncoding, decode_weight_functions
-from hyper_trainers.core.evaluators.costs import EVALUATORS, EvaluatorOptions, make_evaluator
+from hyper_trainers.core.evaluators import EVALUATORS, make_evaluator
+from hyper_trainers.core.evaluators.base import EvaluatorOptions
 from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 from hyper_trainers.core.rollout import Evaluation, RolloutSpec
 from hyper_trainers.core.substrate import ConnectionGroup, Substrate, vivae_substrate

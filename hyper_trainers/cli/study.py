@@ -26,7 +26,7 @@ from hyper_trainers.cli.parser import (
     interrupted_status,
     sigterm_interrupts,
 )
-from hyper_trainers.core.evaluators.costs import available_cores
+from hyper_trainers.core.evaluators.base import available_cores
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.claim import FolderError, claim_folder

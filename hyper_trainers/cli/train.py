@@ -30,7 +30,8 @@ from hyper_trainers.cli.parser import (
 )
 from hyper_trainers.core import untrusted
 from hyper_trainers.core.envs import EnvError
-from hyper_trainers.core.evaluators.costs import EVALUATORS, EvaluationError
+from hyper_trainers.core.evaluators import EVALUATORS
+from hyper_trainers.core.evaluators.base import EvaluationError
 from hyper_trainers.core.rollout import Evaluation
 from hyper_trainers.core.trainer import GenerationRecord, Trainer
 from hyper_trainers.core.typed_config import ConfigError, load_file, merge, nest, parse_override

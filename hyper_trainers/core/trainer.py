@@ -14,7 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hyper_trainers.core.algorithm import Algorithm, Candidate
-from hyper_trainers.core.evaluators.costs import Evaluator
+from hyper_trainers.core.evaluators.base import Evaluator
 from hyper_trainers.core.rollout import Evaluation, generation_seed
 from hyper_trainers.core.substrate import Substrate
 

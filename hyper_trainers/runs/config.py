@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.activations import ACTIVATIONS
-from hyper_trainers.core.evaluators.costs import EVALUATORS
+from hyper_trainers.core.evaluators import EVALUATORS
 from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
 
 

@@ -26,7 +26,8 @@ from hyper_trainers.core.envs import (
     resolve_vectorization,
     team_size_of,
 )
-from hyper_trainers.core.evaluators.costs import Evaluator, EvaluatorOptions, make_evaluator
+from hyper_trainers.core.evaluators import make_evaluator
+from hyper_trainers.core.evaluators.base import Evaluator, EvaluatorOptions
 from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, rollout_bytes
 from hyper_trainers.core.substrate import check_substrate_size

@@ -38,7 +38,7 @@ from typing import Any
 from tqdm import tqdm
 
 from hyper_trainers.core import untrusted
-from hyper_trainers.core.evaluators.costs import CORES_VARIABLE
+from hyper_trainers.core.evaluators.base import CORES_VARIABLE
 from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.runs.atomic import atomic_write_json
 from hyper_trainers.study.config import (

@@ -5,7 +5,7 @@ from gymnasium import spaces
 from hyper_testing import requires_vivae
 
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
-from hyper_trainers.core.evaluators.costs import SerialEvaluator
+from hyper_trainers.core.evaluators.serial import SerialEvaluator
 from hyper_trainers.core.rollout import RolloutSpec
 
 CASES = {

@@ -10,7 +10,7 @@ from hyper_trainers import __version__
 from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.cli import main
 from hyper_trainers.cli.train import build_parser
-from hyper_trainers.core.evaluators.costs import EVALUATORS
+from hyper_trainers.core.evaluators import EVALUATORS
 
 SOLVE = [
     "--env",

@@ -13,24 +13,22 @@ import pytest
 from hyper_testing import requires_vivae
 
 from hyper_trainers.core.adapter import SubstrateAdapter
+from hyper_trainers.core.evaluators import EVALUATORS, make_evaluator
+from hyper_trainers.core.evaluators.auto import AutoEvaluator
+from hyper_trainers.core.evaluators.base import EvaluatorOptions, chunk_bounds
 from hyper_trainers.core.evaluators.costs import (
     CONTENTION,
-    EVALUATORS,
     MIN_SPEEDUP,
     ROUND_TRIP_SECONDS,
     STRAGGLER,
-    AutoEvaluator,
     BatchCost,
     Costs,
-    EvaluatorOptions,
-    ProcessEvaluator,
-    SerialEvaluator,
-    chunk_bounds,
     decide,
-    make_evaluator,
     predict,
     probe_costs,
 )
+from hyper_trainers.core.evaluators.process import ProcessEvaluator
+from hyper_trainers.core.evaluators.serial import SerialEvaluator
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
 
 
@@ -315,7 +313,7 @@ def test_unknown_evaluator_messages_list_auto(capsys):
 
 def test_hyper_train_cores_caps_the_cores_counted(monkeypatch):
     """A study's Ray task sets it to 1, so that `auto` evaluates its run serially."""
-    from hyper_trainers.core.evaluators.costs import CORES_VARIABLE, available_cores
+    from hyper_trainers.core.evaluators.base import CORES_VARIABLE, available_cores
 
     monkeypatch.delenv(CORES_VARIABLE, raising=False)
     assert available_cores() >= 1
@@ -351,11 +349,11 @@ def test_probe_costs_steps_that_a_noisy_reset_would_hide(monkeypatch):
     """A step's cost is the difference of two runs: with runs of a few steps it drowned in the
     reset's noise and came out 0 (a 1000-robot ViVAE generation predicted at 0.06 s, measured at
     2 s). The probe now runs until the steps dominate and costs them by its later half."""
-    from hyper_trainers.core.evaluators import costs as evaluators
+    from hyper_trainers.core.evaluators import costs as cost_model
 
-    monkeypatch.setattr(evaluators, "Rollout", _Clocked)
-    monkeypatch.setattr(evaluators, "unpreempted_clock", lambda: _Clocked.clock[0])
-    monkeypatch.setattr(evaluators, "_runnable_others", lambda: 0.0)
+    monkeypatch.setattr(cost_model, "Rollout", _Clocked)
+    monkeypatch.setattr(cost_model, "unpreempted_clock", lambda: _Clocked.clock[0])
+    monkeypatch.setattr(cost_model, "_runnable_others", lambda: 0.0)
     spec = make_spec("ViVAE-Road-v0", {"sensor_grid": (3, 5)}, vectorization="native")
     costs = probe_costs(spec, 1000, 500, rollout=_Clocked())
     assert costs.steps == 1000 and costs.probed >= 128

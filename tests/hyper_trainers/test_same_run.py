@@ -14,13 +14,11 @@ import numpy as np
 import pytest
 from hyper_testing import requires_vivae
 
-from hyper_trainers.core.evaluators import costs as evaluators
-from hyper_trainers.core.evaluators.costs import (
-    Choice,
-    EvaluatorOptions,
-    ProcessEvaluator,
-    SerialEvaluator,
-)
+from hyper_trainers.core.evaluators import auto
+from hyper_trainers.core.evaluators.base import EvaluatorOptions
+from hyper_trainers.core.evaluators.costs import Choice
+from hyper_trainers.core.evaluators.process import ProcessEvaluator
+from hyper_trainers.core.evaluators.serial import SerialEvaluator
 from hyper_trainers.runs.config import TrainConfig
 from hyper_trainers.runs.experiment import prepare
 
@@ -89,8 +87,8 @@ def test_auto_forced_to_either_choice_writes_the_run_serial_writes(
         def decide(costs, population, cores, options, generations=None, forced=forced):
             return Choice(forced, "forced by the test", cores, 2, population)
 
-        monkeypatch.setattr(evaluators, "decide", decide)
-        monkeypatch.setattr(evaluators, "available_cores", lambda: 2)
+        monkeypatch.setattr(auto, "decide", decide)
+        monkeypatch.setattr(auto, "available_cores", lambda: 2)
         out = tmp_path / f"auto-{forced}"
         assert main([*args, "--evaluator", "auto", "--out", str(out)]) == 0
         saved = json.loads((out / "config.json").read_text())

@@ -13,7 +13,8 @@ from hyper_testing import metrics, requires_vivae
 from PIL import Image
 
 from hyper_trainers.cli import main
-from hyper_trainers.core.evaluators.costs import EvaluatorOptions, make_evaluator
+from hyper_trainers.core.evaluators import make_evaluator
+from hyper_trainers.core.evaluators.base import EvaluatorOptions
 from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 from hyper_trainers.core.rollout import Rollout
 from hyper_trainers.core.typed_config import ConfigError

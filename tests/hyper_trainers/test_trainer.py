@@ -5,7 +5,7 @@ from hyper_testing import REQUIRED_METRIC_COLUMNS
 
 from hyper_trainers.algorithms import CMAES, CMAESConfig
 from hyper_trainers.core.adapter import SubstrateAdapter
-from hyper_trainers.core.evaluators.costs import SerialEvaluator
+from hyper_trainers.core.evaluators.serial import SerialEvaluator
 from hyper_trainers.core.rollout import RolloutSpec
 from hyper_trainers.core.trainer import METRIC_COLUMNS, Budget, Trainer
 
