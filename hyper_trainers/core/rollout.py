@@ -18,7 +18,7 @@ single-robot run is).
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -142,84 +142,143 @@ class Rollout:
             seed: the generation's base episode seed (:func:`generation_seed`).
             offset: index of ``params[0]`` in the whole population (for the seeding contract).
         """
-        pop, k, team = len(params), spec.episodes, spec.team_size
-        copies = k * team  # networks per individual: one per robot of each episode
+        pop, k = len(params), spec.episodes
+        copies = k * spec.team_size  # networks per individual: one per robot of each episode
         n = pop * copies
-        key = spec.env_key(n)
-        if key not in self._envs:
-            self._envs[key] = make_vector_env(
-                spec.env_id, spec.env_kwargs, n, spec.vectorization, team
-            )
-        envs = self._envs[key]
+        envs = self._env(spec, n)
         substrate = spec.adapter.substrate
         net = BatchedNetwork(params, copies, spec.activation, substrate.activation_steps)
-        encode, decode = (
-            spec.adapter.observation,
-            spec.adapter.action.for_activation(spec.activation),
-        )
+        encode = spec.adapter.observation
+        decode = spec.adapter.action.for_activation(spec.activation)
         outputs = substrate.output_selector
-        info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
 
+        def act(obs: Any) -> Any:
+            state = net.step(encode(obs).reshape(pop, copies, -1))
+            return decode(state[..., outputs].reshape(n, -1))
+
+        info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
         # A native env that can skip the info entries unread here (ViVAE's) reports them for
         # every copy at every step, so while every episode is live only the latest step's value
-        # can be the fitness: the loop below asks for none and reads that one once, at the end.
+        # can be the fitness: the first phase asks for none and reads that one once, at its end.
         select_info = getattr(envs, "select_info", None)
         current_info = getattr(envs, "current_info", None)
         deferred = select_info is not None and current_info is not None
         if deferred:
             select_info(())
         wanted = () if info_key is None else (info_key,)
+        episodes = _Episodes(n, info_key, read_info=not deferred)
         obs, _ = envs.reset(seed=int(seed) + offset * k)
-        returns = np.zeros(n)
-        info_values = np.full(n, np.nan)
-        max_steps = spec.max_steps
-        present_key = None if info_key is None else "_" + info_key
-        steps = 0
-        # While every episode is live (most of a generation: fixed-length episodes end
-        # together), the masks are all True and the updates below skip them; the arithmetic
-        # is the same (a masked add of all-True is a plain add).
-        done = None
-        while max_steps is None or steps < max_steps:
-            state = net.step(encode(obs).reshape(pop, copies, -1))
-            actions = decode(state[..., outputs].reshape(n, -1))
-            obs, reward, terminated, truncated, infos = envs.step(actions)
-            returns += reward
-            if not deferred:
-                _record_info(info_values, infos, info_key, present_key)
-            steps += 1
-            done = terminated | truncated
-            if done.any():
-                break
+        # Two phases of one loop: while every episode is live (most of a generation: fixed-length
+        # episodes end together) a step is recorded with plain adds, after the first ends with
+        # masked ones; the arithmetic is the same (a masked add of all-True is a plain add).
+        obs, steps = _step_until(envs, act, obs, 0, spec.max_steps, episodes.record_all_live)
         if deferred:
             if steps:
-                _record_info(info_values, current_info(wanted), info_key, present_key)
+                episodes.record_info(current_info(wanted))
             select_info(wanted)  # episodes end at different times: read every step from now
-        lengths = np.full(n, steps, dtype=np.int64)
-        if done is not None and not done.all():
-            live = ~done
-            while live.any():
-                if max_steps is not None and steps >= max_steps:
-                    break
-                state = net.step(encode(obs).reshape(pop, copies, -1))
-                actions = decode(state[..., outputs].reshape(n, -1))
-                obs, reward, terminated, truncated, infos = envs.step(actions)
-                # masked updates (multiply/where) rather than boolean indexing: cheaper
-                returns += np.where(live, reward, 0.0)  # not reward * live: inf * 0 is NaN
-                lengths += live
-                if info_key is not None and info_key in infos:
-                    update = live & infos.get(present_key, True)
-                    np.putmask(info_values, update, infos[info_key])
-                live &= ~(terminated | truncated)
-                steps += 1
+        if episodes.some_still_live(steps):
+            _step_until(envs, act, obs, steps, spec.max_steps, episodes.record_some_live)
+        return episodes.evaluation(spec, pop)
 
-        if info_key is None:
+    def _env(self, spec: RolloutSpec, n: int) -> Any:
+        """The vector env of ``n`` copies ``spec`` needs, built at its first use."""
+        key = spec.env_key(n)
+        if key not in self._envs:
+            self._envs[key] = make_vector_env(
+                spec.env_id, spec.env_kwargs, n, spec.vectorization, spec.team_size
+            )
+        return self._envs[key]
+
+
+#: What a vector env's step returns: observations, rewards, terminated, truncated, infos.
+Step = tuple[Any, np.ndarray, np.ndarray, np.ndarray, Mapping[str, Any]]
+
+
+def _step_until(
+    envs: Any,
+    act: Callable[[Any], Any],
+    obs: Any,
+    steps: int,
+    max_steps: int | None,
+    record: Callable[[Step], bool],
+) -> tuple[Any, int]:
+    """The step loop: the networks ``act`` on ``obs``, the envs step, ``record`` takes the step;
+    until ``record`` says stop or ``max_steps`` steps are taken (``steps`` were before the call).
+    Returns the last observations and the steps taken in all."""
+    while max_steps is None or steps < max_steps:
+        step = envs.step(act(obs))
+        obs = step[0]
+        steps += 1
+        if not record(step):
+            break
+    return obs, steps
+
+
+class _Episodes:
+    """What a batch's n episodes (of P individuals × K episodes × R robots) have gathered so far:
+    returns, lengths, and the fitness info entry's latest value where it is one."""
+
+    def __init__(self, n: int, info_key: str | None, read_info: bool) -> None:
+        self.returns = np.zeros(n)
+        self.lengths = np.zeros(n, dtype=np.int64)  # set at the end of the live phase
+        self.info_values = np.full(n, np.nan)
+        self.info_key = info_key
+        self.present_key = None if info_key is None else "_" + info_key
+        self.read_info = read_info  # False: the info entry is read once, after the live phase
+        self.done: np.ndarray | None = None  # which ended at the live phase's last step
+        self.live = np.ones(n, dtype=bool)  # which go on, from the end of the live phase
+
+    def record_info(self, infos: Mapping[str, Any]) -> None:
+        """Copy the info entry of a step every episode was live for where it is present."""
+        key = self.info_key
+        if key is not None and key in infos:
+            if self.present_key in infos:
+                np.putmask(self.info_values, infos[self.present_key], infos[key])
+            else:
+                np.copyto(self.info_values, infos[key], casting="unsafe")
+
+    def record_all_live(self, step: Step) -> bool:
+        """A step every episode took; whether every one goes on."""
+        _, reward, terminated, truncated, infos = step
+        self.returns += reward
+        if self.read_info:
+            self.record_info(infos)
+        self.done = terminated | truncated
+        return not self.done.any()
+
+    def some_still_live(self, steps: int) -> bool:
+        """After the live phase's ``steps``: its lengths recorded, whether any episode goes on."""
+        self.lengths = np.full(len(self.returns), steps, dtype=np.int64)
+        if self.done is None or self.done.all():
+            return False
+        self.live = ~self.done
+        return True
+
+    def record_some_live(self, step: Step) -> bool:
+        """A step some episodes took (the ended ones' are ignored); whether any goes on."""
+        _, reward, terminated, truncated, infos = step
+        live = self.live
+        # masked updates (multiply/where) rather than boolean indexing: cheaper
+        self.returns += np.where(live, reward, 0.0)  # not reward * live: inf * 0 is NaN
+        self.lengths += live
+        key = self.info_key
+        if key is not None and key in infos:
+            np.putmask(self.info_values, live & infos.get(self.present_key, True), infos[key])
+        live &= ~(terminated | truncated)
+        return bool(live.any())
+
+    def evaluation(self, spec: RolloutSpec, pop: int) -> Evaluation:
+        """The configured fitness and the statistics, per individual and episode."""
+        k, team = spec.episodes, spec.team_size
+        returns, lengths = self.returns, self.lengths
+        if self.info_key is None:
             per_episode = returns if spec.fitness == "return" else returns / np.maximum(lengths, 1)
         else:
-            if np.isnan(info_values).all():
+            if np.isnan(self.info_values).all():
                 raise KeyError(
-                    f"fitness info key '{info_key}' is not reported by env '{spec.env_id}'"
+                    f"fitness info key '{self.info_key}' is not reported by env '{spec.env_id}'"
                 )
-            per_episode = info_values
+            per_episode = self.info_values
         episode_fitness = _per_episode(per_episode, pop, k, team)
         return Evaluation(
             fitness=episode_fitness.mean(axis=1),
@@ -233,17 +292,6 @@ class Rollout:
 def _per_episode(values: np.ndarray, pop: int, k: int, team: int) -> np.ndarray:
     """(P·K·R,) per robot → (P, K), the mean over each episode's robots (itself when R = 1)."""
     return values.reshape(pop, k) if team == 1 else values.reshape(pop, k, team).mean(axis=2)
-
-
-def _record_info(
-    values: np.ndarray, infos: Mapping[str, Any], key: str | None, present_key: str | None
-) -> None:
-    """Copy the info entry ``key`` into ``values`` where it is present (every episode live)."""
-    if key is not None and key in infos:
-        if present_key in infos:
-            np.putmask(values, infos[present_key], infos[key])
-        else:
-            np.copyto(values, infos[key], casting="unsafe")
 
 
 _WORKER_ROLLOUT: Rollout | None = None
