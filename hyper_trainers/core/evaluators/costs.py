@@ -14,6 +14,7 @@ import numpy as np
 
 from hyper_trainers.core.envs import resolve_spec
 from hyper_trainers.core.evaluators.base import EvaluatorOptions, chunk_size_for
+from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
 
 # The model's constants, measured on the 2-core CI machine type (docs/benchmarks.md).
@@ -197,6 +198,32 @@ def _runnable_others() -> float | None:
         return None
 
 
+class _ProbeRuns:
+    """The probe's rollouts of random networks, timed on :func:`unpreempted_clock`: the seconds
+    they took in all (``spent``) and the load sampled at each (``others``)."""
+
+    def __init__(
+        self, spec: RolloutSpec, params: NetworkParams, rollouts: dict[int, Rollout]
+    ) -> None:
+        self.spec = replace(spec, fitness="return")  # an info key may be reported only at the end
+        self.params = params
+        self.rollouts = rollouts  # batch size → the rollout holding its env
+        self.spent = 0.0
+        self.others: list[float] = []
+
+    def run(self, size: int, steps: int) -> tuple[float, int]:
+        """A run of ``size`` networks for ``steps``: (seconds, its longest episode's steps)."""
+        load = _runnable_others()
+        t = unpreempted_clock()
+        spec = replace(self.spec, max_steps=steps)
+        result = self.rollouts[size].run(spec, self.params[:size], 0)
+        seconds = unpreempted_clock() - t
+        self.spent += seconds
+        if load is not None:
+            self.others.append(load)
+        return seconds, int(result.episode_lengths.max())
+
+
 def probe_costs(
     spec: RolloutSpec,
     population: int,
@@ -221,33 +248,21 @@ def probe_costs(
     substrate = spec.adapter.substrate
     rng = np.random.default_rng(0)
     params = substrate.assemble(rng.normal(size=(max(serial_batch, chunk), substrate.n_parameters)))
-    probe = replace(spec, fitness="return")  # an info-key fitness may be reported only at the end
     own = Rollout()
     rollouts = {serial_batch: rollout or own}
     if chunk != serial_batch:
         rollouts[chunk] = own
     horizon = _horizon(spec)
     cap = min(horizon or 4096, 4096)
-    others: list[float] = []
-    spent = [0.0]
-
-    def run(size: int, steps: int) -> tuple[float, int]:
-        load = _runnable_others()
-        t = unpreempted_clock()
-        result = rollouts[size].run(replace(probe, max_steps=steps), params[:size], 0)
-        seconds = unpreempted_clock() - t
-        spent[0] += seconds
-        if load is not None:
-            others.append(load)
-        return seconds, int(result.episode_lengths.max())
-
+    runs = _ProbeRuns(spec, params, rollouts)
+    run = runs.run
     try:
         t = time.perf_counter()
         run(chunk, 1)  # builds the chunk's env
         build = time.perf_counter() - t
         if serial_batch != chunk:
             run(serial_batch, 1)
-        spent[0] = 0.0
+        runs.spent = 0.0
         first = {size: math.inf for size in rollouts}
         for _ in range(2):  # in turns, so that a moment of load hits both sizes alike
             for size in rollouts:
@@ -262,7 +277,7 @@ def probe_costs(
             # ViVAE generation 30x too fast) and the budget is spent: at 2S, this search run
             # and three turns of both sizes, about 11 runs at S.
             dominated = seconds >= STEPS_DOMINATE * first[serial_batch]
-            if steps > 1 and dominated and spent[0] + 11 * seconds > budget:
+            if steps > 1 and dominated and runs.spent + 11 * seconds > budget:
                 break
             half = (steps, seconds)
             steps = min(2 * steps, cap)
@@ -292,5 +307,5 @@ def probe_costs(
     t = time.perf_counter()
     pickle.loads(pickle.dumps(params[:population], protocol=pickle.HIGHEST_PROTOCOL))
     transfer = time.perf_counter() - t
-    load = float(np.mean(others)) if others else 0.0
+    load = float(np.mean(runs.others)) if runs.others else 0.0
     return Costs(timed[serial_batch], timed[chunk], gen_steps, transfer, build, load, steps)
