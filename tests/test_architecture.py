@@ -29,6 +29,14 @@ LAYERS = (
 )
 #: the subpackages that may import vivae_gym directly (the rest use it through Gymnasium's API)
 MAY_IMPORT_VIVAE = ("study", "cli")
+#: core's evaluators, one module each on a shared base; only ``auto`` (serial or process, as its
+#: probe says) builds on another, and the package (the registry) imports them all
+EVALUATORS = "hyper_trainers.core.evaluators"
+EVALUATOR_MODULES = ("serial", "process", "ray", "auto")
+COMPOSED = {"auto": ("serial", "process")}
+#: the subpackages whose functions stay within MAX_FUNCTION_LINES lines (issue 21)
+SHORT_FUNCTIONS = ("hyper_trainers.core",)
+MAX_FUNCTION_LINES = 100
 
 
 @dataclass(frozen=True)
@@ -207,6 +215,32 @@ def test_vivae_gym_only_through_gymnasium(graph):
         for e in graph
         if e.source.startswith("vivae_gym.") and e.target.startswith("hyper_trainers")
     ]
+
+
+def test_each_evaluator_stands_apart(graph):
+    evaluators = {f"{EVALUATORS}.{name}": name for name in EVALUATOR_MODULES}
+    assert set(evaluators) <= set(modules())
+    crossing = [
+        where(e)
+        for e in graph
+        if e.target in evaluators
+        and e.source in evaluators
+        and evaluators[e.target] not in COMPOSED.get(evaluators[e.source], ())
+    ]
+    assert crossing == []
+
+
+def test_functions_stay_short():
+    long = []
+    for name, path in modules().items():
+        if not any(name == p or name.startswith(p + ".") for p in SHORT_FUNCTIONS):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.append(f"{name}.{node.name} (line {node.lineno}): {lines} lines")
+    assert long == []
 
 
 def test_the_simulation_never_imports_pygame():
