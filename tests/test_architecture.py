@@ -31,6 +31,11 @@ LAYERS = (
 )
 #: the subpackages that may import vivae_gym directly (the rest use it through Gymnasium's API)
 MAY_IMPORT_VIVAE = ("study", "cli")
+#: core's evaluators, one module each on a shared base; only ``auto`` (serial or process, as its
+#: probe says) builds on another, and the package (the registry) imports them all
+EVALUATORS = "hyper_trainers.core.evaluators"
+EVALUATOR_MODULES = ("serial", "process", "ray", "auto")
+COMPOSED = {"auto": ("serial", "process")}
 
 #: vivae_gym's layers, lowest first (docs/architecture.md's table): a module may import its own
 #: layer and lower ones; "" is the package root
@@ -231,6 +236,19 @@ def test_vivae_gym_only_through_gymnasium(graph):
         for e in graph
         if e.source.startswith("vivae_gym.") and e.target.startswith("hyper_trainers")
     ]
+
+
+def test_each_evaluator_stands_apart(graph):
+    evaluators = {f"{EVALUATORS}.{name}": name for name in EVALUATOR_MODULES}
+    assert set(evaluators) <= set(modules())
+    crossing = [
+        where(e)
+        for e in graph
+        if e.target in evaluators
+        and e.source in evaluators
+        and evaluators[e.target] not in COMPOSED.get(evaluators[e.source], ())
+    ]
+    assert crossing == []
 
 
 def test_no_module_names_vivae_gym_to_import_it_by_name():

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from hyper_trainers.cli.parser import Parser, UsageError, fail
-from hyper_trainers.core.evaluators import available_cores
+from hyper_trainers.core.evaluators.base import available_cores
 from hyper_trainers.core.interrupts import interrupted_by, interrupted_status, sigterm_interrupts
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError

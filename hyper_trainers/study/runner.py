@@ -40,7 +40,7 @@ from tqdm import tqdm
 
 from hyper_trainers import training
 from hyper_trainers.core import untrusted
-from hyper_trainers.core.evaluators import CORES_VARIABLE
+from hyper_trainers.core.evaluators.base import CORES_VARIABLE
 from hyper_trainers.core.interrupts import interrupted_status, sigterm_interrupts
 from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.core.typed_config import merge, nest, parse_override

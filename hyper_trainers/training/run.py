@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from hyper_trainers.core.envs import EnvError
-from hyper_trainers.core.evaluators import EvaluationError
+from hyper_trainers.core.evaluators.base import EvaluationError
 from hyper_trainers.core.typed_config import ConfigError, load_file
 from hyper_trainers.runs.claim import FolderError
 from hyper_trainers.runs.kind import Run, RunKind, RunResult, Say, quiet

@@ -1,0 +1,311 @@
+"""What ``auto``'s choice between serial and process rests on: the cost model's constants,
+the :class:`Costs` a probe of the env measures (:func:`probe_costs`), and the prediction and
+verdict drawn from them (:func:`predict`, :func:`decide`)."""
+
+from __future__ import annotations
+
+import math
+import pickle
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from hyper_trainers.core.envs import resolve_spec
+from hyper_trainers.core.evaluators.base import EvaluatorOptions, chunk_size_for
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.rollout import Rollout, RolloutSpec
+
+# The model's constants, measured on the 2-core CI machine type (docs/benchmarks.md).
+#: Per generation, the process evaluator's own cost beyond its chunks: submitting them, waking
+#: the workers, collecting the results (a one-step generation of 2 individuals: 2-3 ms).
+ROUND_TRIP_SECONDS = 0.002
+#: Starting a worker: a fresh Python importing the package and the env's module (its env build
+#: is measured by the probe and added).
+SPAWN_SECONDS = 1.5
+#: A chunk in a worker, next to the other workers, against the same chunk alone in this process:
+#: cores share caches and memory bandwidth, and the slowest worker sets the pace.
+CONTENTION = 1.15
+#: Under load, each other runnable task slows a process generation by this much more than its
+#: fair share of the cores says: the generation waits for whichever worker was kept waiting
+#: longest (fitted on 8 runs of the benchmark at 1 to 6 other runnable tasks on 2 cores).
+STRAGGLER = 0.05
+#: ``auto`` picks the process evaluator only if it is predicted at least this much faster.
+MIN_SPEEDUP = 1.05
+#: Wall-time budget of the probe's timed steps (env builds come on top), spent once a run of
+#: S steps costs at least :data:`STEPS_DOMINATE` times a run of one (reset, network, a step).
+PROBE_SECONDS = 1.0
+STEPS_DOMINATE = 3.0
+#: At most this much dearer a step late in the probe than on average over it counts (a bound
+#: on one noisy sample's effect).
+MAX_GROWTH = 4.0
+
+
+@dataclass(frozen=True)
+class BatchCost:
+    """Seconds one rollout of a batch costs in this process: ``first`` is a generation's setup
+    (network, reset) plus its first step, ``step`` each further step."""
+
+    first: float
+    step: float
+
+    def generation(self, steps: int) -> float:
+        """Seconds of a generation whose longest episode lasts ``steps``."""
+        return self.first + max(0, steps - 1) * self.step
+
+
+@dataclass(frozen=True)
+class Costs:
+    """What the choice between serial and process rests on, measured by :func:`probe_costs`.
+
+    Attributes:
+        serial: a rollout of the serial evaluator's batch (the population, or ``chunk_size``).
+        chunk: a rollout of one process worker's chunk.
+        steps: loop steps per generation: the probe's, if its episodes all ended, else the
+            episode cap (``max_steps``, the env's time limit).
+        transfer: pickling and unpickling the population's parameters (sent every generation).
+        build: building a chunk's vector env (every worker does it once, at its first chunk).
+        others: tasks runnable besides the probe, on average while it ran (other processes'
+            load: the workers share the cores with them).
+        probed: the steps the probe timed from an episode's start (what ``steps`` extrapolates
+            from, at the cost of its later half's steps: where an env's step keeps getting
+            dearer after them, the prediction is low by as much, for both paths alike).
+    """
+
+    serial: BatchCost
+    chunk: BatchCost
+    steps: int
+    transfer: float = 0.0
+    build: float = 0.0
+    others: float = 0.0
+    probed: int = 0
+
+
+@dataclass(frozen=True)
+class Choice:
+    """What ``auto`` chose and why (recorded in a run's ``config.json``)."""
+
+    name: str
+    reason: str
+    cores: int
+    workers: int
+    population: int
+    serial_seconds: float | None = None  # predicted per generation
+    process_seconds: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        return {"name": "auto", "chose": data.pop("name"), **data}
+
+
+def predict(
+    costs: Costs, population: int, cores: int, workers: int, options: EvaluatorOptions
+) -> tuple[float, float]:
+    """Predicted seconds per generation, (serial, process), from measured costs.
+
+    A serial generation runs its batches one after another; a process generation runs its
+    chunks in waves of ``workers`` (each wave as long as a chunk, times :data:`CONTENTION`),
+    plus the parameters' transfer and :data:`ROUND_TRIP_SECONDS`. Each path gets its fair share
+    of the ``cores`` next to the ``costs.others`` runnable tasks (at most one core per process),
+    and the process path waits for its slowest worker (:data:`STRAGGLER`).
+    """
+    chunk = chunk_size_for(options, population, workers)
+    serial_batches = math.ceil(population / options.chunk_size) if options.chunk_size else 1
+    waves = math.ceil(math.ceil(population / chunk) / workers)
+    serial_share = min(1.0, cores / (costs.others + 1))
+    worker_share = min(1.0, cores / (costs.others + workers))
+    serial = serial_batches * costs.serial.generation(costs.steps) / serial_share
+    process = (
+        waves
+        * costs.chunk.generation(costs.steps)
+        * CONTENTION
+        / worker_share
+        * (1 + STRAGGLER * costs.others)
+        + costs.transfer
+        + ROUND_TRIP_SECONDS
+    )
+    return serial, process
+
+
+def decide(
+    costs: Costs | None,
+    population: int,
+    cores: int,
+    options: EvaluatorOptions,
+    generations: int | None = None,
+) -> Choice:
+    """Serial or process for ``population`` on ``cores`` (``costs`` None: not measured, which
+    only a single worker allows). ``generations``, when known, charges the workers' start-up
+    (:data:`SPAWN_SECONDS` plus the env build) to the process evaluator."""
+    workers = min(options.workers or cores, cores, population)
+    base = {"cores": cores, "workers": workers, "population": population}
+    if workers < 2:
+        why = "1 core" if cores < 2 else "1 worker"
+        return Choice("serial", f"{why}: nothing to run in parallel", **base)
+    if costs is None:
+        return Choice("serial", "no measurement", **base)
+    serial, process = predict(costs, population, cores, workers, options)
+    startup = SPAWN_SECONDS + costs.build
+    total_s = serial * (generations or 1)
+    total_p = process * (generations or 1) + (startup if generations else 0.0)
+    speedup = total_s / total_p if total_p > 0 else math.inf
+    probed = f" (from its first {costs.probed} steps)" if 0 < costs.probed < costs.steps else ""
+    figures = (
+        f"a generation of {population} predicted{probed} {serial:.3g} s serially, "
+        f"{process:.3g} s on {workers} workers"
+    )
+    if generations:
+        figures += f" (+{startup:.2g} s to start them, over {generations} generations)"
+    if costs.others >= 0.5:
+        figures += f", next to {costs.others:.1f} other runnable tasks"
+    name = "process" if speedup >= MIN_SPEEDUP else "serial"
+    verdict = f"{speedup:.2f}x " + ("faster" if name == "process" else f"< {MIN_SPEEDUP}x")
+    return Choice(
+        name, f"{figures}: {verdict}", **base, serial_seconds=serial, process_seconds=process
+    )
+
+
+def unpreempted_clock() -> float:
+    """Seconds, not counting the time this thread waited for a core (Linux's schedstat: wall
+    time minus run-queue wait), so that other processes' load is not mistaken for the env's
+    cost, while an env that sleeps or waits for I/O is still timed; the wall clock elsewhere."""
+    try:
+        with open("/proc/thread-self/schedstat", "rb") as f:
+            waited = int(f.read().split()[1]) / 1e9
+    except (OSError, IndexError, ValueError):
+        waited = 0.0
+    return time.perf_counter() - waited
+
+
+def _horizon(spec: RolloutSpec) -> int | None:
+    """The longest episode the env allows: ``max_steps`` or its time limit (None: unbounded)."""
+    caps = [spec.max_steps, spec.env_kwargs.get("max_episode_steps")]
+    try:
+        caps.append(resolve_spec(spec.env_id).max_episode_steps)
+    except Exception:  # an unknown id fails later, where the env is built
+        pass
+    caps = [int(c) for c in caps if isinstance(c, int) and c > 0]
+    return min(caps) if caps else None
+
+
+def _runnable_others() -> float | None:
+    """Tasks runnable on the machine right now besides this one (Linux's /proc/loadavg)."""
+    try:
+        with open("/proc/loadavg", "rb") as f:
+            return max(0.0, float(f.read().split()[3].split(b"/")[0]) - 1.0)
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+class _ProbeRuns:
+    """The probe's rollouts of random networks, timed on :func:`unpreempted_clock`: the seconds
+    they took in all (``spent``) and the load sampled at each (``others``)."""
+
+    def __init__(
+        self, spec: RolloutSpec, params: NetworkParams, rollouts: dict[int, Rollout]
+    ) -> None:
+        self.spec = replace(spec, fitness="return")  # an info key may be reported only at the end
+        self.params = params
+        self.rollouts = rollouts  # batch size → the rollout holding its env
+        self.spent = 0.0
+        self.others: list[float] = []
+
+    def run(self, size: int, steps: int) -> tuple[float, int]:
+        """A run of ``size`` networks for ``steps``: (seconds, its longest episode's steps)."""
+        load = _runnable_others()
+        t = unpreempted_clock()
+        spec = replace(self.spec, max_steps=steps)
+        result = self.rollouts[size].run(spec, self.params[:size], 0)
+        seconds = unpreempted_clock() - t
+        self.spent += seconds
+        if load is not None:
+            self.others.append(load)
+        return seconds, int(result.episode_lengths.max())
+
+
+def probe_costs(
+    spec: RolloutSpec,
+    population: int,
+    chunk: int,
+    serial_batch: int | None = None,
+    rollout: Rollout | None = None,
+    budget: float = PROBE_SECONDS,
+) -> Costs:
+    """Measure :class:`Costs` by running the env at the batch sizes both evaluators would use
+    with random networks (a seeded Generator of its own: the run's draws are untouched, and every
+    generation resets its envs, so the results do not depend on the probe).
+
+    Each size is timed for one step (best of two) and for S steps (best of three), the sizes in
+    turns so that a moment of load hits both alike, on :func:`unpreempted_clock`; S doubles
+    while the measurement stays within ``budget`` (a step's cost changes along an episode:
+    ViVAE's robots start bunched), up to the episode cap, or until the probe's episodes all end
+    (a run is then a whole generation). ``rollout`` (the serial
+    evaluator's) keeps the serial batch's env for the run; the chunk's env is built here, timed,
+    and closed. The load (other runnable tasks) is sampled at every run.
+    """
+    serial_batch = serial_batch or population
+    substrate = spec.adapter.substrate
+    rng = np.random.default_rng(0)
+    params = substrate.assemble(rng.normal(size=(max(serial_batch, chunk), substrate.n_parameters)))
+    own = Rollout()
+    rollouts = {serial_batch: rollout or own}
+    if chunk != serial_batch:
+        rollouts[chunk] = own
+    horizon = _horizon(spec)
+    cap = min(horizon or 4096, 4096)
+    runs = _ProbeRuns(spec, params, rollouts)
+    run = runs.run
+    try:
+        t = time.perf_counter()
+        run(chunk, 1)  # builds the chunk's env
+        build = time.perf_counter() - t
+        if serial_batch != chunk:
+            run(serial_batch, 1)
+        runs.spent = 0.0
+        first = {size: math.inf for size in rollouts}
+        for _ in range(2):  # in turns, so that a moment of load hits both sizes alike
+            for size in rollouts:
+                first[size] = min(first[size], run(size, 1)[0])
+        steps, longest, seconds = 1, 1, first[serial_batch]
+        half = (1, seconds)  # the search's run before the last: (steps, seconds)
+        samples: dict[int, list[float]] = {size: [] for size in rollouts}
+        ran = {size: 1 for size in rollouts}
+        while steps < cap and longest == steps:
+            # Stop once the steps, not the reset, dominate a run (a step's cost is a difference
+            # of two runs: buried in the reset's noise, it came out 0 and predicted a 1000-robot
+            # ViVAE generation 30x too fast) and the budget is spent: at 2S, this search run
+            # and three turns of both sizes, about 11 runs at S.
+            dominated = seconds >= STEPS_DOMINATE * first[serial_batch]
+            if steps > 1 and dominated and runs.spent + 11 * seconds > budget:
+                break
+            half = (steps, seconds)
+            steps = min(2 * steps, cap)
+            seconds, longest = run(serial_batch, steps)
+            samples[serial_batch] = [seconds]
+            ran[serial_batch] = longest
+        for turn in range(3):
+            for size in rollouts:
+                if len(samples[size]) <= turn:
+                    seconds, ran[size] = run(size, steps)
+                    samples[size].append(seconds)
+        average = {
+            size: max(0.0, min(samples[size]) - first[size]) / max(1, ran[size] - 1)
+            for size in rollouts
+        }
+        # A step's cost can grow along an episode (ViVAE's robots spread out and meet walls):
+        # the serial batch's steps from S/2 to S, against its average over S, scale both sizes.
+        growth = 1.0
+        if half[0] > 1 and ran[serial_batch] == steps and average[serial_batch] > 0:
+            late = (min(samples[serial_batch]) - half[1]) / (steps - half[0])
+            growth = min(max(late / average[serial_batch], 1.0), MAX_GROWTH)
+        timed = {size: BatchCost(first[size], average[size] * growth) for size in rollouts}
+    finally:
+        own.close()
+    # every probe episode ended: a generation is about this long; else until the cap
+    gen_steps = longest if longest < steps else (horizon or steps)
+    t = time.perf_counter()
+    pickle.loads(pickle.dumps(params[:population], protocol=pickle.HIGHEST_PROTOCOL))
+    transfer = time.perf_counter() - t
+    load = float(np.mean(runs.others)) if runs.others else 0.0
+    return Costs(timed[serial_batch], timed[chunk], gen_steps, transfer, build, load, steps)
