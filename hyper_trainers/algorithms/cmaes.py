@@ -126,9 +126,6 @@ class CMAES(AlgorithmBase[np.ndarray]):
         self._es.tell(list(genotypes), loss.tolist())
         self._history.append(np.array(fitness, dtype=np.float64))
 
-    def genotype_from_json(self, data: Any) -> np.ndarray:
-        return np.asarray(data, dtype=np.float64)
-
     def _checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         history = np.array(self._history, dtype=np.float64).reshape(-1, self.pop_size)
         data = {

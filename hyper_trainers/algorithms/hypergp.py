@@ -27,7 +27,7 @@ from hyper_trainers.gp.functions import FUNCTIONS
 from hyper_trainers.gp.individual import (
     Individual,
     mutate_individual,
-    random_individual,
+    random_individuals,
     recombine_individuals,
 )
 from hyper_trainers.gp.operators import PrimitiveSet
@@ -156,10 +156,7 @@ class HyperGP(AlgorithmBase[Individual]):
 
     def _ask(self) -> Sequence[Individual]:
         if not self.population:
-            return [
-                random_individual(self.groups, self.primitives, self._rng)
-                for _ in range(self.pop_size)
-            ]
+            return random_individuals(self.groups, self.primitives, self.pop_size, self._rng)
         children = [self._breed() for _ in range(self.config.offspring)]
         return [*self.population, *children] if self.config.reevaluate_parents else children
 
@@ -192,9 +189,6 @@ class HyperGP(AlgorithmBase[Individual]):
             "tree_size_best": float(best.genotype.size) if best else float("nan"),
             "tree_depth_best": float(best.genotype.depth) if best else float("nan"),
         }
-
-    def genotype_from_json(self, data: Any) -> Individual:
-        return Individual.from_json(data)
 
     def _checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         # Trees as exact JSON (constants are floats, which JSON round-trips); fitness as an array

@@ -75,10 +75,16 @@ class HyperNEAT(NEATAlgorithm):
         pop_size: int | None,
         rng: np.random.Generator,
     ) -> HyperNEAT:
-        groups = tuple(g.name for g in substrate.groups)
-        if not groups:
-            raise ValueError("the substrate has no connection groups")
-        names = tuple(dict.fromkeys((OUTPUT_FUNCTION, *config.functions)))
-        spec = GenomeSpec(CPPN_INPUTS, len(groups), names, OUTPUT_FUNCTION, config.functions)
-        encoding = CPPNEncoding(groups, names, config.output_amplitude)
+        spec, encoding = cppn_genomes(substrate, config)
         return cls(spec, config, pop_size or DEFAULT_POP_SIZE, rng, encoding)
+
+
+def cppn_genomes(substrate: Substrate, config: HyperNEATConfig) -> tuple[GenomeSpec, CPPNEncoding]:
+    """HyperNEAT's CPPNs for a substrate: the genomes' spec (the coordinate tuple in, one
+    output per connection group) and the encoding that queries them on the substrate."""
+    groups = tuple(g.name for g in substrate.groups)
+    if not groups:
+        raise ValueError("the substrate has no connection groups")
+    names = tuple(dict.fromkeys((OUTPUT_FUNCTION, *config.functions)))
+    spec = GenomeSpec(CPPN_INPUTS, len(groups), names, OUTPUT_FUNCTION, config.functions)
+    return spec, CPPNEncoding(groups, names, config.output_amplitude)

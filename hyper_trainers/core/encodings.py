@@ -48,6 +48,10 @@ class DirectEncoding:
         """The weights as a list of floats."""
         return np.asarray(genotype, np.float64).tolist()
 
+    def from_json(self, data: Any) -> np.ndarray:
+        """Inverse of :meth:`to_json`."""
+        return np.asarray(data, dtype=np.float64)
+
     def size(self, genotype: np.ndarray) -> int:
         """One gene per weight and bias: grows with the substrate."""
         return int(np.asarray(genotype).size)

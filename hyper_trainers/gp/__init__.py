@@ -10,6 +10,7 @@ from hyper_trainers.gp.individual import (
     Individual,
     mutate_individual,
     random_individual,
+    random_individuals,
     recombine_individuals,
 )
 from hyper_trainers.gp.operators import PrimitiveSet, mutate, random_tree, recombine
@@ -40,6 +41,7 @@ __all__ = [
     "mutate",
     "mutate_individual",
     "random_individual",
+    "random_individuals",
     "random_tree",
     "recombine",
     "recombine_individuals",

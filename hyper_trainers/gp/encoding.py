@@ -8,7 +8,7 @@ would be.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -43,6 +43,10 @@ class CPPFEncoding:
 
     def to_json(self, genotype: Individual) -> dict[str, Any]:
         return genotype.to_json()
+
+    def from_json(self, data: Mapping[str, Any]) -> Individual:
+        """Inverse of :meth:`to_json` (the exact trees; the formulas beside them are ignored)."""
+        return Individual.from_json(data)
 
     def size(self, genotype: Individual) -> int:
         """Tree nodes (functions, variables and constants) over all CPPFs."""

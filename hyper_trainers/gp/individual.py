@@ -79,6 +79,14 @@ def random_individual(
     return Individual({g: random_tree(pset, rng) for g in groups})
 
 
+def random_individuals(
+    groups: Sequence[str], pset: PrimitiveSet, n: int, rng: np.random.Generator
+) -> list[Individual]:
+    """``n`` random individuals, one after another from the generator: HyperGP's generation 0
+    (and what random search with the ``hypergp`` initializer draws every generation)."""
+    return [random_individual(groups, pset, rng) for _ in range(n)]
+
+
 def _pick_group(individual: Individual, rng: np.random.Generator) -> str:
     groups = list(individual.trees)
     return groups[int(rng.integers(len(groups)))]

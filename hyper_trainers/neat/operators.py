@@ -87,6 +87,14 @@ def initial_genome(spec: GenomeSpec, config: NEATConfig, rng: np.random.Generato
     return _initial_structure(spec).replace(weights=weights, enabled=np.ones(n, bool))
 
 
+def initial_population(
+    spec: GenomeSpec, config: NEATConfig, n: int, rng: np.random.Generator
+) -> list[Genome]:
+    """``n`` initial genomes, one after another from the generator: NEAT's and HyperNEAT's
+    generation 0 (and what random search with the ``hyperneat`` initializer draws)."""
+    return [initial_genome(spec, config, rng) for _ in range(n)]
+
+
 @functools.lru_cache(maxsize=8)
 def _initial_structure(spec: GenomeSpec) -> Genome:
     n_in, n_out = spec.n_inputs + 1, spec.n_outputs

@@ -15,7 +15,7 @@ from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.neat.distance import Coefficients
 from hyper_trainers.neat.genome import Genome, pack, unpack
 from hyper_trainers.neat.innovation import InnovationTracker
-from hyper_trainers.neat.operators import GenomeSpec, initial_genome
+from hyper_trainers.neat.operators import GenomeSpec, initial_population
 from hyper_trainers.neat.reproduction import reproduce
 from hyper_trainers.neat.species import (
     Species,
@@ -51,7 +51,7 @@ class Population:
         self.spec, self.config, self.size, self.rng = spec, config, size, rng
         self.coefficients = Coefficients.from_config(config)
         self.tracker = InnovationTracker(spec.first_hidden_key, spec.n_initial_links)
-        self.genomes: list[Genome] = [initial_genome(spec, config, rng) for _ in range(size)]
+        self.genomes: list[Genome] = initial_population(spec, config, size, rng)
         self.species: list[Species] = []
         self.next_species_key = 0
         #: δ_t of the next speciation: the config's, then moved by a dynamic threshold
