@@ -3,7 +3,8 @@
 An entry pairs the algorithm's options dataclass with a factory
 ``create(substrate, options, pop_size, rng) -> Algorithm`` (``pop_size`` None means the
 algorithm's default). HyperNEAT and HyperGP register here with their own genotypes and an
-indirect encoding; the substrate, network, evaluators and Trainer stay as they are.
+indirect encoding; random search draws from theirs (or CMA-ES's direct encoding's) generation
+0; the substrate, network, evaluators and Trainer stay as they are.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from hyper_trainers.algorithms.cmaes import CMAES, CMAESConfig
 from hyper_trainers.algorithms.hypergp import HyperGP, HyperGPConfig
 from hyper_trainers.algorithms.hyperneat import HyperNEAT, HyperNEATConfig
 from hyper_trainers.algorithms.neat import NEAT
+from hyper_trainers.algorithms.random_search import RandomSearch, RandomSearchConfig
 from hyper_trainers.core.algorithm import Algorithm, AlgorithmBase, Candidate
 from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.neat.config import NEATConfig
@@ -60,6 +62,13 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
         "NEAT: the evolved genome is the controller (direct encoding)",
         NEAT.batch,
     ),
+    "random": AlgorithmEntry(
+        RandomSearchConfig,
+        RandomSearch.create,
+        "random search: fresh draws each generation from an initializer (algorithm.initializer: "
+        "hypergp, hyperneat or direct), the best kept (a baseline)",
+        RandomSearch.batch,
+    ),
 }
 
 
@@ -80,5 +89,7 @@ __all__ = [
     "CMAES",
     "CMAESConfig",
     "Candidate",
+    "RandomSearch",
+    "RandomSearchConfig",
     "get_algorithm",
 ]
