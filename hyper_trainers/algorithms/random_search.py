@@ -72,14 +72,12 @@ class InitializerEntry:
             that algorithm's options dataclass (defaults included).
         build: ``build(substrate, settings)`` → the initializer.
         pop_size: the population when none is given: its algorithm's default.
-        summary: one line for the docs and errors.
     """
 
     options: tuple[str, ...]
     settings: Callable[..., Any]
     build: Callable[[Substrate, Any], Initializer[Any]]
     pop_size: Callable[[Substrate], int]
-    summary: str
 
 
 def _groups(substrate: Substrate) -> list[str]:
@@ -124,21 +122,18 @@ INITIALIZERS: dict[str, InitializerEntry] = {
         HyperGPConfig,
         _hypergp,
         lambda substrate: HYPERGP_POP_SIZE,
-        "HyperGP's random individuals (one random CPPF per connection group)",
     ),
     "hyperneat": InitializerEntry(
         ("weight_amplitude", "output_amplitude"),
         HyperNEATConfig,
         _hyperneat,
         lambda substrate: HYPERNEAT_POP_SIZE,
-        "HyperNEAT's initial CPPNs (inputs and bias linked to each output, uniform weights)",
     ),
     "direct": InitializerEntry(
         ("sigma",),
         _sigma,
         _direct,
         lambda substrate: default_pop_size(substrate.n_parameters),
-        "a Gaussian N(0, sigma²) over the substrate's weights (CMA-ES's direct encoding)",
     ),
 }
 
