@@ -245,6 +245,13 @@ def test_show(runs, initializer, printed, pictures, capsys, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(pictures)
 
 
+def test_plot_convergence_and_population(runs, tmp_path):
+    for extra in ([], ["--population"]):
+        out = tmp_path / f"plot{len(extra)}.png"
+        assert main(["plot", str(runs["hyperneat"]), *extra, "--out", str(out)]) == 0
+        assert out.stat().st_size > 10_000
+
+
 def test_the_end_of_run_print_describes_the_best(tmp_path, capsys):
     run([*CARTPOLE, "--set", "algorithm.initializer=hypergp"], tmp_path / "run", 1)
     assert "f_input = " in capsys.readouterr().out
