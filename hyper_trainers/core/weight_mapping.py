@@ -13,7 +13,7 @@ class WeightMapping:
     |w| in [threshold, 1] maps linearly onto [0, amplitude], keeping the sign.
 
     Raw outputs are first clipped to [-1, 1] (a CPPN's bipolar sigmoid output already is; a GP
-    function need not be), and non-finite outputs (a GP division gone wrong) become 0.
+    function need not be): +inf counts as 1 and -inf as -1, NaN (a GP function gone wrong) as 0.
 
     Attributes:
         threshold: expression threshold in [0, 1); the paper's HyperNEAT setting is 0.2.
