@@ -48,7 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
         "config", metavar="CONFIG", help=f"a study YAML/JSON file or a bundled study ({names})"
     )
     parser.add_argument(
-        "--quick", action="store_true", help="the small variant: 3 seeds, short budgets"
+        "--quick",
+        action="store_true",
+        help="the small variant: each setting's quick budget and at most the study's quick seeds "
+        "(paper: 2, road: 3)",
     )
     parser.add_argument(
         "--out", metavar="DIR", help="study folder (default runs/study-<name>[-quick])"

@@ -334,13 +334,27 @@ class StudySpec:
         return setting.seeds if setting.seeds is not None else self.seeds
 
     def quickened(self) -> StudySpec:
-        """The ``--quick`` study: each setting's quick budget, at most ``quick.seeds`` seeds."""
+        """The ``--quick`` study: each setting's quick budget, at most ``quick.seeds`` seeds; its
+        description (the report's header) says so before the full study's."""
         seeds = self.quick.seeds or self.seeds
         settings = []
         for s in self.settings:
             q = s.quickened()
             settings.append(replace(q, seeds=min(self.seeds_of(q), seeds)))
-        return replace(self, name=f"{self.name}-quick", settings=tuple(settings), seeds=seeds)
+        description = (
+            f"The quick variant (`--quick`): at most {seeds} seed(s) a setting and short budgets, "
+            f"a smoke test of the study rather than its results. The full study: "
+            f"{self.description.strip()}"
+            if self.description.strip()
+            else ""
+        )
+        return replace(
+            self,
+            name=f"{self.name}-quick",
+            settings=tuple(settings),
+            seeds=seeds,
+            description=description,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON-able form (``study.json`` keeps it)."""
