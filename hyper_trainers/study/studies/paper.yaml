@@ -4,7 +4,11 @@
 # its initial population (docs/results.md, "The paper's task"): the `paper` scenario (the
 # original's arena2), 2000 steps per episode, fitness as a fraction of the cruising speed on road.
 # HyperGP (mutation only; recombination 0.75 / mutation 0.25) for 50 generations and HyperNEAT
-# (Table 1, and with a dynamic compatibility threshold) for 300, 10 seeds each, as in the paper;
+# (Table 1, and with a dynamic compatibility threshold) for 300, as in the paper: the head-to-head
+# (HyperGP mutation only against HyperNEAT) with 30 seeds, the rest with 10 (issue 20); random
+# search from HyperGP's and from HyperNEAT's initializer at HyperGP's env-step budget; the details
+# the paper leaves unstated varied (HyperGP's offspring and population, its outputs squashed, a
+# HyperNEAT population with several species from generation 0); ES-HyperNEAT beside HyperNEAT;
 # the direct encoding (cmaes) at the HyperGP runs' env-step budget, 9 900 000 steps =
 # (50 + 49 × 100 evaluations) × 2 000 steps; PPO at half of it (3 seeds), which keeps the study
 # within 90 minutes on 2 cores; the same three algorithms trained at a 7 × 15 sensor grid; and
@@ -22,6 +26,15 @@ compare:
   - [hypergp-mutation, hyperneat]           # the paper's headline
   - [hypergp-mutation, hypergp-crossover]   # mutation only against crossover
   - [hyperneat, hyperneat-dynamic]          # Table 1's threshold against 8 species
+  - [hypergp-mutation, random-hypergp]      # does HyperGP search, or only start well?
+  - [hyperneat, random-hyperneat]           # and HyperNEAT?
+  - [random-hypergp, random-hyperneat]      # the two initializers alone
+  - [hypergp-offspring50, hyperneat]        # the head-to-head under each unstated detail
+  - [hypergp-pop100, hyperneat]
+  - [hypergp-tanh, hyperneat]
+  - [hypergp-mutation, hyperneat-dynamic]
+  - [hypergp-mutation, hyperneat-delta1]
+  - [hyperneat, eshyperneat]                # ES-HyperNEAT places the hidden neurons
   - [hyperneat, cmaes]                      # the direct-encoding baseline
   - [hypergp-mutation, cmaes]
   - [cmaes, ppo]                            # the two baselines
@@ -40,6 +53,7 @@ settings:
     label: HyperGP, mutation only
     algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
     generations: 50
+    seeds: 30   # the head-to-head: 30 seeds
     paper: {median_generation: 20, reached: 10/10, mean_final: 0.875}
     quick: {generations: 6}
   - name: hypergp-crossover
@@ -52,13 +66,53 @@ settings:
     label: HyperNEAT (Table 1)
     algorithm: {name: hyperneat}
     generations: 300
+    seeds: 30
     paper: {median_generation: 92}
     quick: {generations: 8}
   - name: hyperneat-dynamic
-    label: HyperNEAT, dynamic threshold (8 species)
-    algorithm: {name: hyperneat, target_species: 8}
+    # δ_t = 0.95 gives 7–9 species in generation 0 on this task (measured: 1.0 → 6–7, 0.9 →
+    # 11–14; Table 1's 3.0 → 1); a dynamic δ_t that started at 3.0 and moved 0.3 a generation
+    # could not differ from Table 1's before the milestones
+    label: HyperNEAT, dynamic threshold from 8 species in generation 0
+    algorithm: {name: hyperneat, compatibility_threshold: 0.95, target_species: 8, threshold_step: 0.05, min_threshold: 0.1}
     generations: 300
     quick: {generations: 8}
+  - name: hyperneat-delta1
+    label: HyperNEAT, fixed δ_t = 1.0 (about 7 species)
+    algorithm: {name: hyperneat, compatibility_threshold: 1.0}
+    generations: 300
+    quick: {generations: 2, seeds: 1}
+  - name: eshyperneat
+    label: ES-HyperNEAT (hidden neurons placed by the CPPN)
+    algorithm: {name: eshyperneat}
+    generations: 300
+    quick: {generations: 2, seeds: 1}
+  - name: random-hypergp
+    label: random search, HyperGP's initializer
+    algorithm: {name: random, initializer: hypergp}
+    env_steps: 9900000
+    quick: {env_steps: 200000, seeds: 1}
+  - name: random-hyperneat
+    label: random search, HyperNEAT's initializer
+    algorithm: {name: random, initializer: hyperneat}
+    env_steps: 9900000
+    quick: {env_steps: 200000, seeds: 1}
+  - name: hypergp-offspring50
+    label: HyperGP, mutation only, 50 offspring a generation
+    algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0, offspring: 50}
+    generations: 100   # the same evaluations as 50 generations of 100 offspring
+    quick: {generations: 2, seeds: 1}
+  - name: hypergp-pop100
+    label: HyperGP, mutation only, population 100
+    algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0, pop_size: 100}
+    generations: 50
+    quick: {generations: 2, seeds: 1}
+  - name: hypergp-tanh
+    label: HyperGP, mutation only, outputs squashed by tanh
+    algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
+    set: {substrate.weight_squash: tanh}
+    generations: 50
+    quick: {generations: 2, seeds: 1}
   - name: cmaes
     label: CMA-ES, direct encoding
     algorithm: {name: cmaes}
