@@ -257,7 +257,7 @@ def _read(bodies, state):
     translation, which chipmunk keeps equal to ``p`` for a centred body)."""
     for i in range(bodies.shape[0]):
         address = bodies[i]
-        state[i, 0] = _load(address, _A)
+        state[i, 0] = _load(address, _A)  # type: ignore[call-arg]  # numba passes typingctx
         state[i, 1] = _load(address, _P)
         state[i, 2] = _load(address, _P + 1)
         state[i, 3] = _load(address, _V)
@@ -274,9 +274,9 @@ def _write(bodies, state, moved):
     for i in range(bodies.shape[0]):
         address = bodies[i]
         if (
-            _load(address, _A) != state[i, 0]
-            or _load(address, _P) != state[i, 1]
-            or _load(address, _P + 1) != state[i, 2]
+            _load(address, _A) != state[i, 0]  # type: ignore[call-arg]  # numba passes typingctx
+            or _load(address, _P) != state[i, 1]  # type: ignore[call-arg]  # numba passes typingctx
+            or _load(address, _P + 1) != state[i, 2]  # type: ignore[call-arg]  # numba passes typingctx
         ):
             moved[count] = i
             count += 1
@@ -290,13 +290,13 @@ def _write(bodies, state, moved):
 def _each(each_fn, spaces, iterator, data):
     """``each_fn(space, iterator, data)`` for every space, in order (one shared ``data``)."""
     for k in range(spaces.shape[0]):
-        _call3(each_fn, spaces[k], iterator, data)
+        _call3(each_fn, spaces[k], iterator, data)  # type: ignore[call-arg]  # numba passes typingctx
 
 
 @njit(cache=True, nogil=True)
 def _step(step_fn, spaces, dt):
     for k in range(spaces.shape[0]):
-        _call_step(step_fn, spaces[k], dt)
+        _call_step(step_fn, spaces[k], dt)  # type: ignore[call-arg]  # numba passes typingctx
 
 
 def _address(cdata) -> int:

@@ -11,6 +11,7 @@ the simulation's step kernel calls robot by robot; the array functions in :data:
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from .kernels import (
     differential_law,
     vivae_law,
 )
+
+if TYPE_CHECKING:
+    from numba.core.dispatcher import Dispatcher
 
 ControlLaw = Callable[[np.ndarray, np.ndarray, float], tuple[np.ndarray, np.ndarray]]
 
@@ -42,7 +46,7 @@ __all__ = [
 ]
 
 
-def _array_law(law: int, scalar: Callable, name: str) -> ControlLaw:
+def _array_law(law: int, scalar: Dispatcher, name: str) -> ControlLaw:
     def apply(
         action: np.ndarray, previous_speed: np.ndarray, max_speed: float
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +64,9 @@ def _array_law(law: int, scalar: Callable, name: str) -> ControlLaw:
         return thrust, turn
 
     apply.__name__ = apply.__qualname__ = name
-    apply.__doc__ = f"Array form of :func:`{scalar.__name__}`: actions (N, 2) → (thrust, turn).\n\n"
+    apply.__doc__ = (
+        f"Array form of :func:`{scalar.py_func.__name__}`: actions (N, 2) → (thrust, turn).\n\n"
+    )
     apply.__doc__ += scalar.py_func.__doc__ or ""
     apply.code = law  # type: ignore[attr-defined]
     return apply

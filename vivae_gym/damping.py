@@ -36,8 +36,10 @@ PUCK_MASS, PUCK_BASE_DAMPING, PUCK_ROTATIONAL_DAMPING = 100.0, 0.3, 300.0
 class Damped(Protocol):
     """A body type damped by friction: a :class:`vivae_gym.RobotSpec` or a movable part."""
 
-    mass: float
-    base_damping: float
+    @property
+    def mass(self) -> float: ...
+    @property
+    def base_damping(self) -> float: ...
 
 
 def velocity_factor(friction, base_damping: float, mass: float):

@@ -23,6 +23,7 @@ import gymnasium
 import numpy as np
 
 from . import ENV_ID
+from .env import ViVAEEnv
 from .rendering import render_trajectory, save_png
 from .scenario import Scenario, ScenarioError, list_scenarios, load_scenario
 from .simulation import Frame
@@ -132,7 +133,9 @@ def run_episode(
     env = gymnasium.make(
         ENV_ID, render_mode="rgb_array", scenario=scenario, max_episode_steps=steps
     )
-    follower = RoadFollower(env.unwrapped.observation_grid)
+    model = env.unwrapped
+    assert isinstance(model, ViVAEEnv), f"{ENV_ID} is made by ViVAEEnv"
+    follower = RoadFollower(model.observation_grid)
     try:
         observation, info = env.reset(seed=seed)
         positions = [(info["x"], info["y"])]
@@ -142,7 +145,7 @@ def run_episode(
             positions.append((info["x"], info["y"]))
             if terminated or truncated:
                 break
-        model = env.unwrapped  # the frame the env's own render() would draw, without drawing it
+        # the frame the env's own render() would draw, without drawing it
         return Episode(
             model.scenario, np.array(positions), model.simulation.frame(0), info["average_speed"]
         )

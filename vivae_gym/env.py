@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -17,6 +17,9 @@ from .checks import (
 )
 from .faces import Face, action_space, build
 from .scenario import Scenario
+
+if TYPE_CHECKING:
+    from .rendering import Renderer
 
 __all__ = ["ViVAEEnv", "check_action"]
 
@@ -120,7 +123,7 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = self.simulation.sensors.observation_space
         self.action_space = action_space()
         self._none = np.zeros(1, dtype=bool)  # what ``collided`` returns when nothing ends
-        self._renderer = None
+        self._renderer: Renderer | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -61,7 +61,7 @@ def fma(typingctx, a, b, c):  # noqa: ARG001 - numba's intrinsic signature
 @njit(cache=True, nogil=True)
 def complex_mul(ar: float, ai: float, br: float, bi: float):
     """``(ar + i·ai)(br + i·bi)`` as numpy's complex multiply (Highway's ``MulComplex``)."""
-    return fma(ar, br, -(ai * bi)), fma(ar, bi, ai * br)
+    return fma(ar, br, -(ai * bi)), fma(ar, bi, ai * br)  # type: ignore[call-arg]  # numba passes typingctx
 
 
 @njit(cache=True, nogil=True)
@@ -76,7 +76,7 @@ def complex_abs(re: float, im: float) -> float:
     if larger == 0.0:
         return 0.0
     ratio = smaller / larger
-    return math.sqrt(fma(ratio, ratio, 1.0)) * larger
+    return math.sqrt(fma(ratio, ratio, 1.0)) * larger  # type: ignore[call-arg]  # numba passes typingctx
 
 
 @njit(cache=True, nogil=True)

@@ -49,7 +49,7 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
     is refused.
     """
 
-    metadata = {
+    metadata: dict[str, Any] = {
         "name": "vivae_v0",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 60,
@@ -85,10 +85,10 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
         self._parked: dict[int, tuple[float, float, float]] = {}
         self._renderer: Any = None
 
-    def observation_space(self, agent: str) -> spaces.Space:
+    def observation_space(self, agent: str) -> spaces.Space[Any]:
         return self.observation_spaces[agent]
 
-    def action_space(self, agent: str) -> spaces.Space:
+    def action_space(self, agent: str) -> spaces.Space[Any]:
         return self.action_spaces[agent]
 
     def reset(
@@ -113,7 +113,15 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
             {a: self.simulation.info_of(j) for j, a in enumerate(self.agents)},
         )
 
-    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[
+        dict[str, np.ndarray],
+        dict[str, float],
+        dict[str, bool],
+        dict[str, bool],
+        dict[str, dict[str, float | int]],
+    ]:
         if self.np_random is None:
             raise RuntimeError("call reset() before step()")
         if not self.agents:
@@ -144,7 +152,11 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
         truncate = int(simulation.steps[0]) >= self.max_episode_steps
         ended = self.collided(began, self._none)
         observation = simulation.observe()
-        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        observations: dict[str, np.ndarray] = {}
+        rewards: dict[str, float] = {}
+        terminations: dict[str, bool] = {}
+        truncations: dict[str, bool] = {}
+        infos: dict[str, dict[str, float | int]] = {}
         for agent in live:
             j = self._index[agent]
             observations[agent] = observation[j]

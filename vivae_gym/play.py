@@ -30,6 +30,7 @@ import numpy as np
 from . import ENV_ID
 from .checks import check_seed
 from .control import CONTROL_LAWS, get_control_law
+from .env import ViVAEEnv
 from .robot import RobotSpec
 from .scenario import list_scenarios
 
@@ -149,7 +150,9 @@ def play(
     Returns:
         The fitness (``info["average_speed"]``) of each episode played, in order, as printed.
     """
-    control = env.unwrapped.config.control
+    model = env.unwrapped
+    assert isinstance(model, ViVAEEnv), "play drives a ViVAE env"
+    control = model.config.control
     keyboard = Keyboard()
     fitnesses: list[float] = []
     _, info = env.reset(seed=seed)

@@ -174,7 +174,7 @@ class PuckDrawer:
     def draw(world: WorldSurface, pucks: np.ndarray) -> None:
         width = max(1, round(world.scale))
         for x, y, radius in np.asarray(pucks, dtype=np.float64).reshape(-1, 3):
-            centre = world.to_pixels((x, y)).tolist()
+            centre = world.to_pixels(np.array((x, y))).tolist()
             r = max(1.0, world.length(radius))
             pygame.draw.circle(world.surface, MOVABLE_FILL, centre, r)
             pygame.draw.circle(world.surface, MOVABLE_OUTLINE, centre, r, width)
@@ -415,6 +415,7 @@ class Renderer:
         pygame.event.pump()
         self._window.blit(self.world.surface, (0, 0))
         pygame.display.flip()
+        assert self._clock is not None, "made with the window"
         self._clock.tick(self.render_fps)
 
     def close(self) -> None:

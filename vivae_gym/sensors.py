@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, overload
 
 import numpy as np
 from gymnasium import spaces
@@ -29,7 +29,11 @@ INITIAL_FRICTION = 3.0
 _ROAD, _GRASS = SURFACE_FRICTION["road"], SURFACE_FRICTION["grass"]
 
 
-def normalise_friction(friction: np.ndarray) -> np.ndarray:
+@overload
+def normalise_friction(friction: float) -> float: ...
+@overload
+def normalise_friction(friction: np.ndarray) -> np.ndarray: ...
+def normalise_friction(friction: float | np.ndarray) -> float | np.ndarray:
     """Map friction to the network's scale: road 0, grass 1 (target slightly below 0)."""
     return (friction - _ROAD) / (_GRASS - _ROAD)
 
@@ -133,13 +137,19 @@ def _circle_hits(
 
 
 class SensorOptions(Protocol):
-    """The sensor options of a :class:`vivae_gym.ViVAEConfig`, which a layout is built from."""
+    """The sensor options of a :class:`vivae_gym.ViVAEConfig`, which a layout is built from
+    (read-only, as the frozen config's fields)."""
 
-    sensor_grid: tuple[int, int]
-    sensor_radii: tuple[float, float]
-    rays: int
-    ray_length: float
-    friction_distance: float
+    @property
+    def sensor_grid(self) -> tuple[int, int]: ...
+    @property
+    def sensor_radii(self) -> tuple[float, float]: ...
+    @property
+    def rays(self) -> int: ...
+    @property
+    def ray_length(self) -> float: ...
+    @property
+    def friction_distance(self) -> float: ...
 
 
 class FrictionProbes:
@@ -147,6 +157,16 @@ class FrictionProbes:
 
     offsets: np.ndarray
     num_probes: int
+    #: The flat observation's shape, and the same cells as a (rows, columns) grid.
+    shape: tuple[int]
+    grid: tuple[int, int]
+    #: (rows, columns, 2): each cell's polar position (radius px, angle rad), for substrates.
+    polar: np.ndarray
+    #: How far from the robot's centre a probe or ray reaches (px).
+    reach: float
+    #: What a probe holds before its first reading (:data:`INITIAL_FRICTION`, normalised).
+    initial_reading: float
+    observation_space: spaces.Box
     #: Whether readings are clipped to [0, 1] (the grid's observation space) or kept as is.
     clip_readings: bool = True
     #: Whether the layout has distance rays, whose observation needs :class:`Obstructions`.
@@ -291,6 +311,7 @@ class VivaeSensors(FrictionProbes):
         obstructions: Obstructions | None = None,
     ) -> np.ndarray:
         """Observations (N, 2k): the rays' distance readings, then the probes' ``memory``."""
+        assert obstructions is not None, "a layout with rays needs the obstructions they hit"
         distance = self.ranges(position, angle, obstructions)
         return np.concatenate((distance, memory), axis=1).astype(np.float32)
 

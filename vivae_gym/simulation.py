@@ -28,7 +28,7 @@ from .raster import friction_raster
 from .rays import RayTargets
 from .robot import DT, RobotSpec
 from .scenario import SURFACE_FRICTION, Scenario
-from .sensors import SENSOR_LAYOUTS, Obstructions
+from .sensors import SENSOR_LAYOUTS, Obstructions, VivaeSensors
 from .world import ARENA_BYTES, World
 
 
@@ -64,7 +64,8 @@ def check_batch(
     if not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
     check_team_size(team_size, num_envs, scenario, shared_arena)
-    if config.start != "random" and config.start >= len(scenario.robots):
+    # ViVAEConfig admits an int index or "random": an int is a fixed start pose
+    if isinstance(config.start, int) and config.start >= len(scenario.robots):
         raise ValueError(
             f"start={config.start} but scenario {scenario.name!r} has "
             f"{len(scenario.robots)} start pose(s) (0..{len(scenario.robots) - 1})"
@@ -211,10 +212,13 @@ class Simulation:
         config = self.config
         first = 0
         for i in np.flatnonzero(mask):
-            rng = rngs[i]
+            rng = rngs[int(i)]
             member = i % k
             if member == 0:  # the team's first start pose (a team of one: the robot's)
-                first = int(rng.integers(len(poses))) if config.start == "random" else config.start
+                # ViVAEConfig admits an int index or "random"
+                first = (
+                    config.start if isinstance(config.start, int) else int(rng.integers(len(poses)))
+                )
             index = (first + member) % len(poses)
             pose = poses[index]
             x, y, heading = pose.x, pose.y, pose.heading
@@ -444,13 +448,14 @@ class Simulation:
         rays = np.zeros((0, 2, 2))
         ray_readings = np.zeros(0)
         if self.sensors.has_rays:
+            assert isinstance(self.sensors, VivaeSensors), "the only layout with rays"
             start, ray = self.sensors.ray_segments(position, angle)
             rays = np.stack((start[0], start[0] + ray[0]), axis=1)
             ray_readings = self.sensors.ranges(
                 self.position[:n], self.angle[:n], self.obstructions()
             )[index]
         per_tile = len(world.parts)
-        movables = []
+        movables: list[np.ndarray] = []
         pucks = []
         for k, part in enumerate(world.parts):
             body = n + tile * per_tile + k

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -137,6 +137,7 @@ class ViVAEVectorEnv(Face, VectorEnv):
         if "reset_mask" in options:
             mask = check_reset_mask(options["reset_mask"], self.num_envs)
         self._seed(seed)
+        assert self._rngs is not None, "_seed made them"
         self.simulation.reset(self._rngs, mask)
         if mask is None or not self._restarting:
             self._autoreset, self._restarting = self._nothing, False
@@ -163,7 +164,7 @@ class ViVAEVectorEnv(Face, VectorEnv):
             raise
         terminated = self.collided(began, nothing)
         if terminated is not nothing and self.team_size > 1:  # a team's episode ends as one
-            terminated = terminated.reshape(-1, self.team_size).any(axis=1)
+            terminated = np.asarray(terminated.reshape(-1, self.team_size).any(axis=1))
             terminated = terminated.repeat(self.team_size)
         truncated = simulation.reached(self.max_episode_steps, nothing)
         if self._restarting:
@@ -201,7 +202,7 @@ class ViVAEVectorEnv(Face, VectorEnv):
             keys = tuple(k for k in keys if k in self.simulation.INFO_KEYS)
         return self._info(keys)
 
-    def _info(self, keys: tuple[str, ...] | None | bool = True) -> dict[str, Any]:
+    def _info(self, keys: tuple[str, ...] | None | Literal[True] = True) -> dict[str, Any]:
         if keys is True:
             keys = self._info_keys
         if keys is not None:

@@ -255,10 +255,12 @@ class World:
         # :meth:`renew` re-adds only the dynamic ones, after the static ones, as here.
         space = self._new_space()
         walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
-        for shape in walls:
-            self._configure(shape, STATIC)
+        for wall in walls:
+            self._configure(wall, STATIC)
         space.add(*walls)
-        robots, movables, shapes = [], [], []
+        robots: list[pymunk.Body] = []
+        movables: list[pymunk.Body] = []
+        shapes: list[pymunk.Shape] = []
         for _ in range(self.robots_per_tile):
             body = pymunk.Body(robot.mass, robot.moment)
             body.position = tuple(self.origin)
@@ -270,12 +272,13 @@ class World:
         for part, pieces in zip(self.parts, movable_shapes, strict=True):
             body = pymunk.Body(part.mass, part.moment)
             body.position = tuple(np.asarray(part.center) + self.origin)
+            parts: list[pymunk.Shape]
             if part.rings:
                 parts = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
             else:
                 parts = [pymunk.Circle(body, math.floor(part.radius))]
-            for shape in parts:
-                self._configure(shape, MOVABLE)
+            for piece in parts:
+                self._configure(piece, MOVABLE)
             space.add(body, *parts)
             movables.append(body)
             shapes.extend(parts)

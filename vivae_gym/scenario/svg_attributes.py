@@ -75,8 +75,8 @@ class Attributes:
             self.styles[element] = style
         if name in style:
             return style[name]
-        value = element.get(name)
-        return value.strip() if value is not None else None
+        attribute = element.get(name)
+        return attribute.strip() if attribute is not None else None
 
     def number(self, element, name, where, *, default=None, relative=None, negative=False):
         """A length attribute in px (units px, mm, cm, in, pt, pc, or % of ``relative``)."""

@@ -132,7 +132,9 @@ class Outlines:
         self.count_path_data(len(data))
         stripped = data.strip()
         if stripped:
-            bad = _PATH_CHARS_RE.match(data).end()
+            match = _PATH_CHARS_RE.match(data)
+            assert match is not None, "the pattern matches at least the empty string"
+            bad = match.end()
             if bad < len(data):
                 raise self.attributes.fail(
                     f"{name}: path data has an invalid character {data[bad]!r} at position {bad}"

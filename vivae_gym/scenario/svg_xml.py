@@ -7,6 +7,7 @@ nesting as they arrive, so a huge or deep document stops the parser instead of b
 from __future__ import annotations
 
 import functools
+from typing import Any
 from xml.etree.ElementTree import Element, ParseError, TreeBuilder
 
 import defusedxml
@@ -27,7 +28,8 @@ class _LimitedTreeBuilder:
 
     def __init__(self) -> None:
         self._builder = TreeBuilder()
-        self.parser = None  # set once the parser exists: its expat object gives line numbers
+        # set once the parser exists: its expat object gives line numbers (defusedxml is untyped)
+        self.parser: Any = None
         self.lines: dict[Element, int] = {}
         self._depth = 0
         self._count = 0
