@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,12 +25,15 @@ from hyper_trainers.core.algorithm import Algorithm, AlgorithmBase, Candidate
 from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.neat.config import NEATConfig
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 
 @dataclass(frozen=True)
 class AlgorithmEntry:
     """How to configure and build one algorithm."""
 
-    config: type
+    config: type[DataclassInstance]
     create: Callable[[Substrate, Any, int | None, np.random.Generator], Algorithm[Any]]
     summary: str
     #: individuals decoded per generation, ``batch(substrate, options, pop_size)``: what the

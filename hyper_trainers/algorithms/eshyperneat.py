@@ -17,7 +17,7 @@ synchronous updates per env step (default ``iteration_level + 2``, the longest i
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -120,7 +120,7 @@ class ESHyperNEATEncoding:
         #: the last batch decoded and what each genome discovered (the algorithm's metrics)
         self.last: tuple[list[Genome], list[Discovered]] = ([], [])
 
-    def weight_function(self, genome: Genome):
+    def weight_function(self, genome: Genome) -> Callable[[np.ndarray], np.ndarray]:
         """The CPPN's weight output over (n, 4) coordinate tuples."""
         net = FeedForward(genome, bias=self.cppn_bias)
         scale = self.output_amplitude

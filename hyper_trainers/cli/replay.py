@@ -106,7 +106,9 @@ class _Window(gym.vector.VectorWrapper):
     def _show(self) -> None:
         import pygame
 
-        frame = np.asarray(self.env.render()[0])
+        frames = self.env.render()
+        assert frames is not None, "the team env renders rgb_array"
+        frame = np.asarray(frames[0])
         if self._screen is None:
             pygame.display.init()
             pygame.display.set_caption(PROG)

@@ -60,7 +60,7 @@ FLAG_KEYS: dict[str, list[str]] = {
     "log": ["log"],
 }
 #: the errors of bad input, reported in one line with exit status 2
-BAD_INPUT = (UsageError, *training.BAD_INPUT)
+BAD_INPUT: tuple[type[Exception], ...] = (UsageError, *training.BAD_INPUT)
 
 
 def _config_keys() -> str:

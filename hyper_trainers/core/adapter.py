@@ -275,6 +275,7 @@ def _output_count(action_space: gym.Space) -> int:
     """Output neurons of the generic layout: one per discrete action or action dimension."""
     if isinstance(action_space, spaces.Discrete):
         return int(action_space.n)
+    assert action_space.shape is not None, "the adapter's decoders admit only shaped spaces"
     return int(np.prod(action_space.shape))
 
 

@@ -34,7 +34,10 @@ class Candidate(Generic[G]):
 class Algorithm(Protocol[G]):
     """What the Trainer drives."""
 
-    encoding: Encoding[G]
+    # read-only, so that an algorithm may declare a narrower encoding (ES-HyperNEAT's)
+    @property
+    def encoding(self) -> Encoding[G]: ...
+
     generation: int
 
     def ask(self) -> Sequence[G]:

@@ -127,7 +127,8 @@ class WandbCallback:
         data: dict[str, Any] = dict(_scalars(record))
         population = _population(evaluation)
         if population is not None:
-            data["population/fitness"] = self._wandb.Histogram(population)
+            # wandb.Histogram takes an array (it calls np.histogram); its hint says Sequence
+            data["population/fitness"] = self._wandb.Histogram(population)  # type: ignore[arg-type]
         self._run.log(data, step=record.env_steps)
 
     def close(self) -> None:

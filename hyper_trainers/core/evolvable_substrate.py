@@ -356,7 +356,7 @@ def network_params(
     networks: Sequence[Discovered],
     n_hidden: int | None = None,
     *,
-    output_indices: Sequence[int] | None = None,
+    output_indices: Sequence[int] | np.ndarray | None = None,
     n_fixed: int | None = None,
 ) -> NetworkParams:
     """Dense parameters of discovered networks for the batched network: the substrate's

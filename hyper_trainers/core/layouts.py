@@ -38,7 +38,9 @@ def cartesian_grid(
     return np.column_stack([xx.ravel(), yy.ravel()])
 
 
-def polar_grid(radii: Sequence[float], angles: Sequence[float]) -> np.ndarray:
+def polar_grid(
+    radii: Sequence[float] | np.ndarray, angles: Sequence[float] | np.ndarray
+) -> np.ndarray:
     """(radius, angle) pairs for every ring × angle, ring-major: shape (rings·angles, 2)."""
     rr, aa = np.meshgrid(np.asarray(radii, float), np.asarray(angles, float), indexing="ij")
     return np.column_stack([rr.ravel(), aa.ravel()])

@@ -232,6 +232,7 @@ class _Episodes:
         """Copy the info entry of a step every episode was live for where it is present."""
         key = self.info_key
         if key is not None and key in infos:
+            assert self.present_key is not None, "set with info_key"
             if self.present_key in infos:
                 np.putmask(self.info_values, infos[self.present_key], infos[key])
             else:
@@ -263,6 +264,7 @@ class _Episodes:
         self.lengths += live
         key = self.info_key
         if key is not None and key in infos:
+            assert self.present_key is not None, "set with info_key"
             np.putmask(self.info_values, live & infos.get(self.present_key, True), infos[key])
         live &= ~(terminated | truncated)
         return bool(live.any())

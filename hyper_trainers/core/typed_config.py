@@ -76,10 +76,10 @@ def coerce(hint: Any, value: Any, key: str) -> Any:
                 f"{key}: invalid value {value!r}; choose one of {', '.join(map(str, args))}"
             )
         return value
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):  # a class, not an instance
         if isinstance(value, hint):
             return value
-        return from_dict(hint, value, where=f"{key}.")  # type: ignore[arg-type]
+        return from_dict(hint, value, where=f"{key}.")
     if origin in (dict, Mapping) or hint is dict:
         if not isinstance(value, Mapping):
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")

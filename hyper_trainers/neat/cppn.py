@@ -92,7 +92,11 @@ class CPPNEncoding:
         """Group name → the CPPN output for that group, over any (n, 4) coordinates."""
         net = FeedForward(genome)
         scale = self.output_amplitude
-        return {g: (lambda c, k=k: scale * net(c)[:, k]) for k, g in enumerate(self.groups)}
+
+        def output(k: int) -> Callable[[np.ndarray], np.ndarray]:
+            return lambda c: scale * net(c)[:, k]
+
+        return {g: output(k) for k, g in enumerate(self.groups)}
 
     def decode(self, genotypes: Sequence[Genome], substrate: Substrate) -> NetworkParams:
         functions = [self.weight_functions(g) for g in genotypes]

@@ -49,7 +49,8 @@ def write_checkpoint(folder: Path, data: dict[str, Any], arrays: dict[str, np.nd
     """
     folder = Path(folder)
     buffer = io.BytesIO()
-    np.savez(buffer, **{k: np.asarray(v) for k, v in arrays.items()})
+    named: dict[str, Any] = {k: np.asarray(v) for k, v in arrays.items()}  # not savez's flags
+    np.savez(buffer, **named)
     payload = buffer.getvalue()
     npz = _npz_name(int(data["generation"]))
     atomic_write_bytes(folder / npz, payload)

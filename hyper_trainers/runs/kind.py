@@ -103,13 +103,21 @@ class RunKind(Protocol):
         has_genotype: its controllers are genotypes (the transfer experiment, ``show``).
     """
 
-    name: str
-    title: str
-    config_type: type
-    algorithms: tuple[str, ...]
-    resumable: bool
-    counts_generations: bool
-    has_genotype: bool
+    # read-only, so that a kind's class attributes (``config_type = TrainConfig``) conform
+    @property
+    def name(self) -> str: ...
+    @property
+    def title(self) -> str: ...
+    @property
+    def config_type(self) -> type: ...
+    @property
+    def algorithms(self) -> tuple[str, ...]: ...
+    @property
+    def resumable(self) -> bool: ...
+    @property
+    def counts_generations(self) -> bool: ...
+    @property
+    def has_genotype(self) -> bool: ...
 
     @property
     def summaries(self) -> Mapping[str, str]:

@@ -154,6 +154,7 @@ def evolution_replay(folder: Path, generation: int | None = None) -> ReplayParts
         rollout = Rollout()
         try:
             one = replace(spec, episodes=1)
+            assert controller.params is not None, "an evolution run's controller is a network"
             return np.array([rollout.run(one, controller.params, s).fitness[0] for s in seeds])
         finally:
             rollout.close()
@@ -312,6 +313,7 @@ class FrameRecorder:
             extra = -(-len(kept) // VIDEO_FRAMES)
             kept, stride = kept[::extra], stride * extra
         if self.seen > 1 and (self.seen - 1) % stride:
+            assert self.last is not None, "set by every add"
             kept.append(self.last)  # always show where the episode ended
         return kept, stride
 
@@ -327,21 +329,21 @@ def play(
 ) -> tuple[float, int, list[np.ndarray]]:
     """One episode: (fitness, length, frames if ``record``: every one, or those ``recorder``
     keeps). ``env`` may be a team's vector env of one arena (its robots end together)."""
-    if record and recorder is None:
-        recorder = FrameRecorder(1)
+    # a recorder exactly when recording (one that keeps every frame unless given)
+    recorder = (FrameRecorder(1) if recorder is None else recorder) if record else None
     obs, info = env.reset(seed=int(seed))
-    if record:
+    if recorder is not None:
         recorder.add(_frame(env))
     rewards: list[Any] = []
     done = False
     while not done:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         rewards.append(np.asarray(reward, dtype=float))
-        if record:
+        if recorder is not None:
             recorder.add(_frame(env))
         done = bool(np.any(terminated) or np.any(truncated))
         done = done or (max_steps is not None and len(rewards) >= max_steps)
-    frames = recorder.frames()[0] if record else []
+    frames = recorder.frames()[0] if recorder is not None else []
     return episode_fitness(measure, rewards, info), len(rewards), frames
 
 

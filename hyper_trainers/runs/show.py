@@ -180,7 +180,8 @@ def draw_discovered(
     for i, j in zip(*np.nonzero(w_rec), strict=True):
         if i == j:
             strength = abs(w_rec[i, i]) / peak
-            ax.scatter(*neurons[i], s=260, facecolors="none", zorder=2, alpha=0.3 + 0.6 * strength,
+            x, y = neurons[i]
+            ax.scatter(x, y, s=260, facecolors="none", zorder=2, alpha=0.3 + 0.6 * strength,
                        edgecolors=POSITIVE if w_rec[i, i] > 0 else NEGATIVE)  # fmt: skip
         else:
             arrow(neurons[j], neurons[i], w_rec[i, j])
@@ -281,6 +282,7 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
         else folder / "generations" / f"{generation:06d}.json"
     )
     genotype = read_json(path).get("genotype")
+    assert controller.params is not None, "an evolution run's controller is a network"
     network = {"outputs": described["outputs"], **controller.params.to_json(0)}
     fitness, shown = controller.fitness, controller.generation
 

@@ -648,6 +648,7 @@ def trajectory(folder: Path, out: Path) -> Path | None:
         scenario = env_traits(env).scenario
         if scenario is None:
             return None
+        assert controller.params is not None, "an evolution run's controller is a network"
         act, reset = network_policy(controller.params, spec)
         reset()
         obs, info = env.reset(seed=controller.seeds[0])

@@ -61,6 +61,8 @@ _SECONDS_PER_GENERATION = 0.3
 _SECONDS_PER_PPO_STEP = 1 / 4000
 _SECONDS_PER_EVOLUTION_STEP = 1 / 350_000
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: a run's bad input or unreadable checkpoint: reported in one line, the study goes on
+_RUN_INPUT_ERRORS: tuple[type[Exception], ...] = (*BAD_INPUT, CheckpointError)
 #: how often a study rebuilds its pool after a worker process died
 MAX_POOL_RESTARTS = 3
 
@@ -151,7 +153,7 @@ def plan(study: StudySpec, out: Path) -> list[Job]:
 def _error_of(data: dict[str, Any]) -> str | None:
     try:
         training.check(data)
-    except (*BAD_INPUT, CheckpointError) as error:
+    except _RUN_INPUT_ERRORS as error:
         return str(error)
     return None
 
@@ -188,7 +190,7 @@ def train_job(job: Job, resume: bool) -> int:
                 result = training.train(job.config, say=_say)
         except KeyboardInterrupt as interrupt:
             return interrupted_status(interrupt)
-        except (*BAD_INPUT, CheckpointError) as error:
+        except _RUN_INPUT_ERRORS as error:
             print(f"hyper-train: error: {error}", file=sys.stderr)
             return 2
     headline, details = summary(result, kind_for(job.config["algorithm"]["name"]))

@@ -105,7 +105,7 @@ class Comparison:
         return self.test.p < ALPHA
 
 
-def _sample(values: Sequence[float]) -> np.ndarray:
+def _sample(values: Sequence[float] | np.ndarray) -> np.ndarray:
     array = np.asarray(values, dtype=float)
     if array.ndim != 1 or len(array) == 0:
         raise ValueError("a sample is a non-empty sequence of numbers")
@@ -141,7 +141,7 @@ def _exact_p(a: np.ndarray, b: np.ndarray) -> float:
     return float(min(1.0, 2 * tail / splits.sum()))
 
 
-def mann_whitney(a: Sequence[float], b: Sequence[float]) -> MannWhitney:
+def mann_whitney(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> MannWhitney:
     """The two-sided Mann–Whitney U test of ``a`` against ``b`` (never-values are ±inf)."""
     x, y = _sample(a), _sample(b)
     ranks = stats.rankdata(np.concatenate([x, y]))  # ±inf rank last or first, tied among them
@@ -163,8 +163,8 @@ def _resampled_medians(x: np.ndarray, rng: np.random.Generator, resamples: int) 
 
 
 def median_difference(
-    a: Sequence[float],
-    b: Sequence[float],
+    a: Sequence[float] | np.ndarray,
+    b: Sequence[float] | np.ndarray,
     rng: np.random.Generator,
     resamples: int = RESAMPLES,
     confidence: float = CONFIDENCE,

@@ -185,8 +185,8 @@ def _horizon(spec: RolloutSpec) -> int | None:
         caps.append(resolve_spec(spec.env_id).max_episode_steps)
     except Exception:  # an unknown id fails later, where the env is built
         pass
-    caps = [int(c) for c in caps if isinstance(c, int) and c > 0]
-    return min(caps) if caps else None
+    bounded = [int(c) for c in caps if isinstance(c, int) and c > 0]
+    return min(bounded) if bounded else None
 
 
 def _runnable_others() -> float | None:
