@@ -32,6 +32,10 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
+#: What :func:`read_probes` reads: (offsets, shifts, cells, width), see
+#: :attr:`vivae_gym.lookup.CellLookup.probes`.
+Probes = tuple[np.ndarray, np.ndarray, np.ndarray, int]
+
 #: The original FRNN controller's constants (docs/fidelity.md#control-law), not Robot.java's
 #: 15 and 80.
 THRUST_GAIN = 5.0
@@ -198,7 +202,7 @@ def pose(state: np.ndarray, origin: np.ndarray, position: np.ndarray, rotation: 
 
 @njit(cache=True, nogil=True)
 def read_probes(
-    position: np.ndarray, rotation: np.ndarray, probes: tuple, memory: np.ndarray, own: np.ndarray
+    position: np.ndarray, rotation: np.ndarray, probes: Probes, memory: np.ndarray, own: np.ndarray
 ) -> None:
     """Every robot's probes at its pose: a reading where there is one (NaN keeps ``memory``).
 
@@ -231,7 +235,7 @@ def after_physics(
     position: np.ndarray,
     previous: np.ndarray,
     rotation: np.ndarray,
-    probes: tuple,
+    probes: Probes,
     memory: np.ndarray,
     own: np.ndarray,
     odometer: np.ndarray,

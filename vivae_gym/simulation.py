@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -181,11 +182,11 @@ class Simulation:
         "_probes",
     )
 
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         """Everything a copy needs to continue bit for bit: counters, buffers, the world."""
         return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
 
-    def __setstate__(self, state: dict) -> None:
+    def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._bind_views()
         self.law = get_control_law(self.config.control)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import pickle
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pymunk
@@ -308,7 +309,7 @@ class World:
         self._batch = Spaces(self.spaces, self.bodies)
 
     # ------------------------------------------------------------------ copies
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         """The world without its batch buffers (C structs) and the views into them.
 
         pymunk copies a space's bodies, shapes and cached contacts, but not the
@@ -331,7 +332,7 @@ class World:
         state["snapshot"], state["physics"] = snapshot, physics  # a copy rebuilds from these
         return state
 
-    def __setstate__(self, state: dict) -> None:
+    def __setstate__(self, state: dict[str, Any]) -> None:
         snapshot, physics = state.pop("snapshot"), state.pop("physics")
         self.__dict__.update(state)
         self._restore(pickle.loads(snapshot), *physics)
@@ -339,7 +340,7 @@ class World:
     def _shapes(self) -> list[pymunk.Shape]:
         return [shape for space in self.spaces for shape in space.shapes]
 
-    def _physics(self) -> tuple[np.ndarray, np.ndarray, list]:
+    def _physics(self) -> tuple[np.ndarray, np.ndarray, list[np.ndarray | None]]:
         """The state rows, bias velocities and polygon outlines: what rebuilt spaces need put
         back (pymunk rebuilds a polygon from the convex hull of its vertices, which may start at
         another vertex and so number the contacts differently, losing their cached impulses)."""
@@ -354,7 +355,7 @@ class World:
         objects: tuple[list[pymunk.Space], list[pymunk.Body], list[list[pymunk.Shape]]],
         state: np.ndarray,
         bias: np.ndarray,
-        outlines: list,
+        outlines: list[np.ndarray | None],
         keep: bool = False,
     ) -> None:
         """Take ``objects`` (a copy of this world's spaces, bodies and tile shapes) with the

@@ -42,7 +42,7 @@ class UnsupportedSpaceError(ValueError):
     """The env's observation or action space cannot be mapped onto a substrate."""
 
 
-def _check_space(space: gym.Space, role: str) -> None:
+def _check_space(space: gym.Space[Any], role: str) -> None:
     if isinstance(space, spaces.Discrete):
         return
     if isinstance(space, spaces.Box):
@@ -194,8 +194,8 @@ class SubstrateAdapter:
     @classmethod
     def from_spaces(
         cls,
-        observation_space: gym.Space,
-        action_space: gym.Space,
+        observation_space: gym.Space[Any],
+        action_space: gym.Space[Any],
         *,
         hidden: int = 0,
         recurrent: bool = False,
@@ -231,7 +231,7 @@ class SubstrateAdapter:
         return cls(substrate, encoder, decoder)
 
 
-def _grid_shape(space: gym.Space, grid: Sequence[int] | None, size: int) -> tuple[int, ...]:
+def _grid_shape(space: gym.Space[Any], grid: Sequence[int] | None, size: int) -> tuple[int, ...]:
     """The shape the inputs are laid out in: ``grid`` if given (it must hold the observation),
     else a Box's own shape; () for a Discrete observation."""
     if not isinstance(space, spaces.Box):
@@ -246,7 +246,7 @@ def _grid_shape(space: gym.Space, grid: Sequence[int] | None, size: int) -> tupl
     return shape
 
 
-def _observation_encoder(space: gym.Space, normalize: bool) -> ObservationEncoder:
+def _observation_encoder(space: gym.Space[Any], normalize: bool) -> ObservationEncoder:
     if isinstance(space, spaces.Discrete):
         return ObservationEncoder("discrete", int(space.n), start=int(space.start))
     assert isinstance(space, spaces.Box)
@@ -258,7 +258,7 @@ def _observation_encoder(space: gym.Space, normalize: bool) -> ObservationEncode
     return ObservationEncoder("box", size)
 
 
-def _action_decoder(space: gym.Space) -> ActionDecoder:
+def _action_decoder(space: gym.Space[Any]) -> ActionDecoder:
     if isinstance(space, spaces.Discrete):
         return ActionDecoder("discrete", start=int(space.start))
     assert isinstance(space, spaces.Box)
@@ -271,7 +271,7 @@ def _action_decoder(space: gym.Space) -> ActionDecoder:
     )
 
 
-def _output_count(action_space: gym.Space) -> int:
+def _output_count(action_space: gym.Space[Any]) -> int:
     """Output neurons of the generic layout: one per discrete action or action dimension."""
     if isinstance(action_space, spaces.Discrete):
         return int(action_space.n)
@@ -291,7 +291,7 @@ def planned_sizes(env: gym.Env, hidden: int = 0) -> tuple[int, int] | None:
     return n_inputs, hidden + _output_count(env.action_space)
 
 
-def _flat_size(space: gym.Space) -> int | None:
+def _flat_size(space: gym.Space[Any]) -> int | None:
     try:
         return int(gym.spaces.flatdim(space))
     except (TypeError, ValueError, NotImplementedError):

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -111,7 +112,7 @@ class NetworkParams:
             np.concatenate([p.bias for p in parts]),
         )
 
-    def to_json(self, index: int = 0) -> dict[str, list]:
+    def to_json(self, index: int = 0) -> dict[str, list[Any]]:
         """One individual's weights as nested lists (human-readable ``best.json``)."""
         return {
             "w_in": self.w_in[index].tolist(),

@@ -130,7 +130,7 @@ def check_rules(rules) -> str:
     return rules
 
 
-def load_scenario(source: str | os.PathLike | Scenario, rules: str = "ours") -> Scenario:
+def load_scenario(source: str | os.PathLike[str] | Scenario, rules: str = "ours") -> Scenario:
     """Load a scenario: a bundled name (see :func:`list_scenarios`), an SVG path, or a Scenario.
 
     Files are cached by path, modification time, size and rules, so repeated loads (one per env)
