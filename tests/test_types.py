@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("mypy") is None, reason="mypy is not installed")
 def test_mypy_passes() -> None:
-    # the files and options come from pyproject.toml; a cold run (no .mypy_cache) takes ~1.5 min
+    # files and options from pyproject.toml; cold (no .mypy_cache) 1-2 min on 2 cores, warm 2 s
     result = subprocess.run(
         [sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, check=False
     )
