@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import pickle
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pymunk
@@ -255,10 +256,12 @@ class World:
         # :meth:`renew` re-adds only the dynamic ones, after the static ones, as here.
         space = self._new_space()
         walls = [pymunk.Poly(space.static_body, [tuple(v) for v in p]) for p in static_pieces]
-        for shape in walls:
-            self._configure(shape, STATIC)
+        for wall in walls:
+            self._configure(wall, STATIC)
         space.add(*walls)
-        robots, movables, shapes = [], [], []
+        robots: list[pymunk.Body] = []
+        movables: list[pymunk.Body] = []
+        shapes: list[pymunk.Shape] = []
         for _ in range(self.robots_per_tile):
             body = pymunk.Body(robot.mass, robot.moment)
             body.position = tuple(self.origin)
@@ -270,12 +273,13 @@ class World:
         for part, pieces in zip(self.parts, movable_shapes, strict=True):
             body = pymunk.Body(part.mass, part.moment)
             body.position = tuple(np.asarray(part.center) + self.origin)
+            parts: list[pymunk.Shape]
             if part.rings:
                 parts = [pymunk.Poly(body, [tuple(v) for v in p]) for p in pieces]
             else:
                 parts = [pymunk.Circle(body, math.floor(part.radius))]
-            for shape in parts:
-                self._configure(shape, MOVABLE)
+            for piece in parts:
+                self._configure(piece, MOVABLE)
             space.add(body, *parts)
             movables.append(body)
             shapes.extend(parts)
@@ -305,7 +309,7 @@ class World:
         self._batch = Spaces(self.spaces, self.bodies)
 
     # ------------------------------------------------------------------ copies
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         """The world without its batch buffers (C structs) and the views into them.
 
         pymunk copies a space's bodies, shapes and cached contacts, but not the
@@ -328,7 +332,7 @@ class World:
         state["snapshot"], state["physics"] = snapshot, physics  # a copy rebuilds from these
         return state
 
-    def __setstate__(self, state: dict) -> None:
+    def __setstate__(self, state: dict[str, Any]) -> None:
         snapshot, physics = state.pop("snapshot"), state.pop("physics")
         self.__dict__.update(state)
         self._restore(pickle.loads(snapshot), *physics)
@@ -336,7 +340,7 @@ class World:
     def _shapes(self) -> list[pymunk.Shape]:
         return [shape for space in self.spaces for shape in space.shapes]
 
-    def _physics(self) -> tuple[np.ndarray, np.ndarray, list]:
+    def _physics(self) -> tuple[np.ndarray, np.ndarray, list[np.ndarray | None]]:
         """The state rows, bias velocities and polygon outlines: what rebuilt spaces need put
         back (pymunk rebuilds a polygon from the convex hull of its vertices, which may start at
         another vertex and so number the contacts differently, losing their cached impulses)."""
@@ -351,7 +355,7 @@ class World:
         objects: tuple[list[pymunk.Space], list[pymunk.Body], list[list[pymunk.Shape]]],
         state: np.ndarray,
         bias: np.ndarray,
-        outlines: list,
+        outlines: list[np.ndarray | None],
         keep: bool = False,
     ) -> None:
         """Take ``objects`` (a copy of this world's spaces, bodies and tile shapes) with the
