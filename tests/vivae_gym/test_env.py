@@ -224,6 +224,26 @@ def test_scenario_object_and_start_index():
         ViVAEEnv(scenario=scn, start=2)
 
 
+def test_paper_starts_drives_as_paper_from_start_zero():
+    """The extra start poses are alternatives, not robots: from pose 0 every observation,
+    reward and info is the ``paper`` scenario's, bit for bit, single and vector env alike."""
+    traces = [
+        rollout(ViVAEEnv(scenario=name), seed=3, steps=600) for name in ("paper", "paper-starts")
+    ]
+    assert np.array_equal(traces[0][0], traces[1][0])
+    assert traces[0][1] == traces[1][1]
+    actions = np.random.default_rng(2).uniform(-1, 1, (400, 3, 2)).astype(np.float32)
+    actions[:150] = (0.9, 1.0)  # up the right road, then anything
+    ends = []
+    for name in ("paper", "paper-starts"):
+        envs = vivae_gym.ViVAEVectorEnv(3, scenario=name)
+        envs.reset(seed=5)
+        for action in actions:
+            _, reward, *_, infos = envs.step(action)
+        ends.append((reward.tolist(), infos["x"].tolist(), infos["collisions"].tolist()))
+    assert ends[0] == ends[1]
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [

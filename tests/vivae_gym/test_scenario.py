@@ -103,7 +103,7 @@ MEMORY_BOUND = 64 * 2**20
 
 
 def test_list_scenarios_matches_the_registry_and_the_files():
-    assert list_scenarios() == ["road", "arena", "oval", "paper", "convoy"]
+    assert list_scenarios() == ["road", "arena", "oval", "paper", "convoy", "paper-starts"]
     assert list(SCENARIOS) == list_scenarios()
     for name, path in SCENARIOS.items():
         assert path.is_file() and path.name == f"{name}.svg"
@@ -205,6 +205,57 @@ def test_paper_scenario_matches_the_originals_arena2(reference):
         )
 
     assert boxes(ours) == boxes(theirs)
+
+
+#: the paper loop's centre line, corner to corner in driving order (counter-clockwise)
+PAPER_LOOP = [(570, 340), (570, 70), (140, 70), (140, 340)]
+
+
+def on_side(pose, k):
+    """Whether ``pose`` lies on side ``k`` of PAPER_LOOP (its sides are axis-aligned)."""
+    (ax, ay), (bx, by) = PAPER_LOOP[k], PAPER_LOOP[(k + 1) % 4]
+    x, y = pose.x, pose.y
+    if ax == bx:
+        return abs(x - ax) < 1e-9 and min(ay, by) <= y <= max(ay, by)
+    return abs(y - ay) < 1e-9 and min(ax, bx) <= x <= max(ax, bx)
+
+
+def test_paper_starts_is_paper_with_more_poses_on_its_loop():
+    """Same arena and first pose as ``paper``; poses 1-16 lie on the loop's centre line, face
+    along it (counter-clockwise), sit wholly on road clear of the blocks, and go round the loop
+    in order: 1-12 three a side, 13-16 one a side, 350 px of loop apart."""
+    paper, starts = load_scenario("paper"), load_scenario("paper-starts")
+    assert starts.robots[0] == paper.robots[0] and len(starts.robots) == 17
+    assert (starts.width, starts.height) == (paper.width, paper.height)
+    assert np.array_equal(friction_raster(starts), friction_raster(paper))
+    assert [np.concatenate(o.rings).tolist() for o in starts.obstacles] == [
+        np.concatenate(o.rings).tolist() for o in paper.obstacles
+    ]
+    road = SURFACE_FRICTION["road"]
+    blocks = [np.concatenate(o.rings) for o in starts.obstacles]
+    arcs = []
+    for pose in starts.robots[1:]:
+        side = next(k for k in range(4) if on_side(pose, k))
+        (ax, ay), (bx, by) = PAPER_LOOP[side], PAPER_LOOP[(side + 1) % 4]
+        along = np.array([bx - ax, by - ay], float) / math.hypot(bx - ax, by - ay)
+        facing = np.array([math.sin(pose.heading), -math.cos(pose.heading)])
+        assert facing == pytest.approx(along, abs=1e-12), pose
+        arcs.append(side * 1000 + math.hypot(pose.x - ax, pose.y - ay))
+        for dx in (-6, 6):  # the robot's square is on road ...
+            for dy in (-6, 6):
+                assert starts.friction_at(pose.x + dx, pose.y + dy) == road, pose
+        for box in blocks:  # ... and clear of the blocks by at least 2 px
+            lo, hi = box.min(axis=0), box.max(axis=0)
+            assert (
+                pose.x + 8 <= lo[0]
+                or pose.x - 8 >= hi[0]
+                or pose.y + 8 <= lo[1]
+                or pose.y - 8 >= hi[1]
+            ), pose
+    assert arcs[:12] == sorted(arcs[:12])  # 1-12 in driving order, three a side
+    assert [int(a // 1000) for a in arcs[:12]] == [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]
+    assert [int(a // 1000) for a in arcs[12:]] == [0, 1, 2, 3]
+    assert [a % 1000 for a in arcs[12:]] == [168.75, 268.75, 168.75, 268.75]  # 5/8 of a side
 
 
 def test_arena_scenario_has_everything():

@@ -113,6 +113,7 @@ SCENARIOS: dict[str, Path] = {
     "oval": _BUNDLED / "oval.svg",
     "paper": _BUNDLED / "paper.svg",
     "convoy": _BUNDLED / "convoy.svg",
+    "paper-starts": _BUNDLED / "paper-starts.svg",
 }
 
 
