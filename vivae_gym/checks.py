@@ -228,7 +228,7 @@ def _squares_overlap(a: Pose, b: Pose, size: float) -> bool:
 
 
 def overlapping_start_poses(
-    poses: Sequence[Pose], size: float, team_size: int, start: int | str
+    poses: Sequence[Pose], size: float, team_size: int, start: int | str | tuple[int, ...]
 ) -> tuple[int, int] | None:
     """Two start poses, robots of one team, whose robots would overlap at the start, or None.
 
@@ -239,7 +239,8 @@ def overlapping_start_poses(
     ``len(poses) (team_size - 1)`` for a random start, in numpy; milliseconds for 500 robots.
     """
     count = len(poses)
-    if team_size < 2 or count < 2:
+    # A list of start poses takes no teams (the simulation refuses it, naming the list).
+    if team_size < 2 or count < 2 or isinstance(start, tuple):
         return None
     xy = np.array([(p.x, p.y) for p in poses], dtype=float)
     reach = size * math.sqrt(2)  # centres farther apart than this never overlap
@@ -273,7 +274,11 @@ def overlapping_start_poses(
 
 
 def check_start_poses(
-    poses: Sequence[Pose], size: float, team_size: int, start: int | str, where: str
+    poses: Sequence[Pose],
+    size: float,
+    team_size: int,
+    start: int | str | tuple[int, ...],
+    where: str,
 ) -> None:
     """Refuse a team whose robots overlap at their start poses (a broken multi-robot scenario:
     chipmunk would push every overlapping pair apart at once, and a pile of robots costs the

@@ -18,6 +18,9 @@ BYTES_PER_SENSOR = 128
 #: useful grid (the paper's is 3 × 5), small enough that refusing never needs to allocate
 MAX_SENSOR_BYTES = 2**30
 
+#: the most entries ``start`` may list: a scenario holds at most 10 000 shapes, so 10 000 poses
+MAX_START_POSES = 10_000
+
 #: fitness scale → the surface whose cruising speed is 1.0 (None: the robot's top speed)
 FITNESS_SCALES: dict[str, str | None] = {"top_speed": None, "road_speed": "road"}
 
@@ -35,7 +38,12 @@ class ViVAEConfig:
         ray_length: reach of the ``vivae`` distance rays.
         friction_distance: distance of the ``vivae`` friction probes' near edge (centre +2.5).
         control: control law name (see ``vivae_gym.control.CONTROL_LAWS``).
-        start: index of the scenario's start pose to use, or ``"random"`` (drawn per reset).
+        start: index of the scenario's start pose to use, ``"random"`` (drawn per reset), or
+            a sequence of indices, one taken per reset by the reset's seed: a reset with seed
+            ``s`` starts from ``start[s % len(start)]`` and each later reset without a seed
+            from the next entry (cyclically), so that episodes seeded ``s, s + 1, ...`` (a
+            trainer's episodes of one individual, or a vector env's robots) start from the
+            poses in turn, whatever batch they are run in. One robot per arena only.
         start_position_noise: start position jitter, uniform in ±this along x and y.
         start_heading_noise: start heading jitter, uniform in ±this.
         terminate_on_collision: end the episode (``terminated``) when the robot hits anything.
@@ -54,7 +62,7 @@ class ViVAEConfig:
     ray_length: float = 50.0
     friction_distance: float = 25.0
     control: str = "vivae"
-    start: int | str = 0
+    start: int | str | tuple[int, ...] = 0
     start_position_noise: float = 0.0
     start_heading_noise: float = 0.0
     terminate_on_collision: bool = False
@@ -111,12 +119,7 @@ class ViVAEConfig:
                 f"control: unknown control law {self.control!r}; choose one of "
                 f"{sorted(CONTROL_LAWS)}"
             )
-        if self.start != "random" and (
-            not isinstance(self.start, int) or isinstance(self.start, bool) or self.start < 0
-        ):
-            raise ValueError(
-                f"start must be a start-pose index (int >= 0) or 'random', got {self.start!r}"
-            )
+        object.__setattr__(self, "start", _check_start(self.start))
         for name in ("start_position_noise", "start_heading_noise"):
             value = getattr(self, name)
             if not _finite(value) or value < 0:
@@ -141,6 +144,28 @@ class ViVAEConfig:
     def to_dict(self) -> dict[str, Any]:
         """The options as plain data (JSON-able), e.g. for a run's config file."""
         return dataclasses.asdict(self)
+
+
+def _is_index(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _check_start(start: Any) -> int | str | tuple[int, ...]:
+    """``start`` as the config keeps it: an index, ``"random"`` or a tuple of indices."""
+    if (isinstance(start, str) and start == "random") or _is_index(start):
+        return start
+    if isinstance(start, (list, tuple)):
+        if len(start) > MAX_START_POSES:
+            raise ValueError(
+                f"start lists {len(start)} start poses; at most {MAX_START_POSES} "
+                "(a scenario holds at most 10 000 shapes)"
+            )
+        if start and all(_is_index(i) for i in start):
+            return tuple(int(i) for i in start)
+    raise ValueError(
+        "start must be a start-pose index (int >= 0), 'random' or a non-empty list of "
+        f"indices, got {start!r:.80}"
+    )
 
 
 def _finite(value: Any) -> bool:

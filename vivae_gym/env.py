@@ -70,6 +70,8 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
 
     The scenario's start pose ``start`` (an index, or ``"random"`` to draw one per reset), at
     rest, optionally jittered by ``start_position_noise`` px and ``start_heading_noise`` rad.
+    ``start`` may list indices: a reset with seed ``s`` takes ``start[s % len(start)]``, each
+    later reset without a seed the next one, so the pose is a function of the seed alone.
 
     ## Episode End
 
@@ -85,8 +87,9 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
                    fitness_scale="top_speed", render_mode=None)
     ```
 
-    * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``, ``"paper"``), a path to
-      an Inkscape SVG, or a :class:`vivae_gym.Scenario`.
+    * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``, ``"paper"``,
+      ``"convoy"``, ``"paper-starts"``), a path to an Inkscape SVG, or a
+      :class:`vivae_gym.Scenario`.
     * ``sensor_layout``, ``sensor_grid``, ``sensor_radii``: the grid's (distances, angles) and
       the radii of its nearest and farthest ring; ``rays``, ``ray_length``, ``friction_distance``
       configure the ``"vivae"`` layout.
@@ -100,7 +103,8 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     ## Version History
 
     * v0: initial release. The grid observation was ``(distances, angles)`` until it was made
-      flat (same values, row-major), its shape moving to ``observation_grid``.
+      flat (same values, row-major), its shape moving to ``observation_grid``. ``start`` came
+      to take a list of start poses as well (one per reset, by its seed).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}
@@ -128,7 +132,7 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
         seed = check_seed(seed)
         check_reset_options(options, ())
         super().reset(seed=seed)
-        self.simulation.reset([self.np_random])
+        self.simulation.reset([self.np_random], seeds=[seed])
         if self._renderer is not None:
             self._renderer.reset()
         if self.render_mode == "human":

@@ -100,7 +100,7 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
         if seed is not None or self.np_random is None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
         k = len(self.possible_agents)
-        self.simulation.reset([self.np_random] * k)
+        self.simulation.reset([self.np_random] * k, seeds=[seed] * k)
         self.agents = list(self.possible_agents)
         self._parked = {}
         if self._renderer is not None:

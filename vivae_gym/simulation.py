@@ -64,9 +64,22 @@ def check_batch(
     if not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
     check_team_size(team_size, num_envs, scenario, shared_arena)
-    if config.start != "random" and config.start >= len(scenario.robots):
+    start = config.start
+    if isinstance(start, tuple):
+        if team_size > 1:
+            raise ValueError(
+                f"start={list(start)!r:.80} (a list of start poses) takes one robot per arena; "
+                f"a team of {team_size} takes consecutive poses from one index or 'random'"
+            )
+        wrong = [i for i in start if i >= len(scenario.robots)]
+        if wrong:
+            raise ValueError(
+                f"start lists pose {wrong[0]} but scenario {scenario.name!r} has "
+                f"{len(scenario.robots)} start pose(s) (0..{len(scenario.robots) - 1})"
+            )
+    elif start != "random" and start >= len(scenario.robots):
         raise ValueError(
-            f"start={config.start} but scenario {scenario.name!r} has "
+            f"start={start} but scenario {scenario.name!r} has "
             f"{len(scenario.robots)} start pose(s) (0..{len(scenario.robots) - 1})"
         )
 
@@ -150,6 +163,8 @@ class Simulation:
         self.collisions = np.zeros(n, dtype=np.int64)
         self.memory = np.full((n, self.sensors.num_probes), self.sensors.initial_reading)
         self.start_index = np.zeros(n, dtype=np.int64)
+        #: With ``start`` a list: each robot's entry of it at its last reset (-1: none yet).
+        self.start_turn = np.full(n, -1, dtype=np.int64)
         self._build_cell_lookup()
         # Each robot's velocity factor at its pose at the start of this step and the last one.
         self._fresh_factor, self._stale_factor = np.ones(n), np.ones(n)
@@ -195,8 +210,13 @@ class Simulation:
         self,
         rngs: Sequence[np.random.Generator],
         mask: np.ndarray | None = None,
+        seeds: Sequence[int | None] | None = None,
     ) -> None:
-        """Put the robots selected by ``mask`` (all by default) at a start pose, at rest."""
+        """Put the robots selected by ``mask`` (all by default) at a start pose, at rest.
+
+        ``seeds`` (one per robot, None where a reset has no seed) choose the entry of a
+        ``start`` list (see :class:`ViVAEConfig`); other starts ignore them.
+        """
         n, k = self.num_envs, self.team_size
         mask = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if k > 1 and mask.shape == (n,):
@@ -214,7 +234,7 @@ class Simulation:
             rng = rngs[i]
             member = i % k
             if member == 0:  # the team's first start pose (a team of one: the robot's)
-                first = int(rng.integers(len(poses))) if config.start == "random" else config.start
+                first = self._first_pose(i, rng, None if seeds is None else seeds[i])
             index = (first + member) % len(poses)
             pose = poses[index]
             x, y, heading = pose.x, pose.y, pose.heading
@@ -248,6 +268,17 @@ class Simulation:
         self.collisions[mask] = 0
         self.memory[mask] = self.sensors.initial_reading
         self._sense(mask)
+
+    def _first_pose(self, robot: int, rng: np.random.Generator, seed: int | None) -> int:
+        """The start pose of ``robot``'s team: the configured index, a draw from its generator
+        (``"random"``), or the entry of a ``start`` list that its seed (or, without one, the
+        turn after its last) picks."""
+        start = self.config.start
+        if isinstance(start, tuple):
+            turn = (self.start_turn[robot] + 1 if seed is None else seed) % len(start)
+            self.start_turn[robot] = turn
+            return start[turn]
+        return int(rng.integers(len(self.scenario.robots))) if start == "random" else start
 
     def teleport(self, robot: int, x: float, y: float, angle: float) -> None:
         """Put one robot at a pose, at rest, and read its sensors there (keeps its counters)."""

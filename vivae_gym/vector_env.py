@@ -105,9 +105,9 @@ class ViVAEVectorEnv(Face, VectorEnv):
         self._info_keys: tuple[str, ...] | None = None  # None: every key (see select_info)
         self._renderers: list[Any] = []
 
-    def _seed(self, seed: int | Sequence[int | None] | None) -> None:
+    def _seed(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
         """Reseed the arenas' generators (those whose seed is not None); the robots of a team
-        share their arena's seed and one generator."""
+        share their arena's seed and one generator. Returns each robot's seed."""
         n, k = self.num_envs, self.team_size
         teams = n // k
         seeds = check_seeds(seed, teams)
@@ -125,6 +125,7 @@ class ViVAEVectorEnv(Face, VectorEnv):
             for t, s in enumerate(seeds):
                 if s is not None:
                     self._rngs[t * k : (t + 1) * k] = [seeding.np_random(s)[0]] * k
+        return [s for s in seeds for _ in range(k)]
 
     def reset(
         self,
@@ -136,8 +137,8 @@ class ViVAEVectorEnv(Face, VectorEnv):
         mask = None
         if "reset_mask" in options:
             mask = check_reset_mask(options["reset_mask"], self.num_envs)
-        self._seed(seed)
-        self.simulation.reset(self._rngs, mask)
+        seeds = self._seed(seed)
+        self.simulation.reset(self._rngs, mask, seeds)
         if mask is None or not self._restarting:
             self._autoreset, self._restarting = self._nothing, False
         else:

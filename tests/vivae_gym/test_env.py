@@ -244,6 +244,72 @@ def test_paper_starts_drives_as_paper_from_start_zero():
     assert ends[0] == ends[1]
 
 
+def test_a_start_list_takes_the_pose_its_seed_picks_and_then_the_next():
+    """A reset seeded s starts from start[s % n], later unseeded resets from the next entries
+    in turn; a vector env's robot i (seeded s + i) starts as a single env seeded s + i, and its
+    autoresets go on to the next pose; a copy goes on from where the original is."""
+    import copy
+
+    start = [13, 2, 7, 13]
+    env = ViVAEEnv(scenario="paper-starts", start=start)
+    poses = env.unwrapped.scenario.robots
+    _, info = env.reset(seed=6)
+    assert info["start_index"] == start[6 % 4] == 7
+    pose = poses[7]
+    assert [info["x"], info["y"]] == pytest.approx([pose.x, pose.y])
+    assert np.exp(1j * info["heading"]) == pytest.approx(np.exp(1j * pose.heading))  # facing down
+    assert [env.reset()[1]["start_index"] for _ in range(5)] == [13, 13, 2, 7, 13]
+    branch = copy.deepcopy(env)
+    assert branch.reset()[1]["start_index"] == env.reset()[1]["start_index"] == 13
+    assert env.reset(seed=4)[1]["start_index"] == 13
+    assert env.reset(seed=5)[1]["start_index"] == 2
+
+    envs = vivae_gym.ViVAEVectorEnv(6, scenario="paper-starts", start=start, max_episode_steps=3)
+    observations, infos = envs.reset(seed=101)
+    for i in range(6):
+        single = ViVAEEnv(scenario="paper-starts", start=start)
+        observation, info = single.reset(seed=101 + i)
+        assert infos["start_index"][i] == info["start_index"] == start[(101 + i) % 4]
+        assert np.array_equal(observations[i], observation)
+    for _ in range(4):  # three steps, then the autoreset step
+        _, _, _, truncated, infos = envs.step(np.zeros((6, 2), np.float32))
+    assert infos["start_index"].tolist() == [start[(102 + i) % 4] for i in range(6)]
+
+
+def test_a_start_list_changes_nothing_else():
+    """A list of one pose drives as that pose's index; the list draws nothing from np_random."""
+    runs = []
+    for start in (9, [9], (9, 9, 9)):
+        env = ViVAEEnv(scenario="paper-starts", start=start, start_position_noise=3.0)
+        trace, infos = rollout(env, seed=12, steps=100)
+        runs.append((trace, [i["x"] for i in infos], env.unwrapped.np_random.random()))
+    for other in runs[1:]:
+        assert np.array_equal(runs[0][0], other[0]) and runs[0][1:] == other[1:]
+
+
+@pytest.mark.parametrize(
+    ("start", "message"),
+    [
+        ([], "a non-empty list of indices, got \\[\\]"),
+        ([0, -1], "got \\[0, -1\\]"),
+        ([0, 1.0], "got \\[0, 1.0\\]"),
+        ([True], "got \\[True\\]"),
+        ([0, 17], "start lists pose 17 but scenario 'paper-starts' has 17 start pose"),
+        (list(range(10_001)), "start lists 10001 start poses; at most 10000"),
+    ],
+)
+def test_bad_start_lists_are_named(start, message):
+    with pytest.raises(ValueError, match=message):
+        ViVAEEnv(scenario="paper-starts", start=start)
+
+
+def test_a_start_list_takes_no_teams():
+    with pytest.raises(ValueError, match="takes one robot per arena"):
+        vivae_gym.ViVAEVectorEnv(4, scenario="convoy", team_size=2, start=[0, 2])
+    with pytest.raises(ValueError, match="takes one robot per arena"):
+        vivae_gym.parallel_env(scenario="convoy", start=[0])
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [
@@ -306,7 +372,7 @@ WRONG_TYPES = {
     "ray_length": [{"a": 1}, [50], None, True, "50"],
     "friction_distance": [{"a": 1}, [25], None, False, "25"],
     "control": [{"a": 1}, ["vivae"], None, 1],
-    "start": [{"a": 1}, [0], None, True, 1.5],
+    "start": [{"a": 1}, [0.0], None, True, 1.5],
     "start_position_noise": [{"a": 1}, [1.0], None, True, "1"],
     "start_heading_noise": [{"a": 1}, [1.0], None, True, "1"],
     "terminate_on_collision": [{"a": 1}, [True], None, 1, "yes"],
