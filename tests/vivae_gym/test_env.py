@@ -294,7 +294,7 @@ def test_a_start_list_changes_nothing_else():
         ([0, -1], "got \\[0, -1\\]"),
         ([0, 1.0], "got \\[0, 1.0\\]"),
         ([True], "got \\[True\\]"),
-        ([0, 17], "start lists pose 17 but scenario 'paper-starts' has 17 start pose"),
+        ([0, 15], "start lists pose 15 but scenario 'paper-starts' has 15 start pose"),
         (list(range(10_001)), "start lists 10001 start poses; at most 10000"),
     ],
 )

@@ -221,11 +221,12 @@ def on_side(pose, k):
 
 
 def test_paper_starts_is_paper_with_more_poses_on_its_loop():
-    """Same arena and first pose as ``paper``; poses 1-16 lie on the loop's centre line, face
-    along it (counter-clockwise), sit wholly on road clear of the blocks, and go round the loop
-    in order: 1-12 three a side, 13-16 one a side, 350 px of loop apart."""
+    """Same arena and first pose as ``paper``; poses 1-14 lie on the loop's centre line, face
+    along it (counter-clockwise), sit wholly on road with road ahead clear of the blocks, and
+    go round the loop in order: 1-10 three a side but the left (one, below the blocks), 11-14
+    one a side, 350 px of loop apart."""
     paper, starts = load_scenario("paper"), load_scenario("paper-starts")
-    assert starts.robots[0] == paper.robots[0] and len(starts.robots) == 17
+    assert starts.robots[0] == paper.robots[0] and len(starts.robots) == 15
     assert (starts.width, starts.height) == (paper.width, paper.height)
     assert np.array_equal(friction_raster(starts), friction_raster(paper))
     assert [np.concatenate(o.rings).tolist() for o in starts.obstacles] == [
@@ -244,7 +245,7 @@ def test_paper_starts_is_paper_with_more_poses_on_its_loop():
         for dx in (-6, 6):  # the robot's square is on road ...
             for dy in (-6, 6):
                 assert starts.friction_at(pose.x + dx, pose.y + dy) == road, pose
-        for box in blocks:  # ... and clear of the blocks by at least 2 px
+        for box in blocks:  # ... clear of the blocks by at least 2 px ...
             lo, hi = box.min(axis=0), box.max(axis=0)
             assert (
                 pose.x + 8 <= lo[0]
@@ -252,10 +253,13 @@ def test_paper_starts_is_paper_with_more_poses_on_its_loop():
                 or pose.y + 8 <= lo[1]
                 or pose.y - 8 >= hi[1]
             ), pose
-    assert arcs[:12] == sorted(arcs[:12])  # 1-12 in driving order, three a side
-    assert [int(a // 1000) for a in arcs[:12]] == [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]
-    assert [int(a // 1000) for a in arcs[12:]] == [0, 1, 2, 3]
-    assert [a % 1000 for a in arcs[12:]] == [168.75, 268.75, 168.75, 268.75]  # 5/8 of a side
+            for ahead in range(6, 60):  # ... and with none in the 60 px of road ahead
+                x, y = pose.x + ahead * facing[0], pose.y + ahead * facing[1]
+                assert not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]), pose
+    assert arcs[:10] == sorted(arcs[:10])  # 1-10 in driving order
+    assert [int(a // 1000) for a in arcs[:10]] == [0, 0, 0, 1, 1, 1, 2, 3, 3, 3]
+    assert [int(a // 1000) for a in arcs[10:]] == [0, 1, 2, 3]
+    assert [a % 1000 for a in arcs[10:]] == [168.75, 268.75, 168.75, 268.75]  # 5/8 of a side
 
 
 def test_arena_scenario_has_everything():
