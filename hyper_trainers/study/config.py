@@ -66,6 +66,10 @@ MAX_LIST = 1_000
 #: without ``compare``, the report tests every pair of settings up to this many settings (15
 #: pairs, each a few rows of its table); a larger study names the pairs it compares
 ALL_PAIRS_UP_TO = 6
+#: trajectory pictures drawn per setting by the behaviour measures (each a panel of a figure)
+MAX_PICTURES = 4
+#: the largest coordinate of a centre line or route, px (a scenario's, after transforms)
+MAX_COORDINATE = 1e6
 
 
 def _at_most(key: str, value: int | None, limit: int) -> None:
@@ -248,6 +252,73 @@ class TransferSpec:
                 raise ConfigError(f"transfer.grids: {list(grid)} must be positive")
 
 
+def _check_polyline(key: str, points: tuple[tuple[float, float], ...]) -> None:
+    """A closed polyline of 3 to :data:`MAX_LIST` points, within the coordinate bound, none
+    equal to the next (the last's next is the first)."""
+    if not 3 <= len(points) <= MAX_LIST:
+        raise ConfigError(
+            f"{key} has {len(points)} points; a closed line needs 3 to {MAX_LIST} [x, y] points"
+        )
+    for i, point in enumerate(points):
+        if max(abs(point[0]), abs(point[1])) > MAX_COORDINATE:
+            raise ConfigError(f"{key}[{i}] = {list(point)} is beyond ±{MAX_COORDINATE:g} px")
+        if point == points[(i + 1) % len(points)]:
+            raise ConfigError(
+                f"{key}[{i}] and the next point are both {list(point)}: a segment of length 0"
+            )
+
+
+@dataclass(frozen=True)
+class BehaviourSpec:
+    """What each run's best controller does on a road loop
+    (:mod:`hyper_trainers.study.behaviour`): its share of steps on road, its progress along
+    the loop, and its fitness from other start poses; and the same for a scripted driver of
+    the loop, for reference. Not part of the study's identity: it only reads finished runs.
+
+    Attributes:
+        scenario: the runs' arena with the start poses to drive from (a bundled name or an
+            SVG file, e.g. ``paper-starts``): the same page, surfaces and obstacles as the
+            scenario the runs trained on, which is checked.
+        centre_line: the loop's centre line, ``[x, y]`` px, a closed polyline in driving order
+            (progress is measured along it, positive in this direction).
+        starts: the start poses (indices into ``scenario``'s) to drive from.
+        route: the scripted driver's route, a closed polyline in driving order (default: the
+            centre line); it may leave the road where the road is blocked.
+        pictures: start poses from which each setting's best controller's path is drawn
+            (default: ``scenario``'s first and the middle one of ``starts``).
+    """
+
+    scenario: str
+    centre_line: tuple[tuple[float, float], ...]
+    starts: tuple[int, ...]
+    route: tuple[tuple[float, float], ...] = ()
+    pictures: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.scenario.strip():
+            raise ConfigError("behaviour.scenario must name a scenario (e.g. paper-starts)")
+        _check_polyline("behaviour.centre_line", self.centre_line)
+        if self.route:
+            _check_polyline("behaviour.route", self.route)
+        if not 1 <= len(self.starts) <= MAX_LIST:
+            raise ConfigError(
+                f"behaviour.starts has {len(self.starts)} entries; give 1 to {MAX_LIST} "
+                "start-pose indices"
+            )
+        if len(self.pictures) > MAX_PICTURES:
+            raise ConfigError(
+                f"behaviour.pictures has {len(self.pictures)} entries; at most {MAX_PICTURES}"
+            )
+        for key in ("starts", "pictures"):
+            negative = [i for i in getattr(self, key) if i < 0]
+            if negative:
+                raise ConfigError(f"behaviour.{key}: {negative[0]} is not a start-pose index")
+        if not self.pictures:
+            object.__setattr__(self, "pictures", (0, self.starts[len(self.starts) // 2]))
+        if not self.route:
+            object.__setattr__(self, "route", self.centre_line)
+
+
 @dataclass(frozen=True)
 class StudySpec:
     """A whole study.
@@ -268,6 +339,7 @@ class StudySpec:
             most :data:`ALL_PAIRS_UP_TO` settings, else none.
         workers: runs at once (None = every core).
         transfer: the resolution experiment (None = none).
+        behaviour: what the best controllers do on a road loop (None = not measured).
         quick: the study-level ``--quick`` change (its ``seeds``).
         description: one paragraph for the report.
     """
@@ -283,6 +355,7 @@ class StudySpec:
     compare: tuple[tuple[str, str], ...] | None = None
     workers: int | None = None
     transfer: TransferSpec | None = None
+    behaviour: BehaviourSpec | None = None
     quick: QuickSpec = field(default_factory=lambda: QuickSpec(seeds=3))
     description: str = ""
 
@@ -383,8 +456,8 @@ class StudySpec:
     def identity(self) -> str:
         """A hash of what the runs depend on (env, seeds, each setting's algorithm, budget and
         env): an output folder holds the runs of one study only, while labels, the paper's
-        numbers, the target, the compared pairs and the transfer experiment can change between
-        report rewrites."""
+        numbers, the target, the compared pairs, the transfer experiment and the behaviour
+        measures can change between report rewrites."""
         report_only = ("label", "paper", "quick")
         settings = [
             {k: v for k, v in to_dict(s).items() if k not in report_only}
@@ -451,6 +524,11 @@ def study_from_data(data: Any, path: str | Path) -> StudySpec:
     compare = data.get("compare")
     if isinstance(compare, list):
         _at_most_list(f"{path}: compare", compare, MAX_LIST)
+    behaviour = data.get("behaviour")
+    for key in ("centre_line", "route", "starts", "pictures"):  # before each entry is typed
+        values = behaviour.get(key) if isinstance(behaviour, dict) else None
+        if isinstance(values, list):
+            _at_most_list(f"{path}: behaviour.{key}", values, MAX_LIST)
     settings = data.get("settings")
     if isinstance(settings, list):
         _at_most_list("settings", settings, MAX_SETTINGS)

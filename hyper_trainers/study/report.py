@@ -12,6 +12,9 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
   (:meth:`StudySpec.pairs`), per level and at the equal budget, tested and with an interval
   (:mod:`hyper_trainers.study.statistics`);
 * ``transfer.csv``: the resolution experiment (:mod:`hyper_trainers.study.transfer`);
+* ``behaviour.csv`` and the page's "Behaviour", with ``figures/behaviour-<setting>.png``: what
+  the best controllers do on a road loop, when the study asks for it
+  (:mod:`hyper_trainers.study.behaviour`);
 * ``figures/``: convergence per setting (the paper's Fig. 3a, 4a, 6) and of every setting by env
   steps, population heatmaps (Fig. 3b, 4b), the best controller's network (Fig. 5) with its
   formulas (eq. 4-6) or CPPN, its path on the track (Fig. 1b), and the resolution plot.
@@ -792,6 +795,12 @@ def write_report(
         md.append(f"* {setting.label}: {folder.name}, fitness {fitness:.4f}")
         md += [f"    * `{f}`" for f in formulas]
     md.append("")
+    if study.behaviour is not None:
+        from hyper_trainers.study.behaviour import write_behaviour
+
+        files, section = write_behaviour(study, out, report, best_runs)
+        written += files
+        md += section
     md += comparisons_markdown(study, compared)
     if transfers is not None:
         written.append(transfer_module.write_csv(report / "transfer.csv", transfers))

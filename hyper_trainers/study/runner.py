@@ -46,6 +46,7 @@ from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.core.typed_config import merge, nest, parse_override
 from hyper_trainers.runs.atomic import atomic_write_json
 from hyper_trainers.runs.checkpoint import CheckpointError
+from hyper_trainers.study.behaviour import check_behaviour
 from hyper_trainers.study.config import (
     SettingSpec,
     StudySpec,
@@ -158,7 +159,9 @@ def _error_of(data: dict[str, Any]) -> str | None:
 
 def validate(study: StudySpec, out: Path) -> None:
     """Check every setting as its runs will be checked (seed 0), so a bad key fails before
-    any run; a setting in the transfer experiment at each of its sensor grids too."""
+    any run; a setting in the transfer experiment at each of its sensor grids too, and the
+    behaviour measures' scenario against the settings' (:func:`behaviour.check_behaviour`)."""
+    check_behaviour(study)
     transfer = study.transfer
     for setting in study.settings:
         data = run_data(study, setting, 0, run_folder(out, setting.name, 0))

@@ -173,6 +173,81 @@ def test_figures(tiny):
         assert (figures / f"{name}.png").stat().st_size > 5_000, name
 
 
+#: the road loop's corners (its centre line without the rounding), clockwise from the top left
+ROAD_LOOP = [[60, 60], [580, 60], [580, 420], [400, 420], [320, 300], [240, 420], [60, 420]]
+
+
+def test_behaviour_is_measured_for_every_run_and_summarised(tiny, tmp_path):
+    """``behaviour`` is not part of the identity: the tiny study's runs get its table on a
+    report-only rewrite. Every run's best controller is replayed (its trained fitness is the
+    logged one, bit for bit) and driven from each start pose; the page's medians and means are
+    behaviour.csv's; each setting, and the scripted driver, gets a picture."""
+    from vivae_gym.scenario import SCENARIOS
+
+    svg = SCENARIOS["road"].read_text(encoding="utf-8")
+    poses = [(400, 60, 90), (580, 240, 180), (150, 420, -90)]  # on the straights, clockwise
+    robots = "".join(
+        f'    <rect id="pose-{i}" inkscape:label="Robot" x="{x - 6}" y="{y - 6}" width="12" '
+        f'height="12" transform="rotate({h} {x} {y})" />\n'
+        for i, (x, y, h) in enumerate(poses, start=1)
+    )
+    (tmp_path / "road-starts.svg").write_text(
+        svg.replace("  </g>\n</svg>", robots + "  </g>\n</svg>")
+    )
+    behaviour = {
+        "scenario": str(tmp_path / "road-starts.svg"),
+        "centre_line": ROAD_LOOP,
+        "starts": [1, 2, 3],
+        "pictures": [0, 2],
+    }
+    config = write_study(tmp_path, {**TINY, "behaviour": behaviour})
+    report = tmp_path / "report"
+    argv = ["study", str(config), "--out", str(tiny), "--report-only", "--report", str(report)]
+    assert main(argv) == 0
+    measured = rows(report / "behaviour.csv")
+    assert [(r["setting"], r["seed"]) for r in measured] == [
+        ("scripted-driver", ""),
+        ("gp", "0"),
+        ("gp", "1"),
+        ("neat", "0"),
+        ("neat", "1"),
+        ("direct", "0"),
+    ]
+    for r in measured[1:]:
+        best = json.loads(
+            (tiny / "runs" / r["setting"] / f"seed-{r['seed']}" / "best.json").read_text()
+        )
+        assert float(r["trained_fitness"]) == float(r["logged_fitness"]) == best["fitness"]
+        starts = [float(r[f"fitness_from_{i}"]) for i in (1, 2, 3)]
+        assert float(r["starts_fitness_mean"]) == pytest.approx(statistics.mean(starts))
+        assert float(r["starts_fitness_min"]) == min(starts)
+        assert int(r["starts_reaching_target"]) == sum(f >= 0.83 for f in starts)
+        assert 0 <= float(r["trained_on_road"]) <= 1 and 0 <= float(r["starts_on_road"]) <= 1
+        # 150 steps at under 0.84 px a step: at most 126 px round the loop, either way
+        assert abs(float(r["trained_progress_px"])) <= 126
+        length = sum(map(math.dist, ROAD_LOOP, ROAD_LOOP[1:] + ROAD_LOOP[:1]))
+        assert float(r["trained_laps"]) == pytest.approx(float(r["trained_progress_px"]) / length)
+    driver = measured[0]  # 1000 steps along the loop (from start 0 it stops at the top block)
+    assert float(driver["starts_laps"]) > 0.25 and float(driver["starts_fitness_min"]) > 0.75
+    md = (report / "results.md").read_text()
+    section = md[md.index("## Behaviour") : md.index("## Comparisons")]
+    table = [line for line in section.splitlines() if line.startswith("| ")]
+    assert len(table) == 1 + 1 + 3  # the header, the driver and the three settings
+    gp = [r for r in measured if r["setting"] == "gp"]
+    laps = [float(r["starts_laps"]) for r in gp]
+    mean_fitness = [float(r["starts_fitness_mean"]) for r in gp]
+    assert table[2].startswith("| HyperGP | 2 | ")
+    assert (
+        f"| {statistics.median(mean_fitness):.3f} ({statistics.mean(mean_fitness):.3f}) |"
+        in table[2]
+    )
+    assert f"| {statistics.median(laps):.2f} ({statistics.mean(laps):.2f}) |" in table[2]
+    assert "from the 3 starts: starts ≥ 0.83" in table[0]
+    for name in ("scripted-driver", "gp", "neat", "direct"):
+        assert (report / "figures" / f"behaviour-{name}.png").stat().st_size > 20_000, name
+    assert not (tiny / "report" / "behaviour.csv").exists()  # other studies do not pay for it
+
+
 #: comparisons.csv's measures of the tiny study: their runs.csv column and never-value
 TINY_MEASURES = {
     "generation_to_0.83": ("generation_reaching_target", math.inf),

@@ -8,7 +8,9 @@
 # the direct encoding (cmaes) at the HyperGP runs' env-step budget, 9 900 000 steps =
 # (50 + 49 × 100 evaluations) × 2 000 steps; PPO at half of it (3 seeds), which keeps the study
 # within 90 minutes on 2 cores; the same three algorithms trained at a 7 × 15 sensor grid; and
-# the resolution experiment.
+# the resolution experiment. HyperGP (mutation only) and HyperNEAT are also trained from four
+# start poses around the loop (`paper-starts` poses 11-14, one per episode, fitness averaged),
+# and every run's best controller is measured from ten others (`behaviour`).
 name: paper
 env: ViVAE-Road-v0
 env_kwargs: {scenario: paper, fitness_scale: road_speed, max_episode_steps: 2000}
@@ -28,13 +30,26 @@ compare:
   - [hypergp-mutation, hypergp-mutation-7x15]   # trained at 3 × 5 against at 7 × 15
   - [hyperneat, hyperneat-7x15]
   - [cmaes, cmaes-7x15]
+  - [hypergp-mutation-4starts, hyperneat-4starts]   # trained from four starts
+# what the best controllers do (hyper_trainers/study/behaviour.py): the share of steps on road,
+# the laps along the loop's centre line, and the fitness from the ten start poses 1-10 of
+# `paper-starts` (the paper arena with more poses on its loop); the scripted route driver goes
+# round the blocks on their inner side. Not part of the study's identity: it only reads runs.
+behaviour:
+  scenario: paper-starts
+  centre_line: [[570, 340], [570, 70], [140, 70], [140, 340]]   # 1400 px, counter-clockwise
+  starts: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
+  route: [[570, 340], [570, 70], [140, 70], [182, 122], [204, 165], [208, 200], [208, 238],
+          [150, 264], [140, 340]]
+  pictures: [0, 7]   # the paper's start, and the one across the loop (the left road, down it)
 quick: {seeds: 2}
 description: >
   The paper's three settings on the paper's task (the `paper` scenario, modelled on the original
   ViVAE's arena2, 2000 steps, fitness as a fraction of the cruising speed on road) with 10 seeds
   each, HyperNEAT also with a dynamic compatibility threshold, the direct-encoding and PPO
   baselines, the same algorithms trained from scratch at a 7 × 15 sensor grid, and the 3 × 5
-  genotypes evaluated unchanged at finer grids.
+  genotypes evaluated unchanged at finer grids. HyperGP and HyperNEAT are also trained from four
+  start poses around the loop, and the best controllers are driven from ten others.
 settings:
   - name: hypergp-mutation
     label: HyperGP, mutation only
@@ -59,6 +74,22 @@ settings:
     algorithm: {name: hyperneat, target_species: 8}
     generations: 300
     quick: {generations: 8}
+  - name: hypergp-mutation-4starts
+    label: HyperGP, mutation only, 4 starts
+    # four episodes per individual, one from each of paper-starts' poses 11-14 (the episode's
+    # seed picks the pose, so every individual drives each once); fitness their mean
+    algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
+    env_kwargs: {scenario: paper-starts, start: [11, 12, 13, 14]}
+    set: {env.episodes: 4}
+    generations: 50
+    quick: {generations: 3}
+  - name: hyperneat-4starts
+    label: HyperNEAT (Table 1), 4 starts
+    algorithm: {name: hyperneat}
+    env_kwargs: {scenario: paper-starts, start: [11, 12, 13, 14]}
+    set: {env.episodes: 4}
+    generations: 300
+    quick: {generations: 3}
   - name: cmaes
     label: CMA-ES, direct encoding
     algorithm: {name: cmaes}
