@@ -117,9 +117,11 @@ class RouteDriver:
     point ``lookahead`` px beyond its nearest one (pure pursuit) and cuts the thrust the more it
     must turn, since the law turns faster the slower the robot goes.
 
-    The defaults were chosen on the paper task (``benchmarks/paper_calibration.py``'s
-    waypoint driver steers the same way): from its start it goes once round the loop, round
-    the blocks and across the gap, in 2000 steps.
+    The defaults were picked from a small grid (lookahead 20-80 px, gain 0.6-2.5, slowest
+    0.05-0.25) on the paper task for a high fitness from every start pose: in 2000 steps it
+    goes 0.83 of the loop from the paper's start and 0.88-0.95 from ten others, round the
+    blocks and across the gap, at 0.83-0.86 (``benchmarks/paper_calibration.py``'s waypoint
+    driver, which turns at fixed points, scores 0.82).
 
     Args:
         route: the route, in driving order.

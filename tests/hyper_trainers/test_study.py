@@ -465,7 +465,7 @@ def test_ppo_setting_needs_env_steps():
 
 @pytest.mark.slow
 def test_quick_paper_study(tmp_path):
-    """The bundled paper study's --quick variant, end to end (about 2 minutes on 2 cores)."""
+    """The bundled paper study's --quick variant, end to end (about 4 minutes on 2 cores)."""
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "quick"
     assert main(["study", "paper", "--quick", "--out", str(out), "--no-progress"]) == 0
@@ -483,6 +483,16 @@ def test_quick_paper_study(tmp_path):
     species = md[md.index("Species kept by the NEAT-based settings") :]
     dynamic = next(line for line in species.splitlines() if "dynamic threshold" in line)
     assert dynamic.split("|")[4].strip() != "fixed"  # its δ_t moved
+    behaviour = rows(out / "report" / "behaviour.csv")  # every run's best, and the driver
+    assert len(behaviour) == 1 + len(json.loads((out / "study.json").read_text())["runs"])
+    assert {r["setting"] for r in behaviour} == {
+        "scripted-driver",
+        *(s["setting"] for s in settings),
+    }
+    four = json.loads((out / "runs" / "hyperneat-4starts" / "seed-0" / "config.json").read_text())
+    assert four["config"]["env"]["episodes"] == 4
+    assert four["config"]["env"]["kwargs"]["start"] == [11, 12, 13, 14]
+    assert "## Behaviour" in md and "| scripted route driver (reference) | 1 |" in md
 
 
 CARTPOLE = {

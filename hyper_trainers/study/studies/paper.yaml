@@ -6,11 +6,12 @@
 # HyperGP (mutation only; recombination 0.75 / mutation 0.25) for 50 generations and HyperNEAT
 # (Table 1, and with a dynamic compatibility threshold) for 300, 10 seeds each, as in the paper;
 # the direct encoding (cmaes) at the HyperGP runs' env-step budget, 9 900 000 steps =
-# (50 + 49 × 100 evaluations) × 2 000 steps; PPO at half of it (3 seeds), which keeps the study
-# within 90 minutes on 2 cores; the same three algorithms trained at a 7 × 15 sensor grid; and
-# the resolution experiment. HyperGP (mutation only) and HyperNEAT are also trained from four
-# start poses around the loop (`paper-starts` poses 11-14, one per episode, fitness averaged),
-# and every run's best controller is measured from ten others (`behaviour`).
+# (50 + 49 × 100 evaluations) × 2 000 steps; PPO at half of it (3 seeds), which kept the study
+# within 90 minutes on 2 cores before the four-start settings; the same three algorithms trained
+# at a 7 × 15 sensor grid; and the resolution experiment. HyperGP (mutation only) and HyperNEAT
+# are also trained from four start poses around the loop (`paper-starts` poses 11-14, one per
+# episode, fitness averaged), and every run's best controller is measured from ten others
+# (`behaviour`).
 name: paper
 env: ViVAE-Road-v0
 env_kwargs: {scenario: paper, fitness_scale: road_speed, max_episode_steps: 2000}
