@@ -315,10 +315,15 @@ class _Evaluations:
     (``on_generation(None, record, None)``; False stops the run)."""
 
     def __init__(
-        self, config: PPORunConfig, files: RunFiles, callbacks: Sequence[Any], say: Say
+        self,
+        config: PPORunConfig,
+        seeds: tuple[int, ...],
+        files: RunFiles,
+        callbacks: Sequence[Any],
+        say: Say,
     ) -> None:
         self.config, self.files, self.callbacks, self.say = config, files, callbacks, say
-        self.seeds = eval_seeds(config.seed, config.algorithm.eval_episodes or config.env.episodes)
+        self.seeds = seeds
         self.env = flat_env(config.env.id, config.env.kwargs, max_steps=config.env.max_steps)
         self.best: dict[str, Any] = {"fitness": -np.inf}
         self.start = time.perf_counter()
@@ -402,7 +407,7 @@ class PPORun(ClosesOnExit):
             self._stack.callback(logger.close)
         callbacks = [*loggers, *callbacks]
         train_env = _train_env(config.env, cfg.n_envs)
-        evaluations = _Evaluations(config, files, callbacks, self._say)
+        evaluations = _Evaluations(config, seeds, files, callbacks, self._say)
         board = out / "tensorboard" if "tensorboard" in config.log else None
         model = _model(sb3, config, train_env, board)
         from stable_baselines3.common.callbacks import BaseCallback

@@ -67,7 +67,6 @@ class EvolutionRun(ClosesOnExit):
         resuming: bool,
     ) -> None:
         prepared, config, out = self._prepared, self.config, self.out
-        check_loggers(config.log)
         evaluator = prepared.make_evaluator()
         self._stack.callback(evaluator.close)
         for notice in prepared.notices:
@@ -249,6 +248,7 @@ class EvolutionKind:
             path = folder / "config.json"
             saved = read_config(path)
             config = resumed_config(folder, saved, budget)
+            check_loggers(config.log)  # before anything is rewritten
             every = saved_checkpoint_every(saved, path)
             if checkpoint_every is not None:
                 every = checkpoint_every
