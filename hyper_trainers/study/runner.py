@@ -126,7 +126,9 @@ def _cost(study: StudySpec, setting: SettingSpec) -> float:
     if not kind_for(setting.algo).counts_generations:  # a gradient learner's env steps
         return float(setting.env_steps or 0) * _SECONDS_PER_PPO_STEP
     if setting.generations is not None:  # a generation's episodes are as long as the env's
-        episode = kwargs.get("max_episode_steps", 1000) / 1000
+        episodes = setting.set.get("env.episodes", 1)
+        episodes = episodes if isinstance(episodes, int) and episodes > 0 else 1
+        episode = kwargs.get("max_episode_steps", 1000) / 1000 * episodes
         return setting.generations * _SECONDS_PER_GENERATION * scale * episode
     return float(setting.env_steps or 0) * _SECONDS_PER_EVOLUTION_STEP * scale
 

@@ -143,7 +143,7 @@ settings:
     algorithm: {name: hyperneat}
     env_kwargs: {scenario: paper-starts, start: [11, 12, 13, 14]}
     set: {env.episodes: 4}
-    generations: 300
+    generations: 100   # four episodes an individual: 100 generations cost Table 1's 400
     quick: {generations: 3, seeds: 1}
   - name: cmaes
     label: CMA-ES, direct encoding
