@@ -105,6 +105,7 @@ def test_sigkilled_worker_is_replaced_and_the_result_unchanged():
         np.testing.assert_array_equal(evaluator.evaluate(params, 3).fitness, expected.fitness)
 
 
+@pytest.mark.slow  # starts a local Ray instance
 def test_ray_matches_serial_on_a_local_instance():
     pytest.importorskip("ray")
     spec = make_spec(episodes=2)

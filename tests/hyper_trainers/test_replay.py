@@ -94,6 +94,21 @@ def test_replay_of_no_run(tmp_path, capsys):
     assert "config.json' does not exist" in capsys.readouterr().err
 
 
+def test_direct_neat_with_hidden_nodes_replays(tmp_path, capsys):
+    # NEAT's network has its hidden neurons after the substrate's outputs: best.json's network
+    # is larger than the run's substrate, and replay once refused it
+    run = train(
+        "--env CartPole-v1 --algo neat --pop-size 12 --episodes 2 --seed 1 --generations 6 "
+        "--set algorithm.add_node_probability=0.8",
+        tmp_path / "run",
+    )
+    best = json.loads((run / "best.json").read_text())
+    outputs = 2  # CartPole's two actions
+    assert len(best["network"]["w_in"]) > outputs  # the best genome has hidden nodes
+    fitness, logged = replayed(capsys, str(run))
+    assert fitness == logged == best["fitness"]
+
+
 @requires_vivae
 def test_vivae_replay_equals_the_log(tmp_path, capsys):
     run = train(VIVAE[:-2], tmp_path / "run")  # the default (1000-step) episode

@@ -190,6 +190,7 @@ def test_a_killed_worker_continues_from_its_checkpoint(
     assert results(out) == results(local)
 
 
+@pytest.mark.slow  # a Ray instance of its own
 def test_storage_every_node_sees(ray_address, tmp_path, monkeypatch):
     assert check_shared_folder(tmp_path / "new") == 1
     assert list((tmp_path / "new").iterdir()) == []  # the probe files are gone
