@@ -156,6 +156,12 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         cores = available_cores()
         workers = args.workers or study.workers or cores
         state = StudyState(out, study, args.quick)
+        if state.changes:
+            print(
+                f"{PROG}: the study file changed since {out} was written: "
+                + "; ".join(state.changes),
+                file=sys.stderr,
+            )
         jobs = plan(study, out)
         if not args.report_only:
             validate(study, out)

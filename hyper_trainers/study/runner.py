@@ -12,7 +12,8 @@ With ``--ray`` (:func:`run_jobs_ray`) the runs are Ray tasks instead, one run pe
 Ray or a cluster whose nodes share the study folder; Ray re-runs a task whose worker or node
 died, and the re-run continues from the run's checkpoint, so the results are the local pool's.
 
-``OUT/study.json`` records the study and which runs finished. Running the same command again
+``OUT/study.json`` records the study and which runs finished; a study file that gained settings
+or seeds keeps the runs it had (:func:`carried_over`). Running the same command again
 after an interruption (Ctrl-C, a killed worker, a reboot) skips finished runs, continues evolution
 runs from their checkpoints (exactly: a resumed run equals an uninterrupted one) and restarts
 unfinished runs of kinds that cannot resume (PPO). Then come the transfer experiment
@@ -243,11 +244,57 @@ def _ends_mid_line(path: str) -> bool:
         return False
 
 
+def carried_over(
+    out: Path, saved: dict[str, Any], study: StudySpec
+) -> tuple[dict[str, Any], list[str]]:
+    """The runs of ``saved`` (a ``study.json``) that ``study`` keeps, and what changed, when the
+    study file has changed since: a study grows (new settings, more seeds) without re-running
+    what it has. A setting's runs are kept where its runs' configs are the same as before
+    (labels, the target, the compared pairs and the report's other keys never matter). A
+    setting whose runs would differ, or whose folder the old study does not account for, is
+    refused while its folder exists: its runs, finished or not, belong to the other config,
+    and a resumed run would continue that one."""
+    try:
+        old = StudySpec.from_dict(saved["study"])
+    except (KeyError, TypeError, ValueError):  # ConfigError too
+        raise StudyError(f"'{out}' holds a study we cannot read; choose --out") from None
+    before = {s.name: s for s in old.settings}
+    runs: dict[str, Any] = {}
+    changes: list[str] = []
+    for setting in study.settings:
+        folder = run_folder(out, setting.name, 0).parent
+        previous = before.get(setting.name)
+        same = previous is not None and run_data(old, previous, 0, folder) == run_data(
+            study, setting, 0, folder
+        )
+        if not same and folder.exists():
+            why = "its runs' config changed" if previous else "the study folder has no record of it"
+            raise StudyError(
+                f"setting '{setting.name}': {why}, and '{folder}' holds its old runs; "
+                "choose --out, or move that folder away to run the setting anew"
+            )
+        if not same:
+            changes.append(f"{'changed' if previous else 'new'} setting '{setting.name}'")
+            continue
+        keys = {run_key(setting.name, seed) for seed in range(study.seeds_of(setting))}
+        runs.update({k: v for k, v in saved.get("runs", {}).items() if k in keys})
+        if study.seeds_of(setting) > old.seeds_of(previous):
+            changes.append(
+                f"'{setting.name}': seeds {old.seeds_of(previous)} → {study.seeds_of(setting)}"
+            )
+    gone = sorted(before.keys() - {s.name for s in study.settings})
+    changes += [f"setting '{name}' no longer in the study (its runs stay on disk)" for name in gone]
+    return runs, changes
+
+
 class StudyState:
-    """``OUT/study.json``: the study, the versions, and every finished run (main process only)."""
+    """``OUT/study.json``: the study, the versions, and every finished run (main process only).
+    ``changes``: what changed in the study file since the folder was written (see
+    :func:`carried_over`)."""
 
     def __init__(self, out: Path, study: StudySpec, quick: bool) -> None:
         self.path = out / "study.json"
+        self.changes: list[str] = []
         self.data: dict[str, Any] = {
             "package": PACKAGE,
             "version": __version__,
@@ -262,12 +309,10 @@ class StudyState:
                 saved = untrusted.load_path(self.path)
             except (OSError, ValueError) as error:
                 raise StudyError(f"cannot read '{self.path}': {error}") from None
+            runs = saved.get("runs", {})
             if saved.get("identity") != study.identity():
-                raise StudyError(
-                    f"'{out}' holds another study (or the same one with other settings); "
-                    "choose --out"
-                )
-            self.data["runs"] = saved.get("runs", {})
+                runs, self.changes = carried_over(out, saved, study)
+            self.data["runs"] = runs
             self.data["sessions"] = saved.get("sessions", [])
 
     def done(self, job: Job) -> bool:

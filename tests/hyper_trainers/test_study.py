@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
 import os
 import re
+import shutil
 import signal
 import statistics
 import subprocess
@@ -329,12 +331,55 @@ def test_rerun_skips_finished_runs(tiny, capsys):
     assert stamps == {p: p.stat().st_mtime_ns for p in stamps}
 
 
-def test_a_folder_holds_one_study(tiny, tmp_path, capsys):
+def test_a_changed_setting_is_refused_while_its_runs_exist(tiny, tmp_path, capsys):
+    saved = (tiny / "study.json").read_bytes()
     other = {**TINY, "settings": [{**TINY["settings"][0], "generations": 5}]}
     other.pop("transfer")
     config = write_study(tmp_path, other)
     assert main(["study", str(config), "--out", str(tiny), "--no-progress"]) == 2
-    assert "holds another study" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "setting 'gp': its runs' config changed" in err and str(tiny / "runs" / "gp") in err
+    assert len(err.strip().splitlines()) == 1
+    assert (tiny / "study.json").read_bytes() == saved  # nothing written
+
+
+def test_a_folder_a_study_has_no_record_of_is_refused(tiny, tmp_path, capsys):
+    grown = copy.deepcopy(TINY)
+    grown["settings"].append({**TINY["settings"][2], "name": "ghost"})
+    copied = tmp_path / "out"
+    shutil.copytree(tiny, copied)
+    (copied / "runs" / "ghost" / "seed-0").mkdir(parents=True)  # whose runs are these?
+    config = write_study(tmp_path, grown)
+    assert main(["study", str(config), "--out", str(copied), "--no-progress"]) == 2
+    assert "setting 'ghost': the study folder has no record of it" in capsys.readouterr().err
+
+
+def test_a_study_grows_without_rerunning_what_it_has(tiny, tmp_path, capsys):
+    """New settings and more seeds run; the runs the study had are kept, untouched; a label
+    or the compared pairs never mattered."""
+    grown = copy.deepcopy(TINY)
+    grown["settings"][1]["seeds"] = 3  # neat: 2 → 3 seeds
+    grown["settings"][0]["label"] = "HyperGP, renamed"
+    grown["settings"].append({**TINY["settings"][2], "name": "direct2", "env_steps": 2000})
+    copied = tmp_path / "out"
+    shutil.copytree(tiny, copied)
+    stamps = {p: p.stat().st_mtime_ns for p in (copied / "runs").glob("*/*/metrics.csv")}
+    config = write_study(tmp_path, grown)
+    assert main(["study", str(config), "--out", str(copied), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "'neat': seeds 2 → 3; new setting 'direct2'" in err and "(5 finished before)" in err
+    assert stamps == {p: p.stat().st_mtime_ns for p in stamps}
+    state = json.loads((copied / "study.json").read_text())
+    assert sorted(state["runs"]) == [
+        "direct/seed-0", "direct2/seed-0", "gp/seed-0", "gp/seed-1",
+        "neat/seed-0", "neat/seed-1", "neat/seed-2",
+    ]  # fmt: skip
+    assert state["study"]["settings"][3]["name"] == "direct2"
+    assert outcomes(copied)["runs/neat/seed-1"] == outcomes(tiny)["runs/neat/seed-1"]
+    results = rows(copied / "report" / "results.csv")
+    assert [r["setting"] for r in results] == ["gp", "neat", "direct", "direct2"]
+    assert main(["study", str(config), "--out", str(copied), "--no-progress"]) == 0
+    assert "(7 finished before)" in capsys.readouterr().err  # the same file again: no change
 
 
 @pytest.mark.slow

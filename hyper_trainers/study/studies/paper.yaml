@@ -8,7 +8,8 @@
 # (HyperGP mutation only against HyperNEAT) with 30 seeds, the rest with 10 (issue 20); random
 # search from HyperGP's and from HyperNEAT's initializer at HyperGP's env-step budget; the details
 # the paper leaves unstated varied (HyperGP's offspring and population, its outputs squashed, a
-# HyperNEAT population with several species from generation 0); ES-HyperNEAT beside HyperNEAT;
+# HyperNEAT population with several species from generation 0, both at other sensor radii);
+# ES-HyperNEAT beside HyperNEAT;
 # the direct encoding (cmaes) at the HyperGP runs' env-step budget, 9 900 000 steps =
 # (50 + 49 × 100 evaluations) × 2 000 steps; PPO at half of it (3 seeds), which kept the study
 # within 90 minutes on 2 cores before the four-start settings; the same three algorithms trained
@@ -37,6 +38,7 @@ compare:
   - [hypergp-tanh, hyperneat]
   - [hypergp-mutation, hyperneat-dynamic]
   - [hypergp-mutation, hyperneat-delta1]
+  - [hypergp-radii-10-30, hyperneat-radii-10-30]   # both at the other sensor radii
   - [hyperneat, eshyperneat]                # ES-HyperNEAT places the hidden neurons
   - [hyperneat, cmaes]                      # the direct-encoding baseline
   - [hypergp-mutation, cmaes]
@@ -128,6 +130,21 @@ settings:
     algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
     set: {substrate.weight_squash: tanh}
     generations: 50
+    quick: {generations: 2, seeds: 1}
+  - name: hypergp-radii-10-30
+    # the calibration's other decisive detail: with the sensor rings at 10-30 px instead of
+    # 15-45, HyperGP's median first generation at 0.83 fell from 6 to 3 (5 seeds); HyperNEAT
+    # sees the same sensors, so both run there
+    label: HyperGP, mutation only, sensor rings 10-30 px
+    algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
+    env_kwargs: {sensor_radii: [10, 30]}
+    generations: 50
+    quick: {generations: 2, seeds: 1}
+  - name: hyperneat-radii-10-30
+    label: HyperNEAT (Table 1), sensor rings 10-30 px
+    algorithm: {name: hyperneat}
+    env_kwargs: {sensor_radii: [10, 30]}
+    generations: 300
     quick: {generations: 2, seeds: 1}
   - name: hypergp-mutation-4starts
     label: HyperGP, mutation only, 4 starts
