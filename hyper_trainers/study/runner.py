@@ -262,18 +262,19 @@ def carried_over(
     runs: dict[str, Any] = {}
     changes: list[str] = []
     for setting in study.settings:
-        folder = run_folder(out, setting.name, 0).parent
+        first = run_folder(out, setting.name, 0)
+        folder = first.parent
         previous = before.get(setting.name)
-        same = previous is not None and run_data(old, previous, 0, folder) == run_data(
-            study, setting, 0, folder
-        )
-        if not same and folder.exists():
-            why = "its runs' config changed" if previous else "the study folder has no record of it"
-            raise StudyError(
-                f"setting '{setting.name}': {why}, and '{folder}' holds its old runs; "
-                "choose --out, or move that folder away to run the setting anew"
-            )
-        if not same:
+        if previous is None or run_data(old, previous, 0, first) != run_data(
+            study, setting, 0, first
+        ):
+            if folder.exists():
+                why = "the study folder has no record of it"
+                why = "its runs' config changed" if previous else why
+                raise StudyError(
+                    f"setting '{setting.name}': {why}, and '{folder}' holds its old runs; "
+                    "choose --out, or move that folder away to run the setting anew"
+                )
             changes.append(f"{'changed' if previous else 'new'} setting '{setting.name}'")
             continue
         keys = {run_key(setting.name, seed) for seed in range(study.seeds_of(setting))}
