@@ -103,7 +103,10 @@ settings:
   - name: eshyperneat
     label: ES-HyperNEAT (hidden neurons placed by the CPPN)
     algorithm: {name: eshyperneat}
-    generations: 300
+    # 100 generations: a generation costs about 2.6 s here against HyperNEAT's 0.3 (decoding,
+    # and the hidden neurons' network), and the milestones and the equal-budget best (4.95 M
+    # env steps, generation 24) all fall within them
+    generations: 100
     quick: {generations: 2, seeds: 1}
   - name: random-hypergp
     label: random search, HyperGP's initializer
