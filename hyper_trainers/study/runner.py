@@ -42,7 +42,12 @@ from tqdm import tqdm
 from hyper_trainers import training
 from hyper_trainers.core import untrusted
 from hyper_trainers.core.evaluators.base import CORES_VARIABLE
-from hyper_trainers.core.interrupts import interrupted_status, sigterm_interrupts
+from hyper_trainers.core.interrupts import (
+    INTERRUPTED,
+    TERMINATED,
+    interrupted_status,
+    sigterm_interrupts,
+)
 from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.core.typed_config import merge, nest, parse_override
 from hyper_trainers.runs.atomic import atomic_write_json
@@ -205,8 +210,18 @@ def train_job(job: Job, resume: bool) -> int:
     return 0
 
 
+#: in a worker process: the exit status (130, 143) of a run that Ctrl-C or SIGTERM stopped here.
+#: The study is stopping then, and the pool hands its workers the jobs already queued for them,
+#: which cancelling cannot take back: they must not start.
+_stopped_with: int | None = None
+
+
 def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
-    """Run one job in this (worker) process, its output going to the job's log."""
+    """Run one job in this (worker) process, its output going to the job's log; once a run was
+    interrupted in this process, a job is returned unstarted, with that run's status."""
+    global _stopped_with
+    if _stopped_with is not None:
+        return job.key, _stopped_with, 0.0
     folder = Path(job.folder)
     resume = False
     if folder.exists():
@@ -228,10 +243,12 @@ def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
             try:
                 status = train(job, resume)
             except KeyboardInterrupt:
-                status = 130
+                status = INTERRUPTED
             except BaseException:  # an unexpected failure: keep the traceback in the log
                 traceback.print_exc()
                 status = 1
+    if status in (INTERRUPTED, TERMINATED):
+        _stopped_with = status
     return job.key, status, time.perf_counter() - start
 
 
@@ -322,7 +339,7 @@ class StudyState:
     def record(self, key: str, status: int, seconds: float) -> None:
         entry = self.data["runs"].get(key, {"wall_time_s": 0.0})
         entry["wall_time_s"] = float(entry.get("wall_time_s", 0.0)) + seconds
-        interrupted = status in (130, 143)  # Ctrl-C, SIGTERM
+        interrupted = status in (INTERRUPTED, TERMINATED)
         entry["status"] = "done" if status == 0 else ("interrupted" if interrupted else "failed")
         entry["exit_status"] = status
         self.data["runs"][key] = entry

@@ -24,8 +24,9 @@ from hyper_testing import requires_vivae
 
 from hyper_trainers.cli import main
 from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.study import runner
 from hyper_trainers.study.config import StudySpec, bundled_studies, load_study
-from hyper_trainers.study.runner import run_data
+from hyper_trainers.study.runner import plan, run_data
 
 pytestmark = requires_vivae
 
@@ -408,6 +409,37 @@ def test_killed_study_resumes_to_the_same_result(tiny, tmp_path):
     assert main(argv) == 0
     assert outcomes(out) == outcomes(tiny)
     assert (out / "report" / "results.csv").read_text() != ""
+
+
+def test_sigterm_stops_the_study_and_no_queued_run_starts(tiny, tmp_path):
+    """The pool has already handed its worker the next jobs when SIGTERM comes; they must not
+    start (one did, and ran to its end, while the study said it had stopped)."""
+    out = tmp_path / "stopped"
+    proc = study_process(tiny.parent / "study.yaml", out, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list((out / "runs").glob("*/*/checkpoint.json")) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "terminated (SIGTERM)" in err
+    assert len(list((out / "logs").glob("*.log"))) == 1  # only the run that was running
+    assert len(list((out / "runs").glob("*/*"))) == 1
+
+
+def test_a_worker_starts_no_job_after_an_interrupted_one(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "_stopped_with", None)
+    study = StudySpec.from_dict(TINY)
+    first, second = plan(study, tmp_path)[:2]
+    started = []
+
+    def train(job, resume):
+        started.append(job.key)
+        return 143  # as train_job returns for a run SIGTERM stopped
+
+    assert runner._run_job(first, train) == (first.key, 143, pytest.approx(0, abs=5))
+    assert runner._run_job(second, train) == (second.key, 143, 0.0)
+    assert started == [first.key] and not Path(second.log).exists()
 
 
 @pytest.mark.parametrize(
