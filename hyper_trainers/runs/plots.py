@@ -1,8 +1,8 @@
 """Convergence of runs and one run's whole population, as pictures (behind ``hyper-train plot``).
 
-* :func:`plot_convergence`: each run's best fitness so far (thin lines), their median (thick)
-  and an optional target line, against generations or env steps (so evolution and PPO compare
-  on equal budgets), like the paper's Fig. 3a/4a/6.
+* :func:`plot_convergence`: each run's best fitness so far (thin lines), their median (thick),
+  an optional target line and reference curves (dashed), against generations or env steps (so
+  evolution and PPO compare on equal budgets), like the paper's Fig. 3a/4a/6.
 * :func:`plot_population`: one run's population fitness per generation, sorted best to worst,
   as a heatmap (Fig. 3b/4b); read from ``population.npz``.
 
@@ -126,6 +126,11 @@ def median_curve(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], steps: bool
         return grid[keep], np.nanmedian(values[:, keep], axis=0)
 
 
+#: colours of the reference curves, thick and dashed apart from the runs' thin lines, the black
+#: median and the crimson target
+REFERENCE_COLOURS = ("darkorange", "darkviolet", "teal", "saddlebrown")
+
+
 def plot_convergence(
     folders: Sequence[Path],
     out: Path,
@@ -135,25 +140,29 @@ def plot_convergence(
     title: str | None = None,
     metric: str = "best_so_far",
     median: bool = True,
+    references: Sequence[tuple[str, np.ndarray, np.ndarray]] = (),
 ) -> Path:
     """Best fitness so far (or another ``metric`` column) per run, their median and the target,
-    saved as a PNG."""
+    saved as a PNG. ``references``: (label, x, y) curves drawn dashed over the runs, each in its
+    own colour, for what the runs are measured against (random search at the same evaluations).
+    """
     if x not in X_AXES:
         raise PlotError(f"--x must be one of {', '.join(X_AXES)}, got '{x}'")
     curves = [read_metrics(f, (metric,)) for f in folders]
     labels = list(labels) if labels else [_label(f) for f in folders]
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
-    xs = [c[x] for c in curves]
     missing = [str(f) for f, c in zip(folders, curves, strict=True) if metric not in c]
     if missing:
         raise PlotError(f"--metric: no column '{metric}' in {missing[0]}/metrics.csv")
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
+    xs = [c[x] for c in curves]
     ys = [c[metric] for c in curves]
     many = len(curves) > 1
+    drawstyle = "steps-post" if x == "env_steps" else "default"
     for xi, yi, label in zip(xs, ys, labels, strict=True):
         ax.plot(
             xi,
             yi,
-            drawstyle="steps-post" if x == "env_steps" else "default",
+            drawstyle=drawstyle,
             lw=0.9 if many and median else 1.6,
             alpha=0.45 if many and median else 0.9,
             label=None if len(curves) > 8 else label,
@@ -161,6 +170,9 @@ def plot_convergence(
     if many and median:
         mx, my = median_curve(xs, ys, steps=x == "env_steps")
         ax.plot(mx, my, color="black", lw=2.4, label=f"median of {len(curves)} runs")
+    for i, (label, rx, ry) in enumerate(references):
+        colour = REFERENCE_COLOURS[i % len(REFERENCE_COLOURS)]
+        ax.plot(rx, ry, drawstyle=drawstyle, color=colour, ls="--", lw=2.0, label=label)
     if target is not None:
         ax.axhline(target, color="crimson", ls="--", lw=1.2, label=f"target {target:g}")
         low, high = ax.get_ylim()

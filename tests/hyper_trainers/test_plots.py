@@ -9,6 +9,7 @@ import pytest
 from PIL import Image
 
 from hyper_trainers.cli import main
+from hyper_trainers.runs import plots
 from hyper_trainers.runs.plots import median_curve
 
 CARTPOLE = "--env CartPole-v1 --algo cmaes --pop-size 6 --generations {g} --seed {s} --target 200"
@@ -55,6 +56,25 @@ def test_one_run_defaults_into_its_folder(runs):
     picture(runs[0] / "convergence.png")
     assert main(["plot", str(runs[0]), "--population"]) == 0
     picture(runs[0] / "population.png")
+
+
+def test_a_reference_is_one_more_dashed_line_with_its_label(runs, tmp_path, monkeypatch):
+    saved = []
+    save = plots.atomic_save_figure
+    monkeypatch.setattr(
+        plots, "atomic_save_figure", lambda fig, out: saved.append(fig) or save(fig, out)
+    )
+    label = "random search (random, HyperGP's), same evaluations"
+    x, y = np.array([0, 1, 2]), np.array([15.0, 25.0, 35.0])
+    plots.plot_convergence(runs, tmp_path / "plain.png", target=200)
+    out = plots.plot_convergence(runs, tmp_path / "ref.png", target=200, references=[(label, x, y)])
+    before, after = (fig.axes[0].get_lines() for fig in saved)
+    assert len(after) == len(before) + 1
+    (line,) = [line for line in after if line.get_label() == label]
+    assert line.get_linestyle() == "--" and line.get_color() == plots.REFERENCE_COLOURS[0]
+    assert line.get_xdata().tolist() == [0, 1, 2] and line.get_ydata().tolist() == y.tolist()
+    assert label in [t.get_text() for t in saved[1].axes[0].get_legend().get_texts()]
+    picture(out)
 
 
 def test_median_curve_by_generation_and_by_steps():
