@@ -22,6 +22,7 @@ from hyper_trainers.core.interrupts import interrupted_by, interrupted_status, s
 from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder, start_ray
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.claim import FolderError, claim_folder
+from hyper_trainers.runs.plots import PlotError
 from hyper_trainers.study.config import MAX_WORKERS, bundled_studies, load_study
 from hyper_trainers.study.report import write_report
 from hyper_trainers.study.runner import (
@@ -204,7 +205,10 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
 
     start = time.perf_counter()
     transfers = run_transfer(study, out) if study.transfer is not None else None
-    written = write_report(study, out, report, state.data, transfers)
+    try:
+        written = write_report(study, out, report, state.data, transfers)
+    except PlotError as error:  # a run folder damaged since it finished
+        return fail(str(error), 2)
     print(
         f"{PROG}: report {report} ({len(written)} files, {time.perf_counter() - start:.0f} s)",
         file=sys.stderr,

@@ -11,20 +11,24 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
 * ``comparisons.csv`` and the page's "Comparisons": each pair of settings the study compares
   (:meth:`StudySpec.pairs`), per level and at the equal budget, tested and with an interval
   (:mod:`hyper_trainers.study.statistics`);
+* ``random_draws.csv`` and the page's "Random draws": what random search's draws show, per
+  random setting and level: the share past it with its exact interval, and the draws and env
+  steps for an even chance of one past it (:mod:`hyper_trainers.study.random_draws`);
 * ``transfer.csv``: the resolution experiment (:mod:`hyper_trainers.study.transfer`);
 * ``behaviour.csv`` and the page's "Behaviour", with ``figures/behaviour-<setting>.png``: what
   the best controllers do on a road loop, when the study asks for it
   (:mod:`hyper_trainers.study.behaviour`);
-* ``figures/``: convergence per setting (the paper's Fig. 3a, 4a, 6) and of every setting by env
-  steps, population heatmaps (Fig. 3b, 4b), the best controller's network (Fig. 5) with its
-  formulas (eq. 4-6) or CPPN, its path on the track (Fig. 1b), and the resolution plot.
+* ``figures/``: convergence per setting (the paper's Fig. 3a, 4a, 6; with the median of each
+  random setting compared with it, at the same evaluations) and of every setting by env steps,
+  population heatmaps (Fig. 3b, 4b), the best controller's network (Fig. 5) with its formulas
+  (eq. 4-6) or CPPN, its path on the track (Fig. 1b), and the resolution plot.
 """
 
 from __future__ import annotations
 
 import math
 import statistics
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +39,7 @@ from hyper_trainers.runs import plots
 from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.saved import read_json
 from hyper_trainers.runs.show import show_run
+from hyper_trainers.study import random_draws
 from hyper_trainers.study.config import (
     ALL_PAIRS_UP_TO,
     SettingSpec,
@@ -543,10 +548,66 @@ def comparisons_markdown(
     return md
 
 
+def _count(n: float) -> str:
+    """A count of draws: whole above 100, thousands spaced (12 000); 3 digits below."""
+    return f"{n:,.0f}".replace(",", " ") if n >= 100 else f"{n:.3g}"
+
+
+def _env_steps(n: float) -> str:
+    """Env steps: in k or M from 10⁴ (as the tables above), else counted."""
+    return _steps(n) if n >= 1e4 else _count(n)
+
+
+def _share(p: float) -> str:
+    return "0" if p == 0 else f"{p * 100:.3g} %"
+
+
+def _needed(row: dict[str, Any], key: str, show: Callable[[float], str]) -> str:
+    """n½ (or its env steps) and its interval; "more than" the upper end's with no draw past."""
+    low, high = row[f"{key}_low"], row[f"{key}_high"]
+    if math.isinf(row[key]):
+        return f"more than {show(low)}"
+    return f"{show(row[key])} [{show(low)}, {show(high)}]"
+
+
+def random_draws_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The page's "Random draws" (:mod:`hyper_trainers.study.random_draws`); none without a
+    random setting."""
+    if not rows:
+        return []
+    md = [
+        "## Random draws",
+        "",
+        "Random search's individuals are independent draws: per random setting (its runs "
+        "pooled) and level, the draws that scored at least the level, their share with its "
+        f"exact (Clopper–Pearson) {_CONFIDENCE} interval, and n½ = ln 0.5 / ln(1 − share), the "
+        "draws (and env steps) after which at least one is past the level with an even chance; "
+        "its interval is from the share's ends, \"more than\" the upper end's where no draw is.",
+        "",
+        "| setting | level | runs | draws past the level | share "
+        f"({_CONFIDENCE} CI) | env steps a draw | n½: draws for an even chance (CI) "
+        "| env steps for an even chance (CI) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        md.append(
+            f"| {study.setting(r['setting']).label} | {r['level']:g} | {r['runs']} "
+            f"| {_count(r['past_level'])} of {_count(r['draws'])} "
+            f"| {_share(r['share'])} [{_share(r['share_low'])}, {_share(r['share_high'])}] "
+            f"| {_env_steps(r['env_steps_per_draw'])} "
+            f"| {_needed(r, 'draws_for_even_chance', _count)} "
+            f"| {_needed(r, 'env_steps_for_even_chance', _env_steps)} |"
+        )
+    md.append("")
+    return md
+
+
 def plot_env_steps(
     study: StudySpec, out: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
 ) -> Path:
-    """Every setting's median best-so-far against env steps: the equal-budget comparison."""
+    """Every setting's median best-so-far against env steps: the equal-budget comparison;
+    random search's settings dashed and thinner, as the references the others are read
+    against (settings on another env variant are dashed too)."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.5, 4.4), dpi=120)
@@ -558,9 +619,15 @@ def plot_env_steps(
         xs = [c[0][k] for c, k in zip(curves, keep, strict=True)]
         ys = [c[1][k] for c, k in zip(curves, keep, strict=True)]
         mx, my = plots.median_curve(xs, ys, steps=True)
-        ls = "--" if setting.env_kwargs else "-"  # another env variant, e.g. a finer grid
+        drawn = random_draws.is_random(setting)  # a reference: thinner, dashed
+        ls = "--" if drawn or setting.env_kwargs else "-"  # or another env, e.g. a finer grid
         ax.plot(
-            mx, my, drawstyle="steps-post", lw=1.8, ls=ls, label=f"{setting.label} ({len(curves)})"
+            mx,
+            my,
+            drawstyle="steps-post",
+            lw=1.2 if drawn else 1.8,
+            ls=ls,
+            label=f"{setting.label} ({len(curves)})",
         )
     ax.axhline(study.target, color="crimson", ls="--", lw=1.1, label=f"target {study.target:g}")
     ax.set_xscale("log")
@@ -680,10 +747,17 @@ def _summaries(
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     best_runs: dict[str, Path] = {}
     written: list[Path] = []
+    folders_of = {
+        s.name: [run_folder(out, s.name, seed) for seed in range(study.seeds_of(s))]
+        for s in study.settings
+    }
+    metrics_of = {
+        name: [plots.read_metrics(f, ("evaluations",)) for f in folders]
+        for name, folders in folders_of.items()
+    }
+    references = random_references(study, folders_of, metrics_of)
     for setting in study.settings:
-        seeds = range(study.seeds_of(setting))
-        folders = [run_folder(out, setting.name, s) for s in seeds]
-        metrics = [plots.read_metrics(f) for f in folders]
+        folders, metrics = folders_of[setting.name], metrics_of[setting.name]
         runs = [
             summarize_run(
                 m,
@@ -694,7 +768,7 @@ def _summaries(
                 study.milestones,
                 study.compare_at,
             )
-            for s, m in zip(seeds, metrics, strict=True)
+            for s, m in enumerate(metrics)
         ]
         all_runs += runs
         settings.append(summarize_setting(setting, runs, study.milestones, study.compare_at))
@@ -709,6 +783,7 @@ def _summaries(
                 x=x,
                 target=study.target,
                 title=f"{setting.label}: best fitness so far, {len(folders)} runs",
+                references=references.get(setting.name, []),
             )
         )
         if setting.kind.counts_generations:
@@ -721,6 +796,33 @@ def _summaries(
                 )
             )
     return all_runs, settings, curves, best_runs, written
+
+
+def random_references(
+    study: StudySpec,
+    folders_of: dict[str, list[Path]],
+    metrics_of: dict[str, list[dict[str, np.ndarray]]],
+) -> dict[str, list[tuple[str, np.ndarray, np.ndarray]]]:
+    """For each compared pair of a random-search setting and a setting that counts generations,
+    the random setting's median best so far at the other's evaluations
+    (:func:`random_draws.same_evaluations`), by the other's name: its convergence figure's
+    reference curves."""
+    found: dict[str, list[tuple[str, np.ndarray, np.ndarray]]] = {}
+    for pair in study.pairs():
+        a, b = (study.setting(name) for name in pair)
+        if random_draws.is_random(a) == random_draws.is_random(b):
+            continue
+        drawn, other = (a, b) if random_draws.is_random(a) else (b, a)
+        if not other.kind.counts_generations:
+            continue  # PPO's figure is by env steps, as is every setting's on convergence-env-steps
+        for name in (drawn.name, other.name):
+            for folder, m in zip(folders_of[name], metrics_of[name], strict=True):
+                if "evaluations" not in m:
+                    raise plots.PlotError(f"'{folder / 'metrics.csv'}' has no 'evaluations' column")
+        x, y = random_draws.same_evaluations(metrics_of[drawn.name], metrics_of[other.name])
+        label = f"random search ({drawn.label}), same evaluations"
+        found.setdefault(other.name, []).append((label, x, y))
+    return found
 
 
 def _best_controllers(
@@ -780,6 +882,9 @@ def write_report(
     written.append(_csv(report / "results.csv", settings, _columns(settings)))
     compared = comparisons(study, all_runs)
     written.append(_csv(report / "comparisons.csv", comparison_rows(compared), COMPARISON_COLUMNS))
+    draws = random_draws.random_draws(study, out)  # before the pictures: it checks files
+    if draws:
+        written.append(random_draws.write_csv(report / "random_draws.csv", draws))
     written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
     best_lines, pictures = _best_controllers(study, best_runs, figures)
     written += pictures
@@ -803,6 +908,7 @@ def write_report(
         written += files
         md += section
     md += comparisons_markdown(study, compared)
+    md += random_draws_markdown(study, draws)
     if transfers is not None:
         written.append(transfer_module.write_csv(report / "transfer.csv", transfers))
         written.append(plot_transfer(study, transfers, figures / "transfer.png"))
