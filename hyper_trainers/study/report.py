@@ -820,7 +820,7 @@ def random_references(
                 if "evaluations" not in m:
                     raise plots.PlotError(f"'{folder / 'metrics.csv'}' has no 'evaluations' column")
         x, y = random_draws.same_evaluations(metrics_of[drawn.name], metrics_of[other.name])
-        label = f"random search ({drawn.label}), same evaluations"
+        label = f"{drawn.label}, at the same evaluations"
         found.setdefault(other.name, []).append((label, x, y))
     return found
 

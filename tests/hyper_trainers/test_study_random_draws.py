@@ -228,7 +228,7 @@ def test_the_report_writes_random_draws_and_its_section(tmp_path, monkeypatch):
     assert len(table) == 2 and "| 0.8 | 2 | 4 of 20 | 20 % [" in table[0]
     # HyperGP's generations make 4, 8, 12, 16 evaluations; random search has 5 and 10
     ((label, x, y),) = drawn["convergence-gp"]
-    assert label == "random search (random, HyperGP's), same evaluations"
+    assert label == "random, HyperGP's, at the same evaluations"
     assert x.tolist() == [1] and y.tolist() == [pytest.approx((0.85 + 0.2) / 2)]
     assert drawn["convergence-rnd"] == []
 
