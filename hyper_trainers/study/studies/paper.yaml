@@ -30,6 +30,7 @@ compare:
   - [hypergp-mutation, hyperneat]           # the paper's headline
   - [hypergp-mutation, hypergp-crossover]   # mutation only against crossover
   - [hyperneat, hyperneat-dynamic]          # Table 1's threshold against 8 species
+  - [hyperneat, hyperneat-delta1]           # and against a small fixed one
   - [hypergp-mutation, random-hypergp]      # does HyperGP search, or only start well?
   - [hyperneat, random-hyperneat]           # and HyperNEAT?
   - [random-hypergp, random-hyperneat]      # the two initializers alone
@@ -39,6 +40,8 @@ compare:
   - [hypergp-mutation, hyperneat-dynamic]
   - [hypergp-mutation, hyperneat-delta1]
   - [hypergp-radii-10-30, hyperneat-radii-10-30]   # both at the other sensor radii
+  - [hypergp-mutation, hypergp-radii-10-30]        # do the radii matter to each?
+  - [hyperneat, hyperneat-radii-10-30]
   - [hyperneat, eshyperneat]                # ES-HyperNEAT places the hidden neurons
   - [hyperneat, cmaes]                      # the direct-encoding baseline
   - [hypergp-mutation, cmaes]
@@ -90,13 +93,17 @@ settings:
   - name: hyperneat-dynamic
     # δ_t = 0.95 gives 7–9 species in generation 0 on this task (measured: 1.0 → 6–7, 0.9 →
     # 11–14; Table 1's 3.0 → 1); a dynamic δ_t that started at 3.0 and moved 0.3 a generation
-    # could not differ from Table 1's before the milestones
+    # could not differ from Table 1's before the milestones. The species do not stay at 8:
+    # 20-85 by generation 5 (quick runs), since each species keeps the genome nearest its
+    # representative whatever δ_t (as in neat-python) and ends only by stagnation (15
+    # generations); a step of 0.3 or 1.0 changes that little (measured: 62 and 28 at most)
     label: HyperNEAT, dynamic threshold from 8 species in generation 0
     algorithm: {name: hyperneat, compatibility_threshold: 0.95, target_species: 8, threshold_step: 0.05, min_threshold: 0.1}
     generations: 300
     quick: {generations: 8}
   - name: hyperneat-delta1
-    label: HyperNEAT, fixed δ_t = 1.0 (about 7 species)
+    # 6 species in generation 0 (measured), then tens, as with the dynamic δ_t
+    label: HyperNEAT, fixed δ_t = 1.0 (6 species in generation 0)
     algorithm: {name: hyperneat, compatibility_threshold: 1.0}
     generations: 300
     quick: {generations: 2, seeds: 1}
