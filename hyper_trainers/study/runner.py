@@ -210,18 +210,27 @@ def train_job(job: Job, resume: bool) -> int:
     return 0
 
 
-#: in a worker process: the exit status (130, 143) of a run that Ctrl-C or SIGTERM stopped here.
-#: The study is stopping then, and the pool hands its workers the jobs already queued for them,
-#: which cancelling cannot take back: they must not start.
+#: in a pool's worker process: the exit status (130, 143) of a run that Ctrl-C or SIGTERM
+#: stopped here. The study is stopping then, and the pool hands its workers the jobs already
+#: queued for them, which cancelling cannot take back: they must not start.
 _stopped_with: int | None = None
 
 
-def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
-    """Run one job in this (worker) process, its output going to the job's log; once a run was
-    interrupted in this process, a job is returned unstarted, with that run's status."""
+def _run_pool_job(job: Job, train: Train) -> tuple[str, int, float]:
+    """:func:`_run_job` in a process pool's worker; once a run was interrupted in this process,
+    a job is returned unstarted, with that run's status. (Ray starts no task after an
+    interruption: it cancels the pending ones.)"""
     global _stopped_with
     if _stopped_with is not None:
         return job.key, _stopped_with, 0.0
+    key, status, seconds = _run_job(job, train)
+    if status in (INTERRUPTED, TERMINATED):
+        _stopped_with = status
+    return key, status, seconds
+
+
+def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
+    """Run one job in this (worker) process, its output going to the job's log."""
     folder = Path(job.folder)
     resume = False
     if folder.exists():
@@ -247,8 +256,6 @@ def _run_job(job: Job, train: Train) -> tuple[str, int, float]:
             except BaseException:  # an unexpected failure: keep the traceback in the log
                 traceback.print_exc()
                 status = 1
-    if status in (INTERRUPTED, TERMINATED):
-        _stopped_with = status
     return job.key, status, time.perf_counter() - start
 
 
@@ -406,7 +413,7 @@ def _run_pool(
     pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("spawn"))
     try:
         pending: dict[Future[tuple[str, int, float]], Job] = {
-            pool.submit(_run_job, j, train): j for j in jobs
+            pool.submit(_run_pool_job, j, train): j for j in jobs
         }
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
