@@ -14,6 +14,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from hyper_trainers.cli.parser import Parser, UsageError, fail
@@ -65,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--report-only", action="store_true", help="only rewrite the report from finished runs"
+    )
+    parser.add_argument(
+        "--partial",
+        action="store_true",
+        help="with --report-only: report the settings whose runs have all finished, leaving out "
+        "the others (a look at a study still running)",
     )
     parser.add_argument(
         "--ray",
@@ -141,8 +148,12 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
         if args.ray:  # every node finds the run folders at the same, absolute, path
             out = out.resolve()
-        stack.enter_context(claim_folder(out, "study folder"))  # one study at a time in out
-        report = Path(args.report) if args.report else out / "report"
+        if args.partial and not args.report_only:
+            raise UsageError("--partial needs --report-only")
+        if not args.partial:  # a partial report only reads finished runs, beside a running study
+            stack.enter_context(claim_folder(out, "study folder"))  # one study at a time in out
+        default = "report-partial" if args.partial else "report"
+        report = Path(args.report) if args.report else out / default
         if args.workers is not None and args.workers < 1:
             raise UsageError(f"--workers must be at least 1, got {args.workers}")
         if args.workers is not None and args.workers > MAX_WORKERS:
@@ -206,8 +217,28 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         if failed:
             return fail(f"{failed} run(s) failed; see {out / 'logs'}; rerun to retry them", 1)
     missing = [j.key for j in jobs if not state.done(j)]
-    if missing:
-        return fail(f"{len(missing)} run(s) not finished (e.g. {missing[0]}); run the study", 2)
+    if missing and args.partial:
+        unfinished = {j.setting for j in jobs if not state.done(j)}
+        kept = {s.name for s in study.settings} - unfinished
+        if not kept:
+            return fail(f"no setting has finished all its runs ({len(missing)} to go)", 2)
+        print(
+            f"{PROG}: a partial report: {len(kept)} of {len(study.settings)} settings "
+            f"({len(missing)} run(s) to go in {', '.join(sorted(unfinished))})",
+            file=sys.stderr,
+        )
+        left_out = ", ".join(s.label for s in study.settings if s.name in unfinished)
+        study = replace(
+            study.part(kept),
+            description=f"**A partial report**: {len(missing)} run(s) had not finished, so it "
+            f"leaves out {left_out}.\n\n{study.description}",
+        )
+    elif missing:
+        return fail(
+            f"{len(missing)} run(s) not finished (e.g. {missing[0]}); run the study, or report "
+            "the finished settings with --partial",
+            2,
+        )
 
     start = time.perf_counter()
     transfers = run_transfer(study, out) if study.transfer is not None else None

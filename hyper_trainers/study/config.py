@@ -440,6 +440,21 @@ class StudySpec:
         """How many runs ``setting`` has."""
         return setting.seeds if setting.seeds is not None else self.seeds
 
+    def part(self, names: set[str]) -> StudySpec:
+        """The study cut down to the settings ``names`` (a partial report's): the compared pairs
+        of those only, and the transfer experiment only if every setting it names is kept."""
+        transfer = self.transfer
+        if transfer is not None:
+            named = {*transfer.settings, *transfer.trained, *filter(None, [transfer.direct])}
+            transfer = transfer if named <= names else None
+        pairs = tuple(p for p in self.pairs() if set(p) <= names)
+        return replace(
+            self,
+            settings=tuple(s for s in self.settings if s.name in names),
+            compare=pairs,
+            transfer=transfer,
+        )
+
     def quickened(self) -> StudySpec:
         """The ``--quick`` study: each setting's quick budget, at most ``quick.seeds`` seeds; its
         description (the report's header) says so before the full study's."""

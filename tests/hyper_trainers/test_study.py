@@ -24,6 +24,7 @@ from hyper_testing import requires_vivae
 
 from hyper_trainers.cli import main
 from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.claim import claim_folder
 from hyper_trainers.study import runner
 from hyper_trainers.study.config import StudySpec, bundled_studies, load_study
 from hyper_trainers.study.runner import plan, run_data
@@ -409,6 +410,35 @@ def test_killed_study_resumes_to_the_same_result(tiny, tmp_path):
     assert main(argv) == 0
     assert outcomes(out) == outcomes(tiny)
     assert (out / "report" / "results.csv").read_text() != ""
+
+
+def test_a_partial_report_beside_a_running_study(tiny, tmp_path, capsys):
+    """The settings whose runs have all finished, while the study holds its folder; the pairs
+    and the transfer experiment that need a missing setting are left out."""
+    copied = tmp_path / "out"
+    shutil.copytree(tiny, copied)
+    state = json.loads((copied / "study.json").read_text())
+    del state["runs"]["neat/seed-1"]  # as if still running
+    (copied / "study.json").write_text(json.dumps(state))
+    config = tiny.parent / "study.yaml"
+    argv = ["study", str(config), "--out", str(copied), "--report-only"]
+    assert main(argv) == 2
+    assert "1 run(s) not finished (e.g. neat/seed-1)" in capsys.readouterr().err
+    assert main([*argv[:-1], "--partial"]) == 2
+    assert "--partial needs --report-only" in capsys.readouterr().err
+    with claim_folder(copied, "study folder"):  # the running study
+        assert main([*argv, "--partial"]) == 0
+    err = capsys.readouterr().err
+    assert "a partial report: 2 of 3 settings (1 run(s) to go in neat)" in err
+    report = copied / "report-partial"
+    assert [r["setting"] for r in rows(report / "results.csv")] == ["gp", "direct"]
+    assert {(r["setting_a"], r["setting_b"]) for r in rows(report / "comparisons.csv")} == {
+        ("gp", "direct")
+    }
+    assert not (report / "transfer.csv").exists()  # it needs neat's runs
+    md = (report / "results.md").read_text()
+    assert "**A partial report**: 1 run(s) had not finished, so it leaves out neat." in md
+    assert not (copied / "report" / "results.md").read_text() == md
 
 
 def test_sigterm_stops_the_study_and_no_queued_run_starts(tiny, tmp_path):
