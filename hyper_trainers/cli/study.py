@@ -24,9 +24,10 @@ from hyper_trainers.core.ray_session import RaySessionError, check_shared_folder
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.claim import FolderError, claim_folder
 from hyper_trainers.runs.plots import PlotError
-from hyper_trainers.study.config import MAX_WORKERS, bundled_studies, load_study
+from hyper_trainers.study.config import MAX_WORKERS, StudySpec, bundled_studies, load_study
 from hyper_trainers.study.report import write_report
 from hyper_trainers.study.runner import (
+    Job,
     StudyError,
     StudyState,
     plan,
@@ -140,31 +141,17 @@ def _terminate_workers() -> None:
 def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
     try:
         args = build_parser().parse_args(list(argv))
+        _check_flags(args)
         study = load_study(args.config)
         if args.quick:
             study = study.quickened()
-        if args.ray_address is not None and not args.ray:
-            raise UsageError("--ray-address needs --ray")
         out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
         if args.ray:  # every node finds the run folders at the same, absolute, path
             out = out.resolve()
-        if args.partial and not args.report_only:
-            raise UsageError("--partial needs --report-only")
         if not args.partial:  # a partial report only reads finished runs, beside a running study
             stack.enter_context(claim_folder(out, "study folder"))  # one study at a time in out
         default = "report-partial" if args.partial else "report"
         report = Path(args.report) if args.report else out / default
-        if args.workers is not None and args.workers < 1:
-            raise UsageError(f"--workers must be at least 1, got {args.workers}")
-        if args.workers is not None and args.workers > MAX_WORKERS:
-            raise UsageError(
-                f"--workers {args.workers} is above the limit of {MAX_WORKERS} runs at once "
-                "(a process each); for more, use --ray on a cluster"
-            )
-        if args.report_only:
-            given = [f for f, v in (("--workers", args.workers), ("--ray", args.ray)) if v]
-            if given:
-                raise UsageError(f"{given[0]} is unused by --report-only, which runs nothing")
         cores = available_cores()
         workers = args.workers or study.workers or cores
         state = StudyState(out, study, args.quick)
@@ -217,28 +204,17 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         if failed:
             return fail(f"{failed} run(s) failed; see {out / 'logs'}; rerun to retry them", 1)
     missing = [j.key for j in jobs if not state.done(j)]
-    if missing and args.partial:
-        unfinished = {j.setting for j in jobs if not state.done(j)}
-        kept = {s.name for s in study.settings} - unfinished
-        if not kept:
-            return fail(f"no setting has finished all its runs ({len(missing)} to go)", 2)
-        print(
-            f"{PROG}: a partial report: {len(kept)} of {len(study.settings)} settings "
-            f"({len(missing)} run(s) to go in {', '.join(sorted(unfinished))})",
-            file=sys.stderr,
-        )
-        left_out = ", ".join(s.label for s in study.settings if s.name in unfinished)
-        study = replace(
-            study.part(kept),
-            description=f"**A partial report**: {len(missing)} run(s) had not finished, so it "
-            f"leaves out {left_out}.\n\n{study.description}",
-        )
-    elif missing:
+    if missing and not args.partial:
         return fail(
             f"{len(missing)} run(s) not finished (e.g. {missing[0]}); run the study, or report "
             "the finished settings with --partial",
             2,
         )
+    if missing:
+        partial = _finished_part(study, jobs, state)
+        if partial is None:
+            return fail(f"no setting has finished all its runs ({len(missing)} to go)", 2)
+        study = partial
 
     start = time.perf_counter()
     transfers = run_transfer(study, out) if study.transfer is not None else None
@@ -252,3 +228,43 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
     )
     print(f"results {report / 'results.md'}")
     return 0
+
+
+def _finished_part(study: StudySpec, jobs: Sequence[Job], state: StudyState) -> StudySpec | None:
+    """A partial report's study: the settings whose runs have all finished (None if none has),
+    its page saying what it leaves out."""
+    missing = [j for j in jobs if not state.done(j)]
+    unfinished = {j.setting for j in missing}
+    kept = {s.name for s in study.settings} - unfinished
+    if not kept:
+        return None
+    print(
+        f"{PROG}: a partial report: {len(kept)} of {len(study.settings)} settings "
+        f"({len(missing)} run(s) to go in {', '.join(sorted(unfinished))})",
+        file=sys.stderr,
+    )
+    left_out = ", ".join(s.label for s in study.settings if s.name in unfinished)
+    return replace(
+        study.part(kept),
+        description=f"**A partial report**: {len(missing)} run(s) had not finished, so it "
+        f"leaves out {left_out}.\n\n{study.description}",
+    )
+
+
+def _check_flags(args: argparse.Namespace) -> None:
+    """The flags that go together, before anything is read."""
+    if args.ray_address is not None and not args.ray:
+        raise UsageError("--ray-address needs --ray")
+    if args.partial and not args.report_only:
+        raise UsageError("--partial needs --report-only")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise UsageError(
+            f"--workers {args.workers} is above the limit of {MAX_WORKERS} runs at once "
+            "(a process each); for more, use --ray on a cluster"
+        )
+    if args.report_only:
+        given = [f for f, v in (("--workers", args.workers), ("--ray", args.ray)) if v]
+        if given:
+            raise UsageError(f"{given[0]} is unused by --report-only, which runs nothing")
