@@ -203,15 +203,15 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
                 )
         if failed:
             return fail(f"{failed} run(s) failed; see {out / 'logs'}; rerun to retry them", 1)
-    missing = [j.key for j in jobs if not state.done(j)]
+    missing = [j for j in jobs if not state.done(j)]
     if missing and not args.partial:
         return fail(
-            f"{len(missing)} run(s) not finished (e.g. {missing[0]}); run the study, or report "
+            f"{len(missing)} run(s) not finished (e.g. {missing[0].key}); run the study, or report "
             "the finished settings with --partial",
             2,
         )
     if missing:
-        partial = _finished_part(study, jobs, state)
+        partial = _finished_part(study, missing)
         if partial is None:
             return fail(f"no setting has finished all its runs ({len(missing)} to go)", 2)
         study = partial
@@ -230,10 +230,9 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
     return 0
 
 
-def _finished_part(study: StudySpec, jobs: Sequence[Job], state: StudyState) -> StudySpec | None:
-    """A partial report's study: the settings whose runs have all finished (None if none has),
-    its page saying what it leaves out."""
-    missing = [j for j in jobs if not state.done(j)]
+def _finished_part(study: StudySpec, missing: Sequence[Job]) -> StudySpec | None:
+    """A partial report's study: the settings with no run in ``missing`` (None if none is
+    left), its page saying what it leaves out."""
     unfinished = {j.setting for j in missing}
     kept = {s.name for s in study.settings} - unfinished
     if not kept:
