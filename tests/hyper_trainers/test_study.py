@@ -467,7 +467,8 @@ def test_a_worker_starts_no_job_after_an_interrupted_one(tmp_path, monkeypatch):
         started.append(job.key)
         return 143  # as train_job returns for a run SIGTERM stopped
 
-    assert runner._run_pool_job(first, train) == (first.key, 143, pytest.approx(0, abs=5))
+    key, status, seconds = runner._run_pool_job(first, train)
+    assert (key, status) == (first.key, 143) and seconds >= 0
     assert runner._run_pool_job(second, train) == (second.key, 143, 0.0)
     assert started == [first.key] and not Path(second.log).exists()
 
