@@ -63,7 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--report", metavar="DIR", help="where tables and figures go (default DIR/report)"
     )
     parser.add_argument(
-        "--workers", type=int, metavar="N", help="runs at once (default: every core)"
+        "--workers",
+        type=int,
+        metavar="N",
+        help="runs at once, and the report's replays of them (default: every core)",
     )
     parser.add_argument(
         "--report-only", action="store_true", help="only rewrite the report from finished runs"
@@ -154,6 +157,7 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         report = Path(args.report) if args.report else out / default
         cores = available_cores()
         workers = args.workers or study.workers or cores
+        measuring = min(workers, cores)  # the report's replays run here, whatever Ray has
         state = StudyState(out, study, args.quick)
         if state.changes:
             print(
@@ -217,9 +221,9 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         study = partial
 
     start = time.perf_counter()
-    transfers = run_transfer(study, out) if study.transfer is not None else None
+    transfers = run_transfer(study, out, measuring) if study.transfer is not None else None
     try:
-        written = write_report(study, out, report, state.data, transfers)
+        written = write_report(study, out, report, state.data, transfers, measuring)
     except PlotError as error:  # a run folder damaged since it finished
         return fail(str(error), 2)
     print(
@@ -263,7 +267,5 @@ def _check_flags(args: argparse.Namespace) -> None:
             f"--workers {args.workers} is above the limit of {MAX_WORKERS} runs at once "
             "(a process each); for more, use --ray on a cluster"
         )
-    if args.report_only:
-        given = [f for f, v in (("--workers", args.workers), ("--ray", args.ray)) if v]
-        if given:
-            raise UsageError(f"{given[0]} is unused by --report-only, which runs nothing")
+    if args.report_only and args.ray:  # its replays run here, on --workers processes
+        raise UsageError("--ray is unused by --report-only, which trains nothing")

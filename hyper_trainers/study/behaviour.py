@@ -44,6 +44,7 @@ from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv
 from hyper_trainers.runs.replay import episode_fitness
 from hyper_trainers.runs.saved import read_json, run_config
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder
+from hyper_trainers.study.parallel import map_in_order
 
 #: positions projected on the centre line at once (bounds the projection's memory)
 CHUNK = 4096
@@ -358,22 +359,33 @@ def _solids(scenario: Any) -> list[Any]:
 
 
 def measure_study(
-    study: StudySpec, out: Path, best_runs: dict[str, Path]
+    study: StudySpec, out: Path, best_runs: dict[str, Path], workers: int = 1
 ) -> tuple[list[dict[str, Any]], dict[str, dict[int, Drive]]]:
     """Every run's row (the driver's first), and the drives of each setting's best run (and
-    the driver's) for the pictures."""
-    measured = Behaviour(study)
-    row, drives = measured.driver()
+    the driver's) for the pictures; the runs measured on ``workers`` processes."""
+    row, drives = Behaviour(study).driver()
     rows = [{"setting": DRIVER, "seed": "", **row}]
     pictures = {DRIVER: drives}
-    for setting in study.settings:
-        for seed in range(study.seeds_of(setting)):
-            folder = run_folder(out, setting.name, seed)
-            row, drives = measured.controller(setting, folder)
-            rows.append({"setting": setting.name, "seed": seed, **row})
-            if folder == best_runs.get(setting.name):
-                pictures[setting.name] = drives
+    runs = [
+        (study, s.name, run_folder(out, s.name, seed), seed)
+        for s in study.settings
+        for seed in range(study.seeds_of(s))
+    ]
+    for (_, name, folder, seed), (row, drives) in zip(
+        runs, map_in_order(_measure_run, runs, workers), strict=True
+    ):
+        rows.append({"setting": name, "seed": seed, **row})
+        if folder == best_runs.get(name):
+            pictures[name] = drives
     return rows, pictures
+
+
+def _measure_run(
+    run: tuple[StudySpec, str, Path, int],
+) -> tuple[dict[str, Any], dict[int, Drive]]:
+    """One run's row and drives (in a worker process: its own scenario and envs)."""
+    study, name, folder, _ = run
+    return Behaviour(study).controller(study.setting(name), folder)
 
 
 #: the measures the report's table shows: (behaviour.csv column, header, format)
@@ -484,12 +496,13 @@ def plot_drives(
 
 
 def write_behaviour(
-    study: StudySpec, out: Path, report: Path, best_runs: dict[str, Path]
+    study: StudySpec, out: Path, report: Path, best_runs: dict[str, Path], workers: int = 1
 ) -> tuple[list[Path], list[str]]:
-    """``behaviour.csv``, the figures and the report's section: (files, Markdown lines)."""
+    """``behaviour.csv``, the figures and the report's section: (files, Markdown lines); the
+    runs measured on ``workers`` processes."""
     measured = Behaviour(study)
     spec = measured.spec
-    rows, pictures = measure_study(study, out, best_runs)
+    rows, pictures = measure_study(study, out, best_runs, workers)
     columns = list(dict.fromkeys(k for r in rows for k in r))
     written = [atomic_write_csv(report / "behaviour.csv", rows, columns)]
     summaries = summarize(study, rows)

@@ -869,8 +869,10 @@ def write_report(
     report: Path,
     state: dict[str, Any],
     transfers: list[dict[str, Any]] | None,
+    workers: int = 1,
 ) -> list[Path]:
-    """Write every table and figure of the study into ``report``; returns the files."""
+    """Write every table and figure of the study into ``report``; returns the files. The
+    behaviour measures run on ``workers`` processes."""
     from hyper_trainers.study import transfer as transfer_module
 
     figures = report / "figures"
@@ -904,7 +906,7 @@ def write_report(
     if study.behaviour is not None:
         from hyper_trainers.study.behaviour import write_behaviour
 
-        files, section = write_behaviour(study, out, report, best_runs)
+        files, section = write_behaviour(study, out, report, best_runs, workers)
         written += files
         md += section
     md += comparisons_markdown(study, compared)

@@ -28,6 +28,7 @@ from hyper_trainers.runs.atomic import atomic_write_csv
 from hyper_trainers.runs.replay import load_controller
 from hyper_trainers.runs.saved import read_json, run_config
 from hyper_trainers.study.config import SCALINGS, StudySpec, run_folder
+from hyper_trainers.study.parallel import map_in_order
 
 #: transfer.csv's columns
 COLUMNS = (
@@ -119,22 +120,31 @@ def direct_sizes(folder: Path, grids: Sequence[Sequence[int]]) -> list[dict[str,
     return rows
 
 
-def run_transfer(study: StudySpec, out: Path) -> list[dict[str, Any]]:
-    """Every run of the transfer settings at every grid (and the direct encoding's sizes)."""
+def run_transfer(study: StudySpec, out: Path, workers: int = 1) -> list[dict[str, Any]]:
+    """Every run of the transfer settings at every grid (and the direct encoding's sizes), on
+    ``workers`` processes."""
     spec = study.transfer
     assert spec is not None
-    rows = []
     names = [*spec.settings, *([spec.direct] if spec.direct else [])]
-    for name in names:
-        setting = study.setting(name)
-        for seed in range(study.seeds_of(setting)):
-            folder = run_folder(out, name, seed)
-            if name == spec.direct:
-                measured = direct_sizes(folder, spec.grids)
-            else:
-                measured = evaluate_at(folder, spec.grids, spec.scalings)
-            rows += [{"setting": name, "seed": seed, **row} for row in measured]
-    return rows
+    runs = [
+        (study, out, name, seed)
+        for name in names
+        for seed in range(study.seeds_of(study.setting(name)))
+    ]
+    return [row for rows in map_in_order(_transfer_run, runs, workers) for row in rows]
+
+
+def _transfer_run(run: tuple[StudySpec, Path, str, int]) -> list[dict[str, Any]]:
+    """One run's rows of ``transfer.csv``."""
+    study, out, name, seed = run
+    spec = study.transfer
+    assert spec is not None
+    folder = run_folder(out, name, seed)
+    if name == spec.direct:
+        measured = direct_sizes(folder, spec.grids)
+    else:
+        measured = evaluate_at(folder, spec.grids, spec.scalings)
+    return [{"setting": name, "seed": seed, **row} for row in measured]
 
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:

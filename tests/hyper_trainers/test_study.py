@@ -250,6 +250,12 @@ def test_behaviour_is_measured_for_every_run_and_summarised(tiny, tmp_path):
     for name in ("scripted-driver", "gp", "neat", "direct"):
         assert (report / "figures" / f"behaviour-{name}.png").stat().st_size > 20_000, name
     assert not (tiny / "report" / "behaviour.csv").exists()  # other studies do not pay for it
+    # measured on every core above (two here); one after another, the same rows, bit for bit
+    serial = tmp_path / "serial"
+    argv = [*argv[:-1], str(serial), "--workers", "1"]
+    assert main(argv) == 0
+    for name in ("behaviour.csv", "transfer.csv"):
+        assert (serial / name).read_bytes() == (report / name).read_bytes(), name
 
 
 #: comparisons.csv's measures of the tiny study: their runs.csv column and never-value
@@ -511,8 +517,7 @@ def test_bad_study_input(tmp_path, capsys, change, message):
     ("flags", "message"),
     [
         (["--workers", "100000"], "--workers 100000 is above the limit of 1024"),
-        (["--report-only", "--workers", "2"], "--workers is unused by --report-only"),
-        (["--report-only", "--ray"], "--ray is unused by --report-only"),
+        (["--report-only", "--ray"], "--ray is unused by --report-only, which trains nothing"),
     ],
 )
 def test_study_flags_that_would_be_ignored_are_refused(tmp_path, capsys, flags, message):
