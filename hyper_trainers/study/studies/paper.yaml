@@ -37,18 +37,23 @@ compare:
   - [hypergp-offspring50, hyperneat]        # the head-to-head under each unstated detail
   - [hypergp-pop100, hyperneat]
   - [hypergp-tanh, hyperneat]
+  - [hypergp-mutation, hypergp-offspring50]   # and does each detail matter to HyperGP?
+  - [hypergp-mutation, hypergp-pop100]
+  - [hypergp-mutation, hypergp-tanh]
   - [hypergp-mutation, hyperneat-dynamic]
   - [hypergp-mutation, hyperneat-delta1]
   - [hypergp-radii-10-30, hyperneat-radii-10-30]   # both at the other sensor radii
   - [hypergp-mutation, hypergp-radii-10-30]        # do the radii matter to each?
   - [hyperneat, hyperneat-radii-10-30]
   - [hyperneat, eshyperneat]                # ES-HyperNEAT places the hidden neurons
+  - [hypergp-mutation, eshyperneat]
   - [hyperneat, cmaes]                      # the direct-encoding baseline
   - [hypergp-mutation, cmaes]
   - [cmaes, ppo]                            # the two baselines
   - [hypergp-mutation, hypergp-mutation-7x15]   # trained at 3 × 5 against at 7 × 15
   - [hyperneat, hyperneat-7x15]
   - [cmaes, cmaes-7x15]
+  - [hypergp-mutation-7x15, hyperneat-7x15]   # the head-to-head at 7 × 15
   - [hypergp-mutation-4starts, hyperneat-4starts]   # trained from four starts
 # what the best controllers do (hyper_trainers/study/behaviour.py): the share of steps on road,
 # the laps along the loop's centre line, and the fitness from the ten start poses 1-10 of
@@ -63,12 +68,16 @@ behaviour:
   pictures: [0, 7]   # the paper's start, and the one across the loop (the left road, down it)
 quick: {seeds: 2}
 description: >
-  The paper's three settings on the paper's task (the `paper` scenario, modelled on the original
-  ViVAE's arena2, 2000 steps, fitness as a fraction of the cruising speed on road) with 10 seeds
-  each, HyperNEAT also with a dynamic compatibility threshold, the direct-encoding and PPO
-  baselines, the same algorithms trained from scratch at a 7 × 15 sensor grid, and the 3 × 5
-  genotypes evaluated unchanged at finer grids. HyperGP and HyperNEAT are also trained from four
-  start poses around the loop, and the best controllers are driven from ten others.
+  The paper's question on the paper's task (the `paper` scenario, modelled on the original
+  ViVAE's arena2, 2000 steps, fitness as a fraction of the cruising speed on road): HyperGP with
+  mutation only against HyperNEAT (Table 1), 30 seeds each; HyperGP with crossover; random
+  search from each one's initializer, to tell searching from starting well; the details the
+  paper leaves unstated varied (HyperGP's offspring, population and output squashing, HyperNEAT
+  with several species from generation 0, both at other sensor radii); ES-HyperNEAT; the
+  direct-encoding and PPO baselines; the same algorithms trained from scratch at a 7 × 15 sensor
+  grid, and the 3 × 5 genotypes evaluated unchanged at finer grids. HyperGP and HyperNEAT are
+  also trained from four start poses around the loop, and every run's best controller is driven
+  from ten others. 10 seeds a setting unless its row says otherwise.
 settings:
   - name: hypergp-mutation
     label: HyperGP, mutation only
