@@ -185,7 +185,16 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
             f"{at_once}, folder {out}",
             file=sys.stderr,
         )
-        start, started = time.perf_counter(), time.strftime("%Y-%m-%dT%H:%M:%S")
+        if todo:
+            state.begin_session(
+                {
+                    "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    "workers": workers,
+                    **({"ray": args.ray_address or "local"} if args.ray else {}),
+                    "cores": cores,
+                    "runs": len(todo),
+                }
+            )
         try:
             if nodes:
                 failed = run_jobs_ray(jobs, state, workers=ray_limit, progress=not args.no_progress)
@@ -195,16 +204,7 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
             return fail(str(error), 1)
         finally:
             if todo:
-                state.add_session(
-                    {
-                        "started": started,
-                        "workers": workers,
-                        **({"ray": args.ray_address or "local"} if args.ray else {}),
-                        "cores": cores,
-                        "runs": len(todo),
-                        "wall_time_s": time.perf_counter() - start,
-                    }
-                )
+                state.end_session()
         if failed:
             return fail(f"{failed} run(s) failed; see {out / 'logs'}; rerun to retry them", 1)
     missing = [j for j in jobs if not state.done(j)]

@@ -850,11 +850,18 @@ def _cost_markdown(settings: list[dict[str, Any]], state: dict[str, Any]) -> lis
     sessions = state.get("sessions", [])
     total = sum(s.get("wall_time_s", 0.0) for s in sessions)
     cores = max((s.get("cores", 0) for s in sessions), default=0)
+    names = {s["setting"] for s in settings}
+    runs = [
+        r for key, r in state.get("runs", {}).items() if key.split("/")[0] in names
+    ]  # a run's wall time counts all its sessions, the unfinished ones' too
+    core_hours = sum(float(r.get("wall_time_s", 0.0)) for r in runs) / 3600
     md = [
         "## Cost",
         "",
         f"Running the runs took {total / 60:.1f} min of wall time on {cores} cores "
-        f"over {len(sessions)} session(s); per generation:",
+        f"over {len(sessions)} session(s) (each counted up to its last finished run); the "
+        f"{len(runs)} runs' own wall times add up to {core_hours:.1f} core-hours, a run on a "
+        "core. Per generation:",
         "",
     ]
     for s in settings:

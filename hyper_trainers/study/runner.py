@@ -320,6 +320,7 @@ class StudyState:
     def __init__(self, out: Path, study: StudySpec, quick: bool) -> None:
         self.path = out / "study.json"
         self.changes: list[str] = []
+        self._session_start: float | None = None  # perf_counter at begin_session
         self.data: dict[str, Any] = {
             "package": PACKAGE,
             "version": __version__,
@@ -350,11 +351,26 @@ class StudyState:
         entry["status"] = "done" if status == 0 else ("interrupted" if interrupted else "failed")
         entry["exit_status"] = status
         self.data["runs"][key] = entry
+        self._clock_session()
         self.save()
 
-    def add_session(self, session: dict[str, Any]) -> None:
-        self.data["sessions"].append(session)
+    def begin_session(self, session: dict[str, Any]) -> None:
+        """A session of runs starts: its record (``session`` and its wall time so far) is kept
+        up to date with every finished run, so a study killed outright still counts it."""
+        self._session_start = time.perf_counter()
+        self.data["sessions"].append({**session, "wall_time_s": 0.0})
         self.save()
+
+    def end_session(self) -> None:
+        """The session's last wall time; it is over."""
+        self._clock_session()
+        self._session_start = None
+        self.save()
+
+    def _clock_session(self) -> None:
+        if self._session_start is not None:
+            elapsed = time.perf_counter() - self._session_start
+            self.data["sessions"][-1]["wall_time_s"] = elapsed
 
     def save(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)

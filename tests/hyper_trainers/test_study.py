@@ -410,12 +410,25 @@ def test_killed_study_resumes_to_the_same_result(tiny, tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    finished = json.loads((out / "study.json").read_text())["runs"]
+    killed = json.loads((out / "study.json").read_text())
+    finished = killed["runs"]
     assert 1 <= len(finished) < 5, "the kill should land mid-study"
+    # the killed session is on record, its wall time at least its finished runs' (one worker)
+    (session,) = killed["sessions"]
+    assert session["runs"] == 5 and session["workers"] == 1
+    assert session["wall_time_s"] >= sum(r["wall_time_s"] for r in finished.values())
     argv = ["study", str(config), "--out", str(out), "--workers", "2", "--no-progress"]
     assert main(argv) == 0
     assert outcomes(out) == outcomes(tiny)
     assert (out / "report" / "results.csv").read_text() != ""
+    sessions = json.loads((out / "study.json").read_text())["sessions"]
+    assert len(sessions) == 2 and sessions[1]["runs"] == 5 - len(finished)
+    core_hours = (
+        sum(r["wall_time_s"] for r in json.loads((out / "study.json").read_text())["runs"].values())
+        / 3600
+    )
+    cost = (out / "report" / "results.md").read_text().split("## Cost")[1]
+    assert "over 2 session(s)" in cost and f"add up to {core_hours:.1f} core-hours" in cost
 
 
 def test_a_partial_report_beside_a_running_study(tiny, tmp_path, capsys):
