@@ -12,6 +12,7 @@ matplotlib with the Agg backend: works without a display.
 from __future__ import annotations
 
 import csv
+import warnings
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -105,25 +106,42 @@ def median_curve(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], steps: bool
     By generation the curves are aligned by index; by env steps each (a step function) is read
     at a common grid of env-step counts.
     """
+    grid, values = _aligned(xs, ys, steps)
+    with np.errstate(all="ignore"):
+        return grid, np.nanmedian(values, axis=0)
+
+
+def quantile_curves(
+    xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], steps: bool, qs: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``qs`` quantiles over runs of their curves, aligned as by :func:`median_curve`:
+    (x, an array of one row per quantile)."""
+    grid, values = _aligned(xs, ys, steps)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a column of NaN: no data there
+        return grid, np.nanquantile(values, list(qs), axis=0)
+
+
+def _aligned(
+    xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], steps: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """The runs' curves on a common x (NaN where a run has no data), at the x where at least
+    half the runs have data."""
     if not steps:
         n = max(len(y) for y in ys)
-        padded = np.full((len(ys), n), np.nan)
+        values = np.full((len(ys), n), np.nan)
         for i, y in enumerate(ys):
-            padded[i, : len(y)] = y
-        count = np.sum(~np.isnan(padded), axis=0)
-        keep = count * 2 >= len(ys)
-        with np.errstate(all="ignore"):
-            med = np.nanmedian(padded[:, keep], axis=0)
-        return np.arange(n)[keep], med
-    grid = np.unique(np.concatenate(xs))
-    values = np.full((len(ys), grid.size), np.nan)
-    for i, (x, y) in enumerate(zip(xs, ys, strict=True)):
-        idx = np.searchsorted(x, grid, side="right") - 1
-        ok = (idx >= 0) & (grid <= x[-1])
-        values[i, ok] = y[idx[ok]]
+            values[i, : len(y)] = y
+        grid = np.arange(n)
+    else:
+        grid = np.unique(np.concatenate(xs))
+        values = np.full((len(ys), grid.size), np.nan)
+        for i, (x, y) in enumerate(zip(xs, ys, strict=True)):
+            idx = np.searchsorted(x, grid, side="right") - 1
+            ok = (idx >= 0) & (grid <= x[-1])
+            values[i, ok] = y[idx[ok]]
     keep = np.sum(~np.isnan(values), axis=0) * 2 >= len(ys)
-    with np.errstate(all="ignore"):
-        return grid[keep], np.nanmedian(values[:, keep], axis=0)
+    return grid[keep], values[:, keep]
 
 
 #: colours of the reference curves, thick and dashed apart from the runs' thin lines, the black

@@ -615,9 +615,7 @@ def plot_env_steps(
         curves = runs[setting.name]
         if not curves:
             continue
-        keep = [c[0] > 0 for c in curves]  # PPO's untrained evaluation sits at 0 steps
-        xs = [c[0][k] for c, k in zip(curves, keep, strict=True)]
-        ys = [c[1][k] for c, k in zip(curves, keep, strict=True)]
+        xs, ys = _env_step_curves(curves)
         mx, my = plots.median_curve(xs, ys, steps=True)
         drawn = random_draws.is_random(setting)  # a reference: thinner, dashed
         ls = "--" if drawn or setting.env_kwargs else "-"  # or another env, e.g. a finer grid
@@ -640,6 +638,70 @@ def plot_env_steps(
     atomic_save_figure(fig, out)
     plt.close(fig)
     return out
+
+
+def _env_step_curves(
+    curves: list[tuple[np.ndarray, np.ndarray]],
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """A setting's curves by env steps, without PPO's untrained evaluation at 0 steps."""
+    keep = [c[0] > 0 for c in curves]
+    xs = [c[0][k] for c, k in zip(curves, keep, strict=True)]
+    ys = [c[1][k] for c, k in zip(curves, keep, strict=True)]
+    return xs, ys
+
+
+def plot_pairs(
+    study: StudySpec, figures: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
+) -> tuple[list[Path], list[str]]:
+    """Each compared pair on the env-step axis: both settings' median and interquartile band
+    over runs, the levels they are tested on. (files, the page's links to them)"""
+    import matplotlib.pyplot as plt
+
+    written, links = [], []
+    for a, b in _compared_pairs(study, runs):
+        fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=120)
+        for k, setting in enumerate((a, b)):
+            xs, ys = _env_step_curves(runs[setting.name])
+            x, (low, mid, high) = plots.quantile_curves(xs, ys, True, (0.25, 0.5, 0.75))
+            ax.fill_between(x, low, high, step="post", color=f"C{k}", alpha=0.18, lw=0)
+            ax.plot(
+                x, mid, drawstyle="steps-post", lw=1.8, color=f"C{k}",
+                label=f"{setting.label}: median of {len(xs)} runs, quartiles shaded",
+            )  # fmt: skip
+        for level in (study.target, *study.milestones):
+            ax.axhline(level, color="crimson", ls="--", lw=0.9, alpha=0.8)
+        if study.compare_at:
+            ax.axvline(study.compare_at, color="grey", ls=":", lw=1)
+        ax.set_xscale("log")
+        ax.set_xlabel("env steps (log)")
+        ax.set_ylabel("best fitness so far")
+        ax.set_title(f"{a.label}\nagainst {b.label}", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7.5, loc="lower right")
+        fig.tight_layout()
+        path = figures / f"compare-{a.name}-{b.name}.png"
+        atomic_save_figure(fig, path)
+        plt.close(fig)
+        written.append(path)
+        links.append(f"[{a.label} against {b.label}](figures/{path.name})")
+    if not links:
+        return written, []
+    levels = ", ".join(f"{v:g}" for v in (study.target, *study.milestones))
+    where = f"; dotted: the equal budget, {_steps(study.compare_at)}" if study.compare_at else ""
+    return written, [
+        f"Each pair on the env-step axis (dashed: the levels {levels}{where}): "
+        + ", ".join(links)
+        + ".",
+        "",
+    ]
+
+
+def _compared_pairs(
+    study: StudySpec, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
+) -> list[tuple[SettingSpec, SettingSpec]]:
+    """The study's compared pairs (:meth:`StudySpec.pairs`) whose settings both have runs."""
+    pairs = [(study.setting(a), study.setting(b)) for a, b in study.pairs()]
+    return [(a, b) for a, b in pairs if runs.get(a.name) and runs.get(b.name)]
 
 
 def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -> Path:
@@ -895,6 +957,8 @@ def write_report(
     if draws:
         written.append(random_draws.write_csv(report / "random_draws.csv", draws))
     written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
+    pair_figures, pair_links = plot_pairs(study, figures, curves)
+    written += pair_figures
     best_lines, pictures = _best_controllers(study, best_runs, figures)
     written += pictures
 
@@ -916,7 +980,7 @@ def write_report(
         files, section = write_behaviour(study, out, report, best_runs, workers)
         written += files
         md += section
-    md += comparisons_markdown(study, compared)
+    md += comparisons_markdown(study, compared) + pair_links
     md += random_draws_markdown(study, draws)
     if transfers is not None:
         written.append(transfer_module.write_csv(report / "transfer.csv", transfers))

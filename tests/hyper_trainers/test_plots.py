@@ -10,7 +10,7 @@ from PIL import Image
 
 from hyper_trainers.cli import main
 from hyper_trainers.runs import plots
-from hyper_trainers.runs.plots import median_curve
+from hyper_trainers.runs.plots import median_curve, quantile_curves
 
 CARTPOLE = "--env CartPole-v1 --algo cmaes --pop-size 6 --generations {g} --seed {s} --target 200"
 
@@ -88,6 +88,20 @@ def test_median_curve_by_generation_and_by_steps():
         steps=True,
     )
     assert sx.tolist() == [10, 20, 30, 40] and sy[1] == 1.5
+
+
+def test_quantile_curves_read_the_runs_where_half_have_data():
+    """Five runs by env steps: at 10 all five are 1..5 (quartiles 2 and 4); at 20 one run has
+    ended (three of four runs: 10, 20, 30 and the 4 it keeps); at 30 only two have data."""
+    xs = [np.array([10, 20, 30])] * 2 + [np.array([10, 20])] * 2 + [np.array([10])]
+    ys = [np.array([1.0, 10, 11]), np.array([2.0, 20, 22]), np.array([3.0, 30])]
+    ys += [np.array([4.0, 4]), np.array([5.0])]
+    x, (low, mid, high) = quantile_curves(xs, ys, True, (0.25, 0.5, 0.75))
+    assert x.tolist() == [10, 20]
+    assert (
+        low.tolist() == [2.0, 8.5] and mid.tolist() == [3.0, 15.0] and high.tolist() == [4.0, 22.5]
+    )
+    assert median_curve(xs, ys, steps=True)[1].tolist() == mid.tolist()
 
 
 @pytest.mark.parametrize(

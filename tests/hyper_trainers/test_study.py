@@ -175,6 +175,11 @@ def test_figures(tiny):
         "transfer",
     ):
         assert (figures / f"{name}.png").stat().st_size > 5_000, name
+    # every pair the page compares (all three, no compare: list) on the env-step axis, linked
+    md = (tiny / "report" / "results.md").read_text()
+    for a, b in (("gp", "neat"), ("gp", "direct"), ("neat", "direct")):
+        assert (figures / f"compare-{a}-{b}.png").stat().st_size > 5_000, (a, b)
+        assert f"(figures/compare-{a}-{b}.png)" in md
 
 
 #: the road loop's corners (its centre line without the rounding), clockwise from the top left
