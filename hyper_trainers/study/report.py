@@ -610,11 +610,13 @@ def plot_env_steps(
     against (settings on another env variant are dashed too)."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.4), dpi=120)
-    for setting in study.settings:
+    drawn_settings = [s for s in study.settings if runs[s.name]]
+    many = len(drawn_settings) > 8  # the legend beside the axes, a colour each from tab20
+    fig, ax = plt.subplots(figsize=(12, 5.2) if many else (7.5, 4.4), dpi=120)
+    tab20 = plt.get_cmap("tab20")
+    colours = [tab20(i) for i in range(20)] if many else [f"C{i}" for i in range(10)]
+    for i, setting in enumerate(drawn_settings):
         curves = runs[setting.name]
-        if not curves:
-            continue
         xs, ys = _env_step_curves(curves)
         mx, my = plots.median_curve(xs, ys, steps=True)
         drawn = random_draws.is_random(setting)  # a reference: thinner, dashed
@@ -625,6 +627,7 @@ def plot_env_steps(
             drawstyle="steps-post",
             lw=1.2 if drawn else 1.8,
             ls=ls,
+            color=colours[i % len(colours)],
             label=f"{setting.label} ({len(curves)})",
         )
     ax.axhline(study.target, color="crimson", ls="--", lw=1.1, label=f"target {study.target:g}")
@@ -633,7 +636,10 @@ def plot_env_steps(
     ax.set_ylabel("median best fitness so far")
     ax.set_title("every setting on the env-step axis (median over runs)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7.5, loc="lower right")
+    if many:
+        ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    else:
+        ax.legend(fontsize=7.5, loc="lower right")
     fig.tight_layout()
     atomic_save_figure(fig, out)
     plt.close(fig)
