@@ -17,6 +17,7 @@ import csv
 import sys
 from pathlib import Path
 
+from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.core.untrusted import MAX_CONFIG_BYTES as MAX_FILE_BYTES
 from hyper_trainers.runs.atomic import atomic_write_csv
 from hyper_trainers.study.config import load_study
@@ -40,9 +41,17 @@ def main(argv: list[str] | None = None) -> int:
     if runs_csv.stat().st_size > MAX_FILE_BYTES:
         print(f"study_comparisons: '{runs_csv}' is over {MAX_FILE_BYTES} bytes", file=sys.stderr)
         return 2
-    study = load_study(args.study)
-    with runs_csv.open(newline="", encoding="utf-8") as handle:
-        runs = list(csv.DictReader(handle))
+    try:
+        study = load_study(args.study)
+    except ConfigError as error:
+        print(f"study_comparisons: {error}", file=sys.stderr)
+        return 2
+    try:
+        with runs_csv.open(newline="", encoding="utf-8") as handle:
+            runs = list(csv.DictReader(handle))
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        print(f"study_comparisons: cannot read '{runs_csv}': {error}", file=sys.stderr)
+        return 2
     names = {s.name for s in study.settings}
     missing = sorted(names - {r.get("setting") for r in runs})
     if missing:

@@ -67,3 +67,19 @@ def test_bad_input_is_one_line(tmp_path, capsys, prepare, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
     assert not (tmp_path / "comparisons.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("study", "runs", "message"),
+    [
+        ("nosuch", "setting\n", "no study file 'nosuch'"),
+        ("road", b"setting\n\xff\xfe\n", "cannot read"),
+    ],
+)
+def test_a_bad_study_or_unreadable_csv_is_one_line(tmp_path, capsys, study, runs, message):
+    path = tmp_path / "runs.csv"
+    path.write_bytes(runs if isinstance(runs, bytes) else runs.encode())
+    assert script().main([study, str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "comparisons.csv").exists()
