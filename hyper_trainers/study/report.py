@@ -927,9 +927,9 @@ def _cost_markdown(settings: list[dict[str, Any]], state: dict[str, Any]) -> lis
         "## Cost",
         "",
         f"Running the runs took {total / 60:.1f} min of wall time on {cores} cores "
-        f"over {len(sessions)} session(s) (each counted up to its last finished run); the "
-        f"{len(runs)} runs' own wall times add up to {core_hours:.1f} core-hours, a run on a "
-        "core. Per generation:",
+        f"over {len(sessions)} session(s) (one killed outright counts up to its last finished "
+        f"run); the {len(runs)} runs' own wall times add up to {core_hours:.1f} core-hours, a "
+        "run on a core. Per generation:",
         "",
     ]
     for s in settings:
