@@ -13,7 +13,7 @@ One experiment, as the CLI and the study run it: :func:`train` (a config → a r
 
 from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError
-from hyper_trainers.core.algorithm import Algorithm, AlgorithmBase
+from hyper_trainers.core.algorithm import Algorithm, Plan, SearchAlgorithm
 from hyper_trainers.core.encodings import DirectEncoding, decode_weight_functions
 from hyper_trainers.core.evaluators import EVALUATORS, make_evaluator
 from hyper_trainers.core.evaluators.base import EvaluatorOptions
@@ -31,7 +31,6 @@ __all__ = [
     "ALGORITHMS",
     "EVALUATORS",
     "Algorithm",
-    "AlgorithmBase",
     "BatchedNetwork",
     "Budget",
     "ConnectionGroup",
@@ -39,8 +38,10 @@ __all__ = [
     "Evaluation",
     "EvaluatorOptions",
     "NetworkParams",
+    "Plan",
     "RolloutSpec",
     "RunResult",
+    "SearchAlgorithm",
     "Substrate",
     "SubstrateAdapter",
     "TrainConfig",

@@ -22,10 +22,10 @@ from typing import Any
 import cma
 import numpy as np
 
-from hyper_trainers.core.algorithm import AlgorithmBase
+from hyper_trainers.core.algorithm import Algorithm
 from hyper_trainers.core.encodings import DirectEncoding
 from hyper_trainers.core.limits import check_memory, count
-from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.core.substrate import Substrate, SubstrateSizes
 
 #: float64 matrices of n × n that full CMA-ES keeps (the covariance C, its eigenvectors B and
 #: the C = B·D²·Bᵀ product being formed)
@@ -60,8 +60,11 @@ def default_pop_size(n_parameters: int) -> int:
     return 4 + int(3 * np.log(max(n_parameters, 1)))
 
 
-class CMAES(AlgorithmBase[np.ndarray]):
+class CMAES(Algorithm[np.ndarray]):
     """CMA-ES maximising fitness over a flat weight vector."""
+
+    Config = CMAESConfig
+    summary = "CMA-ES on the substrate's weights (direct encoding)"
 
     def __init__(
         self,
@@ -101,20 +104,20 @@ class CMAES(AlgorithmBase[np.ndarray]):
         )
 
     @classmethod
+    def default_pop_size(cls, sizes: SubstrateSizes, options: Any) -> int:
+        """CMA-ES's own default for the substrate's weights."""
+        return default_pop_size(sizes.n_parameters)
+
+    @classmethod
     def create(
         cls,
         substrate: Substrate,
-        config: CMAESConfig,
+        options: CMAESConfig,
         pop_size: int | None,
         rng: np.random.Generator,
     ) -> CMAES:
         n = substrate.n_parameters
-        return cls(n, config, cls.batch(substrate, config, pop_size), rng)
-
-    @staticmethod
-    def batch(substrate: Substrate, config: CMAESConfig, pop_size: int | None) -> int:
-        """Individuals decoded per generation (for the memory check before creating)."""
-        return pop_size or default_pop_size(substrate.n_parameters)
+        return cls(n, options, pop_size or default_pop_size(n), rng)
 
     def _ask(self) -> Sequence[np.ndarray]:
         return [np.asarray(x, dtype=np.float64) for x in self._es.ask()]

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from hyper_trainers.algorithms.hyperneat import CPPN_INPUTS, DEFAULT_POP_SIZE, HyperNEATConfig
-from hyper_trainers.algorithms.neat import NEATAlgorithm
+from hyper_trainers.core.algorithm import Plan, SearchAlgorithm
 from hyper_trainers.core.evolvable_substrate import (
     Discovered,
     SearchParams,
@@ -32,11 +32,12 @@ from hyper_trainers.core.evolvable_substrate import (
     network_params,
 )
 from hyper_trainers.core.network import NetworkParams
-from hyper_trainers.core.substrate import ConnectionGroup, Substrate
+from hyper_trainers.core.substrate import ConnectionGroup, Substrate, SubstrateSizes
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS, OUTPUT_FUNCTION
 from hyper_trainers.neat.cppn import FeedForward
 from hyper_trainers.neat.genome import Genome, describe
 from hyper_trainers.neat.operators import GenomeSpec
+from hyper_trainers.neat.population import Population
 
 #: the CPPN's one output
 WEIGHT = "weight"
@@ -157,10 +158,14 @@ class ESHyperNEATEncoding:
         return "CPPN: " + describe(genotype, {0: f"f_{WEIGHT}"})
 
 
-class ESHyperNEAT(NEATAlgorithm):
-    """NEAT over CPPNs whose weight patterns are decoded by the evolvable substrate."""
+class ESHyperNEAT(SearchAlgorithm[Genome]):
+    """NEAT's population of CPPNs composed with the evolvable substrate's encoding."""
 
-    default_pop_size = DEFAULT_POP_SIZE
+    Config = ESHyperNEATConfig
+    summary = "ES-HyperNEAT: NEAT-evolved CPPNs that also place the hidden neurons"
+    places_neurons = True
+    default_population = DEFAULT_POP_SIZE
+    search: Population
     encoding: ESHyperNEATEncoding
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -168,25 +173,32 @@ class ESHyperNEAT(NEATAlgorithm):
         self._sizes: dict[str, float] = {}
 
     @classmethod
+    def plan(cls, sizes: SubstrateSizes, options: ESHyperNEATConfig, pop_size: int | None) -> Plan:
+        """Networks of the inputs, the outputs and up to ``max_hidden`` discovered neurons."""
+        pop = pop_size or cls.default_population
+        return Plan(pop_size=pop, batch=pop, neurons=sizes.n_outputs + options.max_hidden)
+
+    @classmethod
     def create(
         cls,
         substrate: Substrate,
-        config: ESHyperNEATConfig,
+        options: ESHyperNEATConfig,
         pop_size: int | None,
         rng: np.random.Generator,
     ) -> ESHyperNEAT:
-        names = tuple(dict.fromkeys((OUTPUT_FUNCTION, *config.functions)))
-        spec = GenomeSpec(CPPN_INPUTS, 1, names, OUTPUT_FUNCTION, config.functions)
+        names = tuple(dict.fromkeys((OUTPUT_FUNCTION, *options.functions)))
+        spec = GenomeSpec(CPPN_INPUTS, 1, names, OUTPUT_FUNCTION, options.functions)
         encoding = ESHyperNEATEncoding(
-            config.search(), names, config.output_amplitude, config.cppn_bias
+            options.search(), names, options.output_amplitude, options.cppn_bias
         )
-        return cls(spec, config, pop_size or DEFAULT_POP_SIZE, rng, encoding)
+        pop = pop_size or cls.default_population
+        return cls(Population(spec, options, pop, rng), encoding, options, pop)
 
-    @staticmethod
-    def fit(substrate: Substrate, config: ESHyperNEATConfig) -> Substrate:
+    @classmethod
+    def fit(cls, substrate: Substrate, options: ESHyperNEATConfig) -> Substrate:
         """The run's substrate: the adapter's inputs and outputs only (ES-HyperNEAT finds its
         own hidden neurons: ViVAE's 3 × 3 layer and ``substrate.hidden`` are left out), updated
-        ``config.steps`` times per env step."""
+        ``options.steps`` times per env step."""
         outputs = substrate.output_indices
         index = np.full(substrate.n_neurons, -1)
         index[outputs] = np.arange(outputs.size)
@@ -204,13 +216,8 @@ class ESHyperNEAT(NEATAlgorithm):
             neuron_coords=substrate.neuron_coords[outputs],
             output_indices=np.arange(outputs.size),
             groups=tuple(groups),
-            activation_steps=config.steps,
+            activation_steps=options.steps,
         )
-
-    @staticmethod
-    def neurons(substrate: Substrate, config: ESHyperNEATConfig) -> int:
-        """The most neurons a decoded network has (the memory check's size)."""
-        return substrate.n_neurons + config.max_hidden
 
     def _tell(self, genotypes: Sequence[Genome], fitness: np.ndarray) -> None:
         decoded, found = self.encoding.last

@@ -13,12 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hyper_trainers.algorithms.neat import NEATAlgorithm
+from hyper_trainers.core.algorithm import SearchAlgorithm
 from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS, OUTPUT_FUNCTION, check_functions
 from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.neat.cppn import CPPNEncoding
+from hyper_trainers.neat.genome import Genome
 from hyper_trainers.neat.operators import GenomeSpec
+from hyper_trainers.neat.population import Population
 
 #: Table 1: population size 100.
 DEFAULT_POP_SIZE = 100
@@ -62,21 +64,26 @@ class HyperNEATConfig(NEATConfig):
             raise ValueError(f"output_amplitude must be positive, got {self.output_amplitude}")
 
 
-class HyperNEAT(NEATAlgorithm):
-    """NEAT over CPPNs with one output per substrate connection group."""
+class HyperNEAT(SearchAlgorithm[Genome]):
+    """NEAT's population of CPPNs composed with the CPPN encoding on the substrate: one
+    output per substrate connection group."""
 
-    default_pop_size = DEFAULT_POP_SIZE
+    Config = HyperNEATConfig
+    summary = "HyperNEAT: NEAT-evolved CPPNs on the substrate (§3.4)"
+    default_population = DEFAULT_POP_SIZE
+    search: Population
 
     @classmethod
     def create(
         cls,
         substrate: Substrate,
-        config: HyperNEATConfig,
+        options: HyperNEATConfig,
         pop_size: int | None,
         rng: np.random.Generator,
     ) -> HyperNEAT:
-        spec, encoding = cppn_genomes(substrate, config)
-        return cls(spec, config, pop_size or DEFAULT_POP_SIZE, rng, encoding)
+        spec, encoding = cppn_genomes(substrate, options)
+        pop = pop_size or cls.default_population
+        return cls(Population(spec, options, pop, rng), encoding, options, pop)
 
 
 def cppn_genomes(substrate: Substrate, config: HyperNEATConfig) -> tuple[GenomeSpec, CPPNEncoding]:

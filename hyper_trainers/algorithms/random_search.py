@@ -5,7 +5,7 @@ evaluations is no better than the best of N random draws from its own initial di
 did not search, it started well. Random search is composition, not a new algorithm: an
 *initializer* (another algorithm's generation 0, with that algorithm's encoding, options and
 default population) plus the keep-the-best bookkeeping every algorithm has
-(:class:`~hyper_trainers.core.algorithm.AlgorithmBase`). ``tell`` learns nothing, so the draws
+(:class:`~hyper_trainers.core.algorithm.Algorithm`). ``tell`` learns nothing, so the draws
 of generation g depend only on the run's seed, never on a fitness told.
 
 Initializers (:data:`INITIALIZERS`):
@@ -39,9 +39,9 @@ from hyper_trainers.algorithms.hypergp import DEFAULT_POP_SIZE as HYPERGP_POP_SI
 from hyper_trainers.algorithms.hypergp import HyperGPConfig
 from hyper_trainers.algorithms.hyperneat import DEFAULT_POP_SIZE as HYPERNEAT_POP_SIZE
 from hyper_trainers.algorithms.hyperneat import HyperNEATConfig, cppn_genomes
-from hyper_trainers.core.algorithm import AlgorithmBase
+from hyper_trainers.core.algorithm import Algorithm
 from hyper_trainers.core.encodings import DirectEncoding, Encoding
-from hyper_trainers.core.substrate import Substrate
+from hyper_trainers.core.substrate import Substrate, SubstrateSizes
 from hyper_trainers.gp.encoding import CPPFEncoding
 from hyper_trainers.gp.individual import random_individuals
 from hyper_trainers.neat.operators import initial_population
@@ -71,13 +71,14 @@ class InitializerEntry:
         settings: the given options (those not None) → its algorithm's own options, checked by
             that algorithm's options dataclass (defaults included).
         build: ``build(substrate, settings)`` → the initializer.
-        pop_size: the population when none is given: its algorithm's default.
+        pop_size: the population when none is given: its algorithm's default, from the
+            substrate's sizes.
     """
 
     options: tuple[str, ...]
     settings: Callable[..., Any]
     build: Callable[[Substrate, Any], Initializer[Any]]
-    pop_size: Callable[[Substrate], int]
+    pop_size: Callable[[SubstrateSizes], int]
 
 
 def _groups(substrate: Substrate) -> list[str]:
@@ -121,19 +122,19 @@ INITIALIZERS: dict[str, InitializerEntry] = {
         ("max_depth", "functions", "constants", "random_constant"),
         HyperGPConfig,
         _hypergp,
-        lambda substrate: HYPERGP_POP_SIZE,
+        lambda sizes: HYPERGP_POP_SIZE,
     ),
     "hyperneat": InitializerEntry(
         ("weight_amplitude", "output_amplitude"),
         HyperNEATConfig,
         _hyperneat,
-        lambda substrate: HYPERNEAT_POP_SIZE,
+        lambda sizes: HYPERNEAT_POP_SIZE,
     ),
     "direct": InitializerEntry(
         ("sigma",),
         _sigma,
         _direct,
-        lambda substrate: default_pop_size(substrate.n_parameters),
+        lambda sizes: default_pop_size(sizes.n_parameters),
     ),
 }
 
@@ -188,7 +189,7 @@ class RandomSearchConfig:
         return entry.settings(**given)
 
 
-class RandomSearch(AlgorithmBase[Any]):
+class RandomSearch(Algorithm[Any]):
     """``pop_size`` fresh draws from an initializer per generation; the best so far is kept.
 
     Args:
@@ -196,7 +197,14 @@ class RandomSearch(AlgorithmBase[Any]):
         pop_size: draws per generation.
         rng: every draw of the run, one after another.
         name: the initializer's name (kept in checkpoints).
+        config: the options it was made from.
     """
+
+    Config = RandomSearchConfig
+    summary = (
+        "random search: fresh draws each generation from an initializer (algorithm.initializer: "
+        "hypergp, hyperneat or direct), the best kept (a baseline)"
+    )
 
     def __init__(
         self,
@@ -204,10 +212,12 @@ class RandomSearch(AlgorithmBase[Any]):
         pop_size: int,
         rng: np.random.Generator,
         name: str,
+        config: RandomSearchConfig | None = None,
     ) -> None:
         super().__init__()
         if pop_size < 1:
             raise ValueError(f"random search needs a population of at least 1, got {pop_size}")
+        self.config = config
         self.initializer = initializer
         self.encoding = initializer.encoding
         self.pop_size = pop_size
@@ -215,29 +225,28 @@ class RandomSearch(AlgorithmBase[Any]):
         self._rng = rng
 
     @classmethod
+    def default_pop_size(cls, sizes: SubstrateSizes, options: RandomSearchConfig) -> int:
+        """The initializer's algorithm's default population."""
+        return INITIALIZERS[options.initializer].pop_size(sizes)
+
+    @classmethod
     def create(
         cls,
         substrate: Substrate,
-        config: RandomSearchConfig,
+        options: RandomSearchConfig,
         pop_size: int | None,
         rng: np.random.Generator,
     ) -> RandomSearch:
-        entry = INITIALIZERS[config.initializer]
-        initializer = entry.build(substrate, config.settings())
-        size = cls.batch(substrate, config, pop_size)
-        return cls(initializer, size, rng, config.initializer)
-
-    @staticmethod
-    def batch(substrate: Substrate, config: RandomSearchConfig, pop_size: int | None) -> int:
-        """Individuals decoded per generation: ``pop_size``, else the initializer's algorithm's
-        default population."""
-        return pop_size or INITIALIZERS[config.initializer].pop_size(substrate)
+        entry = INITIALIZERS[options.initializer]
+        initializer = entry.build(substrate, options.settings())
+        size = pop_size or cls.default_pop_size(substrate.sizes, options)
+        return cls(initializer, size, rng, options.initializer, options)
 
     def _ask(self) -> Sequence[Any]:
         return self.initializer.draw(self.pop_size, self._rng)
 
     def _tell(self, genotypes: Sequence[Any], fitness: np.ndarray) -> None:
-        """Nothing to learn: keeping the best is :class:`AlgorithmBase`'s bookkeeping."""
+        """Nothing to learn: keeping the best is :class:`Algorithm`'s bookkeeping."""
 
     def _checkpoint(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         return {"initializer": self.name, "rng": self._rng.bit_generator.state}, {}

@@ -28,12 +28,14 @@ from hyper_trainers.core import layouts
 from hyper_trainers.core.activations import get_activation
 from hyper_trainers.core.substrate import (
     VIVAE_NEURONS,
+    VIVAE_OUTPUTS,
     CoordinateSystem,
     Substrate,
+    SubstrateSizes,
     layered_substrate,
     vivae_substrate,
 )
-from hyper_trainers.core.traits import env_traits
+from hyper_trainers.core.traits import EnvTraits, env_traits
 
 SUPPORTED = "Box and Discrete"
 
@@ -161,11 +163,13 @@ class SubstrateAdapter:
         recurrent: bool = False,
         coordinates: CoordinateSystem = "polar",
         normalize_observations: bool = False,
+        traits: EnvTraits | None = None,
     ) -> SubstrateAdapter:
         """The adapter for ``env``; an env with the ``sensor_polar`` trait (ViVAE's) gets the
         paper's substrate, any other env the generic layout of :meth:`from_spaces`, with its
-        inputs on its ``observation_grid`` where it has one (:mod:`hyper_trainers.core.traits`)."""
-        traits = env_traits(env)
+        inputs on its ``observation_grid`` where it has one (:mod:`hyper_trainers.core.traits`;
+        ``traits``: the env's, if already read)."""
+        traits = env_traits(env) if traits is None else traits
         sensor_polar = traits.sensor_polar
         if sensor_polar is not None and sensor_polar[..., 0].size != _flat_size(
             env.observation_space
@@ -279,16 +283,26 @@ def _output_count(action_space: gym.Space[Any]) -> int:
     return int(np.prod(action_space.shape))
 
 
-def planned_sizes(env: gym.Env, hidden: int = 0) -> tuple[int, int] | None:
-    """(inputs, neurons) of the substrate :meth:`SubstrateAdapter.from_env` would build for
-    ``env``, computed without building it (None for spaces it would refuse anyway)."""
-    n_inputs = _flat_size(env.observation_space)
-    if n_inputs is None or not isinstance(env.action_space, (spaces.Box, spaces.Discrete)):
-        return None
-    polar = env_traits(env).sensor_polar
-    if polar is not None and polar[..., 0].size == n_inputs:
-        return n_inputs, VIVAE_NEURONS
-    return n_inputs, hidden + _output_count(env.action_space)
+def planned_sizes(
+    env: gym.Env, traits: EnvTraits, hidden: int = 0, recurrent: bool = False
+) -> SubstrateSizes:
+    """The sizes of the substrate :meth:`SubstrateAdapter.from_env` would build for ``env``
+    (whose traits are ``traits``), computed without building it: a 2000 × 2000 sensor grid's
+    memory is checked in microseconds. Spaces the adapter refuses raise its error."""
+    _check_space(env.observation_space, "observation")
+    _check_space(env.action_space, "action")
+    if hidden < 0:
+        raise ValueError(f"hidden must be >= 0, got {hidden}")
+    n_in = _flat_size(env.observation_space)
+    assert n_in is not None, "checked by _check_space"
+    polar = traits.sensor_polar
+    if polar is not None and polar[..., 0].size == n_in:  # the paper's substrate
+        n = VIVAE_NEURONS
+        return SubstrateSizes(n_in, n, VIVAE_OUTPUTS, n_in * n + n * n + n)
+    n_out = _output_count(env.action_space)
+    n_all = hidden + n_out
+    second = n_all * n_all if recurrent else hidden * n_out
+    return SubstrateSizes(n_in, n_all, n_out, n_in * (hidden or n_out) + second + n_all)
 
 
 def _flat_size(space: gym.Space[Any]) -> int | None:

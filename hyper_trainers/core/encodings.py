@@ -18,21 +18,33 @@ from hyper_trainers.core.substrate import Substrate
 from hyper_trainers.core.weight_mapping import WeightMapping
 
 G = TypeVar("G")
-G_contra = TypeVar("G_contra", contravariant=True)
 
 #: A weight function: coordinate tuples (n, 4) as (x1, y1, x2, y2) → raw outputs (n,).
 WeightFunction = Callable[[np.ndarray], np.ndarray]
 
 
-class Encoding(Protocol[G_contra]):
-    """Genotype → network parameters, plus a human-readable form of a genotype."""
+class Encoding(Protocol[G]):
+    """Genotype → network parameters, its JSON form both ways, and a readable form."""
 
-    def decode(self, genotypes: Sequence[G_contra], substrate: Substrate) -> NetworkParams: ...
+    def decode(self, genotypes: Sequence[G], substrate: Substrate) -> NetworkParams: ...
 
-    def to_json(self, genotype: G_contra) -> Any: ...
+    def to_json(self, genotype: G) -> Any: ...
 
-    def size(self, genotype: G_contra) -> int:
+    def from_json(self, data: Any) -> G:
+        """Inverse of :meth:`to_json` (checkpoints, ``best.json``, ``replay --generation``)."""
+        ...
+
+    def size(self, genotype: G) -> int:
         """The genotype's number of genes: what comparing encodings across resolutions counts."""
+        ...
+
+    def describe(self, genotype: G) -> str | None:
+        """The genotype in words for the end-of-run print (None: nothing readable)."""
+        ...
+
+    def neuron_coords(self, genotype: G, substrate: Substrate) -> np.ndarray | None:
+        """(N, 2) positions of the decoded network's neurons where the genotype places them
+        (ES-HyperNEAT's hidden neurons; ``show`` draws them there), else None."""
         ...
 
 
@@ -55,6 +67,14 @@ class DirectEncoding:
     def size(self, genotype: np.ndarray) -> int:
         """One gene per weight and bias: grows with the substrate."""
         return int(np.asarray(genotype).size)
+
+    def describe(self, genotype: np.ndarray) -> None:
+        """Nothing to read: the weights are the network (``show`` draws it)."""
+        return None
+
+    def neuron_coords(self, genotype: np.ndarray, substrate: Substrate) -> None:
+        """The substrate's own."""
+        return None
 
 
 def decode_weight_functions(

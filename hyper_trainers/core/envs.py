@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from hyper_trainers.core.traits import env_traits, family_module
+from hyper_trainers.core.traits import EnvTraits, family_module
 
 Vectorization = Literal["auto", "native", "sync"]
 
@@ -117,15 +117,15 @@ def make_vector_env(
     )
 
 
-def team_size_of(env: gym.Env, env_id: str) -> int:
-    """The robots of a team of ``env``: every agent of its scenario.
+def team_size_of(traits: EnvTraits, env_id: str) -> int:
+    """The robots of a team of the env whose traits are ``traits``: every agent of its scenario.
 
     A team env is one whose native vector env takes ``team_size=k`` (sub-env ``i`` is agent
     ``i % k`` of arena ``i // k``, arena ``t`` seeded ``s + t``, a team's agents ending together;
     ViVAE's does) and whose single env says how many agents its scenario holds (its
     ``team_size`` trait, :mod:`hyper_trainers.core.traits`).
     """
-    size = env_traits(env).team_size
+    size = traits.team_size
     if size is None:
         raise EnvError(
             f"env '{env_id}' has no teams (its env says nothing about a scenario's robots); "

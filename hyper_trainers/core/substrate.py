@@ -33,6 +33,24 @@ CoordinateSystem = Literal["polar", "cartesian"]
 BYTES_PER_CONNECTION = 64
 
 
+@dataclass(frozen=True)
+class SubstrateSizes:
+    """A substrate's sizes, known before it is built (``core.adapter.planned_sizes``): what an
+    algorithm's plan and the memory check read.
+
+    Attributes:
+        n_inputs: inputs (the flattened observation).
+        n_neurons: hidden and output neurons.
+        n_outputs: output neurons.
+        n_parameters: connections and biases over all groups (a direct genome's length).
+    """
+
+    n_inputs: int
+    n_neurons: int
+    n_outputs: int
+    n_parameters: int
+
+
 def substrate_bytes(n_inputs: int, n_neurons: int, n_connections: int) -> float:
     """Bytes to build a substrate: its connection lists and one network's dense weights."""
     connections = float(n_connections) * BYTES_PER_CONNECTION
@@ -201,6 +219,11 @@ class Substrate:
         """Connections (biases included) over all groups: a direct encoding's genome length."""
         return sum(len(g) for g in self.groups)
 
+    @property
+    def sizes(self) -> SubstrateSizes:
+        """Its sizes, as :func:`~hyper_trainers.core.adapter.planned_sizes` plans them."""
+        return SubstrateSizes(self.n_inputs, self.n_neurons, self.n_outputs, self.n_parameters)
+
     def group(self, name: str) -> ConnectionGroup:
         """The connection group called ``name`` (a KeyError names the known ones)."""
         for group in self.groups:
@@ -334,6 +357,8 @@ def layered_substrate(
 #: The paper's 3 × 3 polar layer of neurons.
 VIVAE_NEURON_GRID = (3, 3)
 VIVAE_NEURONS = VIVAE_NEURON_GRID[0] * VIVAE_NEURON_GRID[1]
+#: its outputs, the middle ring's leftmost and rightmost neurons (the two wheels)
+VIVAE_OUTPUTS = 2
 
 
 def vivae_substrate(

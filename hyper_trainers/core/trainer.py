@@ -37,7 +37,7 @@ class Budget:
 @dataclass(frozen=True)
 class GenerationRecord:
     """One row of ``metrics.csv``; counters are cumulative over the run. ``extra`` holds the
-    algorithm's own metrics (its optional ``metrics()`` method, e.g. HyperGP's tree sizes),
+    algorithm's own metrics (its ``metrics()``, e.g. HyperGP's tree sizes),
     written as further columns."""
 
     generation: int
@@ -127,7 +127,7 @@ class Trainer:
         the algorithm's own (JSON-able data and named arrays; see
         :mod:`hyper_trainers.runs.checkpoint`).
         Episode seeds derive from (seed, generation), so no evaluator state is needed."""
-        algorithm, algorithm_arrays = self.algorithm.checkpoint()  # type: ignore[attr-defined]
+        algorithm, algorithm_arrays = self.algorithm.checkpoint()
         sizes = np.array([len(f) for f in self.population_fitness], dtype=np.int64)
         flat = np.concatenate(self.population_fitness) if self.population_fitness else np.zeros(0)
         data = {
@@ -151,7 +151,7 @@ class Trainer:
         if int(data["seed"]) != self.seed:
             raise ValueError(f"checkpoint seed {data['seed']} differs from the run's {self.seed}")
         prefix = "algorithm/"
-        self.algorithm.restore(  # type: ignore[attr-defined]
+        self.algorithm.restore(
             data["algorithm"],
             {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)},
         )
@@ -189,7 +189,6 @@ class Trainer:
         f = evaluation.fitness
         self.population_fitness.append(np.array(f, dtype=np.float64))
         best = self.algorithm.best
-        metrics = getattr(self.algorithm, "metrics", None)
         record = GenerationRecord(
             generation=generation,
             best_fitness=float(np.max(f)),
@@ -200,7 +199,7 @@ class Trainer:
             evaluations=self.evaluations,
             env_steps=self.env_steps,
             wall_time_s=self.wall_time_s,
-            extra=dict(metrics()) if metrics is not None else {},
+            extra=self.algorithm.metrics(),
         )
         self.records.append(record)
         return record, evaluation

@@ -1,5 +1,6 @@
-"""Genetic programming for HyperGP: functions, expression trees, operators, individuals and the
-CPPF encoding. The evolutionary loop itself is :mod:`hyper_trainers.algorithms.hypergp`.
+"""Genetic programming for HyperGP: functions, expression trees, operators, individuals, the
+plus-selection search (:mod:`.population`, options :mod:`.config`) and the CPPF encoding.
+HyperGP itself (:mod:`hyper_trainers.algorithms.hypergp`) composes the search and the encoding.
 
 Formulas (trees as simplified sympy expressions, text and LaTeX) are
 :mod:`hyper_trainers.gp.symbolic`, not imported here: it loads sympy, which only printing needs."""

@@ -58,3 +58,7 @@ class CPPFEncoding:
         formulas = genotype.formulas()
         width = max((len(g) for g in formulas), default=0)
         return "\n".join(f"f_{g:<{width}} = {text}" for g, text in formulas.items())
+
+    def neuron_coords(self, genotype: Individual, substrate: Substrate) -> None:
+        """The substrate's own."""
+        return None

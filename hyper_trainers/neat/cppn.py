@@ -115,3 +115,7 @@ class CPPNEncoding:
     def describe(self, genotype: Genome) -> str:
         """A one-paragraph summary of a CPPN for the end-of-run print."""
         return "CPPN: " + describe(genotype, {k: f"f_{g}" for k, g in enumerate(self.groups)})
+
+    def neuron_coords(self, genotype: Genome, substrate: Substrate) -> None:
+        """The substrate's own."""
+        return None

@@ -77,3 +77,7 @@ class DirectNEATEncoding:
 
     def describe(self, genotype: Genome) -> str:
         return "NEAT genome: " + describe(genotype, {})
+
+    def neuron_coords(self, genotype: Genome, substrate: Substrate) -> None:
+        """The substrate's own."""
+        return None

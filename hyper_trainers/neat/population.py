@@ -2,11 +2,13 @@
 
 :meth:`Population.advance` takes the current genomes' fitness and breeds the next generation:
 speciate → update stagnation → allocate offspring by shared fitness → reproduce. The algorithms
-(``neat``, ``hyperneat``) wrap it in the ask/tell interface with their own encodings.
+(``neat``, ``hyperneat``, ``eshyperneat``) compose it, a
+:class:`~hyper_trainers.core.algorithm.Search`, with their own encodings.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -60,6 +62,18 @@ class Population:
         self.generation = 0
         self.evaluated: list[Genome] = []  # the last evaluated generation …
         self.fitness = np.zeros(0)  # … and its fitness
+
+    def ask(self) -> list[Genome]:
+        """The genomes to evaluate next."""
+        return list(self.genomes)
+
+    def tell(self, genotypes: Sequence[Genome], fitness: np.ndarray) -> None:
+        """The fitness of :meth:`ask`'s genomes: breed the next generation."""
+        self.advance(fitness)
+
+    def state(self) -> dict[str, Any]:
+        """The species, for ``state.json``."""
+        return {"species": [s.to_json() for s in self.species]}
 
     def advance(self, fitness: np.ndarray) -> None:
         """Breed the next generation from the current genomes' fitness."""

@@ -151,7 +151,7 @@ def check_evaluator_options(evaluator: EvaluatorConfig) -> None:
 @dataclass(frozen=True)
 class AlgorithmConfig:
     """``name`` (one of ``ALGORITHMS``), ``pop_size`` (None = the algorithm's default) and the
-    algorithm's own options (a dataclass instance of ``ALGORITHMS[name].config``)."""
+    algorithm's own options (a dataclass instance of ``ALGORITHMS[name].Config``)."""
 
     name: str = "cmaes"
     pop_size: int | None = None
@@ -169,7 +169,7 @@ class AlgorithmConfig:
         if pop_size is not None and (isinstance(pop_size, bool) or not isinstance(pop_size, int)):
             raise ConfigError(f"algorithm.pop_size: expected an integer, got {pop_size!r}")
         _at_least("algorithm.pop_size", pop_size, 2)
-        option_cls = ALGORITHMS[name].config
+        option_cls = ALGORITHMS[name].Config
         allowed = {"name", "pop_size", *option_cls.__dataclass_fields__}
         unknown = [k for k in data if k not in allowed]
         if unknown:

@@ -137,7 +137,6 @@ class EvolutionRun(ClosesOnExit):
         result = trainer.run()
         self._folder.close(trainer)
         best = result.best
-        describe = getattr(self._prepared.algorithm.encoding, "describe", None)
         return RunResult(
             out=self.out,
             best_fitness=None if best is None else best.fitness,
@@ -149,7 +148,7 @@ class EvolutionRun(ClosesOnExit):
             wall_time_s=trainer.wall_time_s,
             files=FILES,
             best=best,
-            description=None if best is None or describe is None else describe(best.genotype),
+            description=None if best is None else self._prepared.algorithm.describe(best.genotype),
         )
 
     def close(self) -> None:
@@ -193,17 +192,22 @@ class EvolutionKind:
     name = "evolution"
     title = "evolution"
     config_type = TrainConfig
-    algorithms = tuple(ALGORITHMS)
     resumable = True
     counts_generations = True
     has_genotype = True
 
     @property
+    def algorithms(self) -> tuple[str, ...]:
+        """The registry's names, read when asked: an algorithm registered at run time
+        (``ALGORITHMS["mine"] = Mine``) runs too."""
+        return tuple(ALGORITHMS)
+
+    @property
     def summaries(self) -> dict[str, str]:
-        return {name: entry.summary for name, entry in ALGORITHMS.items()}
+        return {name: algorithm.summary for name, algorithm in ALGORITHMS.items()}
 
     def options(self, algorithm: str) -> type:
-        return ALGORITHMS[algorithm].config
+        return ALGORITHMS[algorithm].Config
 
     def budget(self, generations: int | None, env_steps: int | None) -> dict[str, Any]:
         if generations is not None:

@@ -10,13 +10,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from types import SimpleNamespace
-from typing import Any
+from typing import Any, Literal
 
-import gymnasium as gym
 import numpy as np
 
-from hyper_trainers.algorithms import Algorithm, get_algorithm
+from hyper_trainers.algorithms import Algorithm, Plan, get_algorithm
 from hyper_trainers.core import envs
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError, planned_sizes
 from hyper_trainers.core.envs import (
@@ -29,7 +27,7 @@ from hyper_trainers.core.evaluators import make_evaluator
 from hyper_trainers.core.evaluators.base import Evaluator, EvaluatorOptions
 from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, rollout_bytes
-from hyper_trainers.core.substrate import check_substrate_size
+from hyper_trainers.core.substrate import SubstrateSizes
 from hyper_trainers.core.trainer import Budget
 from hyper_trainers.core.traits import EnvTraits, env_traits
 from hyper_trainers.core.typed_config import ConfigError
@@ -74,68 +72,49 @@ def _size_source(config: TrainConfig) -> str:
     return f"env '{config.env.id}'"
 
 
-def _check_hidden(env: Any, hidden: int) -> None:
-    """The generic substrate's hidden layer alone (every neuron reads every input), checked
-    before the adapter lays it out."""
-    if hidden:
-        try:
-            n_in = int(gym.spaces.flatdim(env.observation_space))
-        except (TypeError, ValueError):
-            n_in = 1
-        try:
-            check_substrate_size(n_in, hidden, hidden * (n_in + 1))
-        except MemoryLimitError as error:
-            raise MemoryLimitError(f"substrate.hidden={hidden}: {error}") from None
-
-
-def _check_population(
-    config: TrainConfig,
-    n_inputs: int,
-    n_neurons: int,
-    batch: int,
-    team_size: int = 1,
-    copy_nbytes: int = 0,
+def _check_plan(
+    config: TrainConfig, sizes: SubstrateSizes, plan: Plan, team_size: int, copy_nbytes: int
 ) -> None:
-    """The decoded networks and env copies of one generation, before the algorithm exists
-    (a team's robots each have their own env copy and recurrent state). ``copy_nbytes``: what
-    the env says one copy holds (``env.unwrapped.copy_nbytes``, ViVAE's arena and sensors), the
-    same whatever evaluator splits the population."""
+    """The run's one memory check, before anything is built: the decoded networks of a
+    generation (``plan.batch`` of them, up to ``plan.neurons`` neurons each) and their env
+    copies (a team's robots each have their own env copy and recurrent state; ``copy_nbytes``:
+    what the env says one copy holds, the same whatever evaluator splits the population)."""
     episodes = config.env.episodes * team_size
     each = f" × {count(config.env.episodes)} episodes" if config.env.episodes > 1 else ""
     each += f" × {count(team_size)} robots" if team_size > 1 else ""
+    n_inputs, batch = sizes.n_inputs, plan.batch
     check_memory(
         f"{_size_source(config)} gives a substrate of {count(n_inputs)} inputs and "
-        f"{count(n_neurons)} neurons; its weights and env copies for a population "
+        f"{count(plan.neurons)} neurons; its weights and env copies for a population "
         f"of {count(batch)}{each}",
-        rollout_bytes(batch, episodes, n_inputs, n_neurons) + float(batch) * episodes * copy_nbytes,
+        rollout_bytes(batch, episodes, n_inputs, plan.neurons)
+        + float(batch) * episodes * copy_nbytes,
     )
 
 
-def _check_planned_population(
-    config: TrainConfig, env: Any, team_size: int, copy_nbytes: int
-) -> None:
-    """:func:`_check_population` before the substrate is built, from the sizes it will have:
-    a sensor grid of 2000 × 2000 fails here in milliseconds, instead of after seconds and
-    gigabytes of substrate. The batch is sized for a stand-in with the parameters of those
-    sizes' input and neuron weights (CMA-ES's default population grows with them)."""
-    sizes = planned_sizes(env, config.substrate.hidden)
-    if sizes is None:  # the adapter refuses the env's spaces, with its own message
-        return
-    n_inputs, n_neurons = sizes
-    stand_in = SimpleNamespace(n_parameters=n_inputs * n_neurons + n_neurons * n_neurons)
-    entry = get_algorithm(config.algorithm.name)
-    batch = entry.batch(stand_in, config.algorithm.options, config.algorithm.pop_size)  # type: ignore[arg-type]
-    _check_population(config, n_inputs, n_neurons, batch, team_size, copy_nbytes)
-
-
-def _fitted(adapter: SubstrateAdapter, config: TrainConfig) -> SubstrateAdapter:
-    """The adapter with the substrate the algorithm runs on (its registry entry's ``fit``:
-    ES-HyperNEAT keeps the inputs and outputs and sets the updates per step)."""
-    fit = get_algorithm(config.algorithm.name).fit
-    if fit is None:
-        return adapter
+def _adapter(env: Any, traits: EnvTraits, config: TrainConfig) -> SubstrateAdapter:
+    """The adapter and its substrate with the run's weight mapping, fitted to the algorithm
+    (ES-HyperNEAT keeps the inputs and outputs and sets the updates per step)."""
+    sub_cfg = config.substrate
     try:
-        substrate = fit(adapter.substrate, config.algorithm.options)
+        adapter = SubstrateAdapter.from_env(
+            env,
+            hidden=sub_cfg.hidden,
+            recurrent=sub_cfg.recurrent,
+            coordinates=sub_cfg.coordinates,
+            normalize_observations=sub_cfg.normalize_observations,
+            traits=traits,
+        )
+    except UnsupportedSpaceError as error:
+        raise ConfigError(f"env '{config.env.id}': {error}") from None
+    except MemoryLimitError as error:
+        raise MemoryLimitError(f"{_size_source(config)}: {error}") from None
+    mapping = WeightMapping(
+        sub_cfg.weight_threshold, sub_cfg.weight_amplitude, sub_cfg.weight_squash
+    )
+    substrate = replace(adapter.substrate, mapping=mapping)
+    try:
+        substrate = get_algorithm(config.algorithm.name).fit(substrate, config.algorithm.options)
     except ValueError as error:
         raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
     return replace(adapter, substrate=substrate)
@@ -156,9 +135,9 @@ def check_fitness(env: Any, fitness: str) -> None:
         )
 
 
-def _team_size(env: Any, env_id: str) -> int:
+def _team_size(traits: EnvTraits, env_id: str) -> int:
     try:
-        return team_size_of(env, env_id)
+        return team_size_of(traits, env_id)
     except EnvError as error:
         raise ConfigError(f"env.robots=all: {error}") from None
 
@@ -169,39 +148,47 @@ def default_out(config: TrainConfig) -> Path:
     return Path("runs") / f"{config.algorithm.name}-{name}-s{config.seed}-{stamp}"
 
 
-def prepare(config: TrainConfig) -> Prepared:
-    """Build and validate every part of a run (ConfigError/EnvError carry one-line messages)."""
-    env_cfg, sub_cfg = config.env, config.substrate
+@dataclass(frozen=True)
+class _EnvFacts:
+    """What one look at the env tells a run (read once, the env closed after)."""
+
+    traits: EnvTraits
+    team_size: int
+    adapter: SubstrateAdapter
+    fitness: str
+    max_steps: int | None
+    notice: str | None
+
+
+def _read_env(config: TrainConfig, algorithm: type[Algorithm[Any]]) -> tuple[_EnvFacts, Plan]:
+    """Env → traits → the algorithm's plan → the one memory check → the adapter: the env
+    built once, and nothing sized by the config allocated before it is checked."""
+    env_cfg = config.env
     env = make_env(env_cfg.id, env_cfg.kwargs)
-    traits = env_traits(env)
     try:
+        traits = env_traits(env)
         env.action_space.seed(0)
-        _check_hidden(env, sub_cfg.hidden)
-        team_size = 1 if env_cfg.robots == "first" else _team_size(env, env_cfg.id)
-        copy_nbytes = traits.copy_nbytes
-        _check_planned_population(config, env, team_size, copy_nbytes)
+        team_size = 1 if env_cfg.robots == "first" else _team_size(traits, env_cfg.id)
         try:
-            adapter = SubstrateAdapter.from_env(
-                env,
-                hidden=sub_cfg.hidden,
-                recurrent=sub_cfg.recurrent,
-                coordinates=sub_cfg.coordinates,
-                normalize_observations=sub_cfg.normalize_observations,
-            )
+            sizes = planned_sizes(env, traits, config.substrate.hidden, config.substrate.recurrent)
         except UnsupportedSpaceError as error:
             raise ConfigError(f"env '{env_cfg.id}': {error}") from None
-        except MemoryLimitError as error:
-            raise MemoryLimitError(f"{_size_source(config)}: {error}") from None
-        mapping = WeightMapping(
-            sub_cfg.weight_threshold, sub_cfg.weight_amplitude, sub_cfg.weight_squash
-        )
-        adapter = replace(adapter, substrate=replace(adapter.substrate, mapping=mapping))
-        adapter = _fitted(adapter, config)
+        try:
+            plan = algorithm.plan(sizes, config.algorithm.options, config.algorithm.pop_size)
+        except ValueError as error:
+            raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
+        _check_plan(config, sizes, plan, team_size, traits.copy_nbytes)
+        adapter = _adapter(env, traits, config)
         fitness = env_cfg.fitness or traits.default_fitness
         check_fitness(env, fitness)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
     finally:
         env.close()
+    return _EnvFacts(traits, team_size, adapter, fitness, max_steps, notice), plan
+
+
+def _vectorization(config: TrainConfig, team_size: int) -> Literal["native", "sync"]:
+    env_cfg = config.env
     try:
         vectorization = resolve_vectorization(env_cfg.id, env_cfg.kwargs, env_cfg.vectorization)
     except EnvError as error:
@@ -211,41 +198,45 @@ def prepare(config: TrainConfig) -> Prepared:
             f"env.robots=all needs the env's native vector env (teams), but env "
             f"'{env_cfg.id}' runs with vectorization '{vectorization}'"
         )
+    return vectorization
+
+
+def prepare(config: TrainConfig) -> Prepared:
+    """Build and validate every part of a run (ConfigError/EnvError carry one-line messages),
+    one way down: env → traits → the algorithm's plan → one memory check → create."""
+    env_cfg, name = config.env, config.algorithm.name
+    algorithm_cls = get_algorithm(name)
+    facts, plan = _read_env(config, algorithm_cls)
+    vectorization = _vectorization(config, facts.team_size)
     spec = RolloutSpec(
         env_id=env_cfg.id,
-        adapter=adapter,
+        adapter=facts.adapter,
         env_kwargs=dict(env_cfg.kwargs),
-        team_size=team_size,
+        team_size=facts.team_size,
         episodes=env_cfg.episodes,
-        fitness=fitness,
+        fitness=facts.fitness,
         vectorization=vectorization,
-        activation=sub_cfg.activation,
-        max_steps=max_steps,
+        activation=config.substrate.activation,
+        max_steps=facts.max_steps,
     )
-    entry = get_algorithm(config.algorithm.name)
-    batch = entry.batch(adapter.substrate, config.algorithm.options, config.algorithm.pop_size)
-    substrate = adapter.substrate
-    neurons = substrate.n_neurons
-    if entry.neurons is not None:
-        neurons = entry.neurons(substrate, config.algorithm.options)
-    _check_population(config, substrate.n_inputs, neurons, batch, team_size, copy_nbytes)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
     try:
-        algorithm = entry.create(
-            adapter.substrate, config.algorithm.options, config.algorithm.pop_size, rng
+        algorithm = algorithm_cls.create(
+            facts.adapter.substrate, config.algorithm.options, config.algorithm.pop_size, rng
         )
     except MemoryLimitError:
         raise
     except ValueError as error:
-        raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
-    pop_size = getattr(algorithm, "pop_size", config.algorithm.pop_size)
+        raise ConfigError(f"algorithm '{name}': {error}") from None
     out = Path(config.out) if config.out else default_out(config)
     resolved = replace(
         config,
-        env=replace(env_cfg, fitness=fitness, vectorization=vectorization, max_steps=max_steps),
-        algorithm=replace(config.algorithm, pop_size=pop_size),
+        env=replace(
+            env_cfg, fitness=facts.fitness, vectorization=vectorization, max_steps=facts.max_steps
+        ),
+        algorithm=replace(config.algorithm, pop_size=plan.pop_size),
         out=str(out),
     )
     budget = Budget(config.generations, config.max_env_steps, config.target)
-    notices = () if notice is None else (notice,)
-    return Prepared(resolved, adapter, spec, algorithm, budget, out, notices, traits)
+    notices = () if facts.notice is None else (facts.notice,)
+    return Prepared(resolved, facts.adapter, spec, algorithm, budget, out, notices, facts.traits)

@@ -58,50 +58,38 @@ def _spread(points: np.ndarray) -> np.ndarray:
     return np.where(hi > lo, 2 * (points - lo) / span - 1, 0.0)
 
 
-def draw_network(
-    network: dict[str, Any],
-    substrate: dict[str, Any],
-    out: Path,
-    title: str,
-    output_names: Sequence[str],
-) -> Path:
-    """The substrate network of ``best.json`` (``w_in``, ``w_rec``, ``bias``) as a PNG."""
-    w_in, w_rec = np.asarray(network["w_in"], float), np.asarray(network["w_rec"], float)
-    mode = substrate.get("coordinates", "layout")
-    inputs = _spread(_layout(np.asarray(substrate["input_coords"]), mode))
-    neurons = _spread(_layout(np.asarray(substrate["neuron_coords"]), mode))
-    inputs = inputs * [1.0, 0.5] + [0.0, -1.2]  # the input grid below ...
-    neurons = neurons * [1.0, 0.5] + [0.0, 1.2]  # ... the neuron layer above
-    outputs = list(substrate["outputs"])
-    peak = max(float(np.abs(w_in).max(initial=0)), float(np.abs(w_rec).max(initial=0)), 1e-9)
-
-    fig, ax = plt.subplots(figsize=(8, 6.5), dpi=120)
-
-    def line(a: np.ndarray, b: np.ndarray, w: float, curved: bool = False) -> None:
-        if w == 0.0:
-            return
-        ax.add_patch(
-            FancyArrowPatch(
-                tuple(a),
-                tuple(b),
-                connectionstyle="arc3,rad=0.25" if curved else "arc3,rad=0",
-                arrowstyle="-|>" if curved else "-",
-                mutation_scale=8,
-                lw=0.3 + 3.2 * abs(w) / peak,
-                color=POSITIVE if w > 0 else NEGATIVE,
-                alpha=0.25 + 0.6 * abs(w) / peak,
-                shrinkA=7,
-                shrinkB=7,
-                zorder=1,
-            )
+def _connection(ax: Any, a: np.ndarray, b: np.ndarray, w: float, peak: float, curved: bool) -> None:
+    """One connection: width and opacity its strength, colour its sign (recurrent: curved)."""
+    if w == 0.0:
+        return
+    ax.add_patch(
+        FancyArrowPatch(
+            tuple(a),
+            tuple(b),
+            connectionstyle="arc3,rad=0.25" if curved else "arc3,rad=0",
+            arrowstyle="-|>" if curved else "-",
+            mutation_scale=8,
+            lw=0.3 + 3.2 * abs(w) / peak,
+            color=POSITIVE if w > 0 else NEGATIVE,
+            alpha=0.25 + 0.6 * abs(w) / peak,
+            shrinkA=7,
+            shrinkB=7,
+            zorder=1,
         )
+    )
 
-    for i in range(len(neurons)):
-        for j in range(len(inputs)):
-            line(inputs[j], neurons[i], w_in[i, j])
-        for j in range(len(neurons)):
-            if i != j:
-                line(neurons[j], neurons[i], w_rec[i, j], curved=True)
+
+def _draw_neurons(
+    fig: Any,
+    ax: Any,
+    points: tuple[np.ndarray, np.ndarray],
+    w_rec: np.ndarray,
+    outputs: Sequence[int],
+    output_names: Sequence[str],
+) -> None:
+    """The neurons shaded by their self-weight, the inputs as squares, the outputs ringed and
+    named."""
+    inputs, neurons = points
     self_w = np.diag(w_rec) if w_rec.size else np.zeros(len(neurons))
     span = float(np.abs(self_w).max(initial=0)) or 1.0  # no self-weights: a plain ±1 scale
     shade = ax.scatter(
@@ -126,6 +114,32 @@ def draw_network(
                     ha="right" if side < 0 else "left", va="center", color="#2c7a2c",
                     fontsize=10, weight="bold")  # fmt: skip
     fig.colorbar(shade, ax=ax, shrink=0.6, label="neuron self-weight (recurrent)")
+
+
+def draw_network(
+    network: dict[str, Any],
+    substrate: dict[str, Any],
+    out: Path,
+    title: str,
+    output_names: Sequence[str],
+) -> Path:
+    """The substrate network of ``best.json`` (``w_in``, ``w_rec``, ``bias``) as a PNG."""
+    w_in, w_rec = np.asarray(network["w_in"], float), np.asarray(network["w_rec"], float)
+    mode = substrate.get("coordinates", "layout")
+    inputs = _spread(_layout(np.asarray(substrate["input_coords"]), mode))
+    neurons = _spread(_layout(np.asarray(substrate["neuron_coords"]), mode))
+    inputs = inputs * [1.0, 0.5] + [0.0, -1.2]  # the input grid below ...
+    neurons = neurons * [1.0, 0.5] + [0.0, 1.2]  # ... the neuron layer above
+    peak = max(float(np.abs(w_in).max(initial=0)), float(np.abs(w_rec).max(initial=0)), 1e-9)
+
+    fig, ax = plt.subplots(figsize=(8, 6.5), dpi=120)
+    for i in range(len(neurons)):
+        for j in range(len(inputs)):
+            _connection(ax, inputs[j], neurons[i], w_in[i, j], peak, curved=False)
+        for j in range(len(neurons)):
+            if i != j:
+                _connection(ax, neurons[j], neurons[i], w_rec[i, j], peak, curved=True)
+    _draw_neurons(fig, ax, (inputs, neurons), w_rec, list(substrate["outputs"]), output_names)
     shape = substrate.get("input_shape", [len(inputs)])
     ax.text(-2.45, -1.2, f"inputs\n{' x '.join(map(str, shape))}", ha="left", va="center")
     ax.text(-2.45, 1.2, f"neurons\n{len(neurons)}", ha="left", va="center")
@@ -298,25 +312,61 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
             f"{PROG}: env.robots=all: the network drives every robot of the scenario, each with "
             "its own state; the fitness is the robots' mean"
         )
-    layout = getattr(prepared.algorithm.encoding, "neuron_coords", None)
-    if layout is not None and isinstance(genotype, dict):  # an evolvable substrate
+    written = [_network_picture(prepared, genotype, path, network, out, title, names)]
+    lines += _genotype_pictures(prepared, genotype, path, out, title, names, written)
+    lines += [f"picture {path}" for path in written]
+    return lines
+
+
+def _network_picture(
+    prepared: Any,
+    genotype: Any,
+    path: Path,
+    network: dict[str, Any],
+    out: Path,
+    title: str,
+    names: Sequence[str],
+) -> Path:
+    """The decoded network: where its genotype places the neurons (ES-HyperNEAT), else on the
+    substrate (NEAT's hidden neurons in a row below)."""
+    substrate = prepared.adapter.substrate
+    described = substrate.describe()
+    coords = None
+    if prepared.algorithm.places_neurons and isinstance(genotype, dict):  # ES-HyperNEAT's
         try:
-            coords = layout(prepared.algorithm.genotype_from_json(genotype), substrate)
+            coords = prepared.algorithm.neuron_coords(
+                prepared.algorithm.genotype_from_json(genotype), substrate
+            )
         except Exception as error:  # untrusted: whatever the genome reader trips over
             raise ReplayError(
                 f"'{path}': field 'genotype' is not a genotype of this run "
                 f"({type(error).__name__}: {error})"
             ) from None
+    if coords is not None:
         coords = np.vstack([coords, np.zeros((len(network["w_in"]) - len(coords), 2))])
-        written = [draw_discovered(network, described, coords, out, title, names)]
-    else:
-        if len(network["w_in"]) > described["neurons"]:  # NEAT's hidden neurons: a row below
-            extra = len(network["w_in"]) - described["neurons"]
-            across, low = np.linspace(-1, 1, extra + 2)[1:-1], np.full(extra, -1.0)
-            polar = described.get("coordinates") == "polar"  # (r, θ): the lowest ring
-            row = np.column_stack([low, across] if polar else [across, low])
-            described = {**described, "neuron_coords": [*described["neuron_coords"], *row]}
-        written = [draw_network(network, described, out, title, names)]
+        return draw_discovered(network, described, coords, out, title, names)
+    if len(network["w_in"]) > described["neurons"]:  # NEAT's hidden neurons: a row below
+        extra = len(network["w_in"]) - described["neurons"]
+        across, low = np.linspace(-1, 1, extra + 2)[1:-1], np.full(extra, -1.0)
+        polar = described.get("coordinates") == "polar"  # (r, θ): the lowest ring
+        row = np.column_stack([low, across] if polar else [across, low])
+        described = {**described, "neuron_coords": [*described["neuron_coords"], *row]}
+    return draw_network(network, described, out, title, names)
+
+
+def _genotype_pictures(
+    prepared: Any,
+    genotype: Any,
+    path: Path,
+    out: Path,
+    title: str,
+    names: Sequence[str],
+    written: list[Path],
+) -> list[str]:
+    """The genotype beside the network: HyperGP's formulas (printed and typeset), a NEAT
+    genome's graph (HyperNEAT's CPPN, NEAT's network); appends the pictures to ``written``
+    and returns the lines to print."""
+    lines: list[str] = []
     if isinstance(genotype, dict) and all(
         isinstance(v, dict) and "latex" in v for v in genotype.values()
     ):  # HyperGP: one formula per connection group
@@ -343,11 +393,11 @@ def show_run(folder: Path, out: Path | None = None, generation: int | None = Non
                 if cppn
                 else dict(enumerate(names))
             )
-            path = sibling(out, "cppn" if cppn else "genome")
-            written.append(neat_draw.draw(genome, path, outputs))
+            picture = sibling(out, "cppn" if cppn else "genome")
+            written.append(neat_draw.draw(genome, picture, outputs))
         except Exception as error:  # drawing the genome is a bonus; the network is drawn anyway
             lines.append(f"{PROG}: note: cannot draw the genome: {type(error).__name__}: {error}")
     else:
+        algo = prepared.config.algorithm.name
         lines.append(f"{PROG}: {algo} has a direct encoding: the network is the genotype")
-    lines += [f"picture {path}" for path in written]
     return lines

@@ -200,3 +200,39 @@ def test_decoder_for_an_activation_equals_the_call(activation):
         got = adapter.action.for_activation(activation)(out)
         np.testing.assert_array_equal(got, expected)
         assert got.dtype == expected.dtype
+
+
+@pytest.mark.parametrize("env_id", list(CASES))
+@pytest.mark.parametrize(("hidden", "recurrent"), [(0, False), (3, False), (0, True), (4, True)])
+def test_planned_sizes_are_the_built_substrates(env_id, hidden, recurrent):
+    """The plan a run's memory check reads is exact: the substrate built later has its sizes."""
+    from hyper_trainers.core.adapter import planned_sizes
+    from hyper_trainers.core.traits import env_traits
+
+    env = gym.make(env_id)
+    built = SubstrateAdapter.from_env(env, hidden=hidden, recurrent=recurrent).substrate
+    assert planned_sizes(env, env_traits(env), hidden, recurrent) == built.sizes
+
+
+@requires_vivae
+@pytest.mark.parametrize("grid", [(3, 5), (1, 2), (7, 15)])
+def test_planned_sizes_of_the_vivae_substrate(grid):
+    from hyper_trainers.core.adapter import planned_sizes
+    from hyper_trainers.core.traits import env_traits
+
+    env = gym.make("ViVAE-Road-v0", sensor_grid=grid)
+    built = SubstrateAdapter.from_env(env).substrate
+    assert planned_sizes(env, env_traits(env), hidden=5) == built.sizes
+    assert built.sizes.n_parameters == built.n_parameters > 0
+
+
+def test_planned_sizes_refuse_what_the_adapter_refuses():
+    from hyper_trainers.core.adapter import planned_sizes
+    from hyper_trainers.core.traits import env_traits
+
+    env = gym.make("CartPole-v1")
+    env.observation_space = spaces.Dict({"a": spaces.Box(-1, 1, (2,))})
+    with pytest.raises(UnsupportedSpaceError):
+        SubstrateAdapter.from_env(env)
+    with pytest.raises(UnsupportedSpaceError):
+        planned_sizes(env, env_traits(env))

@@ -182,8 +182,8 @@ def refused(argv, tmp_path, capsys):
         ),
         (
             ["--env", "CartPole-v1", "--set", "substrate.hidden=1000000000"],
-            "substrate.hidden=1000000000: a substrate of 4 inputs and 1 000 000 000 neurons "
-            "(5 000 000 000 connections) would need",
+            "substrate.hidden=1000000000 gives a substrate of 4 inputs and 1 000 000 002 "
+            "neurons; its weights and env copies for a population of 72 would need",
         ),
     ],
 )

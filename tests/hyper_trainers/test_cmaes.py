@@ -79,7 +79,7 @@ def test_registered_algorithms_follow_the_protocol(name):
 
     entry = ALGORITHMS[name]
     substrate = layered_substrate(layouts.line(3, -1), layouts.line(2, 1))
-    algo = entry.create(substrate, entry.config(), 6, np.random.default_rng(0))
+    algo = entry.create(substrate, entry.Config(), 6, np.random.default_rng(0))
     genotypes = algo.ask()
     params = algo.encoding.decode(genotypes, substrate)
     assert len(params) == len(genotypes) == 6

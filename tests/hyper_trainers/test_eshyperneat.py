@@ -49,7 +49,7 @@ def advance(algo: ESHyperNEAT, generations: int) -> None:
 
 def test_registered_with_multineats_defaults():
     entry = ALGORITHMS["eshyperneat"]
-    assert entry.config is ESHyperNEATConfig
+    assert entry.Config is ESHyperNEATConfig
     c = ESHyperNEATConfig()
     search = (c.initial_depth, c.max_depth, c.division_threshold, c.variance_threshold)
     assert search == (3, 3, 0.03, 0.03)

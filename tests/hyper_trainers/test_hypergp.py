@@ -36,7 +36,9 @@ def regression_fitness(genotypes):
 
 
 def make(seed=0, pop_size=10, **options):
-    return HyperGP(GROUPS, HyperGPConfig(**options), pop_size, np.random.default_rng(seed))
+    return HyperGP.for_groups(
+        GROUPS, HyperGPConfig(**options), pop_size, np.random.default_rng(seed)
+    )
 
 
 def run(algo, generations):
@@ -47,11 +49,11 @@ def run(algo, generations):
 
 def test_registered_with_the_paper_defaults():
     entry = ALGORITHMS["hypergp"]
-    assert entry.config is HyperGPConfig and DEFAULT_POP_SIZE == 50
+    assert entry.Config is HyperGPConfig and DEFAULT_POP_SIZE == 50
     c = HyperGPConfig()
     assert (c.max_depth, c.mutation_probability, c.recombination_probability) == (3, 1.0, 0.0)
     algo = entry.create(VIVAE, c, None, np.random.default_rng(0))
-    assert algo.pop_size == 50 and algo.groups == GROUPS
+    assert algo.pop_size == 50 and algo.search.groups == GROUPS
     assert [set(g.trees) for g in algo.ask()] == [set(GROUPS)] * 50
 
 
@@ -85,7 +87,7 @@ def test_offspring_count_does_not_depend_on_population_size(pop_size):
     algo.tell(np.zeros(pop_size))
     assert len(algo.ask()) == 7
     algo.tell(np.zeros(7))
-    assert len(algo.population) == pop_size
+    assert len(algo.search.individuals) == pop_size
 
 
 def test_reevaluating_parents_asks_for_the_whole_pool():
@@ -93,9 +95,9 @@ def test_reevaluating_parents_asks_for_the_whole_pool():
     algo.ask()
     algo.tell(np.arange(6.0))
     asked = algo.ask()
-    assert len(asked) == 10 and asked[:6] == algo.population
+    assert len(asked) == 10 and asked[:6] == algo.search.individuals
     algo.tell(np.zeros(10))  # parents' new fitness replaces the old
-    assert np.all(algo.fitness == 0.0)
+    assert np.all(algo.search.fitness == 0.0)
 
 
 @pytest.mark.parametrize("p_r, p_m", [(0.0, 1.0), (0.75, 0.25), (1.0, 0.0)])
@@ -104,9 +106,9 @@ def test_plus_selection_is_elitist_and_keeps_the_population_ranked(p_r, p_m):
     history = []
     for _ in range(15):
         run(algo, 1)
-        assert np.all(np.diff(algo.fitness) <= 0)  # ranked, best first
-        assert algo.fitness[0] == algo.best.fitness
-        assert all(g.depth <= 3 for g in algo.population)
+        assert np.all(np.diff(algo.search.fitness) <= 0)  # ranked, best first
+        assert algo.search.fitness[0] == algo.best.fitness
+        assert all(g.depth <= 3 for g in algo.search.individuals)
         history.append(algo.best.fitness)
     assert np.all(np.diff(history) >= 0)
     assert history[-1] > history[0]  # it learns
@@ -119,9 +121,11 @@ def test_mutation_only_finds_the_target():
 
 def test_seeded_determinism():
     a, b, c = (run(make(seed=s), 5) for s in (4, 4, 5))
-    assert a.population == b.population and np.array_equal(a.fitness, b.fitness)
+    assert a.search.individuals == b.search.individuals and np.array_equal(
+        a.search.fitness, b.search.fitness
+    )
     assert a.state() == b.state()
-    assert a.population != c.population
+    assert a.search.individuals != c.search.individuals
 
 
 def test_tournament_picks_the_fittest_entrant_and_breaks_ties_at_random():
@@ -147,9 +151,9 @@ def test_survivors_rank_by_fitness_then_prefer_offspring_then_seeded_random():
 def test_decoding_follows_the_substrate_and_the_weight_mapping():
     # f_i = 0.5 everywhere, f_o = x1 (the source's first coordinate), f_b = x3 (0 for biases).
     ind = Individual({"input": Const(0.5), "recurrent": Var(0), "bias": Var(2)})
-    params = HyperGP(GROUPS, HyperGPConfig(), 2, np.random.default_rng(0)).encoding.decode(
-        [ind], VIVAE
-    )
+    params = HyperGP.for_groups(
+        GROUPS, HyperGPConfig(), 2, np.random.default_rng(0)
+    ).encoding.decode([ind], VIVAE)
     np.testing.assert_allclose(params.w_in, (0.5 - 0.2) / 0.8 * 3.0)
     np.testing.assert_array_equal(params.bias, 0.0)
     x1 = VIVAE.neuron_coords[:, 0]
@@ -170,8 +174,8 @@ def test_no_nan_or_inf_ever_reaches_a_network(input_tree, recurrent, bias):
 def test_generic_substrates_get_one_tree_per_group(tree):
     substrate = layered_substrate(np.zeros((4, 2)), np.ones((2, 2)), np.zeros((3, 2)))
     algo = HyperGP.create(substrate, HyperGPConfig(), 3, np.random.default_rng(0))
-    assert algo.groups == ("input", "hidden_output", "bias")
-    ind = Individual(dict.fromkeys(algo.groups, tree))
+    assert algo.search.groups == ("input", "hidden_output", "bias")
+    ind = Individual(dict.fromkeys(algo.search.groups, tree))
     assert np.all(np.isfinite(algo.encoding.decode([ind], substrate).w_rec))
 
 

@@ -27,8 +27,8 @@ SMALL = layered_substrate(np.array([[-1.0, -1.0], [0.0, -1.0], [1.0, -1.0]]), [[
 
 
 def test_registered_with_table_1_defaults():
-    assert ALGORITHMS["hyperneat"].config is HyperNEATConfig
-    assert ALGORITHMS["neat"].config is NEATConfig
+    assert ALGORITHMS["hyperneat"].Config is HyperNEATConfig
+    assert ALGORITHMS["neat"].Config is NEATConfig
     c = HyperNEATConfig()
     table_1 = (
         c.weight_amplitude,
@@ -119,7 +119,7 @@ def test_checkpoint_restore_continues_exactly(kind):
     advance(fresh, 6)
     assert flat(fresh.ask()) == flat(straight.ask())
     assert fresh.best.fitness == straight.best.fitness
-    assert [s.key for s in fresh.population.species] == [s.key for s in straight.population.species]
+    assert [s.key for s in fresh.search.species] == [s.key for s in straight.search.species]
 
 
 @pytest.mark.parametrize("algo", ["hyperneat", "neat"])
@@ -190,7 +190,7 @@ def test_dynamic_threshold_is_checkpointed():
     data, arrays = interrupted.checkpoint()
     fresh = HyperNEAT.create(SMALL, config, 24, np.random.default_rng(99))
     fresh.restore(json.loads(json.dumps(data)), {k: np.array(v) for k, v in arrays.items()})
-    assert fresh.population.threshold == interrupted.population.threshold
+    assert fresh.search.threshold == interrupted.search.threshold
     advance(fresh, 5)
     assert flat(fresh.ask()) == flat(straight.ask())
-    assert fresh.population.threshold == straight.population.threshold
+    assert fresh.search.threshold == straight.search.threshold

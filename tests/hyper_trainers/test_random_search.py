@@ -261,18 +261,17 @@ def test_the_end_of_run_print_describes_the_best(tmp_path, capsys):
 
 
 def test_defaults_are_the_initializers_algorithms():
-    assert RandomSearch.batch(SUBSTRATE, RandomSearchConfig(), None) == 50  # HyperGP's
+    sizes = SUBSTRATE.sizes
+    assert RandomSearch.plan(sizes, RandomSearchConfig(), None).batch == 50  # HyperGP's
     neat = RandomSearchConfig(initializer="hyperneat")
-    assert RandomSearch.batch(SUBSTRATE, neat, None) == 100  # HyperNEAT's Table 1
+    assert RandomSearch.plan(sizes, neat, None).batch == 100  # HyperNEAT's Table 1
     direct = RandomSearchConfig(initializer="direct")
-    assert RandomSearch.batch(SUBSTRATE, direct, None) == CMAES.batch(
-        SUBSTRATE, CMAESConfig(), None
-    )
-    assert RandomSearch.batch(SUBSTRATE, direct, 9) == 9
+    assert RandomSearch.plan(sizes, direct, None) == CMAES.plan(sizes, CMAESConfig(), None)
+    assert RandomSearch.plan(sizes, direct, 9).pop_size == 9
     assert RandomSearchConfig().settings() == HyperGPConfig()
     assert RandomSearchConfig(initializer="hyperneat").settings() == HyperNEATConfig()
     assert direct.settings() == CMAESConfig().sigma0
-    assert ALGORITHMS["random"].config is RandomSearchConfig
+    assert ALGORITHMS["random"].Config is RandomSearchConfig
 
 
 @pytest.mark.parametrize(
