@@ -29,7 +29,7 @@ import numpy as np
 from hyper_trainers.core.trainer import Trainer
 from hyper_trainers.runs.config import TrainConfig
 from hyper_trainers.runs.experiment import prepare
-from hyper_trainers.study.report import first_reaching, median_or_never
+from hyper_trainers.study.summaries import first_reaching, median_or_never
 
 SETTINGS: dict[str, dict[str, float]] = {
     "mutation only": {"mutation_probability": 1.0, "recombination_probability": 0.0},
