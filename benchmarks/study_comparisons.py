@@ -3,8 +3,8 @@
 A study report written before reports held comparisons (``docs/study/road/``, whose runs are
 not kept) still has every run's generations and env steps to each level and its best at the
 equal budget in ``runs.csv``: the same numbers ``hyper-train study`` tests. This applies the
-report's own tests (:func:`hyper_trainers.study.report.comparisons`: Mann–Whitney U, bootstrap
-interval of the difference of medians, seeded by the study) to them and writes
+report's own tests (:func:`hyper_trainers.study.comparisons.comparisons`: Mann–Whitney U,
+bootstrap interval of the difference of medians, seeded by the study) to them and writes
 ``comparisons.csv`` beside ``runs.csv``, printing the page's sentences.
 
 Run: ``python benchmarks/study_comparisons.py road docs/study/road`` (seconds).
@@ -20,13 +20,9 @@ from pathlib import Path
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.core.untrusted import MAX_CONFIG_BYTES as MAX_FILE_BYTES
 from hyper_trainers.runs.atomic import atomic_write_csv
+from hyper_trainers.study.comparisons import COMPARISON_COLUMNS, comparison_rows, comparisons
 from hyper_trainers.study.config import load_study
-from hyper_trainers.study.report import (
-    COMPARISON_COLUMNS,
-    comparison_rows,
-    comparisons,
-    comparisons_markdown,
-)
+from hyper_trainers.study.report import comparisons_markdown
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import math
 import statistics
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +38,13 @@ from hyper_trainers.runs import plots
 from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.saved import read_json
 from hyper_trainers.runs.show import show_run
-from hyper_trainers.study import random_draws
+from hyper_trainers.study import formats, random_draws
+from hyper_trainers.study.comparisons import (
+    COMPARISON_COLUMNS,
+    Measure,
+    comparison_rows,
+    comparisons,
+)
 from hyper_trainers.study.config import (
     ALL_PAIRS_UP_TO,
     SettingSpec,
@@ -51,8 +56,6 @@ from hyper_trainers.study.statistics import (
     CONFIDENCE,
     RESAMPLES,
     Comparison,
-    compare,
-    seeded_rng,
 )
 from hyper_trainers.study.summaries import summarize_runs, summarize_setting
 from hyper_trainers.training import kind_for
@@ -85,19 +88,17 @@ def _csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> 
     return atomic_write_csv(path, cells, columns)
 
 
-def _steps(n: float | None) -> str:
-    if n is None:
-        return "never"
-    return f"{n / 1e6:.2f} M" if n >= 1e5 else f"{n / 1e3:.0f} k"
-
-
 def _milestone_cell(s: dict[str, Any], level: float) -> str:
     generation = s[f"median_generation_to_{level:g}"]
     steps = s[f"median_env_steps_to_{level:g}"]
     if steps is None:
         where = "never"
     else:
-        where = _steps(steps) if generation is None else f"{generation:g}, {_steps(steps)}"
+        where = (
+            formats.steps(steps)
+            if generation is None
+            else f"{generation:g}, {formats.steps(steps)}"
+        )
     return f"| {s[f'runs_reaching_{level:g}']}/{s['runs']} ({where}) "
 
 
@@ -119,7 +120,7 @@ def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> st
             f"| runs reaching {m:g} (median generation, env steps) " for m in study.milestones
         )
         + (
-            f"| mean best at {_steps(study.compare_at)} env steps "
+            f"| mean best at {formats.steps(study.compare_at)} env steps "
             if study.compare_at is not None
             else ""
         )
@@ -137,13 +138,13 @@ def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> st
         paper_generation = _paper(s["paper_median_generation"])
         lines.append(
             f"| {s['label']} | {s['runs']} | {generation_text}{paper_generation}"
-            f" | {_steps(s['median_env_steps_to_target'])} "
+            f" | {formats.steps(s['median_env_steps_to_target'])} "
             f"| {s['runs_reaching_target']}/{s['runs']}{_paper(s['paper_reached'])} "
             f"| {s['mean_final_best']:.3f}{_paper(s['paper_mean_final'])} "
             f"| {s['min_final_best']:.3f}–{s['best_final']:.3f} "
             + "".join(_milestone_cell(s, m) for m in study.milestones)
             + (_compare_cell(s) if study.compare_at is not None else "")
-            + f"| {_steps(s['mean_env_steps'])} | {s['mean_wall_time_s']:.0f} s |"
+            + f"| {formats.steps(s['mean_env_steps'])} | {s['mean_wall_time_s']:.0f} s |"
         )
     return "\n".join(lines) + "\n"
 
@@ -186,162 +187,11 @@ def _inputs(rows: Sequence[dict[str, Any]], grid: str) -> Any:
     return next((r["inputs"] for r in rows if r["grid"] == grid), "?")
 
 
-@dataclass(frozen=True)
-class Measure:
-    """One number per run that two settings are compared on.
-
-    Attributes:
-        name: its name in ``comparisons.csv`` (``generation_to_0.83``, ``best_at_4950000_steps``).
-        column: the ``runs.csv`` column it is read from ("" there is never).
-        title: what the page calls it.
-        unit: ``generation``, ``env_steps`` or ``fitness``: how its values are printed.
-        never: the value of a run without one, ranking last: +∞ for the time to reach a level
-            (lower is better), −∞ for the best at a budget no evaluation was within.
-        level: the fitness level it times (None for the best at a budget).
-    """
-
-    name: str
-    column: str
-    title: str
-    unit: str
-    never: float
-    level: float | None = None
-
-    def value(self, run: dict[str, Any]) -> float:
-        """The run's value (a ``runs.csv`` row, as written or as read back)."""
-        cell = run[self.column]
-        return self.never if cell in ("", None) else float(cell)
-
-    def show(self, value: float) -> str:
-        """A value, or a difference of two, as the page prints it."""
-        if math.isinf(value):
-            return ("+" if value > 0 else "−") + "∞"
-        size = abs(value)
-        if self.unit == "fitness":  # settings near one ceiling differ in the 4th digit
-            text = f"{size:.4f}"
-        elif self.unit == "env_steps" and size >= 1e4:
-            text = _steps(size)
-        else:
-            text = f"{size:.10g}"
-        return f"−{text}" if value < 0 and text.strip("0.") else text
-
-    def show_median(self, value: float) -> str:
-        """A median: "never" (a level) or "none" (the budget) when it is a never-run's."""
-        if math.isinf(value):
-            return "never" if self.never > 0 else "none"
-        return self.show(value)
-
-
-def measures(study: StudySpec, a: SettingSpec, b: SettingSpec) -> list[Measure]:
-    """What ``a`` and ``b`` are compared on: for the target and each milestone, the generation
-    (when both count generations) and the env steps at which a run first reached it; and the
-    best so far at ``compare_at`` env steps."""
-    levels = {study.target: "target"}
-    for level in study.milestones:
-        levels.setdefault(level, f"{level:g}")
-    both = a.kind.counts_generations and b.kind.counts_generations
-    found = []
-    for level, suffix in levels.items():
-        if both:
-            found.append(
-                Measure(
-                    f"generation_to_{level:g}",
-                    f"generation_reaching_{suffix}",
-                    f"generations to {level:g}",
-                    "generation",
-                    math.inf,
-                    level,
-                )
-            )
-        found.append(
-            Measure(
-                f"env_steps_to_{level:g}",
-                f"env_steps_reaching_{suffix}",
-                f"env steps to {level:g}",
-                "env_steps",
-                math.inf,
-                level,
-            )
-        )
-    if study.compare_at is not None:
-        name = f"best_at_{study.compare_at}_steps"
-        title = f"best at {_steps(study.compare_at)} env steps"
-        found.append(Measure(name, name, title, "fitness", -math.inf))
-    return found
-
-
-def comparisons(
-    study: StudySpec, runs: Sequence[dict[str, Any]]
-) -> list[tuple[SettingSpec, SettingSpec, Measure, Comparison]]:
-    """Every compared pair (:meth:`StudySpec.pairs`) on every measure, from ``runs.csv``'s rows;
-    each interval's bootstrap is seeded by the study's identity, the pair and the measure."""
-    found = []
-    identity = study.identity()
-    for name_a, name_b in study.pairs():
-        a, b = study.setting(name_a), study.setting(name_b)
-        for measure in measures(study, a, b):
-            values_a = [measure.value(r) for r in runs if r["setting"] == a.name]
-            values_b = [measure.value(r) for r in runs if r["setting"] == b.name]
-            rng = seeded_rng(identity, a.name, b.name, measure.name)
-            found.append((a, b, measure, compare(values_a, values_b, rng)))
-    return found
-
-
-#: ``comparisons.csv``'s columns; medians and bounds are ±inf where a never-run's value is
-COMPARISON_COLUMNS = (
-    "setting_a",
-    "setting_b",
-    "measure",
-    "n_a",
-    "n_b",
-    "never_a",
-    "never_b",
-    "median_a",
-    "median_b",
-    "u",
-    "p",
-    "p_method",
-    "median_difference",
-    "ci_low",
-    "ci_high",
-)
-
-
-def comparison_rows(
-    found: Sequence[tuple[SettingSpec, SettingSpec, Measure, Comparison]],
-) -> list[dict[str, Any]]:
-    """The rows of ``comparisons.csv``."""
-    return [
-        {
-            "setting_a": a.name,
-            "setting_b": b.name,
-            "measure": measure.name,
-            "n_a": c.n_a,
-            "n_b": c.n_b,
-            "never_a": c.never_a,
-            "never_b": c.never_b,
-            "median_a": c.median_a,
-            "median_b": c.median_b,
-            "u": c.test.u,
-            "p": c.test.p,
-            "p_method": c.test.method,
-            "median_difference": c.interval.difference,
-            "ci_low": c.interval.low,
-            "ci_high": c.interval.high,
-        }
-        for a, b, measure, c in found
-    ]
-
-
 _CONFIDENCE = f"{CONFIDENCE * 100:g} %"
 
 
-def _p(p: float) -> str:
-    return "< 0.001" if p < 0.001 else f"{p:.3g}"
-
-
 def _p_is(p: float) -> str:
-    return f"p {_p(p)}" if p < 0.001 else f"p = {_p(p)}"
+    return f"p {formats.p_value(p)}" if p < 0.001 else f"p = {formats.p_value(p)}"
 
 
 def verdict(a: SettingSpec, b: SettingSpec, measure: Measure, c: Comparison) -> str:
@@ -401,7 +251,7 @@ def comparisons_markdown(
         md.append(
             f"| {a.label} | {b.label} | {measure.title} | {c.n_a}, {c.n_b} "
             f"| {measure.show_median(c.median_a)} | {measure.show_median(c.median_b)} "
-            f"| {c.test.u:.10g} | {_p(c.test.p)} "
+            f"| {c.test.u:.10g} | {formats.p_value(c.test.p)} "
             f"| {measure.show(i.difference)} [{measure.show(i.low)}, {measure.show(i.high)}] |"
         )
     md.append("")
@@ -413,20 +263,6 @@ def comparisons_markdown(
         md.append(f"    * {measure.title}: {verdict(a, b, measure, c)}")
     md.append("")
     return md
-
-
-def _count(n: float) -> str:
-    """A count of draws: whole above 100, thousands spaced (12 000); 3 digits below."""
-    return f"{n:,.0f}".replace(",", " ") if n >= 100 else f"{n:.3g}"
-
-
-def _env_steps(n: float) -> str:
-    """Env steps: in k or M from 10⁴ (as the tables above), else counted."""
-    return _steps(n) if n >= 1e4 else _count(n)
-
-
-def _share(p: float) -> str:
-    return "0" if p == 0 else f"{p * 100:.3g} %"
 
 
 def _needed(row: dict[str, Any], key: str, show: Callable[[float], str]) -> str:
@@ -459,11 +295,12 @@ def random_draws_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> l
     for r in rows:
         md.append(
             f"| {study.setting(r['setting']).label} | {r['level']:g} | {r['runs']} "
-            f"| {_count(r['past_level'])} of {_count(r['draws'])} "
-            f"| {_share(r['share'])} [{_share(r['share_low'])}, {_share(r['share_high'])}] "
-            f"| {_env_steps(r['env_steps_per_draw'])} "
-            f"| {_needed(r, 'draws_for_even_chance', _count)} "
-            f"| {_needed(r, 'env_steps_for_even_chance', _env_steps)} |"
+            f"| {formats.count(r['past_level'])} of {formats.count(r['draws'])} "
+            f"| {formats.share(r['share'])} "
+            f"[{formats.share(r['share_low'])}, {formats.share(r['share_high'])}] "
+            f"| {formats.env_steps(r['env_steps_per_draw'])} "
+            f"| {_needed(r, 'draws_for_even_chance', formats.count)} "
+            f"| {_needed(r, 'env_steps_for_even_chance', formats.env_steps)} |"
         )
     md.append("")
     return md
@@ -560,7 +397,9 @@ def plot_pairs(
     if not links:
         return written, []
     levels = ", ".join(f"{v:g}" for v in (study.target, *study.milestones))
-    where = f"; dotted: the equal budget, {_steps(study.compare_at)}" if study.compare_at else ""
+    where = (
+        f"; dotted: the equal budget, {formats.steps(study.compare_at)}" if study.compare_at else ""
+    )
     return written, [
         f"Each pair on the env-step axis (dashed: the levels {levels}{where}): "
         + ", ".join(links)
