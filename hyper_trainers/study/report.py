@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from hyper_trainers.runs import plots
-from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv, atomic_write_text
+from hyper_trainers.runs.atomic import atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.saved import read_json
 from hyper_trainers.runs.show import show_run
 from hyper_trainers.study import formats, random_draws
@@ -51,6 +51,14 @@ from hyper_trainers.study.config import (
     StudySpec,
     run_folder,
 )
+from hyper_trainers.study.figures import (
+    plot_env_steps,
+    plot_pairs,
+    plot_setting,
+    plot_transfer,
+    random_references,
+    trajectory,
+)
 from hyper_trainers.study.statistics import (
     ALPHA,
     CONFIDENCE,
@@ -58,6 +66,7 @@ from hyper_trainers.study.statistics import (
     Comparison,
 )
 from hyper_trainers.study.summaries import summarize_runs, summarize_setting
+from hyper_trainers.study.transfer import inputs_of
 from hyper_trainers.training import kind_for
 
 
@@ -155,7 +164,7 @@ def transfer_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> str:
     grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
     lines = [
         "| setting | genotype size | "
-        + " | ".join(f"{g.replace('x', ' × ')} ({_inputs(rows, g)} inputs)" for g in grids)
+        + " | ".join(f"{g.replace('x', ' × ')} ({inputs_of(rows, g)} inputs)" for g in grids)
         + " |",
         "|---|---|" + "---|" * len(grids),
     ]
@@ -181,10 +190,6 @@ def transfer_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> str:
             name_cell = label if scaling == "none" else f"{label}, {scaling} scaling"
             lines.append(f"| {name_cell} | {size:.0f} (fixed) | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
-
-
-def _inputs(rows: Sequence[dict[str, Any]], grid: str) -> Any:
-    return next((r["inputs"] for r in rows if r["grid"] == grid), "?")
 
 
 _CONFIDENCE = f"{CONFIDENCE * 100:g} %"
@@ -265,6 +270,26 @@ def comparisons_markdown(
     return md
 
 
+def pair_figures_markdown(
+    study: StudySpec, pairs: Sequence[tuple[SettingSpec, SettingSpec, Path]]
+) -> list[str]:
+    """The sentence linking each compared pair's figure (:func:`figures.plot_pairs`); none
+    without a pair."""
+    if not pairs:
+        return []
+    links = [f"[{a.label} against {b.label}](figures/{path.name})" for a, b, path in pairs]
+    levels = ", ".join(f"{v:g}" for v in (study.target, *study.milestones))
+    where = (
+        f"; dotted: the equal budget, {formats.steps(study.compare_at)}" if study.compare_at else ""
+    )
+    return [
+        f"Each pair on the env-step axis (dashed: the levels {levels}{where}): "
+        + ", ".join(links)
+        + ".",
+        "",
+    ]
+
+
 def _needed(row: dict[str, Any], key: str, show: Callable[[float], str]) -> str:
     """n½ (or its env steps) and its interval; "more than" the upper end's with no draw past."""
     low, high = row[f"{key}_low"], row[f"{key}_high"]
@@ -306,211 +331,6 @@ def random_draws_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> l
     return md
 
 
-def plot_env_steps(
-    study: StudySpec, out: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
-) -> Path:
-    """Every setting's median best-so-far against env steps: the equal-budget comparison;
-    random search's settings dashed and thinner, as the references the others are read
-    against (settings on another env variant are dashed too)."""
-    import matplotlib.pyplot as plt
-
-    drawn_settings = [s for s in study.settings if runs[s.name]]
-    many = len(drawn_settings) > 8  # the legend beside the axes, a colour each from tab20
-    fig, ax = plt.subplots(figsize=(12, 5.2) if many else (7.5, 4.4), dpi=120)
-    tab20 = plt.get_cmap("tab20")
-    colours = [tab20(i) for i in range(20)] if many else [f"C{i}" for i in range(10)]
-    for i, setting in enumerate(drawn_settings):
-        curves = runs[setting.name]
-        xs, ys = _env_step_curves(curves)
-        mx, my = plots.median_curve(xs, ys, steps=True)
-        drawn = random_draws.is_random(setting)  # a reference: thinner, dashed
-        ls = "--" if drawn or setting.env_kwargs else "-"  # or another env, e.g. a finer grid
-        ax.plot(
-            mx,
-            my,
-            drawstyle="steps-post",
-            lw=1.2 if drawn else 1.8,
-            ls=ls,
-            color=colours[i % len(colours)],
-            label=f"{setting.label} ({len(curves)})",
-        )
-    ax.axhline(study.target, color="crimson", ls="--", lw=1.1, label=f"target {study.target:g}")
-    ax.set_xscale("log")
-    ax.set_xlabel("env steps (log)")
-    ax.set_ylabel("median best fitness so far")
-    ax.set_title("every setting on the env-step axis (median over runs)")
-    ax.grid(alpha=0.3)
-    if many:
-        ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    else:
-        ax.legend(fontsize=7.5, loc="lower right")
-    fig.tight_layout()
-    atomic_save_figure(fig, out)
-    plt.close(fig)
-    return out
-
-
-def _env_step_curves(
-    curves: list[tuple[np.ndarray, np.ndarray]],
-) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """A setting's curves by env steps, without PPO's untrained evaluation at 0 steps."""
-    keep = [c[0] > 0 for c in curves]
-    xs = [c[0][k] for c, k in zip(curves, keep, strict=True)]
-    ys = [c[1][k] for c, k in zip(curves, keep, strict=True)]
-    return xs, ys
-
-
-def plot_pairs(
-    study: StudySpec, figures: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
-) -> tuple[list[Path], list[str]]:
-    """Each compared pair on the env-step axis: both settings' median and interquartile band
-    over runs, the levels they are tested on. (files, the page's links to them)"""
-    import matplotlib.pyplot as plt
-
-    written, links = [], []
-    for a, b in _compared_pairs(study, runs):
-        fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=120)
-        for k, setting in enumerate((a, b)):
-            xs, ys = _env_step_curves(runs[setting.name])
-            x, (low, mid, high) = plots.quantile_curves(xs, ys, True, (0.25, 0.5, 0.75))
-            ax.fill_between(x, low, high, step="post", color=f"C{k}", alpha=0.18, lw=0)
-            ax.plot(
-                x, mid, drawstyle="steps-post", lw=1.8, color=f"C{k}",
-                label=f"{setting.label}: median of {len(xs)} runs, quartiles shaded",
-            )  # fmt: skip
-        for level in (study.target, *study.milestones):
-            ax.axhline(level, color="crimson", ls="--", lw=0.9, alpha=0.8)
-        if study.compare_at:
-            ax.axvline(study.compare_at, color="grey", ls=":", lw=1)
-        ax.set_xscale("log")
-        ax.set_xlabel("env steps (log)")
-        ax.set_ylabel("best fitness so far")
-        ax.set_title(f"{a.label}\nagainst {b.label}", fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7.5, loc="lower right")
-        fig.tight_layout()
-        path = figures / f"compare-{a.name}-{b.name}.png"
-        atomic_save_figure(fig, path)
-        plt.close(fig)
-        written.append(path)
-        links.append(f"[{a.label} against {b.label}](figures/{path.name})")
-    if not links:
-        return written, []
-    levels = ", ".join(f"{v:g}" for v in (study.target, *study.milestones))
-    where = (
-        f"; dotted: the equal budget, {formats.steps(study.compare_at)}" if study.compare_at else ""
-    )
-    return written, [
-        f"Each pair on the env-step axis (dashed: the levels {levels}{where}): "
-        + ", ".join(links)
-        + ".",
-        "",
-    ]
-
-
-def _compared_pairs(
-    study: StudySpec, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
-) -> list[tuple[SettingSpec, SettingSpec]]:
-    """The study's compared pairs (:meth:`StudySpec.pairs`) whose settings both have runs."""
-    pairs = [(study.setting(a), study.setting(b)) for a, b in study.pairs()]
-    return [(a, b) for a, b in pairs if runs.get(a.name) and runs.get(b.name)]
-
-
-def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -> Path:
-    """Fitness of the transferred genotypes per grid, and genotype size per grid."""
-    import matplotlib.pyplot as plt
-
-    spec = study.transfer
-    assert spec is not None
-    grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
-    inputs = [_inputs(rows, g) for g in grids]
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 5.2), dpi=120)
-    styles = {"none": "-", "density": "--"}
-    for k, name in enumerate(spec.settings):
-        mine = [r for r in rows if r["setting"] == name]
-        label = study.setting(name).label
-        for j, scaling in enumerate(spec.scalings):
-            these = [r for r in mine if r["scaling"] == scaling]
-            for i, g in enumerate(grids):
-                values = [r["fitness"] for r in these if r["grid"] == g]
-                jitter = (k - (len(spec.settings) - 1) / 2) * 0.1 + j * 0.03
-                left.scatter(
-                    np.full(len(values), i + jitter), values, s=9, alpha=0.45, color=f"C{k}"
-                )
-            means = [statistics.mean(r["fitness"] for r in these if r["grid"] == g) for g in grids]
-            left.plot(
-                range(len(grids)),
-                means,
-                marker="o",
-                ls=styles.get(scaling, ":"),
-                color=f"C{k}",
-                label=label if scaling == "none" else f"{label}, {scaling} scaling",
-            )
-        sizes = [statistics.mean(r["genotype_size"] for r in mine if r["grid"] == g) for g in grids]
-        right.plot(inputs, sizes, marker="o", color=f"C{k}", label=label)
-    if spec.direct:
-        mine = [r for r in rows if r["setting"] == spec.direct and r["seed"] == 0]
-        right.plot(
-            inputs,
-            [r["genotype_size"] for r in mine],
-            marker="s",
-            color="black",
-            label=f"{study.setting(spec.direct).label} (direct)",
-        )
-    left.axhline(study.target, color="crimson", ls="--", lw=1)
-    left.set_xticks(range(len(grids)), [g.replace("x", " × ") for g in grids])
-    left.set(xlabel="sensor grid (trained at the first)", ylabel="fitness, genotype unchanged")
-    left.set_title("the same genotypes at other resolutions", fontsize=10)
-    left.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
-    left.grid(alpha=0.3)
-    right.set_yscale("log")
-    right.set(xlabel="sensor inputs", ylabel="genotype size (genes)")
-    right.set_title("genotype size against resolution", fontsize=10)
-    right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
-    right.grid(alpha=0.3)
-    fig.tight_layout()
-    atomic_save_figure(fig, out)
-    plt.close(fig)
-    return out
-
-
-def trajectory(folder: Path, out: Path) -> Path | None:
-    """The path of a run's best controller on the track (the paper's Fig. 1b), on the episode it
-    was scored on; None for envs without a ``scenario`` trait to draw it on (ViVAE's)."""
-    import gymnasium as gym
-
-    from hyper_trainers.core.envs import resolve_spec
-    from hyper_trainers.core.traits import env_traits
-    from hyper_trainers.runs.replay import load_controller, load_prepared, network_policy
-    from vivae_gym.rendering import render_trajectory, save_png
-
-    prepared = load_prepared(folder)
-    controller = load_controller(folder, prepared)
-    spec = prepared.spec
-    env = gym.make(resolve_spec(spec.env_id).id, **dict(spec.env_kwargs))
-    try:
-        scenario = env_traits(env).scenario
-        if scenario is None:
-            return None
-        assert controller.params is not None, "an evolution run's controller is a network"
-        act, reset = network_policy(controller.params, spec)
-        reset()
-        obs, info = env.reset(seed=controller.seeds[0])
-        positions = [(info["x"], info["y"])]
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(act(obs))
-            positions.append((info["x"], info["y"]))
-            steps = len(positions) - 1
-            done = (
-                terminated or truncated or (spec.max_steps is not None and steps >= spec.max_steps)
-            )
-        save_png(render_trajectory(scenario, np.array(positions), scale=2.0), out)
-    finally:
-        env.close()
-    return out
-
-
 def _summaries(
     study: StudySpec, out: Path, figures: Path, walls: dict[str, Any]
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any], dict[str, Path], list[Path]]:
@@ -538,54 +358,10 @@ def _summaries(
         curves[setting.name] = [(m["env_steps"], m["best_so_far"]) for m in metrics]
         finals = [r["final_best"] for r in runs]
         best_runs[setting.name] = folders[int(np.argmax(finals))]
-        x = "generation" if setting.kind.counts_generations else "env_steps"
-        written.append(
-            plots.plot_convergence(
-                folders,
-                figures / f"convergence-{setting.name}.png",
-                x=x,
-                target=study.target,
-                title=f"{setting.label}: best fitness so far, {len(folders)} runs",
-                references=references.get(setting.name, []),
-            )
+        written += plot_setting(
+            study, setting, folders, finals, figures, references.get(setting.name, [])
         )
-        if setting.kind.counts_generations:
-            median_seed = int(np.argsort(finals)[(len(finals) - 1) // 2])
-            written.append(
-                plots.plot_population(
-                    folders[median_seed],
-                    figures / f"population-{setting.name}.png",
-                    title=f"{setting.label}: population of the median run (seed {median_seed})",
-                )
-            )
     return all_runs, settings, curves, best_runs, written
-
-
-def random_references(
-    study: StudySpec,
-    folders_of: dict[str, list[Path]],
-    metrics_of: dict[str, list[dict[str, np.ndarray]]],
-) -> dict[str, list[tuple[str, np.ndarray, np.ndarray]]]:
-    """For each compared pair of a random-search setting and a setting that counts generations,
-    the random setting's median best so far at the other's evaluations
-    (:func:`random_draws.same_evaluations`), by the other's name: its convergence figure's
-    reference curves."""
-    found: dict[str, list[tuple[str, np.ndarray, np.ndarray]]] = {}
-    for pair in study.pairs():
-        a, b = (study.setting(name) for name in pair)
-        if random_draws.is_random(a) == random_draws.is_random(b):
-            continue
-        drawn, other = (a, b) if random_draws.is_random(a) else (b, a)
-        if not other.kind.counts_generations:
-            continue  # PPO's figure is by env steps, as is every setting's on convergence-env-steps
-        for name in (drawn.name, other.name):
-            for folder, m in zip(folders_of[name], metrics_of[name], strict=True):
-                if "evaluations" not in m:
-                    raise plots.PlotError(f"'{folder / 'metrics.csv'}' has no 'evaluations' column")
-        x, y = random_draws.same_evaluations(metrics_of[drawn.name], metrics_of[other.name])
-        label = f"{drawn.label}, at the same evaluations"
-        found.setdefault(other.name, []).append((label, x, y))
-    return found
 
 
 def _best_controllers(
@@ -658,8 +434,8 @@ def write_report(
     if draws:
         written.append(random_draws.write_csv(report / "random_draws.csv", draws))
     written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
-    pair_figures, pair_links = plot_pairs(study, figures, curves)
-    written += pair_figures
+    pairs = plot_pairs(study, figures, curves)
+    written += [path for _, _, path in pairs]
     best_lines, pictures = _best_controllers(study, best_runs, figures)
     written += pictures
 
@@ -681,7 +457,7 @@ def write_report(
         files, section = write_behaviour(study, out, report, best_runs, workers)
         written += files
         md += section
-    md += comparisons_markdown(study, compared) + pair_links
+    md += comparisons_markdown(study, compared) + pair_figures_markdown(study, pairs)
     md += random_draws_markdown(study, draws)
     if transfers is not None:
         written.append(transfer_module.write_csv(report / "transfer.csv", transfers))

@@ -151,3 +151,9 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     """``transfer.csv``: one row per run, scaling and grid (:data:`COLUMNS`)."""
     atomic_write_csv(Path(path), rows, COLUMNS)
     return Path(path)
+
+
+def inputs_of(rows: Sequence[dict[str, Any]], grid: str) -> Any:
+    """The sensor inputs at ``grid`` (``"7x15"``) as ``transfer.csv``'s rows say; "?" for a
+    grid they lack."""
+    return next((r["inputs"] for r in rows if r["grid"] == grid), "?")

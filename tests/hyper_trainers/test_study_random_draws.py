@@ -17,6 +17,7 @@ from scipy import stats
 from hyper_trainers.cli import main
 from hyper_trainers.runs import plots
 from hyper_trainers.runs.folder import write_population
+from hyper_trainers.study import figures
 from hyper_trainers.study import report as report_module
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder
 from hyper_trainers.study.random_draws import (
@@ -175,9 +176,9 @@ def test_random_search_is_read_at_the_other_settings_evaluations(tmp_path):
 
 def test_random_settings_are_dashed_on_the_env_steps_figure(tmp_path, monkeypatch):
     drawn = []
-    monkeypatch.setattr(report_module, "atomic_save_figure", lambda fig, out: drawn.append(fig))
+    monkeypatch.setattr(figures, "atomic_save_figure", lambda fig, out: drawn.append(fig))
     curve = (np.array([100.0, 200, 300]), np.array([0.1, 0.4, 0.5]))
-    report_module.plot_env_steps(study(), tmp_path / "e.png", {"gp": [curve], "rnd": [curve]})
+    figures.plot_env_steps(study(), tmp_path / "e.png", {"gp": [curve], "rnd": [curve]})
     styles = {line.get_label(): line.get_linestyle() for line in drawn[0].axes[0].get_lines()}
     assert styles["HyperGP (1)"] == "-" and styles["random, HyperGP's (1)"] == "--"
 
@@ -299,7 +300,7 @@ def test_a_real_study_with_a_random_setting(tmp_path):
     spec = StudySpec.from_dict(TINY)
     folders = {s.name: [run_folder(out, s.name, k) for k in (0, 1)] for s in spec.settings}
     metrics = {n: [plots.read_metrics(f) for f in fs] for n, fs in folders.items()}
-    ((label, x, y),) = report_module.random_references(spec, folders, metrics)["gp"]
+    ((label, x, y),) = figures.random_references(spec, folders, metrics)["gp"]
     assert x.tolist() == [1]  # HyperGP's 8 evaluations after generation 1 (4 + 4), inside 5-10
 
 
@@ -310,4 +311,4 @@ def test_metrics_without_evaluations_cannot_align_and_say_so(tmp_path):
     metrics = {n: [plots.read_metrics(f) for f in fs] for n, fs in folders.items()}
     del metrics["gp"][1]["evaluations"]
     with pytest.raises(plots.PlotError, match="seed-1/metrics.csv' has no 'evaluations' column"):
-        report_module.random_references(spec, folders, metrics)
+        figures.random_references(spec, folders, metrics)
