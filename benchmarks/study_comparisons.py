@@ -22,7 +22,7 @@ from hyper_trainers.core.untrusted import MAX_CONFIG_BYTES as MAX_FILE_BYTES
 from hyper_trainers.runs.atomic import atomic_write_csv
 from hyper_trainers.study.comparisons import COMPARISON_COLUMNS, comparison_rows, comparisons
 from hyper_trainers.study.config import load_study
-from hyper_trainers.study.report import comparisons_markdown
+from hyper_trainers.study.report_page import comparisons_markdown
 
 
 def main(argv: list[str] | None = None) -> int:

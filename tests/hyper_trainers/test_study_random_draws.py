@@ -17,7 +17,7 @@ from scipy import stats
 from hyper_trainers.cli import main
 from hyper_trainers.runs import plots
 from hyper_trainers.runs.folder import write_population
-from hyper_trainers.study import figures
+from hyper_trainers.study import figures, report_page
 from hyper_trainers.study import report as report_module
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder
 from hyper_trainers.study.random_draws import (
@@ -120,7 +120,7 @@ def test_no_draw_past_a_level_is_more_than_the_upper_ends(draws_out):
     assert row["draws_for_even_chance"] == row["draws_for_even_chance_high"] == math.inf
     assert row["draws_for_even_chance_low"] == pytest.approx(18 * math.log(2) / math.log(40))
     assert row["env_steps_for_even_chance_high"] == math.inf
-    (line,) = [r for r in report_module.random_draws_markdown(spec, [row]) if "| 0.99 |" in r]
+    (line,) = [r for r in report_page.random_draws_markdown(spec, [row]) if "| 0.99 |" in r]
     assert "| 0 of 18 |" in line and "| more than 3.38 |" in line
     assert f"| 0 [0, {upper * 100:.3g} %] |" in line
 
@@ -128,7 +128,7 @@ def test_no_draw_past_a_level_is_more_than_the_upper_ends(draws_out):
 def test_no_random_setting_no_draws(draws_out):
     only_gp = StudySpec(name="draws", settings=(GP,), seeds=2)
     assert random_draws(only_gp, draws_out) == []
-    assert report_module.random_draws_markdown(only_gp, []) == []
+    assert report_page.random_draws_markdown(only_gp, []) == []
 
 
 @pytest.mark.parametrize(
