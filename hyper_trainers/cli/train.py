@@ -82,8 +82,6 @@ def _config_keys() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    summaries = {name: text for kind in RUN_KINDS.values() for name, text in kind.summaries.items()}
-    algos = "; ".join(f"{name}: {text}" for name, text in summaries.items())
     parser = Parser(
         prog=PROG,
         description="Evolve neural controllers for a Gymnasium env (HyperNEAT-style substrates). "
@@ -92,41 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_config_keys(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument(
-        "--env",
-        metavar="ID",
-        help="Gymnasium id, e.g. ViVAE-Road-v0, "
-        "CartPole-v1 or module:EnvId (default: ViVAE-Road-v0)",
-    )
-    parser.add_argument(
-        "--algo",
-        choices=algorithm_names(),
-        help=f"algorithm ({algos})",
-    )
-    parser.add_argument("--generations", type=int, metavar="N", help="generation budget (50)")
-    parser.add_argument(
-        "--pop-size", type=int, metavar="N", help="population size (default: the algorithm's)"
-    )
-    parser.add_argument("--seed", type=int, metavar="S", help="run seed (0)")
-    parser.add_argument(
-        "--episodes", type=int, metavar="K", help="episodes per individual, averaged (1)"
-    )
-    parser.add_argument(
-        "--evaluator",
-        choices=list(EVALUATORS),
-        help="how to evaluate (auto: serial unless a probe predicts process faster)",
-    )
-    parser.add_argument(
-        "--workers",
-        type=int,
-        metavar="N",
-        help="parallel workers for process/ray (default: all cores)",
-    )
-    parser.add_argument(
-        "--ray-address",
-        metavar="ADDR",
-        help="Ray cluster address for --evaluator ray (default: local Ray)",
-    )
+    _add_experiment_flags(parser)
+    _add_evaluator_flags(parser)
     parser.add_argument(
         "--target", type=float, metavar="F", help="stop once the best fitness reaches F"
     )
@@ -169,6 +134,52 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return parser
+
+
+def _add_experiment_flags(parser: argparse.ArgumentParser) -> None:
+    """What is trained: the env, the algorithm (its help lists every run kind's), the budget,
+    the seed and the episodes an individual is scored on."""
+    summaries = {name: text for kind in RUN_KINDS.values() for name, text in kind.summaries.items()}
+    algos = "; ".join(f"{name}: {text}" for name, text in summaries.items())
+    parser.add_argument(
+        "--env",
+        metavar="ID",
+        help="Gymnasium id, e.g. ViVAE-Road-v0, "
+        "CartPole-v1 or module:EnvId (default: ViVAE-Road-v0)",
+    )
+    parser.add_argument(
+        "--algo",
+        choices=algorithm_names(),
+        help=f"algorithm ({algos})",
+    )
+    parser.add_argument("--generations", type=int, metavar="N", help="generation budget (50)")
+    parser.add_argument(
+        "--pop-size", type=int, metavar="N", help="population size (default: the algorithm's)"
+    )
+    parser.add_argument("--seed", type=int, metavar="S", help="run seed (0)")
+    parser.add_argument(
+        "--episodes", type=int, metavar="K", help="episodes per individual, averaged (1)"
+    )
+
+
+def _add_evaluator_flags(parser: argparse.ArgumentParser) -> None:
+    """How the population is evaluated: the evaluator and its workers or Ray cluster."""
+    parser.add_argument(
+        "--evaluator",
+        choices=list(EVALUATORS),
+        help="how to evaluate (auto: serial unless a probe predicts process faster)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="parallel workers for process/ray (default: all cores)",
+    )
+    parser.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="Ray cluster address for --evaluator ray (default: local Ray)",
+    )
 
 
 def _accepts(cls: Any, path: Sequence[str]) -> bool:
