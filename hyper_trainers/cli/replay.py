@@ -18,6 +18,7 @@ from hyper_trainers.core.limits import count
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.replay import (
     VIDEO_FRAMES,
+    Controller,
     FrameRecorder,
     ReplayError,
     check_video,
@@ -137,19 +138,24 @@ def _seeds(args: argparse.Namespace, logged: tuple[int, ...]) -> tuple[int, ...]
     return tuple(range(args.seed, args.seed + (args.episodes or 1)))
 
 
+def _check_flags(args: argparse.Namespace) -> None:
+    """The flags that go together, and the video's path, before the run is read."""
+    if args.render and args.video:
+        raise ReplayError("choose --render human or --video, not both")
+    if args.seed is not None and args.seed + (args.episodes or 1) - 1 > MAX_SEED:
+        raise ReplayError(
+            f"--seed {args.seed} --episodes {args.episodes or 1}: the last episode seed "
+            f"would be above the limit of {count(MAX_SEED)}"
+        )
+    if args.video is not None:
+        check_video(Path(args.video))
+        check_output(Path(args.video))
+
+
 def main(argv: Sequence[str]) -> int:
     try:
         args = build_parser().parse_args(list(argv))
-        if args.render and args.video:
-            raise ReplayError("choose --render human or --video, not both")
-        if args.seed is not None and args.seed + (args.episodes or 1) - 1 > MAX_SEED:
-            raise ReplayError(
-                f"--seed {args.seed} --episodes {args.episodes or 1}: the last episode seed "
-                f"would be above the limit of {count(MAX_SEED)}"
-            )
-        if args.video is not None:
-            check_video(Path(args.video))
-            check_output(Path(args.video))
+        _check_flags(args)
         parts = run_kind_of(Path(args.folder)).replay(Path(args.folder), args.generation)
         seeds = _seeds(args, parts.controller.seeds)
         # the training code path: the logged fitness, bit for bit
@@ -195,10 +201,22 @@ def main(argv: Sequence[str]) -> int:
                 )
             fitness = float(env_fitness[i])
         per_episode.append(fitness)
+    _print_fitness(args, parts.controller, seeds, per_episode)
+    if args.video is not None:
+        return _write_video(Path(args.video), recorder, args.fps)
+    return 0
+
+
+def _print_fitness(
+    args: argparse.Namespace,
+    controller: Controller,
+    seeds: Sequence[int],
+    per_episode: list[float],
+) -> None:
+    """The mean fitness over the episodes beside the logged one, both in full (the replay
+    reproduces the logged number exactly, so all of it is shown), and each episode's."""
     mean = float(np.mean(per_episode))
     which = "best" if args.generation is None else f"generation {args.generation}'s best"
-    # full precision (repr): the replay reproduces the logged number exactly, so show all of it
-    controller = parts.controller
     logged = "n/a" if controller.fitness is None else repr(float(controller.fitness))
     seeds_text = ", ".join(map(str, seeds)) if len(seeds) <= 5 else f"{seeds[0]}…{seeds[-1]}"
     print(
@@ -207,15 +225,19 @@ def main(argv: Sequence[str]) -> int:
     )
     if len(per_episode) > 1:
         print("  per episode: " + ", ".join(repr(f) for f in per_episode))
-    if args.video is not None:
-        kept, skip = recorder.frames()
-        if not kept or kept[0] is None:
-            return fail("the env rendered no rgb_array frames", 1)
-        try:
-            path = write_video(Path(args.video), kept, args.fps)
-        except ReplayError as error:
-            return fail(str(error), 2)
-        except OSError as error:  # the folder went away while the episode played
-            return fail(f"cannot write the video: {error}", 1)
-        print(f"video {path} ({len(kept)} frames, every {skip}. of {recorder.seen})")
+
+
+def _write_video(path: Path, recorder: FrameRecorder, fps: float) -> int:
+    """The recorded episode's frames as ``path``: 0 written, 1 no frames or the folder gone, 2
+    a video the writer refuses."""
+    kept, skip = recorder.frames()
+    if not kept or kept[0] is None:
+        return fail("the env rendered no rgb_array frames", 1)
+    try:
+        written = write_video(path, kept, fps)
+    except ReplayError as error:
+        return fail(str(error), 2)
+    except OSError as error:  # the folder went away while the episode played
+        return fail(f"cannot write the video: {error}", 1)
+    print(f"video {written} ({len(kept)} frames, every {skip}. of {recorder.seen})")
     return 0
