@@ -14,7 +14,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hyper_trainers.cli.parser import Parser, UsageError, fail
@@ -141,74 +141,34 @@ def _terminate_workers() -> None:
                 os.kill(child.pid, signal.SIGTERM)
 
 
+@dataclass(frozen=True)
+class _Setup:
+    """What the command line resolved to, checked, before any run starts."""
+
+    args: argparse.Namespace
+    study: StudySpec
+    out: Path
+    report: Path
+    state: StudyState
+    jobs: list[Job]
+    cores: int
+    workers: int  # --workers, the study's or every core: runs at once, and the replays
+    ray_limit: int | None = None  # on Ray: runs at once (None: as the cluster schedules)
+    nodes: int = 0  # the Ray nodes; 0 when the runs are not Ray tasks
+
+
 def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
     try:
-        args = build_parser().parse_args(list(argv))
-        _check_flags(args)
-        study = load_study(args.config)
-        if args.quick:
-            study = study.quickened()
-        out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
-        if args.ray:  # every node finds the run folders at the same, absolute, path
-            out = out.resolve()
-        if not args.partial:  # a partial report only reads finished runs, beside a running study
-            stack.enter_context(claim_folder(out, "study folder"))  # one study at a time in out
-        default = "report-partial" if args.partial else "report"
-        report = Path(args.report) if args.report else out / default
-        cores = available_cores()
-        workers = args.workers or study.workers or cores
-        measuring = min(workers, cores)  # the report's replays run here, whatever Ray has
-        state = StudyState(out, study, args.quick)
-        if state.changes:
-            print(
-                f"{PROG}: the study file changed since {out} was written: "
-                + "; ".join(state.changes),
-                file=sys.stderr,
-            )
-        jobs = plan(study, out)
-        if not args.report_only:
-            validate(study, out)
-        ray_limit, nodes = None, 0
-        if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
-            ray_limit, nodes = _join_ray(args, workers, out, stack)
+        setup = _set_up(argv, stack)
     except (UsageError, ConfigError, StudyError, RaySessionError, FolderError) as error:
         return fail(str(error), 2)
-
-    if not args.report_only:
-        todo = [j for j in jobs if not state.done(j)]
-        at_once = f"{workers} at once"
-        if nodes:
-            workers = ray_limit or int(_ray_cpus())
-            at_once = f"Ray tasks on {nodes} node(s), {workers} at once"
-        print(
-            f"{PROG}: {study.name}: {len(jobs)} runs ({len(jobs) - len(todo)} finished before), "
-            f"{at_once}, folder {out}",
-            file=sys.stderr,
-        )
-        if todo:
-            state.begin_session(
-                {
-                    "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                    "workers": workers,
-                    **({"ray": args.ray_address or "local"} if args.ray else {}),
-                    "cores": cores,
-                    "runs": len(todo),
-                }
-            )
-        try:
-            if nodes:
-                failed = run_jobs_ray(jobs, state, workers=ray_limit, progress=not args.no_progress)
-            else:
-                failed = run_jobs(jobs, state, workers, progress=not args.no_progress)
-        except StudyError as error:
-            return fail(str(error), 1)
-        finally:
-            if todo:
-                state.end_session()
-        if failed:
-            return fail(f"{failed} run(s) failed; see {out / 'logs'}; rerun to retry them", 1)
+    if not setup.args.report_only:
+        status = _run(setup)
+        if status:
+            return status
+    study, state, jobs = setup.study, setup.state, setup.jobs
     missing = [j for j in jobs if not state.done(j)]
-    if missing and not args.partial:
+    if missing and not setup.args.partial:
         return fail(
             f"{len(missing)} run(s) not finished (e.g. {missing[0].key}); run the study, or report "
             "the finished settings with --partial",
@@ -219,11 +179,92 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         if partial is None:
             return fail(f"no setting has finished all its runs ({len(missing)} to go)", 2)
         study = partial
+    return _report(setup, study)
 
+
+def _set_up(argv: Sequence[str], stack: contextlib.ExitStack) -> _Setup:
+    """Parse and check the command line, read the study, claim its folder (not for a partial
+    report) and, when runs are to be Ray tasks, join Ray (all shut down when ``stack`` closes)."""
+    args = build_parser().parse_args(list(argv))
+    _check_flags(args)
+    study = load_study(args.config)
+    if args.quick:
+        study = study.quickened()
+    out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
+    if args.ray:  # every node finds the run folders at the same, absolute, path
+        out = out.resolve()
+    if not args.partial:  # a partial report only reads finished runs, beside a running study
+        stack.enter_context(claim_folder(out, "study folder"))  # one study at a time in out
+    default = "report-partial" if args.partial else "report"
+    report = Path(args.report) if args.report else out / default
+    cores = available_cores()
+    workers = args.workers or study.workers or cores
+    state = StudyState(out, study, args.quick)
+    if state.changes:
+        print(
+            f"{PROG}: the study file changed since {out} was written: " + "; ".join(state.changes),
+            file=sys.stderr,
+        )
+    jobs = plan(study, out)
+    if not args.report_only:
+        validate(study, out)
+    setup = _Setup(args, study, out, report, state, jobs, cores, workers)
+    if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
+        ray_limit, nodes = _join_ray(args, workers, out, stack)
+        return replace(setup, ray_limit=ray_limit, nodes=nodes)
+    return setup
+
+
+def _run(setup: _Setup) -> int:
+    """Run the runs not finished yet, in a session of study.json: 0 when every one finished,
+    1 (and the line saying so) when one failed."""
+    args, state, jobs = setup.args, setup.state, setup.jobs
+    todo = [j for j in jobs if not state.done(j)]
+    workers, at_once = setup.workers, f"{setup.workers} at once"
+    if setup.nodes:
+        workers = setup.ray_limit or int(_ray_cpus())
+        at_once = f"Ray tasks on {setup.nodes} node(s), {workers} at once"
+    print(
+        f"{PROG}: {setup.study.name}: {len(jobs)} runs ({len(jobs) - len(todo)} finished before), "
+        f"{at_once}, folder {setup.out}",
+        file=sys.stderr,
+    )
+    if todo:
+        state.begin_session(
+            {
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                "workers": workers,
+                **({"ray": args.ray_address or "local"} if args.ray else {}),
+                "cores": setup.cores,
+                "runs": len(todo),
+            }
+        )
+    try:
+        if setup.nodes:
+            failed = run_jobs_ray(
+                jobs, state, workers=setup.ray_limit, progress=not args.no_progress
+            )
+        else:
+            failed = run_jobs(jobs, state, workers, progress=not args.no_progress)
+    except StudyError as error:
+        return fail(str(error), 1)
+    finally:
+        if todo:
+            state.end_session()
+    if failed:
+        return fail(f"{failed} run(s) failed; see {setup.out / 'logs'}; rerun to retry them", 1)
+    return 0
+
+
+def _report(setup: _Setup, study: StudySpec) -> int:
+    """The transfer experiment and the report of ``study`` (the whole study, or the finished
+    part of it), their replays on at most this machine's cores whatever Ray has."""
+    measuring = min(setup.workers, setup.cores)
+    out, report = setup.out, setup.report
     start = time.perf_counter()
     transfers = run_transfer(study, out, measuring) if study.transfer is not None else None
     try:
-        written = write_report(study, out, report, state.data, transfers, measuring)
+        written = write_report(study, out, report, setup.state.data, transfers, measuring)
     except PlotError as error:  # a run folder damaged since it finished
         return fail(str(error), 2)
     print(
