@@ -90,6 +90,7 @@ def _paper(value: Any) -> str:
 
 
 def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> str:
+    """The results table, a row per results.csv row, the paper's numbers in parentheses."""
     t = study.target
     lines = [
         f"| setting | runs | median generation to {t:g} (paper) | median env steps to {t:g} "
@@ -310,6 +311,9 @@ def resolution_markdown(
 
 
 def transfer_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> str:
+    """The resolution table from transfer.csv's rows: each transferred setting's fitness per
+    grid and scaling (mean, min–max over its runs); the direct encoding's genotype sizes, which
+    grow with the grid, so that it runs only where it was trained."""
     spec = study.transfer
     assert spec is not None
     grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
