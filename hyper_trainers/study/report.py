@@ -22,190 +22,38 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
   random setting compared with it, at the same evaluations) and of every setting by env steps,
   population heatmaps (Fig. 3b, 4b), the best controller's network (Fig. 5) with its formulas
   (eq. 4-6) or CPPN, its path on the track (Fig. 1b), and the resolution plot.
+
+This module reads the run folders and writes the files, in that order; the rows are
+:mod:`~hyper_trainers.study.summaries`' and :mod:`~hyper_trainers.study.comparisons`', the page
+:mod:`~hyper_trainers.study.report_page`'s and the pictures
+:mod:`~hyper_trainers.study.figures`'.
 """
 
 from __future__ import annotations
 
-import math
-import statistics
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hyper_trainers.runs import plots
-from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv, atomic_write_text
+from hyper_trainers.runs.atomic import atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.saved import read_json
 from hyper_trainers.runs.show import show_run
-from hyper_trainers.study import random_draws
-from hyper_trainers.study.config import (
-    ALL_PAIRS_UP_TO,
-    SettingSpec,
-    StudySpec,
-    run_folder,
-    run_key,
+from hyper_trainers.study import random_draws, transfer
+from hyper_trainers.study.comparisons import COMPARISON_COLUMNS, comparison_rows, comparisons
+from hyper_trainers.study.config import StudySpec, run_folder
+from hyper_trainers.study.figures import (
+    plot_env_steps,
+    plot_pairs,
+    plot_setting,
+    plot_transfer,
+    random_references,
+    trajectory,
 )
-from hyper_trainers.study.statistics import (
-    ALPHA,
-    CONFIDENCE,
-    RESAMPLES,
-    Comparison,
-    compare,
-    seeded_rng,
-)
-from hyper_trainers.training import kind_for
-
-
-def first_reaching(values: Sequence[float], target: float) -> int | None:
-    """The first index whose value reaches ``target``, or None."""
-    return next((i for i, v in enumerate(values) if v >= target), None)
-
-
-def median_or_never(hits: Sequence[float | None]) -> float | None:
-    """The median over all runs, a run that never reached the target counting as never (∞);
-    None when that median is never."""
-    values = sorted(float("inf") if h is None else float(h) for h in hits)
-    median = statistics.median(values) if values else float("inf")
-    return None if median == float("inf") else median
-
-
-def _reaching(
-    m: dict[str, np.ndarray], level: float, setting: SettingSpec, suffix: str
-) -> dict[str, Any]:
-    """When a run's best so far first reached ``level``: its generation (not for PPO, whose
-    rows are evaluations) and env steps, "" for never."""
-    at = first_reaching(m["best_so_far"].tolist(), level)
-    return {
-        f"generation_reaching_{suffix}": ""
-        if at is None or not setting.kind.counts_generations
-        else int(at),
-        f"env_steps_reaching_{suffix}": "" if at is None else int(m["env_steps"][at]),
-    }
-
-
-def summarize_run(
-    m: dict[str, np.ndarray],
-    setting: SettingSpec,
-    seed: int,
-    target: float,
-    wall: float,
-    milestones: Sequence[float] = (),
-    compare_at: int | None = None,
-) -> dict[str, Any]:
-    """One row of ``runs.csv`` from a run's metrics (:func:`plots.read_metrics`)."""
-    row: dict[str, Any] = {
-        "setting": setting.name,
-        "seed": seed,
-        "algorithm": setting.algo,
-        "final_best": float(m["best_so_far"][-1]),
-        **_reaching(m, target, setting, "target"),
-        "generations": len(m["generation"]) if setting.kind.counts_generations else "",
-        "env_steps": int(m["env_steps"][-1]),
-        "wall_time_s": wall,
-        "training_time_s": float(m["wall_time_s"][-1]),
-    }
-    if compare_at is not None:
-        within = m["env_steps"] <= compare_at
-        row[f"best_at_{compare_at}_steps"] = (
-            float(m["best_so_far"][within][-1]) if within.any() else ""
-        )
-    for level in milestones:
-        row.update(_reaching(m, level, setting, f"{level:g}"))
-    if "species" in m:  # NEAT's: how many species the population kept
-        row["species_mean"] = float(np.mean(m["species"]))
-        row["species_final"] = float(m["species"][-1])
-    if "compatibility_threshold" in m:  # a dynamic threshold's last value
-        row["threshold_final"] = float(m["compatibility_threshold"][-1])
-    return row
-
-
-def _level_summary(
-    setting: SettingSpec, runs: Sequence[dict[str, Any]], suffix: str
-) -> dict[str, Any]:
-    """Runs reaching a level, and their median generation and env steps to it."""
-
-    def hits(key: str) -> list[float | None]:
-        return [None if r[key] == "" else float(r[key]) for r in runs]
-
-    return {
-        f"runs_reaching_{suffix}": sum(r[f"env_steps_reaching_{suffix}"] != "" for r in runs),
-        f"median_generation_to_{suffix}": (
-            median_or_never(hits(f"generation_reaching_{suffix}"))
-            if setting.kind.counts_generations
-            else None
-        ),
-        f"median_env_steps_to_{suffix}": median_or_never(hits(f"env_steps_reaching_{suffix}")),
-    }
-
-
-def summarize_setting(
-    setting: SettingSpec,
-    runs: Sequence[dict[str, Any]],
-    milestones: Sequence[float] = (),
-    compare_at: int | None = None,
-) -> dict[str, Any]:
-    """One row of ``results.csv`` from the setting's ``runs.csv`` rows."""
-    finals = [r["final_best"] for r in runs]
-    compared = f"best_at_{compare_at}_steps"
-    return {
-        "setting": setting.name,
-        "label": setting.label,
-        "algorithm": setting.algo,
-        "sensor_grid": "x".join(map(str, setting.env_kwargs.get("sensor_grid", ()))) or "default",
-        "runs": len(runs),
-        **_level_summary(setting, runs, "target"),
-        "mean_final_best": statistics.mean(finals),
-        "min_final_best": min(finals),
-        "best_final": max(finals),
-        "mean_env_steps": statistics.mean(r["env_steps"] for r in runs),
-        "mean_wall_time_s": statistics.mean(r["wall_time_s"] for r in runs),
-        "wall_time_per_generation_s": (
-            statistics.mean(r["training_time_s"] / r["generations"] for r in runs)
-            if setting.kind.counts_generations
-            else None
-        ),
-        "paper_median_generation": setting.paper.get("median_generation", ""),
-        "paper_reached": setting.paper.get("reached", ""),
-        "paper_mean_final": setting.paper.get("mean_final", ""),
-        "mean_best_at_compare_steps": (
-            None
-            if compare_at is None or any(r[compared] == "" for r in runs)
-            else statistics.mean(r[compared] for r in runs)
-        ),
-        **{
-            k: v
-            for level in milestones
-            for k, v in _level_summary(setting, runs, f"{level:g}").items()
-        },
-        **{
-            key: statistics.mean(r[key] for r in runs)
-            for key in SPECIES_COLUMNS
-            if all(key in r for r in runs)
-        },
-    }
-
-
-#: runs.csv's NEAT columns, averaged over a setting's runs in results.csv
-SPECIES_COLUMNS = ("species_mean", "species_final", "threshold_final")
-
-
-def species_markdown(settings: Sequence[dict[str, Any]]) -> str:
-    """The species the NEAT-based settings kept (empty when there are none)."""
-    rows = [s for s in settings if "species_mean" in s]
-    if not rows:
-        return ""
-    lines = [
-        "| setting | mean species over the run | species at the end | δ_t at the end |",
-        "|---|---|---|---|",
-    ]
-    for s in rows:
-        threshold = f"{s['threshold_final']:.2f}" if "threshold_final" in s else "fixed"
-        lines.append(
-            f"| {s['label']} | {s['species_mean']:.1f} | {s['species_final']:.1f} | {threshold} |"
-        )
-    return "\n".join(lines) + "\n"
+from hyper_trainers.study.report_page import BestController, results_page
+from hyper_trainers.study.summaries import summarize_runs, summarize_setting
 
 
 def _columns(rows: Sequence[dict[str, Any]]) -> list[str]:
@@ -218,594 +66,7 @@ def _csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> 
     return atomic_write_csv(path, cells, columns)
 
 
-def _steps(n: float | None) -> str:
-    if n is None:
-        return "never"
-    return f"{n / 1e6:.2f} M" if n >= 1e5 else f"{n / 1e3:.0f} k"
-
-
-def _milestone_cell(s: dict[str, Any], level: float) -> str:
-    generation = s[f"median_generation_to_{level:g}"]
-    steps = s[f"median_env_steps_to_{level:g}"]
-    if steps is None:
-        where = "never"
-    else:
-        where = _steps(steps) if generation is None else f"{generation:g}, {_steps(steps)}"
-    return f"| {s[f'runs_reaching_{level:g}']}/{s['runs']} ({where}) "
-
-
-def _compare_cell(s: dict[str, Any]) -> str:
-    value = s["mean_best_at_compare_steps"]
-    return "| n/a " if value is None else f"| {value:.3f} "
-
-
-def _paper(value: Any) -> str:
-    return f" ({value})" if value not in ("", None) else ""
-
-
-def results_markdown(study: StudySpec, settings: Sequence[dict[str, Any]]) -> str:
-    t = study.target
-    lines = [
-        f"| setting | runs | median generation to {t:g} (paper) | median env steps to {t:g} "
-        f"| runs reaching {t:g} (paper) | mean final best (paper) | final best, min–max "
-        + "".join(
-            f"| runs reaching {m:g} (median generation, env steps) " for m in study.milestones
-        )
-        + (
-            f"| mean best at {_steps(study.compare_at)} env steps "
-            if study.compare_at is not None
-            else ""
-        )
-        + "| env steps per run | wall time per run |",
-        "|---|---|---|---|---|---|---|"
-        + "---|" * (2 + len(study.milestones) + (study.compare_at is not None)),
-    ]
-    for s in settings:
-        generation = s["median_generation_to_target"]
-        generation_text = (
-            "n/a"
-            if not kind_for(s["algorithm"]).counts_generations
-            else ("never" if generation is None else f"{generation:g}")
-        )
-        paper_generation = _paper(s["paper_median_generation"])
-        lines.append(
-            f"| {s['label']} | {s['runs']} | {generation_text}{paper_generation}"
-            f" | {_steps(s['median_env_steps_to_target'])} "
-            f"| {s['runs_reaching_target']}/{s['runs']}{_paper(s['paper_reached'])} "
-            f"| {s['mean_final_best']:.3f}{_paper(s['paper_mean_final'])} "
-            f"| {s['min_final_best']:.3f}–{s['best_final']:.3f} "
-            + "".join(_milestone_cell(s, m) for m in study.milestones)
-            + (_compare_cell(s) if study.compare_at is not None else "")
-            + f"| {_steps(s['mean_env_steps'])} | {s['mean_wall_time_s']:.0f} s |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def transfer_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> str:
-    spec = study.transfer
-    assert spec is not None
-    grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
-    lines = [
-        "| setting | genotype size | "
-        + " | ".join(f"{g.replace('x', ' × ')} ({_inputs(rows, g)} inputs)" for g in grids)
-        + " |",
-        "|---|---|" + "---|" * len(grids),
-    ]
-    for name in [*spec.settings, *([spec.direct] if spec.direct else [])]:
-        mine = [r for r in rows if r["setting"] == name]
-        label = study.setting(name).label
-        if name == spec.direct:
-            sizes = " / ".join(str(r["genotype_size"]) for r in mine if r["seed"] == 0)
-            cells = [
-                f"{statistics.mean(r['trained_fitness'] for r in mine):.3f} (trained here)"
-                if i == 0
-                else "cannot run"
-                for i in range(len(grids))
-            ]
-            lines.append(f"| {label} | {sizes} (grows) | " + " | ".join(cells) + " |")
-            continue
-        size = statistics.mean(r["genotype_size"] for r in mine)
-        for scaling in spec.scalings:
-            cells = []
-            for g in grids:
-                values = [r["fitness"] for r in mine if r["grid"] == g and r["scaling"] == scaling]
-                cells.append(f"{statistics.mean(values):.3f} ({min(values):.3f}–{max(values):.3f})")
-            name_cell = label if scaling == "none" else f"{label}, {scaling} scaling"
-            lines.append(f"| {name_cell} | {size:.0f} (fixed) | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def _inputs(rows: Sequence[dict[str, Any]], grid: str) -> Any:
-    return next((r["inputs"] for r in rows if r["grid"] == grid), "?")
-
-
-@dataclass(frozen=True)
-class Measure:
-    """One number per run that two settings are compared on.
-
-    Attributes:
-        name: its name in ``comparisons.csv`` (``generation_to_0.83``, ``best_at_4950000_steps``).
-        column: the ``runs.csv`` column it is read from ("" there is never).
-        title: what the page calls it.
-        unit: ``generation``, ``env_steps`` or ``fitness``: how its values are printed.
-        never: the value of a run without one, ranking last: +∞ for the time to reach a level
-            (lower is better), −∞ for the best at a budget no evaluation was within.
-        level: the fitness level it times (None for the best at a budget).
-    """
-
-    name: str
-    column: str
-    title: str
-    unit: str
-    never: float
-    level: float | None = None
-
-    def value(self, run: dict[str, Any]) -> float:
-        """The run's value (a ``runs.csv`` row, as written or as read back)."""
-        cell = run[self.column]
-        return self.never if cell in ("", None) else float(cell)
-
-    def show(self, value: float) -> str:
-        """A value, or a difference of two, as the page prints it."""
-        if math.isinf(value):
-            return ("+" if value > 0 else "−") + "∞"
-        size = abs(value)
-        if self.unit == "fitness":  # settings near one ceiling differ in the 4th digit
-            text = f"{size:.4f}"
-        elif self.unit == "env_steps" and size >= 1e4:
-            text = _steps(size)
-        else:
-            text = f"{size:.10g}"
-        return f"−{text}" if value < 0 and text.strip("0.") else text
-
-    def show_median(self, value: float) -> str:
-        """A median: "never" (a level) or "none" (the budget) when it is a never-run's."""
-        if math.isinf(value):
-            return "never" if self.never > 0 else "none"
-        return self.show(value)
-
-
-def measures(study: StudySpec, a: SettingSpec, b: SettingSpec) -> list[Measure]:
-    """What ``a`` and ``b`` are compared on: for the target and each milestone, the generation
-    (when both count generations) and the env steps at which a run first reached it; and the
-    best so far at ``compare_at`` env steps."""
-    levels = {study.target: "target"}
-    for level in study.milestones:
-        levels.setdefault(level, f"{level:g}")
-    both = a.kind.counts_generations and b.kind.counts_generations
-    found = []
-    for level, suffix in levels.items():
-        if both:
-            found.append(
-                Measure(
-                    f"generation_to_{level:g}",
-                    f"generation_reaching_{suffix}",
-                    f"generations to {level:g}",
-                    "generation",
-                    math.inf,
-                    level,
-                )
-            )
-        found.append(
-            Measure(
-                f"env_steps_to_{level:g}",
-                f"env_steps_reaching_{suffix}",
-                f"env steps to {level:g}",
-                "env_steps",
-                math.inf,
-                level,
-            )
-        )
-    if study.compare_at is not None:
-        name = f"best_at_{study.compare_at}_steps"
-        title = f"best at {_steps(study.compare_at)} env steps"
-        found.append(Measure(name, name, title, "fitness", -math.inf))
-    return found
-
-
-def comparisons(
-    study: StudySpec, runs: Sequence[dict[str, Any]]
-) -> list[tuple[SettingSpec, SettingSpec, Measure, Comparison]]:
-    """Every compared pair (:meth:`StudySpec.pairs`) on every measure, from ``runs.csv``'s rows;
-    each interval's bootstrap is seeded by the study's identity, the pair and the measure."""
-    found = []
-    identity = study.identity()
-    for name_a, name_b in study.pairs():
-        a, b = study.setting(name_a), study.setting(name_b)
-        for measure in measures(study, a, b):
-            values_a = [measure.value(r) for r in runs if r["setting"] == a.name]
-            values_b = [measure.value(r) for r in runs if r["setting"] == b.name]
-            rng = seeded_rng(identity, a.name, b.name, measure.name)
-            found.append((a, b, measure, compare(values_a, values_b, rng)))
-    return found
-
-
-#: ``comparisons.csv``'s columns; medians and bounds are ±inf where a never-run's value is
-COMPARISON_COLUMNS = (
-    "setting_a",
-    "setting_b",
-    "measure",
-    "n_a",
-    "n_b",
-    "never_a",
-    "never_b",
-    "median_a",
-    "median_b",
-    "u",
-    "p",
-    "p_method",
-    "median_difference",
-    "ci_low",
-    "ci_high",
-)
-
-
-def comparison_rows(
-    found: Sequence[tuple[SettingSpec, SettingSpec, Measure, Comparison]],
-) -> list[dict[str, Any]]:
-    """The rows of ``comparisons.csv``."""
-    return [
-        {
-            "setting_a": a.name,
-            "setting_b": b.name,
-            "measure": measure.name,
-            "n_a": c.n_a,
-            "n_b": c.n_b,
-            "never_a": c.never_a,
-            "never_b": c.never_b,
-            "median_a": c.median_a,
-            "median_b": c.median_b,
-            "u": c.test.u,
-            "p": c.test.p,
-            "p_method": c.test.method,
-            "median_difference": c.interval.difference,
-            "ci_low": c.interval.low,
-            "ci_high": c.interval.high,
-        }
-        for a, b, measure, c in found
-    ]
-
-
-_CONFIDENCE = f"{CONFIDENCE * 100:g} %"
-
-
-def _p(p: float) -> str:
-    return "< 0.001" if p < 0.001 else f"{p:.3g}"
-
-
-def _p_is(p: float) -> str:
-    return f"p {_p(p)}" if p < 0.001 else f"p = {_p(p)}"
-
-
-def verdict(a: SettingSpec, b: SettingSpec, measure: Measure, c: Comparison) -> str:
-    """The plain sentence: which is ahead where the test finds a difference, with p and the
-    interval; elsewhere that none was detected with these runs."""
-    if not c.differs:
-        return f"no difference detected with n = {c.n_a} and {c.n_b} runs ({_p_is(c.test.p)})"
-    a_larger = c.test.u > c.n_a * c.n_b / 2  # U is a's: the test's direction
-    if measure.unit == "fitness":
-        how = f"{(a if a_larger else b).label} is higher"
-    else:
-        what = "generations" if measure.unit == "generation" else "env steps"
-        how = f"{(b if a_larger else a).label} reaches {measure.level:g} in fewer {what}"
-    i = c.interval
-    return (
-        f"differs ({_p_is(c.test.p)}, {_CONFIDENCE} CI of the difference of medians "
-        f"[{measure.show(i.low)}, {measure.show(i.high)}]): {how}"
-    )
-
-
-def comparisons_markdown(
-    study: StudySpec, found: Sequence[tuple[SettingSpec, SettingSpec, Measure, Comparison]]
-) -> list[str]:
-    """The page's "Comparisons": the table, then a sentence per pair and measure."""
-    if not found:
-        if study.compare is None and len(study.settings) > ALL_PAIRS_UP_TO:
-            return [
-                "## Comparisons",
-                "",
-                f"The study has {len(study.settings)} settings and no `compare:` list, so no "
-                "pairs are tested; name them in the study file (docs/cli.md).",
-                "",
-            ]
-        return []
-    where = "on each level" + (" and at the equal budget" if study.compare_at else "")
-    md = [
-        "## Comparisons",
-        "",
-        f"Each pair of settings the study compares, {where}: a two-sided Mann–Whitney U test "
-        "(a run that never reaches a level ranks last, and such runs tie) and a "
-        f"{_CONFIDENCE} percentile-bootstrap interval of the difference of the medians, a − b "
-        f"({f'{RESAMPLES:,}'.replace(',', ' ')} resamples, seeded by the study, the pair and "
-        "the measure); a bound of ±∞ means that in 2.5 % or more of the resamples one median "
-        "is never and the other is not. U is a's: the pairs of runs in which a's value is the "
-        "larger, ties counting ½. "
-        f"Each p is its own comparison's, not adjusted for the {len(found)} in this table; a "
-        f"difference is claimed where p < {ALPHA:g}. The test asks whether one setting's runs "
-        "tend to be larger, the interval how far apart the medians are: with few and tied runs "
-        "the two can disagree at the edge (a difference whose interval reaches 0).",
-        "",
-        "| a | b | measure | runs (a, b) | median a | median b | U | p "
-        f"| median a − median b ({_CONFIDENCE} CI) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for a, b, measure, c in found:
-        i = c.interval
-        md.append(
-            f"| {a.label} | {b.label} | {measure.title} | {c.n_a}, {c.n_b} "
-            f"| {measure.show_median(c.median_a)} | {measure.show_median(c.median_b)} "
-            f"| {c.test.u:.10g} | {_p(c.test.p)} "
-            f"| {measure.show(i.difference)} [{measure.show(i.low)}, {measure.show(i.high)}] |"
-        )
-    md.append("")
-    pair = None
-    for a, b, measure, c in found:
-        if (a.name, b.name) != pair:
-            pair = (a.name, b.name)
-            md.append(f"* **{a.label}** (a) against **{b.label}** (b):")
-        md.append(f"    * {measure.title}: {verdict(a, b, measure, c)}")
-    md.append("")
-    return md
-
-
-def _count(n: float) -> str:
-    """A count of draws: whole above 100, thousands spaced (12 000); 3 digits below."""
-    return f"{n:,.0f}".replace(",", " ") if n >= 100 else f"{n:.3g}"
-
-
-def _env_steps(n: float) -> str:
-    """Env steps: in k or M from 10⁴ (as the tables above), else counted."""
-    return _steps(n) if n >= 1e4 else _count(n)
-
-
-def _share(p: float) -> str:
-    return "0" if p == 0 else f"{p * 100:.3g} %"
-
-
-def _needed(row: dict[str, Any], key: str, show: Callable[[float], str]) -> str:
-    """n½ (or its env steps) and its interval; "more than" the upper end's with no draw past."""
-    low, high = row[f"{key}_low"], row[f"{key}_high"]
-    if math.isinf(row[key]):
-        return f"more than {show(low)}"
-    return f"{show(row[key])} [{show(low)}, {show(high)}]"
-
-
-def random_draws_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> list[str]:
-    """The page's "Random draws" (:mod:`hyper_trainers.study.random_draws`); none without a
-    random setting."""
-    if not rows:
-        return []
-    md = [
-        "## Random draws",
-        "",
-        "Random search's individuals are independent draws: per random setting (its runs "
-        "pooled) and level, the draws that scored at least the level, their share with its "
-        f"exact (Clopper–Pearson) {_CONFIDENCE} interval, and n½ = ln 0.5 / ln(1 − share), the "
-        "draws (and env steps) after which at least one is past the level with an even chance; "
-        "its interval is from the share's ends, \"more than\" the upper end's where no draw is.",
-        "",
-        "| setting | level | runs | draws past the level | share "
-        f"({_CONFIDENCE} CI) | env steps a draw | n½: draws for an even chance (CI) "
-        "| env steps for an even chance (CI) |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        md.append(
-            f"| {study.setting(r['setting']).label} | {r['level']:g} | {r['runs']} "
-            f"| {_count(r['past_level'])} of {_count(r['draws'])} "
-            f"| {_share(r['share'])} [{_share(r['share_low'])}, {_share(r['share_high'])}] "
-            f"| {_env_steps(r['env_steps_per_draw'])} "
-            f"| {_needed(r, 'draws_for_even_chance', _count)} "
-            f"| {_needed(r, 'env_steps_for_even_chance', _env_steps)} |"
-        )
-    md.append("")
-    return md
-
-
-def plot_env_steps(
-    study: StudySpec, out: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
-) -> Path:
-    """Every setting's median best-so-far against env steps: the equal-budget comparison;
-    random search's settings dashed and thinner, as the references the others are read
-    against (settings on another env variant are dashed too)."""
-    import matplotlib.pyplot as plt
-
-    drawn_settings = [s for s in study.settings if runs[s.name]]
-    many = len(drawn_settings) > 8  # the legend beside the axes, a colour each from tab20
-    fig, ax = plt.subplots(figsize=(12, 5.2) if many else (7.5, 4.4), dpi=120)
-    tab20 = plt.get_cmap("tab20")
-    colours = [tab20(i) for i in range(20)] if many else [f"C{i}" for i in range(10)]
-    for i, setting in enumerate(drawn_settings):
-        curves = runs[setting.name]
-        xs, ys = _env_step_curves(curves)
-        mx, my = plots.median_curve(xs, ys, steps=True)
-        drawn = random_draws.is_random(setting)  # a reference: thinner, dashed
-        ls = "--" if drawn or setting.env_kwargs else "-"  # or another env, e.g. a finer grid
-        ax.plot(
-            mx,
-            my,
-            drawstyle="steps-post",
-            lw=1.2 if drawn else 1.8,
-            ls=ls,
-            color=colours[i % len(colours)],
-            label=f"{setting.label} ({len(curves)})",
-        )
-    ax.axhline(study.target, color="crimson", ls="--", lw=1.1, label=f"target {study.target:g}")
-    ax.set_xscale("log")
-    ax.set_xlabel("env steps (log)")
-    ax.set_ylabel("median best fitness so far")
-    ax.set_title("every setting on the env-step axis (median over runs)")
-    ax.grid(alpha=0.3)
-    if many:
-        ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    else:
-        ax.legend(fontsize=7.5, loc="lower right")
-    fig.tight_layout()
-    atomic_save_figure(fig, out)
-    plt.close(fig)
-    return out
-
-
-def _env_step_curves(
-    curves: list[tuple[np.ndarray, np.ndarray]],
-) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """A setting's curves by env steps, without PPO's untrained evaluation at 0 steps."""
-    keep = [c[0] > 0 for c in curves]
-    xs = [c[0][k] for c, k in zip(curves, keep, strict=True)]
-    ys = [c[1][k] for c, k in zip(curves, keep, strict=True)]
-    return xs, ys
-
-
-def plot_pairs(
-    study: StudySpec, figures: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
-) -> tuple[list[Path], list[str]]:
-    """Each compared pair on the env-step axis: both settings' median and interquartile band
-    over runs, the levels they are tested on. (files, the page's links to them)"""
-    import matplotlib.pyplot as plt
-
-    written, links = [], []
-    for a, b in _compared_pairs(study, runs):
-        fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=120)
-        for k, setting in enumerate((a, b)):
-            xs, ys = _env_step_curves(runs[setting.name])
-            x, (low, mid, high) = plots.quantile_curves(xs, ys, True, (0.25, 0.5, 0.75))
-            ax.fill_between(x, low, high, step="post", color=f"C{k}", alpha=0.18, lw=0)
-            ax.plot(
-                x, mid, drawstyle="steps-post", lw=1.8, color=f"C{k}",
-                label=f"{setting.label}: median of {len(xs)} runs, quartiles shaded",
-            )  # fmt: skip
-        for level in (study.target, *study.milestones):
-            ax.axhline(level, color="crimson", ls="--", lw=0.9, alpha=0.8)
-        if study.compare_at:
-            ax.axvline(study.compare_at, color="grey", ls=":", lw=1)
-        ax.set_xscale("log")
-        ax.set_xlabel("env steps (log)")
-        ax.set_ylabel("best fitness so far")
-        ax.set_title(f"{a.label}\nagainst {b.label}", fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7.5, loc="lower right")
-        fig.tight_layout()
-        path = figures / f"compare-{a.name}-{b.name}.png"
-        atomic_save_figure(fig, path)
-        plt.close(fig)
-        written.append(path)
-        links.append(f"[{a.label} against {b.label}](figures/{path.name})")
-    if not links:
-        return written, []
-    levels = ", ".join(f"{v:g}" for v in (study.target, *study.milestones))
-    where = f"; dotted: the equal budget, {_steps(study.compare_at)}" if study.compare_at else ""
-    return written, [
-        f"Each pair on the env-step axis (dashed: the levels {levels}{where}): "
-        + ", ".join(links)
-        + ".",
-        "",
-    ]
-
-
-def _compared_pairs(
-    study: StudySpec, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
-) -> list[tuple[SettingSpec, SettingSpec]]:
-    """The study's compared pairs (:meth:`StudySpec.pairs`) whose settings both have runs."""
-    pairs = [(study.setting(a), study.setting(b)) for a, b in study.pairs()]
-    return [(a, b) for a, b in pairs if runs.get(a.name) and runs.get(b.name)]
-
-
-def plot_transfer(study: StudySpec, rows: Sequence[dict[str, Any]], out: Path) -> Path:
-    """Fitness of the transferred genotypes per grid, and genotype size per grid."""
-    import matplotlib.pyplot as plt
-
-    spec = study.transfer
-    assert spec is not None
-    grids = [f"{g[0]}x{g[1]}" for g in spec.grids]
-    inputs = [_inputs(rows, g) for g in grids]
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 5.2), dpi=120)
-    styles = {"none": "-", "density": "--"}
-    for k, name in enumerate(spec.settings):
-        mine = [r for r in rows if r["setting"] == name]
-        label = study.setting(name).label
-        for j, scaling in enumerate(spec.scalings):
-            these = [r for r in mine if r["scaling"] == scaling]
-            for i, g in enumerate(grids):
-                values = [r["fitness"] for r in these if r["grid"] == g]
-                jitter = (k - (len(spec.settings) - 1) / 2) * 0.1 + j * 0.03
-                left.scatter(
-                    np.full(len(values), i + jitter), values, s=9, alpha=0.45, color=f"C{k}"
-                )
-            means = [statistics.mean(r["fitness"] for r in these if r["grid"] == g) for g in grids]
-            left.plot(
-                range(len(grids)),
-                means,
-                marker="o",
-                ls=styles.get(scaling, ":"),
-                color=f"C{k}",
-                label=label if scaling == "none" else f"{label}, {scaling} scaling",
-            )
-        sizes = [statistics.mean(r["genotype_size"] for r in mine if r["grid"] == g) for g in grids]
-        right.plot(inputs, sizes, marker="o", color=f"C{k}", label=label)
-    if spec.direct:
-        mine = [r for r in rows if r["setting"] == spec.direct and r["seed"] == 0]
-        right.plot(
-            inputs,
-            [r["genotype_size"] for r in mine],
-            marker="s",
-            color="black",
-            label=f"{study.setting(spec.direct).label} (direct)",
-        )
-    left.axhline(study.target, color="crimson", ls="--", lw=1)
-    left.set_xticks(range(len(grids)), [g.replace("x", " × ") for g in grids])
-    left.set(xlabel="sensor grid (trained at the first)", ylabel="fitness, genotype unchanged")
-    left.set_title("the same genotypes at other resolutions", fontsize=10)
-    left.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
-    left.grid(alpha=0.3)
-    right.set_yscale("log")
-    right.set(xlabel="sensor inputs", ylabel="genotype size (genes)")
-    right.set_title("genotype size against resolution", fontsize=10)
-    right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
-    right.grid(alpha=0.3)
-    fig.tight_layout()
-    atomic_save_figure(fig, out)
-    plt.close(fig)
-    return out
-
-
-def trajectory(folder: Path, out: Path) -> Path | None:
-    """The path of a run's best controller on the track (the paper's Fig. 1b), on the episode it
-    was scored on; None for envs without a ``scenario`` trait to draw it on (ViVAE's)."""
-    import gymnasium as gym
-
-    from hyper_trainers.core.envs import resolve_spec
-    from hyper_trainers.core.traits import env_traits
-    from hyper_trainers.runs.replay import load_controller, load_prepared, network_policy
-    from vivae_gym.rendering import render_trajectory, save_png
-
-    prepared = load_prepared(folder)
-    controller = load_controller(folder, prepared)
-    spec = prepared.spec
-    env = gym.make(resolve_spec(spec.env_id).id, **dict(spec.env_kwargs))
-    try:
-        scenario = env_traits(env).scenario
-        if scenario is None:
-            return None
-        assert controller.params is not None, "an evolution run's controller is a network"
-        act, reset = network_policy(controller.params, spec)
-        reset()
-        obs, info = env.reset(seed=controller.seeds[0])
-        positions = [(info["x"], info["y"])]
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(act(obs))
-            positions.append((info["x"], info["y"]))
-            steps = len(positions) - 1
-            done = (
-                terminated or truncated or (spec.max_steps is not None and steps >= spec.max_steps)
-            )
-        save_png(render_trajectory(scenario, np.array(positions), scale=2.0), out)
-    finally:
-        env.close()
-    return out
-
-
-def _summaries(
+def _each_setting(
     study: StudySpec, out: Path, figures: Path, walls: dict[str, Any]
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any], dict[str, Path], list[Path]]:
     """Every run's and setting's summary, the curves, each setting's best run, and the
@@ -826,79 +87,24 @@ def _summaries(
     references = random_references(study, folders_of, metrics_of)
     for setting in study.settings:
         folders, metrics = folders_of[setting.name], metrics_of[setting.name]
-        runs = [
-            summarize_run(
-                m,
-                setting,
-                s,
-                study.target,
-                float(walls.get(run_key(setting.name, s), {}).get("wall_time_s", 0.0)),
-                study.milestones,
-                study.compare_at,
-            )
-            for s, m in enumerate(metrics)
-        ]
+        runs = summarize_runs(study, setting, metrics, walls)
         all_runs += runs
         settings.append(summarize_setting(setting, runs, study.milestones, study.compare_at))
         curves[setting.name] = [(m["env_steps"], m["best_so_far"]) for m in metrics]
         finals = [r["final_best"] for r in runs]
         best_runs[setting.name] = folders[int(np.argmax(finals))]
-        x = "generation" if setting.kind.counts_generations else "env_steps"
-        written.append(
-            plots.plot_convergence(
-                folders,
-                figures / f"convergence-{setting.name}.png",
-                x=x,
-                target=study.target,
-                title=f"{setting.label}: best fitness so far, {len(folders)} runs",
-                references=references.get(setting.name, []),
-            )
+        written += plot_setting(
+            study, setting, folders, finals, figures, references.get(setting.name, [])
         )
-        if setting.kind.counts_generations:
-            median_seed = int(np.argsort(finals)[(len(finals) - 1) // 2])
-            written.append(
-                plots.plot_population(
-                    folders[median_seed],
-                    figures / f"population-{setting.name}.png",
-                    title=f"{setting.label}: population of the median run (seed {median_seed})",
-                )
-            )
     return all_runs, settings, curves, best_runs, written
-
-
-def random_references(
-    study: StudySpec,
-    folders_of: dict[str, list[Path]],
-    metrics_of: dict[str, list[dict[str, np.ndarray]]],
-) -> dict[str, list[tuple[str, np.ndarray, np.ndarray]]]:
-    """For each compared pair of a random-search setting and a setting that counts generations,
-    the random setting's median best so far at the other's evaluations
-    (:func:`random_draws.same_evaluations`), by the other's name: its convergence figure's
-    reference curves."""
-    found: dict[str, list[tuple[str, np.ndarray, np.ndarray]]] = {}
-    for pair in study.pairs():
-        a, b = (study.setting(name) for name in pair)
-        if random_draws.is_random(a) == random_draws.is_random(b):
-            continue
-        drawn, other = (a, b) if random_draws.is_random(a) else (b, a)
-        if not other.kind.counts_generations:
-            continue  # PPO's figure is by env steps, as is every setting's on convergence-env-steps
-        for name in (drawn.name, other.name):
-            for folder, m in zip(folders_of[name], metrics_of[name], strict=True):
-                if "evaluations" not in m:
-                    raise plots.PlotError(f"'{folder / 'metrics.csv'}' has no 'evaluations' column")
-        x, y = random_draws.same_evaluations(metrics_of[drawn.name], metrics_of[other.name])
-        label = f"{drawn.label}, at the same evaluations"
-        found.setdefault(other.name, []).append((label, x, y))
-    return found
 
 
 def _best_controllers(
     study: StudySpec, best_runs: dict[str, Path], figures: Path
-) -> tuple[list[tuple[SettingSpec, Path, float, list[str]]], list[Path]]:
+) -> tuple[list[BestController], list[Path]]:
     """Each genotype setting's best run: its network and trajectory pictures, its fitness and
     formulas."""
-    best_lines = []
+    best = []
     written: list[Path] = []
     for setting in study.settings:
         if not setting.kind.has_genotype:
@@ -910,32 +116,8 @@ def _best_controllers(
         written += [path] if path is not None else []
         fitness = float(read_json(folder / "best.json")["fitness"])
         formulas = [line for line in printed if line.startswith("f_")]
-        best_lines.append((setting, folder, fitness, formulas))
-    return best_lines, written
-
-
-def _cost_markdown(settings: list[dict[str, Any]], state: dict[str, Any]) -> list[str]:
-    sessions = state.get("sessions", [])
-    total = sum(s.get("wall_time_s", 0.0) for s in sessions)
-    cores = max((s.get("cores", 0) for s in sessions), default=0)
-    names = {s["setting"] for s in settings}
-    runs = [
-        r for key, r in state.get("runs", {}).items() if key.split("/")[0] in names
-    ]  # a run's wall time counts all its sessions, the unfinished ones' too
-    core_hours = sum(float(r.get("wall_time_s", 0.0)) for r in runs) / 3600
-    md = [
-        "## Cost",
-        "",
-        f"Running the runs took {total / 60:.1f} min of wall time on {cores} cores "
-        f"over {len(sessions)} session(s) (one killed outright counts up to its last finished "
-        f"run); the {len(runs)} runs' own wall times add up to {core_hours:.1f} core-hours, a "
-        "run on a core. Per generation:",
-        "",
-    ]
-    for s in settings:
-        if s["wall_time_per_generation_s"] is not None:
-            md.append(f"* {s['label']}: {s['wall_time_per_generation_s']:.2f} s")
-    return md
+        best.append(BestController(setting, folder, fitness, formulas))
+    return best, written
 
 
 def write_report(
@@ -948,11 +130,9 @@ def write_report(
 ) -> list[Path]:
     """Write every table and figure of the study into ``report``; returns the files. The
     behaviour measures run on ``workers`` processes."""
-    from hyper_trainers.study import transfer as transfer_module
-
     figures = report / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    all_runs, settings, curves, best_runs, written = _summaries(
+    all_runs, settings, curves, best_runs, written = _each_setting(
         study, out, figures, state.get("runs", {})
     )
     written.append(_csv(report / "runs.csv", all_runs, _columns(all_runs)))
@@ -963,43 +143,30 @@ def write_report(
     if draws:
         written.append(random_draws.write_csv(report / "random_draws.csv", draws))
     written.append(plot_env_steps(study, figures / "convergence-env-steps.png", curves))
-    pair_figures, pair_links = plot_pairs(study, figures, curves)
-    written += pair_figures
-    best_lines, pictures = _best_controllers(study, best_runs, figures)
+    pairs = plot_pairs(study, figures, curves)
+    written += [path for _, _, path in pairs]
+    best, pictures = _best_controllers(study, best_runs, figures)
     written += pictures
-
-    md = [f"# Study `{study.name}`", ""]
-    if study.description:
-        md += [study.description.strip(), ""]
-    md += [results_markdown(study, settings)]
-    species = species_markdown(settings)
-    if species:
-        md += ["Species kept by the NEAT-based settings (means over their runs):", "", species]
-    md += ["Best controller of each setting (the run with the highest final best):", ""]
-    for setting, folder, fitness, formulas in best_lines:
-        md.append(f"* {setting.label}: {folder.name}, fitness {fitness:.4f}")
-        md += [f"    * `{f}`" for f in formulas]
-    md.append("")
+    behaviour: list[str] = []
     if study.behaviour is not None:
         from hyper_trainers.study.behaviour import write_behaviour
 
-        files, section = write_behaviour(study, out, report, best_runs, workers)
+        files, behaviour = write_behaviour(study, out, report, best_runs, workers)
         written += files
-        md += section
-    md += comparisons_markdown(study, compared) + pair_links
-    md += random_draws_markdown(study, draws)
     if transfers is not None:
-        written.append(transfer_module.write_csv(report / "transfer.csv", transfers))
+        written.append(transfer.write_csv(report / "transfer.csv", transfers))
         written.append(plot_transfer(study, transfers, figures / "transfer.png"))
-        md += ["## Resolution", "", transfer_markdown(study, transfers)]
-        trained = [s for s in settings if s["setting"] in study.transfer.trained]  # type: ignore[union-attr]
-        if trained:
-            md += [
-                "Trained from scratch at another grid:",
-                "",
-                results_markdown(study, trained),
-            ]
-    md += _cost_markdown(settings, state)
-    atomic_write_text(report / "results.md", "\n".join(md) + "\n")
+    page = results_page(
+        study,
+        settings=settings,
+        best=best,
+        behaviour=behaviour,
+        compared=compared,
+        pairs=pairs,
+        draws=draws,
+        transfers=transfers,
+        state=state,
+    )
+    atomic_write_text(report / "results.md", page)
     written.append(report / "results.md")
     return written
