@@ -42,9 +42,11 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
     ``max_episode_steps``; with ``terminate_on_collision`` a robot that hits anything terminates
     alone and is parked: it stays where it stopped, at rest, an obstacle for the others, until
     the next reset. ``reset(seed=s)`` seeds :attr:`np_random`, the one generator every robot's
-    start draws come from, and places the arena by ``s`` as the single env does. Pickling
-    (``EzPickle``, as the single env) rebuilds the env from its arguments, which is how
-    SuperSuit copies it. A scenario of more than
+    start draws come from, and places the arena by ``s`` as the single env does. Pickling and
+    ``copy.deepcopy`` go through ``EzPickle``: the copy is rebuilt from the arguments, a new env
+    to reset (no agents, no generator), not the running one; that is how SuperSuit copies it.
+    The single and the vector env differ here: their copies continue the running episode
+    (:meth:`vivae_gym.ViVAEEnv.__getstate__`). A scenario of more than
     :data:`vivae_gym.checks.MAX_ROBOTS_PER_ARENA` (500) robots, or whose start poses overlap,
     is refused.
     """

@@ -58,6 +58,17 @@ def fitness_unit(robot: RobotSpec, fitness_scale: str) -> float:
     return speed * DT
 
 
+def average_speed(odometer: Any, steps: Any, unit: float) -> Any:
+    """Average speed as a fraction of ``unit`` (px per step): the paper's fitness,
+    ``odometer / (steps · unit)``, with at least one step (0 right after a reset).
+
+    The one formula behind every face's ``info["average_speed"]``: on the arrays of a batch
+    (the vector env) or on one robot's numbers (the single and the PettingZoo env), the same
+    floating-point operations in the same order, so the three report the same bits.
+    """
+    return odometer / (np.maximum(steps, 1) * unit)
+
+
 def check_batch(
     scenario: Scenario, config: ViVAEConfig, num_envs: int, shared_arena: bool, team_size: int
 ) -> None:
@@ -406,8 +417,8 @@ class Simulation:
         return self._reset_clock <= self._clock - steps
 
     def average_speed(self) -> np.ndarray:
-        """Average speed so far as a fraction of the top speed: the paper's fitness."""
-        return self.odometer / (np.maximum(self.steps, 1) * self.fitness_unit)
+        """Each robot's average speed so far (:func:`average_speed`), the paper's fitness."""
+        return average_speed(self.odometer, self.steps, self.fitness_unit)
 
     #: The keys of :meth:`info`, in order.
     INFO_KEYS = (
@@ -438,7 +449,7 @@ class Simulation:
             "heading": np.remainder(self._robot_angle + math.pi, 2 * math.pi) - math.pi,
             "speed": np.abs(self._robot_velocity),
             "odometer": odometer,
-            "average_speed": odometer / (np.maximum(self.steps, 1) * self.fitness_unit),
+            "average_speed": self.average_speed(),
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
         }
@@ -446,7 +457,7 @@ class Simulation:
     def _info_entry(self, key: str) -> np.ndarray:
         """One entry of :meth:`info`, computed as :meth:`info` computes it."""
         if key == "average_speed":
-            return self.odometer / (np.maximum(self.steps, 1) * self.fitness_unit)
+            return self.average_speed()
         return self.info()[key]
 
     def info_of(self, index: int) -> dict[str, float | int]:
@@ -461,7 +472,7 @@ class Simulation:
             "heading": (angle + math.pi) % (2 * math.pi) - math.pi,
             "speed": math.hypot(vx, vy),
             "odometer": odometer,
-            "average_speed": odometer / max(steps, 1) / self.fitness_unit,
+            "average_speed": float(average_speed(odometer, steps, self.fitness_unit)),
             "collisions": int(self.collisions[index]),
             "start_index": int(self.start_index[index]),
         }

@@ -81,6 +81,41 @@ def test_one_robot_is_the_single_env_bit_for_bit(layout):
         assert truncated and multi.agents == []
 
 
+@pytest.mark.parametrize("name", ["road", "paper", "convoy"])
+def test_the_three_faces_report_the_same_average_speed_bits(name):
+    """One formula (``vivae_gym.simulation.average_speed``) behind every face: for the same
+    scenario, seed and actions, the single env (robot j from start pose j), the team vector
+    env (one arena of every robot) and the parallel env report bit-identical average speeds."""
+    steps, seed = 60, 4
+    parallel = parallel_env(scenario=name)
+    k = len(parallel.possible_agents)
+    vector = ViVAEVectorEnv(num_envs=k, team_size="all", scenario=name)
+    singles = [gym.make("ViVAE-Road-v0", scenario=name, start=j) for j in range(k)]
+    parallel.reset(seed=seed)
+    vector.reset(seed=seed)
+    for single in singles:
+        single.reset(seed=seed)
+    actions = plan(steps, k, seed=9)
+    for t in range(steps):
+        _, _, _, _, infos = parallel.step({a: actions[t, j] for j, a in enumerate(agent_names(k))})
+        _, _, _, _, info = vector.step(actions[t])
+        alone = [single.step(actions[t, j])[4] for j, single in enumerate(singles)]
+        # the same physics (the convoy's robots never meet in these steps) ...
+        assert [i["odometer"] for i in alone] == info["odometer"].tolist()
+        assert [infos[a]["odometer"] for a in agent_names(k)] == info["odometer"].tolist()
+        # ... and the same bits of its measure
+        speeds = info["average_speed"].tolist()
+        assert [i["average_speed"] for i in alone] == speeds
+        assert [infos[a]["average_speed"] for a in agent_names(k)] == speeds
+    assert k == (4 if name == "convoy" else 1) and min(speeds) > 0.1
+    assert not info["collisions"].any()
+
+
+def agent_names(k):
+    """The parallel env's agent names of a scenario of ``k`` robots."""
+    return [f"robot_{j}" for j in range(k)]
+
+
 def test_agents_spaces_and_infos_of_the_bundled_convoy():
     env = parallel_env(scenario="convoy")
     single = gym.make("ViVAE-Road-v0", scenario="convoy")
