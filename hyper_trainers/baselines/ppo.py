@@ -164,6 +164,8 @@ def sb3_policy(model: Any) -> tuple[Callable[[Any], Any], Callable[[], None]]:
 
 
 def evaluate(model: Any, env: gym.Env, seeds: tuple[int, ...], measure: str) -> np.ndarray:
+    """The deterministic policy's fitness on each of ``seeds``, each episode played and scored
+    by replay's ``play`` (:mod:`hyper_trainers.core.fitness`, as every run kind scores one)."""
     act, _ = sb3_policy(model)
     return np.array([play(env, act, s, measure)[0] for s in seeds])
 

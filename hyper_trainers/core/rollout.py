@@ -26,10 +26,10 @@ import numpy as np
 
 from hyper_trainers.core.adapter import SubstrateAdapter
 from hyper_trainers.core.envs import make_vector_env
+from hyper_trainers.core.fitness import FITNESS_BUILTINS as FITNESS_BUILTINS
+from hyper_trainers.core.fitness import episode_fitness, info_key
 from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 from hyper_trainers.core.traits import info_switch
-
-FITNESS_BUILTINS = ("return", "mean_reward")
 
 #: copies of a generation's decoded weights alive at once: the decoded ``NetworkParams``, the
 #: ``BatchedNetwork``'s transposed copy and the scaled temporary that copy is made from
@@ -145,19 +145,9 @@ class Rollout:
         """
         pop, k = len(params), spec.episodes
         copies = k * spec.team_size  # networks per individual: one per robot of each episode
-        n = pop * copies
-        envs = self._env(spec, n)
-        substrate = spec.adapter.substrate
-        net = BatchedNetwork(params, copies, spec.activation, substrate.activation_steps)
-        encode = spec.adapter.observation
-        decode = spec.adapter.action.for_activation(spec.activation)
-        outputs = substrate.output_selector
-
-        def act(obs: Any) -> Any:
-            state = net.step(encode(obs).reshape(pop, copies, -1))
-            return decode(state[..., outputs].reshape(n, -1))
-
-        info_key = None if spec.fitness in FITNESS_BUILTINS else spec.fitness
+        envs = self._env(spec, pop * copies)
+        act, _ = batch_policy(params, spec, copies)
+        key = info_key(spec.fitness)
         # A native env that can skip the info entries unread here (ViVAE's) reports them for
         # every copy at every step, so while every episode is live only the latest step's value
         # can be the fitness: the first phase asks for none and reads that one once, at its end
@@ -165,8 +155,8 @@ class Rollout:
         switch = info_switch(envs)
         if switch is not None:
             switch.select(())
-        wanted = () if info_key is None else (info_key,)
-        episodes = _Episodes(n, info_key, read_info=switch is None)
+        wanted = () if key is None else (key,)
+        episodes = _Episodes(pop * copies, key, read_info=switch is None)
         obs, _ = envs.reset(seed=int(seed) + offset * k)
         # Two phases of one loop: while every episode is live (most of a generation: fixed-length
         # episodes end together) a step is recorded with plain adds, after the first ends with
@@ -270,30 +260,52 @@ class _Episodes:
         return bool(live.any())
 
     def evaluation(self, spec: RolloutSpec, pop: int) -> Evaluation:
-        """The configured fitness and the statistics, per individual and episode."""
-        k, team = spec.episodes, spec.team_size
-        returns, lengths = self.returns, self.lengths
-        if self.info_key is None:
-            per_episode = returns if spec.fitness == "return" else returns / np.maximum(lengths, 1)
-        else:
+        """The configured fitness and the statistics, per individual and episode: each
+        episode's the mean over its robots (:func:`hyper_trainers.core.fitness.episode_fitness`)."""
+        shape = (pop, spec.episodes, spec.team_size)  # robot r of episode k of individual p
+        returns, lengths = self.returns.reshape(shape), self.lengths.reshape(shape)
+        info_values = None
+        if self.info_key is not None:
             if np.isnan(self.info_values).all():
                 raise KeyError(
                     f"fitness info key '{self.info_key}' is not reported by env '{spec.env_id}'"
                 )
-            per_episode = self.info_values
-        episode_fitness = _per_episode(per_episode, pop, k, team)
+            info_values = self.info_values.reshape(shape)
+        fitness = episode_fitness(spec.fitness, returns, lengths, info_values)
         return Evaluation(
-            fitness=episode_fitness.mean(axis=1),
-            episode_fitness=episode_fitness,
-            episode_returns=_per_episode(returns, pop, k, team),
-            episode_lengths=lengths.reshape(pop, k, team).max(axis=2),
-            env_steps=int(lengths.sum()),
+            fitness=fitness.mean(axis=1),
+            episode_fitness=fitness,
+            episode_returns=episode_fitness("return", returns, lengths),
+            episode_lengths=lengths.max(axis=2),
+            env_steps=int(self.lengths.sum()),
         )
 
 
-def _per_episode(values: np.ndarray, pop: int, k: int, team: int) -> np.ndarray:
-    """(P·K·R,) per robot → (P, K), the mean over each episode's robots (itself when R = 1)."""
-    return values.reshape(pop, k) if team == 1 else values.reshape(pop, k, team).mean(axis=2)
+def batch_policy(
+    params: NetworkParams, spec: RolloutSpec, copies: int = 1
+) -> tuple[Callable[[Any], Any], Callable[[], None]]:
+    """The P networks ``params`` as the policy of ``P × copies`` env copies, and the reset of
+    their states.
+
+    Copy ``p·copies + c`` (the rollout's order: episode and robot within individual p) is driven
+    by copy c of network p, with its own recurrent state. The policy takes the copies'
+    observations, batched as a vector env returns them (for one copy, a single env's one
+    observation will do), and returns their actions as a batch, as a vector env takes them.
+    The rollout and replay both act through it, so a replayed controller acts as in training,
+    bit for bit.
+    """
+    pop, substrate = len(params), spec.adapter.substrate
+    n = pop * copies
+    net = BatchedNetwork(params, copies, spec.activation, substrate.activation_steps)
+    encode = spec.adapter.observation
+    decode = spec.adapter.action.for_activation(spec.activation)
+    outputs = substrate.output_selector
+
+    def act(obs: Any) -> Any:
+        state = net.step(encode(obs).reshape(pop, copies, -1))
+        return decode(state[..., outputs].reshape(n, -1))
+
+    return act, net.reset
 
 
 _WORKER_ROLLOUT: Rollout | None = None

@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from hyper_trainers.core.envs import make_vector_env, resolve_spec
+from hyper_trainers.core.fitness import FITNESS_BUILTINS, played_fitness
 from hyper_trainers.core.limits import (
     MemoryLimitError,
     check_memory,
@@ -29,8 +30,8 @@ from hyper_trainers.core.limits import (
     format_bytes,
     memory_budget,
 )
-from hyper_trainers.core.network import BatchedNetwork, NetworkParams
-from hyper_trainers.core.rollout import FITNESS_BUILTINS, Rollout, RolloutSpec, generation_seed
+from hyper_trainers.core.network import NetworkParams
+from hyper_trainers.core.rollout import Rollout, RolloutSpec, batch_policy, generation_seed
 from hyper_trainers.runs.saved import (
     MISSING,
     RunFolderError,
@@ -240,29 +241,12 @@ def decoded_genotype(
 def network_policy(params: NetworkParams, spec: RolloutSpec) -> tuple[Policy, Callable[[], None]]:
     """A single-env policy for one network, and its reset; for a team (``spec.team_size = R >
     1``) a policy for the R robots of one arena (R observations → R actions), one recurrent
-    state per robot."""
-    team = spec.team_size
-    net = BatchedNetwork(params, team, spec.activation, spec.adapter.substrate.activation_steps)
-    outputs = spec.adapter.substrate.output_selector
-
-    def act(obs: Any) -> Any:
-        batch = np.asarray(obs) if team > 1 else np.asarray(obs)[None]
-        state = net.step(spec.adapter.observation(batch).reshape(1, team, -1))
-        actions = spec.adapter.action(state[..., outputs].reshape(team, -1), spec.activation)
-        return actions if team > 1 else actions[0]
-
-    return act, net.reset
-
-
-def episode_fitness(measure: str, rewards: list[Any], info: dict[str, Any]) -> float:
-    """An episode's fitness as the run measures it (``return``, ``mean_reward`` or info key);
-    a team's (rewards and info values per robot) is the mean over its robots."""
-    total = float(np.mean(np.sum(rewards, axis=0)))
-    if measure == "return":
-        return total
-    if measure == "mean_reward":
-        return total / max(len(rewards), 1)
-    return float(np.mean(info[measure]))
+    state per robot: the rollout's policy (:func:`hyper_trainers.core.rollout.batch_policy`),
+    so it acts as in training, bit for bit."""
+    act, reset = batch_policy(params, spec, spec.team_size)
+    if spec.team_size > 1:
+        return act, reset
+    return (lambda obs: act(obs)[0]), reset
 
 
 def _frame(env: gym.Env | gym.vector.VectorEnv) -> Any:
@@ -334,17 +318,18 @@ def play(
     obs, info = env.reset(seed=int(seed))
     if recorder is not None:
         recorder.add(_frame(env))
-    rewards: list[Any] = []
-    done = False
+    returns: Any = 0.0  # summed step by step, as the rollout sums (a team's: per robot)
+    steps, done = 0, False
     while not done:
         obs, reward, terminated, truncated, info = env.step(act(obs))
-        rewards.append(np.asarray(reward, dtype=float))
+        returns = returns + np.asarray(reward, dtype=np.float64)
+        steps += 1
         if recorder is not None:
             recorder.add(_frame(env))
         done = bool(np.any(terminated) or np.any(truncated))
-        done = done or (max_steps is not None and len(rewards) >= max_steps)
+        done = done or (max_steps is not None and steps >= max_steps)
     frames = recorder.frames()[0] if recorder is not None else []
-    return episode_fitness(measure, rewards, info), len(rewards), frames
+    return played_fitness(measure, returns, steps, info), steps, frames
 
 
 def check_video(path: Path) -> None:

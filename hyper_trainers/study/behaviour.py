@@ -38,10 +38,10 @@ import gymnasium as gym
 import numpy as np
 
 from hyper_trainers.core.envs import make_env, resolve_spec
+from hyper_trainers.core.fitness import played_fitness
 from hyper_trainers.core.traits import env_traits
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv
-from hyper_trainers.runs.replay import episode_fitness
 from hyper_trainers.runs.saved import read_json, run_config
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder
 from hyper_trainers.study.parallel import map_in_order
@@ -176,14 +176,14 @@ def drive(
     """One episode of ``policy`` (reset before) in ``env``, recording the robot's path."""
     obs, info = env.reset(seed=int(seed))
     positions = [(info["x"], info["y"])]
-    rewards: list[float] = []
-    done = False
+    returns, steps, done = 0.0, 0, False
     while not done:
         obs, reward, terminated, truncated, info = env.step(policy(obs, info))
-        rewards.append(float(reward))
+        returns += float(reward)
+        steps += 1
         positions.append((info["x"], info["y"]))
-        done = terminated or truncated or (max_steps is not None and len(rewards) >= max_steps)
-    fitness = episode_fitness(measure, rewards, info)
+        done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+    fitness = played_fitness(measure, returns, steps, info)
     return Drive(start, np.array(positions, dtype=np.float64), fitness)
 
 
@@ -284,8 +284,9 @@ class Behaviour:
         for i in self.spec.pictures:
             if i not in drives:
                 drives[i] = play(i, seeds[0])
-        # The episodes it was scored on, as the training code scores them: the single env's
-        # info["average_speed"] can differ from the vector env's in the last bit.
+        # The episodes it was scored on, as the training code scores them and averages them
+        # (numpy's mean over the episodes): what was logged. Each drive above scores its
+        # episode the same (one fitness, one policy), but statistics.mean need not be np.mean.
         scored = None if parts.scored is None else float(np.mean(parts.scored(seeds)))
         best = float(read_json(Path(folder) / "best.json")["fitness"])
         return {"logged_fitness": best, **self.row(trained, starts, scored)}, drives

@@ -1,0 +1,84 @@
+"""An episode's fitness from what the episode gathered: the one definition every scorer uses.
+
+The rollout (training), replay's ``play``, the study's behaviour measures and PPO's evaluation
+all score episodes here, so that a number is the same bits whichever of them produced it. A
+measure (``env.fitness``) is one of :data:`FITNESS_BUILTINS` or an ``info`` key:
+
+* ``return``: the undiscounted return;
+* ``mean_reward``: return / length (at least one step);
+* an info key: the key's value at the episode's last step (ViVAE: ``average_speed``).
+
+A team's episode (R robots in one arena) is scored per robot, then averaged over its robots.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+#: the measures computed from the rewards; any other is an ``info`` key
+FITNESS_BUILTINS = ("return", "mean_reward")
+
+
+def info_key(measure: str) -> str | None:
+    """The ``info`` key ``measure`` reads, or None for a built-in measure."""
+    return None if measure in FITNESS_BUILTINS else measure
+
+
+def episode_fitness(
+    measure: str,
+    returns: np.ndarray,
+    lengths: np.ndarray,
+    info_values: np.ndarray | None = None,
+) -> np.ndarray:
+    """Per-episode fitness of episodes of R robots each (R = 1: one robot).
+
+    Args:
+        measure: ``return``, ``mean_reward`` or an info key.
+        returns: ``(..., R)`` each robot's undiscounted return, the last axis an episode's
+            robots.
+        lengths: ``(..., R)`` each robot's steps.
+        info_values: ``(..., R)`` each robot's value of the info key at its last step (needed
+            for an info-key measure only).
+
+    Returns:
+        ``(...)`` each episode's fitness: the mean over its robots of each robot's measure.
+
+    Raises:
+        KeyError: an info-key measure without ``info_values``.
+    """
+    if measure == "return":
+        per_robot = np.asarray(returns)
+    elif measure == "mean_reward":
+        per_robot = np.asarray(returns) / np.maximum(lengths, 1)
+    elif info_values is None:
+        raise KeyError(f"fitness info key '{measure}' has no values")
+    else:
+        per_robot = np.asarray(info_values)
+    if per_robot.shape[-1] == 1:  # one robot: its own measure (a mean would turn -0.0 into 0.0)
+        return per_robot[..., 0]
+    return per_robot.mean(axis=-1)
+
+
+def played_fitness(measure: str, returns: Any, length: int, info: Mapping[str, Any]) -> float:
+    """The fitness of one played episode: its robots' returns (a number, or one per robot of a
+    team), its length and its last step's ``info`` (a value, or one per robot, per key), scored
+    by :func:`episode_fitness`.
+
+    Raises:
+        KeyError: an info-key measure the info does not hold.
+    """
+    returns = np.asarray(returns, dtype=np.float64).reshape(1, -1)
+    lengths = np.full(returns.shape, length, dtype=np.int64)
+    key = info_key(measure)
+    values = None
+    if key is not None:
+        if key not in info:
+            raise KeyError(f"fitness info key '{key}' is not in the episode's info")
+        values = np.asarray(info[key], dtype=np.float64).reshape(1, -1)
+    return float(episode_fitness(measure, returns, lengths, values)[0])
+
+
+__all__ = ["FITNESS_BUILTINS", "episode_fitness", "info_key", "played_fitness"]
