@@ -121,13 +121,7 @@ class SvgReader:
         <use> targets being expanded (to catch loops), ``prefix`` names <use> instances.
         """
         attributes, labels = self.attributes, self.labels
-        self.visits += 1
-        if self.visits > MAX_ELEMENTS:
-            raise attributes.fail(
-                f"more than {MAX_ELEMENTS} elements once <use> clones are expanded"
-            )
-        if depth > MAX_DEPTH:
-            raise attributes.fail(f"elements are nested more than {MAX_DEPTH} deep (through <use>)")
+        self.count_visit(depth)
         tag, rendered = labels.rendered(element, via_use)
         if not rendered:
             return
@@ -137,30 +131,8 @@ class SvgReader:
         fill_rule = attributes.prop(element, "fill-rule")
         rule = fill_rule if fill_rule in FILL_RULES else rule
         if tag in SHAPES:
-            if kind is None and not groups:
-                return  # decoration: no part needs its outline
-            self.shapes += 1
-            if self.shapes > MAX_SHAPES:
-                raise attributes.fail(
-                    f"more than {MAX_SHAPES} shapes in labelled elements (counting <use> clones)"
-                )
-            matrix = attributes.compose(element, matrix, name)
-            fine = kind in _BBOX_KINDS or any(g.kind in _BBOX_KINDS for g in groups)
-            if self.original and kind is not None:
-                # The part's own outline ignores its transforms; its group's has them.
-                region = (self.outlines.shape_rings(element, tag, se.Matrix(), fine, name), rule)
-                if groups:
-                    rings = self.outlines.shape_rings(element, tag, matrix, fine, name)
-                    groups[-1].regions.append((rings, rule))
-                self.parts.append(
-                    self.part(kind, label, name, element, prefix, se.Matrix(), [region])
-                )
-                return
-            region = (self.outlines.shape_rings(element, tag, matrix, fine, name), rule)
-            for group in groups[-1:] if self.original else groups:
-                group.regions.append(region)
-            if kind is not None:
-                self.parts.append(self.part(kind, label, name, element, prefix, matrix, [region]))
+            if kind is not None or groups:  # else decoration: no part needs its outline
+                self.shape(element, tag, matrix, rule, groups, prefix, kind, label, name)
             return
         if tag not in CONTAINERS and tag not in ("use", "symbol"):
             if kind is not None:
@@ -171,15 +143,7 @@ class SvgReader:
             return  # text, images, lines...: decoration
         matrix = attributes.compose(element, matrix, name)
         if tag == "svg" and not is_root:
-            x = attributes.number(element, "x", name, default=0.0, negative=True)
-            y = attributes.number(element, "y", name, default=0.0, negative=True)
-            w = attributes.number(
-                element, "width", name, default=self.size[0], relative=self.size[0]
-            )
-            h = attributes.number(
-                element, "height", name, default=self.size[1], relative=self.size[1]
-            )
-            matrix = attributes.viewport(element, w, h, name) * se.Matrix.translate(x, y) * matrix
+            matrix = self.nested_viewport(element, matrix, name)
         inner, outer, part = groups, matrix, None
         if kind is not None:
             if self.original:  # the outline in the part's own coordinates
@@ -198,6 +162,52 @@ class SvgReader:
             groups[-1].regions.extend(
                 (self.outlines.placed(rings, outer, name), rule) for rings, rule in part.regions
             )
+
+    def count_visit(self, depth) -> None:
+        """Count a visit, refused past :data:`MAX_ELEMENTS` visits (``<use>`` clones expanded)
+        or :data:`MAX_DEPTH` levels."""
+        self.visits += 1
+        if self.visits > MAX_ELEMENTS:
+            raise self.attributes.fail(
+                f"more than {MAX_ELEMENTS} elements once <use> clones are expanded"
+            )
+        if depth > MAX_DEPTH:
+            raise self.attributes.fail(
+                f"elements are nested more than {MAX_DEPTH} deep (through <use>)"
+            )
+
+    def shape(self, element, tag, matrix, rule, groups, prefix, kind, label, name) -> None:
+        """A shape's outline, for its part (``kind``, if labelled) and its labelled groups."""
+        attributes = self.attributes
+        self.shapes += 1
+        if self.shapes > MAX_SHAPES:
+            raise attributes.fail(
+                f"more than {MAX_SHAPES} shapes in labelled elements (counting <use> clones)"
+            )
+        matrix = attributes.compose(element, matrix, name)
+        fine = kind in _BBOX_KINDS or any(g.kind in _BBOX_KINDS for g in groups)
+        if self.original and kind is not None:
+            # The part's own outline ignores its transforms; its group's has them.
+            region = (self.outlines.shape_rings(element, tag, se.Matrix(), fine, name), rule)
+            if groups:
+                rings = self.outlines.shape_rings(element, tag, matrix, fine, name)
+                groups[-1].regions.append((rings, rule))
+            self.parts.append(self.part(kind, label, name, element, prefix, se.Matrix(), [region]))
+            return
+        region = (self.outlines.shape_rings(element, tag, matrix, fine, name), rule)
+        for group in groups[-1:] if self.original else groups:
+            group.regions.append(region)
+        if kind is not None:
+            self.parts.append(self.part(kind, label, name, element, prefix, matrix, [region]))
+
+    def nested_viewport(self, element, matrix, name):
+        """A nested ``<svg>``'s transform: its viewport at (x, y), then ``matrix``."""
+        attributes = self.attributes
+        x = attributes.number(element, "x", name, default=0.0, negative=True)
+        y = attributes.number(element, "y", name, default=0.0, negative=True)
+        w = attributes.number(element, "width", name, default=self.size[0], relative=self.size[0])
+        h = attributes.number(element, "height", name, default=self.size[1], relative=self.size[1])
+        return attributes.viewport(element, w, h, name) * se.Matrix.translate(x, y) * matrix
 
     def expand_use(self, element, matrix, rule, depth, groups, chain, prefix, name) -> None:
         """Walk a <use> element's target as if it were its child, shifted by (x, y)."""
