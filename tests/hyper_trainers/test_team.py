@@ -74,7 +74,7 @@ def test_a_team_trains_on_arena1_alike_serial_and_in_processes(
         actions = action(state[..., outputs].reshape(3, -1))
         observations, _, _, _, infos = env.step(dict(zip(agents, actions, strict=True)))
     by_hand = np.mean([infos[a]["average_speed"] for a in agents])
-    assert by_hand == pytest.approx(best["fitness"], rel=1e-12)
+    assert by_hand == best["fitness"]  # one average_speed, one fitness: the same bits
     # differs from the first robot alone, so the mean is what was logged
     assert infos[agents[0]]["average_speed"] != pytest.approx(best["fitness"], rel=1e-6)
 
