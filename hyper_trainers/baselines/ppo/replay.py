@@ -1,0 +1,59 @@
+"""What ``hyper-train replay`` needs of a PPO run: its best model and its evaluation episodes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+
+from hyper_trainers.baselines.ppo.model import flat_env, require_sb3, sb3_policy
+from hyper_trainers.core.typed_config import ConfigError, from_dict
+from hyper_trainers.runs.config import EnvConfig
+from hyper_trainers.runs.replay import Controller, ReplayError, ReplayParts
+from hyper_trainers.runs.saved import (
+    bad_field,
+    count_field,
+    fitness_field,
+    is_integer,
+    read_json,
+    run_config,
+)
+
+
+def replay_parts(folder: Path) -> ReplayParts:
+    """What ``hyper-train replay`` needs for a PPO run: the best model and its episodes."""
+    sb3 = require_sb3()
+    folder = Path(folder)
+    config = run_config(folder)
+    path = folder / "best.json"
+    best = read_json(path)
+    saved_env = dict(config["env"])
+    if isinstance(saved_env.get("kwargs"), dict):  # replay renders as asked
+        saved_env["kwargs"] = {k: v for k, v in saved_env["kwargs"].items() if k != "render_mode"}
+    try:  # config.json's env, checked as the run checked it
+        env = from_dict(EnvConfig, saved_env, where="env.")
+    except ConfigError as error:
+        raise ReplayError(f"'{folder / 'config.json'}': {error}") from None
+    model = best.get("model", "best_model.zip")
+    if not isinstance(model, str) or Path(model).name != model or model in ("", ".", ".."):
+        raise bad_field(path, "model", "a file name in the run folder", model)
+    seeds = best.get("seeds")
+    if not isinstance(seeds, list) or not seeds or not all(is_integer(s) for s in seeds):
+        raise bad_field(path, "seeds", "a list of episode seeds", seeds)
+    if min(seeds) < 0:
+        raise bad_field(path, "seeds", "non-negative", seeds)
+    controller = Controller(
+        fitness_field(best, path), count_field(best, path, "generation"), tuple(seeds)
+    )
+    model_path = folder / model
+    if not model_path.exists():
+        raise ReplayError(f"'{model_path}' does not exist")
+    model = sb3.PPO.load(model_path, device="cpu")
+
+    def make_env(render_mode: str | None) -> gym.Env:
+        return flat_env(env.id, env.kwargs, render_mode, env.max_steps)
+
+    fitness = env.fitness  # config.json holds the resolved measure
+    if fitness is None:
+        raise bad_field(folder / "config.json", "config.env.fitness", "a fitness measure", None)
+    return ReplayParts(controller, make_env, lambda: sb3_policy(model), fitness, env.max_steps)
