@@ -16,16 +16,9 @@ from hyper_trainers.cli.parser import Parser, UsageError, check_output, fail, in
 from hyper_trainers.core.envs import EnvError
 from hyper_trainers.core.limits import count
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.runs.replay import (
-    VIDEO_FRAMES,
-    Controller,
-    FrameRecorder,
-    ReplayError,
-    check_video,
-    play,
-    write_video,
-)
-from hyper_trainers.runs.saved import RunFolderError
+from hyper_trainers.runs.replay import Controller, play
+from hyper_trainers.runs.saved import ReplayError, RunFolderError
+from hyper_trainers.runs.video import VIDEO_FRAMES, FrameRecorder, check_video, write_video
 from hyper_trainers.training import run_kind_of
 
 PROG = "hyper-train replay"

@@ -20,6 +20,10 @@ class RunFolderError(Exception):
     """A run folder's file that is missing or not what a run writes; the message names it."""
 
 
+class ReplayError(RunFolderError):
+    """Bad input to replay (or show), reported in one line with exit status 2."""
+
+
 #: a field's value when the field is absent
 MISSING: Any = object()
 

@@ -272,7 +272,8 @@ def test_an_old_run_with_render_mode_replays(cartpole_run, capsys, tmp_path):
 
 
 def test_frames_are_thinned_as_they_come_and_bounded():
-    from hyper_trainers.runs.replay import VIDEO_FRAMES, FrameRecorder, ReplayError
+    from hyper_trainers.runs.saved import ReplayError
+    from hyper_trainers.runs.video import VIDEO_FRAMES, FrameRecorder
 
     frame = np.zeros((2, 2, 3), np.uint8)
     recorder = FrameRecorder(0)
