@@ -198,9 +198,22 @@ def _runnable_others() -> float | None:
         return None
 
 
+@dataclass(frozen=True)
+class _Search:
+    """Where the probe's search for S stopped: ``steps`` (S), the ``longest`` episode of its last
+    run, ``half`` (the run before the last: its steps and seconds) and ``last``, that last run's
+    seconds (None: the episode cap allowed no run beyond one step)."""
+
+    steps: int
+    longest: int
+    half: tuple[int, float]
+    last: float | None
+
+
 class _ProbeRuns:
     """The probe's rollouts of random networks, timed on :func:`unpreempted_clock`: the seconds
-    they took in all (``spent``) and the load sampled at each (``others``)."""
+    they took in all (``spent``) and the load sampled at each (``others``); its stages, in
+    order: :meth:`first_steps`, :meth:`search`, :meth:`batch_costs`."""
 
     def __init__(
         self, spec: RolloutSpec, params: NetworkParams, rollouts: dict[int, Rollout]
@@ -222,6 +235,79 @@ class _ProbeRuns:
         if load is not None:
             self.others.append(load)
         return seconds, int(result.episode_lengths.max())
+
+    def first_steps(self, chunk: int, serial_batch: int) -> tuple[float, dict[int, float]]:
+        """Build both sizes' envs (the chunk's timed: the seconds returned first), then time
+        each size's one-step run, best of two turns (so that a moment of load hits both alike);
+        the builds are not counted in ``spent``."""
+        t = time.perf_counter()
+        self.run(chunk, 1)  # builds the chunk's env
+        build = time.perf_counter() - t
+        if serial_batch != chunk:
+            self.run(serial_batch, 1)
+        self.spent = 0.0
+        first = {size: math.inf for size in self.rollouts}
+        for _ in range(2):  # in turns, so that a moment of load hits both sizes alike
+            for size in self.rollouts:
+                first[size] = min(first[size], self.run(size, 1)[0])
+        return build, first
+
+    def search(self, size: int, first: float, cap: int, budget: float) -> _Search:
+        """S for batches of ``size`` (whose one-step run took ``first`` seconds): doubling up to
+        ``cap`` while every episode lasts the whole run and the budget allows."""
+        steps, longest, seconds = 1, 1, first
+        half = (1, seconds)  # the search's run before the last: (steps, seconds)
+        last = None
+        while steps < cap and longest == steps:
+            # Stop once the steps, not the reset, dominate a run (a step's cost is a difference
+            # of two runs: buried in the reset's noise, it came out 0 and predicted a 1000-robot
+            # ViVAE generation 30x too fast) and the budget is spent: at 2S, this search run
+            # and three turns of both sizes, about 11 runs at S.
+            dominated = seconds >= STEPS_DOMINATE * first
+            if steps > 1 and dominated and self.spent + 11 * seconds > budget:
+                break
+            half = (steps, seconds)
+            steps = min(2 * steps, cap)
+            seconds, longest = self.run(size, steps)
+            last = seconds
+        return _Search(steps, longest, half, last)
+
+    def batch_costs(
+        self, serial_batch: int, first: dict[int, float], search: _Search
+    ) -> dict[int, BatchCost]:
+        """Each size's :class:`BatchCost`: three turns of runs at S (the search's last run
+        counting as the serial batch's first), a step's cost their best less the one-step run's
+        over the steps beyond the first, scaled by how much dearer the serial batch's steps got
+        along the episode."""
+        steps, half = search.steps, search.half
+        samples: dict[int, list[float]] = {size: [] for size in self.rollouts}
+        ran = {size: 1 for size in self.rollouts}
+        if search.last is not None:
+            samples[serial_batch] = [search.last]
+            ran[serial_batch] = search.longest
+        for turn in range(3):
+            for size in self.rollouts:
+                if len(samples[size]) <= turn:
+                    seconds, ran[size] = self.run(size, steps)
+                    samples[size].append(seconds)
+        average = {
+            size: max(0.0, min(samples[size]) - first[size]) / max(1, ran[size] - 1)
+            for size in self.rollouts
+        }
+        # A step's cost can grow along an episode (ViVAE's robots spread out and meet walls):
+        # the serial batch's steps from S/2 to S, against its average over S, scale both sizes.
+        growth = 1.0
+        if half[0] > 1 and ran[serial_batch] == steps and average[serial_batch] > 0:
+            late = (min(samples[serial_batch]) - half[1]) / (steps - half[0])
+            growth = min(max(late / average[serial_batch], 1.0), MAX_GROWTH)
+        return {size: BatchCost(first[size], average[size] * growth) for size in self.rollouts}
+
+
+def _transfer_seconds(params: NetworkParams) -> float:
+    """Seconds to pickle and unpickle ``params`` (what a generation sends its workers)."""
+    t = time.perf_counter()
+    pickle.loads(pickle.dumps(params, protocol=pickle.HIGHEST_PROTOCOL))
+    return time.perf_counter() - t
 
 
 def probe_costs(
@@ -253,59 +339,16 @@ def probe_costs(
     if chunk != serial_batch:
         rollouts[chunk] = own
     horizon = _horizon(spec)
-    cap = min(horizon or 4096, 4096)
     runs = _ProbeRuns(spec, params, rollouts)
-    run = runs.run
     try:
-        t = time.perf_counter()
-        run(chunk, 1)  # builds the chunk's env
-        build = time.perf_counter() - t
-        if serial_batch != chunk:
-            run(serial_batch, 1)
-        runs.spent = 0.0
-        first = {size: math.inf for size in rollouts}
-        for _ in range(2):  # in turns, so that a moment of load hits both sizes alike
-            for size in rollouts:
-                first[size] = min(first[size], run(size, 1)[0])
-        steps, longest, seconds = 1, 1, first[serial_batch]
-        half = (1, seconds)  # the search's run before the last: (steps, seconds)
-        samples: dict[int, list[float]] = {size: [] for size in rollouts}
-        ran = {size: 1 for size in rollouts}
-        while steps < cap and longest == steps:
-            # Stop once the steps, not the reset, dominate a run (a step's cost is a difference
-            # of two runs: buried in the reset's noise, it came out 0 and predicted a 1000-robot
-            # ViVAE generation 30x too fast) and the budget is spent: at 2S, this search run
-            # and three turns of both sizes, about 11 runs at S.
-            dominated = seconds >= STEPS_DOMINATE * first[serial_batch]
-            if steps > 1 and dominated and runs.spent + 11 * seconds > budget:
-                break
-            half = (steps, seconds)
-            steps = min(2 * steps, cap)
-            seconds, longest = run(serial_batch, steps)
-            samples[serial_batch] = [seconds]
-            ran[serial_batch] = longest
-        for turn in range(3):
-            for size in rollouts:
-                if len(samples[size]) <= turn:
-                    seconds, ran[size] = run(size, steps)
-                    samples[size].append(seconds)
-        average = {
-            size: max(0.0, min(samples[size]) - first[size]) / max(1, ran[size] - 1)
-            for size in rollouts
-        }
-        # A step's cost can grow along an episode (ViVAE's robots spread out and meet walls):
-        # the serial batch's steps from S/2 to S, against its average over S, scale both sizes.
-        growth = 1.0
-        if half[0] > 1 and ran[serial_batch] == steps and average[serial_batch] > 0:
-            late = (min(samples[serial_batch]) - half[1]) / (steps - half[0])
-            growth = min(max(late / average[serial_batch], 1.0), MAX_GROWTH)
-        timed = {size: BatchCost(first[size], average[size] * growth) for size in rollouts}
+        build, first = runs.first_steps(chunk, serial_batch)
+        search = runs.search(serial_batch, first[serial_batch], min(horizon or 4096, 4096), budget)
+        timed = runs.batch_costs(serial_batch, first, search)
     finally:
         own.close()
+    steps, longest = search.steps, search.longest
     # every probe episode ended: a generation is about this long; else until the cap
     gen_steps = longest if longest < steps else (horizon or steps)
-    t = time.perf_counter()
-    pickle.loads(pickle.dumps(params[:population], protocol=pickle.HIGHEST_PROTOCOL))
-    transfer = time.perf_counter() - t
+    transfer = _transfer_seconds(params[:population])
     load = float(np.mean(runs.others)) if runs.others else 0.0
     return Costs(timed[serial_batch], timed[chunk], gen_steps, transfer, build, load, steps)
