@@ -71,8 +71,9 @@ class EvolutionRun(ClosesOnExit):
         self._stack.callback(evaluator.close)
         for notice in prepared.notices:
             say(notice)
-        choose = getattr(evaluator, "choose", None)  # auto: probe now, to report and record
-        choice = choose(config.algorithm.pop_size, config.generations) if choose else None
+        population = config.algorithm.pop_size
+        assert population is not None, "prepare resolves the population size"
+        choice = evaluator.choose(population, config.generations)  # auto: probes, to record
         config_json = {**prepared.config_json(), "run": {"checkpoint_every": every}}
         if choice is not None:
             config_json["evaluator"] = choice.as_dict()

@@ -15,7 +15,12 @@ from hyper_testing import requires_vivae
 from hyper_trainers.core.adapter import SubstrateAdapter
 from hyper_trainers.core.evaluators import EVALUATORS, make_evaluator
 from hyper_trainers.core.evaluators.auto import AutoEvaluator
-from hyper_trainers.core.evaluators.base import EvaluatorOptions, chunk_bounds
+from hyper_trainers.core.evaluators.base import (
+    OPTION_NAMES,
+    Evaluator,
+    EvaluatorOptions,
+    chunk_bounds,
+)
 from hyper_trainers.core.evaluators.costs import (
     CONTENTION,
     MIN_SPEEDUP,
@@ -29,7 +34,8 @@ from hyper_trainers.core.evaluators.costs import (
 )
 from hyper_trainers.core.evaluators.process import ProcessEvaluator
 from hyper_trainers.core.evaluators.serial import SerialEvaluator
-from hyper_trainers.core.rollout import Rollout, RolloutSpec
+from hyper_trainers.core.interrupts import Terminated
+from hyper_trainers.core.rollout import Evaluation, Rollout, RolloutSpec, run_chunk
 
 
 def make_spec(env_id="CartPole-v1", kwargs=None, **kw) -> RolloutSpec:
@@ -59,6 +65,108 @@ def test_registry_names():
     assert list(EVALUATORS) == ["auto", "serial", "process", "ray"]
     with pytest.raises(ValueError, match="unknown evaluator 'gpu'"):
         make_evaluator("gpu", make_spec(), EvaluatorOptions())
+
+
+def test_every_evaluator_declares_the_options_it_reads():
+    declared = {name: cls.option_names for name, cls in EVALUATORS.items()}
+    assert declared == {
+        "auto": {"workers", "chunk_size", "max_retries"},
+        "serial": {"chunk_size"},
+        "process": {"workers", "chunk_size", "max_retries"},
+        "ray": {"workers", "chunk_size", "ray_address", "max_retries"},
+    }
+    assert set(OPTION_NAMES) == set().union(*declared.values())  # every option has a reader
+    assert all(cls.evaluates for cls in EVALUATORS.values())  # what their messages say
+    with pytest.raises(TypeError, match="no evaluator option 'gpus'"):
+        type("Bad", (Evaluator,), {"option_names": frozenset({"gpus"})})
+
+
+class _Recording(Evaluator):
+    """An evaluator on the base that runs its chunks in this process and records its lifecycle:
+    what a new evaluator supplies."""
+
+    option_names = frozenset({"workers", "chunk_size"})
+    evaluates = "in this test"
+
+    def __init__(self, spec, options=None, fail=None):
+        super().__init__(spec, options)
+        self.workers = self.options.workers or 1
+        self.events: list = []
+        self.fail = fail  # an exception the next run_chunks (or _start, if "start") raises
+
+    def _start(self):
+        self.events.append("start")
+        if isinstance(self.fail, tuple):
+            raise self.fail[1]
+
+    def run_chunks(self, params, seed, bounds):
+        self.events.append(bounds)
+        if isinstance(self.fail, BaseException):
+            raise self.fail
+        return [run_chunk(self.spec, params[a:b], seed, a) for a, b in bounds]
+
+    def _stop(self):
+        self.events.append("stop")
+
+
+def test_the_base_chunks_by_the_seeding_contract_and_concatenates():
+    spec = make_spec(episodes=2)
+    params = params_for(spec, 7)
+    expected = SerialEvaluator(spec).evaluate(params, 9)
+    with _Recording(spec, EvaluatorOptions(workers=3)) as evaluator:
+        got = evaluator.evaluate(params, 9)  # one chunk a worker
+        assert evaluator.choose(7, 10) is None  # nothing to choose but for auto
+    assert evaluator.events == ["start", [(0, 3), (3, 6), (6, 7)], "stop"]
+    assert isinstance(got, Evaluation) and got.env_steps == expected.env_steps
+    np.testing.assert_array_equal(got.episode_fitness, expected.episode_fitness)
+    evaluator = _Recording(spec, EvaluatorOptions(workers=3, chunk_size=4))
+    assert evaluator.chunks(7) == [(0, 4), (4, 7)]
+    assert SerialEvaluator(spec).chunks(7) == [(0, 7)] and SerialEvaluator(spec).choose(7) is None
+
+
+def test_the_base_starts_once_and_closes_idempotently():
+    evaluator = _Recording(make_spec())
+    params = params_for(evaluator.spec, 2)
+    assert not evaluator.started and evaluator.events == []  # started at the first evaluate
+    evaluator.evaluate(params, 0)
+    evaluator.evaluate(params, 1)
+    assert evaluator.events == ["start", [(0, 2)], [(0, 2)]] and evaluator.started
+    evaluator.close()
+    evaluator.close()
+    assert evaluator.events[-1:] == ["stop"] and evaluator.events.count("stop") == 1
+    evaluator.evaluate(params, 2)  # used after close: started again
+    assert evaluator.events[-2:] == ["start", [(0, 2)]]
+    evaluator.close()
+
+
+@pytest.mark.parametrize("interrupt", [KeyboardInterrupt(), Terminated()])
+def test_an_interrupt_leaves_evaluate_as_raised_and_close_stops_the_workers(interrupt):
+    """Ctrl-C and SIGTERM (core.interrupts) are not turned into an EvaluationError: the run
+    stops cleanly on them and closes the evaluator, as the with block does here."""
+    evaluator = _Recording(make_spec(), fail=interrupt)
+    with pytest.raises(type(interrupt)) as raised, evaluator:
+        evaluator.evaluate(params_for(evaluator.spec, 2), 0)
+    assert raised.value is interrupt
+    assert evaluator.events == ["start", [(0, 2)], "stop"] and not evaluator.started
+
+
+@pytest.mark.parametrize("error", [KeyboardInterrupt(), ValueError("no such cluster")])
+def test_a_start_that_fails_is_stopped_before_the_error_goes_on(error):
+    evaluator = _Recording(make_spec(), fail=("start", error))
+    with pytest.raises(type(error)):
+        evaluator.start()
+    assert evaluator.events == ["start", "stop"] and not evaluator.started
+    evaluator.close()
+    assert evaluator.events == ["start", "stop"]
+
+
+def test_auto_closes_the_envs_its_probe_built(monkeypatch):
+    closed = []
+    monkeypatch.setattr(Rollout, "close", lambda self: closed.append(self))
+    with AutoEvaluator(make_spec(), cores=2, probe=lambda *a: CHEAP) as auto:
+        assert auto.choose(10).name == "serial"
+        rollout = auto.chosen.rollout
+    assert rollout in closed
 
 
 def test_serial_and_process_give_identical_fitness():

@@ -9,14 +9,12 @@ and follow its seeding contract, so for one seed they return identical fitness:
 * ``process``: chunks on worker processes that survive a killed worker (:mod:`.process`).
 * ``ray``: chunks as Ray tasks with retries, on a local Ray or a cluster (:mod:`.ray`).
 
-What they share (options, protocol, chunking, the cores at hand) is in :mod:`.base`; the
-registry that names them is here.
+Each is a class on :class:`~.base.Evaluator`, the base that owns the lifecycle (start, chunks,
+evaluate, close) and what they share (options, the cores at hand): :mod:`.base`. The registry
+that names them is here; a new evaluator is a class on the base and a line in it.
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
-from typing import Any
 
 from hyper_trainers.core.evaluators.auto import AutoEvaluator
 from hyper_trainers.core.evaluators.base import Evaluator, EvaluatorOptions
@@ -25,10 +23,9 @@ from hyper_trainers.core.evaluators.ray import RayEvaluator
 from hyper_trainers.core.evaluators.serial import SerialEvaluator
 from hyper_trainers.core.rollout import RolloutSpec
 
-EvaluatorFactory = Callable[[RolloutSpec, EvaluatorOptions], Any]
-
-#: Name → evaluator class; the CLI's ``--evaluator`` choices and the tests come from here.
-EVALUATORS: dict[str, EvaluatorFactory] = {
+#: Name → evaluator class; the CLI's ``--evaluator`` choices, the run config's check of the
+#: evaluator options (each class's ``option_names``) and the tests come from here.
+EVALUATORS: dict[str, type[Evaluator]] = {
     "auto": AutoEvaluator,
     "serial": SerialEvaluator,
     "process": ProcessEvaluator,
@@ -39,9 +36,9 @@ EVALUATORS: dict[str, EvaluatorFactory] = {
 def make_evaluator(name: str, spec: RolloutSpec, options: EvaluatorOptions) -> Evaluator:
     """The evaluator registered as ``name`` (see :data:`EVALUATORS`), built for ``spec``."""
     try:
-        factory = EVALUATORS[name]
+        evaluator = EVALUATORS[name]
     except KeyError:
         raise ValueError(
             f"unknown evaluator '{name}'; choose one of {', '.join(EVALUATORS)}"
         ) from None
-    return factory(spec, options)
+    return evaluator(spec, options)

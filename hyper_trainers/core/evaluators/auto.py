@@ -7,14 +7,16 @@ import logging
 import multiprocessing
 from collections.abc import Callable
 from dataclasses import replace
+from typing import ClassVar
 
 from hyper_trainers.core.evaluators.base import (
+    Choice,
     Evaluator,
     EvaluatorOptions,
     available_cores,
     chunk_size_for,
 )
-from hyper_trainers.core.evaluators.costs import Choice, Costs, decide, probe_costs
+from hyper_trainers.core.evaluators.costs import Costs, decide, probe_costs
 from hyper_trainers.core.evaluators.process import ProcessEvaluator
 from hyper_trainers.core.evaluators.serial import SerialEvaluator
 from hyper_trainers.core.network import NetworkParams
@@ -23,7 +25,7 @@ from hyper_trainers.core.rollout import Evaluation, RolloutSpec
 log = logging.getLogger(__name__)
 
 
-class AutoEvaluator:
+class AutoEvaluator(Evaluator):
     """The serial evaluator, or the process evaluator where a probe predicts it faster.
 
     The choice is made once, by :meth:`choose` (the CLI calls it before the run starts, to print
@@ -37,6 +39,9 @@ class AutoEvaluator:
         probe: ``(spec, population, chunk, serial_batch, rollout) -> Costs`` (tests inject one).
     """
 
+    option_names: ClassVar[frozenset[str]] = frozenset({"workers", "chunk_size", "max_retries"})
+    evaluates: ClassVar[str] = "serially or on worker processes, as its probe predicts faster"
+
     def __init__(
         self,
         spec: RolloutSpec,
@@ -45,8 +50,7 @@ class AutoEvaluator:
         cores: int | None = None,
         probe: Callable[..., Costs] | None = None,
     ) -> None:
-        self.spec = spec
-        self.options = options or EvaluatorOptions()
+        super().__init__(spec, options)
         # A process that multiprocessing started (a study's run pool) shares the cores with its
         # siblings: its parent already spreads the work over them.
         self._nested = cores is None and multiprocessing.parent_process() is not None
@@ -61,6 +65,7 @@ class AutoEvaluator:
         """Decide for batches of ``population`` (once; later calls return the first choice)."""
         if self.choice is not None:
             return self.choice
+        self.start()  # the probe runs in the serial evaluator's envs, which close() closes
         workers = min(self.options.workers or self.cores, self.cores, population)
         failed = None
         if workers >= 2:
@@ -90,18 +95,22 @@ class AutoEvaluator:
         """The evaluator doing the work (None before the choice)."""
         return self._chosen
 
-    def evaluate(self, params: NetworkParams, seed: int) -> Evaluation:
-        self.choose(len(params))
-        assert self._chosen is not None
-        return self._chosen.evaluate(params, seed)
+    def _chosen_for(self, population: int) -> Evaluator:
+        self.choose(population)
+        assert self._chosen is not None, "set by choose"
+        return self._chosen
 
-    def close(self) -> None:
+    def chunks(self, population: int) -> list[tuple[int, int]]:
+        return self._chosen_for(population).chunks(population)
+
+    def run_chunks(
+        self, params: NetworkParams, seed: int, bounds: list[tuple[int, int]]
+    ) -> list[Evaluation]:
+        chosen = self._chosen_for(len(params))
+        chosen.start()
+        return chosen.run_chunks(params, seed, bounds)
+
+    def _stop(self) -> None:
         self._serial.close()
         if self._chosen is not None:
             self._chosen.close()
-
-    def __enter__(self) -> AutoEvaluator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

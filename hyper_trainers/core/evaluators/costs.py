@@ -1,19 +1,18 @@
 """What ``auto``'s choice between serial and process rests on: the cost model's constants,
 the :class:`Costs` a probe of the env measures (:func:`probe_costs`), and the prediction and
-verdict drawn from them (:func:`predict`, :func:`decide`)."""
+verdict drawn from them (:func:`predict`, :func:`decide`, which returns a :class:`Choice`)."""
 
 from __future__ import annotations
 
 import math
 import pickle
 import time
-from dataclasses import asdict, dataclass, replace
-from typing import Any
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from hyper_trainers.core.envs import resolve_spec
-from hyper_trainers.core.evaluators.base import EvaluatorOptions, chunk_size_for
+from hyper_trainers.core.evaluators.base import Choice, EvaluatorOptions, chunk_size_for
 from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
 
@@ -80,23 +79,6 @@ class Costs:
     build: float = 0.0
     others: float = 0.0
     probed: int = 0
-
-
-@dataclass(frozen=True)
-class Choice:
-    """What ``auto`` chose and why (recorded in a run's ``config.json``)."""
-
-    name: str
-    reason: str
-    cores: int
-    workers: int
-    population: int
-    serial_seconds: float | None = None  # predicted per generation
-    process_seconds: float | None = None
-
-    def as_dict(self) -> dict[str, Any]:
-        data = asdict(self)
-        return {"name": "auto", "chose": data.pop("name"), **data}
 
 
 def predict(

@@ -10,12 +10,12 @@ import logging
 import multiprocessing
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from typing import ClassVar
 
 from hyper_trainers.core.evaluators.base import (
     EvaluationError,
+    Evaluator,
     EvaluatorOptions,
-    chunk_bounds,
-    chunk_size_for,
     worker_count,
 )
 from hyper_trainers.core.network import NetworkParams
@@ -24,12 +24,14 @@ from hyper_trainers.core.rollout import Evaluation, RolloutSpec, run_chunk
 log = logging.getLogger(__name__)
 
 
-class ProcessEvaluator:
+class ProcessEvaluator(Evaluator):
     """Chunks of the population on worker processes that survive a killed worker."""
 
+    option_names: ClassVar[frozenset[str]] = frozenset({"workers", "chunk_size", "max_retries"})
+    evaluates: ClassVar[str] = "on worker processes"
+
     def __init__(self, spec: RolloutSpec, options: EvaluatorOptions | None = None) -> None:
-        self.spec = spec
-        self.options = options or EvaluatorOptions()
+        super().__init__(spec, options)
         self.workers = worker_count(self.options)
         self._pool: ProcessPoolExecutor | None = None
         self.restarts = 0  # pools rebuilt after a worker died, over the evaluator's life
@@ -46,8 +48,9 @@ class ProcessEvaluator:
         processes = getattr(self._pool, "_processes", None) or {}
         return [p.pid for p in processes.values() if p.pid is not None]
 
-    def evaluate(self, params: NetworkParams, seed: int) -> Evaluation:
-        bounds = chunk_bounds(len(params), chunk_size_for(self.options, len(params), self.workers))
+    def run_chunks(
+        self, params: NetworkParams, seed: int, bounds: list[tuple[int, int]]
+    ) -> list[Evaluation]:
         results: dict[int, Evaluation] = {}
         failures = 0
         while len(results) < len(bounds):
@@ -65,25 +68,19 @@ class ProcessEvaluator:
                         results[i] = future.result()
                 failures += 1
                 self.restarts += 1
-                self._shutdown()
+                self._stop()
                 missing = len(bounds) - len(results)
                 log.warning("a worker died; resubmitting %d chunk(s) on a new pool", missing)
                 if failures > self.options.max_retries:
                     raise EvaluationError(
                         f"worker processes died {failures} times in one generation; giving up"
                     ) from None
-        return Evaluation.concatenate([results[i] for i in range(len(bounds))])
+        return [results[i] for i in range(len(bounds))]
 
-    def _shutdown(self) -> None:
+    def _start(self) -> None:
+        self._get_pool()
+
+    def _stop(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
-
-    def close(self) -> None:
-        self._shutdown()
-
-    def __enter__(self) -> ProcessEvaluator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
