@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
 from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.activations import ACTIVATIONS
 from hyper_trainers.core.callbacks import LOGGERS
 from hyper_trainers.core.evaluators import EVALUATORS
+from hyper_trainers.core.evaluators.base import OPTION_NAMES, EvaluatorOptions
 from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
 
 
@@ -129,23 +130,43 @@ class EvaluatorConfig:
         _at_least("evaluator.chunk_size", self.chunk_size, 1)
         _at_least("evaluator.max_retries", self.max_retries, 0)
 
+    def options(self) -> EvaluatorOptions:
+        """The evaluator's options: this section but its ``name``."""
+        return EvaluatorOptions(**{key: getattr(self, key) for key in OPTION_NAMES})
+
+
+#: the hyper-train flags that set an evaluator option (the others: --set evaluator.KEY=VALUE)
+EVALUATOR_FLAGS = {"workers": "--workers", "ray_address": "--ray-address"}
+
 
 def check_evaluator_options(evaluator: EvaluatorConfig) -> None:
     """Refuse an evaluator option the chosen evaluator would ignore (a new run's config; a
-    saved run's is not re-checked, so every run folder still resumes).
+    saved run's is not re-checked, so every run folder still resumes): one set to other than
+    its default that the evaluator's class does not declare in its ``option_names``."""
+    chosen = EVALUATORS[evaluator.name]
+    options = evaluator.options()
+    for option in fields(options):
+        value = getattr(options, option.name)
+        if value != option.default and option.name not in chosen.option_names:
+            raise ConfigError(_unread_option(option.name, evaluator.name))
 
-    ``ray_address`` is read by the Ray evaluator only (``auto`` chooses between serial and
-    process), ``workers`` by every evaluator but the serial one."""
-    if evaluator.ray_address is not None and evaluator.name != "ray":
-        raise ConfigError(
-            f"--ray-address (evaluator.ray_address) is read by --evaluator ray only, not "
-            f"'{evaluator.name}'; add --evaluator ray or drop it"
+
+def _unread_option(option: str, name: str) -> str:
+    """The one line refusing ``option`` beside ``--evaluator name``, naming the evaluators
+    that read it."""
+    key = f"evaluator.{option}"
+    what = f"{EVALUATOR_FLAGS[option]} ({key})" if option in EVALUATOR_FLAGS else key
+    readers = [other for other, cls in EVALUATORS.items() if option in cls.option_names]
+    if len(readers) == 1:
+        return (
+            f"{what} is read by --evaluator {readers[0]} only, not '{name}'; "
+            f"add --evaluator {readers[0]} or drop it"
         )
-    if evaluator.workers is not None and evaluator.name == "serial":
-        raise ConfigError(
-            "--workers (evaluator.workers) is unused by --evaluator serial, which evaluates in "
-            "this process; drop it or choose --evaluator auto, process or ray"
-        )
+    *others, last = readers  # each option has a reader (tests/hyper_trainers/test_evaluators.py)
+    return (
+        f"{what} is unused by --evaluator {name}, which evaluates {EVALUATORS[name].evaluates}; "
+        f"drop it or choose --evaluator {', '.join(others)} or {last}"
+    )
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from hyper_trainers.core.envs import (
     team_size_of,
 )
 from hyper_trainers.core.evaluators import make_evaluator
-from hyper_trainers.core.evaluators.base import Evaluator, EvaluatorOptions
+from hyper_trainers.core.evaluators.base import Evaluator
 from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
 from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, rollout_bytes
 from hyper_trainers.core.substrate import check_substrate_size
@@ -52,9 +52,8 @@ class Prepared:
     traits: EnvTraits = field(default_factory=EnvTraits)  # what the env says of itself
 
     def make_evaluator(self) -> Evaluator:
-        e = self.config.evaluator
-        options = EvaluatorOptions(e.workers, e.chunk_size, e.ray_address, e.max_retries)
-        return make_evaluator(e.name, self.spec, options)
+        evaluator = self.config.evaluator
+        return make_evaluator(evaluator.name, self.spec, evaluator.options())
 
     def config_json(self) -> dict[str, Any]:
         """What ``config.json`` holds: the resolved config, the package version and the seed."""

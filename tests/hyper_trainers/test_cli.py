@@ -111,6 +111,7 @@ def test_resolved_config_reproduces_the_run(tmp_path):
         (["--set", "evaluator.ray_address=auto"], "--evaluator ray only, not 'auto'"),
         (["--evaluator", "serial", "--workers", "2"], "unused by --evaluator serial"),
         (["--set", "evaluator={name: serial, workers: 2}"], "unused by --evaluator serial"),
+        (["--evaluator", "serial", "--set", "evaluator.max_retries=5"], "evaluator.max_retries"),
         (["--set", "env={id: CartPole-v1, id: Pendulum-v1}"], "duplicate key 'id'"),
     ],
 )

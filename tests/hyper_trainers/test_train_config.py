@@ -38,3 +38,48 @@ def test_bad_values_are_named(data, message):
     with pytest.raises(ConfigError) as info:
         TrainConfig.from_dict(data)
     assert message in str(info.value)
+
+
+def test_the_evaluator_section_is_its_options_and_a_name():
+    from dataclasses import fields
+
+    from hyper_trainers.core.evaluators import EvaluatorOptions
+    from hyper_trainers.runs.config import EvaluatorConfig
+
+    section = [(f.name, f.default) for f in fields(EvaluatorConfig)]
+    assert section == [("name", "auto"), *((f.name, f.default) for f in fields(EvaluatorOptions))]
+    config = EvaluatorConfig("ray", 2, 5, "auto", 1)
+    assert config.options() == EvaluatorOptions(2, 5, "auto", 1)
+
+
+SERIAL_IS_NOT = (
+    "is unused by --evaluator serial, which evaluates in this process; "
+    "drop it or choose --evaluator auto, process or ray"
+)
+
+
+@pytest.mark.parametrize(
+    "section, message",
+    [  # today's two messages, word for word, and the generic one for max_retries
+        ({"name": "serial", "workers": 2}, f"--workers (evaluator.workers) {SERIAL_IS_NOT}"),
+        (
+            {"name": "process", "ray_address": "auto"},
+            "--ray-address (evaluator.ray_address) is read by --evaluator ray only, "
+            "not 'process'; add --evaluator ray or drop it",
+        ),
+        ({"name": "serial", "max_retries": 5}, f"evaluator.max_retries {SERIAL_IS_NOT}"),
+    ],
+)
+def test_an_option_the_chosen_evaluator_does_not_declare_is_refused(section, message):
+    from hyper_trainers.runs.config import check_evaluator_options
+
+    evaluator = TrainConfig.from_dict({"evaluator": section}).evaluator
+    with pytest.raises(ConfigError) as info:
+        check_evaluator_options(evaluator)
+    assert str(info.value) == message
+    for name in ("ray", "auto", "process", "serial"):  # at its default, any evaluator takes it
+        check_evaluator_options(TrainConfig.from_dict({"evaluator": {"name": name}}).evaluator)
+    everything = {"workers": 2, "chunk_size": 3, "ray_address": "auto", "max_retries": 0}
+    check_evaluator_options(
+        TrainConfig.from_dict({"evaluator": {"name": "ray", **everything}}).evaluator
+    )
