@@ -150,7 +150,7 @@ class Evaluator(abc.ABC):
             self._stop()
 
     def _start(self) -> None:  # noqa: B027 (a hook: an evaluator without workers has none)
-        """Start the workers (called once, by :meth:`start`)."""
+        """Start the workers (called by :meth:`start`: once, and again after a close)."""
 
     def _stop(self) -> None:  # noqa: B027 (a hook, as _start)
         """Stop the workers; also after a start that failed part way."""
