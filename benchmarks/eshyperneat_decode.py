@@ -2,7 +2,7 @@
 
 The same CPPN functions in both: the cross-check's CPPNs (``tests/hyper_trainers/
 multineat_cppn.py``), which decode to the same nodes and bit-identical weights in both libraries
-(``tests/hyper_trainers/test_evolvable_substrate.py``). MultiNEAT's time is one call of
+(``tests/hyper_trainers/core/test_evolvable_substrate.py``). MultiNEAT's time is one call of
 ``Genome.BuildESHyperNEATPhenotype`` on a genome, substrate and parameters built beforehand (C++:
 it builds the genome's CPPN network, then its quadtree queries it point by point, eight
 activations each); ours runs :func:`hyper_trainers.core.evolvable_substrate.discover` with

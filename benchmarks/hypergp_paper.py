@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from hyper_trainers.core.trainer import Trainer
-from hyper_trainers.runs.config import TrainConfig
-from hyper_trainers.runs.experiment import prepare
+from hyper_trainers.evolution.config import TrainConfig
+from hyper_trainers.evolution.prepare import prepare
 from hyper_trainers.study.summaries import first_reaching, median_or_never
 
 SETTINGS: dict[str, dict[str, float]] = {

@@ -47,8 +47,8 @@ import numpy as np
 import vivae_gym  # noqa: F401  (registers ViVAE-Road-v0)
 from hyper_trainers.core.rollout import generation_seed
 from hyper_trainers.core.trainer import Budget, Trainer
-from hyper_trainers.runs.config import TrainConfig
-from hyper_trainers.runs.experiment import prepare
+from hyper_trainers.evolution.config import TrainConfig
+from hyper_trainers.evolution.prepare import prepare
 
 TARGET = 0.83
 #: road_speed fitness = top_speed fitness × this (top speed 50 px/s, cruising on road 48 px/s)

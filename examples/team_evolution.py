@@ -18,7 +18,7 @@ import numpy as np
 
 import vivae_gym
 from hyper_trainers.cli import main as hyper_train
-from hyper_trainers.runs.replay import load_controller, load_prepared, network_policy
+from hyper_trainers.evolution.replay import load_controller, load_prepared, network_policy
 from vivae_gym.rendering import save_png
 
 

@@ -5,7 +5,8 @@ sit, which connections exist), an algorithm's genotypes decoded onto it into
 :class:`NetworkParams`, a batched recurrent network run by an evaluator in vector envs through a
 :class:`SubstrateAdapter`, and the :class:`Trainer` loop. See ``docs/trainers.md``;
 ``docs/architecture.md`` maps the subpackages (``core``, ``neat``, ``gp``, ``algorithms``,
-``runs``, ``baselines``, ``training``, ``study``, ``cli``) and the direction of their imports.
+``runs``, ``evolution``, ``baselines``, ``training``, ``study``, ``cli``) and the direction of
+their imports.
 
 One experiment, as the CLI and the study run it: :func:`train` (a config → a run folder and its
 :class:`RunResult`) and :func:`resume`; see ``docs/python_api.md``.
@@ -22,7 +23,7 @@ from hyper_trainers.core.rollout import Evaluation, RolloutSpec
 from hyper_trainers.core.substrate import ConnectionGroup, Substrate, vivae_substrate
 from hyper_trainers.core.trainer import Budget, Trainer
 from hyper_trainers.core.weight_mapping import WeightMapping
-from hyper_trainers.runs.config import TrainConfig
+from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.runs.kind import RunResult
 from hyper_trainers.training import check, open_resumed, open_run, resume, train
 from hyper_trainers.version import __version__

@@ -1,6 +1,6 @@
 """The package layout is the architecture: imports point down the layers, never in a cycle, and
 no module reaches into another for a private name (docs/architecture.md); nor does a function
-grow past a hundred lines.
+grow past eighty lines.
 
 Every import counts, top-level or inside a function: the graph is read from the source, so an
 import made lazily to dodge a cycle is still an edge here.
@@ -24,7 +24,7 @@ LAYERS = (
     ("neat", "gp"),
     ("algorithms",),
     ("runs",),
-    ("baselines",),
+    ("evolution", "baselines"),
     ("training",),
     ("study",),
     ("cli",),
@@ -54,7 +54,7 @@ CHIPMUNK_IMPORTS = ("pymunk.batch", "cffi", "llvmlite")
 CHIPMUNK_HANDLES = ("_body", "_space", "_shape")
 #: the packages whose functions must fit in MAX_FUNCTION_LINES
 LONG_FUNCTION_PACKAGES = ("vivae_gym", "hyper_trainers")
-MAX_FUNCTION_LINES = 100
+MAX_FUNCTION_LINES = 80
 
 
 @dataclass(frozen=True)
@@ -185,10 +185,7 @@ def test_the_graph_sees_the_imports(graph):
     # the test is only as good as its parser: it must see lazy and relative imports
     pairs = {(e.source, e.target) for e in graph}
     assert ("hyper_trainers.cli", "hyper_trainers.cli.train") not in pairs  # importlib by name
-    assert (
-        "hyper_trainers.runs.replay",
-        "hyper_trainers.runs.experiment",
-    ) in pairs  # in a function
+    assert ("hyper_trainers.gp.individual", "hyper_trainers.gp.symbolic") in pairs  # in a function
     assert ("vivae_gym.env", "vivae_gym.faces") in pairs  # a relative import
     assert ("hyper_trainers.gp.individual", "hyper_trainers.gp.tree") in pairs  # package import
 
@@ -378,7 +375,7 @@ def long_functions(path: Path, name: str) -> list[str]:
     return found
 
 
-def test_no_function_is_longer_than_a_hundred_lines():
+def test_no_function_is_longer_than_eighty_lines():
     found = [
         f
         for name, path in modules().items()

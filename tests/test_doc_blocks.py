@@ -29,7 +29,7 @@ Markers are HTML comments on the line before a block (invisible on GitHub and on
   ``python SCRIPT`` line). ``drop: FLAG …`` first takes each FLAG and its value out of the
   block's commands: with ``drop: --workers`` and ``--evaluator serial``, a process-evaluator
   example runs serially, since starting worker processes costs 10–20 s on a loaded machine
-  (tests/hyper_trainers/test_evaluators.py runs that evaluator). A command run with a budget is
+  (tests/hyper_trainers/core/test_evaluators.py runs that evaluator). A command run with a budget is
   still run: what it checks is that the command works as written, not its numbers.
 * ``<!-- docs-test: output [of PREFIX] -->``: the next block (any language) is the output of the
   page's last command, or of its last command that starts with PREFIX. Each of its lines must be

@@ -1,5 +1,5 @@
 """``hyper-train show DIR``: pictures of a run's best genotype and of the network it encodes
-(:func:`hyper_trainers.runs.show.show_run`)."""
+(:func:`hyper_trainers.evolution.show.show_run`)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from hyper_trainers.cli.parser import Parser, UsageError, check_output, fail, integer
+from hyper_trainers.evolution.show import show_run
 from hyper_trainers.runs.saved import RunFolderError, run_config
-from hyper_trainers.runs.show import show_run
 
 PROG = "hyper-train show"
 

@@ -28,8 +28,9 @@ from hyper_trainers.core.interrupts import interrupted_by, interrupted_status, s
 from hyper_trainers.core.rollout import Evaluation
 from hyper_trainers.core.trainer import GenerationRecord, Trainer
 from hyper_trainers.core.typed_config import merge, nest, parse_override
+from hyper_trainers.evolution.config import EvaluatorConfig, SubstrateConfig, TrainConfig
 from hyper_trainers.runs.checkpoint import CheckpointError
-from hyper_trainers.runs.config import EnvConfig, EvaluatorConfig, SubstrateConfig, TrainConfig
+from hyper_trainers.runs.config import EnvConfig
 from hyper_trainers.runs.kind import Run, RunKind
 from hyper_trainers.training import (
     RUN_KINDS,

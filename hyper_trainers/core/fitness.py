@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from hyper_trainers.core.typed_config import ConfigError
+
 #: the measures computed from the rewards; any other is an ``info`` key
 FITNESS_BUILTINS = ("return", "mean_reward")
 
@@ -82,3 +84,19 @@ def played_fitness(measure: str, returns: Any, length: int, info: Mapping[str, A
 
 
 __all__ = ["FITNESS_BUILTINS", "episode_fitness", "info_key", "played_fitness"]
+
+
+def check_fitness(env: Any, fitness: str) -> None:
+    """An info-key fitness must be reported by the env (checked after one step, before a run
+    starts): ConfigError naming the keys it reports."""
+    if fitness in FITNESS_BUILTINS:
+        return
+    _, info = env.reset(seed=0)
+    if fitness not in info:
+        _, _, _, _, info = env.step(env.action_space.sample())
+    if fitness not in info:
+        keys = ", ".join(sorted(map(str, info))) or "none"
+        raise ConfigError(
+            f"env.fitness '{fitness}' is neither {' nor '.join(FITNESS_BUILTINS)} nor an info key "
+            f"of the env (its info keys: {keys})"
+        )

@@ -1,2 +1,3 @@
-"""One training run: its config, how it is prepared from the config, its run folder and
-checkpoints, and the tools that look at a finished or running run (replay, plots, show)."""
+"""What every kind of run shares (evolution's and PPO's): the env config, the run-kind protocols,
+the run folder, its reader and checkpoints, and the tools that look at a run (replay's episode,
+video, plots)."""

@@ -247,7 +247,7 @@ def trajectory(folder: Path, out: Path) -> Path | None:
 
     from hyper_trainers.core.envs import resolve_spec
     from hyper_trainers.core.traits import env_traits
-    from hyper_trainers.runs.replay import load_controller, load_prepared, network_policy
+    from hyper_trainers.evolution.replay import load_controller, load_prepared, network_policy
     from vivae_gym.rendering import render_trajectory, save_png
 
     prepared = load_prepared(folder)

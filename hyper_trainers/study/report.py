@@ -37,10 +37,10 @@ from typing import Any
 
 import numpy as np
 
+from hyper_trainers.evolution.show import show_run
 from hyper_trainers.runs import plots
 from hyper_trainers.runs.atomic import atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.saved import read_json
-from hyper_trainers.runs.show import show_run
 from hyper_trainers.study import random_draws, transfer
 from hyper_trainers.study.comparisons import COMPARISON_COLUMNS, comparison_rows, comparisons
 from hyper_trainers.study.config import StudySpec, run_folder

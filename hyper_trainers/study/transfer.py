@@ -24,8 +24,8 @@ from typing import Any
 
 from hyper_trainers.core.rollout import Rollout
 from hyper_trainers.core.typed_config import merge
+from hyper_trainers.evolution.replay import load_controller
 from hyper_trainers.runs.atomic import atomic_write_csv
-from hyper_trainers.runs.replay import load_controller
 from hyper_trainers.runs.saved import read_json, run_config
 from hyper_trainers.study.config import SCALINGS, StudySpec, run_folder
 from hyper_trainers.study.parallel import map_in_order
@@ -51,8 +51,8 @@ def grid_name(grid: Sequence[int]) -> str:
 
 def prepared_at(folder: Path, grid: Sequence[int] | None) -> Any:
     """The run's parts rebuilt from its ``config.json``, with the sensor grid replaced."""
-    from hyper_trainers.runs.config import TrainConfig
-    from hyper_trainers.runs.experiment import prepare
+    from hyper_trainers.evolution.config import TrainConfig
+    from hyper_trainers.evolution.prepare import prepare
 
     config = run_config(folder)
     if grid is not None:

@@ -12,7 +12,7 @@ from typing import Any
 
 from hyper_trainers.baselines.ppo import PPOKind
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.runs.evolution import EvolutionKind
+from hyper_trainers.evolution.kind import EvolutionKind
 from hyper_trainers.runs.kind import RunKind
 from hyper_trainers.runs.saved import run_config
 

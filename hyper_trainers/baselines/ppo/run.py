@@ -25,10 +25,10 @@ from hyper_trainers.baselines.ppo.model import (
 )
 from hyper_trainers.core.callbacks import make_loggers
 from hyper_trainers.core.envs import episode_cap, make_env
+from hyper_trainers.core.fitness import check_fitness
 from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.trainer import GenerationRecord
 from hyper_trainers.core.traits import env_traits
-from hyper_trainers.runs.experiment import check_fitness
 from hyper_trainers.runs.folder import RunFiles, config_document
 from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
 

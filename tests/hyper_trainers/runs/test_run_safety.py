@@ -231,7 +231,7 @@ def test_sigterm_stops_a_run_cleanly_and_it_resumes_exactly(tmp_path):
     args += ["--generations", str(generations)]
     whole, out = tmp_path / "whole", tmp_path / "run"
     assert main([*args, "--out", str(whole)]) == 0
-    here = str(Path(__file__).parent)  # slow_env
+    here = str(Path(__file__).parents[1])  # slow_env
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([here, os.environ.get("PYTHONPATH", "")])}
     proc = subprocess.Popen(
         [*CLI, *args, "--out", str(out)],

@@ -18,9 +18,9 @@ from hyper_trainers.core.evaluators.base import EvaluatorOptions
 from hyper_trainers.core.network import BatchedNetwork, NetworkParams
 from hyper_trainers.core.rollout import Rollout
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.runs.config import TrainConfig, run_identity
-from hyper_trainers.runs.experiment import prepare
-from hyper_trainers.runs.replay import load_controller, load_prepared
+from hyper_trainers.evolution.config import TrainConfig, run_identity
+from hyper_trainers.evolution.prepare import prepare
+from hyper_trainers.evolution.replay import load_controller, load_prepared
 
 pytestmark = requires_vivae
 

@@ -11,12 +11,12 @@ from hyper_trainers.algorithms.neat import NEAT
 from hyper_trainers.cli import main
 from hyper_trainers.core.substrate import layered_substrate, vivae_substrate
 from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS
 from hyper_trainers.neat.config import NEATConfig
 from hyper_trainers.neat.cppn import CPPNEncoding
 from hyper_trainers.neat.genome import Genome
 from hyper_trainers.neat.population import next_threshold
-from hyper_trainers.runs.config import TrainConfig
 
 POLAR = np.stack(
     np.meshgrid(np.linspace(15, 45, 3), np.linspace(-np.pi / 2, np.pi / 2, 5), indexing="ij"),

@@ -39,8 +39,8 @@ def test_tanh_squash_orders_the_whole_range():
 
 
 def test_the_squash_reaches_the_substrate_and_clip_keeps_old_run_identities():
-    from hyper_trainers.runs.config import TrainConfig, run_identity
-    from hyper_trainers.runs.experiment import prepare
+    from hyper_trainers.evolution.config import TrainConfig, run_identity
+    from hyper_trainers.evolution.prepare import prepare
 
     config = TrainConfig.from_dict(
         {"env": {"id": "CartPole-v1"}, "substrate": {"weight_squash": "tanh"}, "generations": 1}

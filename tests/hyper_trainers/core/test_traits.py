@@ -15,8 +15,8 @@ from hyper_trainers.core.adapter import SubstrateAdapter
 from hyper_trainers.core.envs import EnvError, resolve_spec
 from hyper_trainers.core.substrate import VIVAE_NEURONS
 from hyper_trainers.core.traits import EnvTraits, env_traits, family_module, info_switch
-from hyper_trainers.runs.config import TrainConfig
-from hyper_trainers.runs.experiment import prepare
+from hyper_trainers.evolution.config import TrainConfig
+from hyper_trainers.evolution.prepare import prepare
 
 
 class PolarSensorEnv(gym.Env):

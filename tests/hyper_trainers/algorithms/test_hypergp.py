@@ -13,9 +13,9 @@ from hyper_trainers.algorithms.hypergp import DEFAULT_POP_SIZE, HyperGP, HyperGP
 from hyper_trainers.cli import main
 from hyper_trainers.core.substrate import layered_substrate, vivae_substrate
 from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.gp import Call, Const, Individual, Var, evaluate
 from hyper_trainers.gp.selection import survivors, tournament
-from hyper_trainers.runs.config import TrainConfig
 
 #: The default ViVAE sensor grid's polar positions (3 rings × 5 angles), without the env.
 POLAR = np.stack(
@@ -259,8 +259,8 @@ def test_individual_size_and_depth(_):
 
 
 def test_substrate_weight_mapping_settings_reach_the_decoded_network():
-    from hyper_trainers.runs.config import TrainConfig
-    from hyper_trainers.runs.experiment import prepare
+    from hyper_trainers.evolution.config import TrainConfig
+    from hyper_trainers.evolution.prepare import prepare
 
     def decoded(threshold: float, amplitude: float):
         config = TrainConfig.from_dict(

@@ -10,9 +10,9 @@ from hyper_testing import requires_vivae
 from PIL import Image
 
 from hyper_trainers.cli import main
+from hyper_trainers.evolution.show import draw_network, formulas_of
 from hyper_trainers.gp import tree as trees
 from hyper_trainers.gp.tree import Call, Const, Var
-from hyper_trainers.runs.show import draw_network, formulas_of
 
 
 def picture(path: Path) -> np.ndarray:

@@ -15,8 +15,8 @@ from hyper_testing import requires_vivae
 from hyper_trainers.core.evaluators import EvaluatorOptions, ProcessEvaluator, SerialEvaluator
 from hyper_trainers.core.rollout import Rollout
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.runs.config import TrainConfig
-from hyper_trainers.runs.experiment import prepare
+from hyper_trainers.evolution.config import TrainConfig
+from hyper_trainers.evolution.prepare import prepare
 from hyper_trainers.study.behaviour import (
     Drive,
     Loop,

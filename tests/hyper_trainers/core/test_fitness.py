@@ -14,7 +14,8 @@ from hyper_trainers.core.adapter import SubstrateAdapter
 from hyper_trainers.core.envs import make_vector_env
 from hyper_trainers.core.fitness import FITNESS_BUILTINS, episode_fitness, played_fitness
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
-from hyper_trainers.runs.replay import network_policy, play
+from hyper_trainers.evolution.replay import network_policy
+from hyper_trainers.runs.replay import play
 
 
 def test_each_measure_per_robot_then_the_mean_over_a_teams_robots():

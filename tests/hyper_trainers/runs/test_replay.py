@@ -156,12 +156,12 @@ def refused(capsys, argv: list[str], message: str) -> None:
 def no_rollout(monkeypatch) -> None:
     """Any episode played from now on fails the test: the input must be refused before."""
     import hyper_trainers.cli.replay as cli_replay
-    import hyper_trainers.runs.replay as runs_replay
+    import hyper_trainers.evolution.replay as evolution_replay
 
     def played(*args, **kwargs):
         raise AssertionError("an episode was played before the input was checked")
 
-    monkeypatch.setattr(runs_replay, "Rollout", played)
+    monkeypatch.setattr(evolution_replay, "Rollout", played)
     monkeypatch.setattr(cli_replay, "play", played)
 
 

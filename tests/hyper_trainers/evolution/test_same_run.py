@@ -19,8 +19,8 @@ from hyper_trainers.core.evaluators.base import EvaluatorOptions
 from hyper_trainers.core.evaluators.costs import Choice
 from hyper_trainers.core.evaluators.process import ProcessEvaluator
 from hyper_trainers.core.evaluators.serial import SerialEvaluator
-from hyper_trainers.runs.config import TrainConfig
-from hyper_trainers.runs.experiment import prepare
+from hyper_trainers.evolution.config import TrainConfig
+from hyper_trainers.evolution.prepare import prepare
 
 pytestmark = requires_vivae
 

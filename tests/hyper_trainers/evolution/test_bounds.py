@@ -14,7 +14,7 @@ from hyper_trainers.core import envs
 from hyper_trainers.core.envs import DEFAULT_MAX_STEPS, has_time_limit
 from hyper_trainers.core.limits import MemoryLimitError, check_memory
 from hyper_trainers.core.typed_config import ConfigError, parse_override
-from hyper_trainers.runs.config import TrainConfig
+from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.study.config import StudySpec
 
 CARTPOLE = ["--env", "CartPole-v1", "--generations", "1", "--pop-size", "4"]
@@ -297,7 +297,7 @@ def test_the_env_copies_own_memory_is_counted_alike_for_every_evaluator(
     """ViVAE says what a copy holds (its arena's physics space, ~320 KiB): 1000 of them exceed a
     budget of 100 MiB that the networks alone fit, whichever evaluator would split them."""
     from hyper_trainers.core import limits
-    from hyper_trainers.runs import experiment
+    from hyper_trainers.evolution import prepare as experiment
 
     monkeypatch.setattr(limits, "memory_budget", lambda: (100 * 2**20, "a test's budget"))
     argv = ["--algo", "hyperneat", "--pop-size", "1000", "--evaluator", evaluator]

@@ -411,7 +411,7 @@ def test_cli_auto_prints_and_records_its_choice_and_matches_serial(tmp_path, cap
 def test_unknown_evaluator_messages_list_auto(capsys):
     from hyper_trainers.cli import main
     from hyper_trainers.core.typed_config import ConfigError
-    from hyper_trainers.runs.config import TrainConfig
+    from hyper_trainers.evolution.config import TrainConfig
 
     assert main(["--evaluator", "gpu"]) == 2
     assert "'auto'" in capsys.readouterr().err

@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.runs.config import TrainConfig
+from hyper_trainers.evolution.config import TrainConfig
 
 
 def test_defaults_and_round_trip_through_json_and_yaml():
@@ -44,7 +44,7 @@ def test_the_evaluator_section_is_its_options_and_a_name():
     from dataclasses import fields
 
     from hyper_trainers.core.evaluators import EvaluatorOptions
-    from hyper_trainers.runs.config import EvaluatorConfig
+    from hyper_trainers.evolution.config import EvaluatorConfig
 
     section = [(f.name, f.default) for f in fields(EvaluatorConfig)]
     assert section == [("name", "auto"), *((f.name, f.default) for f in fields(EvaluatorOptions))]
@@ -71,7 +71,7 @@ SERIAL_IS_NOT = (
     ],
 )
 def test_an_option_the_chosen_evaluator_does_not_declare_is_refused(section, message):
-    from hyper_trainers.runs.config import check_evaluator_options
+    from hyper_trainers.evolution.config import check_evaluator_options
 
     evaluator = TrainConfig.from_dict({"evaluator": section}).evaluator
     with pytest.raises(ConfigError) as info:

@@ -26,9 +26,10 @@ from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 from matplotlib.patches import FancyArrowPatch  # noqa: E402
 
 from hyper_trainers.algorithms import ALGORITHMS  # noqa: E402
+from hyper_trainers.evolution.replay import load_controller, load_prepared
 from hyper_trainers.neat import draw as neat_draw  # noqa: E402
 from hyper_trainers.runs.atomic import atomic_save_figure  # noqa: E402
-from hyper_trainers.runs.replay import ReplayError, load_controller, load_prepared  # noqa: E402
+from hyper_trainers.runs.replay import ReplayError  # noqa: E402
 from hyper_trainers.runs.saved import read_json, run_config  # noqa: E402
 
 PROG = "hyper-train show"

@@ -25,14 +25,15 @@ from hyper_trainers.core.envs import (
 )
 from hyper_trainers.core.evaluators import make_evaluator
 from hyper_trainers.core.evaluators.base import Evaluator
+from hyper_trainers.core.fitness import check_fitness
 from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
-from hyper_trainers.core.rollout import FITNESS_BUILTINS, RolloutSpec, rollout_bytes
+from hyper_trainers.core.rollout import RolloutSpec, rollout_bytes
 from hyper_trainers.core.substrate import SubstrateSizes
 from hyper_trainers.core.trainer import Budget
 from hyper_trainers.core.traits import EnvTraits, env_traits
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.core.weight_mapping import WeightMapping
-from hyper_trainers.runs.config import TrainConfig
+from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.runs.folder import config_document
 
 
@@ -117,21 +118,6 @@ def _adapter(env: Any, traits: EnvTraits, config: TrainConfig) -> SubstrateAdapt
     except ValueError as error:
         raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
     return replace(adapter, substrate=substrate)
-
-
-def check_fitness(env: Any, fitness: str) -> None:
-    """An info-key fitness must be reported by the env: check after one step."""
-    if fitness in FITNESS_BUILTINS:
-        return
-    _, info = env.reset(seed=0)
-    if fitness not in info:
-        _, _, _, _, info = env.step(env.action_space.sample())
-    if fitness not in info:
-        keys = ", ".join(sorted(map(str, info))) or "none"
-        raise ConfigError(
-            f"env.fitness '{fitness}' is neither {' nor '.join(FITNESS_BUILTINS)} nor an info key "
-            f"of the env (its info keys: {keys})"
-        )
 
 
 def _team_size(traits: EnvTraits, env_id: str) -> int:

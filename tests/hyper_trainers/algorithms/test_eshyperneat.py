@@ -20,7 +20,7 @@ from hyper_trainers.core.adapter import SubstrateAdapter
 from hyper_trainers.core.evolvable_substrate import SearchParams, discover
 from hyper_trainers.core.substrate import vivae_substrate
 from hyper_trainers.core.typed_config import ConfigError
-from hyper_trainers.runs.config import TrainConfig
+from hyper_trainers.evolution.config import TrainConfig
 
 CARTPOLE = SubstrateAdapter.from_env(gym.make("CartPole-v1")).substrate
 POLAR = np.stack(

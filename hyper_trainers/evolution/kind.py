@@ -17,13 +17,14 @@ from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.callbacks import check_loggers, make_loggers
 from hyper_trainers.core.trainer import Trainer
 from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.evolution.config import TrainConfig, check_evaluator_options, run_identity
+from hyper_trainers.evolution.prepare import Prepared, prepare
+from hyper_trainers.evolution.replay import evolution_replay
 from hyper_trainers.runs.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
 from hyper_trainers.runs.claim import FolderError, claim_folder
-from hyper_trainers.runs.config import TrainConfig, check_evaluator_options, run_identity
-from hyper_trainers.runs.experiment import Prepared, prepare
 from hyper_trainers.runs.folder import RunFolder, claim_new_folder
 from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
-from hyper_trainers.runs.replay import ReplayParts, evolution_replay
+from hyper_trainers.runs.replay import ReplayParts
 from hyper_trainers.runs.saved import RunFolderError, read_config
 
 #: the files a summary of an evolution run points at
