@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,12 @@ import pytest
 HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
     sys.path.insert(0, HERE)
-# Spawned worker processes (process evaluator, Ray) import test envs by module name.
+# Spawned worker processes (process evaluator, Ray) import test envs and test modules by module
+# name (a Ray task pickles a test's function by reference): this folder and its subfolders, which
+# mirror the package's layout.
+FOLDERS = [HERE, *sorted(str(p) for p in Path(HERE).iterdir() if p.is_dir() and p.name[0] != "_")]
 os.environ["PYTHONPATH"] = os.pathsep.join(
-    [HERE, *[p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]]
+    [*FOLDERS, *[p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]]
 )
 
 
