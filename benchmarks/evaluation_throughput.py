@@ -188,17 +188,17 @@ def timed_interleaved(evaluators, params, seed, repeats):
 
 def make_spec(env_id):
     from hyper_trainers.core.adapter import SubstrateAdapter
-    from hyper_trainers.core.envs import make_env, preset_for, resolve_vectorization
+    from hyper_trainers.core.envs import make_env, resolve_vectorization
     from hyper_trainers.core.rollout import RolloutSpec
+    from hyper_trainers.core.traits import env_traits
 
     kwargs = {"sensor_grid": (3, 5)} if env_id.startswith("ViVAE") else {}
     env = make_env(env_id, kwargs)
     adapter = SubstrateAdapter.from_env(env)
+    fitness = env_traits(env).default_fitness  # the env's own measure, as a run resolves it
     env.close()
     mode = resolve_vectorization(env_id, kwargs, "auto")
-    return RolloutSpec(
-        env_id, adapter, kwargs, fitness=preset_for(env_id).fitness, vectorization=mode
-    )
+    return RolloutSpec(env_id, adapter, kwargs, fitness=fitness, vectorization=mode)
 
 
 def fixed_cost_line(spec, params, seed, pop, workers, repeats):
