@@ -16,6 +16,9 @@ if HERE not in sys.path:
 # name (a Ray task pickles a test's function by reference): this folder and its subfolders, which
 # mirror the package's layout.
 FOLDERS = [HERE, *sorted(str(p) for p in Path(HERE).iterdir() if p.is_dir() and p.name[0] != "_")]
+for folder in FOLDERS[1:]:  # a test may take a helper from another's module (test_trainer's)
+    if folder not in sys.path:
+        sys.path.append(folder)
 os.environ["PYTHONPATH"] = os.pathsep.join(
     [*FOLDERS, *[p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]]
 )
