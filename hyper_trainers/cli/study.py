@@ -30,6 +30,7 @@ from hyper_trainers.study.runner import (
     Job,
     StudyError,
     StudyState,
+    check_run_folders,
     plan,
     run_jobs,
     run_jobs_ray,
@@ -208,6 +209,7 @@ def _set_up(argv: Sequence[str], stack: contextlib.ExitStack) -> _Setup:
     jobs = plan(study, out)
     if not args.report_only:
         validate(study, out)
+    check_run_folders(jobs, state)  # what it counts or continues is the run it defines
     setup = _Setup(args, study, out, report, state, jobs, cores, workers)
     if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
         ray_limit, nodes = _join_ray(args, workers, out, stack)

@@ -219,10 +219,10 @@ class EvolutionKind:
     def config_from_dict(self, data: Mapping[str, Any]) -> TrainConfig:
         return TrainConfig.from_dict(dict(data))
 
-    def check(self, config: TrainConfig) -> None:
+    def check(self, config: TrainConfig) -> TrainConfig:
         check_evaluator_options(config.evaluator)
         check_loggers(config.log)
-        prepare(config)
+        return prepare(config).config
 
     def open(
         self,

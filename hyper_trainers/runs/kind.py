@@ -132,8 +132,10 @@ class RunKind(Protocol):
     def config_from_dict(self, data: Mapping[str, Any]) -> Any:
         """The kind's typed config from plain data (a file, flags, a study); ConfigError."""
 
-    def check(self, config: Any) -> None:
-        """Validate ``config`` as :meth:`open` would, writing and claiming nothing."""
+    def check(self, config: Any) -> Any:
+        """Validate ``config`` as :meth:`open` would, writing and claiming nothing; returns it
+        with every default the run resolves (from its env, its algorithm) filled in, as the
+        run's ``config.json`` records it."""
 
     def open(self, config: Any, *, checkpoint_every: int | None, say: Say) -> Run:
         """A new run in ``config.out``, refused if the folder holds anything."""

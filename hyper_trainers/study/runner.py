@@ -16,8 +16,10 @@ died, and the re-run continues from the run's checkpoint, so the results are the
 or seeds keeps the runs it had (:func:`carried_over`). Running the same command again
 after an interruption (Ctrl-C, a killed worker, a reboot) skips finished runs, continues evolution
 runs from their checkpoints (exactly: a resumed run equals an uninterrupted one) and restarts
-unfinished runs of kinds that cannot resume (PPO). Then come the transfer experiment
-(:mod:`hyper_trainers.study.transfer`) and the report (:mod:`hyper_trainers.study.report`).
+unfinished runs of kinds that cannot resume (PPO); a run folder it would count or continue
+must first hold the run its setting and seed define (:func:`check_run_folders`). Then come the
+transfer experiment (:mod:`hyper_trainers.study.transfer`) and the report
+(:mod:`hyper_trainers.study.report`).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ from hyper_trainers.core.ray_session import import_ray
 from hyper_trainers.core.typed_config import merge, nest, parse_override
 from hyper_trainers.runs.atomic import atomic_write_json
 from hyper_trainers.runs.checkpoint import CheckpointError
+from hyper_trainers.runs.saved import RunFolderError, read_config
 from hyper_trainers.study.behaviour import check_behaviour
 from hyper_trainers.study.config import (
     SettingSpec,
@@ -184,6 +187,76 @@ def validate(study: StudySpec, out: Path) -> None:
                 break
         if error:
             raise StudyError(f"setting '{setting.name}'{where}: {error}")
+
+
+#: a run config's keys that say where a run is and what it reports, not which run it is
+_NOT_THE_RUN = ("out", "log")
+
+
+def _flat(data: Any, prefix: str = "") -> dict[str, Any]:
+    """A config's values by dotted key, as JSON has them (a tuple and a list are one value)."""
+    if isinstance(data, dict):
+        return {k: v for key, sub in data.items() for k, v in _flat(sub, f"{prefix}{key}.").items()}
+    return {prefix[:-1]: json.loads(json.dumps(data))}
+
+
+def _run_values(typed: Any) -> dict[str, Any]:
+    """What makes a typed, resolved run config the run it is: every value, budget included,
+    but where it is and its loggers."""
+    return {k: v for k, v in _flat(typed.to_dict()).items() if k.split(".")[0] not in _NOT_THE_RUN}
+
+
+def _held(job: Job, finished: bool) -> dict[str, Any]:
+    """The run that the job's folder holds, from its ``config.json``."""
+    path = Path(job.folder) / "config.json"
+    what = "finished" if finished else "started"
+    try:
+        return _run_values(training.config_from_dict(read_config(path)["config"]))
+    except RunFolderError as error:
+        raise StudyError(f"run {job.key} {what} before, but {error}") from None
+    except _RUN_INPUT_ERRORS as error:
+        raise StudyError(f"run {job.key}: '{path}': {error}") from None
+
+
+def _differences(held: dict[str, Any], defined: dict[str, Any]) -> list[str]:
+    """Each key whose value differs (the algorithm's name first), in words."""
+    keys = sorted(held.keys() | defined.keys(), key=lambda k: (k != "algorithm.name", k))
+    shown = [
+        (k, *(json.dumps(d[k]) if k in d else "absent" for d in (held, defined))) for k in keys
+    ]
+    return [
+        f"{k} is {there} there, {setting} in the setting"
+        for k, there, setting in shown
+        if there != setting
+    ]
+
+
+def check_run_folders(jobs: Sequence[Job], state: StudyState) -> None:
+    """Every run folder the study counts as finished, or would continue, holds the run its
+    setting and seed define (its config resolved, budget included; not where it is or its
+    loggers): StudyError naming the folder and the first difference otherwise. A setting's
+    config is resolved once (its env read), at its first such run: resolving reads the env
+    and the algorithm, never the seed."""
+    defined: dict[str, dict[str, Any]] = {}
+    for job in jobs:
+        folder, finished = Path(job.folder), state.done(job)
+        if not finished and not (job.resumable and (folder / "config.json").exists()):
+            continue  # nothing of it counts: the run starts afresh (:func:`_run_job`)
+        if job.setting not in defined:
+            try:
+                defined[job.setting] = _run_values(training.check(job.config))
+            except _RUN_INPUT_ERRORS as error:
+                raise StudyError(f"setting '{job.setting}': {error}") from None
+        held = _held(job, finished)
+        differences = _differences(held, {**defined[job.setting], "seed": job.seed})
+        if not differences:
+            continue
+        more = f" (and {len(differences) - 1} more key(s))" if len(differences) > 1 else ""
+        raise StudyError(
+            f"run {job.key}: '{folder}' holds a {'finished' if finished else 'stopped'} "
+            f"{held.get('algorithm.name')} run, not the run setting '{job.setting}' defines for "
+            f"seed {job.seed}: {differences[0]}{more}; move that folder away to run it anew"
+        )
 
 
 def _say(message: str) -> None:
@@ -537,6 +610,7 @@ __all__ = [
     "Job",
     "StudyError",
     "StudyState",
+    "check_run_folders",
     "plan",
     "run_data",
     "train_job",

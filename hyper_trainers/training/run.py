@@ -71,11 +71,12 @@ def _with_out(config: Any, out: str | Path | None) -> Any:
     return config if out is None else replace(config, out=str(out))
 
 
-def check(config: ConfigLike, *, out: str | Path | None = None) -> None:
+def check(config: ConfigLike, *, out: str | Path | None = None) -> Any:
     """Validate a run as :func:`train` would, writing nothing (a study checks every setting
-    so before its first run)."""
+    so before its first run); returns its typed config with every default the run resolves
+    filled in, as its ``config.json`` will record it."""
     typed = _with_out(load_config(config), out)
-    kind_of_config(typed).check(typed)
+    return kind_of_config(typed).check(typed)
 
 
 def open_run(

@@ -42,9 +42,10 @@ class PPOKind:
     def config_from_dict(self, data: Mapping[str, Any]) -> PPORunConfig:
         return PPORunConfig.from_dict(data)
 
-    def check(self, config: PPORunConfig) -> None:
-        resolve(config)
+    def check(self, config: PPORunConfig) -> PPORunConfig:
+        resolved, _ = resolve(config)
         check_loggers(config.log)
+        return resolved
 
     def open(
         self,

@@ -367,6 +367,50 @@ def test_a_folder_a_study_has_no_record_of_is_refused(tiny, tmp_path, capsys):
     assert "setting 'ghost': the study folder has no record of it" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("report_only", [True, False])
+def test_a_finished_run_folder_of_another_run_is_refused(tiny, tmp_path, capsys, report_only):
+    """gp's seed 1 replaced by neat's finished run: not counted as gp's (runs.csv said it was
+    a hypergp run), neither by the report nor by the study."""
+    copied = tmp_path / "out"
+    shutil.copytree(tiny, copied)
+    shutil.rmtree(copied / "runs" / "gp" / "seed-1")
+    shutil.copytree(copied / "runs" / "neat" / "seed-1", copied / "runs" / "gp" / "seed-1")
+    saved = (copied / "study.json").read_bytes()
+    argv = ["study", str(tiny.parent / "study.yaml"), "--out", str(copied), "--no-progress"]
+    assert main([*argv, "--report-only"] if report_only else argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    folder = copied / "runs" / "gp" / "seed-1"
+    assert f"run gp/seed-1: '{folder}' holds a finished hyperneat run" in err[0]
+    assert "setting 'gp' defines for seed 1: algorithm.name is \"hyperneat\" there, " in err[0]
+    assert '"hypergp" in the setting' in err[0]
+    assert (copied / "study.json").read_bytes() == saved  # nothing written
+
+
+def test_an_edited_run_folder_is_refused_finished_or_to_resume(tiny, tmp_path, capsys):
+    copied = tmp_path / "out"
+    shutil.copytree(tiny, copied)
+    path = copied / "runs" / "gp" / "seed-0" / "config.json"
+    saved = json.loads(path.read_text())
+    assert saved["config"]["algorithm"]["tournament_size"] == 3
+    saved["config"]["algorithm"]["tournament_size"] = 5
+    path.write_text(json.dumps(saved))
+    argv = ["study", str(tiny.parent / "study.yaml"), "--out", str(copied), "--no-progress"]
+    assert main([*argv, "--report-only"]) == 2
+    err = capsys.readouterr().err
+    assert "holds a finished hypergp run, not the run setting 'gp' defines for seed 0" in err
+    assert "algorithm.tournament_size is 5 there, 3 in the setting;" in err
+    state = json.loads((copied / "study.json").read_text())
+    del state["runs"]["gp/seed-0"]  # unfinished: the study would resume the edited run
+    (copied / "study.json").write_text(json.dumps(state))
+    assert main(argv) == 2
+    assert "holds a stopped hypergp run" in capsys.readouterr().err
+    path.unlink()  # a finished run without its config: named, not counted
+    shutil.copy(tiny / "study.json", copied / "study.json")
+    assert main([*argv, "--report-only"]) == 2
+    assert f"run gp/seed-0 finished before, but '{path}' does not exist" in capsys.readouterr().err
+
+
 def test_a_study_grows_without_rerunning_what_it_has(tiny, tmp_path, capsys):
     """New settings and more seeds run; the runs the study had are kept, untouched; a label
     or the compared pairs never mattered."""
