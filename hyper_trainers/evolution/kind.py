@@ -20,7 +20,12 @@ from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.evolution.config import TrainConfig, check_evaluator_options, run_identity
 from hyper_trainers.evolution.prepare import Prepared, prepare
 from hyper_trainers.evolution.replay import evolution_replay
-from hyper_trainers.runs.checkpoint import CheckpointError, has_checkpoint, read_checkpoint
+from hyper_trainers.runs.checkpoint import (
+    CHECKPOINT_JSON,
+    CheckpointError,
+    has_checkpoint,
+    read_checkpoint,
+)
 from hyper_trainers.runs.claim import FolderError, claim_folder
 from hyper_trainers.runs.folder import RunFolder, claim_new_folder
 from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
@@ -188,6 +193,53 @@ def resumed_config(
         raise RunFolderError(f"'{path}': {error}") from None
 
 
+def saved_checkpoint(
+    prepared: Prepared, every: int, new_budget: bool
+) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    """The checkpoint that the run in ``prepared.out`` continues from, checked to be this run's
+    and within its generation budget (``new_budget``: one given now, not config.json's); None
+    when the run stopped before its first checkpoint. CheckpointError before anything is
+    rewritten."""
+    out, config = prepared.out, prepared.config
+    if not has_checkpoint(out):
+        check_never_checkpointed(out, every)
+        return None
+    checkpoint = read_checkpoint(out)
+    theirs, ours = checkpoint[0].get("run"), run_identity(config)
+    if theirs != ours:
+        raise CheckpointError(
+            f"{out / CHECKPOINT_JSON}: belongs to another run (run {theirs}, config.json is "
+            f"run {ours})"
+        )
+    done = checkpoint[0]["generation"]
+    if config.generations is not None and config.generations < done:
+        source = "--generations, generations= in Python" if new_budget else "its config.json"
+        raise CheckpointError(
+            f"'{out}' has done {done} generations, more than the budget of "
+            f"{config.generations} ({source}); give it {done} or more"
+        )
+    return checkpoint
+
+
+def check_never_checkpointed(out: Path, every: int) -> None:
+    """A run without ``checkpoint.json`` starts again at generation 0, which loses nothing only
+    if it never finished a checkpoint: then it did at most ``every`` generations and holds at
+    most its first checkpoint's arrays (killed before their ``checkpoint.json``). A folder that
+    shows more lost its ``checkpoint.json``: CheckpointError, and nothing of it is wiped."""
+    if every == 0:  # a run that never checkpoints can only start again
+        return
+    done = [int(p.stem) for p in (out / "generations").glob("*.json") if p.stem.isdigit()]
+    arrays = sorted(p.name for p in out.glob("checkpoint-*.npz"))
+    numbers = [name.removeprefix("checkpoint-").removesuffix(".npz") for name in arrays]
+    if max(done, default=-1) >= every or any(n.isdigit() and int(n) > every for n in numbers):
+        held = [f"generations/ up to {max(done):06d}.json"] if done else []
+        raise CheckpointError(
+            f"{out / CHECKPOINT_JSON}: missing, yet the run was checkpointed (it holds "
+            f"{', '.join(held + arrays)}); resuming would start it again at generation 0: "
+            "restore checkpoint.json, or train anew in another folder"
+        )
+
+
 class EvolutionKind:
     """The evolution algorithms' runs (``ALGORITHMS``): generations, checkpoints, genotypes."""
 
@@ -255,19 +307,10 @@ class EvolutionKind:
             saved = read_config(path)
             config = resumed_config(folder, saved, budget)
             check_loggers(config.log)  # before anything is rewritten
-            every = saved_checkpoint_every(saved, path)
-            if checkpoint_every is not None:
-                every = checkpoint_every
+            saved_every = saved_checkpoint_every(saved, path)
+            every = saved_every if checkpoint_every is None else checkpoint_every
             prepared = prepare(config)
-            checkpoint = None
-            if has_checkpoint(prepared.out):
-                checkpoint = read_checkpoint(prepared.out)
-                theirs, ours = checkpoint[0].get("run"), run_identity(prepared.config)
-                if theirs != ours:
-                    raise CheckpointError(
-                        f"{prepared.out / 'checkpoint.json'}: belongs to another run "
-                        f"(run {theirs}, config.json is run {ours})"
-                    )
+            checkpoint = saved_checkpoint(prepared, saved_every, "generations" in budget)
         except BaseException:
             stack.close()
             raise

@@ -307,3 +307,30 @@ def test_resume_refuses_other_flags_and_missing_runs(tmp_path, finished, capsys)
     assert "--seed cannot be changed when resuming" in capsys.readouterr().err
     assert main(["--resume", str(tmp_path / "nope")]) == 2
     assert "nothing to resume" in capsys.readouterr().err
+
+
+def test_resume_refuses_a_budget_below_what_is_done(tmp_path, capsys):
+    out = tmp_path / "run"
+    run(CARTPOLE, out, 4)
+    config = (out / "config.json").read_bytes()
+    before = metrics(out)
+    capsys.readouterr()
+    assert main(["--resume", str(out), "--generations", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert f"cannot resume: '{out}' has done 4 generations, more than the budget of 2" in err
+    assert "give it 4 or more" in err
+    assert (out / "config.json").read_bytes() == config  # nothing rewritten
+    assert metrics(out) == before
+    assert main(["--resume", str(out), "--generations", "4"]) == 0  # its own budget: done
+
+
+def test_resume_refuses_a_lost_checkpoint_json(finished, capsys):
+    """checkpoint.json deleted, its arrays and the generations kept: not a run killed before
+    its first checkpoint, so not started again (which wiped metrics.csv and the generations)."""
+    before = metrics(finished)
+    (finished / "checkpoint.json").unlink()
+    err = _resume_error(finished, capsys)
+    assert f"{finished / 'checkpoint.json'}: missing, yet the run was checkpointed" in err
+    assert "generations/ up to 000001.json, checkpoint-000002.npz" in err
+    assert metrics(finished) == before and (finished / "generations" / "000001.json").exists()
