@@ -40,6 +40,8 @@ OWNED_KEYS: dict[str, str] = {
     "algorithm": "the setting's 'algorithm' (its name and options)",
     "generations": "the setting's 'generations'",
     "max_env_steps": "the setting's 'env_steps'",
+    "target": "the setting's 'generations' or 'env_steps' (a study's runs use their whole budget, "
+    "which its report describes; the study's 'target' is a level the report measures)",
     "evaluator": "hyper-train study --workers or --ray (each run evaluates on one core)",
 }
 

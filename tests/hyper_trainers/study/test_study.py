@@ -793,6 +793,7 @@ def _one_setting(**setting: Any) -> dict[str, Any]:
         ("algorithm.sigma0", 1.0, "the setting's 'algorithm'"),
         ("generations", 100, "the setting's 'generations'"),
         ("max_env_steps", 1000, "the setting's 'env_steps'"),
+        ("target", 400.0, "the setting's 'generations' or 'env_steps'"),
         ("evaluator.name", "process", "--workers or --ray"),
         ("evaluator.workers", 8, "--workers or --ray"),
         ("evaluator.ray_address", "auto", "--workers or --ray"),
@@ -811,11 +812,11 @@ def test_set_refuses_keys_the_study_decides(tmp_path, capsys, key, value, instea
 
 def test_set_keeps_the_keys_a_setting_may_change():
     study = StudySpec.from_dict(
-        _one_setting(set={"env.max_steps": 150, "substrate": {"hidden": 2}, "target": 400.0})
+        _one_setting(set={"env.max_steps": 150, "substrate": {"hidden": 2}, "env.episodes": 2})
     )
     data = run_data(study, study.settings[0], 1, Path("x"))
     assert data["env"]["max_steps"] == 150 and data["substrate"] == {"hidden": 2}
-    assert data["target"] == 400.0 and data["seed"] == 1
+    assert data["env"]["episodes"] == 2 and data["seed"] == 1
 
 
 @pytest.mark.parametrize("key", ["a=b", "", "env..id", "seed x", 3])
