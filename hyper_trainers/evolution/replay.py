@@ -138,12 +138,24 @@ def load_controller(folder: Path, prepared: Prepared, generation: int | None = N
         if generation < 0:
             raise ReplayError(f"--generation must be at least 0, got {generation}")
         path = folder / "generations" / f"{generation:06d}.json"
+        if not path.exists() and (folder / "generations").is_dir():
+            raise ReplayError(f"--generation {generation}: {saved_generations(folder)}")
         best = read_json(path)
         params = decoded_genotype(best, path, prepared.algorithm, substrate)
     g, index = count_field(best, path, "generation"), count_field(best, path, "index", 0)
     fitness = fitness_field(best, path)
     base = generation_seed(config.seed, g) + index * episodes
     return Controller(fitness, g, tuple(range(base, base + episodes)), params)
+
+
+def saved_generations(folder: Path) -> str:
+    """Which generations the run folder holds, in words (``the run has generations 0–4``)."""
+    saved = sorted(int(p.stem) for p in (folder / "generations").glob("*.json") if p.stem.isdigit())
+    if not saved:
+        return f"'{folder}' has no generation yet"
+    if saved[0] == saved[-1]:
+        return f"'{folder}' has generation {saved[0]} only"
+    return f"'{folder}' has generations {saved[0]}–{saved[-1]}"
 
 
 def decoded_genotype(

@@ -3,7 +3,8 @@
 Two ``hyper-train`` processes pointed at one folder would otherwise both write it and mix their
 files. :func:`claim_folder` creates the folder if needed and takes an ``fcntl.flock`` on
 ``.hyper-train.lock`` inside it, without waiting: a second claim is refused at once with
-:class:`FolderBusy`, naming the folder and the holder's PID, and touches nothing of the first.
+:class:`FolderBusy`, naming the folder and the holder's PID (or saying the holder is this very
+process), and touches nothing of the first.
 The kernel drops a flock when its process dies (even by SIGKILL), so a crashed run never leaves
 a stale claim; a clean release deletes the lock file again. Linux and macOS (``fcntl``); where
 ``fcntl`` is missing (Windows) folders are not claimed.
@@ -64,12 +65,23 @@ class FolderClaim:
         self.release()
 
 
-def _holder(path: Path) -> str:
+def _in_use(what: str, folder: Path, lock: Path) -> str:
+    """Why a claim is refused: the holder's PID from the lock file; when that is this process,
+    it holds the folder itself (a run another thread trains, or one opened and not closed)."""
     try:
-        pid = path.read_text(encoding="ascii").strip()
+        pid = lock.read_text(encoding="ascii").strip()
     except (OSError, UnicodeDecodeError):
         pid = ""
-    return f"PID {pid}" if pid.isdigit() else "PID unknown"
+    if pid == str(os.getpid()):
+        return (
+            f"{what} '{folder}' is in use by this process (PID {pid}: a run in another thread, "
+            "or one opened and not closed yet); close that run or choose another folder"
+        )
+    holder = f"PID {pid}" if pid.isdigit() else "PID unknown"
+    return (
+        f"{what} '{folder}' is in use by another hyper-train process ({holder}); "
+        "wait for it to end or choose another folder"
+    )
 
 
 def claim_folder(folder: Path, what: str = "run folder", create: bool = True) -> FolderClaim:
@@ -111,10 +123,7 @@ def claim_folder(folder: Path, what: str = "run folder", create: bool = True) ->
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            raise FolderBusy(
-                f"{what} '{folder}' is in use by another hyper-train process ({_holder(lock)}); "
-                "wait for it to end or choose another folder"
-            ) from None
+            raise FolderBusy(_in_use(what, folder, lock)) from None
         except OSError as error:  # a file system without locks
             os.close(fd)
             raise FolderError(f"cannot lock {what} '{folder}': {error.strerror}") from None

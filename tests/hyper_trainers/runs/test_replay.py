@@ -65,7 +65,8 @@ def test_replay_fresh_episodes_and_gif(cartpole_run, capsys, tmp_path):
     [
         (["--video", "x.avi"], "unknown format '.avi'"),
         (["--episodes", "0"], "argument --episodes: must be at least 1, got 0"),
-        (["--generation", "99"], "does not exist"),
+        (["--generation", "99"], "--generation 99: "),
+        (["--generation", "99"], "has generations 0–3"),  # not "is this a run folder?"
     ],
 )
 def test_replay_bad_input_is_one_line(cartpole_run, capsys, extra, message):

@@ -22,6 +22,7 @@ from hyper_testing import metrics
 from hyper_trainers.cli import main
 from hyper_trainers.runs import atomic
 from hyper_trainers.runs.claim import LOCK_NAME, FolderBusy, FolderError, claim_folder
+from hyper_trainers.training import open_run, train
 
 CARTPOLE = ["--env", "CartPole-v1", "--algo", "cmaes", "--pop-size", "6", "--seed", "4"]
 CLI = [sys.executable, "-m", "hyper_trainers.cli"]
@@ -62,6 +63,20 @@ def test_a_second_claim_is_refused_and_touches_nothing(tmp_path):
     first.release()
     assert not (folder / LOCK_NAME).exists() and (folder / "mine.txt").exists()
     claim_folder(folder).release()  # free again
+
+
+def test_a_folder_this_process_holds_is_said_to_be_ours(tmp_path):
+    """A run opened and not closed, or one another thread trains: not "another process" with
+    our own PID."""
+    config = {"env": {"id": "CartPole-v1"}, "algorithm": {"name": "cmaes", "pop_size": 4}}
+    config = {**config, "generations": 1}
+    out = tmp_path / "run"
+    with open_run(config, out=out):
+        with pytest.raises(FolderBusy) as refused:
+            train(config, out=out)
+    message = str(refused.value)
+    assert f"run folder '{out}' is in use by this process (PID {os.getpid()}:" in message
+    assert "another hyper-train process" not in message and "\n" not in message
 
 
 def test_a_claim_on_a_file_or_under_a_file_is_refused(tmp_path):
@@ -114,7 +129,7 @@ def test_a_held_run_is_not_started_nor_resumed_then_resumes_once_free(tmp_path, 
     capsys.readouterr()
     assert main(["--resume", str(out), "--generations", "4"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "in use by another hyper-train process" in err
+    assert err.count("\n") == 1 and "in use by this process" in err  # the claim is ours
     assert str(out) in err
     assert main([*CARTPOLE, "--generations", "2", "--out", str(out)]) == 2
     assert "in use" in capsys.readouterr().err
