@@ -22,6 +22,7 @@ plugins:
   - mkdocs-jupyter:
       execute: false  # shown with the outputs it was saved with; tests/test_examples.py runs it
       include_source: true
+      include: ["*.ipynb"]  # not docs/images/make_images.py (the default also renders *.py)
   - mkdocstrings:
       handlers:
         python:

@@ -63,6 +63,8 @@ def test_docs_site_builds_strictly(tmp_path):
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert (tmp_path / "api" / "vivae_gym" / "index.html").exists()
+    assert (tmp_path / "quickstart_notebook" / "index.html").exists()
+    assert not (tmp_path / "images" / "make_images").exists()  # a script, not a page
 
 
 #: Where the project's own text lives; none of it may send a reader to the team's reference notes,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 import subprocess
 import sys
@@ -38,29 +39,43 @@ def test_train_from_python(tmp_path):
 
 def test_quickstart_notebook(tmp_path, monkeypatch):
     """The notebook runs top to bottom (a tiny budget), and its replay scores the logged
-    fitness."""
+    fitness; run again in the same folder it trains into a new run folder (it used to stop
+    at its own previous run's folder)."""
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     pytest.importorskip("ipykernel")
     for key, value in {"QUICKSTART_GENERATIONS": "2", "QUICKSTART_POP": "4"}.items():
         monkeypatch.setenv(key, value)
-    monkeypatch.setenv("QUICKSTART_OUT", str(tmp_path / "run"))
+    monkeypatch.delenv("QUICKSTART_OUT", raising=False)
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    notebook = nbformat.read(EXAMPLES / "quickstart.ipynb", as_version=4)
-    client = nbclient.NotebookClient(
-        notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": tmp_path}}
-    )
-    client.execute()
+    for before in range(2):
+        notebook = nbformat.read(EXAMPLES / "quickstart.ipynb", as_version=4)
+        client = nbclient.NotebookClient(
+            notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": tmp_path}}
+        )
+        client.execute()
+        text = "".join(
+            output.get("text", "")
+            for cell in notebook.cells
+            if cell.cell_type == "code"
+            for output in cell.outputs
+        )
+        match = re.search(r"replayed fitness (\S+) over 1000 steps \(logged (\S+)\)", text)
+        assert match and match.group(1) == match.group(2), text
+        assert "f_input" in text
+        runs = sorted((tmp_path / "runs").glob("quickstart-*"))
+        assert len(runs) == before + 1, runs
+        assert len(rows(runs[-1])) == 2 and (runs[-1] / "best.gif").stat().st_size > 10_000
+
+
+def test_the_notebook_links_nowhere_relative():
+    """It is read at examples/quickstart.ipynb (GitHub, Jupyter) and as a page of the docs site:
+    no relative link works in both, so it names the pages instead."""
+    notebook = json.loads((EXAMPLES / "quickstart.ipynb").read_text(encoding="utf-8"))
     text = "".join(
-        output.get("text", "")
-        for cell in notebook.cells
-        if cell.cell_type == "code"
-        for output in cell.outputs
+        "".join(cell["source"]) for cell in notebook["cells"] if cell["cell_type"] == "markdown"
     )
-    match = re.search(r"replayed fitness (\S+) over 1000 steps \(logged (\S+)\)", text)
-    assert match and match.group(1) == match.group(2), text
-    assert "f_input" in text and len(rows(tmp_path / "run")) == 2
-    assert (tmp_path / "run" / "best.gif").stat().st_size > 10_000
+    assert not re.findall(r"\]\((?!https?://)[^)]*\)", text)
 
 
 def test_custom_scenario(tmp_path):

@@ -51,7 +51,10 @@ def claim_new_folder(out: Path) -> contextlib.ExitStack:
     try:
         stack.enter_context(claim_folder(out))
         if occupied(out):
-            raise FolderError(f"run folder '{out}' already exists and is not empty; choose --out")
+            raise FolderError(
+                f"run folder '{out}' already exists and is not empty; choose another "
+                "(--out, or out= in Python)"
+            )
     except BaseException:
         stack.close()
         raise

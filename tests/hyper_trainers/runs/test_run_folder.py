@@ -76,7 +76,7 @@ def test_a_run_never_starts_over_what_it_did_not_make(tmp_path, capsys, algo, ki
     problem = (
         "is a file, not a folder; choose another"
         if kind == "file"
-        else ("already exists and is not empty; choose --out")
+        else ("already exists and is not empty; choose another (--out, or out= in Python)")
     )
     assert err == [f"hyper-train: error: run folder '{out}' {problem}"]
     assert mine.read_text() == "my data"
