@@ -209,7 +209,13 @@ def _set_up(argv: Sequence[str], stack: contextlib.ExitStack) -> _Setup:
     jobs = plan(study, out)
     if not args.report_only:
         validate(study, out)
-    check_run_folders(jobs, state)  # what it counts or continues is the run it defines
+    gone = check_run_folders(jobs, state)  # what it counts or continues is the run it defines
+    if gone:
+        print(
+            f"{PROG}: {len(gone)} finished run(s) no longer have a folder (e.g. {gone[0]}); "
+            "they count as not finished, and run again",
+            file=sys.stderr,
+        )
     setup = _Setup(args, study, out, report, state, jobs, cores, workers)
     if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
         ray_limit, nodes = _join_ray(args, workers, out, stack)

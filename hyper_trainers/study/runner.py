@@ -231,15 +231,22 @@ def _differences(held: dict[str, Any], defined: dict[str, Any]) -> list[str]:
     ]
 
 
-def check_run_folders(jobs: Sequence[Job], state: StudyState) -> None:
+def check_run_folders(jobs: Sequence[Job], state: StudyState) -> list[str]:
     """Every run folder the study counts as finished, or would continue, holds the run its
     setting and seed define (its config resolved, budget included; not where it is or its
     loggers): StudyError naming the folder and the first difference otherwise. A setting's
     config is resolved once (its env read), at its first such run: resolving reads the env
-    and the algorithm, never the seed."""
+    and the algorithm, never the seed. A finished run whose folder is gone altogether holds
+    nothing to lose: it is no longer counted as finished, and runs again (returns their
+    keys)."""
     defined: dict[str, dict[str, Any]] = {}
+    gone: list[str] = []
     for job in jobs:
         folder, finished = Path(job.folder), state.done(job)
+        if finished and not folder.exists():
+            state.forget(job.key)
+            gone.append(job.key)
+            continue
         if not finished and not (job.resumable and (folder / "config.json").exists()):
             continue  # nothing of it counts: the run starts afresh (:func:`_run_job`)
         if job.setting not in defined:
@@ -257,6 +264,7 @@ def check_run_folders(jobs: Sequence[Job], state: StudyState) -> None:
             f"{held.get('algorithm.name')} run, not the run setting '{job.setting}' defines for "
             f"seed {job.seed}: {differences[0]}{more}; move that folder away to run it anew"
         )
+    return gone
 
 
 def _say(message: str) -> None:
@@ -416,6 +424,10 @@ class StudyState:
 
     def done(self, job: Job) -> bool:
         return self.data["runs"].get(job.key, {}).get("status") == "done"
+
+    def forget(self, key: str) -> None:
+        """The run ``key`` no longer counts as finished (its folder is gone)."""
+        self.data["runs"].pop(key, None)
 
     def record(self, key: str, status: int, seconds: float) -> None:
         entry = self.data["runs"].get(key, {"wall_time_s": 0.0})

@@ -411,6 +411,20 @@ def test_an_edited_run_folder_is_refused_finished_or_to_resume(tiny, tmp_path, c
     assert f"run gp/seed-0 finished before, but '{path}' does not exist" in capsys.readouterr().err
 
 
+def test_a_finished_run_whose_folder_is_gone_runs_again(tiny, tmp_path, capsys):
+    copied = tmp_path / "out"
+    shutil.copytree(tiny, copied)
+    shutil.rmtree(copied / "runs" / "neat" / "seed-0")
+    argv = ["study", str(tiny.parent / "study.yaml"), "--out", str(copied), "--no-progress"]
+    assert main([*argv, "--report-only"]) == 2
+    err = capsys.readouterr().err
+    assert "1 finished run(s) no longer have a folder (e.g. neat/seed-0)" in err
+    assert "1 run(s) not finished (e.g. neat/seed-0)" in err
+    assert main(argv) == 0
+    assert "(4 finished before)" in capsys.readouterr().err
+    assert outcomes(copied)["runs/neat/seed-0"] == outcomes(tiny)["runs/neat/seed-0"]
+
+
 def test_a_study_grows_without_rerunning_what_it_has(tiny, tmp_path, capsys):
     """New settings and more seeds run; the runs the study had are kept, untouched; a label
     or the compared pairs never mattered."""
