@@ -41,7 +41,7 @@ COMPOSED = {"auto": ("serial", "process")}
 #: layer and lower ones; "" is the package root
 VIVAE_LAYERS = (
     ("scenario",),
-    ("raster", "damping", "robot", "control", "kernels", "chipmunk", "world"),
+    ("raster", "damping", "robot", "control", "kernels", "chipmunk", "memory", "world"),
     ("sensors", "rays", "lookup", "config", "simulation"),
     ("rendering",),
     ("checks", "faces", "env", "vector_env", "parallel"),

@@ -30,7 +30,7 @@ from .rays import RayTargets
 from .robot import DT, RobotSpec
 from .scenario import SURFACE_FRICTION, Scenario
 from .sensors import SENSOR_LAYOUTS, Obstructions, VivaeSensors
-from .world import ARENA_BYTES, World
+from .world import World
 
 
 @dataclass(frozen=True)
@@ -151,7 +151,7 @@ class Simulation:
         self.world = World(scenario, tiles, per_tile, self.robot)
         #: Bytes a robot of this batch holds (its arena, shared in a team, and its sensors).
         self.copy_nbytes = int(
-            ARENA_BYTES * tiles / num_envs + self.sensors.num_probes * BYTES_PER_SENSOR
+            self.world.arena_nbytes * tiles / num_envs + self.sensors.num_probes * BYTES_PER_SENSOR
         )
         self.raster = friction_raster(scenario)
 

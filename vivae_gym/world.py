@@ -52,19 +52,22 @@ from .damping import (
     PUCK_ROTATIONAL_DAMPING,
     angular_factor,
 )
+from .memory import check_memory
 from .robot import RobotSpec
 from .scenario import Scenario
 
 #: World coordinates of every arena's page corner: 100 px of room for the 50 px walls.
 ORIGIN = float(2**20) + 100.0
 WALL_THICKNESS = 50.0
-#: Memory an arena holds, for memory checks: chipmunk's buffers of a space (four 32 KiB contact
-#: buffers, arbiter and tree pools) and the pymunk objects (measured: 180-300 KiB on the
-#: bundled and reference scenarios after stepping).
+#: Memory an arena holds whatever its scenario, for memory checks: chipmunk's buffers of a
+#: space (four 32 KiB contact buffers, arbiter and tree pools), its walls, and what the
+#: simulation keeps per arena (measured: 266 KiB for an empty page after stepping, 330 KiB in
+#: ``arena`` with its robots pushing crates).
 ARENA_BYTES = 320 * 2**10
-#: The most memory a world's arenas may take (26 214 arenas): far beyond a batch that pays
-#: (a generation of 1000 single-robot episodes holds 1000), well within a workstation's memory.
-MAX_WORLD_BYTES = 8 * 2**30
+#: ... and per convex shape piece (a wall, fixed obstacle or movable piece; measured 1.3 KiB),
+#: and per dynamic body (a robot, crate or puck with its rows of the state; measured 3.5 KiB).
+PIECE_BYTES = 2 * 2**10
+BODY_BYTES = 4 * 2**10
 
 ROBOT, STATIC, MOVABLE = 1, 2, 3  # pymunk collision types
 
@@ -166,16 +169,22 @@ def wall_rings(width: float, height: float) -> list[np.ndarray]:
     ]
 
 
-def check_arenas(num_tiles: int) -> None:
-    """Refuse more arenas than :data:`MAX_WORLD_BYTES` holds, before building any."""
-    if num_tiles * ARENA_BYTES > MAX_WORLD_BYTES:
-        raise ValueError(
-            f"{num_tiles} independent arenas would hold about "
-            f"{num_tiles * ARENA_BYTES / 2**30:.1f} GiB of physics (each has a pymunk space "
-            f"of its own, ~{ARENA_BYTES // 2**10} KiB); at most "
-            f"{MAX_WORLD_BYTES // ARENA_BYTES} arenas ({MAX_WORLD_BYTES / 2**30:.0f} GiB) "
-            "are built at once"
-        )
+def arena_bytes(static_pieces: int, bodies: int, dynamic_pieces: int) -> int:
+    """Bytes one arena holds: :data:`ARENA_BYTES`, plus its shapes and bodies (a scenario of
+    many obstacles holds more; ``arena``'s 24 shapes and 8 bodies: 400 KiB)."""
+    return ARENA_BYTES + PIECE_BYTES * (static_pieces + dynamic_pieces) + BODY_BYTES * bodies
+
+
+def check_arenas(num_tiles: int, nbytes: int, name: str) -> None:
+    """Refuse ``num_tiles`` arenas of ``nbytes`` each (of scenario ``name``) that this process
+    could not allocate (:func:`vivae_gym.memory.memory_budget`), before building any: chipmunk
+    does not check its allocations and would die with a segfault half-way."""
+    check_memory(
+        f"{num_tiles} independent arenas of scenario {name!r} (a pymunk space each, "
+        f"~{nbytes // 2**10} KiB)",
+        float(num_tiles) * nbytes,
+        "build fewer envs at once",
+    )
 
 
 class World:
@@ -201,7 +210,6 @@ class World:
         self.parts = movable_parts(scenario)
         self.num_movables = num_tiles * len(self.parts)
         self.num_bodies = self.num_robots + self.num_movables
-        check_arenas(num_tiles)
         #: World coordinates of a tile's page corner, the same for every tile.
         self.origin = np.array([ORIGIN, ORIGIN])
         #: ``origin`` per body, for the kernels that convert between world and local coordinates.
@@ -214,6 +222,13 @@ class World:
         movable_shapes = [
             [piece for ring in part.rings for piece in convex_pieces(ring)] for part in self.parts
         ]
+        #: Bytes each arena holds, its robots included (see :func:`arena_bytes`).
+        self.arena_nbytes = arena_bytes(
+            len(static_pieces),
+            robots_per_tile + len(self.parts),
+            robots_per_tile + sum(max(len(p), 1) for p in movable_shapes),
+        )
+        check_arenas(num_tiles, self.arena_nbytes, scenario.name)
 
         robots: list[pymunk.Body] = []
         movables: list[pymunk.Body] = []

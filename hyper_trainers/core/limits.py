@@ -8,12 +8,16 @@ fails in one line naming the value, the memory it would take and the limit, inst
 ``MemoryError`` traceback (or after numpy has tried to allocate 74 GiB).
 
 The budget is half the machine's physical memory (what is left for the envs, Python and the
-rest of the system), or 4 GiB where the platform does not tell.
+rest of the system), or 4 GiB where the platform does not tell; less if the process may not
+allocate that much: the address space left under its ``RLIMIT_AS`` (``ulimit -v``, ``prlimit
+--as``; past it allocations fail, and C extensions that do not check them crash), or the memory
+the system has available (``MemAvailable``).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
 #: the share of physical memory one run's checked allocations may take
 MEMORY_FRACTION = 0.5
@@ -34,12 +38,45 @@ def physical_memory() -> int | None:
         return None
 
 
+def _proc_bytes(path: str, key: str) -> int | None:
+    """The ``key:  <n> kB`` entry of a Linux /proc file in bytes, or None."""
+    try:
+        with open(path, encoding="ascii") as text:
+            found = [line.split()[1] for line in text if line.startswith(key + ":")]
+        return int(found[0]) * 1024 if found else None
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def process_bounds() -> list[tuple[int, str]]:
+    """What bounds this process's allocations beyond the machine: the address space left under
+    ``RLIMIT_AS``, the memory available; each with its reason (empty where neither is known)."""
+    bounds = []
+    if sys.platform != "win32":
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if soft != resource.RLIM_INFINITY:
+            left = max(soft - (_proc_bytes("/proc/self/status", "VmSize") or 0), 0)
+            why = f"what is left of the process's RLIMIT_AS of {format_bytes(soft)}"
+            bounds.append((left, why))
+    available = _proc_bytes("/proc/meminfo", "MemAvailable")
+    if available:
+        bounds.append((available, "the memory available"))
+    return bounds
+
+
 def memory_budget() -> tuple[int, str]:
     """The budget in bytes and how it was derived (for the error message)."""
     total = physical_memory()
     if not total:
-        return FALLBACK_BUDGET, "the fallback when physical memory is unknown"
-    return int(total * MEMORY_FRACTION), f"half of the {format_bytes(total)} of physical memory"
+        machine = FALLBACK_BUDGET, "the fallback when physical memory is unknown"
+    else:
+        machine = (
+            int(total * MEMORY_FRACTION),
+            f"half of the {format_bytes(total)} of physical memory",
+        )
+    return min([machine, *process_bounds()])
 
 
 def format_bytes(nbytes: float) -> str:

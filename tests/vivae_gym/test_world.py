@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -211,6 +214,58 @@ def test_a_chipmunk_laid_out_otherwise_is_refused_loudly():
                 check_layout(wrong)
 
 
-def test_more_arenas_than_memory_allows_is_a_clear_error_before_building():
-    with pytest.raises(ValueError, match=r"100000 independent arenas would hold about 30.5 GiB"):
+def test_more_arenas_than_memory_allows_is_a_clear_error_before_building(monkeypatch):
+    from vivae_gym import memory
+
+    monkeypatch.setattr(memory, "memory_budget", lambda: (2**30, "a test's budget"))
+    with pytest.raises(ValueError) as error:
         World(scenario(300, 300, [(50, 50, 0)]), 100_000, 1, RobotSpec())
+    assert str(error.value) == (
+        "100000 independent arenas of scenario 'test' (a pymunk space each, ~334 KiB) would "
+        "need about 31.9 GiB, more than this process may allocate (a test's budget); build "
+        "fewer envs at once"
+    )
+
+
+def test_each_arena_counts_its_shapes_and_bodies():
+    """A scenario's obstacles and pucks cost memory in every copy (measured 1.3 KiB a fixed
+    shape, 3.5 KiB a puck): the copy's bytes grow with them."""
+    empty = ViVAEVectorEnv(1, scenario(1000, 1000, [(500, 100, 0)])).copy_nbytes
+    crowded = scenario(
+        1000,
+        1000,
+        [(500, 100, 0)],
+        fixed=[(20 + 30 * i, 400, 10, 10) for i in range(30)],
+        pucks=[(25 + 30 * i, 600, 5) for i in range(30)],
+    )
+    assert ViVAEVectorEnv(1, crowded).copy_nbytes >= empty + 30 * 1300 + 30 * 3500
+    assert ViVAEVectorEnv(1, "arena").copy_nbytes > ViVAEVectorEnv(1, "oval").copy_nbytes
+
+
+ADDRESS_SPACE_CHILD = """
+import resource, sys
+import numpy as np
+from vivae_gym import ViVAEVectorEnv
+ViVAEVectorEnv(2, "arena").reset(seed=0)
+used = next(int(l.split()[1]) * 1024 for l in open("/proc/self/status") if l.startswith("VmSize"))
+hard = resource.getrlimit(resource.RLIMIT_AS)[1]
+resource.setrlimit(resource.RLIMIT_AS, (used + 300 * 2**20, hard))
+try:
+    ViVAEVectorEnv(2000, "arena")
+except ValueError as error:
+    print(error)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS and /proc: Linux")
+def test_arenas_beyond_the_address_space_limit_are_refused_not_a_segfault():
+    """Under ``prlimit --as`` chipmunk's unchecked mallocs fail half-way through building the
+    arenas (a segfault): the check counts what the process may still allocate, not a fixed
+    cap. 2000 arena copies (~750 MiB) against 300 MiB of address space."""
+    out = subprocess.run(
+        [sys.executable, "-c", ADDRESS_SPACE_CHILD], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, (out.returncode, out.stderr[-500:])
+    line = out.stdout.strip()
+    assert line.startswith("2000 independent arenas of scenario 'arena' (a pymunk space each, ")
+    assert "more than this process may allocate (" in line and "RLIMIT_AS of " in line

@@ -4,6 +4,8 @@ import csv
 import dataclasses
 import json
 import math
+import subprocess
+import sys
 import tracemalloc
 
 import numpy as np
@@ -191,8 +193,38 @@ def test_sizes_are_refused_before_allocating(tmp_path, capsys, argv, expected):
     line, peak = refused(argv, tmp_path, capsys)
     assert line.startswith("hyper-train: error: ")
     assert expected in line
-    assert "physical memory" in line or "fallback" in line
+    assert any(why in line for why in ("physical memory", "fallback", "available", "RLIMIT_AS"))
     assert peak < BIG
+
+
+ADDRESS_SPACE_CHILD = """
+import resource, sys
+from hyper_trainers.cli import main
+used = next(int(l.split()[1]) * 1024 for l in open("/proc/self/status") if l.startswith("VmSize"))
+hard = resource.getrlimit(resource.RLIMIT_AS)[1]
+resource.setrlimit(resource.RLIMIT_AS, (used + 1500 * 2**20, hard))
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS and /proc: Linux")
+def test_the_budget_is_what_the_process_may_allocate(tmp_path):
+    """Under ``prlimit --as`` the budget is what the address-space limit leaves, not half the
+    machine: 20 000 arena copies (~7 GiB) are refused in one line before the run folder,
+    instead of chipmunk's segfault while the evaluator builds them."""
+    out = tmp_path / "run"
+    argv = ["--algo", "cmaes", "--pop-size", "20000", "--generations", "1"]
+    argv += ["--evaluator", "serial", "--set", "env.kwargs={scenario: arena}", "--out", str(out)]
+    done = subprocess.run(
+        [sys.executable, "-c", ADDRESS_SPACE_CHILD, *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    err = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(err) == 1 and not out.exists(), (done.returncode, err[-3:])
+    assert "for a population of 20 000 would need" in err[0]
+    assert "what is left of the process's RLIMIT_AS of " in err[0]
 
 
 def test_hypergp_offspring_are_sized(tmp_path, capsys):
