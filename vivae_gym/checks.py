@@ -99,7 +99,7 @@ def check_action(action: Any, shape: tuple[int, int], name: str = "action") -> n
     """Actions as a float array of ``shape == (N, 2)``, or a clear error naming ``name``.
 
     Accepted: anything ``numpy.asarray`` makes a real-number array of that shape (a list, a
-    float32/float64/integer/bool array; for ``N == 1`` any two numbers, ``(2,)`` or ``(1, 2)``).
+    float32/float64/integer/bool array; for ``N == 1`` also shape ``(2,)``).
     Refused with a TypeError: None and non-numeric dtypes (complex, strings, objects); with a
     ValueError: another shape. Clipping to [-1, 1] and refusing non-finite values happen in the
     step kernel (:func:`vivae_gym.kernels.drive`), which reads every action anyway; the faces
@@ -120,7 +120,7 @@ def check_action(action: Any, shape: tuple[int, int], name: str = "action") -> n
             )
         array = array.astype(np.float64)
     if array.shape != shape:
-        if array.size == 2 and shape == (1, 2):
+        if array.shape == (2,) and shape == (1, 2):
             array = array.reshape(shape)
         else:
             raise ValueError(f"{name} must have {_expected(shape)}, got {_described(array)}")

@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .control import CONTROL_LAWS
 from .scenario import check_rules
 from .sensors import SENSOR_LAYOUTS
@@ -70,64 +72,55 @@ class ViVAEConfig:
     scenario_rules: str = "ours"
 
     def __post_init__(self) -> None:
-        choices = {
-            "sensor_layout": list(SENSOR_LAYOUTS),
-            "fitness_scale": list(FITNESS_SCALES),
-        }
-        for name, allowed in choices.items():  # before `in`, which fails on unhashable values
+        """Check every option: a TypeError for a value of the wrong type (``"3"``, None, a bool
+        for a number), a ValueError for one of the right type out of range; numpy integers and
+        floats count as Python's."""
+        for name, allowed in (
+            ("sensor_layout", list(SENSOR_LAYOUTS)),
+            ("fitness_scale", list(FITNESS_SCALES)),
+        ):
             value = getattr(self, name)
-            if not isinstance(value, str) or value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+            _check_choice(value, name, allowed, f"{name} must be one of {allowed}, got {value!r}")
         check_rules(self.scenario_rules)
-        grid = self.sensor_grid
-        if (
-            not isinstance(grid, (tuple, list))
-            or len(grid) != 2
-            or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in grid)
-        ):
-            raise ValueError(
-                f"sensor_grid must be two positive integers (distances, angles), got {grid!r}"
-            )
+        grid = _pair(self.sensor_grid, "sensor_grid", "two positive integers (distances, angles)")
+        if not all(_is_integer(n) for n in grid):
+            raise TypeError(f"sensor_grid must be two positive integers, got {grid!r}")
+        if min(grid) < 1:
+            raise ValueError(f"sensor_grid must be two positive integers, got {grid!r}")
         object.__setattr__(self, "sensor_grid", (int(grid[0]), int(grid[1])))
-        sensors = grid[0] * grid[1]
-        if sensors * BYTES_PER_SENSOR > MAX_SENSOR_BYTES:
-            thousands = f"{sensors:,}".replace(",", " ")
-            raise ValueError(
-                f"sensor_grid={list(grid)} gives {thousands} sensors; their arrays would need "
-                f"{sensors * BYTES_PER_SENSOR / 2**30:.1f} GiB per env "
-                f"(limit {MAX_SENSOR_BYTES / 2**30:.1f} GiB)"
-            )
-        radii = self.sensor_radii
-        if (
-            not isinstance(radii, (tuple, list))
-            or len(radii) != 2
-            or not all(_finite(r) and r >= 0 for r in radii)
-            or radii[0] > radii[1]
-        ):
+        check_sensor_count(self.sensor_grid)
+        radii = _pair(self.sensor_radii, "sensor_radii", "two radii 0 <= near <= far in px")
+        if not all(_is_number(r) for r in radii):
+            raise TypeError(f"sensor_radii must be two numbers of px, got {radii!r}")
+        if not all(math.isfinite(r) and r >= 0 for r in radii) or radii[0] > radii[1]:
             raise ValueError(
                 f"sensor_radii must be two finite radii 0 <= near <= far in px, got {radii!r}"
             )
         object.__setattr__(self, "sensor_radii", (float(radii[0]), float(radii[1])))
-        if not isinstance(self.rays, int) or isinstance(self.rays, bool) or self.rays < 1:
+        if not _is_integer(self.rays):
+            raise TypeError(f"rays must be a positive integer, got {self.rays!r}")
+        if self.rays < 1:
             raise ValueError(f"rays must be a positive integer, got {self.rays!r}")
-        for name in ("ray_length", "friction_distance"):
-            value = getattr(self, name)
-            if not _finite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive number of px, got {value!r}")
-        if not isinstance(self.control, str) or self.control not in CONTROL_LAWS:
-            raise ValueError(
-                f"control: unknown control law {self.control!r}; choose one of "
-                f"{sorted(CONTROL_LAWS)}"
-            )
+        object.__setattr__(self, "rays", int(self.rays))
+        for name, low in (
+            ("ray_length", 0.0),
+            ("friction_distance", 0.0),
+            ("start_position_noise", None),
+            ("start_heading_noise", None),
+        ):
+            _check_number(self, name, low)
+        _check_choice(
+            self.control,
+            "control",
+            sorted(CONTROL_LAWS),
+            f"control: unknown control law {self.control!r}; choose one of {sorted(CONTROL_LAWS)}",
+        )
         object.__setattr__(self, "start", _check_start(self.start))
-        for name in ("start_position_noise", "start_heading_noise"):
-            value = getattr(self, name)
-            if not _finite(value) or value < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if not isinstance(self.terminate_on_collision, bool):
-            raise ValueError(
+        if not isinstance(self.terminate_on_collision, (bool, np.bool_)):
+            raise TypeError(
                 f"terminate_on_collision must be True or False, got {self.terminate_on_collision!r}"
             )
+        object.__setattr__(self, "terminate_on_collision", bool(self.terminate_on_collision))
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> ViVAEConfig:
@@ -146,14 +139,70 @@ class ViVAEConfig:
         return dataclasses.asdict(self)
 
 
+def _is_integer(value: Any) -> bool:
+    """An ``int`` or numpy integer, not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_number(value: Any) -> bool:
+    """A real number (``int``, ``float`` or numpy's), not a bool."""
+    return _is_integer(value) or isinstance(value, (float, np.floating))
+
+
 def _is_index(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    return _is_integer(value) and value >= 0
+
+
+def _pair(value: Any, name: str, what: str) -> tuple[Any, Any]:
+    """``value`` as a pair if it is a tuple, list or 1-D array; TypeError if it is none, a
+    ValueError if it holds another number of entries."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = tuple(value)
+    if not isinstance(value, (tuple, list)):
+        raise TypeError(f"{name} must be {what}, got {value!r:.80}")
+    if len(value) != 2:
+        raise ValueError(f"{name} must be {what}, got {len(value)} values {value!r:.80}")
+    return value[0], value[1]
+
+
+def _check_choice(value: Any, name: str, allowed: Any, refusal: str) -> None:
+    """A string among ``allowed``: TypeError for another type, ValueError for another string."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be one of {list(allowed)}, got {value!r:.80}")
+    if value not in allowed:
+        raise ValueError(refusal)
+
+
+def _check_number(config: ViVAEConfig, name: str, positive: float | None) -> None:
+    """A finite number, > ``positive`` if it is given (px), else >= 0; stored as a float."""
+    value = getattr(config, name)
+    what = "a positive number of px" if positive is not None else "a finite number >= 0"
+    if not _is_number(value):
+        raise TypeError(f"{name} must be {what}, got {value!r:.80}")
+    if not math.isfinite(value) or (value <= 0 if positive is not None else value < 0):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    object.__setattr__(config, name, float(value))
+
+
+def check_sensor_count(grid: tuple[int, int]) -> None:
+    """Refuse a grid whose arrays would take more than :data:`MAX_SENSOR_BYTES` per env."""
+    sensors = grid[0] * grid[1]
+    if sensors * BYTES_PER_SENSOR > MAX_SENSOR_BYTES:
+        thousands = f"{sensors:,}".replace(",", " ")
+        raise ValueError(
+            f"sensor_grid={list(grid)} gives {thousands} sensors; their arrays would need "
+            f"{sensors * BYTES_PER_SENSOR / 2**30:.1f} GiB per env "
+            f"(limit {MAX_SENSOR_BYTES / 2**30:.1f} GiB)"
+        )
 
 
 def _check_start(start: Any) -> int | str | tuple[int, ...]:
-    """``start`` as the config keeps it: an index, ``"random"`` or a tuple of indices."""
+    """``start`` as the config keeps it: an index, ``"random"`` or a tuple of indices (a
+    TypeError for another type or a list of non-integers, a ValueError for another string, a
+    negative index or an empty list)."""
     if (isinstance(start, str) and start == "random") or _is_index(start):
-        return start
+        return start if isinstance(start, str) else int(start)
+    wrong_type = not isinstance(start, (str, list, tuple)) and not _is_integer(start)
     if isinstance(start, (list, tuple)):
         if len(start) > MAX_START_POSES:
             raise ValueError(
@@ -162,11 +211,8 @@ def _check_start(start: Any) -> int | str | tuple[int, ...]:
             )
         if start and all(_is_index(i) for i in start):
             return tuple(int(i) for i in start)
-    raise ValueError(
+        wrong_type = not all(_is_integer(i) for i in start)
+    raise (TypeError if wrong_type else ValueError)(
         "start must be a start-pose index (int >= 0), 'random' or a non-empty list of "
         f"indices, got {start!r:.80}"
     )
-
-
-def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

@@ -288,18 +288,18 @@ def test_a_start_list_changes_nothing_else():
 
 
 @pytest.mark.parametrize(
-    ("start", "message"),
+    ("start", "error", "message"),
     [
-        ([], "a non-empty list of indices, got \\[\\]"),
-        ([0, -1], "got \\[0, -1\\]"),
-        ([0, 1.0], "got \\[0, 1.0\\]"),
-        ([True], "got \\[True\\]"),
-        ([0, 15], "start lists pose 15 but scenario 'paper-starts' has 15 start pose"),
-        (list(range(10_001)), "start lists 10001 start poses; at most 10000"),
+        ([], ValueError, "a non-empty list of indices, got \\[\\]"),
+        ([0, -1], ValueError, "got \\[0, -1\\]"),
+        ([0, 1.0], TypeError, "got \\[0, 1.0\\]"),
+        ([True], TypeError, "got \\[True\\]"),
+        ([0, 15], ValueError, "start lists pose 15 but scenario 'paper-starts' has 15 start pose"),
+        (list(range(10_001)), ValueError, "start lists 10001 start poses; at most 10000"),
     ],
 )
-def test_bad_start_lists_are_named(start, message):
-    with pytest.raises(ValueError, match=message):
+def test_bad_start_lists_are_named(start, error, message):
+    with pytest.raises(error, match=message):
         ViVAEEnv(scenario="paper-starts", start=start)
 
 
@@ -315,7 +315,12 @@ def test_a_start_list_takes_no_teams():
     [
         ({"sensor_grids": (3, 5)}, TypeError, "unknown ViVAE option.*sensor_grids"),
         ({"sensor_grid": (3, 0)}, ValueError, "sensor_grid must be two positive integers"),
-        ({"sensor_grid": 5}, ValueError, "sensor_grid must be two positive integers"),
+        ({"sensor_grid": 5}, TypeError, "sensor_grid must be two positive integers"),
+        ({"sensor_grid": ("3", "5")}, TypeError, "sensor_grid must be two positive integers"),
+        ({"sensor_grid": None}, TypeError, "sensor_grid must be two positive integers"),
+        ({"sensor_grid": (3, 5, 7)}, ValueError, "sensor_grid must be two positive integers"),
+        ({"scenario": ""}, ValueError, r"^scenario name is empty \(''\): give a bundled"),
+        ({"scenario": "  "}, ValueError, "scenario name is empty"),
         ({"sensor_radii": (40, 10)}, ValueError, "sensor_radii"),
         ({"sensor_layout": "lidar"}, ValueError, "sensor_layout must be one of"),
         ({"control": "tank"}, ValueError, "unknown control law 'tank'"),
@@ -389,12 +394,33 @@ def test_every_option_is_covered():
     ("key", "value"), [(k, v) for k, values in WRONG_TYPES.items() for v in values]
 )
 def test_a_value_of_the_wrong_type_is_named(key, value):
-    with pytest.raises(ValueError) as error:
+    """A TypeError, as docs/environment.md's "Accepted values and limits" says of every value
+    of the wrong type."""
+    with pytest.raises(TypeError) as error:
         ViVAEConfig.from_kwargs(**{key: value})
     message = str(error.value)
     assert key.replace("scenario_rules", "scenario rules") in message, message
     assert "must be" in message or "choose one of" in message, message
     assert len(message.splitlines()) == 1
+
+
+def test_numpy_numbers_are_options_as_pythons():
+    """numpy integers and floats count as Python's, as ``num_envs`` takes them."""
+    config = ViVAEConfig(
+        sensor_grid=(np.int64(3), np.int32(5)),
+        sensor_radii=(np.float32(10), np.int64(40)),
+        rays=np.int64(7),
+        ray_length=np.float64(30),
+        start=np.int64(0),
+        start_position_noise=np.float32(0.5),
+        terminate_on_collision=np.bool_(True),
+    )
+    assert config.sensor_grid == (3, 5) and type(config.sensor_grid[0]) is int
+    assert config.sensor_radii == (10.0, 40.0) and type(config.rays) is int
+    assert type(config.terminate_on_collision) is bool and type(config.start) is int
+    env = ViVAEEnv(sensor_grid=np.array([3, 5]))
+    assert env.observation_space.shape == (15,)
+    assert config == ViVAEConfig(**config.to_dict())
 
 
 def test_an_unhashable_fitness_scale_is_one_line_from_the_cli(tmp_path, capsys):

@@ -1212,10 +1212,13 @@ def original_rules(body: str, **kwargs) -> Scenario:
 
 
 def test_rules_are_validated_and_cached_apart(tmp_path):
-    for bad in ("java", "Original", None, 1):
-        with pytest.raises(
-            ValueError, match=r"scenario rules must be one of 'ours', 'original', not"
-        ):
+    for bad, error in (
+        ("java", ValueError),
+        ("Original", ValueError),
+        (None, TypeError),
+        (1, TypeError),
+    ):
+        with pytest.raises(error, match=r"scenario rules must be one of 'ours', 'original', not"):
             load_scenario("road", rules=bad)
     path = tmp_path / "shifted.svg"
     path.write_text(

@@ -123,12 +123,14 @@ def list_scenarios() -> list[str]:
 
 
 def check_rules(rules) -> str:
-    """``rules`` if it is one of :data:`SCENARIO_RULES`, else a ValueError naming them."""
-    if not isinstance(rules, str) or rules not in SCENARIO_RULES:
-        raise ValueError(
-            f"scenario rules must be one of {', '.join(map(repr, SCENARIO_RULES))}, not {rules!r}"
-        )
-    return rules
+    """``rules`` if it is one of :data:`SCENARIO_RULES`, else a TypeError (not a string) or a
+    ValueError (another string) naming them."""
+    if isinstance(rules, str) and rules in SCENARIO_RULES:
+        return rules
+    error = ValueError if isinstance(rules, str) else TypeError
+    raise error(
+        f"scenario rules must be one of {', '.join(map(repr, SCENARIO_RULES))}, not {rules!r}"
+    )
 
 
 def load_scenario(source: str | os.PathLike[str] | Scenario, rules: str = "ours") -> Scenario:
@@ -148,11 +150,16 @@ def load_scenario(source: str | os.PathLike[str] | Scenario, rules: str = "ours"
         ScenarioError: the file is missing, unreadable or not a valid scenario; the message
             starts with the path and names the problem.
         ValueError: ``rules`` is not one of :data:`SCENARIO_RULES`.
-        TypeError: ``source`` is of another type.
+        TypeError: ``source`` or ``rules`` is of another type.
     """
     check_rules(rules)
     if isinstance(source, Scenario):
         return source
+    if isinstance(source, str) and not source.strip():
+        raise ScenarioError(
+            f"scenario name is empty ({source!r}): give a bundled scenario "
+            f"({', '.join(SCENARIOS)}) or the path of an SVG file"
+        )
     if isinstance(source, str) and source in SCENARIOS:
         path, where = SCENARIOS[source], SCENARIOS[source].name
     elif isinstance(source, str | os.PathLike):
