@@ -91,8 +91,8 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     ```
 
     * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``, ``"paper"``,
-      ``"convoy"``, ``"paper-starts"``), a path to an Inkscape SVG, or a
-      :class:`vivae_gym.Scenario`.
+      ``"convoy"``, ``"paper-starts"``: ``vivae_gym.list_scenarios()`` returns them), a path to
+      an Inkscape SVG, or a :class:`vivae_gym.Scenario`.
     * ``sensor_layout``, ``sensor_grid``, ``sensor_radii``: the grid's (distances, angles) and
       the radii of its nearest and farthest ring; ``rays``, ``ray_length``, ``friction_distance``
       configure the ``"vivae"`` layout.

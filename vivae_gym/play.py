@@ -191,8 +191,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scenario",
         default="road",
-        help=f"a bundled scenario ({', '.join(list_scenarios())}) or an Inkscape SVG file "
-        "(default road)",
+        help=f"a bundled scenario ({', '.join(list_scenarios())}: vivae_gym.list_scenarios() "
+        "lists them) or an Inkscape SVG file (default road)",
     )
     parser.add_argument(
         "--sensor-grid",

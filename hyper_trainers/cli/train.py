@@ -79,6 +79,11 @@ def _config_keys() -> str:
     lines.append(
         "  " + ", ".join(f.name for f in dataclasses.fields(TrainConfig) if f.name not in skip)
     )
+    lines.append(
+        "ViVAE's scenarios: --set env.kwargs.scenario=NAME, a bundled name (road, arena, ...;\n"
+        "  python -c 'import vivae_gym; print(vivae_gym.list_scenarios())' lists them) or an "
+        "SVG path"
+    )
     return "\n".join(lines)
 
 

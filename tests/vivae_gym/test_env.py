@@ -404,6 +404,14 @@ def test_a_value_of_the_wrong_type_is_named(key, value):
     assert len(message.splitlines()) == 1
 
 
+def test_the_docstring_says_how_to_list_the_scenarios():
+    """``vivae_gym.SCENARIOS`` does not exist: the env's docstring names the function that does
+    and lists what it returns."""
+    doc = " ".join((ViVAEEnv.__doc__ or "").split())
+    assert "vivae_gym.list_scenarios()" in doc and not hasattr(vivae_gym, "SCENARIOS")
+    assert all(f'``"{name}"``' in doc for name in vivae_gym.list_scenarios())
+
+
 def test_numpy_numbers_are_options_as_pythons():
     """numpy integers and floats count as Python's, as ``num_envs`` takes them."""
     config = ViVAEConfig(

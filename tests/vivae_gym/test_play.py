@@ -329,3 +329,5 @@ def test_help_shows_the_keys():
     for text in ("up, W", "down, S", "left, A", "right, D", "R ", "Esc"):
         assert text in result.stdout
     assert "pygame-ce" not in result.stdout  # the support prompt stays hidden
+    # the way to list the bundled scenarios (there is no vivae_gym.SCENARIOS)
+    assert "vivae_gym.list_scenarios()" in " ".join(result.stdout.split())

@@ -141,6 +141,8 @@ def test_help_lists_the_registries():
     text = build_parser().format_help()
     for name in [*ALGORITHMS, *EVALUATORS]:
         assert name in text
+    # ViVAE's scenarios, and how to list them (there is no vivae_gym.SCENARIOS)
+    assert "env.kwargs.scenario=NAME" in text and "vivae_gym.list_scenarios()" in text
 
 
 def test_console_script_end_to_end(tmp_path):
