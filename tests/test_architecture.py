@@ -44,7 +44,7 @@ VIVAE_LAYERS = (
     ("raster", "damping", "robot", "control", "kernels", "chipmunk", "memory", "world"),
     ("sensors", "rays", "lookup", "config", "simulation"),
     ("rendering",),
-    ("checks", "faces", "env", "vector_env", "parallel"),
+    ("checks", "faces", "keys", "env", "vector_env", "parallel"),
     ("", "demo", "play"),
 )
 #: the modules that draw, the only ones that may import pygame

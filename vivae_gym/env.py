@@ -16,6 +16,7 @@ from .checks import (
     raise_if_not_finite,
 )
 from .faces import Face, action_space, build
+from .keys import keys_to_action
 from .scenario import Scenario
 
 if TYPE_CHECKING:
@@ -98,7 +99,10 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
       configure the ``"vivae"`` layout.
     * ``control``: ``"vivae"`` or ``"differential"``.
     * ``fitness_scale``: ``"top_speed"`` or ``"road_speed"``, the unit of reward (see Rewards).
-    * ``render_mode``: ``"human"`` or ``"rgb_array"``.
+    * ``render_mode``: ``"human"`` or ``"rgb_array"``; the window's frame rate is
+      ``metadata["render_fps"]``, its size ``render_scale`` (both may be set on the instance
+      before the first render). ``gymnasium.utils.play.play(env)`` drives it from the keyboard
+      (:meth:`get_keys_to_action`), as ``python -m vivae_gym.play`` does.
 
     `info` holds ``x``, ``y`` (px, y down), ``heading`` (rad, 0 = up, clockwise positive),
     ``speed`` (px/s), ``odometer`` (px), ``average_speed``, ``collisions`` and ``start_index``.
@@ -115,6 +119,9 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     default_fitness = "average_speed"
     #: the two actions, for pictures of a controller
     action_names = ("left wheel", "right wheel")
+    #: image px per world px of :meth:`render`'s pictures and window (>= 1; set it before the
+    #: first render, as ``python -m vivae_gym.play --zoom`` does)
+    render_scale: float = 1.0
 
     def __init__(
         self,
@@ -182,8 +189,17 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is None:
             from .rendering import Renderer
 
-            self._renderer = Renderer(self.scenario, self.render_mode, self.metadata["render_fps"])
+            self._renderer = Renderer(
+                self.scenario, self.render_mode, self.metadata["render_fps"], self.render_scale
+            )
         return self._renderer.render(self.simulation.frame(0))
+
+    def get_keys_to_action(self) -> dict[Any, Any]:
+        """The keyboard's driving keys for ``gymnasium.utils.play.play``: arrows or WASD, every
+        combination mixed into the wheels as ``python -m vivae_gym.play`` mixes them, under
+        this env's control law (:func:`vivae_gym.keys.keys_to_action`); ``""``, no key held,
+        is its action too (Gymnasium's default ``noop=0`` is no action of this env)."""
+        return keys_to_action(self.config.control)
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -7,46 +7,39 @@ button quits; each episode's fitness, ``info["average_speed"]``, is printed when
 on quit, or when it truncates or terminates, after which a new one starts). As in Gymnasium's
 CarRacing and Minigrid's manual control, the keys held make the action of every step.
 
-The keys mix into the wheels as an arcade drive: a throttle (up - down) and a turn (right - left)
-become ``throttle ∓ turn`` on the wheels, clipped to [-1, 1], with the side that makes the
-robot turn the way the arrow points under the env's control law; which side that is, and
-whether equal wheels drive straight, is asked of the law itself (:func:`steering`). Under the
-``vivae`` law equal wheels turn left (ties turn left, as in the original), so with no turn key
-held the turn alternates right and left every step and the robot holds its heading.
+The keys mix into the wheels as an arcade drive (:mod:`vivae_gym.keys`, which Gymnasium's own
+``gymnasium.utils.play.play`` uses too, through the env's ``get_keys_to_action``): a throttle
+(up - down) and a turn (right - left) become ``throttle ∓ turn`` on the wheels, clipped to
+[-1, 1], with the side that makes the robot turn the way the arrow points under the env's
+control law; which side that is, and whether equal wheels drive straight, is asked of the law
+itself (:func:`~vivae_gym.keys.steering`). Under the ``vivae`` law equal wheels turn left (ties
+turn left, as in the original), so with no turn key held the turn alternates right and left
+every step and the robot holds its heading.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
+import math
 import os
 import sys
-from collections.abc import Callable, Collection, Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import gymnasium
-import numpy as np
 
 from . import ENV_ID
 from .checks import check_seed
-from .control import CONTROL_LAWS, get_control_law
+from .control import CONTROL_LAWS
 from .env import ViVAEEnv
-from .robot import RobotSpec
+from .keys import BACK, FORWARD, LEFT, RIGHT, STRAIGHT_DITHER, action_for, steering
 from .scenario import list_scenarios
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame  # noqa: E402  (once its support prompt is hidden, as rendering does)
 
-#: the driving keys: arrows and WASD alike
-FORWARD = (pygame.K_UP, pygame.K_w)
-BACK = (pygame.K_DOWN, pygame.K_s)
-LEFT = (pygame.K_LEFT, pygame.K_a)
-RIGHT = (pygame.K_RIGHT, pygame.K_d)
 RESET_KEY = pygame.K_r
 QUIT_KEY = pygame.K_ESCAPE
-#: the turn, either way, when no turn key is held under a law whose equal wheels turn: only its
-#: sign reaches the ``vivae`` law, so it is small to leave the throttle as it is
-STRAIGHT_DITHER = 0.01
 
 KEY_HELP = """\
 keys (hold them; the robot turns the way the arrow points, under either law):
@@ -61,37 +54,17 @@ Under the vivae law the turn shrinks with speed: let go of up to turn sharply.""
 
 Events = Callable[[], Iterable[Any]]
 
-
-@functools.cache
-def steering(control: str) -> tuple[float, bool]:
-    """How a control law turns: ``(side, ties_turn)``.
-
-    ``side`` is +1 if a faster right wheel turns the robot right (clockwise), as the ``vivae``
-    law does, -1 if a faster left wheel does, as a differential drive does; ``ties_turn`` is
-    whether equal wheels turn the robot at all. Both are read off the law by running it, so a
-    law added to :data:`~vivae_gym.control.CONTROL_LAWS` is driven the right way round.
-    """
-    law = get_control_law(control)
-    actions = np.array([[0.0, 1.0], [1.0, 1.0]])  # the right wheel ahead; equal wheels
-    _, turn = law(actions, np.zeros(2), RobotSpec().max_speed)
-    return (1.0 if turn[0] > 0 else -1.0), bool(turn[1] != 0)
-
-
-def action_for(held: Collection[int], control: str = "vivae", step: int = 0) -> np.ndarray:
-    """The (left, right) wheel outputs for the keys ``held`` (pygame key codes) at ``step`` of
-    an episode under the law ``control``.
-
-    Opposite keys cancel (up and down: no throttle); an arrow and its letter are the same key.
-    ``step`` matters only with no turn key held under a law whose equal wheels turn (the
-    ``vivae`` law's ties turn left): then the turn alternates right and left, step by step.
-    """
-    throttle = float(any(k in held for k in FORWARD)) - float(any(k in held for k in BACK))
-    turn = float(any(k in held for k in RIGHT)) - float(any(k in held for k in LEFT))
-    side, ties_turn = steering(control)
-    if turn == 0 and ties_turn:
-        turn = STRAIGHT_DITHER if step % 2 == 0 else -STRAIGHT_DITHER
-    wheels = [throttle - side * turn, throttle + side * turn]
-    return np.clip(wheels, -1.0, 1.0).astype(np.float32)
+__all__ = [
+    "BACK",
+    "FORWARD",
+    "LEFT",
+    "RIGHT",
+    "STRAIGHT_DITHER",
+    "action_for",
+    "main",
+    "play",
+    "steering",
+]
 
 
 class Keyboard:
@@ -221,7 +194,28 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="end an episode when the robot hits anything",
     )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=60.0,
+        help="steps (and frames) per second (default 60: real time, a step is 1/60 s)",
+    )
+    parser.add_argument(
+        "--zoom",
+        type=float,
+        default=1.0,
+        help="window px per arena px, >= 1 (default 1)",
+    )
     return parser
+
+
+def _window_options(fps: float, zoom: float) -> tuple[float, float]:
+    """``--fps`` and ``--zoom`` as the env's window takes them, or a ValueError."""
+    if not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"--fps must be a positive number, got {fps:g}")
+    if not math.isfinite(zoom) or zoom < 1:
+        raise ValueError(f"--zoom must be a number >= 1 (window px per arena px), got {zoom:g}")
+    return fps, zoom
 
 
 def main(argv: Sequence[str | os.PathLike[str]] | None = None, events: Events | None = None) -> int:
@@ -231,6 +225,7 @@ def main(argv: Sequence[str | os.PathLike[str]] | None = None, events: Events | 
     args = parser.parse_args(None if argv is None else [os.fspath(a) for a in argv])
     try:
         check_seed(args.seed)
+        fps, zoom = _window_options(args.fps, args.zoom)
         env = gymnasium.make(
             ENV_ID,
             render_mode="human",
@@ -240,6 +235,10 @@ def main(argv: Sequence[str | os.PathLike[str]] | None = None, events: Events | 
             terminate_on_collision=args.terminate_on_collision,
             max_episode_steps=args.max_steps,
         )
+        model = env.unwrapped
+        assert isinstance(model, ViVAEEnv), "ViVAE-Road-v0 makes a ViVAEEnv"
+        model.metadata = {**model.metadata, "render_fps": fps}  # this env's window only
+        model.render_scale = zoom
     except (TypeError, ValueError) as exc:  # the env's own checks (ScenarioError included)
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None

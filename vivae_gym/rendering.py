@@ -67,6 +67,8 @@ SENSOR_GRASS: Colour = (232, 255, 214)
 RAY_CLEAR: Colour = (250, 250, 250)
 RAY_CLOSE: Colour = (255, 40, 40)
 TEXT: Colour = (255, 255, 255)
+#: The window's readout band below the arena.
+BAND: Colour = (28, 30, 34)
 
 #: Positions the live trail keeps: 600 steps, 10 s at 60 fps.
 TRAIL_LENGTH = 600
@@ -280,12 +282,21 @@ class ReadoutDrawer:
         self.font = pygame.font.Font(None, max(12, round(18 * scale)))
         self.margin = max(3, round(4 * scale))
 
-    def draw(self, world: WorldSurface, frame: Frame) -> None:
+    @property
+    def band_height(self) -> int:
+        """Height of the band below the arena that a window shows the readout in (px)."""
+        return self.font.get_linesize() + 2 * self.margin
+
+    def label(self, frame: Frame) -> pygame.Surface:
         text = (
             f"step {frame.steps}   speed {frame.speed:5.1f} px/s   "
             f"average speed {frame.average_speed:.3f}"
         )
-        label = self.font.render(text, True, TEXT)
+        return self.font.render(text, True, TEXT)
+
+    def draw(self, world: WorldSurface, frame: Frame) -> None:
+        """The readout in a translucent box over the arena's top-left corner (pictures)."""
+        label = self.label(frame)
         m = self.margin
         box = pygame.Surface(
             (label.get_width() + 2 * m, label.get_height() + 2 * m), pygame.SRCALPHA
@@ -293,6 +304,11 @@ class ReadoutDrawer:
         box.fill((0, 0, 0, 150))
         box.blit(label, (m, m))
         world.surface.blit(box, (m, m))
+
+    def draw_band(self, window: pygame.Surface, top: int, frame: Frame) -> None:
+        """The readout in the band from ``top`` down, below the arena (a window)."""
+        window.fill(BAND, pygame.Rect(0, top, window.get_width(), self.band_height))
+        window.blit(self.label(frame), (self.margin, top + self.margin))
 
 
 @functools.lru_cache(maxsize=8)
@@ -329,7 +345,10 @@ class Renderer:
         render_fps: frames per second of the human window.
         scale: image px per world px (>= 1); pictures are ``ceil(scale * size)`` px.
         trail_length: positions of the observed robot the fading trail keeps.
-        readout: whether to print step, speed and average speed in the top-left corner.
+        readout: whether to print step, speed and average speed: in a band below the arena
+            in the ``"human"`` window (nothing of the arena hidden), in pictures (which keep
+            the arena's size) in a translucent box over its top-left corner, under the robots
+            and probes.
     """
 
     render_modes = ("human", "rgb_array")
@@ -383,11 +402,11 @@ class Renderer:
         self.trail.draw(world, fade=trail_fade)
         if frame is None:
             return
+        if self.readout is not None and self.render_mode == "rgb_array":
+            self.readout.draw(world, frame)  # under the robots and probes: it hides none
         SensorDrawer.draw_rays(world, frame.rays, frame.ray_readings)
         self.robots.draw(world, np.reshape(frame.position, (-1, 2)), np.ravel(frame.angle))
         SensorDrawer.draw_probes(world, frame.probes, frame.readings)
-        if self.readout is not None:
-            self.readout.draw(world, frame)
 
     def render(self, frame: Frame) -> np.ndarray | None:
         """Draw ``frame``; an ``(H, W, 3)`` uint8 array in ``"rgb_array"`` mode, else None."""
@@ -403,17 +422,25 @@ class Renderer:
         self.draw(frame)
         if self.render_mode == "rgb_array":
             return self.world.to_array()
-        self._show()
+        self._show(frame)
         return None
 
-    def _show(self) -> None:
+    @property
+    def window_size(self) -> tuple[int, int]:
+        """The human window's size: the arena, and the readout's band below it."""
+        width, height = self.world.size
+        return width, height + (self.readout.band_height if self.readout is not None else 0)
+
+    def _show(self, frame: Frame) -> None:
         if self._window is None:
             pygame.display.init()
             pygame.display.set_caption("ViVAE")
-            self._window = pygame.display.set_mode(self.world.size)
+            self._window = pygame.display.set_mode(self.window_size)
             self._clock = pygame.time.Clock()
         pygame.event.pump()
         self._window.blit(self.world.surface, (0, 0))
+        if self.readout is not None:
+            self.readout.draw_band(self._window, self.world.size[1], frame)
         pygame.display.flip()
         assert self._clock is not None, "made with the window"
         self._clock.tick(self.render_fps)

@@ -7,6 +7,7 @@ import itertools
 import os
 import subprocess
 import sys
+import warnings
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -15,7 +16,8 @@ import numpy as np
 import pygame
 import pytest
 
-from vivae_gym import CONTROL_LAWS, ENV_ID, RobotSpec, load_scenario, play
+from vivae_gym import CONTROL_LAWS, ENV_ID, RobotSpec, ViVAEEnv, load_scenario, play
+from vivae_gym import keys as driving_keys
 from vivae_gym.play import BACK, FORWARD, LEFT, RIGHT, Keyboard, action_for, steering
 
 UP, DOWN, TURN_LEFT, TURN_RIGHT = pygame.K_UP, pygame.K_DOWN, pygame.K_LEFT, pygame.K_RIGHT
@@ -183,7 +185,7 @@ def test_holding_up_drives_forward_and_esc_prints_the_fitness(capsys, control):
     moved = np.array([end["x"] - start["x"], end["y"] - start["y"]])
     assert moved @ heading > 0.95 * np.hypot(*moved) and np.hypot(*moved) > 20
     road = load_scenario("road")
-    assert size == (int(road.width), int(road.height))
+    assert size[0] == int(road.width) and size[1] > int(road.height)  # and the readout's band
 
 
 def test_r_resets_the_robot_to_its_start():
@@ -284,8 +286,93 @@ def test_main_passes_the_grid_and_scenario_to_the_env(capsys):
     argv = ["--scenario", "arena", "--sensor-grid", "2", "7", "--seed", "3"]
     assert play.main(argv, script) == 0
     arena = load_scenario("arena")
-    assert seen["size"] == (int(arena.width), int(arena.height))
+    width, height = seen["size"]  # the arena, and the readout's band below it
+    assert width == int(arena.width) and int(arena.height) + 15 < height < int(arena.height) + 40
     assert capsys.readouterr().out.endswith("over 1 steps (quit)\n")
+
+
+def test_the_readout_hides_nothing_of_the_arena_and_fps_and_zoom_reach_the_window(monkeypatch):
+    """The window's readout sits in a band below the arena (it covered its top 25 px and the
+    start pose's upper probes); --zoom scales the window, --fps paces it."""
+    from vivae_gym.rendering import Renderer
+
+    seen: dict = {}
+
+    def look(frame):
+        if frame == 3:
+            seen["window"] = pygame.surfarray.array3d(pygame.display.get_surface()).swapaxes(0, 1)
+            seen["frame"] = seen["env"].simulation.frame(0)
+
+    real_play = play.play
+
+    def spy(env, events, seed=None):
+        seen["env"] = env.unwrapped
+        seen["fps"] = env.unwrapped.metadata["render_fps"]
+        return real_play(env, events, seed)
+
+    monkeypatch.setattr(play, "play", spy)
+    script = Script({4: [key(pygame.KEYDOWN, pygame.K_ESCAPE)]}, look)
+    assert play.main(["--zoom", "2", "--fps", "500"], script) == 0
+    road = load_scenario("road")
+    plain = Renderer(road, "rgb_array", scale=2, readout=False)
+    arena = plain.render(seen["frame"])
+    window = seen["window"]
+    assert seen["fps"] == 500 and arena.shape == (2 * road.height, 2 * road.width, 3)
+    assert window.shape[1] == arena.shape[1] and window.shape[0] > arena.shape[0] + 20
+    assert np.array_equal(window[: arena.shape[0]], arena)  # every arena pixel as drawn
+    assert ViVAEEnv.metadata["render_fps"] == 60  # the class's, for other envs, unchanged
+
+
+# ----------------------------------------------------------------- Gymnasium's own play
+
+
+def test_the_key_codes_are_pygames():
+    assert (driving_keys.K_UP, driving_keys.K_DOWN, driving_keys.K_LEFT, driving_keys.K_RIGHT) == (
+        UP,
+        DOWN,
+        TURN_LEFT,
+        TURN_RIGHT,
+    )
+    assert driving_keys.FORWARD == (UP, pygame.K_w) and driving_keys.BACK == (DOWN, pygame.K_s)
+    assert driving_keys.LEFT == (TURN_LEFT, pygame.K_a)
+    assert driving_keys.RIGHT == (TURN_RIGHT, pygame.K_d)
+
+
+@pytest.mark.parametrize("control", sorted(CONTROL_LAWS))
+def test_the_env_maps_every_key_combination_as_play_does(control):
+    mapping = gymnasium.make(ENV_ID, control=control).unwrapped.get_keys_to_action()
+    assert len(mapping) == 3**4  # each direction: not held, its arrow or its letter
+    for combination, action in mapping.items():
+        held = set(combination) if combination else set()
+        first, second = np.asarray(action), np.asarray(action)  # one step, then the next
+        assert first.dtype == np.float32 and first.shape == (2,)
+        step = 0 if np.array_equal(first, action_for(held, control, 0)) else 1
+        assert np.array_equal(first, action_for(held, control, step))
+        assert np.array_equal(second, action_for(held, control, step + 1))
+
+
+def test_gymnasiums_play_drives_the_env_with_the_keys():
+    """``gymnasium.utils.play.play`` reads the env's ``get_keys_to_action`` (it raised
+    MissingKeysToAction), no key held included; with up held the robot holds its heading under
+    the vivae law, whose equal wheels turn, as python -m vivae_gym.play drives it."""
+    from gymnasium.utils.play import play as gymnasium_play
+
+    env = gymnasium.make(ENV_ID, render_mode="rgb_array")
+    steps: list = []
+
+    def callback(obs, next_obs, action, reward, terminated, truncated, info):
+        steps.append(info)
+        if len(steps) == 2:
+            pygame.event.post(key(pygame.KEYDOWN, UP))
+        if len(steps) == 90:
+            pygame.event.post(pygame.event.Event(pygame.QUIT))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Box.contains casting the actions to arrays
+        gymnasium_play(env, fps=10_000, callback=callback)
+    start = load_scenario("road").robots[0]
+    assert len(steps) == 90 and steps[-1]["odometer"] > 60
+    assert abs(steps[-1]["heading"] - start.heading) < 0.1
 
 
 @pytest.mark.parametrize(
@@ -296,6 +383,9 @@ def test_main_passes_the_grid_and_scenario_to_the_env(capsys):
         (["--control", "tank"], "unknown control law 'tank'"),
         (["--max-steps", "0"], "max_episode_steps"),
         (["--seed", "-1"], "Seed must be greater or equal to zero"),
+        (["--fps", "0"], "--fps must be a positive number, got 0"),
+        (["--fps", "nan"], "--fps must be a positive number"),
+        (["--zoom", "0.5"], "--zoom must be a number >= 1 (window px per arena px), got 0.5"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(capsys, argv, message):

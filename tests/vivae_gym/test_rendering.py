@@ -290,8 +290,12 @@ def test_human_mode_draws_headless_into_a_window(scenario, monkeypatch):
         assert renderer.render(frame()) is None
         assert pygame.display.get_init()
         window = pygame.display.get_surface()
-        assert window.get_size() == (640, 480)
+        # the arena, then the readout's band below it (the readout hides nothing of the arena)
+        assert (
+            window.get_size() == renderer.window_size == (640, 480 + renderer.readout.band_height)
+        )
         assert tuple(window.get_at((400, 204)))[:3] == ROBOT_FILL
+        assert 15 < renderer.readout.band_height < 40
     finally:
         renderer.close()
     assert not pygame.display.get_init()
