@@ -119,9 +119,6 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     default_fitness = "average_speed"
     #: the two actions, for pictures of a controller
     action_names = ("left wheel", "right wheel")
-    #: image px per world px of :meth:`render`'s pictures and window (>= 1; set it before the
-    #: first render, as ``python -m vivae_gym.play --zoom`` does)
-    render_scale: float = 1.0
 
     def __init__(
         self,

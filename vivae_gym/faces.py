@@ -73,6 +73,9 @@ class Face:
     """What every face shows of its simulation (the three env classes take it in)."""
 
     simulation: Simulation
+    #: image px per world px of ``render()``'s pictures and window (>= 1; set it before the
+    #: first render, as ``python -m vivae_gym.play --zoom`` does)
+    render_scale: float = 1.0
 
     @property
     def config(self) -> ViVAEConfig:
