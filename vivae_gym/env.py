@@ -15,7 +15,7 @@ from .checks import (
     check_seed,
     raise_if_not_finite,
 )
-from .faces import Face, action_space, build
+from .faces import Blueprint, Face, action_space, blueprint, build
 from .keys import keys_to_action
 from .scenario import Scenario
 
@@ -132,6 +132,20 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
         self.action_space = action_space()
         self._none = np.zeros(1, dtype=bool)  # what ``collided`` returns when nothing ends
         self._renderer: Renderer | None = None
+
+    @classmethod
+    def blueprint(
+        cls,
+        scenario: str | Path | Scenario = "road",
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> Blueprint:
+        """The sizes an env of these arguments would have, without building it (its spaces'
+        shapes, sensor grid and a lower bound of its copy's bytes: a :class:`Blueprint`), for a
+        memory check before building; the arguments are checked as the constructor checks
+        them."""
+        check_render_mode(render_mode, cls.metadata["render_modes"])
+        return blueprint(scenario, options)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -10,6 +10,7 @@ they are built, so that a robot behaves the same behind each of them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,10 +18,13 @@ import numpy as np
 from gymnasium import spaces
 
 from .checks import check_robots_per_arena, check_start_poses, check_team
-from .config import ViVAEConfig
+from .config import BYTES_PER_SENSOR, ViVAEConfig
+from .memory import check_memory
 from .robot import RobotSpec
 from .scenario import Scenario, load_scenario
+from .sensors import SENSOR_LAYOUTS
 from .simulation import Simulation
+from .world import ARENA_BYTES
 
 
 def build(
@@ -56,12 +60,56 @@ def build(
             f"team_size={team_size}",
             f"team_size={team_size} on scenario {scenario.name!r}",
         )
+    sensors = SENSOR_LAYOUTS[config.sensor_layout].planned(config)[0]
+    check_memory(  # before any sensor is built (the world checks its arenas itself)
+        f"{num_envs} robots of {sensors} sensors each ({config.sensor_layout!r} layout)",
+        float(num_envs) * sensors * BYTES_PER_SENSOR,
+        "use fewer envs or a smaller sensor_grid",
+    )
     if shared_arena:
         check_robots_per_arena(num_envs, f"shared_arena=True with num_envs={num_envs}")
     elif team_size > 1:
         check_robots_per_arena(team_size, arena)
         check_start_poses(scenario.robots, RobotSpec().size, team_size, config.start, where)
     return Simulation(scenario, config, num_envs, shared_arena=shared_arena, team_size=team_size)
+
+
+@dataclass(frozen=True)
+class Blueprint:
+    """What an env built from some arguments would show of its sizes, known without building
+    it (no sensors, no arenas): a trainer checks a 2000 × 2000 sensor grid's memory on this in
+    milliseconds, before the env would take seconds and hundreds of MB to build
+    (:meth:`vivae_gym.ViVAEEnv.blueprint`). The spaces have the env's shapes (the observation's
+    bounds are [0, 1] whatever the layout); ``sensor_polar`` is a read-only view of zeros of the
+    cells' shape; ``copy_nbytes`` is a lower bound (an arena without its shapes, the sensors)."""
+
+    observation_space: spaces.Box
+    action_space: spaces.Box
+    sensor_polar: np.ndarray
+    observation_grid: tuple[int, int]
+    copy_nbytes: int
+    scenario: Scenario
+
+    @property
+    def unwrapped(self) -> Blueprint:
+        """Itself, as an env's ``unwrapped``, so that what reads an env's traits reads these."""
+        return self
+
+
+def blueprint(scenario: str | Path | Scenario, options: dict[str, Any]) -> Blueprint:
+    """The :class:`Blueprint` of a face built from ``scenario`` and ``options`` (checked as
+    :func:`build` checks them; the scenario is loaded, nothing else is built)."""
+    config = ViVAEConfig.from_kwargs(**options)
+    scenario = load_scenario(scenario, config.scenario_rules)
+    size, grid, cells = SENSOR_LAYOUTS[config.sensor_layout].planned(config)
+    return Blueprint(
+        observation_space=spaces.Box(0.0, 1.0, (size,), dtype=np.float32),
+        action_space=action_space(),
+        sensor_polar=np.broadcast_to(np.zeros(()), (*cells, 2)),
+        observation_grid=grid,
+        copy_nbytes=ARENA_BYTES + size * BYTES_PER_SENSOR,
+        scenario=scenario,
+    )
 
 
 def action_space() -> spaces.Box:

@@ -177,6 +177,12 @@ class FrictionProbes:
         """The layout built from a config's sensor options (the ones it reads)."""
         raise NotImplementedError
 
+    @classmethod
+    def planned(cls, options: SensorOptions) -> tuple[int, tuple[int, int], tuple[int, int]]:
+        """What :meth:`from_options` would build, without building it: the observation's size,
+        its ``grid`` and the shape of ``polar`` without its last axis (the probes' grid)."""
+        raise NotImplementedError
+
     def observation(
         self,
         memory: np.ndarray,
@@ -210,6 +216,11 @@ class SurfaceGrid(FrictionProbes):
     @classmethod
     def from_options(cls, options: SensorOptions) -> SurfaceGrid:
         return cls(options.sensor_grid, options.sensor_radii)
+
+    @classmethod
+    def planned(cls, options: SensorOptions) -> tuple[int, tuple[int, int], tuple[int, int]]:
+        distances, angles = options.sensor_grid
+        return distances * angles, (distances, angles), (distances, angles)
 
     def __init__(self, grid: tuple[int, int] = (3, 5), radii: tuple[float, float] = (15.0, 45.0)):
         distances, angles = grid
@@ -256,6 +267,10 @@ class VivaeSensors(FrictionProbes):
     @classmethod
     def from_options(cls, options: SensorOptions) -> VivaeSensors:
         return cls(options.rays, options.ray_length, options.friction_distance)
+
+    @classmethod
+    def planned(cls, options: SensorOptions) -> tuple[int, tuple[int, int], tuple[int, int]]:
+        return 2 * options.rays, (2, options.rays), (1, options.rays)
 
     def __init__(self, rays: int = 5, ray_length: float = 50.0, friction_distance: float = 25.0):
         self.alpha = half_plane_angles(rays)

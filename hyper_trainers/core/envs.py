@@ -79,6 +79,30 @@ def episode_cap(env: gym.Env, env_id: str, max_steps: int | None) -> tuple[int |
     )
 
 
+#: keywords ``gymnasium.make`` takes for itself, never passed to an env's class
+MAKE_KEYWORDS = frozenset(
+    {"max_episode_steps", "autoreset", "apply_api_compatibility", "disable_env_checker"}
+)
+
+
+def env_blueprint(env_id: str, kwargs: Mapping[str, Any] | None = None) -> Any | None:
+    """What the env's class says an env of these arguments would be, without building it: its
+    ``blueprint`` trait (see :mod:`hyper_trainers.core.traits`), called with the spec's and
+    ``kwargs``' arguments. None if the class has none, or refuses the arguments (building the
+    env then says why, in its own words)."""
+    spec = resolve_spec(env_id)
+    given = {**spec.kwargs, **dict(kwargs or {})}
+    try:
+        entry: Any = spec.entry_point
+        creator = gym.envs.registration.load_env_creator(entry) if isinstance(entry, str) else entry
+        plan = getattr(creator, "blueprint", None)
+        if not callable(plan):
+            return None
+        return plan(**{key: value for key, value in given.items() if key not in MAKE_KEYWORDS})
+    except Exception:  # noqa: BLE001 - any refusal is make_env's to report
+        return None
+
+
 def make_env(env_id: str, kwargs: Mapping[str, Any] | None = None) -> gym.Env:
     """One env instance (to read its spaces and build the adapter)."""
     spec = resolve_spec(env_id)

@@ -21,6 +21,10 @@ them all, and another env that sets them gets the same treatment:
 ``scenario``             something :mod:`vivae_gym.rendering` can draw a trajectory on
 vector ``select_info``   ``select_info(keys)`` / ``current_info(keys)`` on the native vector
 and ``current_info``     env: it may skip building the info entries nobody reads (fast info)
+class ``blueprint``      ``blueprint(**kwargs)``, a classmethod of the env's class (its entry
+                         point): an object with the spaces and the traits above, known without
+                         building the env, that the memory check runs on first
+                         (:func:`hyper_trainers.core.envs.env_blueprint`)
 =======================  ======================================================================
 
 A bare env id that Gymnasium does not know (``ViVAE-Road-v0`` before ``import vivae_gym``) is

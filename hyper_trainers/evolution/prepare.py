@@ -145,24 +145,39 @@ class _EnvFacts:
     notice: str | None
 
 
+def _plan(
+    config: TrainConfig, algorithm: type[Algorithm[Any]], env: Any, traits: EnvTraits
+) -> tuple[int, Plan]:
+    """Traits → the algorithm's plan → the one memory check, on ``env`` or its blueprint:
+    the team size and the plan."""
+    env_cfg = config.env
+    team_size = 1 if env_cfg.robots == "first" else _team_size(traits, env_cfg.id)
+    try:
+        sizes = planned_sizes(env, traits, config.substrate.hidden, config.substrate.recurrent)
+    except UnsupportedSpaceError as error:
+        raise ConfigError(f"env '{env_cfg.id}': {error}") from None
+    try:
+        plan = algorithm.plan(sizes, config.algorithm.options, config.algorithm.pop_size)
+    except ValueError as error:
+        raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
+    _check_plan(config, sizes, plan, team_size, traits.copy_nbytes)
+    return team_size, plan
+
+
 def _read_env(config: TrainConfig, algorithm: type[Algorithm[Any]]) -> tuple[_EnvFacts, Plan]:
     """Env → traits → the algorithm's plan → the one memory check → the adapter: the env
-    built once, and nothing sized by the config allocated before it is checked."""
+    built once, and nothing sized by the config allocated before it is checked. An env whose
+    class has a ``blueprint`` is checked on it first, before it is built (a 2000 × 2000
+    sensor grid takes ViVAE seconds and hundreds of MB to build)."""
     env_cfg = config.env
+    blueprint = envs.env_blueprint(env_cfg.id, env_cfg.kwargs)
+    if blueprint is not None:
+        _plan(config, algorithm, blueprint, env_traits(blueprint))
     env = make_env(env_cfg.id, env_cfg.kwargs)
     try:
         traits = env_traits(env)
         env.action_space.seed(0)
-        team_size = 1 if env_cfg.robots == "first" else _team_size(traits, env_cfg.id)
-        try:
-            sizes = planned_sizes(env, traits, config.substrate.hidden, config.substrate.recurrent)
-        except UnsupportedSpaceError as error:
-            raise ConfigError(f"env '{env_cfg.id}': {error}") from None
-        try:
-            plan = algorithm.plan(sizes, config.algorithm.options, config.algorithm.pop_size)
-        except ValueError as error:
-            raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
-        _check_plan(config, sizes, plan, team_size, traits.copy_nbytes)
+        team_size, plan = _plan(config, algorithm, env, traits)
         adapter = _adapter(env, traits, config)
         fitness = env_cfg.fitness or traits.default_fitness
         check_fitness(env, fitness)

@@ -412,6 +412,53 @@ def test_the_docstring_says_how_to_list_the_scenarios():
     assert all(f'``"{name}"``' in doc for name in vivae_gym.list_scenarios())
 
 
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"sensor_grid": (4, 7)}, {"sensor_layout": "vivae", "rays": 7}, {"scenario": "arena"}],
+)
+def test_the_blueprint_has_the_envs_sizes_without_building_it(options):
+    plan = ViVAEEnv.blueprint(**options)
+    env = ViVAEEnv(**options)
+    assert plan.observation_space.shape == env.observation_space.shape
+    assert plan.action_space == env.action_space
+    assert plan.sensor_polar.shape == env.sensor_polar.shape
+    assert plan.observation_grid == env.observation_grid
+    assert 0 < plan.copy_nbytes <= env.copy_nbytes and plan.scenario is env.scenario
+    assert plan.unwrapped is plan
+
+
+def test_the_blueprint_of_a_huge_grid_costs_nothing_and_checks_as_the_env():
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        plan = ViVAEEnv.blueprint(sensor_grid=(2000, 2000))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert plan.observation_space.shape == (4_000_000,) and peak < 2**27  # Box's bounds only
+    with pytest.raises(TypeError, match="sensor_grid must be two positive integers"):
+        ViVAEEnv.blueprint(sensor_grid=None)
+    with pytest.raises(ValueError, match="render_mode must be one of"):
+        ViVAEEnv.blueprint(render_mode="ascii")
+
+
+def test_a_batch_of_sensors_beyond_memory_is_refused_before_any_is_built(monkeypatch):
+    from vivae_gym import memory, sensors
+
+    def never(*args, **kwargs):
+        raise AssertionError("sensors were built")
+
+    monkeypatch.setattr(memory, "memory_budget", lambda: (2**30, "a test's budget"))
+    monkeypatch.setattr(sensors.SurfaceGrid, "__init__", never)
+    with pytest.raises(ValueError) as error:
+        vivae_gym.ViVAEVectorEnv(100, sensor_grid=(300, 300))
+    assert str(error.value) == (
+        "100 robots of 90000 sensors each ('grid' layout) would need about 1.1 GiB, more than "
+        "this process may allocate (a test's budget); use fewer envs or a smaller sensor_grid"
+    )
+
+
 def test_numpy_numbers_are_options_as_pythons():
     """numpy integers and floats count as Python's, as ``num_envs`` takes them."""
     config = ViVAEConfig(

@@ -322,6 +322,30 @@ def test_a_sensor_grid_too_large_for_the_population_is_refused_before_the_substr
     assert "for a population of 100 would need" in err[0]
 
 
+def test_a_sensor_grid_too_large_is_refused_before_the_env_is_built(tmp_path, capsys, monkeypatch):
+    """ViVAE's class says what an env of these arguments would be (its ``blueprint``): the
+    2000 × 2000 grid is refused from it, without the 3.8 s and 660 MB of building the env's
+    4 M sensors."""
+    from hyper_trainers.evolution import prepare as experiment
+
+    def never(*args, **kwargs):
+        raise AssertionError("the env was built")
+
+    monkeypatch.setattr(experiment, "make_env", never)
+    argv = ["--algo", "hypergp", "--set", "env.kwargs.sensor_grid=[2000, 2000]"]
+    line, peak = refused(argv, tmp_path, capsys)
+    assert "gives a substrate of 4 000 000 inputs and 9 neurons" in line
+    assert "for a population of 100 would need" in line and peak < 2**28
+
+
+def test_a_blueprint_that_refuses_its_arguments_leaves_them_to_the_env(tmp_path, capsys):
+    """A refused argument is the env's to name, in its own words, as before."""
+    line, _ = refused(["--set", "env.kwargs.sensor_grid=[0, 5]"], tmp_path, capsys)
+    assert "cannot create env 'ViVAE-Road-v0'" in line and "sensor_grid must be two" in line
+    assert envs.env_blueprint("ViVAE-Road-v0", {"sensor_grid": [0, 5]}) is None
+    assert envs.env_blueprint("CartPole-v1", {}) is None  # a class without the trait
+
+
 @pytest.mark.parametrize("evaluator", ["serial", "process"])
 def test_the_env_copies_own_memory_is_counted_alike_for_every_evaluator(
     tmp_path, capsys, monkeypatch, evaluator
