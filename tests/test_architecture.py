@@ -41,10 +41,10 @@ COMPOSED = {"auto": ("serial", "process")}
 #: layer and lower ones; "" is the package root
 VIVAE_LAYERS = (
     ("scenario",),
-    ("raster", "damping", "robot", "control", "kernels", "chipmunk", "world"),
+    ("raster", "damping", "robot", "control", "kernels", "chipmunk", "memory", "world"),
     ("sensors", "rays", "lookup", "config", "simulation"),
     ("rendering",),
-    ("checks", "faces", "env", "vector_env", "parallel"),
+    ("checks", "faces", "keys", "env", "vector_env", "parallel"),
     ("", "demo", "play"),
 )
 #: the modules that draw, the only ones that may import pygame

@@ -15,7 +15,8 @@ from .checks import (
     check_seed,
     raise_if_not_finite,
 )
-from .faces import Face, action_space, build
+from .faces import Blueprint, Face, action_space, blueprint, build
+from .keys import keys_to_action
 from .scenario import Scenario
 
 if TYPE_CHECKING:
@@ -91,14 +92,17 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     ```
 
     * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``, ``"paper"``,
-      ``"convoy"``, ``"paper-starts"``), a path to an Inkscape SVG, or a
-      :class:`vivae_gym.Scenario`.
+      ``"convoy"``, ``"paper-starts"``: ``vivae_gym.list_scenarios()`` returns them), a path to
+      an Inkscape SVG, or a :class:`vivae_gym.Scenario`.
     * ``sensor_layout``, ``sensor_grid``, ``sensor_radii``: the grid's (distances, angles) and
       the radii of its nearest and farthest ring; ``rays``, ``ray_length``, ``friction_distance``
       configure the ``"vivae"`` layout.
     * ``control``: ``"vivae"`` or ``"differential"``.
     * ``fitness_scale``: ``"top_speed"`` or ``"road_speed"``, the unit of reward (see Rewards).
-    * ``render_mode``: ``"human"`` or ``"rgb_array"``.
+    * ``render_mode``: ``"human"`` or ``"rgb_array"``; the window's frame rate is
+      ``metadata["render_fps"]``, its size ``render_scale`` (both may be set on the instance
+      before the first render). ``gymnasium.utils.play.play(env)`` drives it from the keyboard
+      (:meth:`get_keys_to_action`), as ``python -m vivae_gym.play`` does.
 
     `info` holds ``x``, ``y`` (px, y down), ``heading`` (rad, 0 = up, clockwise positive),
     ``speed`` (px/s), ``odometer`` (px), ``average_speed``, ``collisions`` and ``start_index``.
@@ -128,6 +132,20 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
         self.action_space = action_space()
         self._none = np.zeros(1, dtype=bool)  # what ``collided`` returns when nothing ends
         self._renderer: Renderer | None = None
+
+    @classmethod
+    def blueprint(
+        cls,
+        scenario: str | Path | Scenario = "road",
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> Blueprint:
+        """The sizes an env of these arguments would have, without building it (its spaces'
+        shapes, sensor grid and a lower bound of its copy's bytes: a :class:`Blueprint`), for a
+        memory check before building; the arguments are checked as the constructor checks
+        them."""
+        check_render_mode(render_mode, cls.metadata["render_modes"])
+        return blueprint(scenario, options)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -182,8 +200,17 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is None:
             from .rendering import Renderer
 
-            self._renderer = Renderer(self.scenario, self.render_mode, self.metadata["render_fps"])
+            self._renderer = Renderer(
+                self.scenario, self.render_mode, self.metadata["render_fps"], self.render_scale
+            )
         return self._renderer.render(self.simulation.frame(0))
+
+    def get_keys_to_action(self) -> dict[Any, Any]:
+        """The keyboard's driving keys for ``gymnasium.utils.play.play``: arrows or WASD, every
+        combination mixed into the wheels as ``python -m vivae_gym.play`` mixes them, under
+        this env's control law (:func:`vivae_gym.keys.keys_to_action`); ``""``, no key held,
+        is its action too (Gymnasium's default ``noop=0`` is no action of this env)."""
+        return keys_to_action(self.config.control)
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -4,6 +4,8 @@ import csv
 import dataclasses
 import json
 import math
+import subprocess
+import sys
 import tracemalloc
 
 import numpy as np
@@ -191,8 +193,38 @@ def test_sizes_are_refused_before_allocating(tmp_path, capsys, argv, expected):
     line, peak = refused(argv, tmp_path, capsys)
     assert line.startswith("hyper-train: error: ")
     assert expected in line
-    assert "physical memory" in line or "fallback" in line
+    assert any(why in line for why in ("physical memory", "fallback", "available", "RLIMIT_AS"))
     assert peak < BIG
+
+
+ADDRESS_SPACE_CHILD = """
+import resource, sys
+from hyper_trainers.cli import main
+used = next(int(l.split()[1]) * 1024 for l in open("/proc/self/status") if l.startswith("VmSize"))
+hard = resource.getrlimit(resource.RLIMIT_AS)[1]
+resource.setrlimit(resource.RLIMIT_AS, (used + 1500 * 2**20, hard))
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS and /proc: Linux")
+def test_the_budget_is_what_the_process_may_allocate(tmp_path):
+    """Under ``prlimit --as`` the budget is what the address-space limit leaves, not half the
+    machine: 20 000 arena copies (~7 GiB) are refused in one line before the run folder,
+    instead of chipmunk's segfault while the evaluator builds them."""
+    out = tmp_path / "run"
+    argv = ["--algo", "cmaes", "--pop-size", "20000", "--generations", "1"]
+    argv += ["--evaluator", "serial", "--set", "env.kwargs={scenario: arena}", "--out", str(out)]
+    done = subprocess.run(
+        [sys.executable, "-c", ADDRESS_SPACE_CHILD, *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    err = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(err) == 1 and not out.exists(), (done.returncode, err[-3:])
+    assert "for a population of 20 000 would need" in err[0]
+    assert "what is left of the process's RLIMIT_AS of " in err[0]
 
 
 def test_hypergp_offspring_are_sized(tmp_path, capsys):
@@ -288,6 +320,30 @@ def test_a_sensor_grid_too_large_for_the_population_is_refused_before_the_substr
     assert len(err) == 1 and not (tmp_path / "run").exists()
     assert "gives a substrate of 4 000 000 inputs and 9 neurons" in err[0]
     assert "for a population of 100 would need" in err[0]
+
+
+def test_a_sensor_grid_too_large_is_refused_before_the_env_is_built(tmp_path, capsys, monkeypatch):
+    """ViVAE's class says what an env of these arguments would be (its ``blueprint``): the
+    2000 × 2000 grid is refused from it, without the 3.8 s and 660 MB of building the env's
+    4 M sensors."""
+    from hyper_trainers.evolution import prepare as experiment
+
+    def never(*args, **kwargs):
+        raise AssertionError("the env was built")
+
+    monkeypatch.setattr(experiment, "make_env", never)
+    argv = ["--algo", "hypergp", "--set", "env.kwargs.sensor_grid=[2000, 2000]"]
+    line, peak = refused(argv, tmp_path, capsys)
+    assert "gives a substrate of 4 000 000 inputs and 9 neurons" in line
+    assert "for a population of 100 would need" in line and peak < 2**28
+
+
+def test_a_blueprint_that_refuses_its_arguments_leaves_them_to_the_env(tmp_path, capsys):
+    """A refused argument is the env's to name, in its own words, as before."""
+    line, _ = refused(["--set", "env.kwargs.sensor_grid=[0, 5]"], tmp_path, capsys)
+    assert "cannot create env 'ViVAE-Road-v0'" in line and "sensor_grid must be two" in line
+    assert envs.env_blueprint("ViVAE-Road-v0", {"sensor_grid": [0, 5]}) is None
+    assert envs.env_blueprint("CartPole-v1", {}) is None  # a class without the trait
 
 
 @pytest.mark.parametrize("evaluator", ["serial", "process"])
