@@ -25,6 +25,7 @@ import numpy as np
 
 from hyper_trainers.algorithms.hyperneat import CPPN_INPUTS, DEFAULT_POP_SIZE, HyperNEATConfig
 from hyper_trainers.core.algorithm import Plan, SearchAlgorithm
+from hyper_trainers.core.bounds import MAX_ACTIVATION_STEPS, at_most
 from hyper_trainers.core.evolvable_substrate import (
     Discovered,
     SearchParams,
@@ -85,6 +86,9 @@ class ESHyperNEATConfig(HyperNEATConfig):
         self.search()  # checks the search's options
         if self.activation_steps is not None and self.activation_steps < 1:
             raise ValueError(f"activation_steps must be at least 1, got {self.activation_steps}")
+        at_most("algorithm.activation_steps", self.activation_steps, MAX_ACTIVATION_STEPS)
+        # unset, the updates per step follow the iteration level
+        at_most("algorithm.iteration_level", self.iteration_level, MAX_ACTIVATION_STEPS - 2)
 
     def search(self) -> SearchParams:
         """The options of the evolvable substrate's search."""

@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 from hyper_trainers.algorithms import ALGORITHMS
 from hyper_trainers.core.activations import ACTIVATIONS
+from hyper_trainers.core.bounds import MAX_ENV_STEPS, MAX_GENERATIONS, at_most
 from hyper_trainers.core.evaluators import EVALUATORS
 from hyper_trainers.core.evaluators.base import OPTION_NAMES, EvaluatorOptions
 from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
@@ -182,7 +183,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         check_logger_names(self.log)
         at_least("generations", self.generations, 1)
+        at_most("generations", self.generations, MAX_GENERATIONS)
         at_least("max_env_steps", self.max_env_steps, 1)
+        at_most("max_env_steps", self.max_env_steps, MAX_ENV_STEPS)
         at_least("seed", self.seed, 0)
         if self.generations is None and self.max_env_steps is None and self.target is None:
             raise ConfigError("set at least one budget: generations, max_env_steps or target")

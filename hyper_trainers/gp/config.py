@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hyper_trainers.core.bounds import MAX_TREE_DEPTH, at_most
 from hyper_trainers.gp.functions import FUNCTIONS
 from hyper_trainers.gp.operators import PrimitiveSet
 
@@ -43,6 +44,7 @@ class GPConfig:
     def __post_init__(self) -> None:
         if self.offspring < 1:
             raise ValueError(f"offspring must be at least 1, got {self.offspring}")
+        at_most("algorithm.max_depth", self.max_depth, MAX_TREE_DEPTH)
         if self.tournament_size < 1:
             raise ValueError(f"tournament_size must be at least 1, got {self.tournament_size}")
         p_m, p_r = self.mutation_probability, self.recombination_probability

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from hyper_trainers.core.bounds import MAX_EPISODE_STEPS, MAX_EPISODES, at_most
 from hyper_trainers.core.callbacks import LOGGERS
 from hyper_trainers.core.typed_config import ConfigError
 
@@ -53,7 +54,9 @@ class EnvConfig:
         if not self.id.strip():
             raise ConfigError("env.id must not be empty")
         at_least("env.episodes", self.episodes, 1)
+        at_most("env.episodes", self.episodes, MAX_EPISODES)
         at_least("env.max_steps", self.max_steps, 1)
+        at_most("env.max_steps", self.max_steps, MAX_EPISODE_STEPS)
         if "render_mode" in self.kwargs:  # a window in every worker, or frames nobody reads
             raise ConfigError(
                 "env.kwargs.render_mode: training envs are not rendered; watch a run's "

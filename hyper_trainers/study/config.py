@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from hyper_trainers.core.bounds import MAX_ENV_STEPS, MAX_GENERATIONS, at_most
 from hyper_trainers.core.typed_config import ConfigError, from_dict, load_untrusted, to_dict
 from hyper_trainers.runs.kind import RunKind
 from hyper_trainers.training import algorithm_names, kind_for
@@ -53,11 +54,7 @@ MAX_SEEDS = 10_000
 MAX_SETTINGS = 1_000
 #: runs of one study (settings × seeds): 10⁵ run folders already hold millions of files
 MAX_RUNS = 100_000
-#: a setting's generation budget: 10⁹ generations at 1 ms each (a tiny population on a
-#: trivial env) is eleven days of one core
-MAX_GENERATIONS = 10**9
-#: a setting's env-step budget: 10¹² steps at 10⁶ steps/s is eleven days of one core
-MAX_ENV_STEPS = 10**12
+# a setting's generation and env-step budgets: a run's (hyper_trainers.core.bounds)
 #: runs at once (``workers``, ``--workers``): each is a process; 1024 is beyond any one
 #: machine's cores (clusters use --ray, whose tasks are scheduled by Ray)
 MAX_WORKERS = 1024
@@ -73,11 +70,7 @@ MAX_COORDINATE = 1e6
 
 
 def _at_most(key: str, value: int | None, limit: int) -> None:
-    if value is not None and value > limit:
-        shown = f"{limit:,}".replace(",", " ") if limit >= 10_000 else str(limit)
-        raise ConfigError(
-            f"{key}={value} is above the limit of {shown} (see docs/cli.md, 'hyper-train study')"
-        )
+    at_most(key, value, limit, see="docs/cli.md, 'hyper-train study'")
 
 
 def _flat_keys(key: str, value: Any) -> list[str]:

@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
+from hyper_trainers.core.bounds import MAX_ENV_STEPS, MAX_ENVS, MAX_EPISODES, MAX_EPOCHS, at_most
 from hyper_trainers.core.typed_config import ConfigError, from_dict
 from hyper_trainers.runs.config import EnvConfig, check_logger_names
 
@@ -56,6 +57,10 @@ class PPOConfig:
             raise ConfigError(
                 f"algorithm.eval_episodes must be at least 1, got {self.eval_episodes}"
             )
+        at_most("algorithm.eval_episodes", self.eval_episodes, MAX_EPISODES)
+        at_most("algorithm.n_epochs", self.n_epochs, MAX_EPOCHS)
+        at_most("algorithm.n_envs", self.n_envs, MAX_ENVS)
+        at_most("algorithm.eval_every", self.eval_every, MAX_ENV_STEPS)
 
 
 def ppo_bytes(cfg: PPOConfig, obs_size: int, act_size: int) -> float:
@@ -109,6 +114,7 @@ class PPORunConfig:
             raise ConfigError(f"timesteps: expected an integer, got {self.timesteps!r}")
         if self.timesteps < 1:
             raise ConfigError("--algo ppo needs --timesteps N (N >= 1)")
+        at_most("timesteps", self.timesteps, MAX_ENV_STEPS)
         if self.seed < 0:
             raise ConfigError(f"seed must be at least 0, got {self.seed}")
         if self.env.robots != "first":

@@ -177,8 +177,8 @@ def refused(argv, tmp_path, capsys):
             "copies for a population of 10 000 000 000 would need 4.5 TiB (limit",
         ),
         (
-            ["--env", "CartPole-v1", "--pop-size", "4", "--episodes", "100000000000"],
-            "for a population of 4 × 100 000 000 000 episodes would need",
+            ["--env", "CartPole-v1", "--pop-size", "1000000", "--episodes", "10000"],
+            "for a population of 1 000 000 × 10 000 episodes would need",
         ),
         (
             ["--env", "CartPole-v1", "--set", "substrate.hidden=1000000000"],
@@ -324,3 +324,56 @@ def test_the_env_copies_own_memory_is_counted_alike_for_every_evaluator(
         )
         == 0
     )
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (
+            ["--algo", "eshyperneat", "--set", "algorithm.activation_steps=1000000000"],
+            "algorithm.activation_steps=1000000000 is above the limit of 1000",
+        ),
+        (
+            ["--algo", "eshyperneat", "--set", "algorithm.iteration_level=100000"],
+            "algorithm.iteration_level=100000 is above the limit of 998",
+        ),
+        (["--generations", "2000000000"], "generations=2000000000 is above the limit of"),
+        (
+            ["--set", "max_env_steps=10000000000000"],
+            "max_env_steps=10000000000000 is above the limit of 1 000 000 000 000",
+        ),
+        (["--set", "env.episodes=100000"], "env.episodes=100000 is above the limit of 10 000"),
+        (["--set", "env.max_steps=10000000000"], "env.max_steps=10000000000 is above the limit"),
+        (["--algo", "hypergp", "--set", "algorithm.max_depth=50"], "max_depth=50 is above"),
+        (
+            ["--algo", "random", "--set", "algorithm.max_depth=50"],
+            "algorithm.max_depth=50 is above the limit of 20",
+        ),
+        (["--algo", "ppo", "--timesteps", "10000000000000"], "timesteps=10000000000000 is above"),
+        (
+            ["--algo", "ppo", "--timesteps", "9", "--set", "algorithm.n_epochs=100000"],
+            "algorithm.n_epochs=100000 is above the limit of 10 000",
+        ),
+        (
+            ["--algo", "ppo", "--timesteps", "9", "--set", "algorithm.eval_episodes=100000"],
+            "algorithm.eval_episodes=100000 is above the limit of 10 000",
+        ),
+        (
+            ["--algo", "ppo", "--timesteps", "9", "--set", "algorithm.n_envs=100000"],
+            "algorithm.n_envs=100000 is above the limit of 4096",
+        ),
+    ],
+)
+def test_counts_a_user_sets_are_bounded_in_one_line(tmp_path, capsys, argv, expected):
+    """A count of work above its bound would run without end: refused before the run folder."""
+    out = tmp_path / "run"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hyper-train: error: ")
+    assert expected in err[0]
+    assert not out.exists()
+
+
+def test_the_python_api_bounds_generations():
+    with pytest.raises(ConfigError, match="^generations=10{30} is above the limit of 1 000 000"):
+        TrainConfig.from_dict({"generations": 10**30})
