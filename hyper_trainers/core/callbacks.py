@@ -13,12 +13,16 @@ the record: a logger only mirrors it.
   ``RUN/wandb`` (the ``wandb`` extra). ``WANDB_MODE=offline`` keeps it on disk; a resumed run
   continues the same W&B run.
 
-A logger whose package is missing is refused with an install hint before anything is written.
+A logger whose package is missing is refused with an install hint before anything is written,
+and so is ``wandb`` with a ``WANDB_MODE`` W&B does not know or, online, without a login (no
+API key, no terminal to ask for one).
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -91,6 +95,28 @@ class TensorBoardCallback:
         self.writer.close()
 
 
+#: the values of ``WANDB_MODE`` that W&B takes
+WANDB_MODES = ("online", "offline", "disabled", "dryrun", "run", "shared")
+
+
+def _wandb_can_log_in() -> bool:
+    """Whether ``wandb.init`` online would find credentials (an API key in ``WANDB_API_KEY``
+    or from ``wandb login``) or could ask for them on a terminal. True where this version of
+    wandb does not tell (its own error then stands)."""
+    if os.environ.get("WANDB_API_KEY") or sys.stdin is not None and sys.stdin.isatty():
+        return True
+    try:
+        from wandb.sdk.lib.wbauth import authenticate_session
+
+        host = os.environ.get("WANDB_BASE_URL", "https://api.wandb.ai")
+        found = authenticate_session(
+            host=host, source="hyper-train", prompt=False, update_session=False
+        )
+    except Exception:  # noqa: BLE001 - an internal API of wandb: unknown means "try"
+        return True
+    return found is not None
+
+
 class WandbCallback:
     """Scalars and the population histogram in a W&B run (``out/wandb``), one per run folder:
     its id is derived from the folder and the run's identity, so a resumed run continues it."""
@@ -116,10 +142,23 @@ class WandbCallback:
 
     @staticmethod
     def check() -> None:
+        """The package, ``WANDB_MODE`` and, online, a login: W&B would otherwise fail in
+        ``wandb.init``, after the run folder is made."""
         try:
             import wandb  # noqa: F401
         except ImportError:
             raise ConfigError("log: wandb needs wandb: pip install 'vivae-hyper[wandb]'") from None
+        mode = os.environ.get("WANDB_MODE", "online")
+        if mode not in WANDB_MODES:
+            raise ConfigError(
+                f"log: wandb: WANDB_MODE={mode} is not a W&B mode; choose one of "
+                f"{', '.join(WANDB_MODES)} (offline keeps the run on disk)"
+            )
+        if mode in ("online", "run", "shared") and not _wandb_can_log_in():
+            raise ConfigError(
+                "log: wandb has no login (no API key, and no terminal to ask for one): run "
+                "`wandb login` or set WANDB_API_KEY, or WANDB_MODE=offline to keep the run on disk"
+            )
 
     def on_generation(
         self, trainer: Trainer | None, record: GenerationRecord, evaluation: Evaluation | None

@@ -118,6 +118,66 @@ def test_a_logger_must_be_known_and_installed(tmp_path, capsys, monkeypatch):
     assert "pip install 'vivae-hyper[wandb]'" in capsys.readouterr().err and not out.exists()
 
 
+@pytest.fixture
+def no_wandb_login(tmp_path, monkeypatch):
+    """No W&B credentials anywhere, no terminal, nothing reaches the network: a home, W&B
+    folders and netrc of the test's own, and stdin a pipe."""
+    pytest.importorskip("wandb")
+    import io
+    import sys
+
+    home = tmp_path / "home"
+    home.mkdir()
+    for name in ("WANDB_API_KEY", "WANDB_MODE", "WANDB_BASE_URL"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.setenv("NETRC", str(home / ".netrc"))
+    monkeypatch.setenv("WANDB_DIR", str(home))
+    monkeypatch.setenv("WANDB_CONFIG_DIR", str(home / ".config"))
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    monkeypatch.setattr(sys, "stdin", io.StringIO(""))
+    return home
+
+
+def test_wandb_without_a_login_is_refused_before_the_run_folder(
+    tmp_path, capsys, monkeypatch, no_wandb_login
+):
+    out = tmp_path / "run"
+    assert main([*ARGS, "--log", "wandb", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hyper-train: error: log: wandb has no login")
+    assert "`wandb login`" in err[0] and "WANDB_MODE=offline" in err[0]
+    assert not out.exists()
+    monkeypatch.setenv("WANDB_MODE", "offline")  # the same --out then runs
+    assert main([*ARGS, "--log", "wandb", "--out", str(out)]) == 0
+
+
+def test_an_unknown_wandb_mode_is_refused_in_one_line(
+    tmp_path, capsys, monkeypatch, no_wandb_login
+):
+    monkeypatch.setenv("WANDB_MODE", "bogus")
+    out = tmp_path / "run"
+    assert main([*ARGS, "--log", "wandb", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "hyper-train: error: log: wandb: WANDB_MODE=bogus is not a W&B mode; choose one of "
+        "online, offline, disabled, dryrun, run, shared (offline keeps the run on disk)"
+    ]
+    assert not out.exists()
+
+
+def test_a_wandb_login_passes_the_check(monkeypatch, no_wandb_login):
+    from hyper_trainers.core.callbacks import WandbCallback
+
+    netrc = no_wandb_login / ".netrc"
+    netrc.write_text(f"machine api.wandb.ai\n  login user\n  password {'a' * 40}\n")
+    netrc.chmod(0o600)
+    WandbCallback.check()  # as `wandb login` leaves it
+    netrc.unlink()
+    monkeypatch.setenv("WANDB_API_KEY", "b" * 40)
+    WandbCallback.check()
+
+
 def test_loggers_are_not_part_of_the_run(tmp_path, capsys):
     pytest.importorskip("tensorboard")
     out = tmp_path / "run"
