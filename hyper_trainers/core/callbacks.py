@@ -3,12 +3,13 @@
 ``log: [tensorboard, wandb]`` (``hyper-train --log NAME``) adds a logger per name to a run. Each
 generation (a PPO run: each evaluation) every logger gets the row of ``metrics.csv`` (the
 algorithm's own columns included: species and δ_t for NEAT, tree sizes for HyperGP) as scalars
-``metrics/<column>``, and the population's fitness as a histogram ``population/fitness``, all
-at step = env steps so far, so evolution and PPO runs line up on one x-axis. metrics.csv stays
-the record: a logger only mirrors it.
+``metrics/<column>`` (``env_steps`` too), and the population's fitness as a histogram
+``population/fitness``, all at step = env steps so far, so evolution and PPO runs line up on
+one x-axis. metrics.csv stays the record: a logger only mirrors it.
 
 * ``tensorboard``: torch's ``SummaryWriter`` into ``RUN/tensorboard`` (the ``tensorboard``
-  extra: torch and tensorboard). PPO runs also get SB3's own TensorBoard scalars there.
+  extra: torch and tensorboard), with the resolved config as a text summary ``config``. PPO
+  runs also get SB3's own TensorBoard scalars there.
 * ``wandb``: a W&B run named after the run folder, holding the resolved config, its files under
   ``RUN/wandb`` (the ``wandb`` extra). ``WANDB_MODE=offline`` keeps it on disk; a resumed run
   continues the same W&B run.
@@ -21,6 +22,8 @@ API key, no terminal to ask for one).
 from __future__ import annotations
 
 import hashlib
+import importlib
+import json
 import os
 import sys
 from collections.abc import Mapping, Sequence
@@ -48,7 +51,7 @@ def _scalars(record: GenerationRecord) -> dict[str, float]:
     return {
         f"metrics/{key}": float(value)
         for key, value in record.as_row().items()
-        if isinstance(value, (int, float)) and key != "env_steps"
+        if isinstance(value, (int, float))
     }
 
 
@@ -60,8 +63,17 @@ def _population(evaluation: Evaluation | None) -> np.ndarray | None:
     return fitness if fitness.size else None
 
 
+def _importable(module: str) -> bool:
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return False
+    return True
+
+
 class TensorBoardCallback:
-    """Scalars and the population histogram as TensorBoard events in ``out/tensorboard``."""
+    """Scalars and the population histogram as TensorBoard events in ``out/tensorboard``, and
+    the resolved config as a text summary ``config`` (config.json's ``config``, as JSON)."""
 
     name = "tensorboard"
 
@@ -69,17 +81,20 @@ class TensorBoardCallback:
         from torch.utils.tensorboard import SummaryWriter
 
         self.writer = SummaryWriter(log_dir=str(Path(out) / "tensorboard"))
+        resolved = dict((config or {}).get("config", {}))
+        if resolved:  # indented: TensorBoard's text is Markdown, and this a code block
+            text = json.dumps(resolved, indent=2, sort_keys=True, default=str)
+            self.writer.add_text("config", "\n".join(f"    {line}" for line in text.splitlines()))
 
     @staticmethod
     def check() -> None:
-        try:
-            import tensorboard  # noqa: F401
-            from torch.utils.tensorboard import SummaryWriter  # noqa: F401
-        except ImportError:
+        missing = [name for name in ("torch", "tensorboard") if not _importable(name)]
+        if missing:
             raise ConfigError(
-                "log: tensorboard needs torch and tensorboard: "
+                f"log: tensorboard needs torch and tensorboard, and {' and '.join(missing)} "
+                f"{'is' if len(missing) == 1 else 'are'} missing: "
                 "pip install 'vivae-hyper[tensorboard]'"
-            ) from None
+            )
 
     def on_generation(
         self, trainer: Trainer | None, record: GenerationRecord, evaluation: Evaluation | None

@@ -33,6 +33,41 @@ def test_tensorboard_scalars(tmp_path):
     accumulator.Reload()
     assert "metrics/best_so_far" in accumulator.Tags()["scalars"]
     assert len(accumulator.Scalars("metrics/best_so_far")) == 2
+    # env_steps, the step axis, is a column like the others (docs/runs.md: every column)
+    assert [e.value for e in accumulator.Scalars("metrics/env_steps")] == env_steps(out)
+
+
+def test_tensorboard_holds_the_config(tmp_path):
+    pytest.importorskip("tensorboard")
+    import json
+
+    out = tmp_path / "run"
+    assert main([*ARGS, "--log", "tensorboard", "--out", str(out)]) == 0
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    accumulator = EventAccumulator(str(out / "tensorboard"), size_guidance={"tensors": 0})
+    accumulator.Reload()
+    (event,) = accumulator.Tensors("config/text_summary")
+    text = event.tensor_proto.string_val[0].decode()
+    saved = json.loads((out / "config.json").read_text())["config"]
+    assert json.loads(text) == json.loads(json.dumps(saved))  # the indented JSON, whole
+
+
+@pytest.mark.parametrize(
+    ("hidden", "missing"), [("tensorboard", "tensorboard"), ("torch", "torch")]
+)
+def test_tensorboard_names_the_missing_package(tmp_path, capsys, monkeypatch, hidden, missing):
+    import sys
+
+    monkeypatch.setitem(sys.modules, hidden, None)  # import raises ImportError
+    out = tmp_path / "run"
+    assert main([*ARGS, "--log", "tensorboard", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"hyper-train: error: log: tensorboard needs torch and tensorboard, and {missing} is "
+        "missing: pip install 'vivae-hyper[tensorboard]'"
+    ]
+    assert not out.exists()
 
 
 def test_tensorboard_population_histogram_and_algorithm_columns(tmp_path):
