@@ -17,6 +17,7 @@ from typing import Any
 
 from hyper_trainers.core.envs import EnvError
 from hyper_trainers.core.evaluators.base import EvaluationError
+from hyper_trainers.core.evaluators.process import refuse_in_reimported_main
 from hyper_trainers.core.typed_config import ConfigError, load_file
 from hyper_trainers.runs.claim import FolderError
 from hyper_trainers.runs.kind import Run, RunKind, RunResult, Say, quiet
@@ -87,6 +88,7 @@ def open_run(
 ) -> Run:
     """A new run, checked, its folder (``out``, else ``config.out``, else a fresh name under
     ``runs/``) claimed; close it when done (it is a context manager too)."""
+    refuse_in_reimported_main()  # a worker re-running a script's top level: no run
     typed = _with_out(load_config(config), out)
     kind = kind_of_config(typed)
     return kind.open(typed, checkpoint_every=checkpoint_every, say=say)
@@ -104,6 +106,7 @@ def open_resumed(
     """The stopped run in ``folder``, restored from its checkpoint, with a new budget if given
     (``generations``, ``target``) and other loggers (``log``, None: those it had); nothing else
     of a run may change when it resumes."""
+    refuse_in_reimported_main()
     folder = Path(folder)
     path = folder / "config.json"
     if not path.exists():

@@ -473,3 +473,37 @@ def test_probe_costs_steps_that_a_noisy_reset_would_hide(monkeypatch):
     assert (
         f"from its first {costs.probed} steps" in decide(costs, 1000, 2, EvaluatorOptions()).reason
     )
+
+
+NO_GUARD = """
+from hyper_trainers import train
+
+train({
+    "env": {"id": "CartPole-v1"},
+    "algorithm": {"name": "cmaes", "pop_size": 4},
+    "generations": 1,
+    "evaluator": {"name": "process", "workers": 2},
+    "out": OUT,
+})
+"""
+
+
+def test_a_script_without_the_main_guard_is_told_so_in_one_line(tmp_path):
+    """Spawned workers import the main script; one that trains at its top level must not run
+    again in them (nine tracebacks, four resubmits): the parent stops at once, naming it."""
+    script = tmp_path / "train_it.py"
+    script.write_text(NO_GUARD.replace("OUT", repr(str(tmp_path / "run"))))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
+    env = {**os.environ, "PYTHONPATH": root}
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env
+    )
+    assert done.returncode == 1
+    assert done.stderr.count("Traceback") == 1  # the script's own exception only
+    assert "resubmitting" not in done.stderr and "FolderBusy" not in done.stderr
+    assert done.stderr.strip().splitlines()[-1] == (
+        "hyper_trainers.core.evaluators.base.EvaluationError: the process evaluator's workers "
+        f"import the main script '{script}', which trains again at its top level: put the "
+        'training under `if __name__ == "__main__":` (docs/python_api.md), or use the serial '
+        "evaluator"
+    )
