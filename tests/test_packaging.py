@@ -33,3 +33,26 @@ def test_the_pre_commit_hooks_fetch_nothing():
     for hook in hooks:
         tool = hook["entry"].removeprefix("python -m ").split()[0]
         assert tool in dev, f"{hook['id']} runs {tool}, which the dev extra lacks"
+
+
+def test_pyproject_says_what_the_package_is():
+    project = pyproject()["project"]
+    classifiers = set(project["classifiers"])
+    assert "Typing :: Typed" in classifiers  # hyper_trainers and vivae_gym ship py.typed
+    assert any(c.startswith("Development Status :: ") for c in classifiers)
+    low = project["requires-python"].removeprefix(">=3.")
+    versions = {c.rsplit(" ", 1)[-1] for c in classifiers if re.fullmatch(r".*Python :: 3\.\d+", c)}
+    assert f"3.{low}" in versions and all(int(v.split(".")[1]) >= int(low) for v in versions)
+
+
+def test_installation_lists_every_core_dependency():
+    page = (ROOT / "docs" / "installation.md").read_text()
+    names = requirement_names(pyproject()["project"]["dependencies"])
+    missing = [name for name in sorted(names) if name not in page]
+    assert not missing, f"docs/installation.md does not name {missing}"
+
+
+def test_the_video_extra_has_what_record_video_needs():
+    """Gymnasium's RecordVideo writes with moviepy; replay --video's MP4s with imageio."""
+    video = requirement_names(pyproject()["project"]["optional-dependencies"]["video"])
+    assert {"imageio", "moviepy"} <= video
