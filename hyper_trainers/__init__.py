@@ -25,7 +25,15 @@ from hyper_trainers.core.trainer import Budget, Trainer
 from hyper_trainers.core.weight_mapping import WeightMapping
 from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.runs.kind import RunResult
-from hyper_trainers.training import check, open_resumed, open_run, resume, train
+from hyper_trainers.training import (
+    LoadedPolicy,
+    check,
+    load_policy,
+    open_resumed,
+    open_run,
+    resume,
+    train,
+)
 from hyper_trainers.version import __version__
 
 __all__ = [
@@ -37,6 +45,7 @@ __all__ = [
     "ConnectionGroup",
     "DirectEncoding",
     "Evaluation",
+    "LoadedPolicy",
     "EvaluatorOptions",
     "NetworkParams",
     "Plan",
@@ -52,6 +61,7 @@ __all__ = [
     "__version__",
     "check",
     "decode_weight_functions",
+    "load_policy",
     "make_evaluator",
     "open_resumed",
     "open_run",

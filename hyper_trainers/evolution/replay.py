@@ -102,7 +102,13 @@ def evolution_replay(folder: Path, generation: int | None = None) -> ReplayParts
         finally:
             rollout.close()
 
-    return ReplayParts(controller, make_env, make_policy, spec.fitness, spec.max_steps, scored)
+    def make_batch_policy(n: int) -> tuple[Policy, Callable[[], None]]:
+        assert controller.params is not None
+        return batch_policy(controller.params, spec, n * team)
+
+    return ReplayParts(
+        controller, make_env, make_policy, spec.fitness, spec.max_steps, scored, make_batch_policy
+    )
 
 
 def load_prepared(folder: Path) -> Prepared:

@@ -62,6 +62,8 @@ class ReplayParts:
         max_steps: the run's episode cap.
         scored: episode seeds → their fitness through the training code path (the logged
             numbers, bit for bit), if the run kind has one (None: PPO plays its episodes).
+        make_batch_policy: n → a fresh policy for n envs of a vector env (a batch of n
+            observations → n actions; a team run's: n arenas of its robots) and its reset.
     """
 
     controller: Controller
@@ -70,6 +72,7 @@ class ReplayParts:
     measure: str
     max_steps: int | None
     scored: Callable[[Sequence[int]], np.ndarray] | None = None
+    make_batch_policy: Callable[[int], tuple[Policy, Callable[[], None]]] | None = None
 
 
 def _frame(env: gym.Env | gym.vector.VectorEnv) -> Any:

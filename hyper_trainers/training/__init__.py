@@ -1,5 +1,6 @@
 """Running experiments: the train API that the CLI, the study and users share, and the
-registry of run kinds (evolution, PPO) behind it."""
+registry of run kinds (evolution, PPO) behind it, and a trained controller acting from Python
+(load_policy)."""
 
 from hyper_trainers.runs.kind import Run, RunKind, RunResult
 from hyper_trainers.training.kinds import (
@@ -9,6 +10,7 @@ from hyper_trainers.training.kinds import (
     kind_for,
     run_kind_of,
 )
+from hyper_trainers.training.policy import LoadedPolicy, load_policy
 from hyper_trainers.training.run import (
     BAD_INPUT,
     check,
@@ -33,6 +35,8 @@ __all__ = [
     "kind_for",
     "kind_of_config",
     "load_config",
+    "load_policy",
+    "LoadedPolicy",
     "open_resumed",
     "open_run",
     "resume",

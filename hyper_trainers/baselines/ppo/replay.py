@@ -56,4 +56,11 @@ def replay_parts(folder: Path) -> ReplayParts:
     fitness = env.fitness  # config.json holds the resolved measure
     if fitness is None:
         raise bad_field(folder / "config.json", "config.env.fitness", "a fitness measure", None)
-    return ReplayParts(controller, make_env, lambda: sb3_policy(model), fitness, env.max_steps)
+    return ReplayParts(
+        controller,
+        make_env,
+        lambda: sb3_policy(model),
+        fitness,
+        env.max_steps,
+        make_batch_policy=lambda n: sb3_policy(model),  # SB3 predicts a batch as it is
+    )
