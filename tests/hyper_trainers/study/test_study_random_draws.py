@@ -14,9 +14,10 @@ import yaml
 from hyper_testing import requires_vivae
 from scipy import stats
 
+from hyper_trainers import training
 from hyper_trainers.cli import main
 from hyper_trainers.runs import plots
-from hyper_trainers.runs.folder import write_population
+from hyper_trainers.runs.folder import config_document, write_population
 from hyper_trainers.study import figures, report_page
 from hyper_trainers.study import report as report_module
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder
@@ -26,6 +27,7 @@ from hyper_trainers.study.random_draws import (
     random_draws,
     same_evaluations,
 )
+from hyper_trainers.study.runner import plan
 
 RANDOM = SettingSpec(
     name="rnd", label="random, HyperGP's", algorithm={"name": "random"}, generations=3
@@ -234,11 +236,21 @@ def test_the_report_writes_random_draws_and_its_section(tmp_path, monkeypatch):
     assert drawn["convergence-rnd"] == []
 
 
+def hold_their_runs(spec: StudySpec, out: Path) -> None:
+    """Each hand-made run folder's config.json: the run its setting and seed define, resolved
+    as the study's own runs record it (a study counts no folder that holds another run)."""
+    for job in plan(spec, out):
+        typed = training.check(job.config)
+        document = config_document(typed.to_dict(), job.seed)
+        (Path(job.folder) / "config.json").write_text(json.dumps(document))
+
+
 def test_a_population_damaged_since_the_study_is_one_line(tmp_path, capsys):
     """``--report-only`` on a study whose random run's population no longer matches its
     metrics.csv: exit status 2 and one line naming the file, before any picture is drawn."""
     out = tmp_path / "out"
     spec = hand_made_study(out)
+    hold_their_runs(spec, out)
     data = spec.to_dict()
     config = tmp_path / "study.yaml"
     config.write_text(yaml.safe_dump(json.loads(json.dumps(data))))
