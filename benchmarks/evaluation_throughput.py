@@ -23,6 +23,13 @@ auto never more than 5 % slower than the better of (a) and (b). Earlier targets 
 is printed at the start and the end, as other processes slow the process evaluator more (it
 waits for the slower of its workers).
 
+The machine's own ceiling, measured in the same turns as the paths of every case (issue 31):
+a fixed amount of pure-Python arithmetic (:data:`CEILING_WORK` iterations of the loop that
+BusyStep burns) done by this process, then split over ``workers`` spawned processes; its
+speed-up is what the cores give a CPU-bound job at that moment (on the shared VM two
+processes of such a loop run 1.4–1.9× faster than one, and it moves). Each case prints
+(a)/(b) as a fraction of it; the issue's goal is ≥ 0.9 of the ceiling at population 1000.
+
 All three cases are followed by auto's threshold: its probe's predictions for ViVAE at
 populations 10 to 1000 (no timing of generations), and where it starts to pick process.
 
@@ -93,6 +100,10 @@ CASES = {
 }
 #: case → the (b)/(a) speed-up the issue asks for on 2 cores
 PROCESS_TARGETS = {"vivae-1000": 1.6, "slow-step": 1.8}
+#: case → (a)/(b) as a fraction of the machine's ceiling that issue 31 asks for
+CEILING_TARGETS = {"vivae-1000": 0.9}
+#: loop iterations of the ceiling's work: 0.2–0.3 s in one process on the CI machine type
+CEILING_WORK = 2_400_000
 AUTO_TOLERANCE = 1.05
 
 
@@ -186,6 +197,35 @@ def timed_interleaved(evaluators, params, seed, repeats):
     return results, [(statistics.median(t), min(t)) for t in times]
 
 
+class Ceiling:
+    """The machine's parallel ceiling: :data:`CEILING_WORK` iterations of pure-Python arithmetic
+    in this process (``one``) or split over ``workers`` spawned processes (``split``), both
+    callable as an evaluator is (their arguments unused), so that :func:`timed_interleaved`
+    times them in the same turns as the paths."""
+
+    def __init__(self, workers: int, work: int = CEILING_WORK):
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
+        self.workers, self.work = workers, work
+        # spawn, as the process evaluator's pool: workers start clean and persist
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+
+    def one(self, params=None, seed=None) -> float:
+        return _burn(self.work, 0.0)
+
+    def split(self, params=None, seed=None) -> float:
+        share = -(-self.work // self.workers)
+        return sum(self._pool.map(_burn, [share] * self.workers, [0.0] * self.workers))
+
+    def __enter__(self) -> Ceiling:
+        self.split()  # spawns the workers
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._pool.shutdown()
+
+
 def make_spec(env_id):
     from hyper_trainers.core.adapter import SubstrateAdapter
     from hyper_trainers.core.envs import make_env, resolve_vectorization
@@ -252,20 +292,17 @@ def run_case(name, env_id, pop, args, checks):
     t = time.perf_counter()
     choice = auto.choose(pop)
     probe = time.perf_counter() - t
-    with ProcessEvaluator(spec, options) as process, auto:
+    with ProcessEvaluator(spec, options) as process, auto, Ceiling(workers) as ceiling:
         t = time.perf_counter()
         process.evaluate(params, seed)  # spawns the workers; each builds its env
         startup = time.perf_counter() - t
         process.evaluate(params, seed)
         auto.evaluate(params, seed)
-        results, times = timed_interleaved(
-            [serial.evaluate, process.evaluate, auto.evaluate], params, seed, args.repeats
-        )
+        paths = [serial.evaluate, process.evaluate, auto.evaluate, ceiling.one, ceiling.split]
+        results, times = timed_interleaved(paths, params, seed, args.repeats)
     serial.close()
-    (result_a, result_b, result_auto), ((time_a, best_a), (time_b, best_b), (time_auto, _)) = (
-        results,
-        times,
-    )
+    (result_a, result_b, result_auto, _, _) = results
+    (time_a, best_a), (time_b, best_b), (time_auto, _), (one, _), (split, _) = times
     steps = result_a.env_steps
     same_b = np.array_equal(result_a.fitness, result_b.fitness)
     same_auto = np.array_equal(result_a.fitness, result_auto.fitness)
@@ -286,6 +323,13 @@ def run_case(name, env_id, pop, args, checks):
     print(f"    (a)/(b) = {ratio:.2f} (of the best timings {best_a / best_b:.2f})")
     if name in PROCESS_TARGETS:
         checks.append((f"{name}: (a) / (b) speed-up", ratio, ">=", PROCESS_TARGETS[name]))
+    top = one / split
+    print(
+        f"    ceiling: pure-Python loop, 1 process {one:.3f} s, split over {workers} "
+        f"{split:.3f} s: {top:.2f}x; (a)/(b) is {ratio / top:.2f} of it"
+    )
+    if name in CEILING_TARGETS:
+        checks.append((f"{name}: (a)/(b) of the ceiling", ratio / top, ">=", CEILING_TARGETS[name]))
     # auto runs the very evaluator it picked (its own timing differs by the machine's noise):
     # what can cost time is the pick
     picked = time_b if choice.name == "process" else time_a
