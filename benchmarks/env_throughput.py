@@ -8,6 +8,13 @@ N = 1, 10, 100, 1000, and the ratios the simulator issue sets as targets:
 * vector env at N = 100: ≥ 300,000 robot-steps/s and ≥ 4× CartPole-v1's single-env steps/s;
 * single env: ≥ 0.2× CartPole-v1's steps/s.
 
+Peers at the same batch sizes (N = 100 and 1000; ``--quick``: 10 and 100), in the same run:
+EnvPool's ``CartPole-v1`` (its sync C++ vector env, one thread) and gymnax's ``CartPole-v1`` on
+JAX's CPU backend (a jit-compiled ``lax.scan`` of ``vmap``-ed steps with fixed actions, timed
+after compilation, until ``block_until_ready``), steps/s of the batch and ViVAE / peer. They are
+optional (``pip install vivae-hyper[bench]``); a peer that is not installed is named in one
+notice line and left out.
+
 ``--multi-robot`` measures instead the four robots of the bundled ``convoy`` scenario: the
 PettingZoo parallel env (``vivae_gym.parallel_env``) against the single env on the same
 scenario, and the team vector env (``team_size=4``) at 1 and 25 arenas. ``--pettingzoo`` runs
@@ -92,6 +99,104 @@ def vector_env_rate(num_envs: int, steps: int, repeats: int, **kwargs) -> float:
     rate = best_rate(run, steps, repeats) * num_envs
     envs.close()
     return rate
+
+
+def envpool_rate(num_envs: int, steps: int, repeats: int) -> float:
+    """Steps/s of EnvPool's CartPole-v1, its synchronous vector env on one thread."""
+    import warnings
+
+    import envpool
+
+    with warnings.catch_warnings():  # gymnasium's notes on its float64 Box bounds
+        warnings.simplefilter("ignore")
+        return _envpool_rate(envpool, num_envs, steps, repeats)
+
+
+def _envpool_rate(envpool, num_envs: int, steps: int, repeats: int) -> float:
+    envs = envpool.make(
+        "CartPole-v1", env_type="gymnasium", num_envs=num_envs, batch_size=num_envs, num_threads=1
+    )
+    envs.reset()
+    actions = np.ones(num_envs, np.int32)
+
+    def run(n: int) -> None:
+        step = envs.step
+        for _ in range(n):
+            step(actions)  # EnvPool resets finished envs itself
+
+    run(20)
+    rate = best_rate(run, steps, repeats) * num_envs
+    envs.close()
+    return rate
+
+
+def gymnax_rate(num_envs: int, steps: int, repeats: int) -> float:
+    """Steps/s of gymnax's CartPole-v1 on JAX's CPU backend: ``steps`` vmap-ed steps of fixed
+    actions in one jit-compiled ``lax.scan`` (auto-reset inside ``env.step``), compiled first."""
+    import gymnax
+    import jax
+    import jax.numpy as jnp
+
+    env, params = gymnax.make("CartPole-v1")
+    step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+    actions = jnp.ones(num_envs, jnp.int32)
+
+    @jax.jit
+    def rollout(key):
+        _, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(key, num_envs), params)
+
+        def body(carry, _):
+            state, key = carry
+            key, sub = jax.random.split(key)
+            _, state, reward, _, _, _ = step(
+                jax.random.split(sub, num_envs), state, actions, params
+            )
+            return (state, key), reward.sum()
+
+        _, rewards = jax.lax.scan(body, (state, key), None, length=steps)
+        return rewards.sum()
+
+    key = jax.random.PRNGKey(0)
+    rollout(key).block_until_ready()  # compiles
+    return best_rate(lambda _: rollout(key).block_until_ready(), steps, repeats) * num_envs
+
+
+#: batch size of the vector env → steps timed (also the peers')
+VECTOR_STEPS = {1: 10_000, 10: 5_000, 100: 2_000, 1000: 300}
+
+#: optional peers of the vector env: name → (module that must import, steps/s function)
+PEERS = {
+    "EnvPool CartPole-v1 (sync, 1 thread)": ("envpool", envpool_rate),
+    "gymnax CartPole-v1 (JAX CPU, jit scan)": ("gymnax", gymnax_rate),
+}
+
+
+def peer_rates(vector: dict[int, float], sizes, n, repeats: int) -> None:
+    """The peers beside the vector env at the same batch sizes: steps/s and ViVAE / peer."""
+    import importlib
+
+    rates = {}
+    for name, (module, rate) in PEERS.items():
+        try:
+            importlib.import_module(module)
+        except ImportError as error:
+            print(f"  {name} skipped: {error} (pip install vivae-hyper[bench])")
+            continue
+        for num_envs in sizes:
+            print(f"measuring {name}, N = {num_envs} ...", flush=True)
+            rates[name, num_envs] = rate(num_envs, n(VECTOR_STEPS[num_envs]), repeats)
+    if not rates:
+        return
+    print()
+    header = "at the same batch size (steps/s of the batch)"
+    print(f"{header:46s} {'steps/s':>12s} {'ViVAE / peer':>13s}")
+    for num_envs in sizes:
+        print(f"{f'ViVAE-Road-v0 vector, N = {num_envs}':46s} {vector[num_envs]:12,.0f}")
+        for name in PEERS:
+            if (name, num_envs) in rates:
+                peer = rates[name, num_envs]
+                label = f"{name}, N = {num_envs}"
+                print(f"{label:46s} {peer:12,.0f} {vector[num_envs] / peer:13.2f}")
 
 
 def multi_robot(n, repeats: int) -> None:
@@ -204,7 +309,7 @@ def main(argv: list[str] | None = None) -> None:
         "ViVAE-Road-v0", np.array([0.6, 0.5], np.float32), n(20_000), args.repeats
     )
     vector = {}
-    for num_envs, steps in ((1, 10_000), (10, 5_000), (100, 2_000), (1000, 300)):
+    for num_envs, steps in VECTOR_STEPS.items():
         print(f"measuring ViVAE-Road-v0 vector env, N = {num_envs} ...", flush=True)
         vector[num_envs] = vector_env_rate(num_envs, n(steps), args.repeats)
 
@@ -229,6 +334,7 @@ def main(argv: list[str] | None = None) -> None:
     ]
     for label, ok, figure in checks:
         print(f"[{'PASS' if ok else 'MISS'}] {label}: {figure}")
+    peer_rates(vector, (10, 100) if args.quick else (100, 1000), n, args.repeats)
 
 
 if __name__ == "__main__":
