@@ -8,6 +8,7 @@ is tested by ``test_study_comparisons_script.py``.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -32,6 +33,15 @@ QUICK = {
     ),
     "paper_calibration.py": (["--quick", "--out", "{out}"], "calibration.md"),
     "scenario_parsing.py": (["--repeats", "1"], "paper-starts"),
+}
+#: script → lines its quick mode prints besides its table: the ceiling (issue 31), and the
+#: peers' table when the bench extra is installed (without it, a notice line per peer)
+ALSO = {
+    "evaluation_throughput.py": ["ceiling: pure-Python loop"],
+    "env_throughput.py": [
+        "ViVAE / peer" if importlib.util.find_spec("envpool") else "EnvPool CartPole-v1",
+        "ViVAE / peer" if importlib.util.find_spec("gymnax") else "gymnax CartPole-v1",
+    ],
 }
 
 
@@ -61,4 +71,5 @@ def test_the_benchmark_runs_and_prints_its_table(script, tmp_path):
     output = done.stdout + done.stderr
     assert done.returncode == 0, output[-3000:]
     assert "Traceback" not in output, output[-3000:]
-    assert line in output, output[-3000:]
+    for expected in [line, *ALSO.get(script, [])]:
+        assert expected in output, output[-3000:]
