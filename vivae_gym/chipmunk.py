@@ -24,6 +24,10 @@ Three things, each checked against the pymunk it runs on:
 The pymunk versions this was checked on are the range ``pyproject.toml`` allows.
 """
 
+# pymunk.batch's ffi and lib (its cffi module) are chipmunk's C API: reading them is this
+# module's purpose, and pymunk does not list them in its exports
+# pyright: reportPrivateImportUsage=false
+
 from __future__ import annotations
 
 import functools

@@ -63,7 +63,7 @@ def fma(typingctx, a, b, c):  # noqa: ARG001 - numba's intrinsic signature
 
 
 @njit(cache=True, nogil=True)
-def complex_mul(ar: float, ai: float, br: float, bi: float):
+def complex_mul(ar: float, ai: float, br: float, bi: float) -> tuple[float, float]:
     """``(ar + i·ai)(br + i·bi)`` as numpy's complex multiply (Highway's ``MulComplex``)."""
     return fma(ar, br, -(ai * bi)), fma(ar, bi, ai * br)  # type: ignore[call-arg]  # numba passes typingctx
 

@@ -181,6 +181,8 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
         """Every robot of the arena; ``robot_0`` in red with its sensors and trail."""
         if self.render_mode is None:
             return None
-        return ViVAEEnv.render(self)  # the single env's lazily made renderer, on frame 0
+        # the single env's lazily made renderer, on frame 0: borrowed, as close is, for the
+        # attributes this env shares with ViVAEEnv (duck typing pyright cannot see)
+        return ViVAEEnv.render(self)  # pyright: ignore[reportArgumentType]
 
-    close = ViVAEEnv.close
+    close = ViVAEEnv.close  # pyright: ignore[reportAssignmentType]

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -168,7 +168,7 @@ class ESHyperNEAT(SearchAlgorithm[Genome]):
     Config = ESHyperNEATConfig
     summary = "ES-HyperNEAT: NEAT-evolved CPPNs that also place the hidden neurons"
     places_neurons = True
-    default_population = DEFAULT_POP_SIZE
+    default_population: ClassVar[int] = DEFAULT_POP_SIZE
     search: Population
     encoding: ESHyperNEATEncoding
 

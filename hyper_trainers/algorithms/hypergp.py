@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -37,7 +38,7 @@ class HyperGP(SearchAlgorithm[Individual]):
 
     Config = HyperGPConfig
     summary = "HyperGP: GP-evolved CPPFs on the substrate (the paper's)"
-    default_population = DEFAULT_POP_SIZE
+    default_population: ClassVar[int] = DEFAULT_POP_SIZE
     search: Population
 
     @classmethod

@@ -10,6 +10,7 @@ through the substrate's weight mapping. Table 1 gives the defaults.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -70,7 +71,7 @@ class HyperNEAT(SearchAlgorithm[Genome]):
 
     Config = HyperNEATConfig
     summary = "HyperNEAT: NEAT-evolved CPPNs on the substrate (§3.4)"
-    default_population = DEFAULT_POP_SIZE
+    default_population: ClassVar[int] = DEFAULT_POP_SIZE
     search: Population
 
     @classmethod

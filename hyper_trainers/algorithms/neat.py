@@ -8,6 +8,8 @@ links, decoded by :class:`~hyper_trainers.neat.network.DirectNEATEncoding`. Hype
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from hyper_trainers.core.algorithm import Plan, SearchAlgorithm
@@ -32,7 +34,7 @@ class NEAT(SearchAlgorithm[Genome]):
 
     Config = NEATConfig
     summary = "NEAT: the evolved genome is the controller (direct encoding)"
-    default_population = DEFAULT_POP_SIZE
+    default_population: ClassVar[int] = DEFAULT_POP_SIZE
     search: Population
 
     @classmethod

@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import EnvSpec, load_env_creator
 from gymnasium.vector import AutoresetMode
 
 from hyper_trainers.core.traits import EnvTraits, family_module
@@ -24,7 +25,7 @@ class EnvError(ValueError):
     """An env id cannot be resolved or the env cannot be built; the message is one line."""
 
 
-def resolve_spec(env_id: str) -> gym.envs.registration.EnvSpec:
+def resolve_spec(env_id: str) -> EnvSpec:
     """The registered spec for ``env_id``, importing its module if needed."""
     module, _, name = env_id.rpartition(":")
     if module:
@@ -94,7 +95,7 @@ def env_blueprint(env_id: str, kwargs: Mapping[str, Any] | None = None) -> Any |
     given = {**spec.kwargs, **dict(kwargs or {})}
     try:
         entry: Any = spec.entry_point
-        creator = gym.envs.registration.load_env_creator(entry) if isinstance(entry, str) else entry
+        creator = load_env_creator(entry) if isinstance(entry, str) else entry
         plan = getattr(creator, "blueprint", None)
         if not callable(plan):
             return None

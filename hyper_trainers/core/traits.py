@@ -129,10 +129,9 @@ class InfoSwitch:
 
 def info_switch(envs: Any) -> InfoSwitch | None:
     """The vector env's :class:`InfoSwitch`, if it has one."""
-    select = getattr(envs, "select_info", None)
-    current = getattr(envs, "current_info", None)
-    if callable(select) and callable(current):
-        return InfoSwitch(select, current)
+    select, current = getattr(envs, "select_info", None), getattr(envs, "current_info", None)
+    if callable(select) and callable(current):  # the callables as the env declares them
+        return InfoSwitch(envs.select_info, envs.current_info)
     return None
 
 

@@ -20,6 +20,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import matplotlib.mathtext  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
@@ -191,15 +192,15 @@ def draw_discovered(
         )  # fmt: skip
 
     for i, j in zip(*np.nonzero(w_in), strict=True):
-        arrow(inputs[j], neurons[i], w_in[i, j])
+        arrow(inputs[j], neurons[i], float(w_in[i, j]))
     for i, j in zip(*np.nonzero(w_rec), strict=True):
         if i == j:
-            strength = abs(w_rec[i, i]) / peak
+            strength = float(abs(w_rec[i, i]) / peak)
             x, y = neurons[i]
             ax.scatter(x, y, s=260, facecolors="none", zorder=2, alpha=0.3 + 0.6 * strength,
                        edgecolors=POSITIVE if w_rec[i, i] > 0 else NEGATIVE)  # fmt: skip
         else:
-            arrow(neurons[j], neurons[i], w_rec[i, j])
+            arrow(neurons[j], neurons[i], float(w_rec[i, j]))
     hidden = np.setdiff1d(np.arange(len(neurons)), outputs)
     used = np.flatnonzero(np.any(w_rec != 0, axis=0) | np.any(w_rec != 0, axis=1))
     used = np.union1d(used, np.flatnonzero(np.any(w_in != 0, axis=1)))

@@ -29,6 +29,10 @@ same sign flips, now and then a longer form). Trees of more than :data:`MAX_SIMP
 are printed node for node, unsimplified, through the same printers.
 """
 
+# sympy annotates .args, .func(...), .evalf() and signsimp as Basic, not the Expr they are for
+# an Expr (mypy reads sympy as untyped): these two rules only flag that
+# pyright: reportArgumentType=false, reportReturnType=false
+
 from __future__ import annotations
 
 import operator

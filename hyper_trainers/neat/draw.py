@@ -128,6 +128,7 @@ def _draw_matplotlib(genome: Genome, path: Path, outputs: Mapping[int, str] | No
     import matplotlib
 
     matplotlib.use("Agg")
+    import matplotlib.patches
     import matplotlib.pyplot as plt
 
     labels = node_labels(genome, outputs)

@@ -80,10 +80,12 @@ class Run(Protocol):
     @property
     def generation(self) -> int:
         """Rows of ``metrics.csv`` so far (a resumed run's generations done; 0 when new)."""
+        ...
 
     def train(self, callbacks: Sequence[Any] = ()) -> RunResult:
         """Train to the budget; ``callbacks`` see each generation (evolution: ``on_generation
         (trainer, record, evaluation)``). Ctrl-C propagates with the folder consistent."""
+        ...
 
     def close(self) -> None:
         """Release the folder and whatever the run holds (worker processes)."""
@@ -122,12 +124,15 @@ class RunKind(Protocol):
     @property
     def summaries(self) -> Mapping[str, str]:
         """Each of its algorithms' one-line description (``--help``)."""
+        ...
 
     def options(self, algorithm: str) -> type:
         """The dataclass of ``algorithm``'s own options (``algorithm.<option>`` keys)."""
+        ...
 
     def budget(self, generations: int | None, env_steps: int | None) -> dict[str, Any]:
         """The config keys of a budget of ``generations`` or ``env_steps`` (a study's)."""
+        ...
 
     def config_from_dict(self, data: Mapping[str, Any]) -> Any:
         """The kind's typed config from plain data (a file, flags, a study); ConfigError."""
@@ -139,6 +144,7 @@ class RunKind(Protocol):
 
     def open(self, config: Any, *, checkpoint_every: int | None, say: Say) -> Run:
         """A new run in ``config.out``, refused if the folder holds anything."""
+        ...
 
     def resume(
         self,
@@ -149,6 +155,8 @@ class RunKind(Protocol):
         say: Say,
     ) -> Run:
         """The run in ``folder``, to continue; ``budget``: new values of its budget keys."""
+        ...
 
     def replay(self, folder: Path, generation: int | None) -> ReplayParts:
         """What replaying the run's best (or generation ``generation``'s best) needs."""
+        ...

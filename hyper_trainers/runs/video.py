@@ -78,7 +78,9 @@ def check_video(path: Path) -> None:
     if suffix == ".mp4":
         try:
             import imageio.v2  # noqa: F401
-            import imageio_ffmpeg  # noqa: F401
+
+            # the video extra's encoder: absent without it, as this refusal says
+            import imageio_ffmpeg  # noqa: F401  # pyright: ignore[reportMissingImports]
         except ImportError:
             raise ReplayError(
                 "MP4 needs an ffmpeg encoder: pip install imageio imageio-ffmpeg (or write .gif)"

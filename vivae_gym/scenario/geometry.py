@@ -40,7 +40,9 @@ def curve_pieces(segment, tolerance: float) -> int:
         )
         pieces = math.sqrt(0.25 * np.hypot(*(p0 - 2 * p1 + p2)) / tolerance)
     elif isinstance(segment, se.Arc):
-        return arc_pieces(max(abs(segment.rx), abs(segment.ry)), segment.sweep, tolerance)
+        # a parsed path's Arc has its sweep (svgelements types it Optional)
+        radius, sweep = max(abs(segment.rx), abs(segment.ry)), segment.sweep
+        return arc_pieces(radius, sweep, tolerance)  # pyright: ignore[reportArgumentType]
     else:  # an unknown curve type: a fixed fine subdivision
         pieces = 64
     return _whole_pieces(pieces)

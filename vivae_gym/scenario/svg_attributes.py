@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+from typing import overload
 from xml.etree.ElementTree import Element
 
 import svgelements as se
@@ -78,6 +79,14 @@ class Attributes:
         attribute = element.get(name)
         return attribute.strip() if attribute is not None else None
 
+    @overload
+    def number(
+        self, element, name, where, *, default: float, relative=None, negative=False
+    ) -> float: ...
+    @overload
+    def number(
+        self, element, name, where, *, default: None = None, relative=None, negative=False
+    ) -> float | None: ...
     def number(self, element, name, where, *, default=None, relative=None, negative=False):
         """A length attribute in px (units px, mm, cm, in, pt, pc, or % of ``relative``)."""
         text = element.get(name)
@@ -178,7 +187,8 @@ class Attributes:
             return se.Matrix()
         aspect = (element.get("preserveAspectRatio") or "xMidYMid meet").strip()
         try:
-            text = se.Viewbox.viewbox_transform(0.0, 0.0, width, height, *box, aspect)
+            x, y, w, h = box
+            text = se.Viewbox.viewbox_transform(0.0, 0.0, width, height, x, y, w, h, aspect)
             return se.Matrix(text) if text else se.Matrix()
         except Exception as exc:
             raise self.fail(f"{where}: cannot apply the viewBox ({exc})") from exc

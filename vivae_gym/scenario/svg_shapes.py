@@ -192,7 +192,10 @@ class Outlines:
         for segment in segments:
             if isinstance(segment, se.Move):
                 close()
-                points.append((segment.end.x, segment.end.y))
+                # a parsed path's Move has its end (svgelements types it Optional, and the
+                # coordinates of a Point too)
+                end = segment.end
+                points.append((end.x, end.y))  # pyright: ignore[reportOptionalMemberAccess, reportArgumentType]
                 started = True
             elif isinstance(segment, se.Close):
                 close()
