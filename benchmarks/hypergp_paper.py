@@ -7,11 +7,16 @@ the whole batch). Writes, into ``--out``:
 * ``runs.csv``: per run, the generation the best fitness first reached the target (0.83), the
   final best fitness and the wall time per generation;
 * ``curves.csv``: best fitness so far per run and generation (the paper's Fig. 3a / 4a);
-* ``best.json``: every run's best individual (formulas and trees);
+* ``best.json``: every run's best individual (formulas and trees, its generation and index);
+* ``runs/<setting>/seed<k>/``: each run's best as a run folder (``config.json``, ``best.json``)
+  that ``hyper-train replay`` and ``hyper_trainers.load_policy`` load; ``--export`` writes them
+  for a result already in ``--out`` (from its ``best.json`` and ``runs.csv``), training nothing;
 * ``summary.md``: the table for docs/hypergp.md; ``convergence.png``: the curves.
 
 Run: ``nohup python benchmarks/hypergp_paper.py > hypergp_paper.log 2>&1 &``
-(``--help`` for options). Render a controller's path with ``examples/hypergp_trajectory.py``.
+(``--help`` for options); replay a run: ``hyper-train replay
+benchmarks/results/hypergp_paper/runs/mutation-only/seed0``. Render a controller's path with
+``examples/hypergp_trajectory.py``.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ import numpy as np
 from hyper_trainers.core.trainer import Trainer
 from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.evolution.prepare import prepare
+from hyper_trainers.runs.atomic import atomic_write_json
+from hyper_trainers.runs.folder import best_document
 from hyper_trainers.study.summaries import first_reaching, median_or_never
 
 SETTINGS: dict[str, dict[str, float]] = {
@@ -67,17 +74,20 @@ def paper_parser(doc: str, generations: int, out: str, example: str) -> argparse
 
 
 def parse_args() -> argparse.Namespace:
-    return paper_parser(
-        __doc__, 50, "benchmarks/results/hypergp_paper", "offspring=25"
-    ).parse_args()
+    p = paper_parser(__doc__, 50, "benchmarks/results/hypergp_paper", "offspring=25")
+    p.add_argument(
+        "--export",
+        action="store_true",
+        help="write the run folders of the result in --out (its best.json, runs.csv) and stop",
+    )
+    return p.parse_args()
 
 
-def train(
+def run_config(
     env: str, algorithm: dict[str, Any], seed: int, generations: int, **settings: Any
-) -> tuple[Any, Any, float]:
-    """One run with the CLI's defaults (and any other top-level ``settings``, e.g. ``target``):
-    (prepared parts, TrainResult, seconds per generation)."""
-    config = TrainConfig.from_dict(
+) -> TrainConfig:
+    """One run's config: the CLI's defaults and any other top-level ``settings``."""
+    return TrainConfig.from_dict(
         {
             "env": {"id": env},
             "algorithm": algorithm,
@@ -87,7 +97,14 @@ def train(
             **settings,
         }
     )
-    prepared = prepare(config)
+
+
+def train(
+    env: str, algorithm: dict[str, Any], seed: int, generations: int, **settings: Any
+) -> tuple[Any, Any, float]:
+    """One run with the CLI's defaults (and any other top-level ``settings``, e.g. ``target``):
+    (prepared parts, TrainResult, seconds per generation)."""
+    prepared = prepare(run_config(env, algorithm, seed, generations, **settings))
     evaluator = prepared.make_evaluator()
     try:
         trainer = Trainer(
@@ -111,7 +128,59 @@ def run_one(env: str, options: dict[str, Any], seed: int, generations: int) -> d
         "best": prepared.algorithm.encoding.to_json(result.best.genotype),
         "best_fitness": result.best.fitness,
         "best_generation": result.best.generation,
+        "best_index": result.best.index,
     }
+
+
+def write_run_folder(folder: Path, config: TrainConfig, best: dict[str, Any]) -> None:
+    """A run folder of one run's best that replay and ``load_policy`` load: ``config.json`` as
+    the run's own would hold, ``best.json`` from ``best`` (``genotype``, ``fitness``,
+    ``generation``, ``index``; an ``index`` of None, unrecorded, is written as 0 and said)."""
+    prepared = prepare(config)
+    algorithm, index = prepared.algorithm, best["index"]
+    note = {} if index is not None else {"note": "index not recorded: episode seeds of index 0"}
+    document = best_document(
+        algorithm.encoding,
+        prepared.adapter.substrate,
+        algorithm.genotype_from_json(best["genotype"]),
+        best["fitness"],
+        best["generation"],
+        index or 0,
+        env=config.env.id,
+        algorithm=config.algorithm.name,
+        fitness_measure=config.env.fitness,
+        seed=config.seed,
+        **note,
+    )
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(folder / "config.json", prepared.config_json())
+    atomic_write_json(folder / "best.json", document)
+
+
+def write_run_folders(
+    args: argparse.Namespace, extra: dict[str, Any], best: dict[str, list[dict[str, Any]]]
+) -> None:
+    """``runs/<setting>/seed<k>/`` of every run in ``best`` (best.json's settings)."""
+    for name, runs in best.items():
+        slug = "-".join(name.replace("/", " ").split())
+        for run in runs:
+            algorithm = {"name": "hypergp", **SETTINGS[name], **extra}
+            config = run_config(args.env, algorithm, run["seed"], args.generations)
+            write_run_folder(args.out / "runs" / slug / f"seed{run['seed']}", config, run)
+
+
+def export(args: argparse.Namespace, extra: dict[str, Any]) -> None:
+    """The run folders of a result written before best.json recorded generations and indices:
+    the generation from runs.csv, the index unrecorded."""
+    best = json.loads((args.out / "best.json").read_text())
+    with (args.out / "runs.csv").open(newline="") as handle:
+        generations = {(r["setting"], int(r["seed"])): int(r["best_generation"])
+                       for r in csv.DictReader(handle)}  # fmt: skip
+    for name, runs in best.items():
+        for run in runs:
+            run.setdefault("generation", generations[name, run["seed"]])
+            run.setdefault("index", None)
+    write_run_folders(args, extra, best)
 
 
 def median_generation(hits: list[int | None]) -> str:
@@ -126,6 +195,9 @@ def main() -> None:
     for item in args.set:
         key, _, value = item.partition("=")
         extra[key] = json.loads(value)
+    if args.export:
+        export(args, extra)
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     results: dict[str, list[dict[str, Any]]] = {}
     for name, options in SETTINGS.items():
@@ -140,6 +212,24 @@ def main() -> None:
                 flush=True,
             )
     write_outputs(args, results)
+    write_run_folders(args, extra, best_entries(results))
+
+
+def best_entries(results: dict[str, list[dict[str, Any]]]) -> dict[str, list[dict[str, Any]]]:
+    """best.json: per setting, every run's seed, best fitness, genotype, generation, index."""
+    return {
+        name: [
+            {
+                "seed": s,
+                "fitness": r["best_fitness"],
+                "genotype": r["best"],
+                "generation": r["best_generation"],
+                "index": r["best_index"],
+            }
+            for s, r in enumerate(runs)
+        ]
+        for name, runs in results.items()
+    }
 
 
 def write_outputs(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]]) -> None:
@@ -175,13 +265,7 @@ def write_outputs(args: argparse.Namespace, results: dict[str, list[dict[str, An
             for seed, run in enumerate(runs):
                 for g, (f, s) in enumerate(zip(run["curve"], run["size"], strict=True)):
                     writer.writerow([name, seed, g, f, s])
-    best = {
-        name: [
-            {"seed": s, "fitness": r["best_fitness"], "genotype": r["best"]}
-            for s, r in enumerate(runs)
-        ]
-        for name, runs in results.items()
-    }
+    best = best_entries(results)
     (args.out / "best.json").write_text(json.dumps(best, indent=1) + "\n")
 
     lines = [

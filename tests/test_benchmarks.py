@@ -8,6 +8,8 @@ is tested by ``test_study_comparisons_script.py``.
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import subprocess
 import sys
@@ -62,3 +64,49 @@ def test_the_benchmark_runs_and_prints_its_table(script, tmp_path):
     assert done.returncode == 0, output[-3000:]
     assert "Traceback" not in output, output[-3000:]
     assert line in output, output[-3000:]
+
+
+RESULTS = BENCHMARKS / "results"
+
+
+@pytest.mark.parametrize(
+    "result", ["hypergp_paper", "hypergp_paper_offspring50", "hypergp_paper_offspring200"]
+)
+def test_a_shipped_result_replays_with_its_logged_fitness(result, capsys):
+    # each run of the result's best.json is a run folder under runs/ (hypergp_paper.py --export)
+    from hyper_trainers import load_policy
+    from hyper_trainers.cli import main
+
+    best = json.loads((RESULTS / result / "best.json").read_text())
+    with (RESULTS / result / "runs.csv").open(newline="") as handle:
+        logged = {
+            (r["setting"], int(r["seed"])): float(r["final_best"]) for r in csv.DictReader(handle)
+        }
+    folders = sorted((RESULTS / result / "runs").glob("*/seed*"))
+    assert len(folders) == sum(len(runs) for runs in best.values())
+    folder = RESULTS / result / "runs" / "mutation-only" / "seed1"
+    assert main(["replay", str(folder)]) == 0
+    out = capsys.readouterr().out
+    fitness = logged["mutation only", 1]
+    assert f"logged {fitness!r}" in out, out
+    replayed = float(out.split("fitness ")[1].split()[0])
+    assert replayed == pytest.approx(fitness, abs=1e-9)
+    assert load_policy(folder).fitness == fitness
+
+
+@pytest.mark.slow
+def test_the_hypergp_benchmark_writes_run_folders_that_replay(tmp_path, capsys):
+    from hyper_trainers.cli import main
+
+    out = tmp_path / "out"
+    args = ["--seeds", "1", "--generations", "2", "--out", str(out)]
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MPLBACKEND": "Agg"}
+    script = str(BENCHMARKS / "hypergp_paper.py")
+    done = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    entry = json.loads((out / "best.json").read_text())["mutation only"][0]
+    assert main(["replay", str(out / "runs" / "mutation-only" / "seed0")]) == 0
+    assert f"logged {entry['fitness']!r}" in capsys.readouterr().out
+    assert "note" not in json.loads(
+        (out / "runs" / "mutation-only" / "seed0" / "best.json").read_text()
+    )

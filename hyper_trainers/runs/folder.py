@@ -124,6 +124,29 @@ def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+def best_document(
+    encoding: Any,
+    substrate: Any,
+    genotype: Any,
+    fitness: float,
+    generation: int,
+    index: int,
+    **extra: Any,
+) -> dict[str, Any]:
+    """What an evolution run's ``best.json`` holds: the best's fitness, generation and index in
+    it (its episode seeds), ``extra``, its genotype and the network it decodes to on
+    ``substrate`` (what replay acts through)."""
+    network = encoding.decode([genotype], substrate)
+    return {
+        "fitness": _finite(fitness),
+        "generation": generation,
+        "index": index,
+        **extra,
+        "genotype": encoding.to_json(genotype),
+        "network": {"outputs": substrate.output_indices.tolist(), **network.to_json(0)},
+    }
+
+
 class RunFolder:
     """Writes a run's artefacts; usable as a Trainer callback.
 
@@ -222,21 +245,20 @@ class RunFolder:
             best.generation != self._best_generation or not (self.path / "best.json").exists()
         ):
             self._best_generation = best.generation
-            encoding = trainer.algorithm.encoding
-            network = encoding.decode([best.genotype], trainer.substrate)
+            evaluations = (
+                trainer.records[best.generation].evaluations
+                if best.generation < len(trainer.records)
+                else record.evaluations
+            )
             self._files.write_best(
-                {
-                    "fitness": _finite(best.fitness),
-                    "generation": best.generation,
-                    "index": best.index,
-                    "evaluations_so_far": trainer.records[best.generation].evaluations
-                    if best.generation < len(trainer.records)
-                    else record.evaluations,
+                best_document(
+                    trainer.algorithm.encoding,
+                    trainer.substrate,
+                    best.genotype,
+                    best.fitness,
+                    best.generation,
+                    best.index,
+                    evaluations_so_far=evaluations,
                     **self.extra,
-                    "genotype": encoding.to_json(best.genotype),
-                    "network": {
-                        "outputs": trainer.substrate.output_indices.tolist(),
-                        **network.to_json(0),
-                    },
-                },
+                )
             )
