@@ -70,17 +70,18 @@ def paper_parser(doc: str, generations: int, out: str, example: str) -> argparse
         help=f"extra algorithm option for every run, e.g. {example}",
     )
     p.add_argument("--out", type=Path, default=Path(out))
-    return p
-
-
-def parse_args() -> argparse.Namespace:
-    p = paper_parser(__doc__, 50, "benchmarks/results/hypergp_paper", "offspring=25")
     p.add_argument(
         "--export",
         action="store_true",
         help="write the run folders of the result in --out (its best.json, runs.csv) and stop",
     )
-    return p.parse_args()
+    return p
+
+
+def parse_args() -> argparse.Namespace:
+    return paper_parser(
+        __doc__, 50, "benchmarks/results/hypergp_paper", "offspring=25"
+    ).parse_args()
 
 
 def run_config(
@@ -173,14 +174,19 @@ def export(args: argparse.Namespace, extra: dict[str, Any]) -> None:
     """The run folders of a result written before best.json recorded generations and indices:
     the generation from runs.csv, the index unrecorded."""
     best = json.loads((args.out / "best.json").read_text())
-    with (args.out / "runs.csv").open(newline="") as handle:
-        generations = {(r["setting"], int(r["seed"])): int(r["best_generation"])
-                       for r in csv.DictReader(handle)}  # fmt: skip
+    generations = logged_generations(args.out)
     for name, runs in best.items():
         for run in runs:
             run.setdefault("generation", generations[name, run["seed"]])
             run.setdefault("index", None)
     write_run_folders(args, extra, best)
+
+
+def logged_generations(out: Path) -> dict[tuple[str, int], int]:
+    """runs.csv's generation of each run's best, by (setting, or "" if none, seed)."""
+    with (out / "runs.csv").open(newline="") as handle:
+        return {(r.get("setting", ""), int(r["seed"])): int(r["best_generation"])
+                for r in csv.DictReader(handle)}  # fmt: skip
 
 
 def median_generation(hits: list[int | None]) -> str:

@@ -7,7 +7,11 @@ measurement is usable):
 * ``runs.csv``: per run, the generation the best fitness first reached the target (0.83), the
   final best fitness, the final number of species and the wall time per generation;
 * ``curves.csv``: per run and generation, best so far, species, mean CPPN nodes and links;
-* ``best.json``: every run's best CPPN; ``summary.md``: the table for docs/hyperneat.md;
+* ``best.json``: every run's best CPPN (its generation and index); ``summary.md``: the table for
+  docs/hyperneat.md;
+* ``runs/seed<k>/``: each run's best as a run folder that ``hyper-train replay`` and
+  ``hyper_trainers.load_policy`` load; ``--export`` writes them for a result already in
+  ``--out`` (from its ``best.json`` and ``runs.csv``, with the same ``--set``), training nothing;
 * ``convergence.png``: best so far (the paper's Fig. 6) and species over generations.
 
 Run: ``nohup python benchmarks/hyperneat_paper.py > hyperneat_paper.log 2>&1 &``
@@ -22,7 +26,15 @@ import statistics
 from typing import Any
 
 import numpy as np
-from hypergp_paper import first_reaching, median_generation, paper_parser, train
+from hypergp_paper import (
+    first_reaching,
+    logged_generations,
+    median_generation,
+    paper_parser,
+    run_config,
+    train,
+    write_run_folder,
+)
 
 #: §4.3: "The target fitness of 0.83 was reached in 92th generation (median)."
 PAPER_MEDIAN = 92
@@ -47,7 +59,28 @@ def run_one(env: str, seed: int, generations: int, options: dict[str, Any]) -> d
         "best": prepared.algorithm.encoding.to_json(result.best.genotype),
         "best_fitness": result.best.fitness,
         "best_generation": result.best.generation,
+        "best_index": result.best.index,
     }
+
+
+def write_run_folders(args: argparse.Namespace, options: dict[str, Any], best: list[Any]) -> None:
+    """``runs/seed<k>/`` of every run in ``best`` (best.json's entries)."""
+    for run in best:
+        algorithm = {"name": "hyperneat", **options}
+        config = run_config(args.env, algorithm, run["seed"], args.generations)
+        genotype = {**run, "genotype": run["cppn"]}
+        write_run_folder(args.out / "runs" / f"seed{run['seed']}", config, genotype)
+
+
+def export(args: argparse.Namespace, options: dict[str, Any]) -> None:
+    """The run folders of a result written before best.json recorded generations and indices:
+    the generation from runs.csv, the index unrecorded."""
+    best = json.loads((args.out / "best.json").read_text())
+    generations = logged_generations(args.out)
+    for run in best:
+        run.setdefault("generation", generations["", run["seed"]])
+        run.setdefault("index", None)
+    write_run_folders(args, options, best)
 
 
 def write_outputs(args: argparse.Namespace, runs: list[dict[str, Any]]) -> str:
@@ -87,7 +120,9 @@ def write_outputs(args: argparse.Namespace, runs: list[dict[str, Any]]) -> str:
             for g, (f, s, n, c) in enumerate(rows):
                 writer.writerow([seed, g, f, s, n, c])
     best = [
-        {"seed": s, "fitness": r["best_fitness"], "cppn": r["best"]} for s, r in enumerate(runs)
+        {"seed": s, "fitness": r["best_fitness"], "cppn": r["best"]}
+        | {"generation": r["best_generation"], "index": r["best_index"]}
+        for s, r in enumerate(runs)
     ]
     (args.out / "best.json").write_text(json.dumps(best, indent=1) + "\n")
 
@@ -134,11 +169,14 @@ def plot(args: argparse.Namespace, runs: list[dict[str, Any]]) -> None:
 
 def main() -> None:
     args = parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
     options = {}
     for item in args.set:
         key, _, value = item.partition("=")
         options[key] = json.loads(value)
+    if args.export:
+        export(args, options)
+        return
+    args.out.mkdir(parents=True, exist_ok=True)
     runs: list[dict[str, Any]] = []
     for seed in range(args.seeds):
         run = run_one(args.env, seed, args.generations, options)
@@ -150,6 +188,7 @@ def main() -> None:
             flush=True,
         )
         summary = write_outputs(args, runs)
+    write_run_folders(args, options, json.loads((args.out / "best.json").read_text()))
     print(summary)
 
 

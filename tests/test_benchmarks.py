@@ -69,25 +69,39 @@ def test_the_benchmark_runs_and_prints_its_table(script, tmp_path):
 RESULTS = BENCHMARKS / "results"
 
 
-@pytest.mark.parametrize(
-    "result", ["hypergp_paper", "hypergp_paper_offspring50", "hypergp_paper_offspring200"]
-)
+#: each shipped paper result → a run of it (setting folder, seed) and runs.csv's setting column
+SHIPPED = {
+    "hypergp_paper": ("mutation-only/seed1", "mutation only", 1),
+    "hypergp_paper_offspring50": (
+        "crossover-0.75-mutation-0.25/seed2",
+        "crossover 0.75 / mutation 0.25",
+        2,
+    ),
+    "hypergp_paper_offspring200": ("mutation-only/seed1", "mutation only", 1),
+    "hyperneat_paper": ("seed3", "", 3),
+    "hyperneat_paper_threshold3": ("seed4", "", 4),
+}
+
+
+@pytest.mark.parametrize("result", sorted(SHIPPED))
 def test_a_shipped_result_replays_with_its_logged_fitness(result, capsys):
-    # each run of the result's best.json is a run folder under runs/ (hypergp_paper.py --export)
+    # each run of the result's best.json is a run folder under runs/ (the benchmark's --export)
     from hyper_trainers import load_policy
     from hyper_trainers.cli import main
 
     best = json.loads((RESULTS / result / "best.json").read_text())
     with (RESULTS / result / "runs.csv").open(newline="") as handle:
         logged = {
-            (r["setting"], int(r["seed"])): float(r["final_best"]) for r in csv.DictReader(handle)
+            (r.get("setting", ""), int(r["seed"])): float(r["final_best"])
+            for r in csv.DictReader(handle)
         }
-    folders = sorted((RESULTS / result / "runs").glob("*/seed*"))
-    assert len(folders) == sum(len(runs) for runs in best.values())
-    folder = RESULTS / result / "runs" / "mutation-only" / "seed1"
+    runs = best if isinstance(best, list) else [run for runs in best.values() for run in runs]
+    assert len(list((RESULTS / result / "runs").glob("**/seed*"))) == len(runs)
+    run, setting, seed = SHIPPED[result]
+    folder = RESULTS / result / "runs" / run
     assert main(["replay", str(folder)]) == 0
     out = capsys.readouterr().out
-    fitness = logged["mutation only", 1]
+    fitness = logged[setting, seed]
     assert f"logged {fitness!r}" in out, out
     replayed = float(out.split("fitness ")[1].split()[0])
     assert replayed == pytest.approx(fitness, abs=1e-9)
@@ -95,18 +109,22 @@ def test_a_shipped_result_replays_with_its_logged_fitness(result, capsys):
 
 
 @pytest.mark.slow
-def test_the_hypergp_benchmark_writes_run_folders_that_replay(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("script", "run"),
+    [("hypergp_paper.py", "mutation-only/seed0"), ("hyperneat_paper.py", "seed0")],
+)
+def test_a_paper_benchmark_writes_run_folders_that_replay(script, run, tmp_path, capsys):
     from hyper_trainers.cli import main
 
     out = tmp_path / "out"
     args = ["--seeds", "1", "--generations", "2", "--out", str(out)]
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MPLBACKEND": "Agg"}
-    script = str(BENCHMARKS / "hypergp_paper.py")
-    done = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, env=env)
-    assert done.returncode == 0, done.stderr[-3000:]
-    entry = json.loads((out / "best.json").read_text())["mutation only"][0]
-    assert main(["replay", str(out / "runs" / "mutation-only" / "seed0")]) == 0
-    assert f"logged {entry['fitness']!r}" in capsys.readouterr().out
-    assert "note" not in json.loads(
-        (out / "runs" / "mutation-only" / "seed0" / "best.json").read_text()
+    done = subprocess.run(
+        [sys.executable, str(BENCHMARKS / script), *args], capture_output=True, text=True, env=env
     )
+    assert done.returncode == 0, done.stderr[-3000:]
+    best = json.loads((out / "best.json").read_text())
+    entry = best[0] if isinstance(best, list) else best["mutation only"][0]
+    assert main(["replay", str(out / "runs" / run)]) == 0
+    assert f"logged {entry['fitness']!r}" in capsys.readouterr().out
+    assert "note" not in json.loads((out / "runs" / run / "best.json").read_text())
