@@ -179,8 +179,9 @@ class ESHyperNEAT(SearchAlgorithm[Genome]):
     @classmethod
     def plan(cls, sizes: SubstrateSizes, options: ESHyperNEATConfig, pop_size: int | None) -> Plan:
         """Networks of the inputs, the outputs and up to ``max_hidden`` discovered neurons."""
-        pop = pop_size or cls.default_population
-        return Plan(pop_size=pop, batch=pop, neurons=sizes.n_outputs + options.max_hidden)
+        return replace(
+            super().plan(sizes, options, pop_size), neurons=sizes.n_outputs + options.max_hidden
+        )
 
     @classmethod
     def create(

@@ -9,7 +9,7 @@ weight mapping, as HyperNEAT's CPPNs.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -44,8 +44,8 @@ class HyperGP(SearchAlgorithm[Individual]):
     @classmethod
     def plan(cls, sizes: SubstrateSizes, options: HyperGPConfig, pop_size: int | None) -> Plan:
         """A generation evaluates the offspring, not the population (generation 0 excepted)."""
-        pop = pop_size or cls.default_population
-        return Plan(pop_size=pop, batch=options.batch(pop), neurons=sizes.n_neurons)
+        plan = super().plan(sizes, options, pop_size)
+        return replace(plan, batch=options.batch(plan.pop_size))
 
     @classmethod
     def create(

@@ -8,6 +8,7 @@ links, decoded by :class:`~hyper_trainers.neat.network.DirectNEATEncoding`. Hype
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import ClassVar
 
 import numpy as np
@@ -40,8 +41,7 @@ class NEAT(SearchAlgorithm[Genome]):
     @classmethod
     def plan(cls, sizes: SubstrateSizes, options: NEATConfig, pop_size: int | None) -> Plan:
         """Genomes start with the substrate's neurons and grow hidden ones without a cap."""
-        pop = pop_size or cls.default_population
-        return Plan(pop_size=pop, batch=pop, neurons=sizes.n_neurons, grows=True)
+        return replace(super().plan(sizes, options, pop_size), grows=True)
 
     @classmethod
     def create(

@@ -92,7 +92,9 @@ def _check_plan(
     )
 
 
-def _adapter(env: Any, traits: EnvTraits, config: TrainConfig) -> SubstrateAdapter:
+def _adapter(
+    env: Any, traits: EnvTraits, config: TrainConfig, algorithm: type[Algorithm[Any]]
+) -> SubstrateAdapter:
     """The adapter and its substrate with the run's weight mapping, fitted to the algorithm
     (ES-HyperNEAT keeps the inputs and outputs and sets the updates per step)."""
     sub_cfg = config.substrate
@@ -114,7 +116,7 @@ def _adapter(env: Any, traits: EnvTraits, config: TrainConfig) -> SubstrateAdapt
     )
     substrate = replace(adapter.substrate, mapping=mapping)
     try:
-        substrate = get_algorithm(config.algorithm.name).fit(substrate, config.algorithm.options)
+        substrate = algorithm.fit(substrate, config.algorithm.options)
     except ValueError as error:
         raise ConfigError(f"algorithm '{config.algorithm.name}': {error}") from None
     return replace(adapter, substrate=substrate)
@@ -178,7 +180,7 @@ def _read_env(config: TrainConfig, algorithm: type[Algorithm[Any]]) -> tuple[_En
         traits = env_traits(env)
         env.action_space.seed(0)
         team_size, plan = _plan(config, algorithm, env, traits)
-        adapter = _adapter(env, traits, config)
+        adapter = _adapter(env, traits, config, algorithm)
         fitness = env_cfg.fitness or traits.default_fitness
         check_fitness(env, fitness)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
