@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import statistics
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,74 +45,13 @@ from hyper_trainers.runs.atomic import atomic_save_figure, atomic_write_csv
 from hyper_trainers.runs.saved import read_json, run_config
 from hyper_trainers.study.config import SettingSpec, StudySpec, run_folder
 from hyper_trainers.study.parallel import map_in_order
+from vivae_gym.scenario.centre_line import CentreLine
 
-#: positions projected on the centre line at once (bounds the projection's memory)
-CHUNK = 4096
 #: the name of the scripted driver's row in behaviour.csv
 DRIVER = "scripted-driver"
 
 #: A policy of one episode: (observation, info) → action.
 Policy = Callable[[Any, dict[str, Any]], Any]
-
-
-@dataclass(frozen=True, eq=False)
-class Loop:
-    """A closed polyline in driving order (px): a road loop's centre line, or a route.
-
-    Attributes:
-        points: ``(n, 2)`` vertices; the last joins the first.
-    """
-
-    points: np.ndarray
-    _segments: np.ndarray = field(init=False, repr=False, compare=False)
-    _lengths: np.ndarray = field(init=False, repr=False, compare=False)
-    _arc: np.ndarray = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        points = np.array(self.points, dtype=np.float64).reshape(-1, 2)
-        ends = np.roll(points, -1, axis=0)
-        lengths = np.hypot(*(ends - points).T)
-        if len(points) < 3 or not np.all(np.isfinite(points)) or not np.all(lengths > 0):
-            raise ValueError("a loop needs 3 or more finite points, each apart from the next")
-        object.__setattr__(self, "points", points)
-        object.__setattr__(self, "_segments", ends - points)
-        object.__setattr__(self, "_lengths", lengths)
-        object.__setattr__(self, "_arc", np.concatenate([[0.0], np.cumsum(lengths)[:-1]]))
-
-    @property
-    def length(self) -> float:
-        """Its length, px."""
-        return float(self._lengths.sum())
-
-    def project(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each position's nearest point on the loop: its arc position in [0, length) and its
-        distance, px (``positions``: ``(T, 2)``)."""
-        xy = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-        arc, distance = np.empty(len(xy)), np.empty(len(xy))
-        a, d, lengths = self.points, self._segments, self._lengths
-        for lo in range(0, len(xy), CHUNK):
-            part = xy[lo : lo + CHUNK, None, :] - a[None]  # (T, n, 2)
-            t = np.clip((part * d).sum(axis=2) / lengths**2, 0.0, 1.0)
-            gap = np.hypot(*(part - t[..., None] * d).transpose(2, 0, 1))
-            k = gap.argmin(axis=1)
-            rows = np.arange(len(k))
-            arc[lo : lo + CHUNK] = (self._arc[k] + t[rows, k] * lengths[k]) % self.length
-            distance[lo : lo + CHUNK] = gap[rows, k]
-        return arc, distance
-
-    def point_at(self, arc: float) -> np.ndarray:
-        """The point at arc position ``arc`` (px, taken round the loop)."""
-        arc = float(arc) % self.length
-        k = int(np.searchsorted(self._arc, arc, side="right")) - 1
-        return self.points[k] + (arc - self._arc[k]) / self._lengths[k] * self._segments[k]
-
-    def progress(self, positions: np.ndarray) -> np.ndarray:
-        """Progress round the loop at each position, px, from 0 at the first: the moves of
-        the nearest point, each wrapped to less than half the loop, summed."""
-        arc, _ = self.project(positions)
-        half = self.length / 2
-        moves = (np.diff(arc) + half) % self.length - half
-        return np.concatenate([[0.0], np.cumsum(moves)])
 
 
 class RouteDriver:
@@ -135,7 +74,7 @@ class RouteDriver:
     """
 
     def __init__(
-        self, route: Loop, lookahead: float = 35.0, gain: float = 1.5, slowest: float = 0.05
+        self, route: CentreLine, lookahead: float = 35.0, gain: float = 1.5, slowest: float = 0.05
     ) -> None:
         self.route, self.lookahead, self.gain, self.slowest = route, lookahead, gain, slowest
 
@@ -196,7 +135,7 @@ def on_road(scenario: Any, positions: np.ndarray) -> float:
     return float(np.mean(friction == SURFACE_FRICTION["road"])) if len(path) else 0.0
 
 
-def episode_measures(drives: Sequence[Drive], scenario: Any, loop: Loop) -> dict[str, float]:
+def episode_measures(drives: Sequence[Drive], scenario: Any, loop: CentreLine) -> dict[str, float]:
     """Mean fitness, share on road, progress (px) and laps over ``drives``."""
     progress = [float(loop.progress(d.positions)[-1]) for d in drives]
     return {
@@ -221,8 +160,8 @@ class Behaviour:
             self.scenario = load_scenario(spec.scenario)
         except (ValueError, TypeError) as error:
             raise ConfigError(f"behaviour.scenario: {error}") from None
-        self.loop = Loop(np.array(spec.centre_line))
-        self.route = Loop(np.array(spec.route))
+        self.loop = CentreLine(np.array(spec.centre_line))
+        self.route = CentreLine(np.array(spec.route))
 
     def env(self, env_id: str, kwargs: dict[str, Any], start: int | None) -> gym.Env:
         """The env of ``env_id`` with ``kwargs``; on the start-pose scenario from ``start``
@@ -418,7 +357,7 @@ def summarize(study: StudySpec, rows: Sequence[dict[str, Any]]) -> list[dict[str
     return out
 
 
-def markdown(study: StudySpec, summaries: Sequence[dict[str, Any]], loop: Loop) -> list[str]:
+def markdown(study: StudySpec, summaries: Sequence[dict[str, Any]], loop: CentreLine) -> list[str]:
     """The report's "Behaviour" section."""
     spec = study.behaviour
     assert spec is not None
@@ -467,7 +406,7 @@ def markdown(study: StudySpec, summaries: Sequence[dict[str, Any]], loop: Loop) 
 
 def plot_drives(
     scenario: Any,
-    loop: Loop,
+    loop: CentreLine,
     drives: dict[int, Drive],
     starts: Sequence[int],
     title: str,

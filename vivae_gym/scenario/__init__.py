@@ -36,6 +36,7 @@ import functools
 import os
 from pathlib import Path
 
+from .centre_line import CentreLine
 from .data import (
     LABEL_ALIASES,
     NO_SURFACE,
@@ -93,6 +94,7 @@ __all__ = [
     "SCENARIOS",
     "SCENARIO_RULES",
     "SURFACE_FRICTION",
+    "CentreLine",
     "Obstacle",
     "Pose",
     "Puck",

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .centre_line import CentreLine
 from .insideness import FILL_RULES, EdgeTable, covers, lookup
 
 #: Friction of each surface type, as in the original ViVAE (Road 1, Grass 10, ...).
@@ -171,7 +172,8 @@ class Scenario:
     """An arena: size, start poses, surfaces in painting order, obstacles and pucks.
 
     Sizes and coordinates are px with y down; ``robots`` are in document order (the order in
-    which controllers are handed out).
+    which controllers are handed out). ``centre_lines`` are the road loops' centre lines in
+    driving order, what progress along the road is measured on (none: no progress).
     """
 
     name: str
@@ -182,6 +184,7 @@ class Scenario:
     obstacles: tuple[Obstacle, ...] = ()
     pucks: tuple[Puck, ...] = ()
     source: str | None = None
+    centre_lines: tuple[CentreLine, ...] = ()
 
     @functools.cached_property
     def friction_layers(self) -> tuple[tuple[EdgeTable, str, float], ...]:

@@ -19,7 +19,6 @@ from hyper_trainers.evolution.config import TrainConfig
 from hyper_trainers.evolution.prepare import prepare
 from hyper_trainers.study.behaviour import (
     Drive,
-    Loop,
     RouteDriver,
     check_behaviour,
     drive,
@@ -27,6 +26,7 @@ from hyper_trainers.study.behaviour import (
     on_road,
 )
 from hyper_trainers.study.config import StudySpec, load_study
+from vivae_gym.scenario import CentreLine
 
 pytestmark = requires_vivae
 
@@ -44,7 +44,7 @@ def line(a, b, steps=200):
 
 
 def test_progress_along_part_of_the_loop_is_its_arc_length():
-    loop = Loop(np.array(PAPER_LOOP))
+    loop = CentreLine(np.array(PAPER_LOOP))
     assert loop.length == LENGTH
     path = line((570, 300), (570, 100))  # up the right side
     assert loop.progress(path)[-1] == pytest.approx(200.0)
@@ -56,7 +56,7 @@ def test_progress_along_part_of_the_loop_is_its_arc_length():
 
 
 def test_back_and_forth_and_backwards():
-    loop = Loop(np.array(PAPER_LOOP))
+    loop = CentreLine(np.array(PAPER_LOOP))
     forth = line((570, 300), (570, 150))
     back_and_forth = np.concatenate([forth, forth[::-1], forth, forth[::-1]])
     progress = loop.progress(back_and_forth)
@@ -66,7 +66,7 @@ def test_back_and_forth_and_backwards():
 
 
 def test_laps_count_past_the_start_line():
-    loop = Loop(np.array(PAPER_LOOP))
+    loop = CentreLine(np.array(PAPER_LOOP))
     corners = [*PAPER_LOOP, PAPER_LOOP[0]]
     lap = np.concatenate([line(a, b) for a, b in zip(corners, corners[1:], strict=False)])
     two = np.concatenate([lap, lap, line((570, 340), (570, 240))])
@@ -78,7 +78,7 @@ def test_a_loop_over_the_grass_that_comes_back_adds_nothing():
     """The best controllers' move: a turn of about 450° over the grass at the top-right corner,
     partly inside the loop, where the nearest point of the centre line jumps from the top side
     to the right one and back; progress is where the robot is, so the turn adds nothing."""
-    loop = Loop(np.array(PAPER_LOOP))
+    loop = CentreLine(np.array(PAPER_LOOP))
     angles = np.linspace(0, 2.5 * np.pi, 400)
     turn = np.stack([520 + 60 * np.cos(angles), 80 - 70 * np.sin(angles)], axis=1)
     path = np.concatenate([line((570, 300), (580, 80)), turn, line(turn[-1], (200, 70))])
@@ -91,9 +91,9 @@ def test_a_loop_over_the_grass_that_comes_back_adds_nothing():
 
 def test_loops_are_checked():
     with pytest.raises(ValueError, match="3 or more finite points"):
-        Loop(np.array([(0, 0), (1, 1)]))
+        CentreLine(np.array([(0, 0), (1, 1)]))
     with pytest.raises(ValueError, match="apart from the next"):
-        Loop(np.array([(0, 0), (1, 1), (1, 1)]))
+        CentreLine(np.array([(0, 0), (1, 1), (1, 1)]))
 
 
 # ------------------------------------------------------------------------- scripted drivers
@@ -117,7 +117,7 @@ def test_a_straight_drive_up_the_right_road():
     run = drive(env, lambda obs, info: next(turns), 0, "average_speed", None, 1)
     odometer = env.unwrapped.simulation.odometer[0]
     scenario = env.unwrapped.scenario
-    loop = Loop(np.array(PAPER_LOOP))
+    loop = CentreLine(np.array(PAPER_LOOP))
     assert len(run.positions) == 251 and np.ptp(run.positions[:, 0]) < 5.0
     assert on_road(scenario, run.positions) == 1.0
     progress = loop.progress(run.positions)[-1]
@@ -134,7 +134,7 @@ def test_the_route_driver_goes_round_the_loop():
     from every one of the 10 start poses."""
     study = load_study("paper")
     spec = study.behaviour
-    loop, route = Loop(np.array(spec.centre_line)), Loop(np.array(spec.route))
+    loop, route = CentreLine(np.array(spec.centre_line)), CentreLine(np.array(spec.route))
     env = paper_env(0)
     run = drive(env, RouteDriver(route), 0, "average_speed", None, 0)
     odometer = env.unwrapped.simulation.odometer[0]
@@ -159,7 +159,7 @@ def test_on_road_counts_the_steps_not_the_start():
     path = np.array([(570, 440), (570, 415), (570, 300), (300, 200), (570, 200)], float)
     assert on_road(scenario, path) == 0.75  # the start on grass does not count
     drives = [Drive(0, path, 0.5), Drive(1, path[::-1], 0.7)]
-    measured = episode_measures(drives, scenario, Loop(np.array(PAPER_LOOP)))
+    measured = episode_measures(drives, scenario, CentreLine(np.array(PAPER_LOOP)))
     assert measured["fitness"] == pytest.approx(0.6)
     assert measured["on_road"] == pytest.approx((0.75 + 0.5) / 2)  # back: ends on grass
 
