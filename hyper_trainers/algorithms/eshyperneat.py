@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hyper_trainers.algorithms.hyperneat import CPPN_INPUTS, DEFAULT_POP_SIZE, HyperNEATConfig
+from hyper_trainers.algorithms.hyperneat import DEFAULT_POP_SIZE, HyperNEATConfig, cppn_spec
 from hyper_trainers.core.algorithm import Plan, SearchAlgorithm
 from hyper_trainers.core.bounds import MAX_ACTIVATION_STEPS, at_most
 from hyper_trainers.core.evolvable_substrate import (
@@ -34,14 +34,14 @@ from hyper_trainers.core.evolvable_substrate import (
 )
 from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.substrate import ConnectionGroup, Substrate, SubstrateSizes
-from hyper_trainers.neat.activations import CPPN_FUNCTIONS, OUTPUT_FUNCTION
-from hyper_trainers.neat.cppn import FeedForward
+from hyper_trainers.neat.activations import CPPN_FUNCTIONS
+from hyper_trainers.neat.cppn import FeedForward, cppn_from_json
 from hyper_trainers.neat.genome import Genome, describe
-from hyper_trainers.neat.operators import GenomeSpec
 from hyper_trainers.neat.population import Population
 
-#: the CPPN's one output
+#: the CPPN's outputs: the connection weight and, with ``leo``, the link expression after it
 WEIGHT = "weight"
+LEO = "leo"
 _SEARCH = SearchParams()
 _SEARCH_FIELDS = tuple(f.name for f in fields(SearchParams))
 #: the metrics.csv columns of the discovered networks
@@ -125,10 +125,18 @@ class ESHyperNEATEncoding:
         #: the last batch decoded and what each genome discovered (the algorithm's metrics)
         self.last: tuple[list[Genome], list[Discovered]] = ([], [])
 
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The CPPN's outputs by name."""
+        return (WEIGHT, LEO) if self.search.leo else (WEIGHT,)
+
     def weight_function(self, genome: Genome) -> Callable[[np.ndarray], np.ndarray]:
-        """The CPPN's weight output over (n, 4) coordinate tuples."""
+        """The CPPN's weight output over (n, 4) coordinate tuples; with an LEO, (n, 2): the
+        weight and the link expression (unscaled)."""
         net = FeedForward(genome, bias=self.cppn_bias)
         scale = self.output_amplitude
+        if self.search.leo:
+            return lambda coords: net(coords) * np.array([scale, 1.0])
         return lambda coords: scale * net(coords)[:, 0]
 
     def discover(self, genome: Genome, substrate: Substrate) -> Discovered:
@@ -149,17 +157,17 @@ class ESHyperNEATEncoding:
         return np.vstack([substrate.neuron_coords, self.discover(genotype, substrate).hidden])
 
     def to_json(self, genotype: Genome) -> dict[str, Any]:
-        return {"outputs": [WEIGHT], **genotype.to_json()}
+        return {"outputs": list(self.outputs), **genotype.to_json()}
 
     def from_json(self, data: dict[str, Any]) -> Genome:
-        return Genome.from_json(data, self.functions)
+        return cppn_from_json(data, self.functions, self.outputs)
 
     def size(self, genotype: Genome) -> int:
         """Node genes plus enabled connection genes."""
         return sum(genotype.size)
 
     def describe(self, genotype: Genome) -> str:
-        return "CPPN: " + describe(genotype, {0: f"f_{WEIGHT}"})
+        return "CPPN: " + describe(genotype, {k: f"f_{o}" for k, o in enumerate(self.outputs)})
 
 
 class ESHyperNEAT(SearchAlgorithm[Genome]):
@@ -191,10 +199,9 @@ class ESHyperNEAT(SearchAlgorithm[Genome]):
         pop_size: int | None,
         rng: np.random.Generator,
     ) -> ESHyperNEAT:
-        names = tuple(dict.fromkeys((OUTPUT_FUNCTION, *options.functions)))
-        spec = GenomeSpec(CPPN_INPUTS, 1, names, OUTPUT_FUNCTION, options.functions)
+        spec = cppn_spec(options, 1, int(options.leo))
         encoding = ESHyperNEATEncoding(
-            options.search(), names, options.output_amplitude, options.cppn_bias
+            options.search(), spec.functions, options.output_amplitude, options.cppn_bias
         )
         pop = pop_size or cls.default_population
         return cls(Population(spec, options, pop, rng), encoding, options, pop)

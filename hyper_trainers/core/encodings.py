@@ -81,6 +81,7 @@ def decode_weight_functions(
     functions: Sequence[Mapping[str, WeightFunction]],
     substrate: Substrate,
     mapping: WeightMapping | None = None,
+    group_mappings: Mapping[str, WeightMapping] | None = None,
 ) -> NetworkParams:
     """Query every individual's per-group functions at the substrate's coordinates.
 
@@ -88,6 +89,7 @@ def decode_weight_functions(
         functions: one mapping group name → weight function per individual.
         substrate: supplies the coordinates (``query_coords``) and the scatter (``assemble``).
         mapping: raw output → weight; the substrate's own (:attr:`Substrate.mapping`) by default.
+        group_mappings: the groups mapped otherwise (HyperNEAT's links under an LEO).
     """
     mapping = mapping or substrate.mapping
     coords = {g.name: substrate.query_coords(g.name) for g in substrate.groups}
@@ -97,4 +99,6 @@ def decode_weight_functions(
         )
         for name, c in coords.items()
     }
-    return substrate.assemble(raw, mapping)
+    if not group_mappings:
+        return substrate.assemble(raw, mapping)
+    return substrate.assemble({n: group_mappings.get(n, mapping)(a) for n, a in raw.items()})

@@ -13,7 +13,10 @@ the hidden nodes found, then the outputs) with a quadtree over the plane of hidd
   ``variance_threshold`` is descended into; any other child is a candidate, expressed when it
   lies in a band: the larger of min(|w − w_up|, |w − w_down|) and min(|w − w_left|, |w − w_right|),
   w_* the values one cell away, exceeds ``band_threshold``; it is a connection when
-  |w| · ``max_weight`` ≥ ``weight_threshold``, of weight w · ``max_weight``;
+  |w| · ``max_weight`` ≥ ``weight_threshold``, of weight w · ``max_weight``; with a link-expression
+  output (``leo``, Verbancsics & Stanley 2011) a candidate is considered only where that output
+  exceeds ``leo_threshold`` (the weight function then returns (n, 2): weight, LEO), as
+  MultiNEAT's ``PruneExpress`` does before its band check;
 * **iterated discovery**: the targets of the inputs' connections are the first hidden nodes; the
   search is repeated from the hidden nodes not yet searched, ``iteration_level`` times; then each
   output is searched incoming, and only its connections from known hidden nodes are kept;
@@ -69,6 +72,9 @@ class SearchParams:
         width, height: the searched square's full size: 2.0 searches [-1, 1]² around the centre.
         max_hidden: more hidden nodes than this (found, before path pruning) and the network
             expresses nothing: the bound on a network's size and on the search's work.
+        leo: the weight function has a second output, the link expression (``Leo``).
+        leo_threshold: a point is a candidate only where that output exceeds this
+            (``LeoThreshold``, 0.1).
     """
 
     initial_depth: int = 3
@@ -84,6 +90,8 @@ class SearchParams:
     width: float = 2.0
     height: float = 2.0
     max_hidden: int = 256
+    leo: bool = False
+    leo_threshold: float = 0.1
 
     def __post_init__(self) -> None:
         if not 1 <= self.initial_depth <= self.max_depth <= DEPTH_LIMIT:
@@ -103,6 +111,15 @@ class SearchParams:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.max_hidden < 1:
             raise ValueError(f"max_hidden must be at least 1, got {self.max_hidden}")
+        check_leo_threshold(self.leo_threshold)
+
+
+def check_leo_threshold(value: float) -> None:
+    """ValueError unless ``value`` is a threshold a step output (0 or 1) can cross."""
+    if not 0.0 <= value < 1.0:
+        raise ValueError(
+            f"leo_threshold must lie in [0, 1) (the LEO is a step: 0 or 1), got {value}"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,12 +158,14 @@ class Discovered:
 class _Tree:
     """The quadtrees of many nodes, level by level. Entry k holds the cells of level k + 1 (the
     roots first): ``owner`` (the node each belongs to), ``centre``, ``weights`` (its four
-    children's values), ``variance`` (theirs), ``child_cell`` (the index of each child among the
-    next entry's cells, −1 for a child not divided) and ``half`` (the cells' half size)."""
+    children's values), ``leo`` (their link expressions, with an LEO), ``variance`` (of the
+    values), ``child_cell`` (the index of each child among the next entry's cells, −1 for a
+    child not divided) and ``half`` (the cells' half size)."""
 
     owner: list[np.ndarray]
     centre: list[np.ndarray]
     weights: list[np.ndarray]
+    leo: list[np.ndarray]
     variance: list[np.ndarray]
     child_cell: list[np.ndarray]  # (n, 4): index of the child in the next level, or −1
     half: list[np.ndarray]  # (2,): the half size of the cells of each level
@@ -157,10 +176,12 @@ def _query(nodes: np.ndarray, points: np.ndarray, outgoing: bool) -> np.ndarray:
     return np.hstack([nodes, points] if outgoing else [points, nodes])
 
 
-def _evaluate(cppn: WeightFunction, coords: np.ndarray) -> np.ndarray:
+def _evaluate(cppn: WeightFunction, coords: np.ndarray, leo: bool = False) -> np.ndarray:
+    """(n,) weights, or with an LEO (n, 2) weights and link expressions."""
+    shape = (len(coords), 2) if leo else (len(coords),)
     if not len(coords):
-        return np.zeros(0)
-    values = np.asarray(cppn(coords), np.float64).reshape(len(coords))
+        return np.zeros(shape)
+    values = np.asarray(cppn(coords), np.float64).reshape(shape)
     return np.where(np.isfinite(values), values, 0.0)  # a non-finite output expresses nothing
 
 
@@ -177,12 +198,18 @@ def _divide(cppn: WeightFunction, nodes: np.ndarray, outgoing: bool, params: Sea
     owner = np.arange(len(nodes))
     centre = np.tile([params.center_x, params.center_y], (len(nodes), 1))
     half = np.array([params.width, params.height]) / 2
-    tree = _Tree([], [], [], [], [], [])
+    tree = _Tree([], [], [], [], [], [], [])
     level = 1
     while owner.size:
         children = centre[:, None, :] + CHILD_SIGNS * (half / 2)  # (n, 4, 2)
         points = children.reshape(-1, 2)
-        w = _evaluate(cppn, _query(nodes[np.repeat(owner, 4)], points, outgoing)).reshape(-1, 4)
+        query = _query(nodes[np.repeat(owner, 4)], points, outgoing)
+        if params.leo:
+            values = _evaluate(cppn, query, True)
+            w, leo = values[:, 0].reshape(-1, 4), values[:, 1].reshape(-1, 4)
+        else:
+            w = _evaluate(cppn, query).reshape(-1, 4)
+            leo = np.zeros((0, 4))
         var = _variance(w)
         if level < params.initial_depth:
             divide = np.ones(len(owner), bool)
@@ -196,6 +223,7 @@ def _divide(cppn: WeightFunction, nodes: np.ndarray, outgoing: bool, params: Sea
         tree.owner.append(owner)
         tree.centre.append(centre)
         tree.weights.append(w)
+        tree.leo.append(leo)
         tree.variance.append(var)
         tree.child_cell.append(child_cell)
         tree.half.append(half)
@@ -215,7 +243,7 @@ def _extract(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pruning and extraction: (node index, point, value) of every expressed point. The walk
     goes level by level; the band check of every level's candidates is one call."""
-    owners, centres, values, halves = [], [], [], []
+    owners, centres, values, leos, halves = [], [], [], [], []
     descend = np.ones(len(tree.owner[0]), bool)  # every root is walked
     for k in range(len(tree.owner)):
         cells = np.flatnonzero(descend)
@@ -234,17 +262,23 @@ def _extract(
         half = tree.half[k]
         centres.append(tree.centre[k][cell] + CHILD_SIGNS[which] * (half / 2))
         values.append(tree.weights[k][cell, which])
+        if params.leo:
+            leos.append(tree.leo[k][cell, which])
         owners.append(tree.owner[k][cell])
         halves.append(np.broadcast_to(half, (cell.size, 2)))
     owner, centre, w = np.concatenate(owners), np.concatenate(centres), np.concatenate(values)
     hx, hy = np.concatenate(halves).T
+    if params.leo:  # only the points the LEO expresses are band-checked
+        lit = np.concatenate(leos) > params.leo_threshold
+        owner, centre, w, hx, hy = owner[lit], centre[lit], w[lit], hx[lit], hy[lit]
     zero = np.zeros_like(hx)
     # left, right, top, bottom (MultiNEAT's names for −x, +x, −y, +y)
     shifts = np.stack(
         [np.column_stack(p) for p in ((-hx, zero), (hx, zero), (zero, -hy), (zero, hy))], axis=1
     )
     around = (centre[:, None, :] + shifts).reshape(-1, 2)
-    near = _evaluate(cppn, _query(nodes[np.repeat(owner, 4)], around, outgoing))
+    near = _evaluate(cppn, _query(nodes[np.repeat(owner, 4)], around, outgoing), params.leo)
+    near = near[:, 0] if params.leo else near
     d = np.abs(w[:, None] - near.reshape(-1, 4))
     band = np.maximum(np.minimum(d[:, 2], d[:, 3]), np.minimum(d[:, 0], d[:, 1]))
     keep = band > params.band_threshold

@@ -24,8 +24,9 @@ from hyper_trainers.neat.innovation import InnovationTracker
 class GenomeSpec:
     """The fixed part of every genome of a run.
 
-    Node keys: inputs 0 … I-1, the bias I (an input fixed at 1.0), outputs I+1 … I+O; hidden nodes
-    get keys from I+O+1 on. The initial genome links every input and the bias to every output.
+    Node keys: inputs 0 … I-1, the bias I (an input fixed at 1.0), outputs I+1 … I+O, then the
+    seed's hidden nodes; mutations' hidden nodes get the keys after those. The initial genome
+    links every input and the bias to every output, plus the seed's links.
 
     Attributes:
         n_inputs: inputs, not counting the bias.
@@ -33,6 +34,12 @@ class GenomeSpec:
         functions: activation names (the table genomes' activation codes index).
         output_activation: the outputs' activation (never mutated).
         hidden_activations: what a new hidden node's activation is drawn from.
+        output_activations: one activation per output, where they differ (a CPPN's LEO);
+            empty: ``output_activation`` for all.
+        seed_nodes: the activations of hidden nodes every initial genome has (keys I+O+1 on).
+        seed_links: (source key, target key, weight) links every initial genome has with that
+            weight: one of the initial input → output links gets it instead of a random weight,
+            any other is added (innovations after the initial links, in this order).
     """
 
     n_inputs: int
@@ -40,16 +47,32 @@ class GenomeSpec:
     functions: tuple[str, ...]
     output_activation: str
     hidden_activations: tuple[str, ...]
+    output_activations: tuple[str, ...] = ()
+    seed_nodes: tuple[str, ...] = ()
+    seed_links: tuple[tuple[int, int, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.n_inputs < 1 or self.n_outputs < 1:
             raise ValueError("a genome needs at least one input and one output")
-        missing = {self.output_activation, *self.hidden_activations} - set(self.functions)
+        named = {self.output_activation, *self.hidden_activations, *self.output_activations}
+        missing = (named | set(self.seed_nodes)) - set(self.functions)
         if missing or not self.hidden_activations:
             raise ValueError(
                 f"activations must come from {self.functions}; got {sorted(missing)} "
                 f"(hidden: {self.hidden_activations})"
             )
+        if self.output_activations and len(self.output_activations) != self.n_outputs:
+            raise ValueError(
+                f"output_activations names {len(self.output_activations)} activations for "
+                f"{self.n_outputs} outputs"
+            )
+        hidden = range(self.first_hidden_key, self.first_free_key)
+        outputs = range(self.bias_key + 1, self.first_hidden_key)
+        for source, target, _ in self.seed_links:  # an output or a later hidden node: acyclic
+            if not (0 <= source <= self.bias_key or source in hidden):
+                raise ValueError(f"seed link {source} -> {target}: no such source node")
+            if not (target in outputs or (target in hidden and target > source)):
+                raise ValueError(f"seed link {source} -> {target}: not an admissible target")
 
     @property
     def bias_key(self) -> int:
@@ -64,8 +87,22 @@ class GenomeSpec:
         return self.n_inputs + 1 + self.n_outputs
 
     @property
-    def n_initial_links(self) -> int:
+    def first_free_key(self) -> int:
+        """The first node key a mutation may give (after the seed's hidden nodes)."""
+        return self.first_hidden_key + len(self.seed_nodes)
+
+    @property
+    def n_full_links(self) -> int:
+        """Inputs and bias to every output."""
         return (self.n_inputs + 1) * self.n_outputs
+
+    @property
+    def n_initial_links(self) -> int:
+        return self.n_full_links + sum(not self.is_full_link(s, t) for s, t, _ in self.seed_links)
+
+    def is_full_link(self, source: int, target: int) -> bool:
+        """Whether ``source → target`` is one of the initial input → output links."""
+        return source <= self.bias_key and target < self.first_hidden_key
 
     def code(self, name: str) -> int:
         return self.functions.index(name)
@@ -78,13 +115,18 @@ def uniform_weights(n: int, config: NEATConfig, rng: np.random.Generator) -> np.
 
 def initial_genome(spec: GenomeSpec, config: NEATConfig, rng: np.random.Generator) -> Genome:
     """Inputs and bias fully linked to the outputs (innovations 0 … (I+1)·O-1, the same in every
-    initial genome), weights uniform in ±``weight_amplitude``.
+    initial genome) and the seed's links, weights uniform in ±``weight_amplitude`` but the
+    seed's, which are its own.
 
     Initial genomes share their structure arrays (read-only), so crossover between genomes of
     unchanged structure can skip aligning them."""
     n = spec.n_initial_links
     weights = uniform_weights(n, config, rng)
-    return _initial_structure(spec).replace(weights=weights, enabled=np.ones(n, bool))
+    structure = _initial_structure(spec)
+    if spec.seed_links:
+        at, fixed = _seed_positions(spec)
+        weights[at] = fixed
+    return structure.replace(weights=weights, enabled=np.ones(n, bool))
 
 
 def initial_population(
@@ -99,21 +141,44 @@ def initial_population(
 def _initial_structure(spec: GenomeSpec) -> Genome:
     n_in, n_out = spec.n_inputs + 1, spec.n_outputs
     kinds = [NodeKind.INPUT] * spec.n_inputs + [NodeKind.BIAS] + [NodeKind.OUTPUT] * n_out
+    activations = [spec.code(spec.output_activation)] * (n_in + n_out)
+    if spec.output_activations:
+        activations[n_in:] = [spec.code(name) for name in spec.output_activations]
+    kinds += [NodeKind.HIDDEN] * len(spec.seed_nodes)
+    activations += [spec.code(name) for name in spec.seed_nodes]
     targets, sources = np.meshgrid(spec.output_keys, np.arange(n_in), indexing="ij")
+    added = [(s, t) for s, t, _ in spec.seed_links if not spec.is_full_link(s, t)]
+    n = spec.n_initial_links
     genome = Genome(
-        nodes=np.arange(n_in + n_out, dtype=np.int64),
+        nodes=np.arange(spec.first_free_key, dtype=np.int64),
         kinds=np.array(kinds, np.int8),
-        activations=np.full(n_in + n_out, spec.code(spec.output_activation), np.int16),
-        innovations=np.arange(n_in * n_out, dtype=np.int64),
-        sources=sources.ravel().astype(np.int64),
-        targets=targets.ravel().astype(np.int64),
-        weights=np.zeros(n_in * n_out),
-        enabled=np.ones(n_in * n_out, bool),
+        activations=np.array(activations, np.int16),
+        innovations=np.arange(n, dtype=np.int64),
+        sources=np.concatenate([sources.ravel(), np.array([s for s, _ in added], np.int64)]),
+        targets=np.concatenate([targets.ravel(), np.array([t for _, t in added], np.int64)]),
+        weights=np.zeros(n),
+        enabled=np.ones(n, bool),
         functions=spec.functions,
     )
+    if spec.seed_links:
+        genome.check()
     for name in ("nodes", "kinds", "activations", "innovations", "sources", "targets"):
         getattr(genome, name).flags.writeable = False
     return genome
+
+
+@functools.lru_cache(maxsize=8)
+def _seed_positions(spec: GenomeSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Where the seed's links sit among the initial genome's genes, and their weights."""
+    n_in, added = spec.n_inputs + 1, spec.n_full_links
+    at = []
+    for source, target, _ in spec.seed_links:
+        if spec.is_full_link(source, target):
+            at.append((target - n_in) * n_in + source)
+        else:
+            at.append(added)
+            added += 1
+    return np.array(at, np.int64), np.array([w for _, _, w in spec.seed_links], np.float64)
 
 
 def mutate(

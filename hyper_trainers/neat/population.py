@@ -52,7 +52,7 @@ class Population:
             raise ValueError(f"NEAT needs a population of at least 2, got {size}")
         self.spec, self.config, self.size, self.rng = spec, config, size, rng
         self.coefficients = Coefficients.from_config(config)
-        self.tracker = InnovationTracker(spec.first_hidden_key, spec.n_initial_links)
+        self.tracker = InnovationTracker(spec.first_free_key, spec.n_initial_links)
         self.genomes: list[Genome] = initial_population(spec, config, size, rng)
         self.species: list[Species] = []
         self.next_species_key = 0

@@ -1,4 +1,5 @@
-"""A CPPN built the same in MultiNEAT and in numpy, and MultiNEAT's ES-HyperNEAT phenotype of it.
+"""A CPPN built the same in MultiNEAT and in numpy, and MultiNEAT's ES-HyperNEAT and HyperNEAT
+phenotypes of it.
 
 MultiNEAT (``pip install multineat``) takes 3-D substrate coordinates and feeds its CPPN
 inconsistently: the bias goes to input 5 while dividing and to input 6 while pruning, and input 2
@@ -6,7 +7,8 @@ inconsistently: the bias goes to input 5 while dividing and to input 6 while pru
 function of (x1, y1, x2, y2) alone; neuron shifts (MultiNEAT's ``B``) stand in for a bias.
 :func:`mirror` computes that function as MultiNEAT's network does (the same formulas, each
 neuron's sum in link order, the platform's libm through :mod:`math`), which the tests check is
-exact before comparing the decodings.
+exact before comparing the decodings. A CPPN may have several outputs (ids 8, 9, …; the hidden
+neurons' ids come after them): the weight and a link-expression output (LEO).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 CODES = {
     "SIGNED_SIGMOID": 0,
     "TANH": 2,
+    "UNSIGNED_STEP": 5,
     "SIGNED_GAUSS": 6,
     "ABS": 8,
     "SIGNED_SINE": 9,
@@ -51,25 +54,31 @@ def activate(name: str, x: np.ndarray, a: float, b: float) -> np.ndarray:
         return x + b
     if name == "ABS":
         return np.abs(x + b)
+    if name == "UNSIGNED_STEP":
+        return np.where(x > 0.5 + b, 1.0, 0.0)
     raise KeyError(name)
 
 
 @dataclass(frozen=True)
 class CPPN:
-    """Hidden neurons (id → (function, A, B), ids from 9 in topological order), the output's
-    (function, A, B) and links (source id, target id, weight)."""
+    """Hidden neurons (id → (function, A, B), ids after the outputs' in topological order), the
+    outputs' (function, A, B) (ids 8, 9, …) and links (source id, target id, weight)."""
 
     hidden: dict[int, tuple[str, float, float]]
-    output: tuple[str, float, float]
+    outputs: tuple[tuple[str, float, float], ...]
     links: Sequence[tuple[int, int, float]]
+
+    @property
+    def output_ids(self) -> list[int]:
+        return [OUTPUT + k for k in range(len(self.outputs))]
 
     def genome_text(self) -> str:
         """The genome in MultiNEAT's ``Genome::Save`` format (read back exactly)."""
         lines = ["GenomeStart 1"]
         lines += [f"Neuron {i} 1 0.0 11 1.0 0.0 0.0 0.0" for i in range(1, 7)]
         lines.append("Neuron 7 2 0.0 11 1.0 0.0 0.0 0.0")
-        name, a, b = self.output
-        lines.append(f"Neuron {OUTPUT} 4 1.0 {CODES[name]} {a!r} {b!r} 0.0 0.0")
+        for k, (name, a, b) in zip(self.output_ids, self.outputs, strict=True):
+            lines.append(f"Neuron {k} 4 1.0 {CODES[name]} {a!r} {b!r} 0.0 0.0")
         for k, (name, a, b) in self.hidden.items():
             lines.append(f"Neuron {k} 3 0.5 {CODES[name]} {a!r} {b!r} 0.0 0.0")
         lines += [f"Link {s} {t} {n + 1} 0 {w!r}" for n, (s, t, w) in enumerate(self.links)]
@@ -85,10 +94,20 @@ class CPPN:
         finally:
             os.unlink(f.name)
 
-    def mirror(self) -> Callable[[np.ndarray], np.ndarray]:
-        """The CPPN over (n, 4) coordinate tuples, as MultiNEAT computes it."""
-        spec = {**self.hidden, OUTPUT: self.output}
-        order = [*sorted(self.hidden), OUTPUT]
+    def mirror(self, *outputs: int) -> Callable[[np.ndarray], np.ndarray]:
+        """The CPPN over (n, 4) coordinate tuples, as MultiNEAT computes it: one output (n,),
+        output 0 by default, or several (n, len(outputs))."""
+        every = self.outputs_mirror()
+        if len(outputs) < 2:
+            k = outputs[0] if outputs else 0
+            return lambda coords: every(coords)[:, k]
+        return lambda coords: every(coords)[:, list(outputs)]
+
+    def outputs_mirror(self) -> Callable[[np.ndarray], np.ndarray]:
+        """Every output over (n, 4) coordinate tuples: (n, outputs)."""
+        ids = self.output_ids
+        spec = {**self.hidden, **dict(zip(ids, self.outputs, strict=True))}
+        order = [*sorted(self.hidden), *ids]
 
         def f(coords: np.ndarray) -> np.ndarray:
             values = {k: coords[:, j] for k, j in COORDINATE_INPUTS.items()}
@@ -99,11 +118,11 @@ class CPPN:
                         total = total + values[s] * w
                 name, a, b = spec[k]
                 values[k] = activate(name, total, a, b)
-            return values[OUTPUT]
+            return np.column_stack([values[k] for k in ids])
 
         return f
 
-    def multineat_outputs(self, coords: np.ndarray) -> np.ndarray:
+    def multineat_outputs(self, coords: np.ndarray, output: int = 0) -> np.ndarray:
         """MultiNEAT's own CPPN at (n, 4) tuples (8 activations, as its ES-HyperNEAT does)."""
         import multineat
 
@@ -115,7 +134,7 @@ class CPPN:
             net.Input([x1, y1, 0.0, x2, y2, 1.0, 0.0])
             for _ in range(8):
                 net.Activate()
-            out.append(net.Output()[0])
+            out.append(net.Output()[output])
         return np.array(out)
 
 
@@ -143,16 +162,72 @@ def phenotype(
     p.Width, p.Height = 1.0, 1.0
     for key, value in params.items():
         setattr(p, key, value)
-
-    def points(xy: np.ndarray) -> list:  # its binding wants each point as an iterator
-        return [iter([float(x), float(y), 0.0]) for x, y in np.asarray(xy).tolist()]
-
-    substrate = multineat.Substrate(points(inputs), [], points(outputs))
+    substrate = multineat.Substrate(_points(inputs), [], _points(outputs))
     net = multineat.NeuralNetwork()
     cppn.genome().BuildESHyperNEATPhenotype(net, substrate, p, multineat.RNG())
     coords = [tuple(n.substrate_coords)[:2] for n in net.neurons]
     links = [(c.source_neuron_idx, c.target_neuron_idx, c.weight) for c in net.connections]
     return coords, links
+
+
+def _points(xy: np.ndarray) -> list:
+    """Points for MultiNEAT's ``Substrate``: 3-D (z = 0), each an iterator as its binding wants.
+    It stores them as float32: the tests' coordinates are exact in float32."""
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    assert np.array_equal(xy.astype(np.float32), xy), "coordinates must be exact in float32"
+    return [iter([float(x), float(y), 0.0]) for x, y in xy.tolist()]
+
+
+def hyperneat_phenotype(
+    cppn: CPPN, inputs: np.ndarray, hidden: np.ndarray, outputs: np.ndarray
+) -> list[tuple[int, int, float]]:
+    """MultiNEAT's ``BuildHyperNEATPhenotype`` on a layered substrate (inputs → hidden →
+    outputs, nothing else): (source, target, weight) with nodes numbered inputs, outputs, hidden.
+    Its CPPN's output 0 is the link (expressed where positive), output 1 the weight."""
+    import multineat
+
+    substrate = multineat.Substrate(_points(inputs), _points(hidden), _points(outputs))
+    for flag in ("input_output", "hidden_hidden", "output_hidden", "output_output"):
+        setattr(substrate, f"m_allow_{flag}_links", False)
+    substrate.m_allow_looped_hidden_links = substrate.m_allow_looped_output_links = False
+    substrate.m_allow_input_hidden_links = substrate.m_allow_hidden_output_links = True
+    substrate.m_query_weights_only = False
+    net = multineat.NeuralNetwork()
+    cppn.genome().BuildHyperNEATPhenotype(net, substrate, multineat.RNG())
+    return [(c.source_neuron_idx, c.target_neuron_idx, c.weight) for c in net.connections]
+
+
+#: what random CPPNs' neurons are drawn from
+RANDOM_FUNCTIONS = ("SIGNED_SIGMOID", "TANH", "SIGNED_GAUSS", "ABS", "SIGNED_SINE", "LINEAR")
+
+
+def random_cppn(
+    rng: np.random.Generator,
+    outputs: Sequence[str],
+    *,
+    max_hidden: int = 4,
+    max_weight: float = 3.0,
+) -> CPPN:
+    """A random CPPN of (x1, y1, x2, y2) with these output functions: up to ``max_hidden``
+    hidden neurons, each fed by the coordinates and earlier hidden neurons, every output fed by
+    some of them (random functions, B, and A and weights up to ``max_weight``: steep enough for
+    patterns that the search finds hidden nodes in)."""
+    first = OUTPUT + len(outputs)
+    hidden_ids = list(range(first, first + int(rng.integers(1, max_hidden + 1))))
+
+    def params(name: str) -> tuple[str, float, float]:
+        return name, float(rng.uniform(0.5, max_weight)), float(rng.uniform(-0.5, 0.5))
+
+    hidden = {k: params(str(rng.choice(RANDOM_FUNCTIONS))) for k in hidden_ids}
+    links: list[tuple[int, int, float]] = []
+    sources = list(COORDINATE_INPUTS)
+    for target in [*hidden_ids, *range(OUTPUT, first)]:
+        pool = [s for s in sources if target < first or s < target or s in COORDINATE_INPUTS]
+        chosen = rng.choice(pool, size=int(rng.integers(1, min(4, len(pool)) + 1)), replace=False)
+        links += [(int(s), target, float(rng.uniform(-max_weight, max_weight))) for s in chosen]
+        if target in hidden:
+            sources.append(target)
+    return CPPN(hidden, tuple(params(name) for name in outputs), links)
 
 
 def on_paths(n_inputs: int, n_outputs: int, links: Sequence[tuple[int, int, float]]) -> set[int]:
@@ -176,7 +251,7 @@ def on_paths(n_inputs: int, n_outputs: int, links: Sequence[tuple[int, int, floa
 CPPNS = {
     "gauss-sine": CPPN(
         {9: ("SIGNED_GAUSS", 2.5, 0.3), 10: ("SIGNED_SINE", 3.0, 0.1)},
-        ("TANH", 1.0, 0.0),
+        (("TANH", 1.0, 0.0),),
         [
             (1, 9, 1.3),
             (4, 9, -1.7),
@@ -189,7 +264,7 @@ CPPNS = {
     ),  # fmt: skip
     "sigmoid-abs": CPPN(
         {9: ("ABS", 1.0, -0.4), 10: ("SIGNED_SIGMOID", 4.9, 0.2), 11: ("SIGNED_SINE", 5.0, 0.0)},
-        ("SIGNED_SIGMOID", 2.0, -0.1),
+        (("SIGNED_SIGMOID", 2.0, -0.1),),
         [
             (1, 9, 1.1),
             (4, 9, -1.0),
@@ -203,7 +278,7 @@ CPPNS = {
     ),  # fmt: skip
     "linear-gauss": CPPN(
         {9: ("LINEAR", 1.0, 0.0), 10: ("SIGNED_GAUSS", 3.0, 0.0)},
-        ("TANH", 1.5, 0.0),
+        (("TANH", 1.5, 0.0),),
         [
             (1, 9, 0.6),
             (2, 9, -0.6),

@@ -1,11 +1,12 @@
 """The evolvable substrate (ES-HyperNEAT's decoding): quadtree, band pruning, iterated discovery,
-path pruning, the batch's padding, and agreement with MultiNEAT's phenotype."""
+path pruning, the link-expression output, the batch's padding, and agreement with MultiNEAT's
+phenotype (with and without LEO)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from multineat_cppn import CPPNS, identify, on_paths, phenotype
+from multineat_cppn import CPPNS, identify, on_paths, phenotype, random_cppn
 
 from hyper_trainers.core.evolvable_substrate import (
     SearchParams,
@@ -219,9 +220,14 @@ def test_the_same_phenotype_as_multineat(name, params):
 
     coords, links = phenotype(cppn, INPUTS, OUTPUTS, **params)
     search_params = SearchParams(max_hidden=4096, **{OURS[k]: v for k, v in params.items()})
-    theirs, nodes = theirs_by_coordinates(cppn, links, search_params.max_depth)
     ours = discover(f, INPUTS, OUTPUTS, search_params)
     assert ours.n_hidden > 0
+    assert_same_phenotype(cppn, coords, links, ours, search_params.max_depth)
+
+
+def assert_same_phenotype(cppn, coords, links, ours, max_depth=3):
+    """MultiNEAT's phenotype (its ``coords`` and ``links``) is our ``ours``."""
+    theirs, nodes = theirs_by_coordinates(cppn, links, max_depth)
     # the same hidden nodes, at the same coordinates
     fixed = set(map(tuple, np.vstack([INPUTS, OUTPUTS]).tolist()))
     assert nodes - fixed == set(map(tuple, ours.hidden.tolist()))
@@ -231,6 +237,47 @@ def test_the_same_phenotype_as_multineat(name, params):
     assert dict(theirs) == mine
     # MultiNEAT found as many nodes before pruning (it keeps them all as neurons)
     assert len(coords) - len(INPUTS) - len(OUTPUTS) == ours.found
+
+
+def test_the_same_phenotype_as_multineat_with_leo():
+    # random CPPNs with a weight output and a link-expression output: MultiNEAT's own step, or
+    # a sigmoid that the threshold cuts anywhere
+    pytest.importorskip("multineat")
+    rng = np.random.default_rng(2)
+    changed = kept = 0
+    for case in range(80):
+        step = case % 2 == 0
+        cppn = random_cppn(rng, ("TANH", "UNSIGNED_STEP" if step else "SIGNED_SIGMOID"))
+        f = cppn.mirror(0, 1)
+        points = rng.uniform(-1, 1, (100, 4))
+        for k in (0, 1):
+            assert np.array_equal(f(points)[:, k], cppn.multineat_outputs(points, k))
+        threshold = 0.1 if step else float(rng.uniform(0.0, 0.9))
+        coords, links = phenotype(cppn, INPUTS, OUTPUTS, Leo=True, LeoThreshold=threshold)
+        params = SearchParams(max_hidden=4096, leo=True, leo_threshold=threshold)
+        ours = discover(f, INPUTS, OUTPUTS, params)
+        assert_same_phenotype(cppn, coords, links, ours)
+        without = discover(cppn.mirror(), INPUTS, OUTPUTS, SearchParams(max_hidden=4096))
+        changed += (without.found, without.n_connections) != (ours.found, ours.n_connections)
+        kept += ours.n_hidden > 0
+    assert changed >= 30 and kept >= 5  # 43 and 9: the LEO mattered, and networks were found
+
+
+def test_an_leo_that_always_or_never_expresses():
+    on = discover(ripples, INPUTS, OUTPUTS)
+    assert on.n_connections > 0
+
+    def with_leo(value):
+        return lambda c: np.column_stack([ripples(c), np.full(len(c), value)])
+
+    every = discover(with_leo(1.0), INPUTS, OUTPUTS, SearchParams(leo=True))
+    assert ours_by_coordinates(every) == ours_by_coordinates(on) and every.found == on.found
+    never = discover(with_leo(0.1), INPUTS, OUTPUTS, SearchParams(leo=True))  # not above 0.1
+    assert never.found == never.n_connections == 0
+    nan = discover(with_leo(np.nan), INPUTS, OUTPUTS, SearchParams(leo=True, leo_threshold=0.0))
+    assert nan.found == 0  # a non-finite LEO expresses nothing
+    with pytest.raises(ValueError, match="leo_threshold must lie in"):
+        SearchParams(leo=True, leo_threshold=1.0)
 
 
 def test_a_second_iteration_needs_iterated_discovery():

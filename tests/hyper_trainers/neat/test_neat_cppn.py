@@ -5,14 +5,16 @@ import pytest
 from hypothesis import given, settings
 from neat_testing import FUNCTIONS, evolved, evolved_genomes, genome
 
+from hyper_trainers.core.encodings import decode_weight_functions
 from hyper_trainers.core.network import BatchedNetwork
 from hyper_trainers.core.substrate import layered_substrate
+from hyper_trainers.core.weight_mapping import WeightMapping
 from hyper_trainers.neat.activations import CPPN_FUNCTIONS, check_functions
 from hyper_trainers.neat.cppn import CPPNEncoding, FeedForward
 from hyper_trainers.neat.draw import draw, to_dot
 from hyper_trainers.neat.genes import NodeKind
 from hyper_trainers.neat.network import DirectNEATEncoding
-from hyper_trainers.neat.operators import GenomeSpec
+from hyper_trainers.neat.operators import GenomeSpec, initial_genome
 
 NAMES = tuple(CPPN_FUNCTIONS)
 SPEC = GenomeSpec(4, 3, NAMES, "bipolar_steep_sigmoid", NAMES)
@@ -127,3 +129,72 @@ def test_drawing_to_dot_svg_and_png(tmp_path):
     assert draw(recurrent, tmp_path / "net.svg", engine="matplotlib").exists()
     with pytest.raises(ValueError, match=r"\.svg or \.png"):
         draw(g, tmp_path / "cppn.pdf")
+
+
+def test_leo_gates_links_as_multineats_hyperneat():
+    # MultiNEAT's BuildHyperNEATPhenotype with its link output (m_query_weights_only off): a link
+    # is expressed where output 0 is positive, of weight output 1 · 5.0, without a threshold.
+    # Ours: the weight outputs, then one LEO per group of links (here all the same functions),
+    # the weights mapped with amplitude 5.0 and no threshold
+    pytest.importorskip("multineat")
+    from multineat_cppn import hyperneat_phenotype, random_cppn
+
+    inputs = np.array([[-1.0, -1.0], [-0.5, -1.0], [0.5, -1.0], [1.0, -1.0]])
+    hidden = np.array([[-1.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
+    outputs = np.array([[-0.5, 1.0], [0.5, 1.0]])
+    substrate = layered_substrate(inputs, outputs, hidden)
+    groups = ("input", "hidden_output", "bias")
+    encoding = CPPNEncoding(
+        groups,
+        mapping=WeightMapping(0.2, 5.0),
+        leo=("input", "hidden_output"),
+        leo_threshold=0.0,
+    )
+    assert encoding.outputs == (*groups, "leo_input", "leo_hidden_output")
+    mappings = encoding.link_mappings(substrate)
+    assert mappings == dict.fromkeys(encoding.leo, WeightMapping(0.0, 5.0))
+    rng = np.random.default_rng(4)
+    n_in, n_out = len(inputs), len(outputs)
+    cut = 0
+    for case in range(40):
+        link = "UNSIGNED_STEP" if case % 2 else "SIGNED_SIGMOID"
+        cppn = random_cppn(rng, (link, "TANH"))
+        theirs = np.zeros((n_out + len(hidden), n_in + n_out + len(hidden)))
+        for s, t, w in hyperneat_phenotype(cppn, inputs, hidden, outputs):
+            theirs[t - n_in, s] = w
+        both = cppn.mirror(0, 1)
+
+        def net(c, both=both):  # ours: the weight for every group, then the LEOs
+            out = both(c)
+            return np.column_stack([out[:, 1]] * 3 + [out[:, 0]] * 2)
+
+        functions = [encoding.functions_of(net)]
+        params = decode_weight_functions(functions, substrate, encoding.mapping, mappings)
+        # MultiNEAT numbers its neurons inputs, outputs, hidden; ours hidden, then outputs
+        neurons = np.r_[n_out : n_out + len(hidden), 0:n_out]
+        assert np.array_equal(params.w_in[0], theirs[neurons][:, :n_in])
+        assert np.array_equal(params.w_rec[0], theirs[neurons][:, n_in + neurons])
+        expressed = np.count_nonzero(params.w_in[0]) + np.count_nonzero(params.w_rec[0])
+        cut += expressed < len(substrate.group("input")) + len(substrate.group("hidden_output"))
+    assert cut >= 10  # the link output left links out
+
+
+def test_leo_outputs_are_steps_after_the_weights():
+    from hyper_trainers.algorithms.hyperneat import HyperNEATConfig, cppn_genomes
+
+    substrate = layered_substrate(np.array([[-1.0, -1.0], [1.0, -1.0]]), np.array([[0.0, 1.0]]))
+    spec, encoding = cppn_genomes(substrate, HyperNEATConfig(leo=True, leo_threshold=0.3))
+    assert encoding.outputs == ("input", "bias", "leo_input") and encoding.leo_threshold == 0.3
+    assert spec.output_activations == ("bipolar_steep_sigmoid", "bipolar_steep_sigmoid", "step")
+    g = initial_genome(spec, HyperNEATConfig(), np.random.default_rng(0))
+    assert [g.functions[a] for a in g.activations[g.kinds == NodeKind.OUTPUT]] == [
+        *spec.output_activations
+    ]
+    coords = substrate.query_coords("input")
+    out = FeedForward(g)(coords)
+    assert set(np.unique(out[:, 2])) <= {0.0, 1.0}
+    params = encoding.decode([g], substrate)
+    expected = np.where(out[:, 2] > 0.3, 3.0 * np.clip(out[:, 0], -1, 1), 0.0)  # no threshold
+    assert np.array_equal(params.w_in[0, substrate.group("input").targets, [0, 1]], expected)
+    bias = WeightMapping()(FeedForward(g)(substrate.query_coords("bias"))[:, 1])
+    assert np.array_equal(params.bias[0], bias)  # biases are not gated, their threshold stays
