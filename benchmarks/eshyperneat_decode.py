@@ -16,7 +16,8 @@ on CartPole, decoded with its defaults and after a few generations of growth) st
 batched network padded to the largest network, against one network per genome at its own size
 (the peer: no padding), both in this run.
 
-Each time is the best of ``--repeat`` turns, the two libraries in alternation.
+Each time is the best of ``--repeat`` turns, the two libraries in alternation. The empty CPPN
+(no links) shows each decoder's fixed cost: the search of an initial tree that finds nothing.
 
 Run: ``python benchmarks/eshyperneat_decode.py`` (about a minute; needs ``pip install
 multineat``).
@@ -52,6 +53,10 @@ NUMPY = {
 }
 COORDINATES = {1: 0, 2: 1, 4: 2, 5: 3}
 
+#: the cross-check's CPPNs and an empty one (no links: 0 everywhere, nothing to find), where
+#: what is measured is each decoder's fixed cost
+CASES = {**CPPNS, "empty": CPPN({}, (("TANH", 1.0, 0.0),), [])}
+
 SUBSTRATES = {
     "3 in, 2 out": (line(3, y=-1.0), line(2, y=1.0)),
     "15 in (3 x 5), 2 out": (cartesian_grid(3, 5), line(2, y=1.0)),
@@ -60,7 +65,7 @@ SUBSTRATES = {
 
 def numpy_cppn(cppn: CPPN):
     """The CPPN as MultiNEAT computes it, with numpy's transcendental functions."""
-    spec = {**cppn.hidden, 8: cppn.output}
+    spec = {**cppn.hidden, 8: cppn.outputs[0]}
     order = [*sorted(cppn.hidden), 8]
     incoming = {k: [(s, w) for s, t, w in cppn.links if t == k] for k in order}
 
@@ -110,7 +115,7 @@ def decode_times(repeat: int) -> None:
     print(f"{'CPPN':14} {'substrate':22} {'hidden':>6} {'links':>6} {'ours':>8} "
           f"{'MultiNEAT':>10} {'MultiNEAT / ours':>17}")  # fmt: skip
     ratios = []
-    for name, cppn in CPPNS.items():
+    for name, cppn in CASES.items():
         f = numpy_cppn(cppn)
         for label, (inputs, outputs) in SUBSTRATES.items():
             ours = discover(f, inputs, outputs, SearchParams())
@@ -119,7 +124,11 @@ def decode_times(repeat: int) -> None:
             ratios.append(t_mn / t_ours)
             print(f"{name:14} {label:22} {ours.n_hidden:6d} {ours.n_connections:6d} "
                   f"{1e3 * t_ours:8.2f} {1e3 * t_mn:10.2f} {t_mn / t_ours:17.1f}")  # fmt: skip
-    print(f"geometric mean MultiNEAT / ours: {np.exp(np.mean(np.log(ratios))):.1f}")
+    found = ratios[: -len(SUBSTRATES)]  # the CPPNs that find something, without the empty one
+    print(
+        f"MultiNEAT / ours over the cross-check's CPPNs: geometric mean "
+        f"{np.exp(np.mean(np.log(found))):.1f}, median {np.median(found):.1f}"
+    )
 
 
 def batch_costs(repeat: int, generations: int) -> None:

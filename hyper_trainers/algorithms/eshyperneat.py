@@ -4,10 +4,11 @@ Risi & Stanley (2012): the CPPN's own weight pattern decides where hidden neuron
 (:mod:`hyper_trainers.core.evolvable_substrate`: quadtree division by variance, band pruning,
 iterated discovery from the inputs, connection to the outputs, path pruning). Composition, as
 HyperNEAT: the same NEAT population (:mod:`hyper_trainers.neat`, Table 1's defaults) evolves
-CPPNs with one output, the connection weight; :class:`ESHyperNEATEncoding` decodes each one by
-searching the plane between the substrate adapter's inputs and outputs, so any Gymnasium env
-works, ViVAE's polar layout included (there the plane is the normalised (r, θ) plane the
-inputs already sit in). The search's options are MultiNEAT's defaults.
+CPPNs with one output, the connection weight (with ``leo``, a link expression after it);
+:class:`ESHyperNEATEncoding` decodes each one by searching the plane between the substrate
+adapter's inputs and outputs, so any Gymnasium env works, ViVAE's polar layout included (there
+the plane is the normalised (r, θ) plane the inputs already sit in). The search's options are
+MultiNEAT's defaults.
 
 Networks run in the batched recurrent network, every genome padded to the generation's largest
 hidden count (a padded neuron has no connections and changes nothing); ``activation_steps``

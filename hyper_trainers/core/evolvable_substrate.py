@@ -24,12 +24,14 @@ the hidden nodes found, then the outputs) with a quadtree over the plane of hidd
   connections between kept nodes (no input → output connections are made).
 
 The rules follow MultiNEAT's ``Genome::BuildESHyperNEATPhenotype`` (its defaults are the
-:class:`SearchParams` defaults), with three documented differences (docs/eshyperneat.md):
+:class:`SearchParams` defaults), with four documented differences (docs/eshyperneat.md):
 ``width``/``height`` are the searched square's full size (MultiNEAT's code uses its ``Width`` and
 ``Height`` as half sizes), each hidden node is searched once (MultiNEAT searches the first ones
-again from ``IterationLevel`` 3, doubling their connections) and the last step keeps what lies on
-an input-to-output path (MultiNEAT's ``Clean_Net`` also keeps dead-end cycles). Variance is
-MultiNEAT's: the sample variance of a cell's four children.
+again from ``IterationLevel`` 3, doubling their connections), the last step keeps what lies on
+an input-to-output path (MultiNEAT's ``Clean_Net`` also keeps dead-end cycles) and the band
+check's top and bottom neighbours are a cell's height away (MultiNEAT's its width: the same on
+a square). Variance is that of MultiNEAT 0.12 (the PyPI package, the ci-group fork): the sample
+variance of a cell's four children (the original MultiNEAT divides by 4, not 3).
 
 :func:`discover` is a pure function of the weight function and the coordinates; its tree is
 built level by level for all nodes of a step at once, so the weight function is called on large
