@@ -38,20 +38,27 @@ PART_LABELS: dict[str, str] = {
     "smallpuck": "SmallPuck",
     "bigpuck": "BigPuck",
     "robot": "Robot",
+    "centreline": "CentreLine",
 }
+#: The parts that are not physical: a road loop's centre line (what progress is measured on)
+#: changes no raster, observation or physics bit; the original had no such label.
+NON_PHYSICAL = frozenset({"centreline"})
 #: Other labels accepted for a part type (lower case). The original's abstract ``Fixed`` class
 #: and its robot subclasses, as the scenario files use them.
 LABEL_ALIASES: dict[str, str] = {
     "fixed": "fixedobstacle",
     "frnncontrolledrobot": "robot",
     "myrobot": "robot",
+    "centerline": "centreline",
 }
 #: The labels the original's loader turned into parts, exactly as written (Java class names,
 #: case-sensitive): a bare name is in ``vivae.arena.parts``. Any other label, the abstract
-#: ``Fixed`` and ``Puck`` included, it skipped (docs/fidelity.md#scenario-format).
+#: ``Fixed`` and ``Puck`` and our ``CentreLine`` included, it skipped
+#: (docs/fidelity.md#scenario-format).
+_JAVA_PARTS = {key: name for key, name in PART_LABELS.items() if key not in {"puck", *NON_PHYSICAL}}
 ORIGINAL_LABELS: dict[str, str] = {
-    **{name: key for key, name in PART_LABELS.items() if key != "puck"},
-    **{f"vivae.arena.parts.{name}": key for key, name in PART_LABELS.items() if key != "puck"},
+    **{name: key for key, name in _JAVA_PARTS.items()},
+    **{f"vivae.arena.parts.{name}": key for key, name in _JAVA_PARTS.items()},
     "vivae.example.FRNNControlledRobot": "robot",
     "vivae.example.MyRobot": "robot",
 }

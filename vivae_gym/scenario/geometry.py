@@ -62,14 +62,18 @@ def _whole_pieces(pieces: float) -> int:
     return int(min(MAX_CURVE_PIECES, max(1, math.ceil(pieces))))
 
 
+def without_repeats(points: np.ndarray) -> np.ndarray:
+    """A closed ring's vertices without the repeated ones (nor the closing repeat)."""
+    following = np.concatenate((points[1:], points[:1]))  # so the closing repeat goes first
+    repeated = (points[:, 0] == following[:, 0]) & (points[:, 1] == following[:, 1])
+    return points[~repeated] if repeated.any() else points
+
+
 def clean_ring(points: np.ndarray) -> np.ndarray | None:
     """The ring without repeated vertices (nor the closing one), or None if it has no area."""
     if len(points) < 3:
         return None
-    following = np.concatenate((points[1:], points[:1]))  # so the closing repeat goes first
-    repeated = (points[:, 0] == following[:, 0]) & (points[:, 1] == following[:, 1])
-    if repeated.any():
-        points = points[~repeated]
+    points = without_repeats(points)
     if len(points) < 3:
         return None
     offsets = points - points[0]

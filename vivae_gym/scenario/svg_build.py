@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import svgelements as se
 
+from .centre_line import CentreLine
 from .data import (
     PUCK_RADIUS,
     SURFACE_FRICTION,
@@ -23,7 +24,7 @@ from .data import (
     ScenarioError,
     Surface,
 )
-from .geometry import bbox, clean_ring
+from .geometry import bbox, clean_ring, without_repeats
 from .insideness import fill_cost
 from .limits import MAX_RASTER_WORK
 
@@ -55,9 +56,11 @@ class Document:
 
 def build(parts: list[Part], doc: Document) -> Scenario:
     """The scenario of ``parts`` (in document order), or the refusal of the first bad one."""
-    robots, surfaces, obstacles, pucks = [], [], [], []
+    robots, surfaces, obstacles, pucks, centre_lines = [], [], [], [], []
     for part in parts:
-        if part.kind in SURFACE_FRICTION or part.kind in ("fixedobstacle", "obstacle"):
+        if part.kind == "centreline":
+            centre_lines += _centre_lines(part, doc)
+        elif part.kind in SURFACE_FRICTION or part.kind in ("fixedobstacle", "obstacle"):
             regions = _regions(part, doc)
             rings = tuple(r for region in regions for r in region.rings)
             if part.kind in SURFACE_FRICTION:
@@ -88,7 +91,25 @@ def build(parts: list[Part], doc: Document) -> Scenario:
         obstacles=tuple(obstacles),
         pucks=tuple(pucks),
         source=None if doc.source is None else str(doc.source),
+        centre_lines=tuple(centre_lines),
     )
+
+
+def _centre_lines(part: Part, doc: Document) -> list[CentreLine]:
+    """A ``CentreLine`` part's loops: each outline (a path's subpath, a polyline) one closed
+    polyline in the order drawn."""
+    lines = []
+    for rings, _ in part.regions:
+        for ring in rings:
+            try:
+                lines.append(CentreLine(without_repeats(ring)))
+            except ValueError:
+                raise doc.fail(
+                    f"{part.name}: a centre line needs 3 or more distinct points in driving order"
+                ) from None
+    if not lines:
+        raise doc.fail(f"{part.name} has no shape")
+    return lines
 
 
 def _regions(part: Part, doc: Document) -> list[Region]:

@@ -74,7 +74,7 @@ class Labels:
             raise self.attributes.fail(
                 f"{name} has an unknown label {label!r}; allowed labels (any case): "
                 f"{', '.join(PART_LABELS.values())}; also Fixed (= FixedObstacle), "
-                "FRNNControlledRobot and MyRobot (= Robot), and dotted names such as "
+                "FRNNControlledRobot and MyRobot (= Robot), CenterLine, and dotted names such as "
                 "vivae.example.FRNNControlledRobot (the last part counts). Put decoration in "
                 "a layer or leave it unlabelled"
             )

@@ -22,7 +22,7 @@ from xml.etree.ElementTree import Element
 
 import svgelements as se
 
-from .data import Scenario
+from .data import NON_PHYSICAL, Scenario
 from .insideness import FILL_RULES
 from .limits import MAX_ARENA_SIDE, MAX_DEPTH, MAX_ELEMENTS, MAX_SHAPES, raster_size_error
 from .svg_attributes import Attributes
@@ -195,8 +195,9 @@ class SvgReader:
             self.parts.append(self.part(kind, label, name, element, prefix, se.Matrix(), [region]))
             return
         region = (self.outlines.shape_rings(element, tag, matrix, fine, name), rule)
-        for group in groups[-1:] if self.original else groups:
-            group.regions.append(region)
+        if kind not in NON_PHYSICAL:  # a centre line adds nothing to a labelled group's outline
+            for group in groups[-1:] if self.original else groups:
+                group.regions.append(region)
         if kind is not None:
             self.parts.append(self.part(kind, label, name, element, prefix, matrix, [region]))
 
