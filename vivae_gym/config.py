@@ -130,7 +130,7 @@ class ViVAEConfig:
         if unknown:
             raise TypeError(
                 f"unknown ViVAE option(s) {unknown}; "
-                f"allowed: {allowed + ['scenario', 'render_mode']}"
+                f"allowed: {allowed + ['scenario', 'render_mode', 'track_seed', 'track_config']}"
             )
         return cls(**kwargs)
 

@@ -89,11 +89,20 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
                    sensor_radii=(15.0, 45.0), control="vivae", start=0, start_position_noise=0.0,
                    start_heading_noise=0.0, terminate_on_collision=False,
                    fitness_scale="top_speed", render_mode=None)
+    gymnasium.make("ViVAE-Road-v0", scenario="procedural", track_seed=[1, 2, 3])
     ```
 
     * ``scenario``: a bundled name (``"road"``, ``"arena"``, ``"oval"``, ``"paper"``,
-      ``"convoy"``, ``"paper-starts"``: ``vivae_gym.list_scenarios()`` returns them), a path to
-      an Inkscape SVG, or a :class:`vivae_gym.Scenario`.
+      ``"convoy"``, ``"paper-starts"``, or ``"procedural"``: generated tracks;
+      ``vivae_gym.list_scenarios()`` returns them), a path to an Inkscape SVG, or a
+      :class:`vivae_gym.Scenario`.
+    * ``track_seed``, ``track_config`` (``scenario="procedural"`` only): the generated track of
+      seed ``track_seed`` (an integer >= 0, default 0), or a list of up to 256 seeds: the
+      tracks then lie side by side in one walled-off atlas and ``start`` defaults to one start
+      pose per track, in list order, so that an episode seeded ``s`` drives track
+      ``track_seed[s % len(track_seed)]`` whichever env, batch or worker runs it.
+      ``track_config`` is a ``vivae_gym.scenario.procedural.TrackConfig`` or a dict of its
+      fields (``docs/scenarios.md``).
     * ``sensor_layout``, ``sensor_grid``, ``sensor_radii``: the grid's (distances, angles) and
       the radii of its nearest and farthest ring; ``rays``, ``ray_length``, ``friction_distance``
       configure the ``"vivae"`` layout.
@@ -111,7 +120,8 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
 
     * v0: initial release. The grid observation was ``(distances, angles)`` until it was made
       flat (same values, row-major), its shape moving to ``observation_grid``. ``start`` came
-      to take a list of start poses as well (one per reset, by its seed).
+      to take a list of start poses as well (one per reset, by its seed), and ``scenario``
+      the generated tracks, ``"procedural"`` with ``track_seed``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}

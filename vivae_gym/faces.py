@@ -10,6 +10,7 @@ they are built, so that a robot behaves the same behind each of them.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,10 +22,49 @@ from .checks import check_robots_per_arena, check_start_poses, check_team
 from .config import BYTES_PER_SENSOR, ViVAEConfig
 from .memory import check_memory
 from .robot import RobotSpec
-from .scenario import Scenario, load_scenario
+from .scenario import PROCEDURAL, Scenario, load_scenario
 from .sensors import SENSOR_LAYOUTS
 from .simulation import Simulation
 from .world import ARENA_BYTES
+
+#: The options of ``scenario="procedural"`` (generated tracks), not :class:`ViVAEConfig`'s.
+TRACK_OPTIONS = ("track_seed", "track_config")
+
+
+def resolve(
+    scenario: str | Path | Scenario, options: dict[str, Any]
+) -> tuple[str | Path | Scenario, dict[str, Any]]:
+    """The scenario a face drives and the options left for its config.
+
+    ``scenario="procedural"`` takes ``track_seed`` (an integer, default 0, or a list of them)
+    and ``track_config`` (a :class:`~vivae_gym.scenario.procedural.TrackConfig` or a mapping of
+    its fields): a list of K tracks is their atlas
+    (:func:`~vivae_gym.scenario.atlas.procedural_scenario`), its gutters wider than the
+    sensors reach, and ``start`` defaults to every start pose in list order, so that an
+    episode seeded ``s`` drives track ``track_seed[s % K]``. Any other scenario refuses them.
+    """
+    tracks = {k: options[k] for k in TRACK_OPTIONS if k in options}
+    rest = {k: v for k, v in options.items() if k not in TRACK_OPTIONS}
+    if not (isinstance(scenario, str) and scenario == PROCEDURAL):
+        if tracks:
+            raise TypeError(
+                f"{' and '.join(tracks)}: options of scenario='procedural', not of "
+                f"scenario={scenario!r:.60}"
+            )
+        return scenario, rest
+    from .scenario.atlas import check_track_seeds, gutter_for, procedural_scenario
+    from .scenario.procedural import TrackConfig
+
+    config = ViVAEConfig.from_kwargs(**rest)  # the options checked before any track is drawn
+    track_config = tracks.get("track_config")
+    if isinstance(track_config, Mapping):
+        track_config = TrackConfig.from_dict(track_config)
+    seeds = check_track_seeds(tracks.get("track_seed", 0))
+    reach = SENSOR_LAYOUTS[config.sensor_layout].planned_reach(config)
+    generated = procedural_scenario(seeds, track_config, gutter_for(reach))
+    if len(seeds) > 1 and "start" not in rest:
+        rest["start"] = tuple(range(len(seeds)))
+    return generated, rest
 
 
 def build(
@@ -41,12 +81,14 @@ def build(
 
     Args:
         scenario: a bundled name, an SVG path or a :class:`Scenario`.
-        options: the :class:`ViVAEConfig` options.
+        options: the :class:`ViVAEConfig` options, and ``scenario="procedural"``'s (see
+            :func:`resolve`).
         num_envs: robots in the batch; None: every robot of the scenario in one arena (the
             parallel env, whose messages name the scenario).
         shared_arena, team_size: the vector env's (``team_size="all"``: every robot of the
             scenario per arena).
     """
+    scenario, options = resolve(scenario, options)
     config = ViVAEConfig.from_kwargs(**options)
     scenario = load_scenario(scenario, config.scenario_rules)
     if num_envs is None:  # the scenario's robots are the one team
@@ -99,6 +141,7 @@ class Blueprint:
 def blueprint(scenario: str | Path | Scenario, options: dict[str, Any]) -> Blueprint:
     """The :class:`Blueprint` of a face built from ``scenario`` and ``options`` (checked as
     :func:`build` checks them; the scenario is loaded, nothing else is built)."""
+    scenario, options = resolve(scenario, options)
     config = ViVAEConfig.from_kwargs(**options)
     scenario = load_scenario(scenario, config.scenario_rules)
     size, grid, cells = SENSOR_LAYOUTS[config.sensor_layout].planned(config)

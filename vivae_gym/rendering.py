@@ -94,16 +94,20 @@ def check_scale(scale: float) -> float:
 
 
 class WorldSurface:
-    """An off-screen pygame Surface of the whole arena, ``scale`` image px per world px."""
+    """An off-screen pygame Surface of the arena (or of the part of it from ``origin``),
+    ``scale`` image px per world px."""
 
-    def __init__(self, width: float, height: float, scale: float = 1.0) -> None:
+    def __init__(
+        self, width: float, height: float, scale: float = 1.0, origin: tuple[float, float] = (0, 0)
+    ) -> None:
         self.scale = check_scale(scale)
         self.size = (max(1, math.ceil(width * self.scale)), max(1, math.ceil(height * self.scale)))
+        self.origin = np.array(origin, dtype=np.float64)
         self.surface = pygame.Surface(self.size)
 
     def to_pixels(self, points: np.ndarray) -> np.ndarray:
         """World points (..., 2) → image points (..., 2), floats."""
-        return np.asarray(points, dtype=np.float64) * self.scale
+        return (np.asarray(points, dtype=np.float64) - self.origin) * self.scale
 
     def length(self, world_px: float) -> float:
         """A world length in image px."""
@@ -131,19 +135,24 @@ class SurfaceDrawer:
     """Ground surfaces, in painter's order, honouring each region's fill rule and holes."""
 
     @staticmethod
-    def paint(scenario: Scenario, size: tuple[int, int], scale: float) -> np.ndarray:
-        """An ``(H, W, 3)`` uint8 picture of the surfaces.
+    def paint(
+        scenario: Scenario, size: tuple[int, int], scale: float, origin: np.ndarray | None = None
+    ) -> np.ndarray:
+        """An ``(H, W, 3)`` uint8 picture of the surfaces (from the world point ``origin``).
 
-        Pixel ``(i, j)`` samples the world point ``(i, j) / scale`` with the raster's own
-        scanline fill, so at scale 1 it is the friction raster's cell ``[j, i]``.
+        Pixel ``(i, j)`` samples the world point ``origin + (i, j) / scale`` with the raster's
+        own scanline fill, so at scale 1 it is the friction raster's cell ``[j, i]`` (shifted by
+        an integer origin).
         """
+        origin = np.zeros(2) if origin is None else origin
         width, height = size
         image = np.empty((height, width, 3), dtype=np.uint8)
         image[:] = NO_SURFACE_COLOUR
         for surface in scenario.surfaces:
             colour = SURFACE_COLOURS.get(surface.kind, UNKNOWN_SURFACE_COLOUR)
             for region in surface.regions:
-                table = insideness.EdgeTable.from_rings([ring * scale for ring in region.rings])
+                rings = [(ring - origin) * scale for ring in region.rings]
+                table = insideness.EdgeTable.from_rings(rings)
                 covered = insideness.coverage(table, region.fill_rule, height, width)
                 if covered is None:
                     continue
@@ -312,13 +321,16 @@ class ReadoutDrawer:
 
 
 @functools.lru_cache(maxsize=8)
-def static_background(scenario: Scenario, scale: float) -> np.ndarray:
-    """Surfaces and fixed obstacles of a scenario as a read-only ``(H, W, 3)`` uint8 array.
+def static_background(
+    scenario: Scenario, scale: float, view: tuple[float, float, float, float] | None = None
+) -> np.ndarray:
+    """Surfaces and fixed obstacles of a scenario (or of its ``view``, ``(x, y, width,
+    height)`` px: an atlas's tile) as a read-only ``(H, W, 3)`` uint8 array.
 
-    Cached by scenario identity and scale: the N renderers of a vector env share one picture.
+    Cached by scenario identity, scale and view: the N renderers of a vector env share one.
     """
-    world = WorldSurface(scenario.width, scenario.height, scale)
-    world.surface = from_array(SurfaceDrawer.paint(scenario, world.size, world.scale))
+    world = _world(scenario, scale, view)
+    world.surface = from_array(SurfaceDrawer.paint(scenario, world.size, world.scale, world.origin))
     fixed = [
         ring for obstacle in scenario.obstacles if not obstacle.movable for ring in obstacle.rings
     ]
@@ -326,6 +338,15 @@ def static_background(scenario: Scenario, scale: float) -> np.ndarray:
     image = world.to_array()
     image.setflags(write=False)
     return image
+
+
+def _world(
+    scenario: Scenario, scale: float, view: tuple[float, float, float, float] | None
+) -> WorldSurface:
+    """The picture of the whole page, or of the ``view`` of it."""
+    if view is None:
+        return WorldSurface(scenario.width, scenario.height, scale)
+    return WorldSurface(view[2], view[3], scale, (view[0], view[1]))
 
 
 def _initial_movables(scenario: Scenario) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
@@ -349,6 +370,8 @@ class Renderer:
             in the ``"human"`` window (nothing of the arena hidden), in pictures (which keep
             the arena's size) in a translucent box over its top-left corner, under the robots
             and probes.
+        by_tile: whether to draw an atlas of tracks (:attr:`Scenario.tiles`) by its tiles, the
+            one of the observed robot (or of the first start pose, before a frame), not whole.
     """
 
     render_modes = ("human", "rgb_array")
@@ -361,6 +384,7 @@ class Renderer:
         scale: float = 1.0,
         trail_length: int = TRAIL_LENGTH,
         readout: bool = True,
+        by_tile: bool = True,
     ) -> None:
         if render_mode not in self.render_modes:
             raise ValueError(
@@ -369,8 +393,14 @@ class Renderer:
         self.scenario = scenario
         self.render_mode = render_mode
         self.render_fps = render_fps
-        self.world = WorldSurface(scenario.width, scenario.height, scale)
-        self._background = from_array(static_background(scenario, self.world.scale))
+        #: The part of the page drawn: an atlas's tile (the observed robot's), else all of it.
+        self.view: tuple[float, float, float, float] | None = None
+        self.by_tile = by_tile and bool(scenario.tiles)
+        if self.by_tile:
+            first = scenario.robots[0] if scenario.robots else None
+            self.view = scenario.tile_at(first.x, first.y) if first else scenario.tiles[0]
+        self.world = _world(scenario, scale, self.view)
+        self._background = from_array(static_background(scenario, self.world.scale, self.view))
         self.robots = RobotDrawer()
         self.trail = TrailDrawer(trail_length)
         self.readout = ReadoutDrawer(self.world.scale) if readout else None
@@ -418,12 +448,25 @@ class Renderer:
             self.trail.clear()
         self._last_step = frame.steps
         if len(frame.position):
+            self.look_at(np.reshape(frame.position, (-1, 2))[0])
             self.trail.append(np.reshape(frame.position, (-1, 2))[0])
         self.draw(frame)
         if self.render_mode == "rgb_array":
             return self.world.to_array()
         self._show(frame)
         return None
+
+    def look_at(self, point: np.ndarray) -> None:
+        """Show the tile of an atlas that holds ``point`` (a robot's position): a robot cannot
+        leave its tile, so the view changes only when an episode starts on another track."""
+        if not self.by_tile:
+            return
+        view = self.scenario.tile_at(float(point[0]), float(point[1]))
+        if view != self.view:
+            self.view = view
+            self.trail.clear()
+            self.world = _world(self.scenario, self.world.scale, view)
+            self._background = from_array(static_background(self.scenario, self.world.scale, view))
 
     @property
     def window_size(self) -> tuple[int, int]:
@@ -475,6 +518,8 @@ def render_trajectory(
     path = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     renderer = Renderer(scenario, "rgb_array", scale=scale, trail_length=max(1, len(path)))
     try:
+        if len(path):
+            renderer.look_at(path[0])
         renderer.trail.extend(path)
         renderer.draw(frame, trail_fade=False)
         if len(path):
@@ -493,7 +538,7 @@ def render_scenario(scenario: Scenario, scale: float = 1.0) -> np.ndarray:
     The first start pose is drawn red, the others blue, as :class:`Renderer` draws the observed
     robot and the others.
     """
-    renderer = Renderer(scenario, "rgb_array", scale=scale, readout=False)
+    renderer = Renderer(scenario, "rgb_array", scale=scale, readout=False, by_tile=False)
     try:
         renderer.draw(None)
         if scenario.robots:

@@ -183,6 +183,11 @@ class FrictionProbes:
         its ``grid`` and the shape of ``polar`` without its last axis (the probes' grid)."""
         raise NotImplementedError
 
+    @classmethod
+    def planned_reach(cls, options: SensorOptions) -> float:
+        """The :attr:`reach` of what :meth:`from_options` would build, without building it."""
+        raise NotImplementedError
+
     def observation(
         self,
         memory: np.ndarray,
@@ -221,6 +226,10 @@ class SurfaceGrid(FrictionProbes):
     def planned(cls, options: SensorOptions) -> tuple[int, tuple[int, int], tuple[int, int]]:
         distances, angles = options.sensor_grid
         return distances * angles, (distances, angles), (distances, angles)
+
+    @classmethod
+    def planned_reach(cls, options: SensorOptions) -> float:
+        return float(options.sensor_radii[1])
 
     def __init__(self, grid: tuple[int, int] = (3, 5), radii: tuple[float, float] = (15.0, 45.0)):
         distances, angles = grid
@@ -271,6 +280,10 @@ class VivaeSensors(FrictionProbes):
     @classmethod
     def planned(cls, options: SensorOptions) -> tuple[int, tuple[int, int], tuple[int, int]]:
         return 2 * options.rays, (2, options.rays), (1, options.rays)
+
+    @classmethod
+    def planned_reach(cls, options: SensorOptions) -> float:
+        return max(options.friction_distance + 2.5, options.ray_length)
 
     def __init__(self, rays: int = 5, ray_length: float = 50.0, friction_distance: float = 25.0):
         self.alpha = half_plane_angles(rays)

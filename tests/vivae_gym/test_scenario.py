@@ -103,13 +103,14 @@ MEMORY_BOUND = 64 * 2**20
 
 
 def test_list_scenarios_matches_the_registry_and_the_files():
-    assert list_scenarios() == ["road", "arena", "oval", "paper", "convoy", "paper-starts"]
-    assert list(SCENARIOS) == list_scenarios()
+    files = ["road", "arena", "oval", "paper", "convoy", "paper-starts"]
+    assert list_scenarios() == [*files, "procedural"]  # and the generated tracks
+    assert list(SCENARIOS) == files
     for name, path in SCENARIOS.items():
         assert path.is_file() and path.name == f"{name}.svg"
 
 
-@pytest.mark.parametrize("name", list_scenarios())
+@pytest.mark.parametrize("name", list(SCENARIOS))
 def test_bundled_scenarios_load(name):
     s = load_scenario(name)
     assert s.name == name and s.source == str(SCENARIOS[name])
@@ -1020,7 +1021,7 @@ def test_use_structure_is_refused_before_it_is_expanded(body, match, monkeypatch
     refused(svg(body), match)  # which also bounds the measuring work by the file's size
 
 
-@pytest.mark.parametrize("name", list_scenarios())
+@pytest.mark.parametrize("name", list(SCENARIOS))
 def test_measure_is_what_the_walk_does(name, monkeypatch):
     seen = []
     real = SvgReader.scenario

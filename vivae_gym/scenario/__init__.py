@@ -90,6 +90,7 @@ __all__ = [
     "NO_SURFACE",
     "ORIGINAL_LABELS",
     "PART_LABELS",
+    "PROCEDURAL",
     "PUCK_RADIUS",
     "SCENARIOS",
     "SCENARIO_RULES",
@@ -119,9 +120,15 @@ SCENARIOS: dict[str, Path] = {
 }
 
 
+#: The name of the generated tracks (:mod:`vivae_gym.scenario.procedural`): the env takes
+#: ``scenario="procedural"`` with ``track_seed``; :func:`load_scenario` gives track 0.
+PROCEDURAL = "procedural"
+
+
 def list_scenarios() -> list[str]:
-    """Names of the bundled scenarios, accepted by :func:`load_scenario`."""
-    return list(SCENARIOS)
+    """Names of the bundled scenarios and ``"procedural"`` (generated tracks), accepted by
+    :func:`load_scenario`."""
+    return [*SCENARIOS, PROCEDURAL]
 
 
 def check_rules(rules) -> str:
@@ -136,7 +143,9 @@ def check_rules(rules) -> str:
 
 
 def load_scenario(source: str | os.PathLike[str] | Scenario, rules: str = "ours") -> Scenario:
-    """Load a scenario: a bundled name (see :func:`list_scenarios`), an SVG path, or a Scenario.
+    """Load a scenario: a bundled name (see :func:`list_scenarios`; ``"procedural"`` is the
+    generated track of seed 0, :func:`vivae_gym.scenario.procedural.generate_track`), an SVG
+    path, or a Scenario.
 
     Files are cached by path, modification time, size and rules, so repeated loads (one per env)
     share one read-only :class:`Scenario` and its raster.
@@ -162,6 +171,10 @@ def load_scenario(source: str | os.PathLike[str] | Scenario, rules: str = "ours"
             f"scenario name is empty ({source!r}): give a bundled scenario "
             f"({', '.join(SCENARIOS)}) or the path of an SVG file"
         )
+    if source == PROCEDURAL:
+        from .procedural import generate_track  # scipy's interpolation, only when asked for
+
+        return generate_track(0)
     if isinstance(source, str) and source in SCENARIOS:
         path, where = SCENARIOS[source], SCENARIOS[source].name
     elif isinstance(source, str | os.PathLike):

@@ -181,6 +181,9 @@ class Scenario:
     Sizes and coordinates are px with y down; ``robots`` are in document order (the order in
     which controllers are handed out). ``centre_lines`` are the road loops' centre lines in
     driving order, what progress along the road is measured on (none: no progress).
+    ``tiles`` are the ``(x, y, width, height)`` px of the walled-off tiles of an atlas of
+    tracks (:mod:`vivae_gym.scenario.atlas`): a picture of a robot shows the tile it is in
+    (none: the whole page).
     """
 
     name: str
@@ -192,6 +195,14 @@ class Scenario:
     pucks: tuple[Puck, ...] = ()
     source: str | None = None
     centre_lines: tuple[CentreLine, ...] = ()
+    tiles: tuple[tuple[float, float, float, float], ...] = ()
+
+    def tile_at(self, x: float, y: float) -> tuple[float, float, float, float]:
+        """The tile holding the point ``(x, y)`` px, or the whole page if none does."""
+        for tile in self.tiles:
+            if tile[0] <= x < tile[0] + tile[2] and tile[1] <= y < tile[1] + tile[3]:
+                return tile
+        return (0.0, 0.0, self.width, self.height)
 
     @functools.cached_property
     def friction_layers(self) -> tuple[tuple[EdgeTable, str, float], ...]:

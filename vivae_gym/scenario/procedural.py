@@ -44,7 +44,7 @@ MAX_TRACK_SEED = 2**63 - 1
 EDGE_SPACING = 2.0
 CENTRE_STRIDE = 4
 #: Samples of the spline before the loop is resampled by arc length.
-_SPLINE_SAMPLES = 4096
+_SPLINE_SAMPLES = 2048
 #: Room (px) kept free of gaps and obstacles behind and ahead of the start.
 _BEHIND, _AHEAD = 40.0, 80.0
 #: Share of the radius a dent and a hairpin keep.

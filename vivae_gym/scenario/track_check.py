@@ -6,7 +6,7 @@ infield; its centre line runs on road all the way but in the gaps, on grass in t
 road's width from either edge, the width within the configured range; the track keeps its
 margin inside the page; the start pose is the centre line's first point, on road, facing along
 it, with no obstacle within reach; and no obstacle closes the road to a robot (the road's cells
-farther from every obstacle than half the robot's side keep it in as many pieces).
+farther from every obstacle than half the robot's side still go round the infield).
 
 The cells are those of the friction raster (:func:`vivae_gym.raster.friction_raster`): each
 surface's coverage of the integer points (:func:`vivae_gym.scenario.insideness.coverage`).
@@ -70,6 +70,11 @@ def _pieces(mask: np.ndarray) -> int:
     return int(count)
 
 
+def _is_ring(mask: np.ndarray) -> bool:
+    """Whether the cells are one piece round one hole (an infield apart from the outside)."""
+    return _pieces(mask) == 1 and _pieces(~mask) == 2
+
+
 def track_problems(track: Track) -> list[str]:
     """What is wrong with ``track`` (an empty list: it is valid)."""
     scenario = track.scenario
@@ -81,13 +86,13 @@ def track_problems(track: Track) -> list[str]:
     problems = _fit_problems(track)
     closed = _mask(roads, height, width)
     road = closed & ~_mask(gaps, height, width)
-    if _pieces(closed) != 1 or _pieces(~closed) != 2:
+    if not _is_ring(closed):
         problems.append("the road closed over its gaps is not one ring round an infield")
     if _pieces(road) != max(1, len(track.gaps)):
         problems.append(f"the road is in {_pieces(road)} pieces with {len(track.gaps)} gap(s)")
     problems += _centre_problems(track, closed)
     problems += _start_problems(track)
-    problems += _obstacle_problems(track, road)
+    problems += _obstacle_problems(track, closed)
     return problems
 
 
@@ -171,12 +176,14 @@ def _start_problems(track: Track) -> list[str]:
     return problems
 
 
-def _obstacle_problems(track: Track, road: np.ndarray) -> list[str]:
-    """No obstacle near the start; none closing the road to a robot."""
+def _obstacle_problems(track: Track, closed: np.ndarray) -> list[str]:
+    """No obstacle near the start; none closing the road to a robot: the road's cells (closed
+    over its gaps, which a robot crosses on grass) that a robot's centre can reach, clear of
+    every obstacle by half its side, still go round the infield."""
     scenario = track.scenario
     if not scenario.obstacles:
         return []
-    height, width = road.shape
+    height, width = closed.shape
     regions = [Region(o.rings) for o in scenario.obstacles]
     blocked = _mask(regions, height, width)
     reach = track.robot_size / 2 + 1
@@ -190,7 +197,7 @@ def _obstacle_problems(track: Track, road: np.ndarray) -> list[str]:
         distance = np.asarray(ndimage.distance_transform_edt(~blocked[r0:r1, c0:c1]))
         free[r0:r1, c0:c1] &= distance > reach
     problems = []
-    if _pieces(road & free) != _pieces(road):
+    if not _is_ring(closed & free):
         problems.append("an obstacle closes the road to a robot")
     pose = scenario.robots[0]
     rows, cols = np.ogrid[:height, :width]
