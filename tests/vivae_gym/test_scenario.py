@@ -1390,3 +1390,65 @@ def test_env_keyword_passes_the_rules_through(tmp_path):
     assert vector.scenario.robots[0].x == 10
     with pytest.raises(ValueError, match="scenario rules must be one of"):
         gymnasium.make("ViVAE-Road-v0", scenario_rules="java")
+
+
+# ------------------------------------------------------------------------------ centre lines
+
+LOOP = '<path id="loop" inkscape:label="CentreLine" d="M 10,10 L 90,10 L 90,70 L 10,70 Z"/>'
+
+
+def test_a_centre_line_is_read_in_the_order_drawn():
+    for body in (
+        LOOP,
+        '<polyline inkscape:label="CentreLine" points="10,10 90,10 90,70 10,70"/>',
+        '<polygon inkscape:label="centerline" points="10,10 90,10 90,70 10,70 10,10"/>',
+        '<g inkscape:label="CentreLine"><path d="M 10,10 L 90,10 L 90,70 L 10,70"/></g>',
+    ):
+        (line,) = load(body).centre_lines
+        np.testing.assert_array_equal(line.points, [[10, 10], [90, 10], [90, 70], [10, 70]])
+        assert line.length == 280.0
+    ellipse = load('<ellipse inkscape:label="CentreLine" cx="50" cy="40" rx="30" ry="20"/>')
+    (line,) = ellipse.centre_lines
+    assert line.points[0].tolist() == [80.0, 40.0] and line.points[1][1] > 40  # clockwise
+    assert len(load(LOOP + LOOP.replace('id="loop"', 'id="other"')).centre_lines) == 2
+
+
+def test_a_centre_line_is_not_physical():
+    road = '<rect inkscape:label="Grass" width="100" height="80"/><rect inkscape:label="Road" x="5" y="5" width="90" height="20"/>'  # noqa: E501
+    plain, lined = load(road), load(road + LOOP)
+    np.testing.assert_array_equal(friction_raster(plain), friction_raster(lined))
+    assert lined.surfaces[1].rings[0].tolist() == plain.surfaces[1].rings[0].tolist()
+    assert not lined.obstacles and lined.robots == plain.robots
+    # inside a labelled group it adds nothing to the group's outline
+    grouped = load(f'<g inkscape:label="Road"><rect x="5" y="5" width="90" height="20"/>{LOOP}</g>')
+    assert len(grouped.surfaces[0].rings) == 1 and len(grouped.centre_lines) == 1
+    # the original had no such label: its loader skips it, as any label it did not know
+    assert parse_scenario(svg(LOOP), "test.svg", rules="original").centre_lines == ()
+
+
+def test_a_centre_line_of_fewer_than_three_points_is_refused():
+    refused(
+        svg('<polyline id="cl" inkscape:label="CentreLine" points="10,10 90,10 10,10"/>'),
+        "3 or more distinct points",
+    )
+
+
+@pytest.mark.parametrize("name", ["road", "oval", "paper", "paper-starts", "convoy"])
+def test_a_bundled_loop_has_its_centre_line_on_its_road(name):
+    s = load_scenario(name)
+    (line,) = s.centre_lines
+    arc = np.arange(0.0, line.length, 0.5)
+    points = np.array([line.point_at(a) for a in arc])
+    on_road = s.friction_at(points[:, 0], points[:, 1]) == SURFACE_FRICTION["road"]
+    if name.startswith("paper"):  # all but the 60 px gap of the bottom side
+        assert np.array_equal(arc[~on_road], np.arange(1110.0, 1170.0, 0.5))
+    else:
+        assert on_road.all()
+    for pose in s.robots:  # the poses on road lie on it, facing along it
+        if s.friction_at(pose.x, pose.y) != SURFACE_FRICTION["road"]:
+            continue
+        at, distance = line.project(np.array([[pose.x, pose.y]]))
+        assert distance[0] < 1.0
+        ahead = line.point_at(at[0] + 5.0) - line.point_at(at[0])
+        along = math.atan2(ahead[0], -ahead[1])
+        assert abs((pose.heading - along + math.pi) % math.tau - math.pi) < 0.2, (name, pose)
