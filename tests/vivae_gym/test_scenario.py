@@ -1439,7 +1439,7 @@ def test_a_bundled_loop_has_its_centre_line_on_its_road(name):
     (line,) = s.centre_lines
     arc = np.arange(0.0, line.length, 0.5)
     points = np.array([line.point_at(a) for a in arc])
-    on_road = s.friction_at(points[:, 0], points[:, 1]) == SURFACE_FRICTION["road"]
+    on_road = np.asarray(s.friction_at(points[:, 0], points[:, 1])) == SURFACE_FRICTION["road"]
     if name.startswith("paper"):  # all but the 60 px gap of the bottom side
         assert np.array_equal(arc[~on_road], np.arange(1110.0, 1170.0, 0.5))
     else:
