@@ -38,20 +38,27 @@ PART_LABELS: dict[str, str] = {
     "smallpuck": "SmallPuck",
     "bigpuck": "BigPuck",
     "robot": "Robot",
+    "centreline": "CentreLine",
 }
+#: The parts that are not physical: a road loop's centre line (what progress is measured on)
+#: changes no raster, observation or physics bit; the original had no such label.
+NON_PHYSICAL = frozenset({"centreline"})
 #: Other labels accepted for a part type (lower case). The original's abstract ``Fixed`` class
 #: and its robot subclasses, as the scenario files use them.
 LABEL_ALIASES: dict[str, str] = {
     "fixed": "fixedobstacle",
     "frnncontrolledrobot": "robot",
     "myrobot": "robot",
+    "centerline": "centreline",
 }
 #: The labels the original's loader turned into parts, exactly as written (Java class names,
 #: case-sensitive): a bare name is in ``vivae.arena.parts``. Any other label, the abstract
-#: ``Fixed`` and ``Puck`` included, it skipped (docs/fidelity.md#scenario-format).
+#: ``Fixed`` and ``Puck`` and our ``CentreLine`` included, it skipped
+#: (docs/fidelity.md#scenario-format).
+_JAVA_PARTS = {key: name for key, name in PART_LABELS.items() if key not in {"puck", *NON_PHYSICAL}}
 ORIGINAL_LABELS: dict[str, str] = {
-    **{name: key for key, name in PART_LABELS.items() if key != "puck"},
-    **{f"vivae.arena.parts.{name}": key for key, name in PART_LABELS.items() if key != "puck"},
+    **{name: key for key, name in _JAVA_PARTS.items()},
+    **{f"vivae.arena.parts.{name}": key for key, name in _JAVA_PARTS.items()},
     "vivae.example.FRNNControlledRobot": "robot",
     "vivae.example.MyRobot": "robot",
 }
@@ -174,6 +181,9 @@ class Scenario:
     Sizes and coordinates are px with y down; ``robots`` are in document order (the order in
     which controllers are handed out). ``centre_lines`` are the road loops' centre lines in
     driving order, what progress along the road is measured on (none: no progress).
+    ``tiles`` are the ``(x, y, width, height)`` px of the walled-off tiles of an atlas of
+    tracks (:mod:`vivae_gym.scenario.atlas`): a picture of a robot shows the tile it is in
+    (none: the whole page).
     """
 
     name: str
@@ -185,6 +195,14 @@ class Scenario:
     pucks: tuple[Puck, ...] = ()
     source: str | None = None
     centre_lines: tuple[CentreLine, ...] = ()
+    tiles: tuple[tuple[float, float, float, float], ...] = ()
+
+    def tile_at(self, x: float, y: float) -> tuple[float, float, float, float]:
+        """The tile holding the point ``(x, y)`` px, or the whole page if none does."""
+        for tile in self.tiles:
+            if tile[0] <= x < tile[0] + tile[2] and tile[1] <= y < tile[1] + tile[3]:
+                return tile
+        return (0.0, 0.0, self.width, self.height)
 
     @functools.cached_property
     def friction_layers(self) -> tuple[tuple[EdgeTable, str, float], ...]:
