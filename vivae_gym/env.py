@@ -117,6 +117,8 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}
     #: what a trainer scores an episode by, unless told otherwise: the paper's fitness
     default_fitness = "average_speed"
+    #: what a trainer reports beside the fitness, where the info holds it
+    measures = ("average_speed", "progress")
     #: the two actions, for pictures of a controller
     action_names = ("left wheel", "right wheel")
 

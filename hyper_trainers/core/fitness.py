@@ -83,20 +83,59 @@ def played_fitness(measure: str, returns: Any, length: int, info: Mapping[str, A
     return float(episode_fitness(measure, returns, lengths, values)[0])
 
 
-__all__ = ["FITNESS_BUILTINS", "episode_fitness", "info_key", "played_fitness"]
+__all__ = [
+    "FITNESS_BUILTINS",
+    "check_fitness",
+    "episode_fitness",
+    "info_key",
+    "played_fitness",
+    "reported_keys",
+    "resolve_measures",
+]
 
 
-def check_fitness(env: Any, fitness: str) -> None:
+def reported_keys(env: Any) -> set[str]:
+    """The info keys ``env`` reports at its reset (seed 0) or after one step."""
+    _, info = env.reset(seed=0)
+    _, _, _, _, step_info = env.step(env.action_space.sample())
+    return {*map(str, info), *map(str, step_info)}
+
+
+def check_fitness(env: Any, fitness: str, keys: set[str] | None = None) -> None:
     """An info-key fitness must be reported by the env (checked after one step, before a run
-    starts): ConfigError naming the keys it reports."""
+    starts; ``keys``: its :func:`reported_keys` if known): ConfigError naming the keys it
+    reports."""
     if fitness in FITNESS_BUILTINS:
         return
-    _, info = env.reset(seed=0)
-    if fitness not in info:
-        _, _, _, _, info = env.step(env.action_space.sample())
-    if fitness not in info:
-        keys = ", ".join(sorted(map(str, info))) or "none"
+    keys = reported_keys(env) if keys is None else keys
+    if fitness not in keys:
+        shown = ", ".join(sorted(keys)) or "none"
         raise ConfigError(
             f"env.fitness '{fitness}' is neither {' nor '.join(FITNESS_BUILTINS)} nor an info key "
-            f"of the env (its info keys: {keys})"
+            f"of the env (its info keys: {shown})"
         )
+
+
+def resolve_measures(
+    env: Any,
+    measures: tuple[str, ...] | None,
+    defaults: tuple[str, ...],
+    keys: set[str] | None = None,
+) -> tuple[str, ...]:
+    """The measures a run reports: ``measures`` if given, each reported by ``env`` (else a
+    ConfigError naming it and the keys it reports), or those of ``defaults`` that it reports
+    (``keys``: its :func:`reported_keys` if known)."""
+    wanted = defaults if measures is None else measures
+    if all(m in FITNESS_BUILTINS for m in wanted):
+        return tuple(wanted)
+    keys = reported_keys(env) if keys is None else keys
+    if measures is None:
+        return tuple(m for m in defaults if m in FITNESS_BUILTINS or m in keys)
+    missing = [m for m in measures if m not in FITNESS_BUILTINS and m not in keys]
+    if missing:
+        shown = ", ".join(sorted(keys)) or "none"
+        raise ConfigError(
+            f"env.measures: '{missing[0]}' is neither {' nor '.join(FITNESS_BUILTINS)} nor an "
+            f"info key of the env (its info keys: {shown})"
+        )
+    return measures

@@ -13,6 +13,13 @@ arena t with ``s + t``, so the seeds above still name episodes (arenas) and the 
 An episode's fitness and return are the means over its robots, its length theirs (a team ends
 together); ``env_steps`` counts robot-steps (one controller step of one robot, what a step of a
 single-robot run is).
+
+Held-out episodes (``RolloutSpec.shared_episodes``) are the same K for every individual: each
+is reset with seeds ``seed … seed + K - 1`` whatever its place in the population, so that the
+controllers scored on them are compared on the same episodes.
+
+Beside the fitness, the rollout gathers the spec's ``measures`` in the same pass (each a fitness
+measure: the return, the mean reward or an info key's value at the episode's end), per episode.
 """
 
 from __future__ import annotations
@@ -61,6 +68,8 @@ class Evaluation:
         episode_returns: (P, K) undiscounted returns.
         episode_lengths: (P, K) steps until termination or truncation.
         env_steps: steps taken by live episodes (what an env-step budget counts).
+        episode_measures: measure → (P, K) its value in each episode (the spec's
+            ``measures``; NaN where an info key was not reported).
     """
 
     fitness: np.ndarray
@@ -68,6 +77,7 @@ class Evaluation:
     episode_returns: np.ndarray
     episode_lengths: np.ndarray
     env_steps: int
+    episode_measures: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     @staticmethod
     def concatenate(parts: Sequence[Evaluation]) -> Evaluation:
@@ -77,7 +87,15 @@ class Evaluation:
             np.concatenate([p.episode_returns for p in parts]),
             np.concatenate([p.episode_lengths for p in parts]),
             sum(p.env_steps for p in parts),
+            {
+                key: np.concatenate([p.episode_measures[key] for p in parts])
+                for key in parts[0].episode_measures
+            },
         )
+
+    def measures_of(self, index: int) -> dict[str, float]:
+        """Individual ``index``'s mean of each measure over its episodes."""
+        return {key: float(np.mean(values[index])) for key, values in self.episode_measures.items()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +115,9 @@ class RolloutSpec:
         team_size: R, robots per episode, all driven by the individual's network and scored
             by their mean (1 = one robot; R > 1 needs a native team env, see
             ``envs.team_size_of``).
+        measures: what is gathered beside the fitness, each a measure as ``fitness`` is.
+        shared_episodes: every individual plays the same K episodes, seeded ``seed + k``
+            (held-out episodes), instead of its own by the seeding contract.
     """
 
     env_id: str
@@ -108,6 +129,21 @@ class RolloutSpec:
     activation: str = "bipolar_sigmoid"
     max_steps: int | None = None
     team_size: int = 1
+    measures: tuple[str, ...] = ()
+    shared_episodes: bool = False
+
+    def info_keys(self) -> tuple[str, ...]:
+        """The info keys an episode's end is read for: the fitness's, then the measures'."""
+        keys = [info_key(measure) for measure in (self.fitness, *self.measures)]
+        return tuple(dict.fromkeys(key for key in keys if key is not None))
+
+    def reset_seeds(self, seed: int, pop: int, offset: int) -> int | list[int]:
+        """The vector env's reset seed for ``pop`` individuals from ``offset`` on (a list
+        when every individual plays the same episodes)."""
+        k = self.episodes
+        if self.shared_episodes:
+            return [int(seed) + j for _ in range(pop) for j in range(k)]
+        return int(seed) + offset * k
 
     def env_key(self, num_envs: int) -> str:
         """Identifies the vector env a batch of ``num_envs`` needs (cache key)."""
@@ -147,7 +183,6 @@ class Rollout:
         copies = k * spec.team_size  # networks per individual: one per robot of each episode
         envs = self._env(spec, pop * copies)
         act, _ = batch_policy(params, spec, copies)
-        key = info_key(spec.fitness)
         # A native env that can skip the info entries unread here (ViVAE's) reports them for
         # every copy at every step, so while every episode is live only the latest step's value
         # can be the fitness: the first phase asks for none and reads that one once, at its end
@@ -155,9 +190,9 @@ class Rollout:
         switch = info_switch(envs)
         if switch is not None:
             switch.select(())
-        wanted = () if key is None else (key,)
-        episodes = _Episodes(pop * copies, key, read_info=switch is None)
-        obs, _ = envs.reset(seed=int(seed) + offset * k)
+        wanted = spec.info_keys()
+        episodes = _Episodes(pop * copies, wanted, read_info=switch is None)
+        obs, _ = envs.reset(seed=spec.reset_seeds(seed, pop, offset))
         # Two phases of one loop: while every episode is live (most of a generation: fixed-length
         # episodes end together) a step is recorded with plain adds, after the first ends with
         # masked ones; the arithmetic is the same (a masked add of all-True is a plain add).
@@ -206,27 +241,25 @@ def _step_until(
 
 class _Episodes:
     """What a batch's n episodes (of P individuals × K episodes × R robots) have gathered so far:
-    returns, lengths, and the fitness info entry's latest value where it is one."""
+    returns, lengths, and the latest value of each info entry read where it is one."""
 
-    def __init__(self, n: int, info_key: str | None, read_info: bool) -> None:
+    def __init__(self, n: int, info_keys: Sequence[str], read_info: bool) -> None:
         self.returns = np.zeros(n)
         self.lengths = np.zeros(n, dtype=np.int64)  # set at the end of the live phase
-        self.info_values = np.full(n, np.nan)
-        self.info_key = info_key
-        self.present_key = None if info_key is None else "_" + info_key
-        self.read_info = read_info  # False: the info entry is read once, after the live phase
+        self.info_values = {key: np.full(n, np.nan) for key in info_keys}
+        self.read_info = read_info  # False: the info entries are read once, after the live phase
         self.done: np.ndarray | None = None  # which ended at the live phase's last step
         self.live = np.ones(n, dtype=bool)  # which go on, from the end of the live phase
 
     def record_info(self, infos: Mapping[str, Any]) -> None:
-        """Copy the info entry of a step every episode was live for where it is present."""
-        key = self.info_key
-        if key is not None and key in infos:
-            assert self.present_key is not None, "set with info_key"
-            if self.present_key in infos:
-                np.putmask(self.info_values, infos[self.present_key], infos[key])
-            else:
-                np.copyto(self.info_values, infos[key], casting="unsafe")
+        """Copy the info entries of a step every episode was live for where they are present."""
+        for key, values in self.info_values.items():
+            if key in infos:
+                present = infos.get("_" + key)
+                if present is not None:
+                    np.putmask(values, present, infos[key])
+                else:
+                    np.copyto(values, infos[key], casting="unsafe")
 
     def record_all_live(self, step: Step) -> bool:
         """A step every episode took; whether every one goes on."""
@@ -252,32 +285,35 @@ class _Episodes:
         # masked updates (multiply/where) rather than boolean indexing: cheaper
         self.returns += np.where(live, reward, 0.0)  # not reward * live: inf * 0 is NaN
         self.lengths += live
-        key = self.info_key
-        if key is not None and key in infos:
-            assert self.present_key is not None, "set with info_key"
-            np.putmask(self.info_values, live & infos.get(self.present_key, True), infos[key])
+        for key, values in self.info_values.items():
+            if key in infos:
+                np.putmask(values, live & infos.get("_" + key, True), infos[key])
         live &= ~(terminated | truncated)
         return bool(live.any())
 
     def evaluation(self, spec: RolloutSpec, pop: int) -> Evaluation:
-        """The configured fitness and the statistics, per individual and episode: each
-        episode's the mean over its robots (:func:`hyper_trainers.core.fitness.episode_fitness`)."""
+        """The configured fitness, the measures and the statistics, per individual and
+        episode: each episode's the mean over its robots
+        (:func:`hyper_trainers.core.fitness.episode_fitness`)."""
         shape = (pop, spec.episodes, spec.team_size)  # robot r of episode k of individual p
         returns, lengths = self.returns.reshape(shape), self.lengths.reshape(shape)
-        info_values = None
-        if self.info_key is not None:
-            if np.isnan(self.info_values).all():
-                raise KeyError(
-                    f"fitness info key '{self.info_key}' is not reported by env '{spec.env_id}'"
-                )
-            info_values = self.info_values.reshape(shape)
-        fitness = episode_fitness(spec.fitness, returns, lengths, info_values)
+        key = info_key(spec.fitness)
+        if key is not None and np.isnan(self.info_values[key]).all():
+            raise KeyError(f"fitness info key '{key}' is not reported by env '{spec.env_id}'")
+
+        def scored(measure: str) -> np.ndarray:
+            values = self.info_values.get(info_key(measure) or "")
+            info = None if values is None else values.reshape(shape)
+            return episode_fitness(measure, returns, lengths, info)
+
+        fitness = scored(spec.fitness)
         return Evaluation(
             fitness=fitness.mean(axis=1),
             episode_fitness=fitness,
             episode_returns=episode_fitness("return", returns, lengths),
             episode_lengths=lengths.max(axis=2),
             env_steps=int(self.lengths.sum()),
+            episode_measures={measure: scored(measure) for measure in spec.measures},
         )
 
 

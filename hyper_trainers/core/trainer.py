@@ -15,6 +15,8 @@ import numpy as np
 
 from hyper_trainers.core.algorithm import Algorithm, Candidate
 from hyper_trainers.core.evaluators.base import Evaluator
+from hyper_trainers.core.heldout import HELDOUT_STEPS, HeldoutScorer, ranked
+from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.rollout import Evaluation, generation_seed
 from hyper_trainers.core.substrate import Substrate
 
@@ -37,8 +39,9 @@ class Budget:
 @dataclass(frozen=True)
 class GenerationRecord:
     """One row of ``metrics.csv``; counters are cumulative over the run. ``extra`` holds the
-    algorithm's own metrics (its ``metrics()``, e.g. HyperGP's tree sizes),
-    written as further columns."""
+    algorithm's own metrics (its ``metrics()``, e.g. HyperGP's tree sizes), the generation's
+    best's measures (``best_<measure>``) and its held-out scores (``heldout_…``,
+    :mod:`hyper_trainers.core.heldout`), written as further columns."""
 
     generation: int
     best_fitness: float
@@ -85,6 +88,8 @@ class Trainer:
         budget: when to stop.
         seed: the run seed; generation g's episodes derive from (seed, g).
         callbacks: notified after each generation.
+        heldout: scores each generation's best on held-out episodes (None: none); their env
+            steps are counted apart (``heldout_env_steps``), in no budget.
     """
 
     def __init__(
@@ -95,6 +100,7 @@ class Trainer:
         budget: Budget,
         seed: int,
         callbacks: Sequence[Callback] = (),
+        heldout: HeldoutScorer | None = None,
     ) -> None:
         if (
             budget.generations is None
@@ -111,6 +117,8 @@ class Trainer:
         self.records: list[GenerationRecord] = []
         self.evaluations = 0
         self.env_steps = 0
+        self.heldout = heldout
+        self.heldout_env_steps = 0  # the held-out episodes' (in no budget)
         #: every generation's population fitness, in ask() order (plots, checkpoints)
         self.population_fitness: list[np.ndarray] = []
         self.last_genotypes: Sequence[Any] = ()  # the latest generation's, in ask() order
@@ -167,6 +175,8 @@ class Trainer:
             )
             for row in data["records"]
         ]
+        last = self.records[-1].extra if self.records else {}
+        self.heldout_env_steps = int(last.get(HELDOUT_STEPS, 0))
         sizes = np.asarray(arrays["population/sizes"], dtype=np.int64)
         self.population_fitness = (
             np.split(np.asarray(arrays["population/fitness"], np.float64), np.cumsum(sizes)[:-1])
@@ -199,10 +209,23 @@ class Trainer:
             evaluations=self.evaluations,
             env_steps=self.env_steps,
             wall_time_s=self.wall_time_s,
-            extra=self.algorithm.metrics(),
+            extra={**self.algorithm.metrics(), **self._reported(params, evaluation)},
         )
         self.records.append(record)
         return record, evaluation
+
+    def _reported(self, params: NetworkParams, evaluation: Evaluation) -> dict[str, float]:
+        """The generation's best's measures and, with held-out sets, its and the top's scores
+        there and the held-out env steps so far."""
+        f = evaluation.fitness
+        best = int(ranked(f, 1)[0])
+        row = {f"best_{k}": v for k, v in evaluation.measures_of(best).items()}
+        if self.heldout is not None:
+            scores, steps = self.heldout.score(params, f)
+            self.heldout_env_steps += steps
+            row.update(scores)
+            row[HELDOUT_STEPS] = self.heldout_env_steps
+        return row
 
     def _exhausted(self, record: GenerationRecord) -> str | None:
         b = self.budget

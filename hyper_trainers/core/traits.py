@@ -17,6 +17,8 @@ them all, and another env that sets them gets the same treatment:
 ``copy_nbytes``          bytes one copy of the env holds, for the memory check before a run
 ``default_fitness``      the fitness measure when ``env.fitness`` is not given: ``return``,
                          ``mean_reward`` or an info key (ViVAE: ``average_speed``)
+``measures``             the fitness measures reported beside the fitness when ``env.measures``
+                         is not given (ViVAE: ``average_speed`` and ``progress``)
 ``action_names``         the actions' names, for pictures of the network (ViVAE: the wheels)
 ``scenario``             something :mod:`vivae_gym.rendering` can draw a trajectory on
 vector ``select_info``   ``select_info(keys)`` / ``current_info(keys)`` on the native vector
@@ -59,6 +61,7 @@ class EnvTraits:
         team_size: agents in a team of its scenario (None: the env has no teams).
         copy_nbytes: bytes one env copy holds (0: unknown, counted as nothing).
         default_fitness: the fitness measure when none is configured.
+        measures: the measures reported beside it when none are configured.
         action_names: the actions' names, for pictures.
         scenario: what a trajectory picture is drawn on (None: no pictures).
     """
@@ -68,6 +71,7 @@ class EnvTraits:
     team_size: int | None = None
     copy_nbytes: int = 0
     default_fitness: str = GENERIC_FITNESS
+    measures: tuple[str, ...] = ()
     action_names: tuple[str, ...] | None = None
     scenario: Any = None
 
@@ -107,12 +111,16 @@ def env_traits(env: Any) -> EnvTraits:
             polar = None
     fitness = getattr(unwrapped, "default_fitness", GENERIC_FITNESS)
     names = getattr(unwrapped, "action_names", None)
+    measures = getattr(unwrapped, "measures", ())
+    if not isinstance(measures, Sequence) or isinstance(measures, str):
+        measures = ()
     return EnvTraits(
         sensor_polar=polar,
         observation_grid=_grid(getattr(unwrapped, "observation_grid", None)),
         team_size=_team_size(unwrapped),
         copy_nbytes=_positive_int(getattr(unwrapped, "copy_nbytes", 0)) or 0,
         default_fitness=fitness if isinstance(fitness, str) and fitness else GENERIC_FITNESS,
+        measures=tuple(m for m in measures if isinstance(m, str) and m),
         action_names=tuple(map(str, names)) if isinstance(names, Sequence) else None,
         scenario=getattr(unwrapped, "scenario", None),
     )

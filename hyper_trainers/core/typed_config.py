@@ -83,6 +83,10 @@ def coerce(hint: Any, value: Any, key: str) -> Any:
     if origin in (dict, Mapping) or hint is dict:
         if not isinstance(value, Mapping):
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")
+        if len(args) == 2 and args[1] is not Any:  # typed values: each checked, named by key
+            return {
+                coerce(args[0], k, key): coerce(args[1], v, f"{key}.{k}") for k, v in value.items()
+            }
         return dict(value)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):

@@ -19,7 +19,13 @@ from hyper_trainers.core.bounds import MAX_ENV_STEPS, MAX_GENERATIONS, at_most
 from hyper_trainers.core.evaluators import EVALUATORS
 from hyper_trainers.core.evaluators.base import OPTION_NAMES, EvaluatorOptions
 from hyper_trainers.core.typed_config import ConfigError, from_dict, to_dict
-from hyper_trainers.runs.config import EnvConfig, at_least, check_logger_names
+from hyper_trainers.runs.config import (
+    EnvConfig,
+    HeldoutSet,
+    at_least,
+    check_heldout,
+    check_logger_names,
+)
 
 
 @dataclass(frozen=True)
@@ -167,6 +173,11 @@ class TrainConfig:
     out: the run folder (None = ``runs/<algo>-<env>-s<seed>-<time>``).
     log: loggers mirroring each generation (``tensorboard``, ``wandb``; see
         :mod:`hyper_trainers.core.callbacks`); not part of the run's identity.
+    heldout: name → episodes selection never sees (:class:`~hyper_trainers.runs.config.
+        HeldoutSet`), on which each generation's best controllers are scored for metrics.csv's
+        ``heldout_<name>_…`` columns; their env steps count in no budget.
+    heldout_top: how many of a generation's best are scored on them (their median is a
+        column; at most the population).
     """
 
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -179,9 +190,12 @@ class TrainConfig:
     seed: int = 0
     out: str | None = None
     log: tuple[str, ...] = ()
+    heldout: dict[str, HeldoutSet] = field(default_factory=dict)
+    heldout_top: int = 5
 
     def __post_init__(self) -> None:
         check_logger_names(self.log)
+        check_heldout(self.heldout, self.heldout_top)
         at_least("generations", self.generations, 1)
         at_most("generations", self.generations, MAX_GENERATIONS)
         at_least("max_env_steps", self.max_env_steps, 1)
@@ -222,4 +236,8 @@ def run_identity(config: TrainConfig) -> str:
         del data["env"]["robots"]
     if data["substrate"]["weight_squash"] == "clip":  # and those from before weight_squash
         del data["substrate"]["weight_squash"]
+    if data["env"]["measures"] in (None, []):  # and those from before measures (resumed: [])
+        del data["env"]["measures"]
+    if not data["heldout"]:  # and those from before held-out episodes
+        del data["heldout"], data["heldout_top"]
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

@@ -104,6 +104,9 @@ class EvolutionRun(ClosesOnExit):
         for logger in make_loggers(config.log, out, config_json):
             self._stack.callback(logger.close)
             callbacks.append(logger)
+        heldout = prepared.make_heldout()
+        if heldout is not None:
+            self._stack.callback(heldout.close)
         self.trainer = Trainer(
             prepared.algorithm,
             evaluator,
@@ -111,6 +114,7 @@ class EvolutionRun(ClosesOnExit):
             prepared.budget,
             config.seed,
             callbacks=callbacks,
+            heldout=heldout,
         )
         if resuming:
             self._restore(checkpoint)
@@ -187,6 +191,9 @@ def resumed_config(
             f"'{path}': field 'config.algorithm' must be a mapping, got {algorithm!r}"
         )
     data = {**saved["config"], "out": str(folder), **budget}
+    env = data.get("env")
+    if isinstance(env, dict) and "measures" not in env:  # a run from before measures:
+        data["env"] = {**env, "measures": []}  # its rows go on without them
     try:
         return TrainConfig.from_dict(data)
     except ConfigError as error:  # config.json is untrusted too: name it

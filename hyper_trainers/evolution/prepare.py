@@ -25,15 +25,27 @@ from hyper_trainers.core.envs import (
 )
 from hyper_trainers.core.evaluators import make_evaluator
 from hyper_trainers.core.evaluators.base import Evaluator
-from hyper_trainers.core.fitness import check_fitness
+from hyper_trainers.core.fitness import (
+    FITNESS_BUILTINS,
+    check_fitness,
+    reported_keys,
+    resolve_measures,
+)
+from hyper_trainers.core.heldout import (
+    HELDOUT_STEPS,
+    HeldoutEpisodes,
+    HeldoutScorer,
+    heldout_columns,
+)
 from hyper_trainers.core.limits import MemoryLimitError, check_memory, count
 from hyper_trainers.core.rollout import RolloutSpec, rollout_bytes
 from hyper_trainers.core.substrate import SubstrateSizes
-from hyper_trainers.core.trainer import Budget
+from hyper_trainers.core.trainer import METRIC_COLUMNS, Budget
 from hyper_trainers.core.traits import EnvTraits, env_traits
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.core.weight_mapping import WeightMapping
 from hyper_trainers.evolution.config import TrainConfig
+from hyper_trainers.runs.config import HeldoutSet
 from hyper_trainers.runs.folder import config_document
 
 
@@ -49,10 +61,17 @@ class Prepared:
     out: Path
     notices: tuple[str, ...] = ()  # defaults worth a line on stderr (an env's episode cap)
     traits: EnvTraits = field(default_factory=EnvTraits)  # what the env says of itself
+    heldout: tuple[HeldoutEpisodes, ...] = ()  # the held-out sets, checked against the env
 
     def make_evaluator(self) -> Evaluator:
         evaluator = self.config.evaluator
         return make_evaluator(evaluator.name, self.spec, evaluator.options())
+
+    def make_heldout(self) -> HeldoutScorer | None:
+        """The scorer of the held-out sets (None without any); the caller closes it."""
+        if not self.heldout:
+            return None
+        return HeldoutScorer(self.heldout, self.config.heldout_top)
 
     def config_json(self) -> dict[str, Any]:
         """What ``config.json`` holds: the resolved config, the package version and the seed."""
@@ -143,8 +162,10 @@ class _EnvFacts:
     team_size: int
     adapter: SubstrateAdapter
     fitness: str
+    measures: tuple[str, ...]
     max_steps: int | None
     notice: str | None
+    spaces: tuple[Any, Any]  # the observation and action spaces
 
 
 def _plan(
@@ -182,11 +203,78 @@ def _read_env(config: TrainConfig, algorithm: type[Algorithm[Any]]) -> tuple[_En
         team_size, plan = _plan(config, algorithm, env, traits)
         adapter = _adapter(env, traits, config, algorithm)
         fitness = env_cfg.fitness or traits.default_fitness
-        check_fitness(env, fitness)
+        wanted = (fitness, *(traits.measures if env_cfg.measures is None else env_cfg.measures))
+        keys = reported_keys(env) if set(wanted) - set(FITNESS_BUILTINS) else set()
+        check_fitness(env, fitness, keys)
+        measures = resolve_measures(env, env_cfg.measures, traits.measures, keys)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
+        spaces = (env.observation_space, env.action_space)
     finally:
         env.close()
-    return _EnvFacts(traits, team_size, adapter, fitness, max_steps, notice), plan
+    facts = _EnvFacts(traits, team_size, adapter, fitness, measures, max_steps, notice, spaces)
+    return facts, plan
+
+
+def _space_text(space: Any) -> str:
+    text = str(space)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _check_heldout_env(name: str, held: HeldoutSet, spec: RolloutSpec, spaces: Any) -> int:
+    """The held-out set's env: built, its spaces the training env's, the fitness and measures
+    among its info keys (ConfigError naming the set); the bytes one copy holds."""
+    where = f"heldout.{name}"
+    try:
+        env = make_env(spec.env_id, {**spec.env_kwargs, **held.env_kwargs})
+    except EnvError as error:
+        raise ConfigError(f"{where}: {error}") from None
+    try:
+        for what, ours, theirs in zip(
+            ("observation", "action"),
+            (env.observation_space, env.action_space),
+            spaces,
+            strict=True,
+        ):
+            if ours != theirs:
+                raise ConfigError(
+                    f"{where}: its env's {what} space {_space_text(ours)} differs from the "
+                    f"training env's {_space_text(theirs)}"
+                )
+        env.action_space.seed(0)
+        wanted = {spec.fitness, *spec.measures} - set(FITNESS_BUILTINS)
+        missing = sorted(wanted - reported_keys(env)) if wanted else []
+        if missing:
+            raise ConfigError(f"{where}: its env does not report the info key '{missing[0]}'")
+        return env_traits(env).copy_nbytes
+    finally:
+        env.close()
+
+
+def _heldout(
+    config: TrainConfig, spec: RolloutSpec, spaces: Any, plan: Plan
+) -> tuple[HeldoutEpisodes, ...]:
+    """The held-out sets as rollout specs of shared episodes, each env checked and the
+    memory its top controllers' episodes take checked, and their columns distinct."""
+    top = min(config.heldout_top, plan.pop_size)
+    sets = []
+    columns = [*METRIC_COLUMNS, *(f"best_{m}" for m in spec.measures), HELDOUT_STEPS]
+    for name, held in config.heldout.items():
+        copy_nbytes = _check_heldout_env(name, held, spec, spaces)
+        episodes = held.episodes * spec.team_size
+        n_inputs = spec.adapter.substrate.n_inputs
+        check_memory(
+            f"heldout.{name}: {count(top)} controllers × {count(held.episodes)} episodes",
+            rollout_bytes(top, episodes, n_inputs, plan.neurons)
+            + float(top) * episodes * copy_nbytes,
+        )
+        kwargs = {**spec.env_kwargs, **held.env_kwargs}
+        held_spec = replace(spec, env_kwargs=kwargs, episodes=held.episodes, shared_episodes=True)
+        sets.append(HeldoutEpisodes(name, held_spec, held.seed))
+        columns += heldout_columns(name, top, spec.measures)
+    twice = sorted({c for c in columns if columns.count(c) > 1})
+    if twice:
+        raise ConfigError(f"heldout: the column '{twice[0]}' would be written twice; rename a set")
+    return tuple(sets)
 
 
 def _vectorization(config: TrainConfig, team_size: int) -> Literal["native", "sync"]:
@@ -220,7 +308,9 @@ def prepare(config: TrainConfig) -> Prepared:
         vectorization=vectorization,
         activation=config.substrate.activation,
         max_steps=facts.max_steps,
+        measures=facts.measures,
     )
+    heldout = _heldout(config, spec, facts.spaces, plan)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
     try:
         algorithm = algorithm_cls.create(
@@ -234,11 +324,18 @@ def prepare(config: TrainConfig) -> Prepared:
     resolved = replace(
         config,
         env=replace(
-            env_cfg, fitness=facts.fitness, vectorization=vectorization, max_steps=facts.max_steps
+            env_cfg,
+            fitness=facts.fitness,
+            vectorization=vectorization,
+            max_steps=facts.max_steps,
+            measures=facts.measures,
         ),
         algorithm=replace(config.algorithm, pop_size=plan.pop_size),
         out=str(out),
+        heldout_top=min(config.heldout_top, plan.pop_size) if heldout else config.heldout_top,
     )
     budget = Budget(config.generations, config.max_env_steps, config.target)
     notices = () if facts.notice is None else (facts.notice,)
-    return Prepared(resolved, facts.adapter, spec, algorithm, budget, out, notices, facts.traits)
+    return Prepared(
+        resolved, facts.adapter, spec, algorithm, budget, out, notices, facts.traits, heldout
+    )
