@@ -53,6 +53,22 @@ def integer(low: int, high: int) -> Callable[[str], int]:
     return parse
 
 
+def integers(low: int, high: int, most: int) -> Callable[[str], tuple[int, ...]]:
+    """An argparse ``type`` for a comma-separated list of at most ``most`` integers, each in
+    [low, high] (``--starts 1,2,3``)."""
+    each = integer(low, high)
+
+    def parse(text: str) -> tuple[int, ...]:
+        parts = text.split(",")
+        if len(parts) > most:
+            raise argparse.ArgumentTypeError(
+                f"{count(len(parts))} values, above the limit of {count(most)}"
+            )
+        return tuple(each(part.strip()) for part in parts)
+
+    return parse
+
+
 def number(low: float, high: float, *, open_low: bool = False) -> Callable[[str], float]:
     """An argparse ``type`` for a finite float in [low, high] (``(low, high]`` if ``open_low``);
     NaN and ±infinity are refused as the typed config refuses them."""

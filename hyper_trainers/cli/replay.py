@@ -4,20 +4,33 @@ its fitness, optionally render it or record a video (:mod:`hyper_trainers.runs.r
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from hyper_trainers.cli.parser import Parser, UsageError, check_output, fail, integer, number
+from hyper_trainers.cli.parser import (
+    Parser,
+    UsageError,
+    check_output,
+    fail,
+    integer,
+    integers,
+    number,
+    text,
+)
 from hyper_trainers.core.envs import EnvError
 from hyper_trainers.core.limits import count
-from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.core.typed_config import ConfigError, from_dict
+from hyper_trainers.runs.config import HeldoutSet
+from hyper_trainers.runs.plots import PlotError, read_metrics
 from hyper_trainers.runs.replay import Controller, play
-from hyper_trainers.runs.saved import ReplayError, RunFolderError
+from hyper_trainers.runs.saved import ReplayError, RunFolderError, run_config
 from hyper_trainers.runs.video import VIDEO_FRAMES, FrameRecorder, check_video, write_video
 from hyper_trainers.training import run_kind_of
 
@@ -26,6 +39,10 @@ PROG = "hyper-train replay"
 MAX_EPISODES = 100_000
 #: the largest episode seed: the rollout's seeds are 31-bit (envs may store them in an int32)
 MAX_SEED = 2**31 - 1
+#: the most start poses or tracks one --starts or --tracks lists
+MAX_LISTED = 10_000
+#: the scenario --tracks plays (vivae_gym's generated tracks, one per track_seed)
+PROCEDURAL = "procedural"
 #: the largest --frame-skip (beyond any episode length: first and last frame only)
 MAX_FRAME_SKIP = 1_000_000
 #: the largest --fps (GIF frames last at least 20 ms; video players do not go beyond this)
@@ -56,6 +73,25 @@ def build_parser() -> argparse.ArgumentParser:
         type=integer(0, MAX_SEED),
         metavar="S",
         help="play fresh episodes with seeds S, S+1, … (up to 2**31 - 1)",
+    )
+    parser.add_argument(
+        "--starts",
+        type=integers(0, MAX_SEED, MAX_LISTED),
+        metavar="I,J,…",
+        help="play from these start poses instead (env kwarg start=[I, J, …]; one episode each)",
+    )
+    parser.add_argument(
+        "--tracks",
+        type=integers(0, MAX_SEED, MAX_LISTED),
+        metavar="T,U,…",
+        help="play on these procedural tracks instead (scenario=procedural, track_seed=[T, U, "
+        "…]; one episode each)",
+    )
+    parser.add_argument(
+        "--heldout",
+        type=text(100),
+        metavar="NAME",
+        help="play the episodes of the run's held-out set NAME instead (its config's heldout)",
     )
     parser.add_argument("--render", choices=["human"], help="show the first episode in a window")
     parser.add_argument(
@@ -131,10 +167,67 @@ def _seeds(args: argparse.Namespace, logged: tuple[int, ...]) -> tuple[int, ...]
     return tuple(range(args.seed, args.seed + (args.episodes or 1)))
 
 
+def replay_episodes(
+    starts: Sequence[int] | None, tracks: Sequence[int] | None
+) -> HeldoutSet | None:
+    """The episodes ``--starts`` and ``--tracks`` ask for: the env kwargs ``start=[…]`` and
+    ``scenario="procedural", track_seed=[…]``, the episode seeded s starting from the
+    ``s % len``-th pose on the ``s % len``-th track, seeds 0, 1, … as many as it takes to drive
+    every one (their least common multiple when both are given); None without either."""
+    kwargs: dict[str, Any] = {}
+    if starts:
+        kwargs["start"] = list(starts)
+    if tracks:
+        kwargs.update(scenario=PROCEDURAL, track_seed=list(tracks))
+    if not kwargs:
+        return None
+    episodes = math.lcm(len(starts or ()) or 1, len(tracks or ()) or 1)
+    if episodes > MAX_EPISODES:
+        raise ReplayError(
+            f"--starts and --tracks: {count(episodes)} episodes to drive every pair, above "
+            f"the limit of {count(MAX_EPISODES)}"
+        )
+    return HeldoutSet(env_kwargs=kwargs, episodes=episodes)
+
+
+def heldout_episodes(folder: Path, name: str) -> HeldoutSet:
+    """The run's held-out set ``name`` (``--heldout NAME``), as its config.json holds it."""
+    sets = run_config(folder).get("heldout") or {}
+    if not isinstance(sets, dict) or name not in sets:
+        have = ", ".join(sorted(map(str, sets))) if isinstance(sets, dict) and sets else "none"
+        raise ReplayError(f"--heldout {name}: the run has no such held-out set (it has {have})")
+    try:
+        return from_dict(HeldoutSet, sets[name], where=f"heldout.{name}.")
+    except ConfigError as error:
+        raise ReplayError(f"'{Path(folder) / 'config.json'}': {error}") from None
+
+
+def _episodes(args: argparse.Namespace) -> HeldoutSet | None:
+    if args.heldout is not None:
+        return heldout_episodes(Path(args.folder), args.heldout)
+    return replay_episodes(args.starts, args.tracks)
+
+
+def logged_heldout(args: argparse.Namespace, generation: int) -> float | None:
+    """metrics.csv's ``heldout_NAME_best`` of ``generation`` (its best's score on the held-out
+    set ``--heldout NAME``), None where the file has none."""
+    column = f"heldout_{args.heldout}_best"
+    try:
+        logged = read_metrics(Path(args.folder), (column,))
+    except PlotError:
+        return None
+    values = logged.get(column)
+    if values is None or generation >= len(values) or not np.isfinite(values[generation]):
+        return None
+    return float(values[generation])
+
+
 def _check_flags(args: argparse.Namespace) -> None:
     """The flags that go together, and the video's path, before the run is read."""
     if args.render and args.video:
         raise ReplayError("choose --render human or --video, not both")
+    if args.heldout is not None and (args.starts or args.tracks):
+        raise ReplayError("choose --heldout NAME or --starts/--tracks, not both")
     if args.seed is not None and args.seed + (args.episodes or 1) - 1 > MAX_SEED:
         raise ReplayError(
             f"--seed {args.seed} --episodes {args.episodes or 1}: the last episode seed "
@@ -149,7 +242,9 @@ def main(argv: Sequence[str]) -> int:
     try:
         args = build_parser().parse_args(list(argv))
         _check_flags(args)
-        parts = run_kind_of(Path(args.folder)).replay(Path(args.folder), args.generation)
+        episodes = _episodes(args)
+        kind = run_kind_of(Path(args.folder))
+        parts = kind.replay(Path(args.folder), args.generation, episodes)
         seeds = _seeds(args, parts.controller.seeds)
         # the training code path: the logged fitness, bit for bit
         env_fitness = None if parts.scored is None else parts.scored(seeds)
@@ -194,7 +289,10 @@ def main(argv: Sequence[str]) -> int:
                 )
             fitness = float(env_fitness[i])
         per_episode.append(fitness)
-    _print_fitness(args, parts.controller, seeds, per_episode)
+    controller = parts.controller
+    if args.heldout is not None:  # the held-out score metrics.csv logged for it
+        controller = replace(controller, fitness=logged_heldout(args, controller.generation))
+    _print_fitness(args, controller, seeds, per_episode)
     if args.video is not None:
         return _write_video(Path(args.video), recorder, args.fps)
     return 0

@@ -27,6 +27,7 @@ from hyper_trainers.runs.checkpoint import (
     read_checkpoint,
 )
 from hyper_trainers.runs.claim import FolderError, claim_folder
+from hyper_trainers.runs.config import HeldoutSet
 from hyper_trainers.runs.folder import RunFolder, claim_new_folder
 from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
 from hyper_trainers.runs.replay import ReplayParts
@@ -330,5 +331,7 @@ class EvolutionKind:
             resuming=True,
         )
 
-    def replay(self, folder: Path, generation: int | None = None) -> ReplayParts:
-        return evolution_replay(folder, generation)
+    def replay(
+        self, folder: Path, generation: int | None = None, episodes: HeldoutSet | None = None
+    ) -> ReplayParts:
+        return evolution_replay(folder, generation, episodes)

@@ -62,6 +62,7 @@ class Prepared:
     notices: tuple[str, ...] = ()  # defaults worth a line on stderr (an env's episode cap)
     traits: EnvTraits = field(default_factory=EnvTraits)  # what the env says of itself
     heldout: tuple[HeldoutEpisodes, ...] = ()  # the held-out sets, checked against the env
+    spaces: tuple[Any, Any] = (None, None)  # the env's observation and action spaces
 
     def make_evaluator(self) -> Evaluator:
         evaluator = self.config.evaluator
@@ -220,10 +221,10 @@ def _space_text(space: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def _check_heldout_env(name: str, held: HeldoutSet, spec: RolloutSpec, spaces: Any) -> int:
-    """The held-out set's env: built, its spaces the training env's, the fitness and measures
-    among its info keys (ConfigError naming the set); the bytes one copy holds."""
-    where = f"heldout.{name}"
+def check_heldout_env(where: str, held: HeldoutSet, spec: RolloutSpec, spaces: Any) -> int:
+    """The env of the held-out set (or replay's episodes) ``where``: built, its spaces the
+    training env's, the fitness and measures among its info keys (ConfigError naming
+    ``where``); the bytes one copy holds."""
     try:
         env = make_env(spec.env_id, {**spec.env_kwargs, **held.env_kwargs})
     except EnvError as error:
@@ -259,7 +260,7 @@ def _heldout(
     sets = []
     columns = [*METRIC_COLUMNS, *(f"best_{m}" for m in spec.measures), HELDOUT_STEPS]
     for name, held in config.heldout.items():
-        copy_nbytes = _check_heldout_env(name, held, spec, spaces)
+        copy_nbytes = check_heldout_env(f"heldout.{name}", held, spec, spaces)
         episodes = held.episodes * spec.team_size
         n_inputs = spec.adapter.substrate.n_inputs
         check_memory(
@@ -337,5 +338,14 @@ def prepare(config: TrainConfig) -> Prepared:
     budget = Budget(config.generations, config.max_env_steps, config.target)
     notices = () if facts.notice is None else (facts.notice,)
     return Prepared(
-        resolved, facts.adapter, spec, algorithm, budget, out, notices, facts.traits, heldout
+        resolved,
+        facts.adapter,
+        spec,
+        algorithm,
+        budget,
+        out,
+        notices,
+        facts.traits,
+        heldout,
+        facts.spaces,
     )

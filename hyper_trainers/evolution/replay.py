@@ -23,7 +23,8 @@ from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.rollout import Rollout, RolloutSpec, batch_policy, generation_seed
 from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.evolution.config import TrainConfig
-from hyper_trainers.evolution.prepare import Prepared, prepare
+from hyper_trainers.evolution.prepare import Prepared, check_heldout_env, prepare
+from hyper_trainers.runs.config import HeldoutSet
 from hyper_trainers.runs.replay import Controller, Policy, ReplayParts
 from hyper_trainers.runs.saved import (
     MISSING,
@@ -75,12 +76,24 @@ def network_field(data: dict[str, Any], path: Path, n_inputs: int, n_neurons: in
     return NetworkParams(*arrays)
 
 
-def evolution_replay(folder: Path, generation: int | None = None) -> ReplayParts:
+def evolution_replay(
+    folder: Path, generation: int | None = None, episodes: HeldoutSet | None = None
+) -> ReplayParts:
     """An evolution run's best controller (or generation ``generation``'s best), replayed in the
-    env it trained in: a team run's in its team vector env of one arena, every robot drawn."""
+    env it trained in: a team run's in its team vector env of one arena, every robot drawn.
+    ``episodes``: other episodes to play instead (a held-out set, the starts or tracks of
+    ``replay --starts/--tracks``), in the env with their ``env_kwargs``; its spaces must be the
+    training env's."""
     prepared = load_prepared(folder)
     controller = load_controller(folder, prepared, generation)
     spec: RolloutSpec = prepared.spec
+    if episodes is not None:
+        try:
+            check_heldout_env("the replayed episodes", episodes, spec, prepared.spaces)
+        except (ConfigError, EnvError) as error:
+            raise ReplayError(str(error)) from None
+        spec = replace(spec, env_kwargs={**spec.env_kwargs, **episodes.env_kwargs})
+        controller = replace(controller, seeds=episodes.seeds(), fitness=None)
     env_id, kwargs, team = spec.env_id, dict(spec.env_kwargs), spec.team_size
 
     def make_env(render_mode: str | None) -> gym.Env | gym.vector.VectorEnv:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from hyper_trainers.core.trainer import GenerationRecord
+from hyper_trainers.runs.config import HeldoutSet
 from hyper_trainers.runs.replay import ReplayParts
 
 #: where a run reports what a user would want to read (the run folder, notices, progress)
@@ -157,6 +158,10 @@ class RunKind(Protocol):
         """The run in ``folder``, to continue; ``budget``: new values of its budget keys."""
         ...
 
-    def replay(self, folder: Path, generation: int | None) -> ReplayParts:
-        """What replaying the run's best (or generation ``generation``'s best) needs."""
+    def replay(
+        self, folder: Path, generation: int | None, episodes: HeldoutSet | None = None
+    ) -> ReplayParts:
+        """What replaying the run's best (or generation ``generation``'s best) needs; on
+        ``episodes`` (its env kwargs over the run's, its seeds) instead of those it was scored
+        on, if given."""
         ...

@@ -56,6 +56,15 @@ def results_page(
     species = species_markdown(settings)
     if species:
         md += ["Species kept by the NEAT-based settings (means over their runs):", "", species]
+    heldout = heldout_markdown(settings)
+    if heldout:
+        md += [
+            "Held-out episodes, which selection never saw: the final best's mean fitness on "
+            "each held-out set (median over the runs; the set's episodes in each run's "
+            "config.json):",
+            "",
+            heldout,
+        ]
     md += best_controllers_markdown(best)
     md += behaviour
     md += comparisons_markdown(study, compared) + pair_figures_markdown(study, pairs)
@@ -142,6 +151,32 @@ def species_markdown(settings: Sequence[dict[str, Any]]) -> str:
         lines.append(
             f"| {s['label']} | {s['species_mean']:.1f} | {s['species_final']:.1f} | {threshold} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+def heldout_markdown(settings: Sequence[dict[str, Any]]) -> str:
+    """A row per setting with held-out sets, a column per set: the median over its runs of
+    the final best's held-out score (empty when no setting has any)."""
+    names = list(
+        dict.fromkeys(
+            k.removeprefix("median_heldout_")
+            for s in settings
+            for k in s
+            if k.startswith("median_heldout_")
+        )
+    )
+    if not names:
+        return ""
+    lines = [
+        "| setting | mean final best | " + " | ".join(f"held-out `{n}`" for n in names) + " |",
+        "|---|---|" + "---|" * len(names),
+    ]
+    for s in settings:
+        cells = [s.get(f"median_heldout_{n}") for n in names]
+        if all(c is None for c in cells):
+            continue
+        shown = ["n/a" if c is None else f"{c:.3f}" for c in cells]
+        lines.append(f"| {s['label']} | {s['mean_final_best']:.3f} | " + " | ".join(shown) + " |")
     return "\n".join(lines) + "\n"
 
 

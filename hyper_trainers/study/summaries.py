@@ -7,6 +7,7 @@ shows it (the CSV, the Markdown, a benchmark's) reads the same row.
 
 from __future__ import annotations
 
+import re
 import statistics
 from collections.abc import Sequence
 from typing import Any
@@ -71,12 +72,37 @@ def summarize_run(
         )
     for level in milestones:
         row.update(_reaching(m, level, setting, f"{level:g}"))
+    row.update(heldout_of_final_best(m))
     if "species" in m:  # NEAT's: how many species the population kept
         row["species_mean"] = float(np.mean(m["species"]))
         row["species_final"] = float(m["species"][-1])
     if "compatibility_threshold" in m:  # a dynamic threshold's last value
         row["threshold_final"] = float(m["compatibility_threshold"][-1])
     return row
+
+
+def heldout_of_final_best(m: dict[str, np.ndarray]) -> dict[str, float]:
+    """The run's final best's score on each of its held-out sets, ``heldout_<name>``: the
+    ``heldout_<name>_best`` of the generation that scored it (where its best so far first
+    reached its final value; it was that generation's best)."""
+    names = [c[len("heldout_") : -len("_best")] for c in m if HELDOUT_BEST.fullmatch(c)]
+    if not names or not len(m["best_so_far"]):
+        return {}
+    at = first_reaching(m["best_so_far"].tolist(), float(m["best_so_far"][-1]))
+    assert at is not None, "the final value is reached"
+    return {f"heldout_{name}": float(m[f"heldout_{name}_best"][at]) for name in names}
+
+
+#: metrics.csv's column of a held-out set's score of the generation's best
+HELDOUT_BEST = re.compile(r"heldout_[A-Za-z][A-Za-z0-9_]*_best")
+
+
+def heldout_names(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The held-out sets every row of ``rows`` has a ``heldout_<name>`` score of, in order."""
+    if not rows:
+        return []
+    first = [k[len("heldout_") :] for k in rows[0] if k.startswith("heldout_")]
+    return [n for n in first if all(f"heldout_{n}" in r for r in rows)]
 
 
 def summarize_runs(
@@ -163,6 +189,10 @@ def summarize_setting(
             key: statistics.mean(r[key] for r in runs)
             for key in SPECIES_COLUMNS
             if all(key in r for r in runs)
+        },
+        **{
+            f"median_heldout_{name}": statistics.median(r[f"heldout_{name}"] for r in runs)
+            for name in heldout_names(runs)
         },
     }
 

@@ -12,6 +12,7 @@ from hyper_trainers.baselines.ppo.replay import replay_parts
 from hyper_trainers.baselines.ppo.run import PPORun, resolve
 from hyper_trainers.core.callbacks import check_loggers
 from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.config import HeldoutSet
 from hyper_trainers.runs.folder import claim_new_folder
 from hyper_trainers.runs.kind import Say, quiet
 from hyper_trainers.runs.replay import ReplayError, ReplayParts
@@ -66,7 +67,9 @@ class PPOKind:
     def resume(self, folder: Path, **_: Any) -> PPORun:
         raise RunFolderError(f"'{folder}' is a PPO run; PPO runs cannot be resumed")
 
-    def replay(self, folder: Path, generation: int | None = None) -> ReplayParts:
+    def replay(
+        self, folder: Path, generation: int | None = None, episodes: HeldoutSet | None = None
+    ) -> ReplayParts:
         if generation is not None:
             raise ReplayError("--generation: a PPO run keeps its best and final model only")
-        return replay_parts(folder)
+        return replay_parts(folder, episodes)

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 
 from hyper_trainers.baselines.ppo.model import flat_env, require_sb3, sb3_policy
 from hyper_trainers.core.typed_config import ConfigError, from_dict
-from hyper_trainers.runs.config import EnvConfig
+from hyper_trainers.runs.config import EnvConfig, HeldoutSet
 from hyper_trainers.runs.replay import Controller, ReplayError, ReplayParts
 from hyper_trainers.runs.saved import (
     bad_field,
@@ -20,8 +22,9 @@ from hyper_trainers.runs.saved import (
 )
 
 
-def replay_parts(folder: Path) -> ReplayParts:
-    """What ``hyper-train replay`` needs for a PPO run: the best model and its episodes."""
+def replay_parts(folder: Path, episodes: HeldoutSet | None = None) -> ReplayParts:
+    """What ``hyper-train replay`` needs for a PPO run: the best model and its episodes (or
+    ``episodes``, in the env with their kwargs, whose spaces must be the run's env's)."""
     sb3 = require_sb3()
     folder = Path(folder)
     config = run_config(folder)
@@ -49,9 +52,14 @@ def replay_parts(folder: Path) -> ReplayParts:
     if not model_path.exists():
         raise ReplayError(f"'{model_path}' does not exist")
     model = sb3.PPO.load(model_path, device="cpu")
+    kwargs = dict(env.kwargs)
+    if episodes is not None:
+        kwargs.update(episodes.env_kwargs)
+        controller = replace(controller, seeds=episodes.seeds(), fitness=None)
+        _check_spaces(flat_env(env.id, env.kwargs, None, env.max_steps), kwargs, env)
 
     def make_env(render_mode: str | None) -> gym.Env:
-        return flat_env(env.id, env.kwargs, render_mode, env.max_steps)
+        return flat_env(env.id, kwargs, render_mode, env.max_steps)
 
     fitness = env.fitness  # config.json holds the resolved measure
     if fitness is None:
@@ -64,3 +72,22 @@ def replay_parts(folder: Path) -> ReplayParts:
         env.max_steps,
         make_batch_policy=lambda n: sb3_policy(model),  # SB3 predicts a batch as it is
     )
+
+
+def _check_spaces(trained: gym.Env, kwargs: dict[str, Any], env: EnvConfig) -> None:
+    """The replayed episodes' env has the spaces of the run's (``trained``, closed here)."""
+    try:
+        other = flat_env(env.id, kwargs, None, env.max_steps)
+    except Exception as error:  # noqa: BLE001 - any constructor failure is bad input here
+        trained.close()
+        raise ReplayError(f"the replayed episodes' env: {error}") from None
+    try:
+        for what in ("observation_space", "action_space"):
+            if getattr(other, what) != getattr(trained, what):
+                raise ReplayError(
+                    f"the replayed episodes' env has the {what.replace('_', ' ')} "
+                    f"{getattr(other, what)}, not the run's {getattr(trained, what)}"
+                )
+    finally:
+        other.close()
+        trained.close()

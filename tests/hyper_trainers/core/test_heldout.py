@@ -259,3 +259,161 @@ def test_measures_are_the_same_bits_under_every_split():
         got = SerialEvaluator(spec, EvaluatorOptions(chunk_size=chunk)).evaluate(params, 11)
         for key, values in whole.episode_measures.items():
             np.testing.assert_array_equal(got.episode_measures[key], values)
+
+
+def test_replay_flags_build_the_episodes_env_kwargs():
+    from hyper_trainers.cli.replay import replay_episodes
+
+    assert replay_episodes(None, None) is None
+    starts = replay_episodes((1, 2, 3), None)
+    assert starts is not None and starts.env_kwargs == {"start": [1, 2, 3]}
+    assert starts.seeds() == (0, 1, 2)
+    tracks = replay_episodes(None, (1000, 1001))
+    assert tracks is not None and tracks.episodes == 2
+    assert tracks.env_kwargs == {"scenario": "procedural", "track_seed": [1000, 1001]}
+    both = replay_episodes((4, 5), (7, 8, 9))
+    assert both is not None and both.episodes == 6  # every (pose, track) pair: s % 2, s % 3
+    assert both.env_kwargs == {"start": [4, 5], "scenario": "procedural", "track_seed": [7, 8, 9]}
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--starts", "1,x"], "argument --starts: expected an integer, got 'x'"),
+        (["--starts", "-1"], "argument --starts: must be at least 0"),
+        (["--heldout", "fresh", "--starts", "1"], "choose --heldout NAME or --starts/--tracks"),
+        (["--heldout", "nope"], "--heldout nope: the run has no such held-out set (it has fresh"),
+    ],
+)
+def test_replay_refuses_bad_episode_flags(tmp_path, capsys, flags, message):
+    out = train(tmp_path, CARTPOLE, "run", 1)
+    capsys.readouterr()
+    assert main(["replay", str(out), *flags]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_replay_heldout_prints_the_logged_heldout_score(tmp_path, capsys):
+    out = train(tmp_path, CARTPOLE, "run", 2)
+    capsys.readouterr()
+    assert main(["replay", str(out), "--generation", "1", "--heldout", "fresh"]) == 0
+    printed = capsys.readouterr().out
+    logged = rows(out)[1]["heldout_fresh_best"]
+    assert (
+        f"fitness {logged} over 3 episode(s) (seeds 1000, 1001, 1002); logged {logged}" in printed
+    )
+
+
+STARTS = {
+    **ROAD,
+    "env": {"max_steps": 150, "kwargs": {"scenario": "paper-starts", "start": 0}},
+    "heldout": {"others": {"env_kwargs": {"start": [3, 7]}, "episodes": 2}},
+}
+
+
+@requires_vivae
+def test_replay_starts_plays_the_heldout_poses(tmp_path, capsys):
+    """``--starts 3,7`` plays the poses a held-out set of them scored the best on: the same
+    number, by another code path (the replay's one episode at a time)."""
+    out = train(tmp_path, STARTS, "run", 1)
+    capsys.readouterr()
+    assert main(["replay", str(out), "--starts", "3,7"]) == 0
+    printed = capsys.readouterr().out
+    logged = rows(out)[0]["heldout_others_best"]
+    assert f"fitness {logged} over 2 episode(s) (seeds 0, 1); logged n/a" in printed
+    assert main(["replay", str(out), "--heldout", "others"]) == 0
+    assert (
+        f"fitness {logged} over 2 episode(s) (seeds 0, 1); logged {logged}"
+        in capsys.readouterr().out
+    )
+
+
+def _has_procedural() -> bool:
+    try:
+        import vivae_gym
+    except ImportError:
+        return False
+    return "procedural" in vivae_gym.list_scenarios()
+
+
+@pytest.mark.skipif(not _has_procedural(), reason="vivae_gym has no procedural scenario yet")
+def test_replay_tracks_plays_procedural_tracks(tmp_path, capsys):
+    out = train(tmp_path, ROAD, "run", 1)
+    capsys.readouterr()
+    assert main(["replay", str(out), "--tracks", "1000,1001"]) == 0
+    assert "over 2 episode(s) (seeds 0, 1); logged n/a" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_a_study_reports_the_final_bests_heldout_scores(tmp_path):
+    """runs.csv: each run's final best's held-out score (its generation's heldout_…_best);
+    results.csv and results.md: their median over the seeds, a column per set."""
+    import yaml
+
+    heldout = {"fresh": {"episodes": 2, "seed": 500}, "other": {"episodes": 3}}
+    study = {
+        "name": "held",
+        "env": "CartPole-v1",
+        "seeds": 3,
+        "settings": [
+            {
+                "name": "cma",
+                "algorithm": {"name": "cmaes", "pop_size": 6},
+                "generations": 3,
+                "set": {"heldout": heldout},
+            },
+            {"name": "plain", "algorithm": {"name": "cmaes", "pop_size": 6}, "generations": 2},
+        ],
+    }
+    config = tmp_path / "study.yaml"
+    config.write_text(yaml.safe_dump(study))
+    out = tmp_path / "out"
+    assert main(["study", str(config), "--out", str(out), "--no-progress"]) == 0
+    runs = rows_of(out / "report" / "runs.csv")
+    scores = []
+    for run in (r for r in runs if r["setting"] == "cma"):
+        metrics_rows = rows(out / "runs" / "cma" / f"seed-{run['seed']}")
+        best = [float(r["best_so_far"]) for r in metrics_rows]
+        at = best.index(best[-1])
+        assert float(run["heldout_fresh"]) == float(metrics_rows[at]["heldout_fresh_best"])
+        assert float(metrics_rows[at]["best_fitness"]) == best[-1]
+        scores.append(float(run["heldout_other"]))
+    assert all(r["heldout_fresh"] == "" for r in runs if r["setting"] == "plain")
+    results = {r["setting"]: r for r in rows_of(out / "report" / "results.csv")}
+    assert float(results["cma"]["median_heldout_other"]) == float(np.median(scores))
+    assert results["plain"]["median_heldout_other"] == ""
+    page = (out / "report" / "results.md").read_text()
+    assert "| setting | mean final best | held-out `fresh` | held-out `other` |" in page
+    assert f"| {float(np.median(scores)):.3f} |" in page
+
+
+def rows_of(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_the_final_bests_heldout_score_is_its_generations():
+    from hyper_trainers.study.report_page import heldout_markdown
+    from hyper_trainers.study.summaries import heldout_names, heldout_of_final_best
+
+    m = {
+        "best_so_far": np.array([1.0, 3.0, 3.0, 3.0]),
+        "heldout_a_best": np.array([0.5, 2.5, 2.9, 1.0]),
+        "heldout_a_top5_median": np.array([0.1, 0.2, 0.3, 0.4]),
+        "heldout_b_c_best": np.array([9.0, 8.0, 7.0, 6.0]),
+    }
+    assert heldout_of_final_best(m) == {"heldout_a": 2.5, "heldout_b_c": 8.0}
+    assert heldout_of_final_best({"best_so_far": np.array([1.0])}) == {}
+    assert heldout_names([{"heldout_a": 1.0, "heldout_b": 2.0}, {"heldout_a": 3.0}]) == ["a"]
+    table = heldout_markdown(
+        [
+            {"label": "X", "mean_final_best": 1.0, "median_heldout_a": 0.25},
+            {"label": "Y", "mean_final_best": 2.0},
+        ]
+    )
+    assert table.splitlines() == [
+        "| setting | mean final best | held-out `a` |",
+        "|---|---|---|",
+        "| X | 1.000 | 0.250 |",
+    ]
+    assert heldout_markdown([{"label": "Y", "mean_final_best": 2.0}]) == ""
