@@ -199,6 +199,7 @@ class Trainer:
         f = evaluation.fitness
         self.population_fitness.append(np.array(f, dtype=np.float64))
         best = self.algorithm.best
+        extra = {**self.algorithm.metrics(), **self._reported(params, evaluation)}
         record = GenerationRecord(
             generation=generation,
             best_fitness=float(np.max(f)),
@@ -208,8 +209,8 @@ class Trainer:
             best_so_far=float(best.fitness) if best is not None else float(np.max(f)),
             evaluations=self.evaluations,
             env_steps=self.env_steps,
-            wall_time_s=self.wall_time_s,
-            extra={**self.algorithm.metrics(), **self._reported(params, evaluation)},
+            wall_time_s=self.wall_time_s,  # the held-out episodes' time included
+            extra=extra,
         )
         self.records.append(record)
         return record, evaluation

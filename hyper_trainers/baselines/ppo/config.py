@@ -9,7 +9,7 @@ from typing import Any
 
 from hyper_trainers.core.bounds import MAX_ENV_STEPS, MAX_ENVS, MAX_EPISODES, MAX_EPOCHS, at_most
 from hyper_trainers.core.typed_config import ConfigError, from_dict
-from hyper_trainers.runs.config import EnvConfig, check_logger_names
+from hyper_trainers.runs.config import EnvConfig, HeldoutSet, check_heldout, check_logger_names
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,8 @@ class PPORunConfig:
         seed: SB3's seed and the evaluation episodes' (:func:`eval_seeds`).
         out: the run folder (None = ``runs/ppo-<env>-s<seed>-<time>``).
         log: loggers of the evaluations (``tensorboard`` adds SB3's own scalars, ``wandb``).
+        heldout: name → episodes the policy never trains on, on which each evaluation also
+            scores it (``heldout_<name>_best``; their env steps count in no budget).
     """
 
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -107,9 +109,11 @@ class PPORunConfig:
     seed: int = 0
     out: str | None = None
     log: tuple[str, ...] = ()
+    heldout: dict[str, HeldoutSet] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         check_logger_names(self.log)
+        check_heldout(self.heldout, 1)
         if isinstance(self.timesteps, bool) or not isinstance(self.timesteps, int):
             raise ConfigError(f"timesteps: expected an integer, got {self.timesteps!r}")
         if self.timesteps < 1:
@@ -148,4 +152,7 @@ class PPORunConfig:
             "seed": self.seed,
             "out": self.out,
             "log": list(self.log),
+            **(
+                {"heldout": {k: asdict(v) for k, v in self.heldout.items()}} if self.heldout else {}
+            ),
         }

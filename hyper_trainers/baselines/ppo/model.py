@@ -67,11 +67,15 @@ def sb3_policy(model: Any) -> tuple[Callable[[Any], Any], Callable[[], None]]:
     return act, lambda: None
 
 
-def evaluate(model: Any, env: gym.Env, seeds: tuple[int, ...], measure: str) -> np.ndarray:
+def evaluate(
+    model: Any, env: gym.Env, seeds: tuple[int, ...], measure: str
+) -> tuple[np.ndarray, int]:
     """The deterministic policy's fitness on each of ``seeds``, each episode played and scored
-    by replay's ``play`` (:mod:`hyper_trainers.core.fitness`, as every run kind scores one)."""
+    by replay's ``play`` (:mod:`hyper_trainers.core.fitness`, as every run kind scores one),
+    and the env steps they took."""
     act, _ = sb3_policy(model)
-    return np.array([play(env, act, s, measure)[0] for s in seeds])
+    played = [play(env, act, s, measure)[:2] for s in seeds]
+    return np.array([f for f, _ in played]), sum(n for _, n in played)
 
 
 def save_model(model: Any, path: Path) -> None:

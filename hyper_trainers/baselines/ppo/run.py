@@ -26,9 +26,12 @@ from hyper_trainers.baselines.ppo.model import (
 from hyper_trainers.core.callbacks import make_loggers
 from hyper_trainers.core.envs import episode_cap, make_env
 from hyper_trainers.core.fitness import check_fitness
+from hyper_trainers.core.heldout import HELDOUT_STEPS
 from hyper_trainers.core.limits import check_memory, count
 from hyper_trainers.core.trainer import GenerationRecord
 from hyper_trainers.core.traits import env_traits
+from hyper_trainers.core.typed_config import ConfigError
+from hyper_trainers.runs.config import HeldoutSet
 from hyper_trainers.runs.folder import RunFiles, config_document
 from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
 
@@ -45,6 +48,12 @@ def resolve(config: PPORunConfig) -> tuple[PPORunConfig, str | None]:
         act_size = gym.spaces.flatdim(probe.action_space)
         fitness = env_cfg.fitness or env_traits(probe).default_fitness
         check_fitness(probe, fitness)  # an info key must be one the env reports
+        trained = flat_env(env_cfg.id, env_cfg.kwargs, max_steps=max_steps)
+        try:
+            for name, held in config.heldout.items():
+                check_heldout_env(f"heldout.{name}", config, held, trained, fitness)
+        finally:
+            trained.close()
     finally:
         probe.close()
     check_memory(
@@ -58,6 +67,34 @@ def resolve(config: PPORunConfig) -> tuple[PPORunConfig, str | None]:
     out = config.out or f"runs/ppo-{name}-s{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
     env_cfg = replace(env_cfg, fitness=fitness, max_steps=max_steps)
     return replace(config, env=env_cfg, out=out), notice
+
+
+def check_heldout_env(
+    where: str, config: PPORunConfig, held: HeldoutSet, trained: gym.Env, fitness: str
+) -> None:
+    """A held-out set's env, as PPO sees it: built, with the spaces of ``trained`` (the run's
+    env), reporting the fitness; ConfigError naming ``where``."""
+    env_cfg = config.env
+    try:
+        env = flat_env(
+            env_cfg.id, {**env_cfg.kwargs, **held.env_kwargs}, max_steps=env_cfg.max_steps
+        )
+    except Exception as error:  # noqa: BLE001 - any constructor failure is bad input here
+        raise ConfigError(f"{where}: cannot create its env: {error}") from None
+    try:
+        for what in ("observation_space", "action_space"):
+            ours, theirs = getattr(env, what), getattr(trained, what)
+            if ours != theirs:
+                raise ConfigError(
+                    f"{where}: its env's {what.replace('_', ' ')} {str(ours):.80} differs from "
+                    f"the training env's {str(theirs):.80}"
+                )
+        try:
+            check_fitness(env, fitness)
+        except ConfigError as error:
+            raise ConfigError(f"{where}: {error}") from None
+    finally:
+        env.close()
 
 
 class _Evaluations:
@@ -75,7 +112,18 @@ class _Evaluations:
     ) -> None:
         self.config, self.files, self.callbacks, self.say = config, files, callbacks, say
         self.seeds = seeds
-        self.env = flat_env(config.env.id, config.env.kwargs, max_steps=config.env.max_steps)
+        env_cfg = config.env
+        self.env = flat_env(env_cfg.id, env_cfg.kwargs, max_steps=env_cfg.max_steps)
+        self.heldout = {  # name → its env and seeds
+            name: (
+                flat_env(
+                    env_cfg.id, {**env_cfg.kwargs, **held.env_kwargs}, max_steps=env_cfg.max_steps
+                ),
+                held.seeds(),
+            )
+            for name, held in config.heldout.items()
+        }
+        self.heldout_env_steps = 0
         self.best: dict[str, Any] = {"fitness": -np.inf}
         self.start = time.perf_counter()
 
@@ -85,7 +133,7 @@ class _Evaluations:
 
     def __call__(self, model: Any, steps: int) -> bool:
         env_cfg, out = self.config.env, self.files.path
-        f = evaluate(model, self.env, self.seeds, str(env_cfg.fitness))
+        f, _ = evaluate(model, self.env, self.seeds, str(env_cfg.fitness))
         mean, n = float(f.mean()), len(self.records)
         if mean > self.best["fitness"]:
             save_model(model, out / "best_model.zip")
@@ -114,11 +162,30 @@ class _Evaluations:
             evaluations=len(self.seeds) * (n + 1),
             env_steps=steps,
             wall_time_s=time.perf_counter() - self.start,
+            extra=self._heldout(model),
         )
         self.files.add_row(record)
         self.say(f"{steps} steps: eval fitness {mean:.4g} (best {self.best['fitness']:.4g})")
         results = [cb.on_generation(None, record, None) for cb in self.callbacks]
         return all(r is not False for r in results)
+
+    def _heldout(self, model: Any) -> dict[str, float]:
+        """The evaluated policy's mean fitness on each held-out set (``heldout_<name>_best``,
+        as an evolution run's best's) and the held-out env steps so far (in no budget)."""
+        if not self.heldout:
+            return {}
+        row: dict[str, float] = {}
+        for name, (env, seeds) in self.heldout.items():
+            f, steps = evaluate(model, env, seeds, str(self.config.env.fitness))
+            row[f"heldout_{name}_best"] = float(f.mean())
+            self.heldout_env_steps += steps
+        row[HELDOUT_STEPS] = self.heldout_env_steps
+        return row
+
+    def close(self) -> None:
+        self.env.close()
+        for env, _ in self.heldout.values():
+            env.close()
 
 
 class PPORun(ClosesOnExit):
@@ -187,7 +254,7 @@ class PPORun(ClosesOnExit):
             raise
         finally:
             train_env.close()
-            evaluations.env.close()
+            evaluations.close()
         best = evaluations.best
         return RunResult(
             out=out,

@@ -417,3 +417,33 @@ def test_the_final_bests_heldout_score_is_its_generations():
         "| X | 1.000 | 0.250 |",
     ]
     assert heldout_markdown([{"label": "Y", "mean_final_best": 2.0}]) == ""
+
+
+def test_ppo_runs_score_their_evaluated_policy_on_the_heldout_sets(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "ppo"
+    argv = ["--env", "CartPole-v1", "--algo", "ppo", "--timesteps", "300", "--out", str(out)]
+    argv += ["--set", "algorithm.n_steps=128", "--set", "algorithm.eval_every=256"]
+    argv += ["--set", "heldout={fresh: {episodes: 2, seed: 77}}"]
+    assert main(argv) == 0
+    got = rows(out)
+    assert list(got[0])[-2:] == ["heldout_fresh_best", "heldout_env_steps"]
+    assert [int(r["env_steps"]) for r in got] == [0, 256, 384]  # SB3 steps whole rollouts
+    capsys.readouterr()
+    assert main(["replay", str(out), "--heldout", "fresh"]) == 0
+    best = json.loads((out / "best.json").read_text())["generation"]
+    logged = got[best]["heldout_fresh_best"]
+    assert f"over 2 episode(s) (seeds 77, 78); logged {logged}" in capsys.readouterr().out
+    bad = [*argv[:-1], "heldout={x: {env_kwargs: {nope: 1}}}"]
+    bad[bad.index(str(out))] = str(tmp_path / "bad")
+    assert main(bad) == 2
+    assert "heldout.x: cannot create its env" in capsys.readouterr().err
+
+
+def test_a_run_from_before_measures_resumes_without_them(tmp_path):
+    from hyper_trainers.evolution.kind import resumed_config
+
+    saved = {"config": {"env": {"id": "ViVAE-Road-v0"}, "seed": 1}}
+    assert resumed_config(tmp_path, saved, {}).env.measures == ()
+    saved["config"]["env"]["measures"] = ["average_speed"]
+    assert resumed_config(tmp_path, saved, {}).env.measures == ("average_speed",)
