@@ -113,6 +113,25 @@ def make_env(env_id: str, kwargs: Mapping[str, Any] | None = None) -> gym.Env:
         raise EnvError(f"cannot create env '{env_id}' with {dict(kwargs or {})}: {error}") from None
 
 
+def _shown_space(space: Any) -> str:
+    text = str(space)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def space_mismatch(env: gym.Env, spaces: tuple[Any, Any]) -> str | None:
+    """How ``env``'s observation or action space differs from ``spaces`` (another env's, that
+    a controller was trained in), in words; None when both are the same."""
+    for what, ours, theirs in zip(
+        ("observation", "action"), (env.observation_space, env.action_space), spaces, strict=True
+    ):
+        if ours != theirs:
+            return (
+                f"its env's {what} space {_shown_space(ours)} differs from the training env's "
+                f"{_shown_space(theirs)}"
+            )
+    return None
+
+
 def make_vector_env(
     env_id: str,
     kwargs: Mapping[str, Any] | None,

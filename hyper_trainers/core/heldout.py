@@ -57,13 +57,6 @@ class HeldoutScorer:
         self.top = top
         self._rollout = Rollout()
 
-    def columns(self) -> tuple[str, ...]:
-        return tuple(
-            column
-            for held in self.sets
-            for column in heldout_columns(held.name, self.top, held.spec.measures)
-        )
-
     def score(self, params: NetworkParams, fitness: np.ndarray) -> tuple[dict[str, float], int]:
         """The held-out columns for a generation of networks ``params`` scored ``fitness`` in
         training, and the env steps their episodes took."""

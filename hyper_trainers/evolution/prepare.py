@@ -216,11 +216,6 @@ def _read_env(config: TrainConfig, algorithm: type[Algorithm[Any]]) -> tuple[_En
     return facts, plan
 
 
-def _space_text(space: Any) -> str:
-    text = str(space)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
 def check_heldout_env(where: str, held: HeldoutSet, spec: RolloutSpec, spaces: Any) -> int:
     """The env of the held-out set (or replay's episodes) ``where``: built, its spaces the
     training env's, the fitness and measures among its info keys (ConfigError naming
@@ -230,17 +225,9 @@ def check_heldout_env(where: str, held: HeldoutSet, spec: RolloutSpec, spaces: A
     except EnvError as error:
         raise ConfigError(f"{where}: {error}") from None
     try:
-        for what, ours, theirs in zip(
-            ("observation", "action"),
-            (env.observation_space, env.action_space),
-            spaces,
-            strict=True,
-        ):
-            if ours != theirs:
-                raise ConfigError(
-                    f"{where}: its env's {what} space {_space_text(ours)} differs from the "
-                    f"training env's {_space_text(theirs)}"
-                )
+        mismatch = envs.space_mismatch(env, spaces)
+        if mismatch is not None:
+            raise ConfigError(f"{where}: {mismatch}")
         env.action_space.seed(0)
         wanted = {spec.fitness, *spec.measures} - set(FITNESS_BUILTINS)
         missing = sorted(wanted - reported_keys(env)) if wanted else []

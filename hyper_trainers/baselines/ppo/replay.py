@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 
 from hyper_trainers.baselines.ppo.model import flat_env, require_sb3, sb3_policy
+from hyper_trainers.core.envs import space_mismatch
 from hyper_trainers.core.typed_config import ConfigError, from_dict
 from hyper_trainers.runs.config import EnvConfig, HeldoutSet
 from hyper_trainers.runs.replay import Controller, ReplayError, ReplayParts
@@ -82,12 +83,9 @@ def _check_spaces(trained: gym.Env, kwargs: dict[str, Any], env: EnvConfig) -> N
         trained.close()
         raise ReplayError(f"the replayed episodes' env: {error}") from None
     try:
-        for what in ("observation_space", "action_space"):
-            if getattr(other, what) != getattr(trained, what):
-                raise ReplayError(
-                    f"the replayed episodes' env has the {what.replace('_', ' ')} "
-                    f"{getattr(other, what)}, not the run's {getattr(trained, what)}"
-                )
+        mismatch = space_mismatch(other, (trained.observation_space, trained.action_space))
+        if mismatch is not None:
+            raise ReplayError(f"the replayed episodes: {mismatch}")
     finally:
         other.close()
         trained.close()

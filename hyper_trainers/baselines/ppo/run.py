@@ -24,7 +24,7 @@ from hyper_trainers.baselines.ppo.model import (
     training_env,
 )
 from hyper_trainers.core.callbacks import make_loggers
-from hyper_trainers.core.envs import episode_cap, make_env
+from hyper_trainers.core.envs import episode_cap, make_env, space_mismatch
 from hyper_trainers.core.fitness import check_fitness
 from hyper_trainers.core.heldout import HELDOUT_STEPS
 from hyper_trainers.core.limits import check_memory, count
@@ -82,13 +82,9 @@ def check_heldout_env(
     except Exception as error:  # noqa: BLE001 - any constructor failure is bad input here
         raise ConfigError(f"{where}: cannot create its env: {error}") from None
     try:
-        for what in ("observation_space", "action_space"):
-            ours, theirs = getattr(env, what), getattr(trained, what)
-            if ours != theirs:
-                raise ConfigError(
-                    f"{where}: its env's {what.replace('_', ' ')} {str(ours):.80} differs from "
-                    f"the training env's {str(theirs):.80}"
-                )
+        mismatch = space_mismatch(env, (trained.observation_space, trained.action_space))
+        if mismatch is not None:
+            raise ConfigError(f"{where}: {mismatch}")
         try:
             check_fitness(env, fitness)
         except ConfigError as error:
