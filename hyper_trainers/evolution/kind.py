@@ -27,6 +27,7 @@ from hyper_trainers.runs.checkpoint import (
     read_checkpoint,
 )
 from hyper_trainers.runs.claim import FolderError, claim_folder
+from hyper_trainers.runs.config import HeldoutSet
 from hyper_trainers.runs.folder import RunFolder, claim_new_folder
 from hyper_trainers.runs.kind import ClosesOnExit, RunResult, Say, quiet
 from hyper_trainers.runs.replay import ReplayParts
@@ -104,6 +105,9 @@ class EvolutionRun(ClosesOnExit):
         for logger in make_loggers(config.log, out, config_json):
             self._stack.callback(logger.close)
             callbacks.append(logger)
+        heldout = prepared.make_heldout()
+        if heldout is not None:
+            self._stack.callback(heldout.close)
         self.trainer = Trainer(
             prepared.algorithm,
             evaluator,
@@ -111,6 +115,7 @@ class EvolutionRun(ClosesOnExit):
             prepared.budget,
             config.seed,
             callbacks=callbacks,
+            heldout=heldout,
         )
         if resuming:
             self._restore(checkpoint)
@@ -187,6 +192,9 @@ def resumed_config(
             f"'{path}': field 'config.algorithm' must be a mapping, got {algorithm!r}"
         )
     data = {**saved["config"], "out": str(folder), **budget}
+    env = data.get("env")
+    if isinstance(env, dict) and "measures" not in env:  # a run from before measures:
+        data["env"] = {**env, "measures": []}  # its rows go on without them
     try:
         return TrainConfig.from_dict(data)
     except ConfigError as error:  # config.json is untrusted too: name it
@@ -323,5 +331,7 @@ class EvolutionKind:
             resuming=True,
         )
 
-    def replay(self, folder: Path, generation: int | None = None) -> ReplayParts:
-        return evolution_replay(folder, generation)
+    def replay(
+        self, folder: Path, generation: int | None = None, episodes: HeldoutSet | None = None
+    ) -> ReplayParts:
+        return evolution_replay(folder, generation, episodes)
