@@ -60,6 +60,7 @@ nav:
   - Results:
       - The paper reproduced: results.md
       - "Generated report: the paper task": study/paper/results.md
+      - "The paper task: statistics within the family": study/paper/statistics/statistics.md
       - "Generated report: the bundled road": study/road/results.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md

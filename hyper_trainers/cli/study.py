@@ -25,6 +25,7 @@ from hyper_trainers.core.typed_config import ConfigError
 from hyper_trainers.runs.claim import FolderError, claim_folder
 from hyper_trainers.runs.plots import PlotError
 from hyper_trainers.study.config import MAX_WORKERS, StudySpec, bundled_studies, load_study
+from hyper_trainers.study.pilot import pilot_study, write_pilot
 from hyper_trainers.study.report import write_report
 from hyper_trainers.study.runner import (
     Job,
@@ -88,6 +89,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDR",
         help="join this Ray cluster ('auto', 'host:6379', 'ray://host:10001'); needs --ray "
         "and an --out folder every node sees. See docs/ray.md.",
+    )
+    parser.add_argument(
+        "--pilot",
+        action="store_true",
+        help="run the study file's pilot (random search from each initializer, in DIR/pilot) "
+        "and print the levels it reaches in under 10 %% of its runs, for the study file",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -154,6 +161,7 @@ class _Setup:
     jobs: list[Job]
     cores: int
     workers: int  # --workers, the study's or every core: runs at once, and the replays
+    main_study: StudySpec | None = None  # the study file's, when ``study`` is its pilot
     ray_limit: int | None = None  # on Ray: runs at once (None: as the cluster schedules)
     nodes: int = 0  # the Ray nodes; 0 when the runs are not Ray tasks
 
@@ -167,6 +175,8 @@ def _study(argv: Sequence[str], stack: contextlib.ExitStack) -> int:
         status = _run(setup)
         if status:
             return status
+    if setup.args.pilot:
+        return _pilot(setup)
     study, state, jobs = setup.study, setup.state, setup.jobs
     missing = [j for j in jobs if not state.done(j)]
     if missing and not setup.args.partial:
@@ -189,9 +199,12 @@ def _set_up(argv: Sequence[str], stack: contextlib.ExitStack) -> _Setup:
     args = build_parser().parse_args(list(argv))
     _check_flags(args)
     study = load_study(args.config)
+    main_study = study
     if args.quick:
         study = study.quickened()
     out = Path(args.out) if args.out else Path("runs") / f"study-{study.name}"
+    if args.pilot:  # a study of its own, in the main study's folder
+        study, out = pilot_study(main_study, args.quick), out / "pilot"
     if args.ray:  # every node finds the run folders at the same, absolute, path
         out = out.resolve()
     if not args.partial:  # a partial report only reads finished runs, beside a running study
@@ -216,7 +229,7 @@ def _set_up(argv: Sequence[str], stack: contextlib.ExitStack) -> _Setup:
             "they count as not finished, and run again",
             file=sys.stderr,
         )
-    setup = _Setup(args, study, out, report, state, jobs, cores, workers)
+    setup = _Setup(args, study, out, report, state, jobs, cores, workers, main_study)
     if args.ray and not args.report_only and not all(state.done(j) for j in jobs):
         ray_limit, nodes = _join_ray(args, workers, out, stack)
         return replace(setup, ray_limit=ray_limit, nodes=nodes)
@@ -283,6 +296,18 @@ def _report(setup: _Setup, study: StudySpec) -> int:
     return 0
 
 
+def _pilot(setup: _Setup) -> int:
+    """The pilot's pilot.csv, and the levels to write into the study file, printed."""
+    assert setup.main_study is not None
+    try:
+        path, lines = write_pilot(setup.main_study, setup.study, setup.out)
+    except PlotError as error:
+        return fail(str(error), 2)
+    print(f"{PROG}: pilot {path}", file=sys.stderr)
+    print("\n".join(lines))
+    return 0
+
+
 def _finished_part(study: StudySpec, missing: Sequence[Job]) -> StudySpec | None:
     """A partial report's study: the settings with no run in ``missing`` (None if none is
     left), its page saying what it leaves out."""
@@ -316,5 +341,7 @@ def _check_flags(args: argparse.Namespace) -> None:
             f"--workers {args.workers} is above the limit of {MAX_WORKERS} runs at once "
             "(a process each); for more, use --ray on a cluster"
         )
+    if args.pilot and (args.report_only or args.partial):
+        raise UsageError("--pilot runs the pilot; it goes with neither --report-only nor --partial")
     if args.report_only and args.ray:  # its replays run here, on --workers processes
         raise UsageError("--ray is unused by --report-only, which trains nothing")

@@ -314,6 +314,100 @@ class BehaviourSpec:
             object.__setattr__(self, "route", self.centre_line)
 
 
+#: what a study's primary endpoint measures (:class:`PrimarySpec`)
+PRIMARY_MEASURES = ("env_steps", "generation", "best")
+
+
+@dataclass(frozen=True)
+class PrimarySpec:
+    """The study's pre-registered primary endpoint: the one measure each pair of its test
+    family is tested on, with Holm's correction over the family
+    (:mod:`hyper_trainers.study.comparisons`).
+
+    Attributes:
+        measure: ``env_steps`` or ``generation`` (the time to reach ``level``; lower is
+            better) or ``best`` (the best so far at ``budget`` env steps; higher is better).
+        level: the fitness level timed (the study's target or one of its milestones).
+        budget: the env steps of ``best`` (the study's ``compare_at``).
+    """
+
+    measure: str
+    level: float | None = None
+    budget: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.measure not in PRIMARY_MEASURES:
+            raise ConfigError(
+                f"primary.measure '{self.measure}' unknown; choose one of "
+                f"{', '.join(PRIMARY_MEASURES)}"
+            )
+        timed = self.measure != "best"
+        if timed and (self.level is None or self.budget is not None):
+            raise ConfigError(
+                f"primary: measure '{self.measure}' is the time to a level: give 'level' (the "
+                "target or a milestone), not 'budget'"
+            )
+        if not timed and (self.budget is None or self.level is not None):
+            raise ConfigError(
+                "primary: measure 'best' is the best at an env-step budget: give 'budget' (the "
+                "study's compare_at), not 'level'"
+            )
+
+    @property
+    def name(self) -> str:
+        """Its measure's name in ``comparisons.csv``."""
+        if self.measure == "best":
+            return f"best_at_{self.budget}_steps"
+        return f"{self.measure}_to_{self.level:g}"
+
+    @property
+    def title(self) -> str:
+        """What the page calls it."""
+        if self.measure == "best":
+            return f"the best at {self.budget} env steps"
+        what = "env steps" if self.measure == "env_steps" else "generations"
+        return f"{what} to {self.level:g}"
+
+
+@dataclass(frozen=True)
+class PilotSpec:
+    """The pilot that picks a study's levels before its runs (``hyper-train study FILE
+    --pilot``, :mod:`hyper_trainers.study.pilot`): random search from each initializer at the
+    budget, and the levels it reaches in fewer than ``share`` of its runs.
+
+    Attributes:
+        initializers: the random-search initializers (``hypergp``, ``hyperneat``, ``direct``).
+        seeds: runs per initializer.
+        env_steps: each run's env-step budget (the main runs').
+        share: a level is hard enough when fewer than this share of a random search's runs
+            reach it within the budget (0.1: fewer than 10 %).
+        step: levels are printed rounded up to a multiple of this.
+        quick: its budget and seeds under ``--quick``.
+    """
+
+    initializers: tuple[str, ...]
+    seeds: int
+    env_steps: int
+    share: float = 0.1
+    step: float = 0.01
+    quick: QuickSpec = field(default_factory=QuickSpec)
+
+    def __post_init__(self) -> None:
+        if not 1 <= len(self.initializers) <= MAX_LIST:
+            raise ConfigError(f"pilot.initializers: give 1 to {MAX_LIST} initializers")
+        for key, value, limit in (
+            ("seeds", self.seeds, MAX_SEEDS),
+            ("env_steps", self.env_steps, MAX_ENV_STEPS),
+        ):
+            if value < 1:
+                raise ConfigError(f"pilot.{key} must be at least 1, got {value}")
+            _at_most(f"pilot.{key}", value, limit)
+        if not 0 < self.share < 1:
+            raise ConfigError(f"pilot.share must be within (0, 1), got {self.share}")
+        if not 0 < self.step <= 1:
+            raise ConfigError(f"pilot.step must be within (0, 1], got {self.step}")
+
+
 @dataclass(frozen=True)
 class StudySpec:
     """A whole study.
@@ -332,6 +426,10 @@ class StudySpec:
         compare: the pairs of settings whose runs the report tests against each other
             (:mod:`hyper_trainers.study.statistics`); None = every pair when the study has at
             most :data:`ALL_PAIRS_UP_TO` settings, else none.
+        primary: the pre-registered primary endpoint (None: none; every test is exploratory).
+        family: the compared pairs whose primary test forms the Holm family (None = every
+            compared pair); the other tests are exploratory.
+        pilot: the pilot that chose the levels (``--pilot``; None = none).
         workers: runs at once (None = every core).
         transfer: the resolution experiment (None = none).
         behaviour: what the best controllers do on a road loop (None = not measured).
@@ -348,6 +446,9 @@ class StudySpec:
     milestones: tuple[float, ...] = ()
     compare_at: int | None = None
     compare: tuple[tuple[str, str], ...] | None = None
+    primary: PrimarySpec | None = None
+    family: tuple[tuple[str, str], ...] | None = None
+    pilot: PilotSpec | None = None
     workers: int | None = None
     transfer: TransferSpec | None = None
     behaviour: BehaviourSpec | None = None
@@ -382,6 +483,7 @@ class StudySpec:
             raise ConfigError(f"workers must be at least 1, got {self.workers}")
         _at_most("workers", self.workers, MAX_WORKERS)
         self._check_compare(names)
+        self._check_primary()
         if self.transfer is not None:
             t = self.transfer
             for key, refs in (("settings", t.settings), ("trained", t.trained)):
@@ -413,6 +515,51 @@ class StudySpec:
                 raise ConfigError(f"compare: [{a}, {b}] is given twice")
             seen.add(frozenset((a, b)))
 
+    def _check_primary(self) -> None:
+        primary = self.primary
+        if primary is None:
+            if self.family is not None:
+                raise ConfigError("family: a test family needs a 'primary' endpoint to test on")
+            return
+        if primary.level is not None and primary.level not in (self.target, *self.milestones):
+            raise ConfigError(
+                f"primary.level {primary.level:g} is neither the target ({self.target:g}) nor a "
+                "milestone; the report times only those"
+            )
+        if primary.budget is not None and primary.budget != self.compare_at:
+            raise ConfigError(
+                f"primary.budget {primary.budget} is not compare_at ({self.compare_at}); the "
+                "report takes the best at compare_at only"
+            )
+        if primary.measure == "generation":
+            counting = [s.name for s in self.settings if not s.kind.counts_generations]
+            if counting:
+                raise ConfigError(
+                    f"primary.measure 'generation': '{counting[0]}' does not count generations"
+                )
+        if self.family is None:
+            return
+        if len(self.family) > MAX_LIST:
+            raise ConfigError(f"family has {len(self.family)} entries; the limit is {MAX_LIST}")
+        compared = {frozenset(p) for p in self.pairs()}
+        seen: set[frozenset[str]] = set()
+        for a, b in self.family:
+            if frozenset((a, b)) not in compared:
+                raise ConfigError(f"family: [{a}, {b}] is not a compared pair (see 'compare')")
+            if frozenset((a, b)) in seen:
+                raise ConfigError(f"family: [{a}, {b}] is given twice")
+            seen.add(frozenset((a, b)))
+
+    def family_pairs(self) -> tuple[tuple[str, str], ...]:
+        """The compared pairs (as :meth:`pairs` orders them) whose primary test is in the Holm
+        family: ``family``'s, or every compared pair; none without a primary endpoint."""
+        if self.primary is None:
+            return ()
+        if self.family is None:
+            return self.pairs()
+        chosen = {frozenset(p) for p in self.family}
+        return tuple(p for p in self.pairs() if frozenset(p) in chosen)
+
     def pairs(self) -> tuple[tuple[str, str], ...]:
         """The pairs of settings the report compares: ``compare``, or every pair (in table
         order) of a study with at most :data:`ALL_PAIRS_UP_TO` settings."""
@@ -443,10 +590,14 @@ class StudySpec:
             named = {*transfer.settings, *transfer.trained, *filter(None, [transfer.direct])}
             transfer = transfer if named <= names else None
         pairs = tuple(p for p in self.pairs() if set(p) <= names)
+        family = self.family
+        if family is not None:
+            family = tuple(p for p in family if set(p) <= names)
         return replace(
             self,
             settings=tuple(s for s in self.settings if s.name in names),
             compare=pairs,
+            family=family,
             transfer=transfer,
         )
 
@@ -545,9 +696,14 @@ def study_from_data(data: Any, path: str | Path) -> StudySpec:
     unknown = [k for k in data if k not in {f.name for f in fields(StudySpec)}]
     if missing and not unknown:
         raise ConfigError(f"{path}: the study has no '{missing[0]}' (a study needs {required})")
-    compare = data.get("compare")
-    if isinstance(compare, list):
-        _at_most_list(f"{path}: compare", compare, MAX_LIST)
+    for key in ("compare", "family"):
+        pairs = data.get(key)
+        if isinstance(pairs, list):
+            _at_most_list(f"{path}: {key}", pairs, MAX_LIST)
+    pilot = data.get("pilot")
+    initializers = pilot.get("initializers") if isinstance(pilot, dict) else None
+    if isinstance(initializers, list):
+        _at_most_list(f"{path}: pilot.initializers", initializers, MAX_LIST)
     behaviour = data.get("behaviour")
     for key in ("centre_line", "route", "starts", "pictures"):  # before each entry is typed
         values = behaviour.get(key) if isinstance(behaviour, dict) else None

@@ -18,7 +18,7 @@ import numpy as np
 
 from hyper_trainers.runs import plots
 from hyper_trainers.runs.atomic import atomic_save_figure
-from hyper_trainers.study import random_draws
+from hyper_trainers.study import formats, random_draws
 from hyper_trainers.study.config import SettingSpec, StudySpec
 from hyper_trainers.study.transfer import inputs_of
 
@@ -90,13 +90,10 @@ def plot_env_steps(
     """Every setting's median best-so-far against env steps: the equal-budget comparison;
     random search's settings dashed and thinner, as the references the others are read
     against (settings on another env variant are dashed too)."""
-    import matplotlib.pyplot as plt
 
     drawn_settings = [s for s in study.settings if runs[s.name]]
     many = len(drawn_settings) > 8  # the legend beside the axes, a colour each from tab20
-    fig, ax = plt.subplots(figsize=(12, 5.2) if many else (7.5, 4.4), dpi=120)
-    tab20 = plt.get_cmap("tab20")
-    colours = [tab20(i) for i in range(20)] if many else [f"C{i}" for i in range(10)]
+    fig, ax, colours = _setting_axes(many)
     for i, setting in enumerate(drawn_settings):
         curves = runs[setting.name]
         xs, ys = _env_step_curves(curves)
@@ -117,15 +114,7 @@ def plot_env_steps(
     ax.set_xlabel("env steps (log)")
     ax.set_ylabel("median best fitness so far")
     ax.set_title("every setting on the env-step axis (median over runs)")
-    ax.grid(alpha=0.3)
-    if many:
-        ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    else:
-        ax.legend(fontsize=7.5, loc="lower right")
-    fig.tight_layout()
-    atomic_save_figure(fig, out)
-    plt.close(fig)
-    return out
+    return _finish(fig, ax, many, out, "lower right")
 
 
 def _env_step_curves(
@@ -274,4 +263,147 @@ def trajectory(folder: Path, out: Path) -> Path | None:
         save_png(render_trajectory(scenario, np.array(positions), scale=2.0), out)
     finally:
         env.close()
+    return out
+
+
+def statistic_settings(study: StudySpec) -> list[SettingSpec]:
+    """The settings the statistics figures draw: those of the test family's pairs (every
+    compared pair's without a family), in table order."""
+    pairs = study.family_pairs() or study.pairs()
+    named = {n for p in pairs for n in p}
+    return [s for s in study.settings if s.name in named]
+
+
+def _setting_axes(many: bool) -> tuple[Any, Any, list[Any]]:
+    """A figure for one curve a setting: wide, with tab20's colours, for many settings."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(12, 5.2) if many else (7.5, 4.4), dpi=120)
+    tab20 = plt.get_cmap("tab20")
+    colours = [tab20(i) for i in range(20)] if many else [f"C{i}" for i in range(10)]
+    return fig, ax, colours
+
+
+def _finish(fig: Any, ax: Any, many: bool, out: Path, loc: str = "best") -> Path:
+    """Grid, legend (beside the axes for many settings), save, close."""
+    import matplotlib.pyplot as plt
+
+    ax.grid(alpha=0.3)
+    if many:
+        ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    else:
+        ax.legend(fontsize=7.5, loc=loc)
+    fig.tight_layout()
+    atomic_save_figure(fig, out)
+    plt.close(fig)
+    return out
+
+
+def plot_iqm_curves(
+    study: StudySpec, out: Path, runs: dict[str, list[tuple[np.ndarray, np.ndarray]]]
+) -> Path | None:
+    """The IQM of the best so far over runs against env steps, per setting of
+    :func:`statistic_settings`, with its 95 % stratified-bootstrap band (rliable's sample
+    efficiency curves); None when no setting has runs."""
+    from hyper_trainers.study.aggregates import iqm_curve
+    from hyper_trainers.study.statistics import seeded_rng
+
+    drawn = [s for s in statistic_settings(study) if runs.get(s.name)]
+    if not drawn:
+        return None
+    many = len(drawn) > 8
+    fig, ax, colours = _setting_axes(many)
+    for i, setting in enumerate(drawn):
+        xs, ys = _env_step_curves(runs[setting.name])
+        curve = iqm_curve(
+            list(zip(xs, ys, strict=True)), seeded_rng(study.identity(), setting.name, "curve")
+        )
+        colour = colours[i % len(colours)]
+        ax.fill_between(
+            curve.env_steps, curve.low, curve.high, step="post", color=colour, alpha=0.15, lw=0
+        )
+        ax.plot(
+            curve.env_steps, curve.iqm, drawstyle="steps-post", lw=1.6, color=colour,
+            ls="--" if random_draws.is_random(setting) else "-",
+            label=f"{setting.label} ({len(xs)})",
+        )  # fmt: skip
+    for level in (study.target, *study.milestones):
+        ax.axhline(level, color="crimson", ls="--", lw=0.9, alpha=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("env steps (log)")
+    ax.set_ylabel("IQM of the best fitness so far")
+    ax.set_title("IQM over runs against env steps, 95 % bootstrap bands", fontsize=10)
+    return _finish(fig, ax, many, out)
+
+
+def plot_profiles(
+    study: StudySpec, out: Path, rows: Sequence[dict[str, Any]], column: str
+) -> Path | None:
+    """Performance profiles of ``column`` (a runs.csv fitness: the final best, or the best at
+    the equal budget): the share of each setting's runs above τ, with its 95 % bootstrap band;
+    None when no setting has runs."""
+    from hyper_trainers.study.aggregates import performance_profile
+    from hyper_trainers.study.statistics import seeded_rng
+
+    scores = {
+        s.name: [float(r[column]) for r in rows if r["setting"] == s.name and r[column] != ""]
+        for s in statistic_settings(study)
+    }
+    drawn = [s for s in statistic_settings(study) if scores[s.name]]
+    if not drawn:
+        return None
+    every = np.concatenate([scores[s.name] for s in drawn])
+    margin = 0.02 * (float(every.max()) - float(every.min()) or 1.0)
+    taus = np.linspace(float(every.min()) - margin, float(every.max()) + margin, 200)
+    many = len(drawn) > 8
+    fig, ax, colours = _setting_axes(many)
+    for i, setting in enumerate(drawn):
+        rng = seeded_rng(study.identity(), setting.name, column, "profile")
+        profile = performance_profile(scores[setting.name], taus, rng, resamples=2_000)
+        colour = colours[i % len(colours)]
+        if not many:  # with more settings the bands hide the lines
+            ax.fill_between(taus, profile.low, profile.high, step="post", color=colour, alpha=0.12)
+        ax.plot(
+            taus, profile.share, drawstyle="steps-post", lw=1.6, color=colour,
+            ls="--" if random_draws.is_random(setting) else "-",
+            label=f"{setting.label} ({len(scores[setting.name])})",
+        )  # fmt: skip
+    ax.axvline(study.target, color="crimson", ls="--", lw=0.9)
+    what = "final best" if column == "final_best" else f"best at {formats.steps(study.compare_at)}"
+    ax.set_xlabel(f"τ ({what} env steps)" if column != "final_best" else f"τ ({what})")
+    ax.set_ylabel("share of runs above τ")
+    bands = "95 % bootstrap bands" if not many else f"{len(drawn)} settings, bands left out"
+    ax.set_title(f"performance profiles ({bands})", fontsize=10)
+    return _finish(fig, ax, many, out)
+
+
+def plot_improvement(study: StudySpec, out: Path, found: Sequence[Any]) -> Path | None:
+    """P(a better than b) on the primary endpoint for each pair of the family, with its
+    95 % bootstrap interval, marked where Holm's correction within the family keeps the test;
+    None without primary tests."""
+    import matplotlib.pyplot as plt
+
+    from hyper_trainers.study.statistics import ALPHA
+
+    tests = [t for t in found if t.role == "primary"]
+    if not tests:
+        return None
+    fig, ax = plt.subplots(figsize=(9, 0.9 + 0.42 * len(tests)), dpi=120)
+    for k, t in enumerate(reversed(tests)):
+        poi = t.improvement
+        kept = t.p_holm is not None and t.p_holm < ALPHA
+        colour = "C0" if kept else "grey"
+        ax.plot([poi.low, poi.high], [k, k], color=colour, lw=3, alpha=0.6)
+        ax.plot([poi.value], [k], "o", color=colour)
+    ax.set_yticks(range(len(tests)), [f"{t.a.label}\nagainst {t.b.label}" for t in reversed(tests)])
+    ax.tick_params(axis="y", labelsize=7)
+    ax.axvline(0.5, color="black", lw=0.8, ls=":")
+    ax.set_xlim(0, 1)
+    assert study.primary is not None
+    ax.set_xlabel(f"P(a better than b) on {study.primary.title} (blue: survives Holm)")
+    ax.set_title("probability of improvement, 95 % bootstrap intervals", fontsize=10)
+    ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    atomic_save_figure(fig, out)
+    plt.close(fig)
     return out

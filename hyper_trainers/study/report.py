@@ -11,6 +11,10 @@ Everything is read back from the runs' own files (``metrics.csv``, ``population.
 * ``comparisons.csv`` and the page's "Comparisons": each pair of settings the study compares
   (:meth:`StudySpec.pairs`), per level and at the equal budget, tested and with an interval
   (:mod:`hyper_trainers.study.statistics`);
+* ``aggregates.csv`` and the page's "Statistics": the primary endpoint's tests within the test
+  family after Holm's correction, each setting's IQM with its stratified-bootstrap interval
+  (:mod:`hyper_trainers.study.aggregates`), and the IQM-against-env-steps, performance-profile
+  and probability-of-improvement figures;
 * ``random_draws.csv`` and the page's "Random draws": what random search's draws show, per
   random setting and level: the share past it with its exact interval, and the draws and env
   steps for an even chance of one past it (:mod:`hyper_trainers.study.random_draws`);
@@ -42,16 +46,26 @@ from hyper_trainers.runs import plots
 from hyper_trainers.runs.atomic import atomic_write_csv, atomic_write_text
 from hyper_trainers.runs.saved import read_json
 from hyper_trainers.study import random_draws, transfer
-from hyper_trainers.study.comparisons import COMPARISON_COLUMNS, comparison_rows, comparisons
+from hyper_trainers.study.comparisons import (
+    AGGREGATE_COLUMNS,
+    COMPARISON_COLUMNS,
+    aggregate_rows,
+    comparison_rows,
+    comparisons,
+)
 from hyper_trainers.study.config import StudySpec, run_folder
 from hyper_trainers.study.figures import (
     plot_env_steps,
+    plot_improvement,
+    plot_iqm_curves,
     plot_pairs,
+    plot_profiles,
     plot_setting,
     plot_transfer,
     random_references,
     trajectory,
 )
+from hyper_trainers.study.pilot import pilot_markdown
 from hyper_trainers.study.report_page import BestController, results_page
 from hyper_trainers.study.summaries import summarize_runs, summarize_setting
 
@@ -139,6 +153,19 @@ def write_report(
     written.append(_csv(report / "results.csv", settings, _columns(settings)))
     compared = comparisons(study, all_runs)
     written.append(_csv(report / "comparisons.csv", comparison_rows(compared), COMPARISON_COLUMNS))
+    aggregates = aggregate_rows(study, all_runs)
+    written.append(_csv(report / "aggregates.csv", aggregates, AGGREGATE_COLUMNS))
+    column = f"best_at_{study.compare_at}_steps" if study.compare_at else "final_best"
+    statistic_figures = [
+        path
+        for path in (
+            plot_iqm_curves(study, figures / "iqm-env-steps.png", curves),
+            plot_profiles(study, figures / "profiles.png", all_runs, column),
+            plot_improvement(study, figures / "improvement.png", compared),
+        )
+        if path is not None
+    ]
+    written += statistic_figures
     draws = random_draws.random_draws(study, out)  # before the pictures: it checks files
     if draws:
         written.append(random_draws.write_csv(report / "random_draws.csv", draws))
@@ -166,6 +193,10 @@ def write_report(
         draws=draws,
         transfers=transfers,
         state=state,
+        runs=all_runs,
+        aggregates=aggregates,
+        statistic_figures=statistic_figures,
+        pilot=pilot_markdown(out),
     )
     atomic_write_text(report / "results.md", page)
     written.append(report / "results.md")

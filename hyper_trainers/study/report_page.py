@@ -15,7 +15,13 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from hyper_trainers.study import formats
-from hyper_trainers.study.comparisons import Measure
+from hyper_trainers.study.comparisons import (
+    PRIMARY,
+    Measure,
+    Tested,
+    generations_compare,
+    setting_measures,
+)
 from hyper_trainers.study.config import ALL_PAIRS_UP_TO, SettingSpec, StudySpec
 from hyper_trainers.study.statistics import ALPHA, CONFIDENCE, RESAMPLES, Comparison
 from hyper_trainers.study.transfer import inputs_of
@@ -38,17 +44,22 @@ def results_page(
     settings: Sequence[dict[str, Any]],
     best: Sequence[BestController],
     behaviour: Sequence[str],
-    compared: Sequence[tuple[SettingSpec, SettingSpec, Measure, Comparison]],
+    compared: Sequence[Tested],
     pairs: Sequence[tuple[SettingSpec, SettingSpec, Path]],
     draws: Sequence[dict[str, Any]],
     transfers: Sequence[dict[str, Any]] | None,
     state: dict[str, Any],
+    runs: Sequence[dict[str, Any]] = (),
+    aggregates: Sequence[dict[str, Any]] = (),
+    statistic_figures: Sequence[Path] = (),
+    pilot: Sequence[str] = (),
 ) -> str:
     """The whole page, its sections in order. ``settings`` are results.csv's rows;
     ``behaviour`` the section :func:`hyper_trainers.study.behaviour.write_behaviour` wrote (none
     without one); ``pairs`` the compared pairs' figures; ``draws`` random_draws.csv's rows;
     ``transfers`` transfer.csv's (None: no resolution experiment); ``state`` study.json's, for
-    the cost."""
+    the cost; ``runs`` runs.csv's rows, ``aggregates`` aggregates.csv's, ``statistic_figures``
+    the IQM, profile and improvement figures, ``pilot`` the pilot's section (none without)."""
     md = [f"# Study `{study.name}`", ""]
     if study.description:
         md += [study.description.strip(), ""]
@@ -58,6 +69,11 @@ def results_page(
         md += ["Species kept by the NEAT-based settings (means over their runs):", "", species]
     md += best_controllers_markdown(best)
     md += behaviour
+    md += pilot
+    md += statistics_markdown(study, compared, runs, state.get("registered"))
+    md += iqm_markdown(study, aggregates)
+    for figure in statistic_figures:
+        md += [f"![{figure.stem}](figures/{figure.name})", ""]
     md += comparisons_markdown(study, compared) + pair_figures_markdown(study, pairs)
     md += random_draws_markdown(study, draws)
     if transfers is not None:
@@ -162,11 +178,20 @@ def _p_is(p: float) -> str:
     return f"p {formats.p_value(p)}" if p < 0.001 else f"p = {formats.p_value(p)}"
 
 
-def verdict(a: SettingSpec, b: SettingSpec, measure: Measure, c: Comparison) -> str:
+def verdict(
+    a: SettingSpec, b: SettingSpec, measure: Measure, c: Comparison, p_holm: float | None = None
+) -> str:
     """The plain sentence: which is ahead where the test finds a difference, with p and the
-    interval; elsewhere that none was detected with these runs."""
+    interval; elsewhere that none was detected with these runs. A primary test (``p_holm``
+    given) says whether it survives Holm's correction within the family."""
+    holm = "" if p_holm is None else f", Holm-adjusted p = {formats.p_value(p_holm)}"
+    survives = (
+        ""
+        if p_holm is None
+        else (" (survives the family's correction)" if p_holm < ALPHA else " (not after Holm)")
+    )
     if not c.differs:
-        return f"no difference detected with n = {c.n_a} and {c.n_b} runs ({_p_is(c.test.p)})"
+        return f"no difference detected with n = {c.n_a} and {c.n_b} runs ({_p_is(c.test.p)}{holm})"
     a_larger = c.test.u > c.n_a * c.n_b / 2  # U is a's: the test's direction
     if measure.unit == "fitness":
         how = f"{(a if a_larger else b).label} is higher"
@@ -175,14 +200,12 @@ def verdict(a: SettingSpec, b: SettingSpec, measure: Measure, c: Comparison) -> 
         how = f"{(b if a_larger else a).label} reaches {measure.level:g} in fewer {what}"
     i = c.interval
     return (
-        f"differs ({_p_is(c.test.p)}, {_CONFIDENCE} CI of the difference of medians "
-        f"[{measure.show(i.low)}, {measure.show(i.high)}]): {how}"
+        f"differs ({_p_is(c.test.p)}{holm}, {_CONFIDENCE} CI of the difference of medians "
+        f"[{measure.show(i.low)}, {measure.show(i.high)}]): {how}{survives}"
     )
 
 
-def comparisons_markdown(
-    study: StudySpec, found: Sequence[tuple[SettingSpec, SettingSpec, Measure, Comparison]]
-) -> list[str]:
+def comparisons_markdown(study: StudySpec, found: Sequence[Tested]) -> list[str]:
     """The page's "Comparisons": the table, then a sentence per pair and measure."""
     if not found:
         if study.compare is None and len(study.settings) > ALL_PAIRS_UP_TO:
@@ -204,31 +227,166 @@ def comparisons_markdown(
         f"({f'{RESAMPLES:,}'.replace(',', ' ')} resamples, seeded by the study, the pair and "
         "the measure); a bound of ±∞ means that in 2.5 % or more of the resamples one median "
         "is never and the other is not. U is a's: the pairs of runs in which a's value is the "
-        "larger, ties counting ½. "
-        f"Each p is its own comparison's, not adjusted for the {len(found)} in this table; a "
-        f"difference is claimed where p < {ALPHA:g}. The test asks whether one setting's runs "
-        "tend to be larger, the interval how far apart the medians are: with few and tied runs "
-        "the two can disagree at the edge (a difference whose interval reaches 0).",
+        "larger, ties counting ½; P(a better) = U / (n·m), where the better of two times is the "
+        "lower, with its bootstrap interval. "
+        "A row marked *primary* is the study's primary endpoint on a pair of its test family "
+        "(see Statistics); its Holm-adjusted p decides whether it is a conclusion. Every other "
+        f"row is exploratory: its own p, not adjusted for the {len(found)} in this table "
+        "(Holm over all of them is `p_holm_all` in comparisons.csv). "
+        "With few and tied runs the test and the interval can disagree at the edge (a "
+        "difference whose interval reaches 0).",
         "",
-        "| a | b | measure | runs (a, b) | median a | median b | U | p "
-        f"| median a − median b ({_CONFIDENCE} CI) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| a | b | measure | runs (a, b) | median a | median b | U | p | Holm p (family) "
+        f"| median a − median b ({_CONFIDENCE} CI) | P(a better) ({_CONFIDENCE} CI) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for a, b, measure, c in found:
-        i = c.interval
+    for t in found:
+        c, measure, i, poi = t.comparison, t.measure, t.comparison.interval, t.improvement
+        role = " (*primary*)" if t.role == PRIMARY else ""
         md.append(
-            f"| {a.label} | {b.label} | {measure.title} | {c.n_a}, {c.n_b} "
+            f"| {t.a.label} | {t.b.label} | {measure.title}{role} | {c.n_a}, {c.n_b} "
             f"| {measure.show_median(c.median_a)} | {measure.show_median(c.median_b)} "
             f"| {c.test.u:.10g} | {formats.p_value(c.test.p)} "
-            f"| {measure.show(i.difference)} [{measure.show(i.low)}, {measure.show(i.high)}] |"
+            f"| {'' if t.p_holm is None else formats.p_value(t.p_holm)} "
+            f"| {measure.show(i.difference)} [{measure.show(i.low)}, {measure.show(i.high)}] "
+            f"| {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}] |"
         )
     md.append("")
     pair = None
-    for a, b, measure, c in found:
-        if (a.name, b.name) != pair:
-            pair = (a.name, b.name)
-            md.append(f"* **{a.label}** (a) against **{b.label}** (b):")
-        md.append(f"    * {measure.title}: {verdict(a, b, measure, c)}")
+    for t in found:
+        if (t.a.name, t.b.name) != pair:
+            pair = (t.a.name, t.b.name)
+            md.append(f"* **{t.a.label}** (a) against **{t.b.label}** (b):")
+        md.append(
+            f"    * {t.measure.title}: {verdict(t.a, t.b, t.measure, t.comparison, t.p_holm)}"
+        )
+    md.append("")
+    return md
+
+
+def statistics_markdown(
+    study: StudySpec,
+    found: Sequence[Tested],
+    runs: Sequence[dict[str, Any]],
+    registered: dict[str, Any] | None,
+    known: bool = True,
+) -> list[str]:
+    """The page's "Statistics": the primary endpoint and the test family, whether they were
+    declared before the runs (``registered``: study.json's record at its first session; not
+    ``known`` without study.json), the family's tests after Holm, and the pairs compared on env
+    steps only."""
+    md = ["## Statistics", ""]
+    if study.primary is None:
+        md += [
+            "The study declares no primary endpoint (`primary:`), so no test is confirmatory: "
+            "every comparison below is exploratory, its p its own.",
+            "",
+        ]
+    else:
+        declared = {"primary": _plain(study.primary), "family": _plain(study.family)}
+        when = (
+            "declared in the study file (whether before the runs, study.json records; it is not "
+            "read here)"
+            if not known
+            else "declared in the study file before its first run (study.json's record)"
+            if registered is not None and registered == declared
+            else "**not** recorded before the runs (study.json's first session had "
+            + ("other ones" if registered and any(registered.values()) else "none")
+            + "): declared after the runs were seen, so read it as a summary, not a "
+            "pre-registration"
+        )
+        family = study.family_pairs()
+        whose = (
+            "the family named in `family:`"
+            if study.family is not None
+            else ("every compared pair (no `family:` given)")
+        )
+        tests = [t for t in found if t.role == PRIMARY]
+        survive = [t for t in tests if t.p_holm is not None and t.p_holm < ALPHA]
+        md += [
+            f"Primary endpoint: **{study.primary.title}**, {when}. Test family: its test on "
+            f"{whose}, {len(family)} pair(s), {len(tests)} test(s); Holm's step-down "
+            f"correction within the family, family-wise error rate {ALPHA:g}. "
+            f"**{len(survive)} of {len(tests)} survive.** Every other test on this page is "
+            "exploratory.",
+            "",
+        ]
+        md += [
+            f"* {t.a.label} against {t.b.label}: "
+            + verdict(t.a, t.b, t.measure, t.comparison, t.p_holm)
+            for t in tests
+        ]
+        missing = [p for p in family if not any((t.a.name, t.b.name) == p for t in tests)]
+        md += [
+            f"* {study.setting(a).label} against {study.setting(b).label}: no primary test "
+            "(their generations are not alike)"
+            for a, b in missing
+        ]
+        md.append("")
+    return md + _env_steps_only_markdown(study, runs)
+
+
+def _env_steps_only_markdown(study: StudySpec, runs: Sequence[dict[str, Any]]) -> list[str]:
+    """The compared pairs whose generations are not alike, compared on env steps only."""
+    md: list[str] = []
+    unlike = [
+        (study.setting(a), study.setting(b))
+        for a, b in study.pairs()
+        if study.setting(a).kind.counts_generations
+        and study.setting(b).kind.counts_generations
+        and not generations_compare(study.setting(a), study.setting(b), runs)
+    ]
+    if unlike and not any(r.get("evaluations_per_generation") not in ("", None) for r in runs):
+        md += [
+            "runs.csv does not say how many evaluations a generation holds (it predates "
+            "`evaluations_per_generation`), so every pair is compared on env steps only.",
+            "",
+        ]
+    elif unlike:
+        md += [
+            "Compared on env steps only, their generations holding different numbers of "
+            "evaluations (or runs.csv not saying how many): "
+            + "; ".join(f"{a.label} and {b.label}" for a, b in unlike)
+            + ".",
+            "",
+        ]
+    return md
+
+
+def _plain(value: Any) -> Any:
+    """A spec as study.json holds it (dataclasses as dicts, tuples as lists)."""
+    from hyper_trainers.core.typed_config import to_dict
+
+    if value is None:
+        return None
+    if hasattr(value, "__dataclass_fields__"):
+        return to_dict(value)
+    return [list(p) for p in value]
+
+
+def iqm_markdown(study: StudySpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The IQM of each setting's runs on each measure, with its interval (aggregates.csv)."""
+    if not rows:
+        return []
+    titles = {m.name: m for m in setting_measures(study)}
+    names = list(titles)
+    md = [
+        "Interquartile mean (IQM: the mean of the middle half of the runs) of each setting, "
+        f"with its {_CONFIDENCE} stratified-bootstrap interval (rliable's estimator; "
+        "aggregates.csv); ∞ where a never-run is in the middle half:",
+        "",
+        "| setting | " + " | ".join(titles[n].title for n in names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
+    for setting in study.settings:
+        mine = {r["measure"]: r for r in rows if r["setting"] == setting.name}
+        if not mine:
+            continue
+        cells = []
+        for name in names:
+            r, m = mine[name], titles[name]
+            cells.append(f"{m.show(r['iqm'])} [{m.show(r['iqm_low'])}, {m.show(r['iqm_high'])}]")
+        md.append(f"| {setting.label} | " + " | ".join(cells) + " |")
     md.append("")
     return md
 

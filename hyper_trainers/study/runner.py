@@ -421,6 +421,8 @@ class StudyState:
                 runs, self.changes = carried_over(out, saved, study)
             self.data["runs"] = runs
             self.data["sessions"] = saved.get("sessions", [])
+            if "registered" in saved:
+                self.data["registered"] = saved["registered"]
 
     def done(self, job: Job) -> bool:
         return self.data["runs"].get(job.key, {}).get("status") == "done"
@@ -443,6 +445,9 @@ class StudyState:
         """A session of runs starts: its record (``session`` and its wall time so far) is kept
         up to date with every finished run, so a study killed outright still counts it."""
         self._session_start = time.perf_counter()
+        if not self.data["sessions"]:  # the first: what the study declared before any run
+            study = self.data["study"]
+            self.data["registered"] = {k: study.get(k) for k in ("primary", "family")}
         self.data["sessions"].append({**session, "wall_time_s": 0.0})
         self.save()
 

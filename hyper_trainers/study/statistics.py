@@ -207,3 +207,18 @@ def compare(
         test=mann_whitney(x, y),
         interval=median_difference(x, y, rng, resamples),
     )
+
+
+def holm(p_values: Sequence[float]) -> list[float]:
+    """Holm–Bonferroni adjusted p-values, in the order given: the k-th smallest of m times
+    m − k + 1, made non-decreasing, at most 1. A test whose adjusted p is below α survives the
+    family's correction at a family-wise error rate α, whichever of its nulls are true."""
+    p = np.asarray(p_values, dtype=float)
+    if p.ndim != 1 or np.isnan(p).any() or ((p < 0) | (p > 1)).any():
+        raise ValueError("p-values are a sequence of numbers in [0, 1]")
+    m = len(p)
+    order = np.argsort(p, kind="stable")
+    scaled = np.minimum(1.0, (m - np.arange(m)) * p[order])
+    adjusted = np.empty(m)
+    adjusted[order] = np.maximum.accumulate(scaled)
+    return [float(v) for v in adjusted]

@@ -43,6 +43,16 @@ def _reaching(
     }
 
 
+def _per_generation(m: dict[str, np.ndarray]) -> int | str:
+    """The evaluations a generation after generation 0 holds (generation 0's for a run of
+    one generation; HyperGP's generation 0 is its population, then its offspring): what decides
+    whether two settings' generations compare. "" when metrics.csv has no ``evaluations``."""
+    if "evaluations" not in m or len(m["evaluations"]) == 0:
+        return ""
+    counts = np.diff(m["evaluations"], prepend=0)
+    return int(counts[1] if len(counts) > 1 else counts[0])
+
+
 def summarize_run(
     m: dict[str, np.ndarray],
     setting: SettingSpec,
@@ -60,6 +70,7 @@ def summarize_run(
         "final_best": float(m["best_so_far"][-1]),
         **_reaching(m, target, setting, "target"),
         "generations": len(m["generation"]) if setting.kind.counts_generations else "",
+        "evaluations_per_generation": _per_generation(m) if setting.kind.counts_generations else "",
         "env_steps": int(m["env_steps"][-1]),
         "wall_time_s": wall,
         "training_time_s": float(m["wall_time_s"][-1]),

@@ -55,6 +55,27 @@ compare:
   - [cmaes, cmaes-7x15]
   - [hypergp-mutation-7x15, hyperneat-7x15]   # the head-to-head at 7 × 15
   - [hypergp-mutation-4starts, hyperneat-4starts]   # trained from four starts
+# the primary endpoint and the test family (issue 30): declared after the runs, from the
+# question docs/results.md asks (the report says so: study.json's first session had none), so
+# a summary of what survives Holm's correction, not a pre-registration. Env steps to 0.83
+# compare every setting (generations do not: CMA-ES's hold 20 evaluations, random search's 50);
+# the family is the head-to-head, the head-to-head under each unstated detail, each algorithm
+# against random search from its own initializer, and both against the direct encoding. The
+# four-start pair is left out: its fitness is a mean over four starts, and no run reaches 0.83
+primary: {measure: env_steps, level: 0.83}
+family:
+  - [hypergp-mutation, hyperneat]
+  - [hypergp-offspring50, hyperneat]
+  - [hypergp-pop100, hyperneat]
+  - [hypergp-tanh, hyperneat]
+  - [hypergp-mutation, hyperneat-dynamic]
+  - [hypergp-mutation, hyperneat-delta1]
+  - [hypergp-radii-10-30, hyperneat-radii-10-30]
+  - [hypergp-mutation-7x15, hyperneat-7x15]
+  - [hypergp-mutation, random-hypergp]
+  - [hyperneat, random-hyperneat]
+  - [hyperneat, cmaes]
+  - [hypergp-mutation, cmaes]
 # what the best controllers do (hyper_trainers/study/behaviour.py): the share of steps on road,
 # the laps along the loop's centre line, and the fitness from the ten start poses 1-10 of
 # `paper-starts` (the paper arena with more poses on its loop); the scripted route driver goes
@@ -84,7 +105,7 @@ settings:
     algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
     generations: 50
     seeds: 30   # the head-to-head: 30 seeds
-    paper: {median_generation: 20, reached: 10/10, mean_final: 0.875}
+    paper: {median_generation: 20, reached: "10/10, inferred", mean_final: 0.875}   # the paper states no reach count: inferred from its figures
     quick: {generations: 6}
   - name: hypergp-crossover
     label: HyperGP, crossover 0.75 / mutation 0.25

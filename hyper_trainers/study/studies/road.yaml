@@ -33,7 +33,7 @@ settings:
     label: HyperGP, mutation only
     algorithm: {name: hypergp, mutation_probability: 1.0, recombination_probability: 0.0}
     generations: 50
-    paper: {median_generation: 20, reached: 10/10, mean_final: 0.875}
+    paper: {median_generation: 20, reached: "10/10, inferred", mean_final: 0.875}   # the paper states no reach count: inferred from its figures
     quick: {generations: 10}
   - name: hypergp-crossover
     label: HyperGP, crossover 0.75 / mutation 0.25

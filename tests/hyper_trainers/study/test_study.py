@@ -239,7 +239,7 @@ def test_behaviour_is_measured_for_every_run_and_summarised(tiny, tmp_path):
     driver = measured[0]  # 1000 steps along the loop (from start 0 it stops at the top block)
     assert float(driver["starts_laps"]) > 0.25 and float(driver["starts_fitness_min"]) > 0.75
     md = (report / "results.md").read_text()
-    section = md[md.index("## Behaviour") : md.index("## Comparisons")]
+    section = md[md.index("## Behaviour") : md.index("## Statistics")]
     table = [line for line in section.splitlines() if line.startswith("| ")]
     assert len(table) == 1 + 1 + 3  # the header, the driver and the three settings
     gp = [r for r in measured if r["setting"] == "gp"]
@@ -331,9 +331,56 @@ def test_report_only_compares_the_pairs_the_study_file_names(tiny, tmp_path):
     section = md[md.index("## Comparisons") : md.index("## Resolution")]
     assert "**HyperGP** (a) against **neat** (b)" in section and "direct" not in section
     assert (
-        "| HyperGP | neat | generations to 0.999 | 2, 2 | never | never | 2 | 1 | 0 [0, 0] |"
-        in (section)
+        "| HyperGP | neat | generations to 0.999 | 2, 2 | never | never | 2 | 1 |  | 0 [0, 0] "
+        "| 0.50 [0.50, 0.50] |" in (section)
     )
+
+
+def test_the_primary_endpoint_is_tested_within_its_family(tiny, tmp_path):
+    """``primary`` and ``family`` are not part of the identity: a report-only rewrite tests the
+    primary endpoint on the family's pairs with Holm's correction over them alone, marks the
+    rest exploratory, says the endpoint was declared after the runs (study.json's first
+    session had none), and draws the statistics figures; the IQMs are aggregates.csv's."""
+    data = {
+        **TINY,
+        "primary": {"measure": "env_steps", "level": 0.5},
+        "family": [["gp", "neat"], ["neat", "direct"]],
+    }
+    report = tmp_path / "report"
+    config = write_study(tmp_path, data)
+    argv = ["study", str(config), "--out", str(tiny), "--report-only", "--report", str(report)]
+    assert main(argv) == 0
+    compared = rows(report / "comparisons.csv")
+    primary = [r for r in compared if r["role"] == "primary"]
+    assert [(r["setting_a"], r["setting_b"], r["measure"]) for r in primary] == [
+        ("gp", "neat", "env_steps_to_0.5"),
+        ("neat", "direct", "env_steps_to_0.5"),
+    ]
+    from hyper_trainers.study.statistics import holm
+
+    assert [float(r["p_holm"]) for r in primary] == pytest.approx(
+        holm([float(r["p"]) for r in primary])
+    )
+    assert all(r["p_holm"] == "" for r in compared if r["role"] == "exploratory")
+    assert [float(r["p_holm_all"]) for r in compared] == pytest.approx(
+        holm([float(r["p"]) for r in compared])
+    )
+    for r in compared:
+        assert 0 <= float(r["p_improvement_low"]) <= float(r["p_improvement"])
+        assert float(r["p_improvement"]) <= float(r["p_improvement_high"]) <= 1
+    md = (report / "results.md").read_text()
+    section = md[md.index("## Statistics") : md.index("## Comparisons")]
+    assert "Primary endpoint: **env steps to 0.5**, **not** recorded before the runs" in section
+    assert "2 pair(s), 2 test(s)" in section and "survive.**" in section
+    gp = {r["measure"]: r for r in rows(report / "aggregates.csv") if r["setting"] == "gp"}
+    runs = [r for r in rows(report / "runs.csv") if r["setting"] == "gp"]
+    finals = [float(r["final_best"]) for r in runs]
+    assert float(gp["final_best"]["iqm"]) == pytest.approx(statistics.mean(finals))  # 2 runs
+    for name in ("iqm-env-steps", "profiles", "improvement"):
+        assert (report / "figures" / f"{name}.png").stat().st_size > 5_000, name
+        assert f"(figures/{name}.png)" in md
+    state = json.loads((tiny / "study.json").read_text())
+    assert state["registered"] == {"primary": None, "family": None}
 
 
 def test_rerun_skips_finished_runs(tiny, capsys):

@@ -215,7 +215,10 @@ def test_compare_is_not_part_of_the_identity():
     paper = load_study("paper")
     assert (
         paper.compare
-        and StudySpec.from_dict({**paper.to_dict(), "compare": None}).identity() == paper.identity()
+        and StudySpec.from_dict(
+            {**paper.to_dict(), "compare": None, "family": None, "primary": None}
+        ).identity()
+        == paper.identity()
     )
     with pytest.raises(ConfigError):  # while the runs' own keys are still checked
         StudySpec.from_dict({**data, "compare": [["a", "z"]]})
