@@ -258,3 +258,20 @@ def test_the_pilot_s_level_is_reached_by_fewer_than_the_share():
     assert level == 0.87 and sum(b >= level for b in bests) == 2 < 0.1 * len(bests)
     with pytest.raises(ValueError):
         rare_level([], 0.1, 0.01)
+
+
+def test_the_page_says_whether_the_endpoint_was_declared_before_the_runs():
+    from hyper_trainers.study.report_page import statistics_markdown
+
+    s = study(primary={"measure": "env_steps", "level": 0.83}, family=[["gp", "neat"]])
+    runs = runs_rows({"gp": 100, "neat": 100, "cma": 20})
+    found = comparisons(s, runs)
+    before = s.to_dict()  # what study.json records at the first session
+    registered = {"primary": before["primary"], "family": before["family"]}
+    text = "\n".join(statistics_markdown(s, found, runs, registered))
+    assert "declared in the study file before its first run" in text
+    assert "1 pair(s), 1 test(s)" in text and "**1 of 1 survive.**" in text
+    assert "Compared on env steps only" in text and "CMA-ES" not in text  # labels: names here
+    assert "gp and cma; neat and cma" in text
+    later = "\n".join(statistics_markdown(s, found, runs, {"primary": None, "family": None}))
+    assert "**not** recorded before the runs (study.json's first session had none)" in later
