@@ -345,6 +345,7 @@ def test_the_primary_endpoint_is_tested_within_its_family(tiny, tmp_path):
         **TINY,
         "primary": {"measure": "env_steps", "level": 0.5},
         "family": [["gp", "neat"], ["neat", "direct"]],
+        "transfer": None,  # not what this test reads: the report is quicker without it
     }
     report = tmp_path / "report"
     config = write_study(tmp_path, data)
