@@ -229,15 +229,25 @@ BUDGET_KEYS = ("generations", "max_env_steps", "target", "out")
 REPORTING_KEYS = ("log",)
 
 
+#: keys added after runs were made, each with the values that mean "as before it existed":
+#: a run whose key holds one of them keeps the identity it had, so a run from before the key
+#: resumes (section, key, values that are left out of the hash)
+LATER_KEYS: tuple[tuple[str, str, tuple[Any, ...]], ...] = (
+    ("env", "robots", ("first",)),
+    ("substrate", "weight_squash", ("clip",)),
+    ("env", "measures", (None, [])),  # a resumed run from before measures has []
+    ("algorithm", "leo", (False,)),
+    ("algorithm", "leo_threshold", (0.1,)),
+    ("algorithm", "leo_seed", (False,)),
+)
+
+
 def run_identity(config: TrainConfig) -> str:
     """A hash of everything but the budget: a checkpoint continues only the run it came from."""
     data = {k: v for k, v in config.to_dict().items() if k not in BUDGET_KEYS + REPORTING_KEYS}
-    if data["env"]["robots"] == "first":  # runs from before env.robots keep their identity
-        del data["env"]["robots"]
-    if data["substrate"]["weight_squash"] == "clip":  # and those from before weight_squash
-        del data["substrate"]["weight_squash"]
-    if data["env"]["measures"] in (None, []):  # and those from before measures (resumed: [])
-        del data["env"]["measures"]
-    if not data["heldout"]:  # and those from before held-out episodes
+    for section, key, before in LATER_KEYS:
+        if key in data[section] and data[section][key] in before:
+            del data[section][key]
+    if not data["heldout"]:  # runs from before held-out episodes
         del data["heldout"], data["heldout_top"]
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
