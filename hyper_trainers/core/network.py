@@ -28,28 +28,28 @@ from hyper_trainers.core.activations import get_activation
 def affine(
     x: np.ndarray, w: np.ndarray, y: np.ndarray, v: np.ndarray, c: np.ndarray, out: np.ndarray
 ) -> None:
-    """``out[p, b] = x[p, b] @ w[p] + y[p, b] @ v[p] + c[p, b]``, summed term by term in order.
+    """``out[j, b, p] = Σ_k x[k, b, p]·w[k, j, p] + Σ_k y[k, b, p]·v[k, j, p] + c[j, b, p]``,
+    summed term by term in order (inputs, then neurons, then the bias).
 
-    Shapes: x (P, B, I), w (P, I, N), y (P, B, M), v (P, M, N), c and out (P, B, N); the loop
-    over a neuron's outputs ``j`` is innermost so the compiler can vectorise it without
-    reordering any sum.
+    Shapes: x (I, B, P), w (I, N, P), y (M, B, P), v (M, N, P), c and out (N, B, P): the
+    individuals are the innermost axis, so the compiler vectorises the loop over them (one
+    weight of every individual at a time) without reordering any sum; with the neurons
+    innermost (tens of them, not a multiple of the vector width) it was 2.5 times slower.
     """
-    n_p, n_b, n_i = x.shape
-    n_m, n = y.shape[2], out.shape[2]
-    for p in range(n_p):
+    n_i, n_b, n_p = x.shape
+    n_m, n = y.shape[0], out.shape[0]
+    for j in range(n):
         for b in range(n_b):
-            for j in range(n):
-                out[p, b, j] = 0.0
+            for p in range(n_p):
+                out[j, b, p] = 0.0
             for k in range(n_i):
-                xk = x[p, b, k]
-                for j in range(n):
-                    out[p, b, j] += xk * w[p, k, j]
+                for p in range(n_p):
+                    out[j, b, p] += x[k, b, p] * w[k, j, p]
             for k in range(n_m):
-                yk = y[p, b, k]
-                for j in range(n):
-                    out[p, b, j] += yk * v[p, k, j]
-            for j in range(n):
-                out[p, b, j] += c[p, b, j]
+                for p in range(n_p):
+                    out[j, b, p] += y[k, b, p] * v[k, j, p]
+            for p in range(n_p):
+                out[j, b, p] += c[j, b, p]
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,57 +142,66 @@ class BatchedNetwork:
         self.batch = batch
         self.activation = get_activation(activation)
         self.activation_steps = activation_steps
-        # Transposed once (the kernel's innermost loop runs over a row of W^T). A fused
+        # In the kernel's layout (the individuals innermost, see affine) once. A fused
         # activation's input scale is folded into the weights here, so the step applies its
         # ufunc in place.
         scale = self.activation.fused[0] if self.activation.fused else 1.0
         p, n = len(params), params.n_neurons
-        self._w_in_t = np.ascontiguousarray(params.w_in.transpose(0, 2, 1) * scale)
-        self._w_rec_t = np.ascontiguousarray(params.w_rec.transpose(0, 2, 1) * scale)
-        self._bias = np.broadcast_to((params.bias * scale)[:, None, :], (p, batch, n))
-        self._none = np.zeros((p, batch, 0))  # an empty second term
-        self._none_w = np.zeros((p, 0, n))
-        self._shape = (p, batch, n)
+        self._w_in_t = np.ascontiguousarray(params.w_in.transpose(2, 1, 0) * scale)
+        self._w_rec_t = np.ascontiguousarray(params.w_rec.transpose(2, 1, 0) * scale)
+        self._bias = np.broadcast_to((params.bias * scale).T[:, None, :], (n, batch, p))
+        self._none = np.zeros((0, batch, p))  # an empty second term
+        self._none_w = np.zeros((0, n, p))
+        self._shape = (n, batch, p)
         self._input_shape = (p, batch, params.n_inputs)
-        self.state = np.zeros(self._shape)
+        self._inputs = np.empty((params.n_inputs, batch, p))  # the step's inputs, transposed
+        self._state = np.zeros(self._shape)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The neurons' states (P, B, N): a view of the kernel's layout."""
+        return self._state.transpose(2, 1, 0)
 
     def _activate(self, total: np.ndarray) -> np.ndarray:
         if self.activation.fused is not None:
             return self.activation.fused[1](total, out=total)
         return self.activation.fn(total)
 
-    def _checked(self, inputs: np.ndarray) -> np.ndarray:
-        """Inputs broadcast to (P, B, I) as floats, or a clear error (the kernel reads exactly
-        that many values, unchecked)."""
+    def _take(self, inputs: np.ndarray) -> np.ndarray:
+        """Inputs (P, B, I), broadcast and cast to float64, copied into the kernel's layout, or
+        a clear error (the kernel reads exactly that many values, unchecked)."""
         array = np.asarray(inputs)
-        if array.dtype.kind != "f":
-            array = array.astype(np.float64)
-        try:
-            return np.broadcast_to(array, self._input_shape)
-        except ValueError:
-            raise ValueError(
-                f"network inputs of shape {array.shape} do not fit (P, B, I) = {self._input_shape}"
-            ) from None
+        if array.shape != self._input_shape:
+            try:
+                array = np.broadcast_to(array, self._input_shape)
+            except ValueError:
+                raise ValueError(
+                    f"network inputs of shape {array.shape} do not fit (P, B, I) = "
+                    f"{self._input_shape}"
+                ) from None
+        # float32 → float64 is exact, so the sums are those of the float32 inputs
+        np.copyto(self._inputs, array.transpose(2, 1, 0), casting="unsafe")
+        return self._inputs
 
     def reset(self) -> None:
         """Zero every neuron's state (a fresh controller, as in the original)."""
-        self.state[...] = 0.0
+        self._state[...] = 0.0
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
-        """Feed inputs (P, B, I) and return the new state (P, B, N), a new array."""
-        if inputs.shape != self._input_shape or inputs.dtype.kind != "f":
-            inputs = self._checked(inputs)
+        """Feed inputs (P, B, I) and return the new state (P, B, N), a new array (a view of the
+        kernel's layout)."""
+        x = self._take(inputs)
         total = np.empty(self._shape)
         if self.activation_steps == 1:
-            affine(inputs, self._w_in_t, self.state, self._w_rec_t, self._bias, total)
-            self.state = self._activate(total)
+            affine(x, self._w_in_t, self._state, self._w_rec_t, self._bias, total)
+            self._state = self._activate(total)
             return self.state
         drive = total
-        affine(inputs, self._w_in_t, self._none, self._none_w, self._bias, drive)
-        state = self.state
+        affine(x, self._w_in_t, self._none, self._none_w, self._bias, drive)
+        state = self._state
         for _ in range(self.activation_steps):
             total = np.empty(self._shape)
             affine(state, self._w_rec_t, self._none, self._none_w, drive, total)
             state = self._activate(total)
-        self.state = state
-        return state
+        self._state = state
+        return self.state
