@@ -15,13 +15,15 @@ Paths: (a) our serial evaluator (the whole population in one vector env, one bat
 (b) our process evaluator on all cores (one chunk of the population per worker); auto: what
 ``--evaluator auto`` chooses after its probe (the choice and the probe's prediction are printed).
 For vivae-100 also (c): a per-individual loop of ``env.step`` + neat-python's
-``RecurrentNetwork.activate`` with the same weights, which cross-checks the fitness.
+``RecurrentNetwork.activate`` with the same weights, which cross-checks the fitness; and (d):
+that loop spread over the workers by neat-python's ``ParallelEvaluator`` (a job per individual,
+each worker keeping its env), the parallel peer of (b).
 
 Targets (issue 14, on 2 cores): (b)/(a) speed-up ≥ 1.6 for vivae-1000 and ≥ 1.8 for slow-step;
-auto never more than 5 % slower than the better of (a) and (b). Earlier targets for vivae-100:
-(a) ≤ 0.5 s per generation, (c)/(a) ≥ 15. Run on a quiet machine: the load (``os.getloadavg``)
-is printed at the start and the end, as other processes slow the process evaluator more (it
-waits for the slower of its workers).
+auto never more than 5 % slower than the better of (a) and (b). For vivae-100: (a) ≤ 0.5 s per
+generation, (c)/(a) ≥ 100 (issue 31; issue 14 asked for 15). Run on a quiet machine: the load
+(``os.getloadavg``) is printed at the start and the end, as other processes slow the process
+evaluator more (it waits for the slower of its workers).
 
 The machine's own ceiling, measured in the same turns as the paths of every case (issue 31):
 a fixed amount of pure-Python arithmetic (:data:`CEILING_WORK` iterations of the loop that
@@ -105,6 +107,8 @@ CEILING_TARGETS = {"vivae-1000": 0.9}
 #: loop iterations of the ceiling's work: 0.2–0.3 s in one process on the CI machine type
 CEILING_WORK = 2_400_000
 AUTO_TOLERANCE = 1.05
+#: (c)/(a), a generation against the neat-python loop, that issue 31 asks for (issue 14: 15)
+GENERATION_TARGET = 100.0
 
 
 def parse_args() -> argparse.Namespace:
@@ -129,8 +133,8 @@ def parse_args() -> argparse.Namespace:
     return args
 
 
-def neat_python_generation(env_id, kwargs, adapter, params, seed, count):
-    """(c): what a neat-python user writes; returns per-individual fitness and seconds."""
+def neat_python_network(adapter, params, p):
+    """Individual ``p`` of ``params`` as neat-python's ``RecurrentNetwork`` (bipolar neurons)."""
     from neat.nn import RecurrentNetwork
 
     def bipolar(z: float) -> float:
@@ -140,30 +144,85 @@ def neat_python_generation(env_id, kwargs, adapter, params, seed, count):
     n_in, n = substrate.n_inputs, substrate.n_neurons
     input_keys = [-(j + 1) for j in range(n_in)]
     outputs = [int(i) for i in substrate.output_indices]
-    fitness_key = "average_speed" if env_id.startswith("ViVAE") else None
+    w_in, w_rec, b = params.w_in[p], params.w_rec[p], params.bias[p]
+    node_evals = []
+    for i in range(n):
+        links = [(input_keys[j], float(w_in[i, j])) for j in range(n_in) if w_in[i, j]]
+        links += [(j, float(w_rec[i, j])) for j in range(n) if w_rec[i, j]]
+        node_evals.append((i, bipolar, sum, float(b[i]), 1.0, links))
+    return RecurrentNetwork(input_keys, outputs, node_evals)
+
+
+def neat_python_episode(env, adapter, net, seed):
+    """One episode of ``net`` in ``env``, stepped one ``env.step`` at a time: its fitness."""
+    obs, info = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        out = net.activate(adapter.observation(obs[None])[0].tolist())
+        action = adapter.action(np.asarray([out]))[0]
+        obs, reward, terminated, truncated, info = env.step(
+            action.item() if action.ndim == 0 else action
+        )
+        total += float(reward)
+        done = terminated or truncated
+    return info["average_speed"] if env.spec.id.startswith("ViVAE") else total
+
+
+def neat_python_generation(env_id, kwargs, adapter, params, seed, count):
+    """(c): what a neat-python user writes; returns per-individual fitness and seconds."""
     env = gym.make(env_id, **kwargs)
-    scores = []
     start = time.perf_counter()
-    for p in range(count):
-        w_in, w_rec, b = params.w_in[p], params.w_rec[p], params.bias[p]
-        node_evals = []
-        for i in range(n):
-            links = [(input_keys[j], float(w_in[i, j])) for j in range(n_in) if w_in[i, j]]
-            links += [(j, float(w_rec[i, j])) for j in range(n) if w_rec[i, j]]
-            node_evals.append((i, bipolar, sum, float(b[i]), 1.0, links))
-        net = RecurrentNetwork(input_keys, outputs, node_evals)
-        obs, info = env.reset(seed=seed + p)
-        total, done = 0.0, False
-        while not done:
-            out = net.activate(adapter.observation(obs[None])[0].tolist())
-            action = adapter.action(np.asarray([out]))[0]
-            obs, reward, terminated, truncated, info = env.step(
-                action.item() if action.ndim == 0 else action
-            )
-            total += float(reward)
-            done = terminated or truncated
-        scores.append(info[fitness_key] if fitness_key else total)
-    return np.asarray(scores), time.perf_counter() - start
+    scores = [
+        neat_python_episode(env, adapter, neat_python_network(adapter, params, p), seed + p)
+        for p in range(count)
+    ]
+    seconds = time.perf_counter() - start
+    env.close()
+    return np.asarray(scores), seconds
+
+
+class NeatPythonTask:
+    """What (d)'s every job carries as neat-python's ``config``: the env and the adapter."""
+
+    def __init__(self, env_id, kwargs, adapter, seed):
+        self.env_id, self.kwargs, self.adapter, self.seed = env_id, kwargs, adapter, seed
+
+
+class NeatPythonIndividual:
+    """(d)'s genome: individual ``key``'s weights; ParallelEvaluator sets its ``fitness``."""
+
+    def __init__(self, key, params):
+        self.key, self.params, self.fitness = key, params, None
+
+
+#: (d)'s env in each worker process, built at its first job and reused, as (c) reuses its env
+_WORKER_ENV: dict[str, gym.Env] = {}
+
+
+def neat_python_fitness(genome, task):
+    """(d)'s ``eval_function(genome, config)``: one individual's episode in a worker."""
+    if task.env_id not in _WORKER_ENV:
+        _WORKER_ENV[task.env_id] = gym.make(task.env_id, **task.kwargs)
+    net = neat_python_network(task.adapter, genome.params, 0)
+    return neat_python_episode(_WORKER_ENV[task.env_id], task.adapter, net, task.seed + genome.key)
+
+
+def neat_python_parallel(env_id, kwargs, adapter, params, seed, count, workers, repeats):
+    """(d): (c)'s loop over ``workers`` processes by neat-python's ``ParallelEvaluator`` (its
+    Pool started and every worker's env built before the timing); returns per-individual
+    fitness and the median seconds of ``repeats`` evaluations."""
+    import neat
+
+    task = NeatPythonTask(env_id, kwargs, adapter, seed)
+    genomes = [(p, NeatPythonIndividual(p, params[p])) for p in range(count)]
+    times = []
+    with neat.ParallelEvaluator(workers, neat_python_fitness) as evaluator:
+        evaluator.evaluate(genomes[:1] * (2 * workers), task)  # every worker builds its env
+        for _ in range(repeats):
+            start = time.perf_counter()
+            evaluator.evaluate(genomes, task)
+            times.append(time.perf_counter() - start)
+    return np.asarray([g.fitness for _, g in genomes]), statistics.median(times)
 
 
 #: Generations each path runs per turn; the first of each turn is not timed (see below).
@@ -348,18 +407,38 @@ def run_case(name, env_id, pop, args, checks):
     if name == "vivae-100":
         checks.append((f"{name}: (a) seconds per generation", time_a, "<=", 0.5))
         if args.baseline_individuals:
-            count = min(args.baseline_individuals, pop)
-            scores_c, part = neat_python_generation(
-                env_id, dict(spec.env_kwargs), spec.adapter, params, seed, count
-            )
-            time_c = part * pop / count
-            diff = float(np.max(np.abs(scores_c - result_a.fitness[:count])))
-            scaled = f" (measured on {count}, scaled)" if count < pop else ""
-            print(
-                f"(c) neat-python loop   {time_c:8.3f} s/gen{scaled}   "
-                f"(max |fitness - (a)| = {diff:.2e})"
-            )
-            checks.append((f"{name}: (c) / (a) speed-up", time_c / time_a, ">=", 15.0))
+            peers = (spec, params, seed, pop, workers, args)
+            neat_python_lines(name, peers, result_a.fitness, time_a, time_b, checks)
+
+
+def neat_python_lines(name, peers, fitness_a, time_a, time_b, checks):
+    """(c) and (d), neat-python's loops, on the first individuals of the population (scaled
+    to all of it), against (a) and (b); their fitness checked against (a)'s."""
+    spec, params, seed, pop, workers, args = peers
+    env_id, kwargs = spec.env_id, dict(spec.env_kwargs)
+    count = min(args.baseline_individuals, pop)
+    scores_c, part = neat_python_generation(env_id, kwargs, spec.adapter, params, seed, count)
+    time_c = part * pop / count
+    diff = float(np.max(np.abs(scores_c - fitness_a[:count])))
+    scaled = f" (measured on {count}, scaled)" if count < pop else ""
+    print(
+        f"(c) neat-python loop   {time_c:8.3f} s/gen{scaled}   (max |fitness - (a)| = {diff:.2e})"
+    )
+    checks.append((f"{name}: (c) / (a) speed-up", time_c / time_a, ">=", GENERATION_TARGET))
+    # (d) on whole rounds of the workers, so that none idles at the end of a generation
+    count_d = min(pop, -(-count // workers) * workers)
+    repeats = max(1, min(args.repeats, 3))
+    scores_d, part = neat_python_parallel(
+        env_id, kwargs, spec.adapter, params, seed, count_d, workers, repeats
+    )
+    time_d = part * pop / count_d
+    diff = float(np.max(np.abs(scores_d - fitness_a[:count_d])))
+    scaled = f" (measured on {count_d}, scaled)" if count_d < pop else ""
+    print(
+        f"(d) neat-python ParallelEvaluator x{workers:<2} {time_d:8.3f} s/gen{scaled}   (median "
+        f"of {repeats}; max |fitness - (a)| = {diff:.2e}; (c)/(d) = {time_c / time_d:.2f})"
+    )
+    print(f"    (d)/(b) = {time_d / time_b:.1f}: our process evaluator against neat-python's")
 
 
 def threshold_sweep(env_id, populations, workers):
@@ -402,6 +481,9 @@ def threshold_sweep(env_id, populations, workers):
 
 def main() -> int:
     args = parse_args()
+    # neat-python's ParallelEvaluator draws a tqdm progress bar per generation where tqdm is
+    # installed; tqdm reads this when it is imported (with neat)
+    os.environ.setdefault("TQDM_DISABLE", "1")
     from hyper_trainers.core.envs import EnvError
     from hyper_trainers.core.evaluators.base import available_cores
 
