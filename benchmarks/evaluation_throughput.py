@@ -1,13 +1,13 @@
 """How fast is one generation? Serial against process evaluation, what ``auto`` picks, and the
 neat-python idiom.
 
-Three cases, each timed on every path in turns (serial, process, auto, serial, …) so that a
+Four cases, each timed on every path in turns (serial, process, auto, serial, …) so that a
 change of machine load hits them alike; a turn is :data:`TURN` consecutive generations of which
 the first is not timed (see :func:`timed_interleaved`):
 
 * ``vivae-100``: 100 recurrent controllers (the paper's substrate: 3×5 sensor inputs, a 3×3
   fully recurrent polar layer) × one 1000-step ViVAE episode;
-* ``vivae-1000``: the same with 1000 controllers;
+* ``vivae-20`` and ``vivae-1000``: the same with 20 and 1000 controllers;
 * ``slow-step``: 20 controllers on ``BusyStep-v0``, an env defined here whose step does a fixed
   amount of Python arithmetic (about 1 ms), 50 steps an episode: an env whose own step dominates.
 
@@ -32,7 +32,7 @@ speed-up is what the cores give a CPU-bound job at that moment (on the shared VM
 processes of such a loop run 1.4–1.9× faster than one, and it moves). Each case prints
 (a)/(b) as a fraction of it; the issue's goal is ≥ 0.9 of the ceiling at population 1000.
 
-All three cases are followed by auto's threshold: its probe's predictions for ViVAE at
+All four cases are followed by auto's threshold: its probe's predictions for ViVAE at
 populations 10 to 1000 (no timing of generations), and where it starts to pick process.
 
 Run: ``python benchmarks/evaluation_throughput.py`` (about 4 min on 2 cores; ``--quick``: about
@@ -96,6 +96,7 @@ if "BusyStep-v0" not in gym.registry:
 
 #: case name → (env id, population)
 CASES = {
+    "vivae-20": ("ViVAE-Road-v0", 20),
     "vivae-100": ("ViVAE-Road-v0", 100),
     "vivae-1000": ("ViVAE-Road-v0", 1000),
     "slow-step": ("evaluation_throughput:BusyStep-v0", 20),
@@ -463,7 +464,7 @@ def threshold_sweep(env_id, populations, workers):
             continue
         serial, process = predict(auto.costs, pop, cores, choice.workers, options)
         idle_s, idle_p = predict(
-            replace(auto.costs, others=0.0), pop, cores, choice.workers, options
+            replace(auto.costs, others=0.0, ceiling=None), pop, cores, choice.workers, options
         )
         print(
             f"    {pop:5d}: serial {serial:7.3f} s, process {process:7.3f} s, ratio "

@@ -6,13 +6,21 @@ from __future__ import annotations
 
 import math
 import pickle
+import statistics
+import subprocess
+import sys
 import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from hyper_trainers.core.envs import resolve_spec
-from hyper_trainers.core.evaluators.base import Choice, EvaluatorOptions, chunk_size_for
+from hyper_trainers.core.evaluators.base import (
+    Choice,
+    EvaluatorOptions,
+    available_cores,
+    chunk_size_for,
+)
 from hyper_trainers.core.network import NetworkParams
 from hyper_trainers.core.rollout import Rollout, RolloutSpec
 
@@ -28,8 +36,13 @@ SPAWN_SECONDS = 1.5
 CONTENTION = 1.15
 #: Under load, each other runnable task slows a process generation by this much more than its
 #: fair share of the cores says: the generation waits for whichever worker was kept waiting
-#: longest (fitted on 8 runs of the benchmark at 1 to 6 other runnable tasks on 2 cores).
+#: longest (fitted on 8 runs of the benchmark at 1 to 6 other runnable tasks on 2 cores). Used
+#: only where the cores' ceiling could not be measured (:func:`cores_ceiling` measures it all).
 STRAGGLER = 0.05
+#: Iterations of the pure-Python loop :func:`cores_ceiling` times (about 0.03 s alone on the CI
+#: machine type), in :data:`CEILING_TURNS` turns alone and split over the workers.
+CEILING_WORK = 300_000
+CEILING_TURNS = 7
 #: ``auto`` picks the process evaluator only if it is predicted at least this much faster.
 MIN_SPEEDUP = 1.05
 #: Wall-time budget of the probe's timed steps (env builds come on top), spent once a run of
@@ -70,6 +83,10 @@ class Costs:
         probed: the steps the probe timed from an episode's start (what ``steps`` extrapolates
             from, at the cost of its later half's steps: where an env's step keeps getting
             dearer after them, the prediction is low by as much, for both paths alike).
+        ceiling: how many times faster CPU-bound work ran split over the workers' processes
+            than in one, on the wall clock, at the probe (:func:`cores_ceiling`): other tasks'
+            load, cores shared with other guests and straggling in one number; None: not
+            measured (it is then modelled from ``others``).
     """
 
     serial: BatchCost
@@ -79,6 +96,7 @@ class Costs:
     build: float = 0.0
     others: float = 0.0
     probed: int = 0
+    ceiling: float | None = None
 
 
 def predict(
@@ -87,27 +105,32 @@ def predict(
     """Predicted seconds per generation, (serial, process), from measured costs.
 
     A serial generation runs its batches one after another; a process generation runs its
-    chunks in waves of ``workers`` (each wave as long as a chunk, times :data:`CONTENTION`),
-    plus the parameters' transfer and :data:`ROUND_TRIP_SECONDS`. Each path gets its fair share
-    of the ``cores`` next to the ``costs.others`` runnable tasks (at most one core per process),
-    and the process path waits for its slowest worker (:data:`STRAGGLER`).
+    chunks in waves of ``workers``, each wave as long as a chunk times :data:`CONTENTION`
+    divided by what the cores give a worker, ``ceiling / workers``, plus the parameters'
+    transfer and :data:`ROUND_TRIP_SECONDS`. Both paths are then slowed by the serial path's
+    share of the ``cores`` beside the ``costs.others`` runnable tasks (at most one core per
+    process). The ceiling is the measured one (``costs.ceiling``); where there is none, each
+    worker's fair share of the cores beside those tasks against the serial path's, less
+    :data:`STRAGGLER` per task (a generation waits for its slowest worker).
     """
     chunk = chunk_size_for(options, population, workers)
     serial_batches = math.ceil(population / options.chunk_size) if options.chunk_size else 1
     waves = math.ceil(math.ceil(population / chunk) / workers)
     serial_share = min(1.0, cores / (costs.others + 1))
-    worker_share = min(1.0, cores / (costs.others + workers))
+    ceiling = costs.ceiling or modelled_ceiling(costs.others, cores, workers)
     serial = serial_batches * costs.serial.generation(costs.steps) / serial_share
-    process = (
-        waves
-        * costs.chunk.generation(costs.steps)
-        * CONTENTION
-        / worker_share
-        * (1 + STRAGGLER * costs.others)
-        + costs.transfer
-        + ROUND_TRIP_SECONDS
-    )
+    wave = costs.chunk.generation(costs.steps) * CONTENTION * workers / ceiling
+    process = waves * wave / serial_share + costs.transfer + ROUND_TRIP_SECONDS
     return serial, process
+
+
+def modelled_ceiling(others: float, cores: int, workers: int) -> float:
+    """The ceiling :func:`cores_ceiling` would measure, modelled from the load: ``workers``
+    processes' fair share of the ``cores`` beside ``others`` runnable tasks against one
+    process's, less :data:`STRAGGLER` per task."""
+    serial_share = min(1.0, cores / (others + 1))
+    worker_share = min(1.0, cores / (others + workers))
+    return workers * worker_share / serial_share / (1 + STRAGGLER * others)
 
 
 def decide(
@@ -139,6 +162,8 @@ def decide(
     )
     if generations:
         figures += f" (+{startup:.2g} s to start them, over {generations} generations)"
+    if costs.ceiling is not None:
+        figures += f" (the cores' ceiling {costs.ceiling:.2f}x)"
     if costs.others >= 0.5:
         figures += f", next to {costs.others:.1f} other runnable tasks"
     name = "process" if speedup >= MIN_SPEEDUP else "serial"
@@ -158,6 +183,67 @@ def unpreempted_clock() -> float:
     except (OSError, IndexError, ValueError):
         waited = 0.0
     return time.perf_counter() - waited
+
+
+#: The ceiling's loop in a bare interpreter, for :func:`cores_ceiling`: burns the number of
+#: iterations each line of its input says, answering a line when done, until its input ends.
+_BURNER = """import sys
+for line in sys.stdin:
+    x = 0.0
+    for i in range(int(line)):
+        x = (x * 0.5 + i) % 7.0
+    sys.stdout.write("done\\n")
+    sys.stdout.flush()
+"""
+
+
+def _burn(n: int) -> float:
+    x = 0.0
+    for i in range(n):
+        x = (x * 0.5 + i) % 7.0
+    return x
+
+
+def cores_ceiling(
+    workers: int, work: int = CEILING_WORK, turns: int = CEILING_TURNS
+) -> float | None:
+    """The cores' ceiling right now: how many times faster ``work`` iterations of a pure-Python
+    loop finish split over ``workers`` processes (this one and ``workers - 1`` copies started
+    here) than in this process alone, on the wall clock, the two in turns (ratio of the
+    medians). What it takes in: other tasks' load, "cores" that share a physical core or a
+    host with other guests (on the measured VM two busy processes ran 1.3-1.9 times as fast
+    as one, and it moved by the minute) and the split waiting for its slowest part. None if
+    the copies cannot be started."""
+    if workers < 2:
+        return None
+    share = -(-work // workers)
+    command = [sys.executable, "-I", "-S", "-c", _BURNER]
+    copies: list[subprocess.Popen[bytes]] = []
+    alone: list[float] = []
+    split: list[float] = []
+    try:
+        for _ in range(workers - 1):
+            copies.append(subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE))
+        pipes = [(copy.stdin, copy.stdout) for copy in copies if copy.stdin and copy.stdout]
+        for _ in range(turns + 1):  # the first split is not timed: the copies start up
+            t = time.perf_counter()
+            _burn(work)
+            alone.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            for to_copy, _ in pipes:
+                to_copy.write(b"%d\n" % share)
+                to_copy.flush()
+            _burn(share)
+            if not all(from_copy.readline() == b"done\n" for _, from_copy in pipes):
+                return None
+            split.append(time.perf_counter() - t)
+    except OSError:
+        return None
+    finally:
+        for copy in copies:
+            copy.kill()
+            copy.wait()
+    return min(float(workers), statistics.median(alone[1:]) / statistics.median(split[1:]))
 
 
 def _horizon(spec: RolloutSpec) -> int | None:
@@ -333,4 +419,7 @@ def probe_costs(
     gen_steps = longest if longest < steps else (horizon or steps)
     transfer = _transfer_seconds(params[:population])
     load = float(np.mean(runs.others)) if runs.others else 0.0
-    return Costs(timed[serial_batch], timed[chunk], gen_steps, transfer, build, load, steps)
+    ceiling = cores_ceiling(min(math.ceil(population / chunk), available_cores()))
+    return Costs(
+        timed[serial_batch], timed[chunk], gen_steps, transfer, build, load, steps, ceiling
+    )

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -28,7 +29,9 @@ from hyper_trainers.core.evaluators.costs import (
     STRAGGLER,
     BatchCost,
     Costs,
+    cores_ceiling,
     decide,
+    modelled_ceiling,
     predict,
     probe_costs,
 )
@@ -316,6 +319,30 @@ def test_predict_models_waves_chunks_and_load():
     serial, process = predict(loaded, 100, 2, 2, options)
     assert serial == pytest.approx(6.0)
     assert process == pytest.approx(4 * CONTENTION * (1 + 2 * STRAGGLER) + ROUND_TRIP_SECONDS)
+
+
+def test_predict_reads_the_measured_ceiling():
+    """What the cores give the workers, measured (issue 31: the VM's two cores ran two busy
+    processes 1.3-1.9 times as fast as one; modelled from the load alone, auto took 1.34x
+    where process was slower), replaces the load's model; on idle cores the two agree."""
+    costs = Costs(BatchCost(1.0, 0.0), BatchCost(0.6, 0.0), steps=1)
+    serial, modelled = predict(costs, 100, 2, 2, EvaluatorOptions())
+    assert modelled_ceiling(0.0, 2, 2) == 2.0
+    assert predict(replace(costs, ceiling=2.0), 100, 2, 2, EvaluatorOptions()) == (
+        serial,
+        modelled,
+    )
+    _, measured = predict(replace(costs, ceiling=1.3), 100, 2, 2, EvaluatorOptions())
+    assert measured == pytest.approx(0.6 * CONTENTION * 2 / 1.3 + ROUND_TRIP_SECONDS)
+    assert decide(costs, 100, 2, EvaluatorOptions()).name == "process"  # 1.45x predicted
+    choice = decide(replace(costs, ceiling=1.3), 100, 2, EvaluatorOptions())
+    assert choice.name == "serial" and "the cores' ceiling 1.30x" in choice.reason
+
+
+def test_cores_ceiling_times_the_split_against_one_process():
+    assert cores_ceiling(1) is None  # nothing to split
+    ceiling = cores_ceiling(2, work=20_000, turns=3)
+    assert ceiling is not None and 0.0 < ceiling <= 2.0
 
 
 def test_auto_with_one_core_never_probes():
