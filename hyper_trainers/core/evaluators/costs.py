@@ -186,13 +186,14 @@ def unpreempted_clock() -> float:
 
 
 #: The ceiling's loop in a bare interpreter, for :func:`cores_ceiling`: burns the number of
-#: iterations each line of its input says, answering a line when done, until its input ends.
-_BURNER = """import sys
+#: iterations each line of its input says and answers the seconds it took, until its input ends.
+_BURNER = """import sys, time
 for line in sys.stdin:
+    t = time.perf_counter()
     x = 0.0
     for i in range(int(line)):
         x = (x * 0.5 + i) % 7.0
-    sys.stdout.write("done\\n")
+    sys.stdout.write("%r\\n" % (time.perf_counter() - t))
     sys.stdout.flush()
 """
 
@@ -212,8 +213,10 @@ def cores_ceiling(
     here) than in this process alone, on the wall clock, the two in turns (ratio of the
     medians). What it takes in: other tasks' load, "cores" that share a physical core or a
     host with other guests (on the measured VM two busy processes ran 1.3-1.9 times as fast
-    as one, and it moved by the minute) and the split waiting for its slowest part. None if
-    the copies cannot be started."""
+    as one, and it moved by the minute) and the split waiting for its slowest part. Each part
+    is timed where it runs, so that the pipes' latency, which a generation pays once (and
+    the model as :data:`ROUND_TRIP_SECONDS`), is not counted in every turn: under heavy load
+    it made the split slower than one process. None if the copies cannot be started."""
     if workers < 2:
         return None
     share = -(-work // workers)
@@ -229,15 +232,14 @@ def cores_ceiling(
             t = time.perf_counter()
             _burn(work)
             alone.append(time.perf_counter() - t)
-            t = time.perf_counter()
             for to_copy, _ in pipes:
                 to_copy.write(b"%d\n" % share)
                 to_copy.flush()
+            t = time.perf_counter()
             _burn(share)
-            if not all(from_copy.readline() == b"done\n" for _, from_copy in pipes):
-                return None
-            split.append(time.perf_counter() - t)
-    except OSError:
+            mine = time.perf_counter() - t
+            split.append(max([mine] + [float(from_copy.readline()) for _, from_copy in pipes]))
+    except (OSError, ValueError):  # a copy that could not start or died answers b""
         return None
     finally:
         for copy in copies:
