@@ -36,10 +36,11 @@ QUICK = {
     "paper_calibration.py": (["--quick", "--out", "{out}"], "calibration.md"),
     "scenario_parsing.py": (["--repeats", "1"], "paper-starts"),
 }
-#: script → lines its quick mode prints besides its table: the ceiling (issue 31), and the
-#: peers' table when the bench extra is installed (without it, a notice line per peer)
+#: script → lines its quick mode prints besides its table: the ceiling and neat-python's
+#: ParallelEvaluator (issue 31), and the peers' table when the bench extra is installed
+#: (without it, a notice line per peer)
 ALSO = {
-    "evaluation_throughput.py": ["ceiling: pure-Python loop"],
+    "evaluation_throughput.py": ["ceiling: pure-Python loop", "(d)/(b) = "],
     "env_throughput.py": [
         "ViVAE / peer" if importlib.util.find_spec("envpool") else "EnvPool CartPole-v1",
         "ViVAE / peer" if importlib.util.find_spec("gymnax") else "gymnax CartPole-v1",
