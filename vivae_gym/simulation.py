@@ -253,8 +253,9 @@ class Simulation:
             x, y, heading = pose.x, pose.y, pose.heading
             if config.start_position_noise > 0:
                 dx, dy = rng.uniform(-config.start_position_noise, config.start_position_noise, 2)
-                x = min(max(x + dx, 0.0), self.scenario.width)
-                y = min(max(y + dy, 0.0), self.scenario.height)
+                left, top, width, height = self.scenario.tile_at(x, y)  # an atlas: its track's
+                x = min(max(x + dx, left), left + width)
+                y = min(max(y + dy, top), top + height)
             if config.start_heading_noise > 0:
                 heading += rng.uniform(-config.start_heading_noise, config.start_heading_noise)
             self.start_index[i] = index
