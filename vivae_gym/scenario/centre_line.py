@@ -51,6 +51,13 @@ class CentreLine:
         """Its length, px."""
         return float(self._lengths.sum())
 
+    @property
+    def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`project` measures on, per segment: its start point and vector (px),
+        its length and the arc position of its start (px); copies, so that a compiled
+        projection (:mod:`vivae_gym.progress`) reads the very numbers this one does."""
+        return self.points.copy(), self._segments.copy(), self._lengths.copy(), self._arc.copy()
+
     def project(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each position's nearest point on the loop: its arc position in [0, length) and its
         distance, px (``positions``: ``(T, 2)``)."""
