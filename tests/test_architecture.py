@@ -42,7 +42,7 @@ COMPOSED = {"auto": ("serial", "process")}
 VIVAE_LAYERS = (
     ("scenario",),
     ("raster", "damping", "robot", "control", "kernels", "chipmunk", "memory", "world"),
-    ("sensors", "rays", "lookup", "config", "simulation"),
+    ("sensors", "rays", "lookup", "config", "progress", "simulation"),
     ("rendering",),
     ("checks", "faces", "keys", "env", "vector_env", "parallel"),
     ("", "demo", "play"),

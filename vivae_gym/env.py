@@ -163,11 +163,11 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         actions = check_action(action, (1, 2))
         try:
-            progress, began = self.simulation.step(actions)
+            rewards, began = self.simulation.step(actions)
         except ValueError:
             raise_if_not_finite(actions)
             raise
-        reward = float(progress[0])
+        reward = float(rewards[0])
         terminated = bool(self.collided(began, self._none)[0])
         observation = self.simulation.observe()[0]
         if self.render_mode == "human":

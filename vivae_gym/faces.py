@@ -147,6 +147,15 @@ class Face:
         return self.simulation.sensors.grid
 
     @property
+    def absent_info(self) -> dict[str, str]:
+        """The info keys this env reports on other scenarios but not on this one, each with
+        why: a trainer asked to score by one says so (``progress`` needs a centre line)."""
+        if self.scenario.centre_lines:
+            return {}
+        reason = f"scenario {self.scenario.name!r} has no centre line (no road loop to measure"
+        return {"progress": reason + " progress along)"}
+
+    @property
     def copy_nbytes(self) -> int:
         """Bytes one env copy (robot) holds: what a trainer's memory check counts per copy."""
         return self.simulation.copy_nbytes

@@ -3,7 +3,7 @@
 ``vivae_gym.parallel_env(scenario="convoy")`` gives one agent per start pose of the scenario,
 ``robot_0, robot_1, …`` in document order, all in one arena of one :class:`Simulation` (a team
 of ``len(scenario.robots)``): they collide with each other and their distance rays see each
-other. Each agent has the single env's observation and action spaces, reward (its progress) and
+other. Each agent has the single env's observation and action spaces, reward (the distance it drove) and
 info, so a one-robot scenario's only agent is ``gymnasium.make("ViVAE-Road-v0")`` bit for bit.
 Needs the ``multiagent`` extra (pettingzoo); see ``docs/multi_robot.md``.
 """
@@ -144,7 +144,7 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
             action = check_action(actions[agent], (1, 2), f"action of {agent}")
             self._actions[self._index[agent]] = action[0]
         try:
-            progress, began = simulation.step(self._actions)
+            reward, began = simulation.step(self._actions)
         except ValueError:
             raise_if_not_finite(self._actions, self.possible_agents)
             raise
@@ -162,7 +162,7 @@ class ViVAEParallelEnv(Face, ParallelEnv, EzPickle):
         for agent in live:
             j = self._index[agent]
             observations[agent] = observation[j]
-            rewards[agent] = float(progress[j])
+            rewards[agent] = float(reward[j])
             terminations[agent] = bool(ended[j])
             truncations[agent] = truncate
             infos[agent] = simulation.info_of(j)

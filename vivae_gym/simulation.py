@@ -25,6 +25,7 @@ from . import kernels
 from .config import BYTES_PER_SENSOR, FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
 from .lookup import cell_lookup
+from .progress import Progress
 from .raster import friction_raster
 from .rays import RayTargets
 from .robot import DT, RobotSpec
@@ -182,6 +183,10 @@ class Simulation:
         self._fresh_factor, self._stale_factor = np.ones(n), np.ones(n)
 
         self.ray_targets = RayTargets(self.world, self.robot)
+        #: Each robot's progress along the road's centre line; None: the scenario has none.
+        self.progress = Progress(scenario.centre_lines, n) if scenario.centre_lines else None
+        #: The keys of :meth:`info`, in order (``progress`` with a centre line).
+        self.info_keys = self.INFO_KEYS + (("progress",) if self.progress is not None else ())
 
     def _bind_views(self) -> None:
         """Name the columns of the world's state ([angle, x, y, vx, vy, ω] per body, world
@@ -272,6 +277,8 @@ class Simulation:
         world.settle(np.concatenate([robots, movables]))
         world.renew(tiles)
         self._pose()
+        if self.progress is not None:
+            self.progress.start(self.position, robots)
         reset_bodies = np.concatenate([robots, movables])
         self.damping_position[reset_bodies] = self.position[reset_bodies]
         self.previous_speed[mask] = 0.0
@@ -302,6 +309,8 @@ class Simulation:
         self.world.write()
         self.world.settle(np.array([robot]))
         self._pose()
+        if self.progress is not None:  # a move by hand is not driven
+            self.progress.move(self.position, np.array([robot]))
         self.damping_position[robot] = self.position[robot]
         mask = np.zeros(n, dtype=bool)
         mask[robot] = True
@@ -336,8 +345,8 @@ class Simulation:
         self._stale_factor[mask] = own[mask]
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Advance every robot one step; returns each robot's progress (distance moved over the
-        distance at top speed: the reward) and its new collisions.
+        """Advance every robot one step; returns each robot's reward (distance moved over the
+        unit of :func:`fitness_unit`) and its new collisions.
 
         ``actions`` is a float ``(N, 2)`` array (:func:`vivae_gym.env.check_action`), clipped to
         [-1, 1]; a non-finite action is refused with a ValueError before anything moves.
@@ -370,7 +379,7 @@ class Simulation:
         self.position = stale  # reuse the stale buffer
         # This step's fresh factor becomes the next step's stale one.
         self._stale_factor, self._fresh_factor = self._fresh_factor, self._stale_factor
-        progress = np.empty(n)
+        reward = np.empty(n)
         kernels.after_physics(
             world.state,
             world.body_origin,
@@ -382,13 +391,15 @@ class Simulation:
             self._fresh_factor,
             self.odometer,
             self.fitness_unit,
-            progress,
+            reward,
         )
+        if self.progress is not None:
+            self.progress.advance(self.position)
         self._clock += 1
         began = world.robot_contacts()
         if began is not world.no_contacts:
             self.collisions += began
-        return progress, began
+        return reward, began
 
     # ------------------------------------------------------------------ sensing
     def observe(self) -> np.ndarray:
@@ -420,7 +431,13 @@ class Simulation:
         """Each robot's average speed so far (:func:`average_speed`), the paper's fitness."""
         return average_speed(self.odometer, self.steps, self.fitness_unit)
 
-    #: The keys of :meth:`info`, in order.
+    def average_progress(self) -> np.ndarray:
+        """Each robot's net progress along its centre line so far over ``steps · unit``, by
+        the formula of :func:`average_speed` (needs a centre line)."""
+        assert self.progress is not None, "info_keys holds progress only with a centre line"
+        return average_speed(self.progress.total, self.steps, self.fitness_unit)
+
+    #: The keys of :meth:`info` every scenario has, in order (:attr:`info_keys`: this one's).
     INFO_KEYS = (
         "x",
         "y",
@@ -433,9 +450,10 @@ class Simulation:
     )
 
     def info(self, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index.
+        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index, and
+        progress with a centre line.
 
-        ``keys`` (a subset of :data:`INFO_KEYS`) computes only those entries, with the same
+        ``keys`` (a subset of :attr:`info_keys`) computes only those entries, with the same
         arithmetic: the lean per-step path of an evaluator that reads one fitness key.
         """
         if keys is not None:
@@ -443,7 +461,7 @@ class Simulation:
         n = self.num_envs
         x, y = self.position[:n].T.copy()  # one copy for both columns
         odometer = self.odometer.copy()
-        return {
+        info = {
             "x": x,
             "y": y,
             "heading": np.remainder(self._robot_angle + math.pi, 2 * math.pi) - math.pi,
@@ -453,11 +471,16 @@ class Simulation:
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
         }
+        if self.progress is not None:
+            info["progress"] = self.average_progress()
+        return info
 
     def _info_entry(self, key: str) -> np.ndarray:
         """One entry of :meth:`info`, computed as :meth:`info` computes it."""
         if key == "average_speed":
             return self.average_speed()
+        if key == "progress":
+            return self.average_progress()
         return self.info()[key]
 
     def info_of(self, index: int) -> dict[str, float | int]:
@@ -466,7 +489,7 @@ class Simulation:
         angle, _, _, vx, vy, _ = self.world.state[index].tolist()
         odometer = float(self.odometer[index])  # float()/int() beat .item() on one element
         steps = self._clock - int(self._reset_clock[index])
-        return {
+        info: dict[str, float | int] = {
             "x": x,
             "y": y,
             "heading": (angle + math.pi) % (2 * math.pi) - math.pi,
@@ -476,6 +499,10 @@ class Simulation:
             "collisions": int(self.collisions[index]),
             "start_index": int(self.start_index[index]),
         }
+        if self.progress is not None:
+            total = float(self.progress.total[index])
+            info["progress"] = float(average_speed(total, steps, self.fitness_unit))
+        return info
 
     # ------------------------------------------------------------------ rendering
     def frame(self, index: int = 0) -> Frame:

@@ -101,7 +101,7 @@ class ViVAEVectorEnv(Face, VectorEnv):
         # Every key is present for every env: one shared, read-only mask per key.
         present = np.ones(num_envs, dtype=bool)
         present.flags.writeable = False
-        self._present = {f"_{key}": present for key in self.simulation.INFO_KEYS}
+        self._present = {f"_{key}": present for key in self.simulation.info_keys}
         self._info_keys: tuple[str, ...] | None = None  # None: every key (see select_info)
         self._renderers: list[Any] = []
 
@@ -193,14 +193,14 @@ class ViVAEVectorEnv(Face, VectorEnv):
         if keys is None:
             self._info_keys = None
         else:
-            self._info_keys = tuple(k for k in keys if k in self.simulation.INFO_KEYS)
+            self._info_keys = tuple(k for k in keys if k in self.simulation.info_keys)
 
     def current_info(self, keys: Sequence[str] | None = None) -> dict[str, Any]:
         """Internal: the info the last :meth:`step` (or :meth:`reset`) would have returned with
         ``select_info(keys)``; lets an evaluator skip the entries during ``select_info(())``
         and read them once, when it needs them."""
         if keys is not None:
-            keys = tuple(k for k in keys if k in self.simulation.INFO_KEYS)
+            keys = tuple(k for k in keys if k in self.simulation.info_keys)
         return self._info(keys)
 
     def _info(self, keys: tuple[str, ...] | None | Literal[True] = True) -> dict[str, Any]:

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hyper_trainers.core.traits import env_traits
 from hyper_trainers.core.typed_config import ConfigError
 
 #: the measures computed from the rewards; any other is an ``info`` key
@@ -88,9 +89,13 @@ __all__ = ["FITNESS_BUILTINS", "episode_fitness", "info_key", "played_fitness"]
 
 def check_fitness(env: Any, fitness: str) -> None:
     """An info-key fitness must be reported by the env (checked after one step, before a run
-    starts): ConfigError naming the keys it reports."""
+    starts): ConfigError naming why, when the env says (its ``absent_info`` trait), else the
+    keys it reports."""
     if fitness in FITNESS_BUILTINS:
         return
+    reason = env_traits(env).absent_info.get(fitness)
+    if reason is not None:
+        raise ConfigError(f"env.fitness '{fitness}' is not reported by this env: {reason}")
     _, info = env.reset(seed=0)
     if fitness not in info:
         _, _, _, _, info = env.step(env.action_space.sample())

@@ -18,6 +18,9 @@ them all, and another env that sets them gets the same treatment:
 ``default_fitness``      the fitness measure when ``env.fitness`` is not given: ``return``,
                          ``mean_reward`` or an info key (ViVAE: ``average_speed``)
 ``action_names``         the actions' names, for pictures of the network (ViVAE: the wheels)
+``absent_info``          ``{info key: why it is not reported}``: keys the env reports elsewhere
+                         but not as built (ViVAE: ``progress`` on a scenario without a centre
+                         line), so that a fitness asking for one fails naming the cause
 ``scenario``             something :mod:`vivae_gym.rendering` can draw a trajectory on
 vector ``select_info``   ``select_info(keys)`` / ``current_info(keys)`` on the native vector
 and ``current_info``     env: it may skip building the info entries nobody reads (fast info)
@@ -35,8 +38,8 @@ looked up among the env families that installed packages declare, as entry point
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from importlib import metadata
 from typing import Any
 
@@ -61,6 +64,7 @@ class EnvTraits:
         default_fitness: the fitness measure when none is configured.
         action_names: the actions' names, for pictures.
         scenario: what a trajectory picture is drawn on (None: no pictures).
+        absent_info: info keys the env does not report as built, each with why.
     """
 
     sensor_polar: np.ndarray | None = None
@@ -70,6 +74,7 @@ class EnvTraits:
     default_fitness: str = GENERIC_FITNESS
     action_names: tuple[str, ...] | None = None
     scenario: Any = None
+    absent_info: Mapping[str, str] = field(default_factory=dict)
 
 
 def _positive_int(value: Any) -> int | None:
@@ -107,6 +112,9 @@ def env_traits(env: Any) -> EnvTraits:
             polar = None
     fitness = getattr(unwrapped, "default_fitness", GENERIC_FITNESS)
     names = getattr(unwrapped, "action_names", None)
+    absent = getattr(unwrapped, "absent_info", None)
+    if not isinstance(absent, Mapping):
+        absent = {}
     return EnvTraits(
         sensor_polar=polar,
         observation_grid=_grid(getattr(unwrapped, "observation_grid", None)),
@@ -115,6 +123,7 @@ def env_traits(env: Any) -> EnvTraits:
         default_fitness=fitness if isinstance(fitness, str) and fitness else GENERIC_FITNESS,
         action_names=tuple(map(str, names)) if isinstance(names, Sequence) else None,
         scenario=getattr(unwrapped, "scenario", None),
+        absent_info={str(k): str(v) for k, v in absent.items() if isinstance(v, str)},
     )
 
 
