@@ -3,9 +3,9 @@
 ``vivae_gym.parallel_env(scenario="convoy")`` gives one agent per start pose of the scenario,
 ``robot_0, robot_1, …`` in document order, all in one arena of one :class:`Simulation` (a team
 of ``len(scenario.robots)``): they collide with each other and their distance rays see each
-other. Each agent has the single env's observation and action spaces, reward (the distance it drove) and
-info, so a one-robot scenario's only agent is ``gymnasium.make("ViVAE-Road-v0")`` bit for bit.
-Needs the ``multiagent`` extra (pettingzoo); see ``docs/multi_robot.md``.
+other. Each agent has the single env's observation and action spaces, reward (the distance
+it drove) and info, so a one-robot scenario's only agent is ``gymnasium.make("ViVAE-Road-v0")``
+bit for bit. Needs the ``multiagent`` extra (pettingzoo); see ``docs/multi_robot.md``.
 """
 
 from __future__ import annotations

@@ -18,7 +18,9 @@ projected for hundreds of robots would cost more than the step. So each centre l
 of buckets, built once a process: a cell lists the segments that can hold the nearest point of
 a point in it (those within the nearest's distance of the cell's centre plus its diagonal),
 nearest the centre first, each with a lower bound on its distance, so the search stops at the
-first bound past the nearest found: one or two distances on the road. A point off the grid, or
+first bound past the nearest found: one or two distances on the road, a ``hypot`` only where
+the squared distance does not rule a segment out. A cell's list is one block of memory, so a
+robot's projection reads a few cache lines. A point off the grid, or
 past a full bucket, compares with every segment; ties go to the lowest index, as numpy's
 argmin. Every numba function here inlines only what this file defines (the note on numba's
 cache in :mod:`vivae_gym.kernels`).
@@ -26,6 +28,7 @@ cache in :mod:`vivae_gym.kernels`).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 from collections.abc import Sequence
@@ -60,32 +63,28 @@ class Tables:
         grids: ``(L, 5)`` per line: its grid's origin x, y (px), cell size (px), its loop's
             length (px) and half of it.
         sizes: ``(L, 5)`` per line: its grid's columns and rows, its first cell in
-            ``buckets``, its first segment and its last + 1.
-        buckets: ``(cells, 2)`` each cell's first entry in ``candidates`` and their number.
-        cut: ``(cells,)`` the bound of the first candidate a full bucket left out (inf: none).
-        candidates: the cells' segments (indices into ``segments``), nearest the centre first.
-        bounds: each candidate's lower bound on the distance to it of a point of its cell.
+            ``starts``, its first segment and its last + 1.
+        starts: ``(cells,)`` where each cell's block begins in ``blocks``.
+        blocks: per cell: the bound of the first segment a full bucket left out (inf: none
+            was), the number of candidates, then each candidate's segment (its index in its
+            line) and its bound, a lower bound on the distance to it of the cell's points.
     """
 
     segments: np.ndarray
     grids: np.ndarray
     sizes: np.ndarray
-    buckets: np.ndarray
-    cut: np.ndarray
-    candidates: np.ndarray
-    bounds: np.ndarray
+    starts: np.ndarray
+    blocks: np.ndarray
 
-    def arguments(self) -> tuple[np.ndarray, ...]:
-        """The arrays, in the kernels' order of arguments."""
-        return (
-            self.segments,
-            self.grids,
-            self.sizes,
-            self.buckets,
-            self.cut,
-            self.candidates,
-            self.bounds,
-        )
+    @functools.cached_property
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arrays as two, what the kernels take (fewer arguments, a cheaper call): the
+        floats (segments, grids, blocks) and the integers (the counts of segments, lines,
+        cells and block entries, then sizes and starts), unpacked by :func:`_unpack`."""
+        counts = [len(self.segments), len(self.grids), len(self.starts), len(self.blocks)]
+        reals = np.concatenate([self.segments.ravel(), self.grids.ravel(), self.blocks])
+        ints = np.concatenate([np.array(counts, np.int64), self.sizes.ravel(), self.starts])
+        return reals, ints
 
 
 def _segment_rows(line: CentreLine) -> np.ndarray:
@@ -106,7 +105,7 @@ def _gaps(xy: np.ndarray, segments: np.ndarray) -> np.ndarray:
     return np.hypot(*(part - t[..., None] * d).transpose(2, 0, 1))
 
 
-def _buckets(segments: np.ndarray) -> tuple[np.ndarray, ...]:
+def _buckets(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One line's grid (origin x, y, cell size, columns, rows) and its buckets
     (:func:`_fill_buckets`): coarse cells of :data:`COARSE` × :data:`COARSE` cells choose
     among all segments first (numpy), their cells among the coarse cell's choice."""
@@ -120,12 +119,10 @@ def _buckets(segments: np.ndarray) -> tuple[np.ndarray, ...]:
     centres = lo + (np.stack(np.meshgrid(np.arange(ccols), np.arange(crows)), -1) + 0.5) * big
     gaps = _gaps(centres.reshape(-1, 2), segments)
     choice = gaps <= gaps.min(axis=1, keepdims=True) + big * math.sqrt(2) + SLACK
-    buckets, cut = np.zeros((cols * rows, 2), np.int64), np.zeros(cols * rows)
-    candidates = np.zeros(cols * rows * BUCKET, np.int64)
-    bounds = np.zeros(cols * rows * BUCKET)
-    used = _fill_buckets(segments, choice, lo, cell, cols, rows, buckets, cut, candidates, bounds)
-    grid = np.array([lo[0], lo[1], cell, cols, rows])
-    return grid, buckets, cut, candidates[:used].copy(), bounds[:used].copy()
+    starts = np.zeros(cols * rows, np.int64)
+    blocks = np.zeros(cols * rows * (2 + 2 * BUCKET))
+    used = _fill_buckets(segments, choice, lo, cell, cols, rows, starts, blocks)
+    return np.array([lo[0], lo[1], cell, cols, rows]), starts, blocks[:used].copy()
 
 
 @njit(cache=True, nogil=True)
@@ -136,18 +133,16 @@ def _fill_buckets(
     cell: float,
     cols: int,
     rows: int,
-    buckets: np.ndarray,
-    cut: np.ndarray,
-    candidates: np.ndarray,
-    bounds: np.ndarray,
+    starts: np.ndarray,
+    blocks: np.ndarray,
 ) -> int:
-    """Each cell's bucket: the segments of its coarse cell's ``choice`` (a mask per coarse
-    cell, row-major) within the nearest one's distance of the cell's centre plus the cell's
-    diagonal, nearest first, at most :data:`BUCKET` (``buckets``: where they start, how
-    many). A candidate's bound is its distance to the centre less half the diagonal and
-    :data:`SLACK`, below the distance to it of any point of the cell, so once a bound passes
-    the nearest distance found no later candidate is nearer; ``cut`` is the bound of the
-    first left out (inf: none was), past which every segment is. Returns the entries written."""
+    """Each cell's block (:attr:`Tables.blocks`): the segments of its coarse cell's ``choice``
+    (a mask per coarse cell, row-major) within the nearest one's distance of the cell's centre
+    plus the cell's diagonal, nearest first, at most :data:`BUCKET`. A candidate's bound is its
+    distance to the centre less half the diagonal and :data:`SLACK`, below the distance to it
+    of any point of the cell, so once a bound passes the nearest distance found no later
+    candidate is nearer, nor, when the bucket is full, any segment left out past the cut.
+    Returns the entries written."""
     half_diagonal = cell * math.sqrt(2.0) / 2.0
     ccols = (cols + COARSE - 1) // COARSE
     gaps, kept = np.empty(segments.shape[0]), np.empty(segments.shape[0], np.int64)
@@ -160,7 +155,8 @@ def _fill_buckets(
                 x, y = lo[0] + (col + 0.5) * cell, lo[1] + (row + 0.5) * cell
                 nearest = math.inf
                 for j in range(chosen.shape[0]):
-                    gaps[j] = _gap(x, y, segments, chosen[j])[0]
+                    ex, ey, _ = _foot(x, y, segments, chosen[j])
+                    gaps[j] = math.hypot(ex, ey)
                     nearest = min(nearest, gaps[j])
                 n = 0
                 for j in range(chosen.shape[0]):
@@ -174,13 +170,13 @@ def _fill_buckets(
                             m = j
                     gaps[i], gaps[m] = gaps[m], gaps[i]
                     kept[i], kept[m] = kept[m], kept[i]
-                c = row * cols + col
-                buckets[c, 0], buckets[c, 1] = used, min(n, BUCKET)
-                cut[c] = gaps[BUCKET] - half_diagonal - SLACK if n > BUCKET else math.inf
+                starts[row * cols + col] = used
+                blocks[used] = gaps[BUCKET] - half_diagonal - SLACK if n > BUCKET else math.inf
+                blocks[used + 1] = min(n, BUCKET)
+                used += 2
                 for i in range(min(n, BUCKET)):
-                    candidates[used] = kept[i]
-                    bounds[used] = gaps[i] - half_diagonal - SLACK
-                    used += 1
+                    blocks[used], blocks[used + 1] = kept[i], gaps[i] - half_diagonal - SLACK
+                    used += 2
     return used
 
 
@@ -203,34 +199,39 @@ def _built(line: CentreLine) -> tuple[np.ndarray, ...]:
 
 def tables(lines: Sequence[CentreLine]) -> Tables:
     """The kernels' :class:`Tables` of ``lines``."""
-    parts: dict[str, list[np.ndarray]] = {
-        "segments": [],
-        "sizes": [],
-        "buckets": [],
-        "cut": [],
-        "candidates": [],
-        "bounds": [],
-    }
-    grids = []
-    segments = cells = entries = 0
+    segments, grids, sizes, starts, blocks = [], [], [], [], []
+    first = cells = entries = 0
     for line in lines:
-        rows, grid, buckets, cut, candidates, bounds = _built(line)
+        rows, grid, start, block = _built(line)
+        segments.append(rows)
         grids.append([grid[0], grid[1], grid[2], line.length, line.length / 2])
-        shape = [int(grid[3]), int(grid[4]), cells, segments, segments + len(rows)]
-        parts["sizes"].append(np.array(shape, dtype=np.int64))
-        parts["segments"].append(rows)
-        parts["buckets"].append(buckets + [entries, 0])
-        parts["cut"].append(cut)
-        parts["candidates"].append(candidates + segments)
-        parts["bounds"].append(bounds)
-        segments, cells, entries = segments + len(rows), cells + len(cut), entries + len(bounds)
-    joined = {key: np.concatenate(arrays) for key, arrays in parts.items() if key != "sizes"}
-    return Tables(grids=np.array(grids, dtype=np.float64), sizes=np.stack(parts["sizes"]), **joined)
+        sizes.append([int(grid[3]), int(grid[4]), cells, first, first + len(rows)])
+        starts.append(start + entries)
+        blocks.append(block)
+        first, cells, entries = first + len(rows), cells + len(start), entries + len(block)
+    return Tables(
+        segments=np.concatenate(segments),
+        grids=np.array(grids, dtype=np.float64),
+        sizes=np.array(sizes, dtype=np.int64),
+        starts=np.concatenate(starts),
+        blocks=np.concatenate(blocks),
+    )
 
 
-@njit(cache=True, nogil=True)
-def _gap(x: float, y: float, segments: np.ndarray, k: int) -> tuple[float, float]:
-    """Distance of (x, y) to segment ``k`` and where its nearest point lies on it (0..1):
+@njit(cache=True, nogil=True, inline="always")
+def _unpack(reals: np.ndarray, ints: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Segments, grids, blocks, sizes and starts from :attr:`Tables.packed` (views)."""
+    s, n, c, e = ints[0], ints[1], ints[2], ints[3]
+    a = SEGMENT_COLUMNS * s
+    b = a + 5 * n
+    segments, grids = reals[:a].reshape((s, SEGMENT_COLUMNS)), reals[a:b].reshape((n, 5))
+    i = 4 + 5 * n
+    return segments, grids, reals[b : b + e], ints[4:i].reshape((n, 5)), ints[i : i + c]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _foot(x: float, y: float, segments: np.ndarray, k: int) -> tuple[float, float, float]:
+    """(x, y) less its nearest point on segment ``k``, and where that lies on it (0..1):
     :meth:`CentreLine.project`'s operations, in its order."""
     px, py = x - segments[k, 0], y - segments[k, 1]
     dx, dy = segments[k, 2], segments[k, 3]
@@ -239,45 +240,57 @@ def _gap(x: float, y: float, segments: np.ndarray, k: int) -> tuple[float, float
         t = 0.0
     elif t > 1.0:
         t = 1.0
-    return math.hypot(px - t * dx, py - t * dy), t
+    return px - t * dx, py - t * dy, t
 
 
-@njit(cache=True, nogil=True)
+#: a squared distance this much above the nearest's is farther for sure (the rounding of a
+#: square sum and of ``hypot`` is within 1e-15 of it), so its ``hypot`` is not needed
+FARTHER = 1.0 + 1e-12
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _project(
     x: float,
     y: float,
     line: int,
     segments: np.ndarray,
     grids: np.ndarray,
+    blocks: np.ndarray,
     sizes: np.ndarray,
-    buckets: np.ndarray,
-    cut: np.ndarray,
-    candidates: np.ndarray,
-    bounds: np.ndarray,
+    starts: np.ndarray,
 ) -> tuple[float, float]:
     """(x, y)'s arc position on ``line`` (px, in [0, length)) and its distance to it (px), at
     the first of its nearest segments: among its cell's candidates, or all of the line's off
-    the grid and past a full bucket."""
+    the grid and past a full bucket. Distances compare as ``np.hypot``'s (the first of equal
+    ones kept), a ``hypot`` computed only where the squared distance does not rule it out."""
     ox, oy, cell, length = grids[line, 0], grids[line, 1], grids[line, 2], grids[line, 3]
-    cols, rows = sizes[line, 0], sizes[line, 1]
+    cols, rows, first = sizes[line, 0], sizes[line, 1], sizes[line, 3]
     fx, fy = (x - ox) / cell, (y - oy) / cell
-    best, along, k = math.inf, 0.0, -1
+    best, square, along, k = math.inf, math.inf, 0.0, -1
     everything = True
     if fx >= 0.0 and fy >= 0.0 and fx < cols and fy < rows:  # False for NaN
-        c = sizes[line, 2] + int(fy) * cols + int(fx)
-        for j in range(buckets[c, 0], buckets[c, 0] + buckets[c, 1]):
-            if bounds[j] > best:  # this one and every later one is farther
+        o = starts[sizes[line, 2] + int(fy) * cols + int(fx)]
+        for j in range(o + 2, o + 2 + 2 * int(blocks[o + 1]), 2):  # nearest the centre first
+            if blocks[j + 1] > best:  # this one and every later one is farther
                 break
-            s = candidates[j]
-            gap, t = _gap(x, y, segments, s)
+            s = first + int(blocks[j])
+            ex, ey, t = _foot(x, y, segments, s)
+            q = ex * ex + ey * ey
+            if k >= 0 and q > square * FARTHER:
+                continue
+            gap = math.hypot(ex, ey)
             if k < 0 or gap < best or (gap == best and s < k):
-                best, along, k = gap, t, s
-        everything = cut[c] <= best
+                best, square, along, k = gap, q, t, s
+        everything = blocks[o] <= best  # a full bucket's left-out segments may be nearer
     if everything:
-        for s in range(sizes[line, 3], sizes[line, 4]):
-            gap, t = _gap(x, y, segments, s)
+        for s in range(first, sizes[line, 4]):
+            ex, ey, t = _foot(x, y, segments, s)
+            q = ex * ex + ey * ey
+            if k >= 0 and q > square * FARTHER:
+                continue
+            gap = math.hypot(ex, ey)
             if k < 0 or gap < best or (gap == best and s < k):
-                best, along, k = gap, t, s
+                best, square, along, k = gap, q, t, s
     return (segments[k, 6] + along * segments[k, 5]) % length, best
 
 
@@ -286,56 +299,39 @@ def _place(
     position: np.ndarray,
     robots: np.ndarray,
     choose: bool,
-    line: np.ndarray,
-    arc: np.ndarray,
-    total: np.ndarray,
-    segments: np.ndarray,
-    grids: np.ndarray,
-    sizes: np.ndarray,
-    buckets: np.ndarray,
-    cut: np.ndarray,
-    candidates: np.ndarray,
-    bounds: np.ndarray,
+    state: np.ndarray,
+    reals: np.ndarray,
+    ints: np.ndarray,
 ) -> None:
     """Put ``robots`` at the arc position of where they are; ``choose``: on their nearest
-    line (the first of equally near ones), their progress back to 0."""
-    tables = (segments, grids, sizes, buckets, cut, candidates, bounds)
+    line (the first of equally near ones), their progress back to 0. ``state`` holds each
+    robot's line, arc position and progress (:class:`Progress`)."""
+    segments, grids, blocks, sizes, starts = _unpack(reals, ints)
     for r in robots:
         x, y = position[r, 0], position[r, 1]
         if not choose:
-            arc[r] = _project(x, y, line[r], *tables)[0]
+            on = int(state[0, r])
+            state[1, r] = _project(x, y, on, segments, grids, blocks, sizes, starts)[0]
             continue
         best = math.inf
-        for candidate in range(grids.shape[0]):
-            a, gap = _project(x, y, candidate, *tables)
-            if candidate == 0 or gap < best:
-                best, line[r], arc[r] = gap, candidate, a
-        total[r] = 0.0
+        for line in range(grids.shape[0]):
+            a, gap = _project(x, y, line, segments, grids, blocks, sizes, starts)
+            if line == 0 or gap < best:
+                best, state[0, r], state[1, r] = gap, line, a
+        state[2, r] = 0.0
 
 
 @njit(cache=True, nogil=True)
-def _advance(
-    position: np.ndarray,
-    line: np.ndarray,
-    arc: np.ndarray,
-    total: np.ndarray,
-    segments: np.ndarray,
-    grids: np.ndarray,
-    sizes: np.ndarray,
-    buckets: np.ndarray,
-    cut: np.ndarray,
-    candidates: np.ndarray,
-    bounds: np.ndarray,
-) -> None:
+def _advance(position: np.ndarray, state: np.ndarray, reals: np.ndarray, ints: np.ndarray) -> None:
     """Each robot's move along its line since its last arc position, wrapped to under half
-    the loop (:meth:`CentreLine.progress`'s operations), added to ``total``."""
-    tables = (segments, grids, sizes, buckets, cut, candidates, bounds)
-    for r in range(line.shape[0]):
-        on = line[r]
-        a = _project(position[r, 0], position[r, 1], on, *tables)[0]
+    the loop (:meth:`CentreLine.progress`'s operations), added to its progress."""
+    segments, grids, blocks, sizes, starts = _unpack(reals, ints)
+    for r in range(state.shape[1]):
+        on = int(state[0, r])
+        a = _project(position[r, 0], position[r, 1], on, segments, grids, blocks, sizes, starts)[0]
         length, half = grids[on, 3], grids[on, 4]
-        total[r] += (a - arc[r] + half) % length - half
-        arc[r] = a
+        state[2, r] += (a - state[1, r] + half) % length - half
+        state[1, r] = a
 
 
 class Progress:
@@ -350,37 +346,56 @@ class Progress:
         if not lines:
             raise ValueError("progress needs a centre line")
         self.lines = tuple(lines)
-        self.tables = tables(self.lines)
-        #: each robot's centre line (an index of the scenario's), chosen where it was placed
-        self.line = np.zeros(num_envs, dtype=np.int64)
-        #: each robot's arc position on its line at its last step, px
-        self.arc = np.zeros(num_envs)
-        #: each robot's net progress since it was placed, px
-        self.total = np.zeros(num_envs)
+        self._use(tables(self.lines))
+        #: rows of one per robot: its centre line (an index of the scenario's, chosen where
+        #: it was placed), its arc position there at its last step (px), its net progress (px)
+        self.state = np.zeros((3, num_envs))
+
+    @property
+    def line(self) -> np.ndarray:
+        """Each robot's centre line (an index of the scenario's)."""
+        return self.state[0].astype(np.int64)
+
+    @property
+    def arc(self) -> np.ndarray:
+        """Each robot's arc position on its line at its last step, px (a view)."""
+        return self.state[1]
+
+    @property
+    def total(self) -> np.ndarray:
+        """Each robot's net progress since it was placed, px (a view)."""
+        return self.state[2]
+
+    def _use(self, built: Tables) -> None:
+        self.tables = built
+        self._reals, self._ints = built.packed  # bound once: a step's call is the cheaper
 
     def __getstate__(self) -> dict[str, object]:
         """The robots' numbers and the lines; the tables are rebuilt (or found built)."""
         state = self.__dict__.copy()
-        del state["tables"]
+        for derived in ("tables", "_reals", "_ints"):
+            del state[derived]
         return state
 
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
-        self.tables = tables(self.lines)
+        self._use(tables(self.lines))
 
     def start(self, position: np.ndarray, robots: np.ndarray) -> None:
         """``robots`` were just placed at ``position`` (local px, ``(bodies, 2)``): each takes
         its nearest centre line, from 0."""
-        robots = np.asarray(robots, dtype=np.int64)
-        _place(position, robots, True, self.line, self.arc, self.total, *self.tables.arguments())
+        _place(
+            position, np.asarray(robots, dtype=np.int64), True, self.state, self._reals, self._ints
+        )
 
     def move(self, position: np.ndarray, robots: np.ndarray) -> None:
         """``robots`` were put elsewhere by hand (a teleport): they go on from there, the jump
         not counted."""
-        robots = np.asarray(robots, dtype=np.int64)
-        _place(position, robots, False, self.line, self.arc, self.total, *self.tables.arguments())
+        _place(
+            position, np.asarray(robots, dtype=np.int64), False, self.state, self._reals, self._ints
+        )
 
     def advance(self, position: np.ndarray) -> None:
         """Add every robot's move along its line since the last step (``position``: the
         local positions after physics, robots first)."""
-        _advance(position, self.line, self.arc, self.total, *self.tables.arguments())
+        _advance(position, self.state, self._reals, self._ints)

@@ -63,11 +63,17 @@ def average_speed(odometer: Any, steps: Any, unit: float) -> Any:
     """Average speed as a fraction of ``unit`` (px per step): the paper's fitness,
     ``odometer / (steps · unit)``, with at least one step (0 right after a reset).
 
-    The one formula behind every face's ``info["average_speed"]``: on the arrays of a batch
-    (the vector env) or on one robot's numbers (the single and the PettingZoo env), the same
-    floating-point operations in the same order, so the three report the same bits.
+    The one formula behind every face's ``info["average_speed"]`` (and ``info["progress"]``,
+    the net progress along the road in its place): on the arrays of a batch (the vector env)
+    or on one robot's numbers (the single and the PettingZoo env), the same floating-point
+    operations in the same order, so the three report the same bits.
     """
-    return odometer / (np.maximum(steps, 1) * unit)
+    return odometer / unit_distance(steps, unit)
+
+
+def unit_distance(steps: Any, unit: float) -> Any:
+    """``steps · unit`` (px) with at least one step: what :func:`average_speed` divides by."""
+    return np.maximum(steps, 1) * unit
 
 
 def check_batch(
@@ -461,18 +467,19 @@ class Simulation:
         n = self.num_envs
         x, y = self.position[:n].T.copy()  # one copy for both columns
         odometer = self.odometer.copy()
+        distance = unit_distance(self.steps, self.fitness_unit)  # average_speed's, once for both
         info = {
             "x": x,
             "y": y,
             "heading": np.remainder(self._robot_angle + math.pi, 2 * math.pi) - math.pi,
             "speed": np.abs(self._robot_velocity),
             "odometer": odometer,
-            "average_speed": self.average_speed(),
+            "average_speed": self.odometer / distance,
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
         }
         if self.progress is not None:
-            info["progress"] = self.average_progress()
+            info["progress"] = self.progress.total / distance
         return info
 
     def _info_entry(self, key: str) -> np.ndarray:
