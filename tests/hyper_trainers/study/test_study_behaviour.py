@@ -154,6 +154,28 @@ def test_the_route_driver_goes_round_the_loop():
     assert min(laps) > 0.8
 
 
+def test_the_envs_progress_is_the_measure_here_and_pays_the_route_driver_not_the_wrong_way():
+    """``env.fitness=progress`` (``info["progress"]``, the env's own) is this module's progress
+    along the loop, to the bit, over steps × the fitness unit; the route driver scores high on
+    it, the same driver going round the other way below zero."""
+    study = load_study("paper")
+    loop = CentreLine(np.array(study.behaviour.centre_line))
+    route = CentreLine(np.array(study.behaviour.route))
+    scenario = replace(paper_env(0).unwrapped.scenario, centre_lines=(loop,))
+    env = paper_env(0, scenario=scenario)
+    unit = env.unwrapped.simulation.fitness_unit
+    run = drive(env, RouteDriver(route), 0, "progress", None, 0)
+    steps = len(run.positions) - 1
+    assert run.fitness == loop.progress(run.positions)[-1] / (steps * unit)
+    assert 0.7 < run.fitness < 0.9
+    assert env.unwrapped.simulation.average_speed()[0] > run.fitness  # the corners it cut
+    wrong_way = CentreLine(route.points[::-1])
+    back = drive(paper_env(1, scenario=scenario), RouteDriver(wrong_way), 0, "progress", None, 1)
+    assert back.fitness < -0.5 and back.fitness == loop.progress(back.positions)[-1] / (
+        (len(back.positions) - 1) * unit
+    )
+
+
 def test_on_road_counts_the_steps_not_the_start():
     scenario = paper_env(0).unwrapped.scenario
     path = np.array([(570, 440), (570, 415), (570, 300), (300, 200), (570, 200)], float)
