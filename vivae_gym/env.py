@@ -70,6 +70,14 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
     driving flat out on road all the way (the paper task's scale, see ``docs/results.md``).
     ``info["average_speed"]`` carries it during the episode.
 
+    On a scenario whose road loop has a centre line (``scenario.centre_lines``),
+    ``info["progress"]`` is the other measure, on the same scale: the net distance driven
+    forward along the centre line so far over steps × the unit above (each step's move of the
+    nearest point on the line, taken the shorter way round, positive in driving order; 0.0 at
+    reset). Speed anywhere pays in average speed; only the road driven in its direction pays in
+    progress: a route off the road, circling or driving the wrong way does not score.
+    ``hyper-train --set env.fitness=progress`` trains on it (see ``docs/environment.md``).
+
     ## Starting State
 
     The scenario's start pose ``start`` (an index, or ``"random"`` to draw one per reset), at
@@ -105,13 +113,16 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
       (:meth:`get_keys_to_action`), as ``python -m vivae_gym.play`` does.
 
     `info` holds ``x``, ``y`` (px, y down), ``heading`` (rad, 0 = up, clockwise positive),
-    ``speed`` (px/s), ``odometer`` (px), ``average_speed``, ``collisions`` and ``start_index``.
+    ``speed`` (px/s), ``odometer`` (px), ``average_speed``, ``collisions``, ``start_index`` and,
+    with a centre line, ``progress`` (see Rewards); ``absent_info`` says why a key is missing.
 
     ## Version History
 
     * v0: initial release. The grid observation was ``(distances, angles)`` until it was made
       flat (same values, row-major), its shape moving to ``observation_grid``. ``start`` came
-      to take a list of start poses as well (one per reset, by its seed).
+      to take a list of start poses as well (one per reset, by its seed). ``info["progress"]``
+      came with centre lines (nothing else changed: observations, rewards and the other
+      entries are the same bits with and without one).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}

@@ -33,7 +33,8 @@ class EnvConfig:
     kwargs: keyword arguments for ``gymnasium.make``.
     episodes: episodes per individual, averaged.
     fitness: ``return``, ``mean_reward`` or an info key; None = the env's default (ViVAE:
-        ``average_speed``, others ``return``).
+        ``average_speed``, others ``return``; ViVAE's ``progress`` scores the net progress
+        along the road's centre line).
     vectorization: ``auto`` (native vector env when batch-independent), ``native`` or ``sync``.
     max_steps: cap on episode length (for envs without a time limit).
     robots: ``first`` drives the scenario's first robot (one per episode); ``all`` drives every
