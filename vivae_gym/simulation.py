@@ -66,7 +66,8 @@ def average_speed(odometer: Any, steps: Any, unit: float) -> Any:
     The one formula behind every face's ``info["average_speed"]`` (and ``info["progress"]``,
     the net progress along the road in its place): on the arrays of a batch (the vector env)
     or on one robot's numbers (the single and the PettingZoo env), the same floating-point
-    operations in the same order, so the three report the same bits.
+    operations in the same order, so the three report the same bits. A full info divides both
+    entries by one :func:`unit_distance`, the same operations.
     """
     return odometer / unit_distance(steps, unit)
 
@@ -496,19 +497,19 @@ class Simulation:
         angle, _, _, vx, vy, _ = self.world.state[index].tolist()
         odometer = float(self.odometer[index])  # float()/int() beat .item() on one element
         steps = self._clock - int(self._reset_clock[index])
+        distance = float(unit_distance(steps, self.fitness_unit))  # average_speed's divisor
         info: dict[str, float | int] = {
             "x": x,
             "y": y,
             "heading": (angle + math.pi) % (2 * math.pi) - math.pi,
             "speed": math.hypot(vx, vy),
             "odometer": odometer,
-            "average_speed": float(average_speed(odometer, steps, self.fitness_unit)),
+            "average_speed": odometer / distance,
             "collisions": int(self.collisions[index]),
             "start_index": int(self.start_index[index]),
         }
         if self.progress is not None:
-            total = float(self.progress.total[index])
-            info["progress"] = float(average_speed(total, steps, self.fitness_unit))
+            info["progress"] = float(self.progress.total[index]) / distance
         return info
 
     # ------------------------------------------------------------------ rendering
