@@ -15,6 +15,11 @@ after compilation, until ``block_until_ready``), steps/s of the batch and ViVAE 
 optional (``pip install vivae-hyper[bench]``); a peer that is not installed is named in one
 notice line and left out.
 
+``--progress`` measures instead what ``info["progress"]`` costs: the single and the vector env
+on the ``paper`` scenario with its centre line against the same env without it, timed in turns
+in one process (the peer: the env that computes no progress), and the progress kernel's own
+time per step.
+
 ``--multi-robot`` measures instead the four robots of the bundled ``convoy`` scenario: the
 PettingZoo parallel env (``vivae_gym.parallel_env``) against the single env on the same
 scenario, and the team vector env (``team_size=4``) at 1 and 25 arenas. ``--pettingzoo`` runs
@@ -223,6 +228,64 @@ def multi_robot(n, repeats: int) -> None:
         print(f"{name:46s} {rate:14,.0f} {rate / single:9.2f}")
 
 
+#: the paper loop's centre line (``hyper_trainers/study/studies/paper.yaml``), counter-clockwise
+PAPER_CENTRE_LINE = [[570.0, 340.0], [570.0, 70.0], [140.0, 70.0], [140.0, 340.0]]
+
+
+def progress_cost(n, repeats: int) -> None:
+    """Steps/s of the env on ``paper`` with its centre line (progress computed) and without,
+    timed in turns in one process, and the progress kernel's own time per step."""
+    import dataclasses
+
+    from vivae_gym.scenario import CentreLine, load_scenario
+
+    plain = load_scenario("paper")
+    if not plain.centre_lines:  # until paper.svg carries it
+        plain = dataclasses.replace(plain, centre_lines=(CentreLine(np.array(PAPER_CENTRE_LINE)),))
+    without = dataclasses.replace(plain, centre_lines=())
+    print(f"{'paper (steps/s: robot-steps/s)':34s} {'without':>11s} {'with':>11s} "
+          f"{'with / without':>15s} {'kernel µs/step':>15s}")  # fmt: skip
+    action = np.array([0.6, 0.5], np.float32)
+    rates = [
+        single_env_rate("ViVAE-Road-v0", action, n(20_000), 1, scenario=scenario)
+        for scenario in (without, plain)
+    ]
+    for _ in range(repeats - 1):  # in turns, the best of each kept
+        rates = [
+            max(r, single_env_rate("ViVAE-Road-v0", action, n(20_000), 1, scenario=scenario))
+            for r, scenario in zip(rates, (without, plain), strict=True)
+        ]
+    print(f"{'single env':34s} {rates[0]:11,.0f} {rates[1]:11,.0f} {rates[1] / rates[0]:15.2f}")
+    for num_envs, steps in VECTOR_STEPS.items():
+        rates = [0.0, 0.0]
+        for _ in range(repeats):
+            for k, scenario in enumerate((without, plain)):
+                rates[k] = max(rates[k], vector_env_rate(num_envs, n(steps), 1, scenario=scenario))
+        kernel = progress_kernel_time(plain, num_envs, n(steps), repeats)
+        label = f"vector env, N = {num_envs}"
+        print(f"{label:34s} {rates[0]:11,.0f} {rates[1]:11,.0f} {rates[1] / rates[0]:15.2f} "
+              f"{kernel * 1e6:15.2f}")  # fmt: skip
+
+
+def progress_kernel_time(scenario, num_envs: int, steps: int, repeats: int) -> float:
+    """Seconds per step of the progress update alone, the robots spread round the loop."""
+    from vivae_gym.progress import Progress
+
+    line = scenario.centre_lines[0]
+    rng = np.random.default_rng(0)
+    arcs = rng.uniform(0, line.length, num_envs)
+    position = np.array([line.point_at(a) for a in arcs]) + rng.normal(0, 6, (num_envs, 2))
+    progress = Progress(scenario.centre_lines, num_envs)
+    progress.start(position, np.arange(num_envs))
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            progress.advance(position)
+        best = min(best, time.perf_counter() - start)
+    return best / steps
+
+
 def pettingzoo_rate(env) -> tuple[float, float]:
     """PettingZoo's own ``performance_benchmark`` on an AEC env (5 s of random actions, every
     agent stepped in turn): its turns/s and cycles/s, parsed from what it prints."""
@@ -277,6 +340,9 @@ def main(argv: list[str] | None = None) -> None:
         "--multi-robot", action="store_true", help="the parallel and team envs on convoy"
     )
     parser.add_argument(
+        "--progress", action="store_true", help="what info['progress'] costs, on paper"
+    )
+    parser.add_argument(
         "--pettingzoo",
         action="store_true",
         help="PettingZoo's performance_benchmark on the parallel env beside PettingZoo's own",
@@ -289,6 +355,9 @@ def main(argv: list[str] | None = None) -> None:
 
     if args.multi_robot:
         multi_robot(n, args.repeats)
+        return
+    if args.progress:
+        progress_cost(n, args.repeats)
         return
     if args.pettingzoo:
         pettingzoo_benchmark()

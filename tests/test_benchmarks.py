@@ -77,6 +77,23 @@ def test_the_benchmark_runs_and_prints_its_table(script, tmp_path):
         assert expected in output, output[-3000:]
 
 
+@pytest.mark.slow
+def test_the_progress_mode_prints_its_table(tmp_path):
+    """``env_throughput.py --progress``: what ``info["progress"]`` costs (docs/benchmarks.md)."""
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
+    done = subprocess.run(
+        [sys.executable, str(BENCHMARKS / "env_throughput.py"), "--progress", "--quick"]
+        + ["--repeats", "1"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "with / without" in done.stdout and "vector env, N = 1000" in done.stdout
+
+
 RESULTS = BENCHMARKS / "results"
 
 
