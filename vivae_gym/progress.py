@@ -20,10 +20,10 @@ a point in it (those within the nearest's distance of the cell's centre plus its
 nearest the centre first, each with a lower bound on its distance, so the search stops at the
 first bound past the nearest found: one or two distances on the road, a ``hypot`` only where
 the squared distance does not rule a segment out. A cell's list is one block of memory, so a
-robot's projection reads a few cache lines. A point off the grid, or
-past a full bucket, compares with every segment; ties go to the lowest index, as numpy's
-argmin. Every numba function here inlines only what this file defines (the note on numba's
-cache in :mod:`vivae_gym.kernels`).
+robot's projection reads a few cache lines. A point off the grid, or past a full bucket,
+compares with every segment; ties go to the lowest index, as numpy's argmin. Every numba
+function here inlines only what this file defines (the note on numba's cache in
+:mod:`vivae_gym.kernels`).
 """
 
 from __future__ import annotations
@@ -47,6 +47,8 @@ COARSE = 8
 MARGIN = 0.5
 #: a bucket's most candidates (a point past them compares with every segment)
 BUCKET = 16
+#: coarse cells measured at once in the build (bounds its memory: CHUNK × segments distances)
+CHUNK = 16
 #: px added to the bucket bound, far above the rounding of any distance compared
 SLACK = 1e-6
 #: columns of :attr:`Tables.segments`: start x, y, vector x, y, squared length, length, arc of
@@ -117,8 +119,12 @@ def _buckets(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     big = cell * COARSE
     ccols, crows = -(-cols // COARSE), -(-rows // COARSE)
     centres = lo + (np.stack(np.meshgrid(np.arange(ccols), np.arange(crows)), -1) + 0.5) * big
-    gaps = _gaps(centres.reshape(-1, 2), segments)
-    choice = gaps <= gaps.min(axis=1, keepdims=True) + big * math.sqrt(2) + SLACK
+    centres = centres.reshape(-1, 2)
+    choice = np.empty((len(centres), len(segments)), dtype=bool)
+    for lo_row in range(0, len(centres), CHUNK):  # bounded memory for a line of many segments
+        gaps = _gaps(centres[lo_row : lo_row + CHUNK], segments)
+        nearest = gaps.min(axis=1, keepdims=True)
+        choice[lo_row : lo_row + CHUNK] = gaps <= nearest + big * math.sqrt(2) + SLACK
     starts = np.zeros(cols * rows, np.int64)
     blocks = np.zeros(cols * rows * (2 + 2 * BUCKET))
     used = _fill_buckets(segments, choice, lo, cell, cols, rows, starts, blocks)
