@@ -25,6 +25,7 @@ from . import kernels
 from .config import BYTES_PER_SENSOR, FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
 from .lookup import cell_lookup
+from .progress import Progress
 from .raster import friction_raster
 from .rays import RayTargets
 from .robot import DT, RobotSpec
@@ -62,11 +63,18 @@ def average_speed(odometer: Any, steps: Any, unit: float) -> Any:
     """Average speed as a fraction of ``unit`` (px per step): the paper's fitness,
     ``odometer / (steps · unit)``, with at least one step (0 right after a reset).
 
-    The one formula behind every face's ``info["average_speed"]``: on the arrays of a batch
-    (the vector env) or on one robot's numbers (the single and the PettingZoo env), the same
-    floating-point operations in the same order, so the three report the same bits.
+    The one formula behind every face's ``info["average_speed"]`` (and ``info["progress"]``,
+    the net progress along the road in its place): on the arrays of a batch (the vector env)
+    or on one robot's numbers (the single and the PettingZoo env), the same floating-point
+    operations in the same order, so the three report the same bits. A full info divides both
+    entries by one :func:`unit_distance`, the same operations.
     """
-    return odometer / (np.maximum(steps, 1) * unit)
+    return odometer / unit_distance(steps, unit)
+
+
+def unit_distance(steps: Any, unit: float) -> Any:
+    """``steps · unit`` (px) with at least one step: what :func:`average_speed` divides by."""
+    return np.maximum(steps, 1) * unit
 
 
 def check_batch(
@@ -182,6 +190,10 @@ class Simulation:
         self._fresh_factor, self._stale_factor = np.ones(n), np.ones(n)
 
         self.ray_targets = RayTargets(self.world, self.robot)
+        #: Each robot's progress along the road's centre line; None: the scenario has none.
+        self.progress = Progress(scenario.centre_lines, n) if scenario.centre_lines else None
+        #: The keys of :meth:`info`, in order (``progress`` with a centre line).
+        self.info_keys = self.INFO_KEYS + (("progress",) if self.progress is not None else ())
 
     def _bind_views(self) -> None:
         """Name the columns of the world's state ([angle, x, y, vx, vy, ω] per body, world
@@ -273,6 +285,8 @@ class Simulation:
         world.settle(np.concatenate([robots, movables]))
         world.renew(tiles)
         self._pose()
+        if self.progress is not None:
+            self.progress.start(self.position, robots)
         reset_bodies = np.concatenate([robots, movables])
         self.damping_position[reset_bodies] = self.position[reset_bodies]
         self.previous_speed[mask] = 0.0
@@ -303,6 +317,8 @@ class Simulation:
         self.world.write()
         self.world.settle(np.array([robot]))
         self._pose()
+        if self.progress is not None:  # a move by hand is not driven
+            self.progress.move(self.position, np.array([robot]))
         self.damping_position[robot] = self.position[robot]
         mask = np.zeros(n, dtype=bool)
         mask[robot] = True
@@ -337,8 +353,8 @@ class Simulation:
         self._stale_factor[mask] = own[mask]
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Advance every robot one step; returns each robot's progress (distance moved over the
-        distance at top speed: the reward) and its new collisions.
+        """Advance every robot one step; returns each robot's reward (distance moved over the
+        unit of :func:`fitness_unit`) and its new collisions.
 
         ``actions`` is a float ``(N, 2)`` array (:func:`vivae_gym.env.check_action`), clipped to
         [-1, 1]; a non-finite action is refused with a ValueError before anything moves.
@@ -371,7 +387,7 @@ class Simulation:
         self.position = stale  # reuse the stale buffer
         # This step's fresh factor becomes the next step's stale one.
         self._stale_factor, self._fresh_factor = self._fresh_factor, self._stale_factor
-        progress = np.empty(n)
+        reward = np.empty(n)
         kernels.after_physics(
             world.state,
             world.body_origin,
@@ -383,13 +399,15 @@ class Simulation:
             self._fresh_factor,
             self.odometer,
             self.fitness_unit,
-            progress,
+            reward,
         )
+        if self.progress is not None:
+            self.progress.advance(self.position)
         self._clock += 1
         began = world.robot_contacts()
         if began is not world.no_contacts:
             self.collisions += began
-        return progress, began
+        return reward, began
 
     # ------------------------------------------------------------------ sensing
     def observe(self) -> np.ndarray:
@@ -421,7 +439,13 @@ class Simulation:
         """Each robot's average speed so far (:func:`average_speed`), the paper's fitness."""
         return average_speed(self.odometer, self.steps, self.fitness_unit)
 
-    #: The keys of :meth:`info`, in order.
+    def average_progress(self) -> np.ndarray:
+        """Each robot's net progress along its centre line so far over ``steps · unit``, by
+        the formula of :func:`average_speed` (needs a centre line)."""
+        assert self.progress is not None, "info_keys holds progress only with a centre line"
+        return average_speed(self.progress.total, self.steps, self.fitness_unit)
+
+    #: The keys of :meth:`info` every scenario has, in order (:attr:`info_keys`: this one's).
     INFO_KEYS = (
         "x",
         "y",
@@ -434,9 +458,10 @@ class Simulation:
     )
 
     def info(self, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index.
+        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index, and
+        progress with a centre line.
 
-        ``keys`` (a subset of :data:`INFO_KEYS`) computes only those entries, with the same
+        ``keys`` (a subset of :attr:`info_keys`) computes only those entries, with the same
         arithmetic: the lean per-step path of an evaluator that reads one fitness key.
         """
         if keys is not None:
@@ -444,21 +469,27 @@ class Simulation:
         n = self.num_envs
         x, y = self.position[:n].T.copy()  # one copy for both columns
         odometer = self.odometer.copy()
-        return {
+        distance = unit_distance(self.steps, self.fitness_unit)  # average_speed's, once for both
+        info = {
             "x": x,
             "y": y,
             "heading": np.remainder(self._robot_angle + math.pi, 2 * math.pi) - math.pi,
             "speed": np.abs(self._robot_velocity),
             "odometer": odometer,
-            "average_speed": self.average_speed(),
+            "average_speed": self.odometer / distance,
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
         }
+        if self.progress is not None:
+            info["progress"] = self.progress.total / distance
+        return info
 
     def _info_entry(self, key: str) -> np.ndarray:
         """One entry of :meth:`info`, computed as :meth:`info` computes it."""
         if key == "average_speed":
             return self.average_speed()
+        if key == "progress":
+            return self.average_progress()
         return self.info()[key]
 
     def info_of(self, index: int) -> dict[str, float | int]:
@@ -467,16 +498,20 @@ class Simulation:
         angle, _, _, vx, vy, _ = self.world.state[index].tolist()
         odometer = float(self.odometer[index])  # float()/int() beat .item() on one element
         steps = self._clock - int(self._reset_clock[index])
-        return {
+        distance = float(unit_distance(steps, self.fitness_unit))  # average_speed's divisor
+        info: dict[str, float | int] = {
             "x": x,
             "y": y,
             "heading": (angle + math.pi) % (2 * math.pi) - math.pi,
             "speed": math.hypot(vx, vy),
             "odometer": odometer,
-            "average_speed": float(average_speed(odometer, steps, self.fitness_unit)),
+            "average_speed": odometer / distance,
             "collisions": int(self.collisions[index]),
             "start_index": int(self.start_index[index]),
         }
+        if self.progress is not None:
+            info["progress"] = float(self.progress.total[index]) / distance
+        return info
 
     # ------------------------------------------------------------------ rendering
     def frame(self, index: int = 0) -> Frame:

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hyper_trainers.core.traits import env_traits
 from hyper_trainers.core.typed_config import ConfigError
 
 #: the measures computed from the rewards; any other is an ``info`` key
@@ -103,10 +104,13 @@ def reported_keys(env: Any) -> set[str]:
 
 def check_fitness(env: Any, fitness: str, keys: set[str] | None = None) -> None:
     """An info-key fitness must be reported by the env (checked after one step, before a run
-    starts; ``keys``: its :func:`reported_keys` if known): ConfigError naming the keys it
-    reports."""
+    starts; ``keys``: its :func:`reported_keys` if known): ConfigError naming why, when the env
+    says (its ``absent_info`` trait), else the keys it reports."""
     if fitness in FITNESS_BUILTINS:
         return
+    reason = env_traits(env).absent_info.get(fitness)
+    if reason is not None:
+        raise ConfigError(f"env.fitness '{fitness}' is not reported by this env: {reason}")
     keys = reported_keys(env) if keys is None else keys
     if fitness not in keys:
         shown = ", ".join(sorted(keys)) or "none"
