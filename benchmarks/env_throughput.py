@@ -228,20 +228,14 @@ def multi_robot(n, repeats: int) -> None:
         print(f"{name:46s} {rate:14,.0f} {rate / single:9.2f}")
 
 
-#: the paper loop's centre line (``hyper_trainers/study/studies/paper.yaml``), counter-clockwise
-PAPER_CENTRE_LINE = [[570.0, 340.0], [570.0, 70.0], [140.0, 70.0], [140.0, 340.0]]
-
-
 def progress_cost(n, repeats: int) -> None:
     """Steps/s of the env on ``paper`` with its centre line (progress computed) and without,
     timed in turns in one process, and the progress kernel's own time per step."""
     import dataclasses
 
-    from vivae_gym.scenario import CentreLine, load_scenario
+    from vivae_gym.scenario import load_scenario
 
     plain = load_scenario("paper")
-    if not plain.centre_lines:  # until paper.svg carries it
-        plain = dataclasses.replace(plain, centre_lines=(CentreLine(np.array(PAPER_CENTRE_LINE)),))
     without = dataclasses.replace(plain, centre_lines=())
     print(f"{'paper (steps/s: robot-steps/s)':34s} {'without':>11s} {'with':>11s} "
           f"{'with / without':>15s} {'kernel µs/step':>15s}")  # fmt: skip

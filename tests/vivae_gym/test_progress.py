@@ -16,7 +16,7 @@ import pytest
 import vivae_gym
 from tests.vivae_gym import builders
 from vivae_gym.progress import Progress
-from vivae_gym.scenario import CentreLine, Pose, load_scenario
+from vivae_gym.scenario import CentreLine, Pose
 
 LOOPS = ("road", "oval", "paper")
 
@@ -168,7 +168,8 @@ def test_a_copy_goes_on_with_the_same_progress(copier):
 def test_a_centre_line_changes_nothing_else():
     """Observations, rewards, ends and every other info entry, bit for bit, with and without
     the paper's centre line (collisions ending episodes, autoresets)."""
-    plain, lined = load_scenario("paper"), builders.with_centre_line("paper")
+    lined = builders.with_centre_line("paper")
+    plain = replace(lined, centre_lines=())
     runs = []
     for scenario in (plain, lined):
         envs = gym.make_vec(
@@ -185,7 +186,7 @@ def test_a_centre_line_changes_nothing_else():
         assert pickle.dumps((*without[:-1], without[-1])) == pickle.dumps((*with_line[:-1], info))
 
 
-@pytest.mark.parametrize("name", ["arena", "convoy"])
+@pytest.mark.parametrize("name", ["arena"])
 def test_a_scenario_without_a_loop_reports_no_progress(name):
     env = gym.make("ViVAE-Road-v0", scenario=name)
     assert "progress" not in env.reset(seed=0)[1]

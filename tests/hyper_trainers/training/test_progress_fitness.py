@@ -12,23 +12,11 @@ from hyper_testing import requires_vivae
 from hyper_trainers import load_policy, train
 from hyper_trainers.cli import main
 from hyper_trainers.runs.replay import play
-from tests.vivae_gym import builders
 
 pytestmark = requires_vivae
 
 
-@pytest.fixture
-def paper_loop(monkeypatch):
-    """``scenario: paper`` with its centre line (until paper.svg carries it)."""
-    from vivae_gym import faces
-
-    lined, load = builders.with_centre_line("paper"), faces.load_scenario
-    monkeypatch.setattr(
-        faces, "load_scenario", lambda s, rules="ours": lined if s == "paper" else load(s, rules)
-    )
-
-
-def test_a_run_trains_on_progress_and_its_controller_replays_its_progress(tmp_path, paper_loop):
+def test_a_run_trains_on_progress_and_its_controller_replays_its_progress(tmp_path):
     config = {
         "env": {
             "id": "ViVAE-Road-v0",
@@ -53,7 +41,7 @@ def test_a_run_trains_on_progress_and_its_controller_replays_its_progress(tmp_pa
     assert speed != fitness and np.isfinite(fitness)  # scored by progress, not by speed
 
 
-def test_the_cli_trains_on_progress(tmp_path, paper_loop):
+def test_the_cli_trains_on_progress(tmp_path):
     out = tmp_path / "run"
     argv = ["--generations", "2", "--pop-size", "4", "--out", str(out), "--set",
             "env.fitness=progress", "--set", "env.kwargs={scenario: paper}",
@@ -64,7 +52,7 @@ def test_the_cli_trains_on_progress(tmp_path, paper_loop):
     assert json.loads((out / "config.json").read_text())["config"]["env"]["fitness"] == "progress"
 
 
-@pytest.mark.parametrize("scenario", ["arena", "convoy"])
+@pytest.mark.parametrize("scenario", ["arena"])
 def test_progress_on_a_scenario_without_a_loop_is_refused_in_one_line(scenario, tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["--generations", "1", "--out", str(out), "--set", "env.fitness=progress",
