@@ -15,6 +15,13 @@ after compilation, until ``block_until_ready``), steps/s of the batch and ViVAE 
 optional (``pip install vivae-hyper[bench]``); a peer that is not installed is named in one
 notice line and left out.
 
+``--against REV`` times the vector env of git revision ``REV`` beside this checkout's, in the
+same run: REV is checked out into a temporary detached worktree (removed afterwards), and the two
+vector envs are timed in turns, each in a fresh process importing its own ``vivae_gym``, at
+N = 100 and 1000 (``--quick``: 10 and 100), best of ``--repeats`` turns; prints robot-steps/s of
+both and this / REV. E.g. ``--against 4a49923`` (the last commit with one pymunk space for the
+whole batch, before "one pymunk space per arena").
+
 ``--multi-robot`` measures instead the four robots of the bundled ``convoy`` scenario: the
 PettingZoo parallel env (``vivae_gym.parallel_env``) against the single env on the same
 scenario, and the team vector env (``team_size=4``) at 1 and 25 arenas. ``--pettingzoo`` runs
@@ -25,8 +32,14 @@ parallel env as an AEC env, beside PettingZoo's butterfly envs pistonball and co
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import subprocess
+import sys
+import tempfile
 import time
+from collections.abc import Iterator
+from pathlib import Path
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -99,6 +112,57 @@ def vector_env_rate(num_envs: int, steps: int, repeats: int, **kwargs) -> float:
     rate = best_rate(run, steps, repeats) * num_envs
     envs.close()
     return rate
+
+
+#: This checkout's root, the ``vivae_gym`` that ``--against`` times as "this".
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@contextlib.contextmanager
+def checkout(rev: str) -> Iterator[Path]:
+    """A temporary detached git worktree of ``rev`` (removed on exit)."""
+    folder = Path(tempfile.mkdtemp(prefix="vivae-against-"))
+    tree = folder / "tree"
+    git = ["git", "-C", str(ROOT)]
+    added = subprocess.run(
+        [*git, "worktree", "add", "--detach", str(tree), rev], capture_output=True, text=True
+    )
+    if added.returncode:
+        folder.rmdir()
+        raise SystemExit(f"--against {rev}: git worktree add failed: {added.stderr.strip()}")
+    try:
+        yield tree
+    finally:
+        subprocess.run([*git, "worktree", "remove", "--force", str(tree)], capture_output=True)
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+
+
+def vector_rate_of(root: Path, num_envs: int, steps: int) -> float:
+    """One timing of the vector env of the ``vivae_gym`` under ``root``, in a fresh process."""
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    command = [sys.executable, __file__, "--vector-rate", str(num_envs), str(steps), str(root)]
+    done = subprocess.run(command, env=env, capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f"timing {root} failed:\n{done.stderr.strip()}")
+    return float(done.stdout.split()[-1])
+
+
+def against(rev: str, sizes, n, repeats: int) -> None:
+    """This checkout's vector env and ``rev``'s, timed in turns (see the module docstring)."""
+    with checkout(rev) as tree:
+        rates: dict[tuple[str, int], float] = {}
+        for num_envs in sizes:
+            for turn in range(repeats):
+                for name, root in (("this", ROOT), (rev, tree)):
+                    print(f"timing {name}, N = {num_envs} ({turn + 1}/{repeats}) ...", flush=True)
+                    rate = vector_rate_of(root, num_envs, n(VECTOR_STEPS[num_envs]))
+                    rates[name, num_envs] = max(rates.get((name, num_envs), 0.0), rate)
+    print()
+    print(f"{'vector env (robot-steps/s)':32s} {'this':>12s} {rev:>12s} {'this / ' + rev:>16s}")
+    for num_envs in sizes:
+        mine, theirs = rates["this", num_envs], rates[rev, num_envs]
+        print(f"{f'N = {num_envs}':32s} {mine:12,.0f} {theirs:12,.0f} {mine / theirs:16.2f}")
 
 
 def envpool_rate(num_envs: int, steps: int, repeats: int) -> float:
@@ -281,8 +345,20 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="PettingZoo's performance_benchmark on the parallel env beside PettingZoo's own",
     )
+    parser.add_argument(
+        "--against",
+        metavar="REV",
+        help="time git revision REV's vector env beside this one's, in the same run",
+    )
+    parser.add_argument("--vector-rate", nargs=3, help=argparse.SUPPRESS)  # one timing (--against)
     args = parser.parse_args(argv)
     scale = 0.1 if args.quick else 1.0
+    if args.vector_rate:
+        num_envs, steps, root = args.vector_rate
+        if not Path(vivae_gym.__file__).resolve().is_relative_to(Path(root).resolve()):
+            raise SystemExit(f"imported {vivae_gym.__file__}, not the vivae_gym under {root}")
+        print(vector_env_rate(int(num_envs), int(steps), 1))
+        return
 
     def n(steps: int) -> int:
         return max(int(steps * scale), 10)
@@ -292,6 +368,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.pettingzoo:
         pettingzoo_benchmark()
+        return
+    if args.against:
+        against(args.against, (10, 100) if args.quick else (100, 1000), n, args.repeats)
         return
 
     print("measuring CartPole-v1 ...", flush=True)

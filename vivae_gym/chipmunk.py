@@ -143,6 +143,138 @@ def clear_bias_velocities(bodies: Iterable[pymunk.Body]) -> None:
         pymunk.Body.update_position(body, 0.0)
 
 
+# ---------------------------------------------------------------------- free motion lore
+#: Doubles (8-byte words) of ``cpBody`` the free-motion step reads beyond :data:`LAYOUT`: its two
+#: integration function pointers, m_inv, i_inv, the centre of gravity, force and torque.
+BODY_EXTRA = {"velocity_func": 0, "position_func": 1, "m_inv": 3, "i_inv": 5, "cog": 6, "f": 12}
+BODY_EXTRA_T = 16
+#: Words of ``cpSpace`` from its start: gravity (2), damping, sleepTimeThreshold,
+#: collisionPersistence and stamp (32-bit counters in a word each), curr_dt, then the dynamic
+#: shapes' bounding-box tree and the constraint, arbiter and cached-arbiter collections.
+SPACE_LAYOUT = {
+    "gravity": 1,
+    "damping": 3,
+    "sleep": 5,
+    "persistence": 8,
+    "stamp": 10,
+    "curr_dt": 11,
+    "dynamic_shapes": 18,
+    "constraints": 19,
+    "arbiters": 20,
+    "cached_arbiters": 22,
+}
+#: Words of ``cpBBTree`` (its root node and its 32-bit stamp; pymunk 7's tree holds one word
+#: more before its root than Chipmunk 7.0's) and of a tree node (the shape of a
+#: leaf, NULL in an inner node; its bounding box l, b, r, t; an inner node's two children).
+TREE_LAYOUT = {"root": 7, "stamp": 11}
+NODE_LAYOUT = {"obj": 0, "bb": 1, "a": 6, "b": 7}
+
+
+def _words(cdata):
+    return pb.ffi.cast("uintptr_t *", cdata)
+
+
+def _functions(body: pymunk.Body) -> tuple[int, int]:
+    """A body's velocity and position update functions (chipmunk's own unless replaced)."""
+    words = _words(body._body)
+    return words[BODY_EXTRA["velocity_func"]], words[BODY_EXTRA["position_func"]]
+
+
+def _probe_arena() -> tuple[pymunk.Space, list[pymunk.Body], list[pymunk.Poly], pymunk.Poly]:
+    """A space with a wall and two free boxes: what :func:`free_layout_matches` probes."""
+    space = pymunk.Space()
+    space.gravity, space.damping = (0.0, 0.0), 1.0
+    space.sleep_time_threshold, space.collision_persistence = 7.5, 5
+    wall = pymunk.Poly.create_box(space.static_body, (10.0, 10.0))
+    space.add(wall)
+    bodies, boxes = [], []
+    for x in (100.0, 200.0):
+        body = pymunk.Body(2.0, 3.0)
+        body.position, body.velocity = (x, 50.0), (6.0, -3.0)
+        box = pymunk.Poly.create_box(body, (4.0, 4.0))
+        space.add(body, box)
+        bodies.append(body)
+        boxes.append(box)
+    bodies[0].force, bodies[0].torque = (0.5, 0.25), 0.125
+    return space, bodies, boxes, wall
+
+
+def _u32(address: int, word: int) -> int:
+    """The 32-bit counter at the start of word ``word`` of ``address``."""
+    return int(pb.ffi.cast("unsigned int *", address)[2 * word])
+
+
+def _holds(node: int, box: pymunk.Shape) -> bool:
+    """Whether tree node ``node`` is the leaf of ``box``, its bounding box around the shape's."""
+    doubles, at, bb = pb.ffi.cast("double *", node), NODE_LAYOUT["bb"], box.bb
+    return _words(pb.ffi.cast("void *", node))[NODE_LAYOUT["obj"]] == _address(box._shape) and (
+        doubles[at] <= bb.left
+        and doubles[at + 1] <= bb.bottom
+        and doubles[at + 2] >= bb.right
+        and doubles[at + 3] >= bb.top
+    )
+
+
+def _counts(space: pymunk.Space, names: Sequence[str]) -> list[int]:
+    """How many items the space's collections ``names`` (of :data:`SPACE_LAYOUT`) hold."""
+    words = _words(space._space)
+    return [_u32(words[SPACE_LAYOUT[name]], 0) for name in names]
+
+
+def _body_extra_matches(body: pymunk.Body) -> bool:
+    """Whether :data:`BODY_EXTRA` finds the probe body's numbers and chipmunk's functions."""
+    d, at = _body_doubles(body), BODY_EXTRA
+    numbers = (d[at["m_inv"]], d[at["i_inv"]], d[at["cog"]], d[at["cog"] + 1])
+    forces = (d[at["f"]], d[at["f"] + 1], d[BODY_EXTRA_T])
+    functions = _functions(body)
+    return (
+        numbers == (0.5, 1 / 3.0, 0.0, 0.0)
+        and forces == (0.5, 0.25, 0.125)
+        and functions == _functions(pymunk.Body(1.0, 1.0))
+        and 0 not in functions
+    )
+
+
+@functools.cache
+def free_layout_matches() -> bool:
+    """Whether ``cpSpace``, ``cpBBTree``, its nodes and ``cpBody`` hold what the free-motion
+    step reads where :data:`SPACE_LAYOUT`, :data:`TREE_LAYOUT`, :data:`NODE_LAYOUT` and
+    :data:`BODY_EXTRA` say, probed against what pymunk sets and exposes: a space's settings,
+    its counter and the tree's after three steps, its time step, the tree's two leaves under
+    its root holding the two boxes' shapes, the collections empty and then holding a contact."""
+    if not layout_matches():
+        return False
+    space, bodies, boxes, wall = _probe_arena()
+    words, doubles, at = _words(space._space), pb.ffi.cast("double *", space._space), SPACE_LAYOUT
+    settings = (doubles[at["gravity"]], doubles[at["damping"]], doubles[at["sleep"]])
+    if settings != (0.0, 1.0, 7.5) or _u32(words, at["persistence"]) != 5:
+        return False
+    if not _body_extra_matches(bodies[0]):
+        return False
+    tree = words[at["dynamic_shapes"]]
+    stamps = [_u32(tree, TREE_LAYOUT["stamp"])]
+    for _ in range(3):
+        space.step(0.125)
+        stamps.append(_u32(tree, TREE_LAYOUT["stamp"]))
+    if _u32(words, at["stamp"]) != 3 or doubles[at["curr_dt"]] != space.current_time_step:
+        return False
+    if np.diff(stamps).tolist() != [1, 1, 1]:
+        return False
+    root = _words(pb.ffi.cast("void *", tree))[TREE_LAYOUT["root"]]
+    node = _words(pb.ffi.cast("void *", root))
+    children = {node[NODE_LAYOUT["a"]], node[NODE_LAYOUT["b"]]}
+    if node[NODE_LAYOUT["obj"]] != 0 or len(children) != 2:
+        return False
+    if not all(any(_holds(child, box) for child in children) for box in boxes):
+        return False
+    if _counts(space, ("constraints", "arbiters", "cached_arbiters")) != [0, 0, 0]:
+        return False
+    bodies[0].position, bodies[0].velocity = space.static_body.position, (0.0, 0.0)
+    space.reindex_shapes_for_body(bodies[0])
+    space.step(0.125)
+    return _counts(space, ("constraints", "arbiters", "cached_arbiters")) == [0, 1, 1]
+
+
 #: Words of ``cpSpace`` searched for its shape counter (the struct is longer than this).
 _SPACE_WORDS = 24
 
@@ -251,7 +383,61 @@ def _call_step(typingctx, fn, space, dt):  # noqa: ARG001 - numba's intrinsic si
     return types.void(fn, space, dt), codegen
 
 
+def _int_field(builder, address, word, bits: int):
+    """An LLVM pointer to the ``bits``-bit integer at the start of word ``word`` of ``address``."""
+    words = builder.inttoptr(address, ir.IntType(64).as_pointer())
+    return builder.bitcast(builder.gep(words, [word]), ir.IntType(bits).as_pointer())
+
+
+@intrinsic
+def _load_word(typingctx, address, word):  # noqa: ARG001 - numba's intrinsic signature
+    """The pointer-sized unsigned integer at ``address + 8·word``, or with ``_load_u32`` the
+    32-bit one at its start (widened)."""
+    if not all(isinstance(t, types.Integer) for t in (address, word)):
+        return None
+    return types.uint64(address, word), lambda context, builder, sig, args: builder.load(
+        _int_field(builder, args[0], args[1], 64)
+    )
+
+
+@intrinsic
+def _load_u32(typingctx, address, word):  # noqa: ARG001 - numba's intrinsic signature
+    if not all(isinstance(t, types.Integer) for t in (address, word)):
+        return None
+    return types.uint64(address, word), lambda context, builder, sig, args: builder.zext(
+        builder.load(_int_field(builder, args[0], args[1], 32)), ir.IntType(64)
+    )
+
+
+@intrinsic
+def _store_u32(typingctx, address, word, value):  # noqa: ARG001 - numba's intrinsic signature
+    """Write the low 32 bits of ``value`` at the start of word ``word`` of ``address``."""
+    if not all(isinstance(t, types.Integer) for t in (address, word, value)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        field = _int_field(builder, args[0], args[1], 32)
+        builder.store(builder.trunc(args[2], ir.IntType(32)), field)
+        return context.get_dummy_value()
+
+    return types.void(address, word, value), codegen
+
+
 _A, _P, _V, _W = LAYOUT["a"], LAYOUT["p"], LAYOUT["v"], LAYOUT["w"]
+_BIAS, _F, _T = LAYOUT["bias"], BODY_EXTRA["f"], BODY_EXTRA_T
+_M_INV, _I_INV = BODY_EXTRA["m_inv"], BODY_EXTRA["i_inv"]
+_VELOCITY_FUNC, _POSITION_FUNC = BODY_EXTRA["velocity_func"], BODY_EXTRA["position_func"]
+_STAMP, _CURR_DT = SPACE_LAYOUT["stamp"], SPACE_LAYOUT["curr_dt"]
+_ROOT, _TREE_STAMP = TREE_LAYOUT["root"], TREE_LAYOUT["stamp"]
+_OBJ, _BB, _CHILD_A, _CHILD_B = (
+    NODE_LAYOUT["obj"],
+    NODE_LAYOUT["bb"],
+    NODE_LAYOUT["a"],
+    NODE_LAYOUT["b"],
+)
+#: Room (px) around a predicted bounding box: far more than the last-bit difference between our
+#: prediction of a shape's box and chipmunk's (~1e-10 px at the arenas' 2**20 px coordinates).
+FREE_MARGIN = 1e-6
 
 
 @njit(cache=True, nogil=True)
@@ -303,8 +489,277 @@ def _step(step_fn, spaces, dt):
         _call_step(step_fn, spaces[k], dt)  # type: ignore[call-arg]  # numba passes typingctx
 
 
+@njit(cache=True, nogil=True)
+def _bodies_free(bodies, first, last, functions):
+    """Whether bodies ``first..last-1`` are chipmunk's plain bodies: its own update functions
+    (``functions``: velocity, position), and no force or torque to apply."""
+    for i in range(first, last):
+        address = bodies[i]
+        if (
+            _load_word(address, _VELOCITY_FUNC) != functions[0]  # type: ignore[call-arg]  # numba passes typingctx
+            or _load_word(address, _POSITION_FUNC) != functions[1]  # type: ignore[call-arg]  # numba passes typingctx
+            or _load(address, _F) != 0.0  # type: ignore[call-arg]  # numba passes typingctx
+            or _load(address, _F + 1) != 0.0  # type: ignore[call-arg]  # numba passes typingctx
+            or _load(address, _T) != 0.0  # type: ignore[call-arg]  # numba passes typingctx
+        ):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _predict_boxes(body_of_shape, first, last, dt, vertices, vertex_start, radius, boxes):
+    """Each shape's bounding box after the position update, ``FREE_MARGIN`` wider on each
+    side: boxes[j - first] = [l, b, r, t] for shapes ``first..last-1`` (vertices in body
+    coordinates, a circle's one vertex its centre)."""
+    for j in range(first, last):
+        address = body_of_shape[j]
+        angle = _load(address, _A) + (_load(address, _W) + _load(address, _BIAS + 2)) * dt  # type: ignore[call-arg]  # numba passes typingctx
+        x = _load(address, _P) + (_load(address, _V) + _load(address, _BIAS)) * dt
+        y = _load(address, _P + 1) + (_load(address, _V + 1) + _load(address, _BIAS + 1)) * dt
+        c, s = math.cos(angle), math.sin(angle)
+        left, bottom, right, top = math.inf, math.inf, -math.inf, -math.inf
+        for v in range(vertex_start[j], vertex_start[j + 1]):
+            vx, vy = vertices[v, 0], vertices[v, 1]
+            px, py = c * vx - s * vy + x, s * vx + c * vy + y
+            left, right = min(left, px), max(right, px)
+            bottom, top = min(bottom, py), max(top, py)
+        grow = radius[j] + FREE_MARGIN
+        row = j - first
+        boxes[row, 0], boxes[row, 1] = left - grow, bottom - grow
+        boxes[row, 2], boxes[row, 3] = right + grow, top + grow
+
+
+@njit(cache=True, nogil=True)
+def _overlap(a, b):
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+
+@njit(cache=True, nogil=True)
+def _leaves_hold(tree, shapes, first, last, boxes, stack):
+    """Whether the tree's leaves are exactly shapes ``first..last-1``, each leaf's box holding
+    the shape's predicted box (so that no leaf is reinserted)."""
+    root = _load_word(tree, _ROOT)  # type: ignore[call-arg, var-annotated]  # numba passes typingctx
+    if root == 0:
+        return first == last
+    stack[0], top, leaves = root, 1, 0
+    while top:
+        top -= 1
+        node = stack[top]
+        shape = _load_word(node, _OBJ)
+        if shape == 0:  # an inner node
+            if top + 2 > stack.shape[0]:
+                return False
+            stack[top], stack[top + 1] = _load_word(node, _CHILD_A), _load_word(node, _CHILD_B)
+            top += 2
+            continue
+        j = first
+        while j < last and shapes[j] != shape:
+            j += 1
+        if j == last:
+            return False
+        box = boxes[j - first]
+        if not (
+            _load(node, _BB) <= box[0]
+            and _load(node, _BB + 1) <= box[1]
+            and _load(node, _BB + 2) >= box[2]
+            and _load(node, _BB + 3) >= box[3]
+        ):
+            return False
+        leaves += 1
+    return leaves == last - first
+
+
+@njit(cache=True, nogil=True)
+def _boxes_apart(boxes, count, owner, first, statics):
+    """Whether no predicted box touches a static shape's box or another body's box."""
+    for j in range(count):
+        for k in range(statics.shape[0]):
+            if _overlap(boxes[j], statics[k]):
+                return False
+        for i in range(j):
+            if owner[first + i] != owner[first + j] and _overlap(boxes[i], boxes[j]):
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _integrate(step_fn, space, tree, bodies, first, last, dt):
+    """One ``cpSpaceStep`` of a space in which nothing can touch: what it does then, field by
+    field. Each body's own position update (chipmunk's function, through the body's pointer);
+    the velocity update ``v·damping + (g + f·m_inv)·dt`` with damping 1, no gravity and no
+    force (:func:`_bodies_free`): ``v + 0.0``, as chipmunk rounds it however it was compiled;
+    forces cleared; the space's and the tree's stamps counted on, the time step recorded."""
+    for i in range(first, last):
+        address = bodies[i]
+        _call_step(_load_word(address, _POSITION_FUNC), address, dt)  # type: ignore[call-arg]  # numba passes typingctx
+        for axis in range(2):
+            v = _load(address, _V + axis)
+            force = _load(address, _F + axis) * _load(address, _M_INV)
+            _store(address, _V + axis, v * 1.0 + (0.0 + force) * dt)
+            _store(address, _F + axis, 0.0)
+        w = _load(address, _W)
+        torque = _load(address, _T) * _load(address, _I_INV)
+        _store(address, _W, w * 1.0 + torque * dt)
+        _store(address, _T, 0.0)
+    _store_u32(space, _STAMP, _load_u32(space, _STAMP) + 1)  # type: ignore[call-arg]  # numba passes typingctx
+    _store(space, _CURR_DT, dt)
+    if _load_word(tree, _ROOT) != 0:
+        _store_u32(tree, _TREE_STAMP, _load_u32(tree, _TREE_STAMP) + 1)
+
+
+@njit(cache=True, nogil=True)
+def _free_step(
+    step_fn, dt, spaces, arena, free, bodies, functions, shapes, geometry, boxes, stack, full
+):
+    """One step of every space: ``cpSpaceStep`` where something may touch, :func:`_integrate`
+    where nothing can. ``arena`` is (trees, collections, body_start, shape_start,
+    static_range); ``shapes`` (shape addresses, their bodies' addresses, body index);
+    ``geometry`` (vertices, vertex_start, radius, static boxes). ``full[k]`` says whether
+    space k took a full step; returns how many did."""
+    trees, collections, body_start, shape_start, static_range = arena
+    shape_address, body_of_shape, owner = shapes
+    vertices, vertex_start, radius, statics = geometry
+    count = 0
+    for k in range(spaces.shape[0]):
+        first, last = shape_start[k], shape_start[k + 1]
+        if (
+            free[k]
+            and last - first <= boxes.shape[0]
+            and _arena_free(collections[k], bodies, body_start[k], body_start[k + 1], functions)
+        ):
+            _predict_boxes(body_of_shape, first, last, dt, vertices, vertex_start, radius, boxes)
+            if _leaves_hold(trees[k], shape_address, first, last, boxes, stack) and _boxes_apart(
+                boxes, last - first, owner, first, statics[static_range[k, 0] : static_range[k, 1]]
+            ):
+                _integrate(
+                    step_fn, spaces[k], trees[k], bodies, body_start[k], body_start[k + 1], dt
+                )
+                full[k] = 0
+                continue
+        _call_step(step_fn, spaces[k], dt)  # type: ignore[call-arg]  # numba passes typingctx
+        full[k] = 1
+        count += 1
+    return count
+
+
+@njit(cache=True, nogil=True)
+def _arena_free(collections, bodies, first, last, functions):
+    """No constraint, no arbiter, no cached contact in the space (their collections' counts:
+    ``collections`` holds their addresses), and plain bodies."""
+    for c in range(collections.shape[0]):
+        if _load_u32(collections[c], 0) != 0:  # type: ignore[call-arg]  # numba passes typingctx
+            return False
+    return _bodies_free(bodies, first, last, functions)
+
+
+@njit(cache=True, nogil=True)
+def _each_of(each_fn, spaces, which, iterator, data):
+    """``each_fn(space, iterator, data)`` for every space k with ``which[k]``, in order."""
+    for k in range(spaces.shape[0]):
+        if which[k]:
+            _call3(each_fn, spaces[k], iterator, data)  # type: ignore[call-arg]  # numba passes typingctx
+
+
 def _address(cdata) -> int:
     return int(pb.ffi.cast("uintptr_t", cdata))
+
+
+#: What :func:`free_motion_tables` returns: (free, arena, bodies, functions, shapes, geometry,
+#: boxes, stack), the arrays :func:`_free_step` reads and its scratch space.
+FreeTables = tuple[
+    np.ndarray,
+    tuple[np.ndarray, ...],
+    np.ndarray,
+    np.ndarray,
+    tuple[np.ndarray, ...],
+    tuple[np.ndarray, ...],
+    np.ndarray,
+    np.ndarray,
+]
+#: The most shapes an arena may have for the free-motion test (more: always a full step).
+MAX_FREE_SHAPES = 64
+
+
+def _space_settles_plainly(space: pymunk.Space) -> bool:
+    """Whether a free step of ``space`` is what :func:`_integrate` does: no gravity, no
+    damping, no sleeping, only dynamic bodies centred on their origin, shapes that are polygons
+    or circles."""
+    plain = space.gravity == (0.0, 0.0) and space.damping == 1.0
+    plain = plain and space.sleep_time_threshold == math.inf
+    bodies = space.bodies
+    plain = plain and all(
+        b.body_type == pymunk.Body.DYNAMIC and b.center_of_gravity == (0.0, 0.0) for b in bodies
+    )
+    return plain and all(isinstance(s, pymunk.Poly | pymunk.Circle) for s in space.shapes)
+
+
+def _outline(shape: pymunk.Shape) -> list[tuple[float, float]]:
+    """A dynamic shape's vertices in body coordinates (a circle's: its centre)."""
+    if isinstance(shape, pymunk.Circle):
+        return [(shape.offset.x, shape.offset.y)]
+    assert isinstance(shape, pymunk.Poly), "checked by _space_settles_plainly"
+    return [(v.x, v.y) for v in shape.get_vertices()]
+
+
+def free_motion_tables(spaces: Sequence[pymunk.Space]) -> FreeTables:
+    """What :func:`_free_step` reads of ``spaces``: (free, arena, bodies, functions, shapes,
+    geometry, boxes, stack), see there. Spaces with the same static shapes share their boxes."""
+    words = [_words(s._space) for s in spaces]
+    free = np.array([_space_settles_plainly(s) for s in spaces], dtype=np.uint8)
+    trees = np.array([w[SPACE_LAYOUT["dynamic_shapes"]] for w in words], dtype=np.uint64)
+    collections = np.array(
+        [
+            [w[SPACE_LAYOUT[k]] for k in ("constraints", "arbiters", "cached_arbiters")]
+            for w in words
+        ],
+        dtype=np.uint64,
+    )
+    bodies: list[int] = []
+    body_start, shape_start = [0], [0]
+    shape_address, body_of_shape, owner, vertices, vertex_start, radius = [], [], [], [], [0], []
+    statics: list[tuple[float, ...]] = []
+    static_sets: dict[tuple[tuple[float, ...], ...], tuple[int, int]] = {}
+    static_range = []
+    for space in spaces:
+        for body in space.bodies:
+            for shape in body.shapes:
+                outline = _outline(shape) if isinstance(shape, pymunk.Poly | pymunk.Circle) else []
+                shape_address.append(_address(shape._shape))
+                body_of_shape.append(_address(body._body))
+                owner.append(len(bodies))
+                vertices += outline
+                vertex_start.append(len(vertices))
+                radius.append(shape.radius if hasattr(shape, "radius") else 0.0)
+            bodies.append(_address(body._body))
+        body_start.append(len(bodies))
+        shape_start.append(len(shape_address))
+        fixed = tuple(tuple(s.bb) for s in space.static_body.shapes)
+        if fixed not in static_sets:
+            static_sets[fixed] = (len(statics), len(statics) + len(fixed))
+            statics += fixed
+        static_range.append(static_sets[fixed])
+    arena = (
+        trees,
+        collections,
+        np.array(body_start, dtype=np.intp),
+        np.array(shape_start, dtype=np.intp),
+        np.array(static_range, dtype=np.intp).reshape(-1, 2),
+    )
+    shapes = (
+        np.array(shape_address, dtype=np.uint64),
+        np.array(body_of_shape, dtype=np.uint64),
+        np.array(owner, dtype=np.intp),
+    )
+    geometry = (
+        np.array(vertices, dtype=np.float64).reshape(-1, 2),
+        np.array(vertex_start, dtype=np.intp),
+        np.array(radius, dtype=np.float64),
+        np.array(statics, dtype=np.float64).reshape(-1, 4),
+    )
+    functions = np.array(_functions(pymunk.Body(1.0, 1.0)), dtype=np.uint64)
+    boxes = np.zeros((MAX_FREE_SHAPES, 4))
+    stack = np.zeros(2 * MAX_FREE_SHAPES, dtype=np.uint64)
+    return free, arena, np.array(bodies, dtype=np.uint64), functions, shapes, geometry, boxes, stack
 
 
 class Spaces:
@@ -341,6 +796,10 @@ class Spaces:
         )
         self._each_arbiter = _address(ffi.addressof(lib, "cpSpaceEachCachedArbiter"))
         self._space_step = _address(ffi.addressof(lib, "cpSpaceStep"))
+        #: Which spaces took a full ``cpSpaceStep`` in the last step (the others cannot hold a
+        #: contact, so :meth:`contacts` need not ask them).
+        self.full = np.ones(len(self.spaces), dtype=np.uint8)
+        self._free_tables = free_motion_tables(self.spaces) if free_layout_matches() else None
 
     def read(self, state: np.ndarray) -> None:
         """Fill ``state`` from the bodies."""
@@ -363,10 +822,30 @@ class Spaces:
             if not self.fast:  # pragma: no cover
                 body.velocity, body.angular_velocity = (vx, vy), w
 
-    def step(self, dt: float) -> None:
+    def step(self, dt: float, free_motion: bool = True) -> None:
         """One ``cpSpaceStep`` of every space (without pymunk's Python bookkeeping for
-        callbacks and deferred adds, neither of which the world uses)."""
+        callbacks and deferred adds, neither of which the world uses), or, with
+        ``free_motion``, of every space where something may touch: where nothing can, our
+        compiled loop makes the same step bit for bit (:func:`_integrate`)."""
+        if self.fast and free_motion and self._free_tables is not None and dt != 0.0:
+            free, arena, bodies, functions, shapes, geometry, boxes, stack = self._free_tables
+            _free_step(
+                self._space_step,
+                float(dt),
+                self._spaces,
+                arena,
+                free,
+                bodies,
+                functions,
+                shapes,
+                geometry,
+                boxes,
+                stack,
+                self.full,
+            )
+            return
         if self.fast:
+            self.full[:] = 1
             _step(self._space_step, self._spaces, float(dt))
             return
         for space in self.spaces:  # pragma: no cover
@@ -383,7 +862,7 @@ class Spaces:
             return ints.reshape(-1, 3) if ints.size else None
         array = buffer._int_arr
         array.num = 0
-        _each(self._each_arbiter, self._spaces, *self._contact_args)
+        _each_of(self._each_arbiter, self._spaces, self.full, *self._contact_args)
         num = array.num
         if num == 0:
             return None

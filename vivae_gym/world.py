@@ -195,6 +195,11 @@ class World:
     arrays this class returns or takes follow that order and local coordinates.
     """
 
+    #: Whether arenas in which nothing can touch are stepped by our own loop
+    #: (:meth:`vivae_gym.chipmunk.Spaces.step`): the same bits, faster; False forces a full
+    #: ``cpSpaceStep`` of every arena (what the tests compare it with).
+    free_motion = True
+
     def __init__(
         self,
         scenario: Scenario,
@@ -426,7 +431,7 @@ class World:
     def advance(self, dt: float) -> None:
         """:meth:`write`, one physics step of every arena, :meth:`read`: the per-step round trip."""
         self.write()
-        self._batch.step(dt)
+        self._batch.step(dt, self.free_motion)
         self._batch.read(self.state)
 
     def robot_contacts(self) -> np.ndarray:
