@@ -530,18 +530,22 @@ def _predict_boxes(body_of_shape, first, last, dt, vertices, vertex_start, radiu
 
 
 @njit(cache=True, nogil=True)
-def _overlap(a, b):
-    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+def _overlap(a, i, b, k):
+    """Whether boxes ``a[i]`` and ``b[k]`` ([l, b, r, t]) overlap, as ``cpBBIntersects``."""
+    return a[i, 0] <= b[k, 2] and b[k, 0] <= a[i, 2] and a[i, 1] <= b[k, 3] and b[k, 1] <= a[i, 3]
 
 
 @njit(cache=True, nogil=True)
-def _leaves_hold(tree, shapes, first, last, boxes, stack):
-    """Whether the tree's leaves are exactly shapes ``first..last-1``, each leaf's box holding
-    the shape's predicted box (so that no leaf is reinserted)."""
-    root = _load_word(tree, _ROOT)  # type: ignore[call-arg, var-annotated]  # numba passes typingctx
-    if root == 0:
-        return first == last
-    stack[0], top, leaves = root, 1, 0
+def _observe(collections, tree, shapes, first, last, leaf_boxes, stack):
+    """Whether the space is quiet: no constraint, arbiter or cached contact (the counts of its
+    ``collections``), and its tree's leaves exactly shapes ``first..last-1``, whose leaves'
+    boxes it copies to rows ``first..last-1`` of ``leaf_boxes``. Read after every full step:
+    nothing but a full step changes them (or a renewal, after which they are read too)."""
+    for c in range(collections.shape[0]):
+        if _load_u32(collections[c], 0) != 0:  # type: ignore[call-arg]  # numba passes typingctx
+            return False
+    stack[0] = _load_word(tree, _ROOT)  # type: ignore[call-arg]  # numba passes typingctx
+    top, leaves = (1, 0) if stack[0] != 0 else (0, 0)
     while top:
         top -= 1
         node = stack[top]
@@ -549,7 +553,8 @@ def _leaves_hold(tree, shapes, first, last, boxes, stack):
         if shape == 0:  # an inner node
             if top + 2 > stack.shape[0]:
                 return False
-            stack[top], stack[top + 1] = _load_word(node, _CHILD_A), _load_word(node, _CHILD_B)
+            stack[top] = _load_word(node, _CHILD_A)
+            stack[top + 1] = _load_word(node, _CHILD_B)
             top += 2
             continue
         j = first
@@ -557,38 +562,49 @@ def _leaves_hold(tree, shapes, first, last, boxes, stack):
             j += 1
         if j == last:
             return False
-        box = boxes[j - first]
-        if not (
-            _load(node, _BB) <= box[0]
-            and _load(node, _BB + 1) <= box[1]
-            and _load(node, _BB + 2) >= box[2]
-            and _load(node, _BB + 3) >= box[3]
-        ):
-            return False
+        for side in range(4):
+            leaf_boxes[j, side] = _load(node, _BB + side)
         leaves += 1
     return leaves == last - first
 
 
 @njit(cache=True, nogil=True)
-def _boxes_apart(boxes, count, owner, first, statics):
-    """Whether no predicted box touches a static shape's box or another body's box."""
+def _inside(leaf_boxes, first, last, boxes):
+    """Whether every predicted box lies in its shape's leaf box (so that no leaf is
+    reinserted), as ``cpBBContainsBB``."""
+    for j in range(first, last):
+        row = j - first
+        if not (
+            leaf_boxes[j, 0] <= boxes[row, 0]
+            and leaf_boxes[j, 1] <= boxes[row, 1]
+            and leaf_boxes[j, 2] >= boxes[row, 2]
+            and leaf_boxes[j, 3] >= boxes[row, 3]
+        ):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _boxes_apart(boxes, count, owner, first, statics, static_first, static_last):
+    """Whether no predicted box touches a static shape's box (rows ``static_first`` to
+    ``static_last - 1`` of ``statics``) or another body's box."""
     for j in range(count):
-        for k in range(statics.shape[0]):
-            if _overlap(boxes[j], statics[k]):
+        for k in range(static_first, static_last):
+            if _overlap(boxes, j, statics, k):
                 return False
         for i in range(j):
-            if owner[first + i] != owner[first + j] and _overlap(boxes[i], boxes[j]):
+            if owner[first + i] != owner[first + j] and _overlap(boxes, i, boxes, j):
                 return False
     return True
 
 
 @njit(cache=True, nogil=True)
-def _integrate(step_fn, space, tree, bodies, first, last, dt):
+def _integrate(bodies, first, last, dt):
     """One ``cpSpaceStep`` of a space in which nothing can touch: what it does then, field by
     field. Each body's own position update (chipmunk's function, through the body's pointer);
     the velocity update ``v·damping + (g + f·m_inv)·dt`` with damping 1, no gravity and no
     force (:func:`_bodies_free`): ``v + 0.0``, as chipmunk rounds it however it was compiled;
-    forces cleared; the space's and the tree's stamps counted on, the time step recorded."""
+    forces cleared. The space's and its tree's stamps and time step wait (:func:`_catch_up`)."""
     for i in range(first, last):
         address = bodies[i]
         _call_step(_load_word(address, _POSITION_FUNC), address, dt)  # type: ignore[call-arg]  # numba passes typingctx
@@ -601,55 +617,72 @@ def _integrate(step_fn, space, tree, bodies, first, last, dt):
         torque = _load(address, _T) * _load(address, _I_INV)
         _store(address, _W, w * 1.0 + torque * dt)
         _store(address, _T, 0.0)
-    _store_u32(space, _STAMP, _load_u32(space, _STAMP) + 1)  # type: ignore[call-arg]  # numba passes typingctx
-    _store(space, _CURR_DT, dt)
-    if _load_word(tree, _ROOT) != 0:
-        _store_u32(tree, _TREE_STAMP, _load_u32(tree, _TREE_STAMP) + 1)
 
 
 @njit(cache=True, nogil=True)
-def _free_step(
-    step_fn, dt, spaces, arena, free, bodies, functions, shapes, geometry, boxes, stack, full
-):
+def _catch_up(space, tree, lag, dt):
+    """Count the space's and its tree's stamps on by the ``lag`` steps :func:`_integrate` made
+    (the tree counts only while it holds a shape, as its reindexing does) and record their
+    time step ``dt``: what those full steps would have left, for what reads them next."""
+    if lag == 0:
+        return
+    _store_u32(space, _STAMP, _load_u32(space, _STAMP) + lag)  # type: ignore[call-arg]  # numba passes typingctx
+    _store(space, _CURR_DT, dt)
+    if _load_word(tree, _ROOT) != 0:
+        _store_u32(tree, _TREE_STAMP, _load_u32(tree, _TREE_STAMP) + lag)
+
+
+@njit(cache=True, nogil=True)
+def _catch_up_all(spaces, trees, lag, lag_dt, which):
+    """:func:`_catch_up` of the spaces ``which`` lists."""
+    for k in which:
+        _catch_up(spaces[k], trees[k], lag[k], lag_dt[k])
+        lag[k] = 0
+
+
+@njit(cache=True, nogil=True)
+def _observe_all(arena, plain, quiet, shape_address, leaf_boxes, stack, which):
+    """:func:`_observe` of the spaces ``which`` lists (a space not plain is never quiet)."""
+    trees, collections, _, shape_start, _ = arena
+    for k in which:
+        first, last = shape_start[k], shape_start[k + 1]
+        seen = _observe(collections[k], trees[k], shape_address, first, last, leaf_boxes, stack)
+        quiet[k] = plain[k] and seen
+
+
+@njit(cache=True, nogil=True)
+def _free_step(step_fn, dt, spaces, arena, watch, bodies, functions, shapes, geometry, full):
     """One step of every space: ``cpSpaceStep`` where something may touch, :func:`_integrate`
     where nothing can. ``arena`` is (trees, collections, body_start, shape_start,
-    static_range); ``shapes`` (shape addresses, their bodies' addresses, body index);
-    ``geometry`` (vertices, vertex_start, radius, static boxes). ``full[k]`` says whether
-    space k took a full step; returns how many did."""
+    static_range); ``watch`` (plain, quiet, lag, lag_dt, leaf_boxes, boxes, stack) what is
+    known of each space (see :func:`free_motion_tables`); ``shapes`` (shape addresses, their
+    bodies' addresses, body index); ``geometry`` (vertices, vertex_start, radius, static
+    boxes). ``full[k]`` says whether space k took a full step; returns how many did."""
     trees, collections, body_start, shape_start, static_range = arena
+    plain, quiet, lag, lag_dt, leaf_boxes, boxes, stack = watch
     shape_address, body_of_shape, owner = shapes
     vertices, vertex_start, radius, statics = geometry
     count = 0
     for k in range(spaces.shape[0]):
         first, last = shape_start[k], shape_start[k + 1]
-        if (
-            free[k]
-            and last - first <= boxes.shape[0]
-            and _arena_free(collections[k], bodies, body_start[k], body_start[k + 1], functions)
-        ):
+        if quiet[k] and _bodies_free(bodies, body_start[k], body_start[k + 1], functions):
             _predict_boxes(body_of_shape, first, last, dt, vertices, vertex_start, radius, boxes)
-            if _leaves_hold(trees[k], shape_address, first, last, boxes, stack) and _boxes_apart(
-                boxes, last - first, owner, first, statics[static_range[k, 0] : static_range[k, 1]]
+            if _inside(leaf_boxes, first, last, boxes) and _boxes_apart(
+                boxes, last - first, owner, first, statics, static_range[k, 0], static_range[k, 1]
             ):
-                _integrate(
-                    step_fn, spaces[k], trees[k], bodies, body_start[k], body_start[k + 1], dt
-                )
+                _integrate(bodies, body_start[k], body_start[k + 1], dt)
+                lag[k] += 1
+                lag_dt[k] = dt
                 full[k] = 0
                 continue
+        _catch_up(spaces[k], trees[k], lag[k], lag_dt[k])
+        lag[k] = 0
         _call_step(step_fn, spaces[k], dt)  # type: ignore[call-arg]  # numba passes typingctx
+        seen = _observe(collections[k], trees[k], shape_address, first, last, leaf_boxes, stack)
+        quiet[k] = plain[k] and seen
         full[k] = 1
         count += 1
     return count
-
-
-@njit(cache=True, nogil=True)
-def _arena_free(collections, bodies, first, last, functions):
-    """No constraint, no arbiter, no cached contact in the space (their collections' counts:
-    ``collections`` holds their addresses), and plain bodies."""
-    for c in range(collections.shape[0]):
-        if _load_u32(collections[c], 0) != 0:  # type: ignore[call-arg]  # numba passes typingctx
-            return False
-    return _bodies_free(bodies, first, last, functions)
 
 
 @njit(cache=True, nogil=True)
@@ -664,17 +697,15 @@ def _address(cdata) -> int:
     return int(pb.ffi.cast("uintptr_t", cdata))
 
 
-#: What :func:`free_motion_tables` returns: (free, arena, bodies, functions, shapes, geometry,
-#: boxes, stack), the arrays :func:`_free_step` reads and its scratch space.
+#: What :func:`free_motion_tables` returns: (arena, watch, bodies, functions, shapes,
+#: geometry), the arrays :func:`_free_step` reads and writes.
 FreeTables = tuple[
-    np.ndarray,
-    tuple[np.ndarray, ...],
-    np.ndarray,
-    np.ndarray,
     tuple[np.ndarray, ...],
     tuple[np.ndarray, ...],
     np.ndarray,
     np.ndarray,
+    tuple[np.ndarray, ...],
+    tuple[np.ndarray, ...],
 ]
 #: The most shapes an arena may have for the free-motion test (more: always a full step).
 MAX_FREE_SHAPES = 64
@@ -701,50 +732,48 @@ def _outline(shape: pymunk.Shape) -> list[tuple[float, float]]:
     return [(v.x, v.y) for v in shape.get_vertices()]
 
 
-def free_motion_tables(spaces: Sequence[pymunk.Space]) -> FreeTables:
-    """What :func:`_free_step` reads of ``spaces``: (free, arena, bodies, functions, shapes,
-    geometry, boxes, stack), see there. Spaces with the same static shapes share their boxes."""
-    words = [_words(s._space) for s in spaces]
-    free = np.array([_space_settles_plainly(s) for s in spaces], dtype=np.uint8)
-    trees = np.array([w[SPACE_LAYOUT["dynamic_shapes"]] for w in words], dtype=np.uint64)
-    collections = np.array(
-        [
-            [w[SPACE_LAYOUT[k]] for k in ("constraints", "arbiters", "cached_arbiters")]
-            for w in words
-        ],
-        dtype=np.uint64,
-    )
-    bodies: list[int] = []
-    body_start, shape_start = [0], [0]
-    shape_address, body_of_shape, owner, vertices, vertex_start, radius = [], [], [], [], [0], []
-    statics: list[tuple[float, ...]] = []
-    static_sets: dict[tuple[tuple[float, ...], ...], tuple[int, int]] = {}
-    static_range = []
+def _static_boxes(spaces: Sequence[pymunk.Space]) -> tuple[np.ndarray, np.ndarray]:
+    """The boxes of the spaces' static shapes, and each space's rows of them (spaces with the
+    same static shapes, as a world's arenas, share theirs)."""
+    boxes: list[tuple[float, ...]] = []
+    sets: dict[tuple[tuple[float, ...], ...], tuple[int, int]] = {}
+    rows = []
     for space in spaces:
+        fixed = tuple(tuple(s.bb) for s in space.static_body.shapes)
+        if fixed not in sets:
+            sets[fixed] = (len(boxes), len(boxes) + len(fixed))
+            boxes += fixed
+        rows.append(sets[fixed])
+    return np.array(boxes, dtype=np.float64).reshape(-1, 4), np.array(rows, dtype=np.intp)
+
+
+def free_motion_tables(spaces: Sequence[pymunk.Space]) -> FreeTables:
+    """What :func:`_free_step` reads of ``spaces``: (arena, watch, bodies, functions, shapes,
+    geometry), see there; ``watch`` starts with no space quiet (:meth:`Spaces.observe`)."""
+    words = [_words(s._space) for s in spaces]
+    trees = np.array([w[SPACE_LAYOUT["dynamic_shapes"]] for w in words], dtype=np.uint64)
+    names = ("constraints", "arbiters", "cached_arbiters")
+    collections = np.array([[w[SPACE_LAYOUT[k]] for k in names] for w in words], dtype=np.uint64)
+    bodies: list[int] = []
+    body_start, shape_start, vertex_start = [0], [0], [0]
+    shape_address, body_of_shape, owner, radius = [], [], [], []
+    vertices: list[tuple[float, float]] = []
+    plain = [_space_settles_plainly(s) for s in spaces]
+    for k, space in enumerate(spaces):
         for body in space.bodies:
             for shape in body.shapes:
-                outline = _outline(shape) if isinstance(shape, pymunk.Poly | pymunk.Circle) else []
+                vertices += _outline(shape) if plain[k] else []
+                vertex_start.append(len(vertices))
                 shape_address.append(_address(shape._shape))
                 body_of_shape.append(_address(body._body))
                 owner.append(len(bodies))
-                vertices += outline
-                vertex_start.append(len(vertices))
-                radius.append(shape.radius if hasattr(shape, "radius") else 0.0)
+                radius.append(getattr(shape, "radius", 0.0))
             bodies.append(_address(body._body))
         body_start.append(len(bodies))
         shape_start.append(len(shape_address))
-        fixed = tuple(tuple(s.bb) for s in space.static_body.shapes)
-        if fixed not in static_sets:
-            static_sets[fixed] = (len(statics), len(statics) + len(fixed))
-            statics += fixed
-        static_range.append(static_sets[fixed])
-    arena = (
-        trees,
-        collections,
-        np.array(body_start, dtype=np.intp),
-        np.array(shape_start, dtype=np.intp),
-        np.array(static_range, dtype=np.intp).reshape(-1, 2),
-    )
+        plain[k] = plain[k] and shape_start[-1] - shape_start[-2] <= MAX_FREE_SHAPES
+    statics, static_range = _static_boxes(spaces)
+    arena = (trees, collections, np.array(body_start), np.array(shape_start), static_range)
     shapes = (
         np.array(shape_address, dtype=np.uint64),
         np.array(body_of_shape, dtype=np.uint64),
@@ -754,12 +783,19 @@ def free_motion_tables(spaces: Sequence[pymunk.Space]) -> FreeTables:
         np.array(vertices, dtype=np.float64).reshape(-1, 2),
         np.array(vertex_start, dtype=np.intp),
         np.array(radius, dtype=np.float64),
-        np.array(statics, dtype=np.float64).reshape(-1, 4),
+        statics,
+    )
+    watch = (
+        np.array(plain, dtype=np.uint8),
+        np.zeros(len(spaces), dtype=np.uint8),  # quiet
+        np.zeros(len(spaces), dtype=np.int64),  # lag
+        np.zeros(len(spaces)),  # lag_dt
+        np.zeros((len(shape_address), 4)),  # leaf_boxes
+        np.zeros((MAX_FREE_SHAPES, 4)),  # boxes (scratch)
+        np.zeros(2 * MAX_FREE_SHAPES, dtype=np.uint64),  # stack (scratch)
     )
     functions = np.array(_functions(pymunk.Body(1.0, 1.0)), dtype=np.uint64)
-    boxes = np.zeros((MAX_FREE_SHAPES, 4))
-    stack = np.zeros(2 * MAX_FREE_SHAPES, dtype=np.uint64)
-    return free, arena, np.array(bodies, dtype=np.uint64), functions, shapes, geometry, boxes, stack
+    return arena, watch, np.array(bodies, dtype=np.uint64), functions, shapes, geometry
 
 
 class Spaces:
@@ -800,6 +836,7 @@ class Spaces:
         #: contact, so :meth:`contacts` need not ask them).
         self.full = np.ones(len(self.spaces), dtype=np.uint8)
         self._free_tables = free_motion_tables(self.spaces) if free_layout_matches() else None
+        self.observe()
 
     def read(self, state: np.ndarray) -> None:
         """Fill ``state`` from the bodies."""
@@ -826,30 +863,44 @@ class Spaces:
         """One ``cpSpaceStep`` of every space (without pymunk's Python bookkeeping for
         callbacks and deferred adds, neither of which the world uses), or, with
         ``free_motion``, of every space where something may touch: where nothing can, our
-        compiled loop makes the same step bit for bit (:func:`_integrate`)."""
-        if self.fast and free_motion and self._free_tables is not None and dt != 0.0:
-            free, arena, bodies, functions, shapes, geometry, boxes, stack = self._free_tables
+        compiled loop makes the same step bit for bit (:func:`_integrate`), and the counters
+        such a step moves wait for what reads them next (:meth:`catch_up`)."""
+        tables = self._free_tables
+        if self.fast and free_motion and tables is not None and dt != 0.0:
+            arena, watch, bodies, functions, shapes, geometry = tables
             _free_step(
-                self._space_step,
-                float(dt),
-                self._spaces,
-                arena,
-                free,
-                bodies,
-                functions,
-                shapes,
-                geometry,
-                boxes,
-                stack,
-                self.full,
-            )
+                self._space_step, float(dt), self._spaces, arena, watch, bodies, functions,
+                shapes, geometry, self.full,
+            )  # fmt: skip
             return
         if self.fast:
+            self.catch_up()
             self.full[:] = 1
             _step(self._space_step, self._spaces, float(dt))
+            if tables is not None:
+                tables[1][1][:] = 0  # no space is known to be quiet any more
             return
         for space in self.spaces:  # pragma: no cover
             space.step(dt)
+
+    def catch_up(self, which: np.ndarray | None = None) -> None:
+        """Bring the counters of spaces ``which`` (all by default) that free steps left behind
+        (their stamps and time step) to what full steps would have made them: before anything
+        but a step reads or changes a space (a renewal, a copy)."""
+        if self._free_tables is None:
+            return
+        arena, (_, _, lag, lag_dt, *_) = self._free_tables[:2]
+        which = np.arange(len(self.spaces)) if which is None else np.asarray(which, np.intp)
+        _catch_up_all(self._spaces, arena[0], lag, lag_dt, which)
+
+    def observe(self, which: np.ndarray | None = None) -> None:
+        """Read which of spaces ``which`` (all by default) are quiet, and their tree leaves'
+        boxes: after anything but a step changed them (a renewal)."""
+        if self._free_tables is None:
+            return
+        arena, (plain, quiet, _, _, leaf_boxes, _, stack), _, _, shapes, _ = self._free_tables
+        which = np.arange(len(self.spaces)) if which is None else np.asarray(which, np.intp)
+        _observe_all(arena, plain, quiet, shapes[0], leaf_boxes, stack, which)
 
     def contacts(self) -> np.ndarray | None:
         """(M, 3) records [body a id, body b id, first contact] of touching pairs, or None."""

@@ -341,6 +341,7 @@ class World:
         rebuilt spaces too, ones that its copies rebuild identically: from here on they step the
         same way, bit for bit (and may differ in the last bits from an env never copied).
         """
+        self._batch.catch_up()
         snapshot = pickle.dumps(
             (self.spaces, self.bodies, self.tile_shapes), pickle.HIGHEST_PROTOCOL
         )
@@ -414,8 +415,11 @@ class World:
         in the order they were first added, after the static shapes, rebuilds all of it as
         :meth:`__init__` built it: from an empty tree, with no pairs and no contacts.
         """
-        for tile in np.asarray(tiles, dtype=np.intp).tolist():
+        tiles = np.asarray(tiles, dtype=np.intp)
+        self._batch.catch_up(tiles)
+        for tile in tiles.tolist():
             readd_shapes(self.spaces[tile], self.tile_shapes[tile], self._static_shapes)
+        self._batch.observe(tiles)
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""

@@ -21,10 +21,12 @@ from vivae_gym.world import World
 SCENARIOS = {"road": 1, "paper": 1, "oval": 1, "arena": 1, "convoy": 4}
 
 
-def _episode(scenario: str, team_size: int, free_motion: bool, steps: int = 700):
+def _episode(scenario: str, team_size: int, free_motion: bool, steps: int = 1000):
     """Everything a vector env of 16 robots reports, and its physics state, step by step, driven
     forwards by seeded actions so that robots run into walls, obstacles and each other."""
-    envs = ViVAEVectorEnv(num_envs=16, scenario=scenario, team_size=team_size)
+    envs = ViVAEVectorEnv(
+        num_envs=16, scenario=scenario, team_size=team_size, max_episode_steps=750
+    )  # episodes end and restart: arenas renewed mid-run
     envs.reset(seed=5)
     world = envs.simulation.world
     world.free_motion = free_motion
@@ -80,7 +82,11 @@ def test_a_free_step_leaves_chipmunk_as_a_full_step_does():
                 world.state[:, 3:6] = push
             world.advance(1 / 60)
         free_steps += int((worlds[0]._batch.full == 0).sum())
-        assert _fields(worlds[0]) == _fields(worlds[1])
+        if step % 25 == 24:  # the counters free steps left behind, caught up
+            worlds[0]._batch.catch_up()
+            assert _fields(worlds[0]) == _fields(worlds[1])
+        else:
+            assert _fields(worlds[0])[: len(worlds[0].bodies)] == _fields(worlds[1])[:4]
     assert free_steps > 400
 
 
@@ -98,3 +104,24 @@ def test_a_chipmunk_laid_out_otherwise_steps_every_arena_in_full(monkeypatch):
     finally:
         monkeypatch.undo()
         chipmunk.free_layout_matches.cache_clear()
+
+
+def test_a_renewed_arena_is_watched_anew():
+    """A robot put back near where it stood and renewed, then driven out of its new tree leaf
+    but not out of its old one: chipmunk reinserts its leaf, so this must be a full step."""
+    worlds = [World(load_scenario("road"), 1, 1, RobotSpec()) for _ in range(2)]
+    worlds[1].free_motion = False
+    robot = np.array([0])
+    for world in worlds:
+        world.set_local_pose(robot, np.array([[300.0, 300.0]]), np.array([0.0]))
+        world.write()
+        world.advance(1 / 60)  # at rest: quiet, its leaf box 1.2 px around the robot's
+        world.set_local_pose(robot, np.array([[301.0, 300.0]]), np.array([0.0]))
+        world.write()
+        world.settle(robot)
+        world.renew(robot)  # the new leaf: 1.2 px around the robot at x = 301
+        world.state[0, 3] = -102.0  # 1.7 px to the left: out of it, not out of the old one
+        world.advance(1 / 60)
+    assert worlds[0]._batch.full[0] == 1
+    worlds[0]._batch.catch_up()
+    assert _fields(worlds[0]) == _fields(worlds[1])
