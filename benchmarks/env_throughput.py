@@ -18,9 +18,10 @@ notice line and left out.
 ``--against REV`` times the vector env of git revision ``REV`` beside this checkout's, in the
 same run: REV is checked out into a temporary detached worktree (removed afterwards), and the two
 vector envs are timed in turns, each in a fresh process importing its own ``vivae_gym``, at
-N = 100 and 1000 (``--quick``: 10 and 100), best of ``--repeats`` turns; prints robot-steps/s of
-both and this / REV. E.g. ``--against 4a49923`` (the last commit with one pymunk space for the
-whole batch, before "one pymunk space per arena").
+N = 100 and 1000 (``--quick``: 10 and 100), best of ``--repeats`` turns, each timed by its
+process's CPU time (which other jobs on a shared machine disturb less than wall time); prints
+robot-steps/s of both and this / REV. E.g. ``--against 4a49923``: the last commit with one
+pymunk space for the whole batch, before "one pymunk space per arena".
 
 ``--multi-robot`` measures instead the four robots of the bundled ``convoy`` scenario: the
 PettingZoo parallel env (``vivae_gym.parallel_env``) against the single env on the same
@@ -49,13 +50,13 @@ import numpy as np  # noqa: E402
 import vivae_gym  # noqa: E402, F401
 
 
-def best_rate(run, steps: int, repeats: int) -> float:
-    """Best of ``repeats`` timings of ``run(steps)``, in steps per second."""
+def best_rate(run, steps: int, repeats: int, clock=time.perf_counter) -> float:
+    """Best of ``repeats`` timings of ``run(steps)`` by ``clock``, in steps per second."""
     best = float("inf")
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         run(steps)
-        best = min(best, time.perf_counter() - start)
+        best = min(best, clock() - start)
     return steps / best
 
 
@@ -95,7 +96,9 @@ def parallel_env_rate(steps: int, repeats: int, scenario: str = "convoy") -> flo
     return rate
 
 
-def vector_env_rate(num_envs: int, steps: int, repeats: int, **kwargs) -> float:
+def vector_env_rate(
+    num_envs: int, steps: int, repeats: int, clock=time.perf_counter, **kwargs
+) -> float:
     envs = gym.make_vec(
         "ViVAE-Road-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
     )
@@ -357,7 +360,7 @@ def main(argv: list[str] | None = None) -> None:
         num_envs, steps, root = args.vector_rate
         if not Path(vivae_gym.__file__).resolve().is_relative_to(Path(root).resolve()):
             raise SystemExit(f"imported {vivae_gym.__file__}, not the vivae_gym under {root}")
-        print(vector_env_rate(int(num_envs), int(steps), 1))
+        print(vector_env_rate(int(num_envs), int(steps), 1, time.process_time))
         return
 
     def n(steps: int) -> int:

@@ -77,6 +77,27 @@ def test_the_benchmark_runs_and_prints_its_table(script, tmp_path):
         assert expected in output, output[-3000:]
 
 
+@pytest.mark.slow
+def test_env_throughput_times_another_revision_beside_this_one(tmp_path):
+    """``--against REV`` checks REV out beside this checkout, times both and removes it."""
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
+    command = [sys.executable, str(BENCHMARKS / "env_throughput.py"), "--quick", "--repeats", "1"]
+    done = subprocess.run(
+        [*command, "--against", "HEAD"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=600,
+    )
+    assert done.returncode == 0, (done.stdout + done.stderr)[-3000:]
+    assert "this / HEAD" in done.stdout and "N = 100 " in done.stdout, done.stdout
+    trees = subprocess.run(
+        ["git", "-C", str(ROOT), "worktree", "list"], capture_output=True, text=True
+    ).stdout
+    assert "vivae-against-" not in trees
+
+
 RESULTS = BENCHMARKS / "results"
 
 

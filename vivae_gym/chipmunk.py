@@ -1,6 +1,6 @@
 """What the world reads of chipmunk beyond pymunk's public API, in one place.
 
-Three things, each checked against the pymunk it runs on:
+Four things, each checked against the pymunk it runs on:
 
 * **Stepping many spaces at native speed.** Every arena has a pymunk space of its own (see
   :mod:`vivae_gym.world` for why), so a step of N arenas is N ``cpSpaceStep`` calls, and
@@ -20,6 +20,22 @@ Three things, each checked against the pymunk it runs on:
   contacts by those numbers; an arena renewed at a reset re-adds its shapes numbered as when it
   was built (:func:`readd_shapes`), the counter found by probing a space
   (:func:`shape_counter_slot`).
+
+* **Free motion.** Most robot-steps are a robot driving over road or grass, touching nothing:
+  for an arena in which nothing can touch, ``cpSpaceStep`` only moves the bodies and counts
+  its stamps. :meth:`Spaces.step` makes such steps itself (:func:`_free_step`), with chipmunk's
+  own position update and the same bits everywhere else, and calls ``cpSpaceStep`` only for the
+  arenas where a contact is possible: one that holds a cached contact (chipmunk keeps one for
+  ``collisionPersistence`` steps after the last touch, and warm-starts from it), or where a
+  shape's box after the position update would leave its bounding-box tree leaf's (chipmunk
+  would reinsert it) or touch another shape's box (chipmunk would collide the pair). Then the
+  tree, its pairs and their cached features are left as a full step leaves them, whatever the
+  bodies' order in the tree. It reads ``cpSpace``, ``cpBBTree``, its nodes and more of
+  ``cpBody`` at offsets :func:`free_layout_matches` verifies, and steps every arena in full on
+  a pymunk laid out otherwise. What a free step leaves behind: the space's and tree's stamps
+  and time step until something reads them (:meth:`Spaces.catch_up`), and each shape's cached
+  box and transformed vertices, which chipmunk recomputes first thing in a step and nothing
+  between steps reads.
 
 The pymunk versions this was checked on are the range ``pyproject.toml`` allows.
 """

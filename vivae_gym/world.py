@@ -18,6 +18,11 @@ only its own shapes, so an episode replays bit for bit in any batch, chunk or pr
 reset renews the arena's index (:meth:`World.renew`), so that it replays after other episodes
 in the same env too.
 
+Where nothing can touch (most steps of a robot driving on road or grass), an arena's step is
+made by our own compiled loop, bit for bit as ``cpSpaceStep`` would make it, at a fraction of
+the cost of a thousand spaces' buffers spread over memory (see :mod:`vivae_gym.chipmunk`);
+:attr:`World.free_motion` turns it off.
+
 Every arena sits at the same place, its page's top-left corner at ``ORIGIN`` in world
 coordinates: chipmunk's arithmetic works in absolute coordinates and rounds differently at
 different offsets. The page lies in [2**20, 2**21), where doubles are evenly spaced, which
