@@ -18,6 +18,11 @@ only its own shapes, so an episode replays bit for bit in any batch, chunk or pr
 reset renews the arena's index (:meth:`World.renew`), so that it replays after other episodes
 in the same env too.
 
+Where nothing can touch (most steps of a robot driving on road or grass), an arena's step is
+made by our own compiled loop, bit for bit as ``cpSpaceStep`` would make it, at a fraction of
+the cost of a thousand spaces' buffers spread over memory (see :mod:`vivae_gym.chipmunk`);
+:attr:`World.free_motion` turns it off.
+
 Every arena sits at the same place, its page's top-left corner at ``ORIGIN`` in world
 coordinates: chipmunk's arithmetic works in absolute coordinates and rounds differently at
 different offsets. The page lies in [2**20, 2**21), where doubles are evenly spaced, which
@@ -195,6 +200,11 @@ class World:
     arrays this class returns or takes follow that order and local coordinates.
     """
 
+    #: Whether arenas in which nothing can touch are stepped by our own loop
+    #: (:meth:`vivae_gym.chipmunk.Spaces.step`): the same bits, faster; False forces a full
+    #: ``cpSpaceStep`` of every arena (what the tests compare it with).
+    free_motion = True
+
     def __init__(
         self,
         scenario: Scenario,
@@ -336,6 +346,7 @@ class World:
         rebuilt spaces too, ones that its copies rebuild identically: from here on they step the
         same way, bit for bit (and may differ in the last bits from an env never copied).
         """
+        self._batch.catch_up()
         snapshot = pickle.dumps(
             (self.spaces, self.bodies, self.tile_shapes), pickle.HIGHEST_PROTOCOL
         )
@@ -409,8 +420,11 @@ class World:
         in the order they were first added, after the static shapes, rebuilds all of it as
         :meth:`__init__` built it: from an empty tree, with no pairs and no contacts.
         """
-        for tile in np.asarray(tiles, dtype=np.intp).tolist():
+        tiles = np.asarray(tiles, dtype=np.intp)
+        self._batch.catch_up(tiles)
+        for tile in tiles.tolist():
             readd_shapes(self.spaces[tile], self.tile_shapes[tile], self._static_shapes)
+        self._batch.observe(tiles)
 
     def set_local_pose(self, bodies: np.ndarray, position: np.ndarray, angle: np.ndarray) -> None:
         """Teleport ``bodies`` to local ``position``/``angle`` at rest; :meth:`write` applies it."""
@@ -426,7 +440,7 @@ class World:
     def advance(self, dt: float) -> None:
         """:meth:`write`, one physics step of every arena, :meth:`read`: the per-step round trip."""
         self.write()
-        self._batch.step(dt)
+        self._batch.step(dt, self.free_motion)
         self._batch.read(self.state)
 
     def robot_contacts(self) -> np.ndarray:
