@@ -255,6 +255,30 @@ FARTHER = 1.0 + 1e-12
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _nearer(
+    x: float,
+    y: float,
+    segments: np.ndarray,
+    s: int,
+    best: float,
+    square: float,
+    along: float,
+    k: int,
+) -> tuple[float, float, float, int]:
+    """The nearest so far (distance, its square, where on its segment, the segment) with segment
+    ``s`` considered: ``hypot`` only where the squared distance does not rule it out, the first
+    of equal distances kept."""
+    ex, ey, t = _foot(x, y, segments, s)
+    q = ex * ex + ey * ey
+    if k >= 0 and q > square * FARTHER:
+        return best, square, along, k
+    gap = math.hypot(ex, ey)
+    if k < 0 or gap < best or (gap == best and s < k):
+        return gap, q, t, s
+    return best, square, along, k
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _project(
     x: float,
     y: float,
@@ -280,23 +304,11 @@ def _project(
             if blocks[j + 1] > best:  # this one and every later one is farther
                 break
             s = first + int(blocks[j])
-            ex, ey, t = _foot(x, y, segments, s)
-            q = ex * ex + ey * ey
-            if k >= 0 and q > square * FARTHER:
-                continue
-            gap = math.hypot(ex, ey)
-            if k < 0 or gap < best or (gap == best and s < k):
-                best, square, along, k = gap, q, t, s
+            best, square, along, k = _nearer(x, y, segments, s, best, square, along, k)
         everything = blocks[o] <= best  # a full bucket's left-out segments may be nearer
     if everything:
         for s in range(first, sizes[line, 4]):
-            ex, ey, t = _foot(x, y, segments, s)
-            q = ex * ex + ey * ey
-            if k >= 0 and q > square * FARTHER:
-                continue
-            gap = math.hypot(ex, ey)
-            if k < 0 or gap < best or (gap == best and s < k):
-                best, square, along, k = gap, q, t, s
+            best, square, along, k = _nearer(x, y, segments, s, best, square, along, k)
     return (segments[k, 6] + along * segments[k, 5]) % length, best
 
 

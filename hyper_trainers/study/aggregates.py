@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hyper_trainers.study.statistics import CONFIDENCE
+from hyper_trainers.study.statistics import CONFIDENCE, check_bootstrap
 
 #: bootstrap resamples per interval, as rliable's examples use (2 000 to 50 000)
 RESAMPLES = 10_000
@@ -111,11 +111,6 @@ def _interval(values: np.ndarray, confidence: float) -> tuple[np.ndarray, np.nda
     return bounds[0], bounds[1]
 
 
-def _check(resamples: int, confidence: float) -> None:
-    if resamples < 1 or not 0 < confidence < 1:
-        raise ValueError("resamples must be at least 1 and confidence within (0, 1)")
-
-
 def iqm_interval(
     scores: Sequence[float] | np.ndarray,
     rng: np.random.Generator,
@@ -123,7 +118,7 @@ def iqm_interval(
     confidence: float = CONFIDENCE,
 ) -> Estimate:
     """The IQM and its stratified-bootstrap percentile interval."""
-    _check(resamples, confidence)
+    check_bootstrap(resamples, confidence)
     x = _scores(scores)
     low, high = _interval(_resamples(x, rng, resamples, _iqm_of), confidence)
     return Estimate(iqm(x), float(low), float(high))
@@ -148,7 +143,7 @@ def probability_of_improvement(
     """P(a's run is better than b's) = U / (n·m) and its interval, a's and b's runs resampled
     independently (both stratified by task). With ``lower_is_better`` (a time to a level) a
     run is better when it is lower."""
-    _check(resamples, confidence)
+    check_bootstrap(resamples, confidence)
     sign = -1.0 if lower_is_better else 1.0
     x, y = sign * _scores(a), sign * _scores(b)
     if x.shape[1] != y.shape[1]:
@@ -185,7 +180,7 @@ def performance_profile(
     confidence: float = CONFIDENCE,
 ) -> Profile:
     """The share of runs (over tasks) scoring strictly above each τ, with its bootstrap band."""
-    _check(resamples, confidence)
+    check_bootstrap(resamples, confidence)
     x = _scores(scores)
     grid = np.asarray(taus, dtype=float)
 
@@ -226,7 +221,7 @@ def iqm_curve(
     best so far, as metrics.csv has them) at ``points`` log-spaced counts from where every run
     has a value to where the first run ends, with each count's bootstrap interval (the same
     resampled runs at every count, so the band is of curves)."""
-    _check(resamples, confidence)
+    check_bootstrap(resamples, confidence)
     if not runs or points < 2:
         raise ValueError("an IQM curve needs at least one run and two points")
     start = max(float(x[0]) for x, _ in runs)

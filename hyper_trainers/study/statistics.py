@@ -153,6 +153,12 @@ def mann_whitney(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarra
     return MannWhitney(u, 1.0 if math.isnan(p) else p, "asymptotic")
 
 
+def check_bootstrap(resamples: int, confidence: float) -> None:
+    """A bootstrap's settings: at least one resample, a confidence within (0, 1)."""
+    if resamples < 1 or not 0 < confidence < 1:
+        raise ValueError("resamples must be at least 1 and confidence within (0, 1)")
+
+
 def _resampled_medians(x: np.ndarray, rng: np.random.Generator, resamples: int) -> np.ndarray:
     rows = max(1, _CHUNK_VALUES // len(x))
     medians = []
@@ -171,8 +177,7 @@ def median_difference(
 ) -> MedianDifference:
     """median(a) − median(b) and its percentile-bootstrap interval (see the module)."""
     x, y = _sample(a), _sample(b)
-    if resamples < 1 or not 0 < confidence < 1:
-        raise ValueError("resamples must be at least 1 and confidence within (0, 1)")
+    check_bootstrap(resamples, confidence)
     point = float(difference(np.median(x), np.median(y)))
     differences = difference(
         _resampled_medians(x, rng, resamples), _resampled_medians(y, rng, resamples)
