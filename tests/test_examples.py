@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
+import numpy as np
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -121,3 +124,26 @@ def test_hypergp_trajectory(tmp_path):
     assert main([*args.split(), "--out", str(tmp_path / "run")]) == 0
     out = run(tmp_path, "hypergp_trajectory.py", str(tmp_path / "run" / "best.json"))
     assert "f_input = " in out and (tmp_path / "trajectory.png").stat().st_size > 1000
+
+
+def test_cartpole_descriptors(tmp_path, monkeypatch):
+    """The wrapper's descriptors are the means of the episode's observations so far, and a
+    run collects them as columns of the generation's best."""
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    example = importlib.import_module("cartpole_descriptors")  # registers its env
+    env = gym.make(example.ENV_ID)
+    observation, info = env.reset(seed=4)
+    seen = [observation]
+    for action in [0, 1, 1, 0, 1, 1, 1, 0]:
+        observation, _, _, _, info = env.step(action)
+        seen.append(observation)
+    means = np.mean(np.array(seen, dtype=np.float64), axis=0)
+    assert info["mean_cart_position"] == pytest.approx(means[0], rel=1e-12)
+    assert info["mean_pole_angle"] == pytest.approx(means[2], rel=1e-12)
+    out = run(tmp_path, "cartpole_descriptors.py", "--out", "run", "--generations", "2")
+    assert "run folder" in out
+    got = rows(tmp_path / "run")
+    assert len(got) == 2
+    for row in got:
+        assert abs(float(row["best_desc_mean_cart_position"])) <= 2.4
+        assert float(row["best_desc_mean_pole_angle"]) != 0.0

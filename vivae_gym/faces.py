@@ -199,6 +199,20 @@ class Face:
         return {"progress": reason + " progress along)"}
 
     @property
+    def descriptors(self) -> dict[str, tuple[float, float]]:
+        """The behaviour descriptors this env reports in its info, each with its range: the
+        final position in the start's tile (px; an atlas's tiles are one size, so positions
+        compare across tracks), the share of steps on road and, with a centre line, the
+        progress (its range the fitness scale's [-1, 1]: a shortcut on the inside of a bend
+        can pass 1, an archive clips)."""
+        tiles = self.scenario.tiles or ((0.0, 0.0, self.scenario.width, self.scenario.height),)
+        width, height = max(t[2] for t in tiles), max(t[3] for t in tiles)
+        declared = {"tile_x": (0.0, width), "tile_y": (0.0, height), "road_share": (0.0, 1.0)}
+        if self.scenario.centre_lines:
+            declared["progress"] = (-1.0, 1.0)
+        return declared
+
+    @property
     def copy_nbytes(self) -> int:
         """Bytes one env copy (robot) holds: what a trainer's memory check counts per copy."""
         return self.simulation.copy_nbytes

@@ -24,6 +24,7 @@ import numpy as np
 from . import kernels
 from .config import BYTES_PER_SENSOR, FITNESS_SCALES, ViVAEConfig
 from .control import get_control_law
+from .damping import velocity_factor
 from .lookup import cell_lookup
 from .progress import Progress
 from .raster import friction_raster
@@ -183,6 +184,18 @@ class Simulation:
         self.collisions = np.zeros(n, dtype=np.int64)
         self.memory = np.full((n, self.sensors.num_probes), self.sensors.initial_reading)
         self.start_index = np.zeros(n, dtype=np.int64)
+        #: Steps since each robot's reset that ended with its centre on road (``road_share``).
+        self.on_road = np.zeros(n, dtype=np.int64)
+        # The velocity factor of a robot on road, as the own-cell layer holds it (the same
+        # formula on the same numbers: the same bits), what an on-road cell reads.
+        self._road_factor = velocity_factor(
+            SURFACE_FRICTION["road"], self.robot.base_damping, self.robot.mass
+        )
+        #: (left, top) px of the tile each robot started in (an atlas's track; else the page).
+        self.tile_origin = np.zeros((n, 2))
+        self._pose_tiles = np.array(
+            [scenario.tile_at(pose.x, pose.y)[:2] for pose in scenario.robots], dtype=np.float64
+        ).reshape(-1, 2)
         #: With ``start`` a list: each robot's entry of it at its last reset (-1: none yet).
         self.start_turn = np.full(n, -1, dtype=np.int64)
         self._build_cell_lookup()
@@ -291,6 +304,8 @@ class Simulation:
         self.damping_position[reset_bodies] = self.position[reset_bodies]
         self.previous_speed[mask] = 0.0
         self.odometer[mask] = 0.0
+        self.on_road[mask] = 0
+        self.tile_origin[mask] = self._pose_tiles[self.start_index[mask]]
         self._reset_clock[mask] = self._clock
         self._earliest_reset = int(self._reset_clock.min())
         self.collisions[mask] = 0
@@ -403,6 +418,7 @@ class Simulation:
         )
         if self.progress is not None:
             self.progress.advance(self.position)
+        self.on_road += self._fresh_factor == self._road_factor  # the cell under the centre
         self._clock += 1
         began = world.robot_contacts()
         if began is not world.no_contacts:
@@ -445,6 +461,11 @@ class Simulation:
         assert self.progress is not None, "info_keys holds progress only with a centre line"
         return average_speed(self.progress.total, self.steps, self.fitness_unit)
 
+    def road_share(self) -> np.ndarray:
+        """Each robot's share of its steps since its reset that ended with its centre on road
+        (0.0 right after a reset): a behaviour descriptor."""
+        return self.on_road / np.maximum(self.steps, 1)
+
     #: The keys of :meth:`info` every scenario has, in order (:attr:`info_keys`: this one's).
     INFO_KEYS = (
         "x",
@@ -455,11 +476,15 @@ class Simulation:
         "average_speed",
         "collisions",
         "start_index",
+        "tile_x",
+        "tile_y",
+        "road_share",
     )
 
     def info(self, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index, and
-        progress with a centre line.
+        """Per-robot arrays: pose, speed, odometer, average speed, collisions, start index, the
+        position in the start's tile, the share of steps on road, and progress with a centre
+        line.
 
         ``keys`` (a subset of :attr:`info_keys`) computes only those entries, with the same
         arithmetic: the lean per-step path of an evaluator that reads one fitness key.
@@ -479,6 +504,9 @@ class Simulation:
             "average_speed": self.odometer / distance,
             "collisions": self.collisions.copy(),
             "start_index": self.start_index.copy(),
+            "tile_x": x - self.tile_origin[:, 0],
+            "tile_y": y - self.tile_origin[:, 1],
+            "road_share": self.road_share(),
         }
         if self.progress is not None:
             info["progress"] = self.progress.total / distance
@@ -490,6 +518,11 @@ class Simulation:
             return self.average_speed()
         if key == "progress":
             return self.average_progress()
+        if key == "road_share":
+            return self.road_share()
+        if key in ("tile_x", "tile_y"):
+            axis = int(key == "tile_y")
+            return self.position[: self.num_envs, axis] - self.tile_origin[:, axis]
         return self.info()[key]
 
     def info_of(self, index: int) -> dict[str, float | int]:
@@ -508,6 +541,9 @@ class Simulation:
             "average_speed": odometer / distance,
             "collisions": int(self.collisions[index]),
             "start_index": int(self.start_index[index]),
+            "tile_x": x - float(self.tile_origin[index, 0]),
+            "tile_y": y - float(self.tile_origin[index, 1]),
+            "road_share": int(self.on_road[index]) / max(steps, 1),
         }
         if self.progress is not None:
             info["progress"] = float(self.progress.total[index]) / distance

@@ -19,7 +19,10 @@ is reset with seeds ``seed … seed + K - 1`` whatever its place in the populati
 controllers scored on them are compared on the same episodes.
 
 Beside the fitness, the rollout gathers the spec's ``measures`` in the same pass (each a fitness
-measure: the return, the mean reward or an info key's value at the episode's end), per episode.
+measure: the return, the mean reward or an info key's value at the episode's end), per episode,
+and the spec's behaviour ``descriptors`` (info keys read as the measures are,
+:mod:`hyper_trainers.core.descriptors`): ``Evaluation.descriptors`` holds each individual's mean
+over its episodes, the same bits under any split of the population.
 """
 
 from __future__ import annotations
@@ -70,6 +73,8 @@ class Evaluation:
         env_steps: steps taken by live episodes (what an env-step budget counts).
         episode_measures: measure → (P, K) its value in each episode (the spec's
             ``measures``; NaN where an info key was not reported).
+        episode_descriptors: descriptor → (P, K) its value in each episode (the spec's
+            ``descriptors``, in order; a team's the mean over its robots).
     """
 
     fitness: np.ndarray
@@ -78,6 +83,7 @@ class Evaluation:
     episode_lengths: np.ndarray
     env_steps: int
     episode_measures: Mapping[str, np.ndarray] = field(default_factory=dict)
+    episode_descriptors: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     @staticmethod
     def concatenate(parts: Sequence[Evaluation]) -> Evaluation:
@@ -87,15 +93,27 @@ class Evaluation:
             np.concatenate([p.episode_returns for p in parts]),
             np.concatenate([p.episode_lengths for p in parts]),
             sum(p.env_steps for p in parts),
-            {
-                key: np.concatenate([p.episode_measures[key] for p in parts])
-                for key in parts[0].episode_measures
-            },
+            _joined([p.episode_measures for p in parts]),
+            _joined([p.episode_descriptors for p in parts]),
         )
+
+    @property
+    def descriptors(self) -> np.ndarray:
+        """``(P, D)`` each individual's behaviour descriptors: the mean of each over its
+        episodes, in the spec's order (``D = 0``: the run collects none)."""
+        columns = [values.mean(axis=1) for values in self.episode_descriptors.values()]
+        if not columns:
+            return np.zeros((len(self.fitness), 0))
+        return np.stack(columns, axis=1)
 
     def measures_of(self, index: int) -> dict[str, float]:
         """Individual ``index``'s mean of each measure over its episodes."""
         return {key: float(np.mean(values[index])) for key, values in self.episode_measures.items()}
+
+
+def _joined(parts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Per-key arrays of consecutive chunks of a population, joined in order."""
+    return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,6 +136,8 @@ class RolloutSpec:
         measures: what is gathered beside the fitness, each a measure as ``fitness`` is.
         shared_episodes: every individual plays the same K episodes, seeded ``seed + k``
             (held-out episodes), instead of its own by the seeding contract.
+        descriptors: the behaviour descriptors gathered beside the fitness, each an info key
+            read at the episode's end.
     """
 
     env_id: str
@@ -131,10 +151,13 @@ class RolloutSpec:
     team_size: int = 1
     measures: tuple[str, ...] = ()
     shared_episodes: bool = False
+    descriptors: tuple[str, ...] = ()
 
     def info_keys(self) -> tuple[str, ...]:
-        """The info keys an episode's end is read for: the fitness's, then the measures'."""
-        keys = [info_key(measure) for measure in (self.fitness, *self.measures)]
+        """The info keys an episode's end is read for: the fitness's, the measures', then the
+        descriptors'."""
+        measures = (self.fitness, *self.measures, *self.descriptors)
+        keys = [info_key(measure) for measure in measures]
         return tuple(dict.fromkeys(key for key in keys if key is not None))
 
     def reset_seeds(self, seed: int, pop: int, offset: int) -> int | list[int]:
@@ -314,6 +337,7 @@ class _Episodes:
             episode_lengths=lengths.max(axis=2),
             env_steps=int(self.lengths.sum()),
             episode_measures={measure: scored(measure) for measure in spec.measures},
+            episode_descriptors={name: scored(name) for name in spec.descriptors},
         )
 
 

@@ -40,7 +40,8 @@ class Budget:
 class GenerationRecord:
     """One row of ``metrics.csv``; counters are cumulative over the run. ``extra`` holds the
     algorithm's own metrics (its ``metrics()``, e.g. HyperGP's tree sizes), the generation's
-    best's measures (``best_<measure>``) and its held-out scores (``heldout_…``,
+    best's measures (``best_<measure>``) and descriptors (``best_desc_<name>``, with
+    ``env.descriptors``) and its held-out scores (``heldout_…``,
     :mod:`hyper_trainers.core.heldout`), written as further columns."""
 
     generation: int
@@ -122,6 +123,7 @@ class Trainer:
         #: every generation's population fitness, in ask() order (plots, checkpoints)
         self.population_fitness: list[np.ndarray] = []
         self.last_genotypes: Sequence[Any] = ()  # the latest generation's, in ask() order
+        self.last_descriptors = np.zeros((0, 0))  # their behaviour descriptors, (P, D)
         self._elapsed_before = 0.0  # wall time of the run's earlier sessions (resume)
         self._start = time.perf_counter()
 
@@ -194,6 +196,9 @@ class Trainer:
         params = self.algorithm.encoding.decode(genotypes, self.substrate)
         evaluation = self.evaluator.evaluate(params, generation_seed(self.seed, generation))
         self.algorithm.tell(evaluation.fitness)
+        # What a quality-diversity algorithm's archive takes beside the fitness: (P, D), the
+        # individuals of ``last_genotypes`` in order (D = 0 without env.descriptors).
+        self.last_descriptors = evaluation.descriptors
         self.evaluations += evaluation.episode_fitness.size
         self.env_steps += evaluation.env_steps
         f = evaluation.fitness
@@ -216,11 +221,18 @@ class Trainer:
         return record, evaluation
 
     def _reported(self, params: NetworkParams, evaluation: Evaluation) -> dict[str, float]:
-        """The generation's best's measures and, with held-out sets, its and the top's scores
-        there and the held-out env steps so far."""
+        """The generation's best's measures and descriptors and, with held-out sets, its and
+        the top's scores there and the held-out env steps so far."""
         f = evaluation.fitness
         best = int(ranked(f, 1)[0])
         row = {f"best_{k}": v for k, v in evaluation.measures_of(best).items()}
+        values = evaluation.descriptors[best].tolist()
+        row.update(
+            {
+                f"best_desc_{k}": v
+                for k, v in zip(evaluation.episode_descriptors, values, strict=True)
+            }
+        )
         if self.heldout is not None:
             scores, steps = self.heldout.score(params, f)
             self.heldout_env_steps += steps

@@ -19,6 +19,10 @@ them all, and another env that sets them gets the same treatment:
                          ``mean_reward`` or an info key (ViVAE: ``average_speed``)
 ``measures``             the fitness measures reported beside the fitness when ``env.measures``
                          is not given (ViVAE: ``average_speed`` and ``progress``)
+``descriptors``          ``{info key: (low, high)}``: the behaviour descriptors it reports in its
+                         info (read at an episode's end) and their ranges, that a run may
+                         collect with ``env.descriptors`` (ViVAE: ``tile_x``, ``tile_y``,
+                         ``road_share``, ``progress``; :mod:`hyper_trainers.core.descriptors`)
 ``action_names``         the actions' names, for pictures of the network (ViVAE: the wheels)
 ``absent_info``          ``{info key: why it is not reported}``: keys the env reports elsewhere
                          but not as built (ViVAE: ``progress`` on a scenario without a centre
@@ -31,6 +35,10 @@ class ``blueprint``      ``blueprint(**kwargs)``, a classmethod of the env's cla
                          building the env, that the memory check runs on first
                          (:func:`hyper_trainers.core.envs.env_blueprint`)
 =======================  ======================================================================
+
+``descriptors`` alone may also be set by a wrapper (the outermost that has it wins): a wrapper
+that adds its descriptors to a Gymnasium env's info declares them itself
+(``examples/cartpole_descriptors.py``).
 
 A bare env id that Gymnasium does not know (``ViVAE-Road-v0`` before ``import vivae_gym``) is
 looked up among the env families that installed packages declare, as entry points of the group
@@ -65,6 +73,7 @@ class EnvTraits:
         copy_nbytes: bytes one env copy holds (0: unknown, counted as nothing).
         default_fitness: the fitness measure when none is configured.
         measures: the measures reported beside it when none are configured.
+        descriptors: the behaviour descriptors it reports, each with its (low, high) range.
         action_names: the actions' names, for pictures.
         scenario: what a trajectory picture is drawn on (None: no pictures).
         absent_info: info keys the env does not report as built, each with why.
@@ -76,6 +85,7 @@ class EnvTraits:
     copy_nbytes: int = 0
     default_fitness: str = GENERIC_FITNESS
     measures: tuple[str, ...] = ()
+    descriptors: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     action_names: tuple[str, ...] | None = None
     scenario: Any = None
     absent_info: Mapping[str, str] = field(default_factory=dict)
@@ -93,6 +103,44 @@ def _grid(value: Any) -> tuple[int, ...] | None:
     if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in value):
         return None
     return tuple(int(v) for v in value)
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _descriptors(value: Any) -> dict[str, tuple[float, float]]:
+    """The ``{name: (low, high)}`` entries of the right types (whether a range is valid is
+    the run's check, :func:`hyper_trainers.core.descriptors.resolve_descriptors`)."""
+    if not isinstance(value, Mapping):
+        return {}
+    return {
+        name: (float(bounds[0]), float(bounds[1]))
+        for name, bounds in value.items()
+        if isinstance(name, str)
+        and name
+        and isinstance(bounds, Sequence)
+        and len(bounds) == 2
+        and all(map(_real, bounds))
+    }
+
+
+#: the most wrappers looked through for a wrapper's trait (a guard against a cycle)
+MAX_WRAPPERS = 64
+
+
+def _outermost(env: Any, name: str) -> Any:
+    """Attribute ``name`` of the outermost of ``env``'s wrappers (and finally the env) that
+    has it, None if none has."""
+    layer = env
+    for _ in range(MAX_WRAPPERS):
+        value = getattr(layer, name, None)
+        if value is not None:
+            return value
+        layer = getattr(layer, "env", None)
+        if layer is None:
+            break
+    return getattr(env.unwrapped, name, None)
 
 
 def _team_size(unwrapped: Any) -> int | None:
@@ -129,6 +177,7 @@ def env_traits(env: Any) -> EnvTraits:
         copy_nbytes=_positive_int(getattr(unwrapped, "copy_nbytes", 0)) or 0,
         default_fitness=fitness if isinstance(fitness, str) and fitness else GENERIC_FITNESS,
         measures=tuple(m for m in measures if isinstance(m, str) and m),
+        descriptors=_descriptors(_outermost(env, "descriptors")),
         action_names=tuple(map(str, names)) if isinstance(names, Sequence) else None,
         scenario=getattr(unwrapped, "scenario", None),
         absent_info={str(k): str(v) for k, v in absent.items() if isinstance(v, str)},

@@ -236,6 +236,7 @@ LATER_KEYS: tuple[tuple[str, str, tuple[Any, ...]], ...] = (
     ("env", "robots", ("first",)),
     ("substrate", "weight_squash", ("clip",)),
     ("env", "measures", (None, [])),  # a resumed run from before measures has []
+    ("env", "descriptors", (None, [])),  # none collected: the run as before descriptors
     ("algorithm", "leo", (False,)),
     ("algorithm", "leo_threshold", (0.1,)),
     ("algorithm", "leo_seed", (False,)),

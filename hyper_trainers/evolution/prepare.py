@@ -17,6 +17,7 @@ import numpy as np
 from hyper_trainers.algorithms import Algorithm, Plan, get_algorithm
 from hyper_trainers.core import envs
 from hyper_trainers.core.adapter import SubstrateAdapter, UnsupportedSpaceError, planned_sizes
+from hyper_trainers.core.descriptors import DescriptorSpace, resolve_descriptors
 from hyper_trainers.core.envs import (
     EnvError,
     make_env,
@@ -63,6 +64,9 @@ class Prepared:
     traits: EnvTraits = field(default_factory=EnvTraits)  # what the env says of itself
     heldout: tuple[HeldoutEpisodes, ...] = ()  # the held-out sets, checked against the env
     spaces: tuple[Any, Any] = (None, None)  # the env's observation and action spaces
+    #: the behaviour descriptors the rollout collects (``spec.descriptors``) with their ranges,
+    #: for a quality-diversity algorithm's archive
+    descriptors: DescriptorSpace = field(default_factory=DescriptorSpace)
 
     def make_evaluator(self) -> Evaluator:
         evaluator = self.config.evaluator
@@ -167,6 +171,7 @@ class _EnvFacts:
     max_steps: int | None
     notice: str | None
     spaces: tuple[Any, Any]  # the observation and action spaces
+    descriptors: DescriptorSpace
 
 
 def _plan(
@@ -205,14 +210,18 @@ def _read_env(config: TrainConfig, algorithm: type[Algorithm[Any]]) -> tuple[_En
         adapter = _adapter(env, traits, config, algorithm)
         fitness = env_cfg.fitness or traits.default_fitness
         wanted = (fitness, *(traits.measures if env_cfg.measures is None else env_cfg.measures))
+        wanted += env_cfg.descriptors or ()
         keys = reported_keys(env) if set(wanted) - set(FITNESS_BUILTINS) else set()
         check_fitness(env, fitness, keys)
         measures = resolve_measures(env, env_cfg.measures, traits.measures, keys)
+        descriptors = resolve_descriptors(env_cfg.descriptors, traits.descriptors, keys, env_cfg.id)
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
         spaces = (env.observation_space, env.action_space)
     finally:
         env.close()
-    facts = _EnvFacts(traits, team_size, adapter, fitness, measures, max_steps, notice, spaces)
+    facts = _EnvFacts(
+        traits, team_size, adapter, fitness, measures, max_steps, notice, spaces, descriptors
+    )
     return facts, plan
 
 
@@ -246,6 +255,7 @@ def _heldout(
     top = min(config.heldout_top, plan.pop_size)
     sets = []
     columns = [*METRIC_COLUMNS, *(f"best_{m}" for m in spec.measures), HELDOUT_STEPS]
+    columns += [f"best_desc_{name}" for name in spec.descriptors]
     for name, held in config.heldout.items():
         copy_nbytes = check_heldout_env(f"heldout.{name}", held, spec, spaces)
         episodes = held.episodes * spec.team_size
@@ -256,7 +266,9 @@ def _heldout(
             + float(top) * episodes * copy_nbytes,
         )
         kwargs = {**spec.env_kwargs, **held.env_kwargs}
-        held_spec = replace(spec, env_kwargs=kwargs, episodes=held.episodes, shared_episodes=True)
+        held_spec = replace(  # its scores are fitness and measures: no descriptors read
+            spec, env_kwargs=kwargs, episodes=held.episodes, shared_episodes=True, descriptors=()
+        )
         sets.append(HeldoutEpisodes(name, held_spec, held.seed))
         columns += heldout_columns(name, top, spec.measures)
     twice = sorted({c for c in columns if columns.count(c) > 1})
@@ -297,6 +309,7 @@ def prepare(config: TrainConfig) -> Prepared:
         activation=config.substrate.activation,
         max_steps=facts.max_steps,
         measures=facts.measures,
+        descriptors=facts.descriptors.names,
     )
     heldout = _heldout(config, spec, facts.spaces, plan)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, 0]))
@@ -335,4 +348,5 @@ def prepare(config: TrainConfig) -> Prepared:
         facts.traits,
         heldout,
         facts.spaces,
+        facts.descriptors,
     )

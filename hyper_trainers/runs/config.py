@@ -48,6 +48,11 @@ class EnvConfig:
         mean as ``best_<measure>`` in metrics.csv. None = the env's own (its ``measures``
         trait; ViVAE: ``average_speed`` and ``progress``), those it does not report skipped;
         one named here that it does not report is refused.
+    descriptors: the behaviour descriptors collected beside the fitness (info keys the env
+        declares in its ``descriptors`` trait, each with its range; ViVAE: ``tile_x``,
+        ``tile_y``, ``road_share``, ``progress``): each individual's mean over its episodes,
+        for quality-diversity search, and the generation's best's as ``best_desc_<name>`` in
+        metrics.csv. None (the default) or []: none collected.
     """
 
     id: str = "ViVAE-Road-v0"
@@ -58,11 +63,13 @@ class EnvConfig:
     max_steps: int | None = None
     robots: Literal["first", "all"] = "first"
     measures: tuple[str, ...] | None = None
+    descriptors: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if not self.id.strip():
             raise ConfigError("env.id must not be empty")
         check_measures("env.measures", self.measures)
+        check_measures("env.descriptors", self.descriptors, "descriptor", "best_desc_")
         at_least("env.episodes", self.episodes, 1)
         at_most("env.episodes", self.episodes, MAX_EPISODES)
         at_least("env.max_steps", self.max_steps, 1)
@@ -85,22 +92,25 @@ MAX_HELDOUT_SETS = 16
 MAX_SEED = 2**31 - 1
 
 
-def check_measures(key: str, measures: tuple[str, ...] | None) -> None:
-    """Measures: distinct column-safe names, none whose column exists already, a few."""
+def check_measures(
+    key: str, measures: tuple[str, ...] | None, what: str = "measure", prefix: str = "best_"
+) -> None:
+    """Measures (or descriptors, ``what``, whose columns are ``prefix`` + name): distinct
+    column-safe names, none whose column exists already, a few."""
     if measures is None:
         return
     if len(measures) > MAX_MEASURES:
-        raise ConfigError(f"{key} lists {len(measures)} measures; at most {MAX_MEASURES}")
+        raise ConfigError(f"{key} lists {len(measures)} {what}s; at most {MAX_MEASURES}")
     for measure in measures:
         if not COLUMN_NAME.fullmatch(measure):
             raise ConfigError(
-                f"{key}: '{measure:.60}' is not a measure name (a letter, then letters, "
+                f"{key}: '{measure:.60}' is not a {what} name (a letter, then letters, "
                 "digits or _, at most 40)"
             )
-        if measure in TAKEN_MEASURES:
+        if prefix == "best_" and measure in TAKEN_MEASURES:
             raise ConfigError(f"{key}: '{measure}' would make best_{measure}, a column already")
     if len(set(measures)) != len(measures):
-        raise ConfigError(f"{key}: a measure named twice in {list(measures)}")
+        raise ConfigError(f"{key}: a {what} named twice in {list(measures)}")
 
 
 @dataclass(frozen=True)

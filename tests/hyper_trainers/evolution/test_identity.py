@@ -38,3 +38,9 @@ def test_default_runs_keep_the_identity_they_had(name):
 @pytest.mark.parametrize("name", ["hyperneat", "eshyperneat"])
 def test_a_later_key_away_from_before_is_another_run(name, changed):
     assert run_identity(config({"name": name, **changed})) != BEFORE[name]
+
+
+@pytest.mark.parametrize("descriptors", [None, []])
+def test_a_run_without_descriptors_keeps_the_identity_it_had(descriptors):
+    env = {"id": "CartPole-v1", "descriptors": descriptors}
+    assert run_identity(config({"name": "cmaes"}, env=env)) == BEFORE["cmaes"]
