@@ -55,6 +55,7 @@ nav:
       - The CLI: cli.md
       - The Python API: python_api.md
       - "Runs: resume, replay, plots, pictures": runs.md
+      - "Quality diversity: behaviour descriptors": quality_diversity.md
       - The PPO baseline: ppo.md
       - Ray clusters: ray.md
   - Results:

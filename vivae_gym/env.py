@@ -122,8 +122,11 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
       (:meth:`get_keys_to_action`), as ``python -m vivae_gym.play`` does.
 
     `info` holds ``x``, ``y`` (px, y down), ``heading`` (rad, 0 = up, clockwise positive),
-    ``speed`` (px/s), ``odometer`` (px), ``average_speed``, ``collisions``, ``start_index`` and,
-    with a centre line, ``progress`` (see Rewards); ``absent_info`` says why a key is missing.
+    ``speed`` (px/s), ``odometer`` (px), ``average_speed``, ``collisions``, ``start_index``,
+    ``tile_x`` and ``tile_y`` (px in the start's tile of an atlas; else ``x``, ``y``),
+    ``road_share`` (the share of steps since reset ending on road) and, with a centre line,
+    ``progress`` (see Rewards); ``absent_info`` says why a key is missing, ``descriptors``
+    which entries are behaviour descriptors, with their ranges.
 
     ## Version History
 
@@ -132,7 +135,8 @@ class ViVAEEnv(Face, gym.Env[np.ndarray, np.ndarray]):
       to take a list of start poses as well (one per reset, by its seed), and ``scenario``
       the generated tracks, ``"procedural"`` with ``track_seed``. ``info["progress"]`` came
       with centre lines (nothing else changed: observations, rewards and the other entries
-      are the same bits with and without one).
+      are the same bits with and without one). ``tile_x``, ``tile_y`` and ``road_share`` came
+      with behaviour descriptors (the other entries unchanged).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 60}
