@@ -55,12 +55,19 @@ def resolve_descriptors(
     declared: Mapping[str, tuple[float, float]],
     reported: set[str],
     env_id: str,
+    absent: Mapping[str, str] | None = None,
 ) -> DescriptorSpace:
     """The run's descriptors: ``names`` (None or empty: none), each declared by the env (its
     ``descriptors`` trait), with a finite range low < high, and reported in its info
-    (``reported``: the info keys it reports); else a ConfigError naming the first problem."""
+    (``reported``: the info keys it reports); else a ConfigError naming the first problem
+    (why the env does not report a key, when its ``absent_info`` says)."""
     if not names:
         return DescriptorSpace()
+    for name in names:
+        if absent and name in absent:
+            raise ConfigError(
+                f"env.descriptors: '{name}' is not reported by this env: {absent[name]}"
+            )
     if not declared:
         raise ConfigError(
             f"env.descriptors: env '{env_id}' declares no behaviour descriptors (its "

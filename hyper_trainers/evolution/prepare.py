@@ -214,7 +214,9 @@ def _read_env(config: TrainConfig, algorithm: type[Algorithm[Any]]) -> tuple[_En
         keys = reported_keys(env) if set(wanted) - set(FITNESS_BUILTINS) else set()
         check_fitness(env, fitness, keys)
         measures = resolve_measures(env, env_cfg.measures, traits.measures, keys)
-        descriptors = resolve_descriptors(env_cfg.descriptors, traits.descriptors, keys, env_cfg.id)
+        descriptors = resolve_descriptors(
+            env_cfg.descriptors, traits.descriptors, keys, env_cfg.id, traits.absent_info
+        )
         max_steps, notice = envs.episode_cap(env, env_cfg.id, env_cfg.max_steps)
         spaces = (env.observation_space, env.action_space)
     finally:

@@ -126,6 +126,11 @@ class PPORunConfig:
                 f"env.robots={self.env.robots}: PPO trains one robot; for one policy on every "
                 "robot see examples/pettingzoo_ppo.py"
             )
+        if self.env.descriptors:
+            raise ConfigError(
+                "env.descriptors: PPO collects no behaviour descriptors (they are for the "
+                "evolution runs' quality-diversity search)"
+            )
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> PPORunConfig:

@@ -71,6 +71,10 @@ def test_plot_by_env_steps(cartpole, tmp_path):
         (["--algo", "ppo", "--timesteps", "10", "--set", "algorithm.lr=1"], "'algorithm.lr'"),
         (["--algo", "cmaes", "--timesteps", "10"], "--timesteps is not used by --algo cmaes"),
         (["--algo", "ppo", "--timesteps", "10", "--target", "0.5"], "--target is not used"),
+        (
+            ["--algo", "ppo", "--timesteps", "10", "--set", "env.descriptors=[road_share]"],
+            "env.descriptors: PPO collects no behaviour descriptors",
+        ),
     ],
 )
 def test_bad_input(tmp_path, capsys, argv, message):

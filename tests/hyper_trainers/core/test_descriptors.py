@@ -116,6 +116,15 @@ def test_no_descriptors_keeps_a_runs_identity():
 
 
 @requires_vivae
+def test_progress_on_a_scenario_without_a_loop_is_refused_naming_why():
+    env = {"kwargs": {"scenario": "arena"}, "descriptors": ["road_share", "progress"]}
+    with pytest.raises(
+        ConfigError, match="'progress' is not reported by this env: scenario 'arena'"
+    ):
+        prepare(TrainConfig.from_dict({"env": env, "algorithm": {"name": "random", "pop_size": 2}}))
+
+
+@requires_vivae
 def test_descriptors_are_the_same_bits_under_every_split_and_vector_env():
     config = TrainConfig.from_dict(
         {
