@@ -36,6 +36,7 @@ NOT_ADDED, IMPROVED, NEW = 0, 1, 2  #: add's statuses, pyribs's AddStatus values
 
 
 def positive_int(value: Any, name: str) -> int:
+    """``value`` as an int ≥ 1 (bools and floats refused: a count is never 2.5)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
     return int(value)
@@ -318,16 +319,18 @@ class EliteArchive:
             rows = descriptor_array(arrays["descriptors"], archive.dim, "elite descriptors")
         except (KeyError, TypeError) as error:
             raise ValueError(f"elite archive state is incomplete or malformed: {error}") from None
-        n = len(cells)
+        n = cells.size
         if not (cells.shape == ids.shape == fitness.shape == (n,) and len(rows) == n):
             raise ValueError(
                 "elite archive state: cells, ids, fitness and descriptors differ in length"
             )
-        if n and (cells.dtype.kind not in "iu" or ids.dtype.kind not in "iu"):
+        if n == 0:
+            return archive
+        if cells.dtype.kind not in "iu" or ids.dtype.kind not in "iu":
             raise ValueError("elite archive state: cells and ids must be integers")
-        if n and (cells.min() < 0 or cells.max() >= archive.cells or len(np.unique(cells)) < n):
+        if cells.min() < 0 or cells.max() >= archive.cells or len(np.unique(cells)) < n:
             raise ValueError("elite archive state: cells out of range or repeated")
-        if not np.all(np.isfinite(fitness)) or (n and ids.min() < 0):
+        if not np.all(np.isfinite(fitness)) or ids.min() < 0:
             raise ValueError("elite archive state: non-finite fitness or negative ids")
         archive.occupied[cells] = True
         archive.fitness[cells], archive.descriptors[cells], archive.ids[cells] = fitness, rows, ids

@@ -171,6 +171,8 @@ def weighted_objective(fitness: np.ndarray, novelty: np.ndarray, weight: float) 
     """``(1 − weight) · fitness + weight · novelty``, both min-max scaled over the population
     first (Cuccu & Gomez 2011's linear blend): fitness and novelty have unrelated units, so
     without the scaling the weight would mean nothing."""
+    if not 0.0 <= weight <= 1.0:
+        raise ValueError(f"the novelty weight must be in [0, 1], got {weight!r}")
     scores = np.asarray(novelty, dtype=np.float64)
     return (1.0 - weight) * min_max(fitness_order(fitness)) + weight * min_max(scores)
 

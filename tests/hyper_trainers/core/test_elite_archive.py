@@ -167,3 +167,9 @@ def test_same_elites_as_pyribs():
     assert ours.num_elites == theirs.stats.num_elites
     best = ours.best()
     assert best is not None and best.fitness[0] == theirs.stats.obj_max
+
+
+def test_an_empty_archive_round_trips():
+    archive = EliteArchive.grid([(0.0, 1.0)], [3])
+    restored = round_trip(archive)
+    assert restored.num_elites == 0 and restored.cells == 3

@@ -224,3 +224,8 @@ def test_config_rejects_unknown_keys_and_bad_values():
         NoveltyConfig(lower_factor=1.5)
     with pytest.raises(ConfigError, match="addition"):
         from_dict(NoveltyConfig, {"addition": "sometimes"})
+
+
+def test_the_weight_is_a_share():
+    with pytest.raises(ValueError, match="weight"):
+        OBJECTIVES["fitness+novelty"](np.ones(2), np.ones(2), 1.5)
