@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import io
 import json
 
+import hypothesis.strategies as st
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from hyper_trainers.core.elite_archive import CVT, IMPROVED, NEW, NOT_ADDED, EliteArchive, Grid
 
@@ -80,9 +83,18 @@ def test_sample_is_uniform_over_occupied_cells_and_seeded():
     assert np.all(np.abs(counts - 1000) < 120)  # uniform, fitness aside: sd ≈ 26
 
 
+def through_npz(arrays):
+    """The arrays as a checkpoint's .npz gives them back."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    buffer.seek(0)
+    with np.load(buffer, allow_pickle=False) as loaded:
+        return {name: loaded[name] for name in loaded.files}
+
+
 def round_trip(archive):
     state, arrays = archive.to_state()
-    return EliteArchive.from_state(json.loads(json.dumps(state)), dict(arrays))
+    return EliteArchive.from_state(json.loads(json.dumps(state)), through_npz(arrays))
 
 
 @pytest.mark.parametrize("kind", ["grid", "cvt"])
@@ -173,3 +185,22 @@ def test_an_empty_archive_round_trips():
     archive = EliteArchive.grid([(0.0, 1.0)], [3])
     restored = round_trip(archive)
     assert restored.num_elites == 0 and restored.cells == 3
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), batches=st.integers(1, 5), size=st.integers(1, 30))
+def test_a_batch_keeps_what_inserting_one_by_one_keeps(seed, batches, size):
+    """The batch rule (fittest per cell, first on a tie, strictly better than the elite) is
+    what inserting the candidates one at a time, in batch order, keeps."""
+    rng = np.random.default_rng(seed)
+    batched = EliteArchive.grid([(0.0, 1.0), (0.0, 1.0)], [3, 2])
+    single = EliteArchive.grid([(0.0, 1.0), (0.0, 1.0)], [3, 2])
+    for b in range(batches):
+        ids = np.arange(b * size, (b + 1) * size)
+        fitness = rng.integers(0, 3, size).astype(float)
+        descriptors = rng.uniform(-0.2, 1.2, (size, 2))
+        batched.add(ids, fitness, descriptors)
+        for i in range(size):
+            single.add(ids[i : i + 1], fitness[i : i + 1], descriptors[i : i + 1])
+    for mine, theirs in zip(batched.elites(), single.elites(), strict=True):
+        np.testing.assert_array_equal(mine, theirs)

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import math
 
+import hypothesis.strategies as st
 import numpy as np
 import pytest
+from hypothesis import given, settings
 from scipy.spatial.distance import cdist
+from test_elite_archive import through_npz
 
 from hyper_trainers.core import novelty as novelty_module
 from hyper_trainers.core.novelty import (
@@ -186,9 +190,7 @@ def test_state_round_trip_is_exact_and_resumes_the_same():
     data = rng.random((30, 2))
     archive.update(data, data[:, 0], data[:, 1], rng)
     state, arrays = archive.to_state()
-    import json
-
-    restored = NoveltyArchive.from_state(json.loads(json.dumps(state)), arrays)
+    restored = NoveltyArchive.from_state(json.loads(json.dumps(state)), through_npz(arrays))
     np.testing.assert_array_equal(restored.descriptors, archive.descriptors)
     np.testing.assert_array_equal(restored.fitness, archive.fitness)
     assert restored.to_state()[0] == state
@@ -229,3 +231,25 @@ def test_config_rejects_unknown_keys_and_bad_values():
 def test_the_weight_is_a_share():
     with pytest.raises(ValueError, match="weight"):
         OBJECTIVES["fitness+novelty"](np.ones(2), np.ones(2), 1.5)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    population=st.integers(1, 12),
+    archived=st.integers(0, 6),
+    dim=st.integers(1, 3),
+    k=st.integers(1, 20),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_nearest_agrees_with_the_whole_distance_matrix(population, archived, dim, k, seed):
+    rng = np.random.default_rng(seed)
+    low = rng.uniform(-5, 0, dim)
+    high = low + rng.uniform(0.5, 10, dim)
+    points = rng.uniform(low, high, (population + archived, dim))
+    points[rng.random(len(points)) < 0.2] = points[0]  # twins: ties at distance 0
+    unit = (points - low) / (high - low)
+    whole = cdist(unit[:population], unit)
+    np.fill_diagonal(whole[:, :population], np.inf)
+    width = min(k, population + archived - 1)
+    distances, _ = nearest(points[:population], points[population:], k, np.c_[low, high])
+    np.testing.assert_allclose(distances, np.sort(whole, axis=1)[:, :width], atol=1e-12)
