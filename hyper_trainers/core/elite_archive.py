@@ -6,12 +6,12 @@ can be an elite without the archive knowing its type: the archive holds ids, the
 genotypes. The cells come from a tessellation: :class:`Grid` (uniform cells per dimension, as
 Mouret & Clune 2015) or :class:`CVT` (centroidal Voronoi cells, Vassiliades et al. 2018).
 
-Insertion follows pyribs's ``GridArchive.add`` (ribs 0.12) with its default settings, and a test
-holds the two to the same elites for the same batches (tests/hyper_trainers/core/
-test_elite_archive.py::test_same_elites_as_pyribs): a candidate replaces a cell's elite only with
-strictly greater fitness; among several candidates for one cell in one batch the greatest wins,
-the first in the batch on a tie; each candidate's status is judged against the archive as it was
-before the batch. See ``docs/quality_diversity_archives.md``.
+Insertion follows pyribs's ``GridArchive.add`` and ``CVTArchive.add`` (ribs 0.12) with their
+default settings, and a test holds ours to theirs, elite for elite, for the same batches
+(tests/hyper_trainers/core/test_elite_archive.py::test_same_elites_as_pyribs): a candidate
+replaces a cell's elite only with strictly greater fitness; among several candidates for one cell
+in one batch the greatest wins, the first in the batch on a tie; each candidate's status is
+judged against the archive as it was before the batch. See ``docs/quality_diversity_archives.md``.
 """
 
 from __future__ import annotations
@@ -149,9 +149,9 @@ class CVT:
         return cls(bounds, bounds[:, 0] + centroids * (bounds[:, 1] - bounds[:, 0]))
 
     def index_of(self, descriptors: np.ndarray) -> np.ndarray:
-        """``(N,)`` nearest centroid of each descriptor (clipped into the ranges first)."""
-        inside = np.clip(descriptors, self.ranges[:, 0], self.ranges[:, 1])
-        _, owner = self._tree.query(self._unit(inside))
+        """``(N,)`` nearest centroid of each descriptor; one outside the ranges goes to its
+        nearest centroid too, unclipped, as in pyribs's ``CVTArchive``."""
+        _, owner = self._tree.query(self._unit(descriptors))
         return np.asarray(owner, dtype=np.int64)
 
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

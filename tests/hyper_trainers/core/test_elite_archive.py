@@ -150,11 +150,25 @@ def test_cvt_centroids_are_seeded_and_cells_are_the_nearest_centroid():
     np.testing.assert_array_equal(one.index_of(points), nearest)
 
 
-def test_same_elites_as_pyribs():
+def pyribs_archives(kind):
+    """(ours, pyribs's) archive of the same cells; the CVT's ranges are square, where distances
+    scaled to the ranges (ours) and raw (pyribs's) pick the same nearest centroid."""
     ribs = pytest.importorskip("ribs.archives")
-    ranges, dims = [(-1.0, 1.0), (0.0, 2.0)], [8, 5]
-    theirs = ribs.GridArchive(solution_dim=3, dims=dims, ranges=ranges, qd_score_offset=-3.0)
-    ours = EliteArchive.grid(ranges, dims, qd_score_offset=-3.0)
+    if kind == "grid":
+        ranges, dims = [(-1.0, 1.0), (0.0, 2.0)], [8, 5]
+        theirs = ribs.GridArchive(solution_dim=3, dims=dims, ranges=ranges, qd_score_offset=-3.0)
+        return EliteArchive.grid(ranges, dims, qd_score_offset=-3.0), theirs
+    ranges = [(-1.0, 1.0), (0.0, 2.0)]
+    cvt = CVT.fit(ranges, 40, np.random.default_rng(5), samples=5000)
+    theirs = ribs.CVTArchive(
+        solution_dim=3, centroids=cvt.centroids, ranges=ranges, qd_score_offset=-3.0
+    )
+    return EliteArchive(cvt, qd_score_offset=-3.0), theirs
+
+
+@pytest.mark.parametrize("kind", ["grid", "cvt"])
+def test_same_elites_as_pyribs(kind):
+    ours, theirs = pyribs_archives(kind)
     rng = np.random.default_rng(11)
     solutions = []  # the genotype store: direct-encoding-like vectors, indexed by id
     for _ in range(30):
