@@ -63,6 +63,31 @@ def _row_chunks(rows: int, columns: int, dim: int) -> Iterator[slice]:
         yield slice(start, min(rows, start + step))
 
 
+def distance_rows(
+    descriptors: Any, archive: Any, k: int, ranges: Any
+) -> tuple[int, int, Iterator[tuple[slice, np.ndarray]]]:
+    """(rows, neighbours per row, chunks): each chunk's slice of the population and its
+    distances to every row of the population followed by the archive, with its own distance
+    set to infinity. Checks every argument before anything is computed."""
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise ValueError(f"k must be a positive integer, got {k!r}")
+    bounds = ranges_array(ranges)
+    population = scaled(descriptor_array(descriptors, len(bounds)), bounds)
+    others = np.concatenate(
+        [population, scaled(descriptor_array(archive, len(bounds), "archive"), bounds)]
+    )
+    rows, columns = len(population), len(others)
+
+    def chunks() -> Iterator[tuple[slice, np.ndarray]]:
+        for chunk in _row_chunks(rows, columns, len(bounds)):
+            gap = np.sqrt(np.sum((population[chunk, None, :] - others[None, :, :]) ** 2, axis=2))
+            own = np.arange(chunk.start, chunk.stop)
+            gap[own - chunk.start, own] = np.inf  # not its own neighbour
+            yield chunk, gap
+
+    return rows, max(0, min(int(k), columns - 1)), chunks()
+
+
 def nearest(descriptors: Any, archive: Any, k: int, ranges: Any) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` nearest neighbours of each individual among the others and the archive.
 
@@ -81,23 +106,12 @@ def nearest(descriptors: Any, archive: Any, k: int, ranges: Any) -> tuple[np.nda
         distance goes to the lower row, so the neighbours are a function of the inputs alone.
         Memory is bounded: the distances are computed a chunk of rows at a time.
     """
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise ValueError(f"k must be a positive integer, got {k!r}")
-    bounds = ranges_array(ranges)
-    population = scaled(descriptor_array(descriptors, len(bounds)), bounds)
-    others = np.concatenate(
-        [population, scaled(descriptor_array(archive, len(bounds), "archive"), bounds)]
-    )
-    rows, columns = len(population), len(others)
-    width = min(int(k), columns - 1)
-    distances = np.empty((rows, max(width, 0)))
-    neighbours = np.empty((rows, max(width, 0)), dtype=np.int64)
-    if width <= 0:
+    rows, width, chunks = distance_rows(descriptors, archive, k, ranges)
+    distances = np.empty((rows, width))
+    neighbours = np.empty((rows, width), dtype=np.int64)
+    if width == 0:
         return distances, neighbours
-    for chunk in _row_chunks(rows, columns, len(bounds)):
-        gap = np.sqrt(np.sum((population[chunk, None, :] - others[None, :, :]) ** 2, axis=2))
-        own = np.arange(chunk.start, chunk.stop)
-        gap[own - chunk.start, own] = np.inf  # not its own neighbour
+    for chunk, gap in chunks:
         order = np.argsort(gap, axis=1, kind="stable")[:, :width]
         neighbours[chunk] = order
         distances[chunk] = np.take_along_axis(gap, order, axis=1)
@@ -109,12 +123,16 @@ def novelty(descriptors: Any, archive: Any, k: int, ranges: Any) -> np.ndarray:
 
     ``(P,)`` floats. With fewer than ``k`` others all of them count; an individual with no
     other at all (a population of one, an empty archive) has novelty 0, not infinity, so that a
-    weighted objective stays finite.
+    weighted objective stays finite. Only the distances matter here, not which neighbour is
+    which, so a partial sort (linear time a row) finds them.
     """
-    distances, _ = nearest(descriptors, archive, k, ranges)
-    if distances.shape[1] == 0:
-        return np.zeros(len(distances))
-    return distances.mean(axis=1)
+    rows, width, chunks = distance_rows(descriptors, archive, k, ranges)
+    scores = np.zeros(rows)
+    if width == 0:
+        return scores
+    for chunk, gap in chunks:
+        scores[chunk] = np.partition(gap, width - 1, axis=1)[:, :width].mean(axis=1)
+    return scores
 
 
 def fitness_order(fitness: Any) -> np.ndarray:

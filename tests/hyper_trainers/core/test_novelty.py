@@ -241,7 +241,9 @@ def test_the_weight_is_a_share():
     k=st.integers(1, 20),
     seed=st.integers(0, 2**32 - 1),
 )
-def test_nearest_agrees_with_the_whole_distance_matrix(population, archived, dim, k, seed):
+def test_nearest_and_novelty_agree_with_the_whole_distance_matrix(
+    population, archived, dim, k, seed
+):
     rng = np.random.default_rng(seed)
     low = rng.uniform(-5, 0, dim)
     high = low + rng.uniform(0.5, 10, dim)
@@ -253,3 +255,6 @@ def test_nearest_agrees_with_the_whole_distance_matrix(population, archived, dim
     width = min(k, population + archived - 1)
     distances, _ = nearest(points[:population], points[population:], k, np.c_[low, high])
     np.testing.assert_allclose(distances, np.sort(whole, axis=1)[:, :width], atol=1e-12)
+    expected = np.sort(whole, axis=1)[:, :width].mean(axis=1) if width else np.zeros(population)
+    scores = novelty(points[:population], points[population:], k, np.c_[low, high])
+    np.testing.assert_allclose(scores, expected, atol=1e-12)
